@@ -1,0 +1,212 @@
+//! Ray casting against the scene's triangles: an obvhs CWBVH (8-wide,
+//! compressed) for closest hits and occlusion, and the robust ray offsets
+//! that keep a ray from hitting the surface it leaves.
+
+use glam::{Vec3, Vec3A};
+use obvhs::{
+    BvhBuildParams,
+    cwbvh::{CwBvh, builder::build_cwbvh_from_tris},
+    ray::{Ray, RayHit},
+    rt_triangle::RtTriangle,
+    triangle::Triangle,
+};
+
+/// The closest intersection along a ray.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    pub t: f32,
+    /// Index of the triangle in the scene's triangle array.
+    pub tri: u32,
+    /// Barycentrics of vertices 1 and 2 (vertex 0 has 1 - b1 - b2).
+    pub b1: f32,
+    pub b2: f32,
+}
+
+/// Triangles in BVH order plus the map back to scene order.
+pub struct Accel {
+    bvh: CwBvh,
+    /// `rt[i]` is the triangle at BVH primitive slot `i`.
+    rt: Vec<RtTriangle>,
+    /// Scene triangle index of BVH slot `i`.
+    slot_tri: Vec<u32>,
+}
+
+impl Accel {
+    /// Builds the BVH over world-space triangles `[p0, p1, p2]`.
+    pub fn build(tris: &[[Vec3; 3]]) -> Self {
+        if tris.is_empty() {
+            return Accel {
+                bvh: CwBvh::default(),
+                rt: Vec::new(),
+                slot_tri: Vec::new(),
+            };
+        }
+        let obvhs_tris: Vec<Triangle> = tris
+            .iter()
+            .map(|t| Triangle {
+                v0: t[0].into(),
+                v1: t[1].into(),
+                v2: t[2].into(),
+            })
+            .collect();
+        let mut build_time = std::time::Duration::ZERO;
+        let bvh = build_cwbvh_from_tris(
+            &obvhs_tris,
+            BvhBuildParams::medium_build(),
+            &mut build_time,
+        );
+        // Lay the triangles out in traversal order so a leaf's triangles sit
+        // together in memory (and spatial splits may list one twice).
+        let slot_tri = bvh.primitive_indices.clone();
+        let rt = slot_tri
+            .iter()
+            .map(|&i| RtTriangle::from(&obvhs_tris[i as usize]))
+            .collect();
+        Accel { bvh, rt, slot_tri }
+    }
+
+    /// The closest hit with t in (0, tmax), if any.
+    #[inline]
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
+        if self.rt.is_empty() {
+            return None;
+        }
+        let ray = make_ray(origin, dir, tmax);
+        let mut hit = RayHit::none();
+        if !self
+            .bvh
+            .ray_traverse(ray, &mut hit, |r, id| self.rt[id].intersect(r))
+        {
+            return None;
+        }
+        let slot = hit.primitive_id as usize;
+        let (b1, b2) = barycentrics(&self.rt[slot], origin.into(), ray.direction);
+        Some(Hit {
+            t: hit.t,
+            tri: self.slot_tri[slot],
+            b1,
+            b2,
+        })
+    }
+
+    /// True when nothing lies on the segment `origin + t dir`, t in (0, tmax).
+    #[inline]
+    pub fn unoccluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
+        if self.rt.is_empty() {
+            return true;
+        }
+        let ray = make_ray(origin, dir, tmax);
+        self.bvh
+            .ray_traverse_miss(ray, |r, id| self.rt[id].intersect(r))
+    }
+}
+
+/// An obvhs ray. Negative zeros in the direction are made positive: obvhs
+/// takes the octant from the sign bits and the slab inverse from `signum`,
+/// which disagree on -0.0 and make axis-aligned rays miss flat boxes.
+#[inline(always)]
+fn make_ray(origin: Vec3, dir: Vec3, tmax: f32) -> Ray {
+    let d = Vec3A::from(dir) + Vec3A::ZERO;
+    Ray::new(origin.into(), d, 0.0, tmax.min(f32::MAX))
+}
+
+/// Möller–Trumbore barycentrics of the ray's hit on `t` (v0 + e2 = p2, v0 - e1 = p1).
+#[inline]
+fn barycentrics(t: &RtTriangle, o: Vec3A, d: Vec3A) -> (f32, f32) {
+    let e1 = -t.e1; // p1 - p0
+    let e2 = t.e2; // p2 - p0
+    let pvec = d.cross(e2);
+    let det = e1.dot(pvec);
+    if det == 0.0 {
+        return (0.0, 0.0);
+    }
+    let inv = 1.0 / det;
+    let tvec = o - t.v0;
+    let b1 = (tvec.dot(pvec) * inv).clamp(0.0, 1.0);
+    let b2 = (d.dot(tvec.cross(e1)) * inv).clamp(0.0, 1.0 - b1);
+    (b1, b2)
+}
+
+/// How far to push a ray's origin off a surface at `p` on triangle `tri`:
+/// a few thousand ulps of the largest coordinate involved, so the offset
+/// scales with the scene (1e-3 m or 1e4 m alike) and exceeds the rounding
+/// error of both the hit point and the next intersection test.
+#[inline]
+pub fn offset_scale(p: Vec3, tri: &[Vec3; 3]) -> f32 {
+    let m = p
+        .abs()
+        .max(tri[0].abs())
+        .max(tri[1].abs())
+        .max(tri[2].abs())
+        .max_element();
+    m * (1.0 / (1u32 << 17) as f32) + f32::MIN_POSITIVE
+}
+
+/// `p` moved off the surface with geometric normal `ng`, to the side `w` points to.
+#[inline]
+pub fn offset_origin(p: Vec3, ng: Vec3, w: Vec3, scale: f32) -> Vec3 {
+    if w.dot(ng) >= 0.0 {
+        p + ng * scale
+    } else {
+        p - ng * scale
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quad(scale: f32) -> Vec<[Vec3; 3]> {
+        let s = scale;
+        vec![
+            [Vec3::new(-s, 0.0, -s), Vec3::new(-s, 0.0, s), Vec3::new(s, 0.0, s)],
+            [Vec3::new(-s, 0.0, -s), Vec3::new(s, 0.0, s), Vec3::new(s, 0.0, -s)],
+        ]
+    }
+
+    #[test]
+    fn closest_hit_and_barycentrics() {
+        let accel = Accel::build(&quad(1.0));
+        let hit = accel
+            .intersect(Vec3::new(0.2, 1.0, 0.3), -Vec3::Y, f32::INFINITY)
+            .unwrap();
+        assert!((hit.t - 1.0).abs() < 1e-6);
+        let tris = quad(1.0);
+        let t = tris[hit.tri as usize];
+        let p = t[0] * (1.0 - hit.b1 - hit.b2) + t[1] * hit.b1 + t[2] * hit.b2;
+        assert!((p - Vec3::new(0.2, 0.0, 0.3)).length() < 1e-6);
+        assert!(accel.intersect(Vec3::new(0.2, 1.0, 0.3), Vec3::Y, f32::INFINITY).is_none());
+        // Axis-aligned, with negative zeros, onto an axis-aligned flat box.
+        let down = Vec3::new(-0.0, -1.0, -0.0);
+        assert!(accel.intersect(Vec3::new(-0.2, 1.0, 0.3), down, f32::INFINITY).is_some());
+        assert!(!accel.unoccluded(Vec3::new(0.2, 1.0, 0.3), -Vec3::Y, 2.0));
+        assert!(accel.unoccluded(Vec3::new(0.2, 1.0, 0.3), -Vec3::Y, 0.5));
+    }
+
+    /// A ray leaving a surface never hits it again, at any scene scale and
+    /// for grazing directions.
+    #[test]
+    fn offsets_prevent_self_hits_at_every_scale() {
+        for scale in [1e-3f32, 1.0, 1e4] {
+            let tris = quad(scale);
+            let accel = Accel::build(&tris);
+            for i in 0..200 {
+                let f = i as f32 / 200.0;
+                let p = Vec3::new((f - 0.5) * scale * 1.9, 0.0, (0.37 - f) * scale * 1.2);
+                let ng = Vec3::Y;
+                let grazing = 1e-3 + f * 0.5;
+                let w = Vec3::new(1.0, grazing, 0.3).normalize();
+                let tri = &tris[if p.x > p.z { 1 } else { 0 }];
+                let o = offset_origin(p, ng, w, offset_scale(p, tri));
+                assert!(
+                    accel.intersect(o, w, f32::INFINITY).is_none(),
+                    "self hit at scale {scale}, sample {i}"
+                );
+                // The same point is hit from above, so the test can fail.
+                let above = p + Vec3::new(0.0, scale, 0.0);
+                let h = accel.intersect(above, -Vec3::Y, f32::INFINITY).unwrap();
+                assert!((h.t - scale).abs() <= 1e-5 * scale);
+            }
+        }
+    }
+}
