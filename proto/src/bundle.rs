@@ -33,12 +33,11 @@ impl SceneBundle {
             path: name.clone(),
             source,
         })?;
-        let gltf = gltf::Gltf::from_slice_without_validation(&main).map_err(|e| {
-            BundleError::Parse {
+        let gltf =
+            gltf::Gltf::from_slice_without_validation(&main).map_err(|e| BundleError::Parse {
                 path: name.clone(),
                 message: e.to_string(),
-            }
-        })?;
+            })?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut uris: Vec<(&'static str, String)> = Vec::new();
         for buffer in gltf.buffers() {
@@ -156,6 +155,9 @@ mod tests {
     #[test]
     fn missing_file_is_named() {
         let err = SceneBundle::from_path(Path::new("/nonexistent/x.gltf")).unwrap_err();
-        assert!(err.to_string().starts_with("/nonexistent/x.gltf: cannot read"));
+        assert!(
+            err.to_string()
+                .starts_with("/nonexistent/x.gltf: cannot read")
+        );
     }
 }

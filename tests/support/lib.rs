@@ -1,0 +1,6 @@
+//! Support for the tests: writing small glTF scenes, finding and running the
+//! real binaries, reading EXR images and comparing them.
+
+pub mod gltf;
+pub mod image;
+pub mod procs;

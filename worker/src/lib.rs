@@ -12,4 +12,6 @@
 
 pub mod bsdf;
 pub mod geometry;
+pub mod integrators;
 pub mod sampling;
+pub mod scene;

@@ -5,7 +5,7 @@
 //! lights in air make the factors cancel on every path, and leaving them out
 //! keeps photon flux and camera importance symmetric).
 
-use super::{reflect_z, BsdfSample};
+use super::{BsdfSample, reflect_z};
 use glam::Vec3;
 
 #[derive(Clone, Copy, Debug)]
@@ -39,7 +39,11 @@ impl Dielectric {
         if cos_o == 0.0 {
             return None;
         }
-        let eta_rel = if cos_o > 0.0 { self.eta } else { 1.0 / self.eta };
+        let eta_rel = if cos_o > 0.0 {
+            self.eta
+        } else {
+            1.0 / self.eta
+        };
         let f = fresnel_dielectric(cos_o.abs(), eta_rel);
         let wi = if uc < f {
             reflect_z(wo)

@@ -16,9 +16,9 @@ mod pbr;
 #[cfg(test)]
 mod tests;
 
-pub use dielectric::{fresnel_dielectric, Dielectric};
+pub use dielectric::{Dielectric, fresnel_dielectric};
 pub use lambert::Lambert;
-pub use pbr::{Pbr, MIN_ALPHA};
+pub use pbr::{MIN_ALPHA, Pbr};
 
 use glam::{Vec2, Vec3};
 

@@ -97,7 +97,11 @@ impl Pbr {
         }
         let h = (wo + wi).normalize();
         let vh = wo.dot(h);
-        let spec = if vh > 0.0 { self.d(h.z) * h.z / (4.0 * vh) } else { 0.0 };
+        let spec = if vh > 0.0 {
+            self.d(h.z) * h.z / (4.0 * vh)
+        } else {
+            0.0
+        };
         let p = self.specular_probability();
         p * spec + (1.0 - p) * wi.z * FRAC_1_PI
     }

@@ -25,9 +25,17 @@ fn glossy_cases() -> Vec<(&'static str, Bsdf)> {
         })
     };
     vec![
-        ("lambert", Bsdf::Lambert(Lambert { albedo: Vec3::new(0.9, 0.5, 0.1) })),
+        (
+            "lambert",
+            Bsdf::Lambert(Lambert {
+                albedo: Vec3::new(0.9, 0.5, 0.1),
+            }),
+        ),
         ("pbr plastic rough", pbr(Vec3::new(0.8, 0.2, 0.2), 0.0, 0.8)),
-        ("pbr plastic glossy", pbr(Vec3::new(0.8, 0.8, 0.8), 0.0, 0.3)),
+        (
+            "pbr plastic glossy",
+            pbr(Vec3::new(0.8, 0.8, 0.8), 0.0, 0.3),
+        ),
         ("pbr metal", pbr(Vec3::new(0.95, 0.64, 0.54), 1.0, 0.4)),
         ("pbr half metal", pbr(Vec3::new(0.5, 0.5, 0.9), 0.5, 0.6)),
     ]
@@ -77,7 +85,8 @@ fn sampling_matches_pdf_chi_square() {
                     for i in 0..sub {
                         for j in 0..sub {
                             let c = (t as f32 + (i as f32 + 0.5) / sub as f32) / NT as f32;
-                            let ph = (p as f32 + (j as f32 + 0.5) / sub as f32) / NP as f32 * 2.0 * PI;
+                            let ph =
+                                (p as f32 + (j as f32 + 0.5) / sub as f32) / NP as f32 * 2.0 * PI;
                             sum += bsdf.pdf(wo, dir(c, ph)) as f64;
                         }
                     }
@@ -108,7 +117,10 @@ fn sampling_matches_pdf_chi_square() {
                 df += 1;
             }
             let limit = chi2_threshold((df - 1) as f64);
-            assert!(chi2 < limit, "{name} cos_o {cos_o}: chi2 {chi2:.1} >= {limit:.1} (df {df})");
+            assert!(
+                chi2 < limit,
+                "{name} cos_o {cos_o}: chi2 {chi2:.1} >= {limit:.1} (df {df})"
+            );
         }
     }
 }
@@ -145,7 +157,8 @@ fn energy_is_conserved_and_weights_match_eval() {
                     quad += bsdf.eval(wo, wi).as_dvec3() * ct * st;
                 }
             }
-            quad *= std::f64::consts::FRAC_PI_2 / mt as f64 * 2.0 * std::f64::consts::PI / mp as f64;
+            quad *=
+                std::f64::consts::FRAC_PI_2 / mt as f64 * 2.0 * std::f64::consts::PI / mp as f64;
             let tol = 0.02 * quad.max_element().max(0.05);
             assert!(
                 (mean - quad).abs().max_element() < tol,
@@ -158,7 +171,10 @@ fn energy_is_conserved_and_weights_match_eval() {
             // 0.05 for base 0.8, roughness 0.3). That is the specified model,
             // kept as the conventions ask; everywhere else it conserves energy.
             let allowed = if cos_o >= 0.3 { 1.0 + 1e-3 } else { 1.13 };
-            assert!(quad.max_element() <= allowed, "{name} cos_o {cos_o}: albedo {quad:?}");
+            assert!(
+                quad.max_element() <= allowed,
+                "{name} cos_o {cos_o}: albedo {quad:?}"
+            );
         }
     }
 }
@@ -181,7 +197,9 @@ fn reciprocity() {
 
 #[test]
 fn mirror_reflects_with_constant_weight() {
-    let m = Bsdf::Mirror(Mirror { color: Vec3::splat(0.95) });
+    let m = Bsdf::Mirror(Mirror {
+        color: Vec3::splat(0.95),
+    });
     for c in [1.0f32, 0.5, 0.01] {
         let wo = dir(c, 0.7);
         let b = m.sample(wo, Vec2::ZERO, 0.5).unwrap();
@@ -195,7 +213,10 @@ fn mirror_reflects_with_constant_weight() {
 /// both directions, and the total weight is 1 (no energy created or lost).
 #[test]
 fn dielectric_splits_by_fresnel_and_obeys_snell() {
-    let glass = Dielectric { eta: 1.5, thin: false };
+    let glass = Dielectric {
+        eta: 1.5,
+        thin: false,
+    };
     assert!((fresnel_dielectric(1.0, 1.5) - 0.04).abs() < 1e-6);
     assert_eq!(fresnel_dielectric(0.2, 1.0 / 1.5), 1.0); // beyond the critical angle
     for (cos_o, eta_rel) in [(0.8f32, 1.5f32), (-0.9, 1.0 / 1.5), (0.1, 1.5)] {
@@ -220,10 +241,19 @@ fn dielectric_splits_by_fresnel_and_obeys_snell() {
         }
         let share = reflected as f32 / n as f32;
         let sigma = (f * (1.0 - f) / n as f32).sqrt();
-        assert!((share - f).abs() < 5.0 * sigma + 1e-6, "reflected {share} vs F {f}");
+        assert!(
+            (share - f).abs() < 5.0 * sigma + 1e-6,
+            "reflected {share} vs F {f}"
+        );
     }
-    let thin = Dielectric { eta: 1.5, thin: true };
+    let thin = Dielectric {
+        eta: 1.5,
+        thin: true,
+    };
     let wo = dir(0.6, 0.0);
     let t = thin.sample(wo, 0.99).unwrap();
-    assert!((t.wi + wo).length() < 1e-6, "thin glass passes straight through");
+    assert!(
+        (t.wi + wo).length() < 1e-6,
+        "thin glass passes straight through"
+    );
 }

@@ -50,11 +50,8 @@ impl Accel {
             })
             .collect();
         let mut build_time = std::time::Duration::ZERO;
-        let bvh = build_cwbvh_from_tris(
-            &obvhs_tris,
-            BvhBuildParams::medium_build(),
-            &mut build_time,
-        );
+        let bvh =
+            build_cwbvh_from_tris(&obvhs_tris, BvhBuildParams::medium_build(), &mut build_time);
         // Lay the triangles out in traversal order so a leaf's triangles sit
         // together in memory (and spatial splits may list one twice).
         let slot_tri = bvh.primitive_indices.clone();
@@ -159,8 +156,16 @@ mod tests {
     fn quad(scale: f32) -> Vec<[Vec3; 3]> {
         let s = scale;
         vec![
-            [Vec3::new(-s, 0.0, -s), Vec3::new(-s, 0.0, s), Vec3::new(s, 0.0, s)],
-            [Vec3::new(-s, 0.0, -s), Vec3::new(s, 0.0, s), Vec3::new(s, 0.0, -s)],
+            [
+                Vec3::new(-s, 0.0, -s),
+                Vec3::new(-s, 0.0, s),
+                Vec3::new(s, 0.0, s),
+            ],
+            [
+                Vec3::new(-s, 0.0, -s),
+                Vec3::new(s, 0.0, s),
+                Vec3::new(s, 0.0, -s),
+            ],
         ]
     }
 
@@ -175,10 +180,18 @@ mod tests {
         let t = tris[hit.tri as usize];
         let p = t[0] * (1.0 - hit.b1 - hit.b2) + t[1] * hit.b1 + t[2] * hit.b2;
         assert!((p - Vec3::new(0.2, 0.0, 0.3)).length() < 1e-6);
-        assert!(accel.intersect(Vec3::new(0.2, 1.0, 0.3), Vec3::Y, f32::INFINITY).is_none());
+        assert!(
+            accel
+                .intersect(Vec3::new(0.2, 1.0, 0.3), Vec3::Y, f32::INFINITY)
+                .is_none()
+        );
         // Axis-aligned, with negative zeros, onto an axis-aligned flat box.
         let down = Vec3::new(-0.0, -1.0, -0.0);
-        assert!(accel.intersect(Vec3::new(-0.2, 1.0, 0.3), down, f32::INFINITY).is_some());
+        assert!(
+            accel
+                .intersect(Vec3::new(-0.2, 1.0, 0.3), down, f32::INFINITY)
+                .is_some()
+        );
         assert!(!accel.unoccluded(Vec3::new(0.2, 1.0, 0.3), -Vec3::Y, 2.0));
         assert!(accel.unoccluded(Vec3::new(0.2, 1.0, 0.3), -Vec3::Y, 0.5));
     }

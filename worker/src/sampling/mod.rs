@@ -45,7 +45,10 @@ impl Stream {
     #[inline(always)]
     pub fn next_u64(&mut self) -> u64 {
         self.draw += 1;
-        mix64(self.key.wrapping_add(self.draw.wrapping_mul(0x9e37_79b9_7f4a_7c15)))
+        mix64(
+            self.key
+                .wrapping_add(self.draw.wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+        )
     }
 
     /// Uniform in [0, 1): the top 24 bits, so the value is exact in f32 and

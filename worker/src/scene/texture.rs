@@ -89,7 +89,9 @@ impl Texture {
         let (x0, y0) = (x.floor(), y.floor());
         let (fx, fy) = (x - x0, y - y0);
         let (x0, y0) = (x0 as i64, y0 as i64);
-        let a = self.texel(x0, y0, enc).lerp(self.texel(x0 + 1, y0, enc), fx);
+        let a = self
+            .texel(x0, y0, enc)
+            .lerp(self.texel(x0 + 1, y0, enc), fx);
         let b = self
             .texel(x0, y0 + 1, enc)
             .lerp(self.texel(x0 + 1, y0 + 1, enc), fx);
@@ -121,7 +123,12 @@ mod tests {
         Texture {
             width: 2,
             height: 2,
-            rgba: vec![[255, 0, 0, 255], [0, 255, 0, 255], [0, 0, 255, 255], [255, 255, 255, 255]],
+            rgba: vec![
+                [255, 0, 0, 255],
+                [0, 255, 0, 255],
+                [0, 0, 255, 255],
+                [255, 255, 255, 255],
+            ],
             wrap_s: Wrap::Repeat,
             wrap_t: Wrap::Clamp,
             nearest: false,

@@ -1,0 +1,111 @@
+//! Small glTF 2.0 scenes written from code (one data-URI buffer, no
+//! indices), for furnace, orientation and bad-input tests.
+
+use base64::Engine;
+use serde_json::{Value, json};
+
+/// A triangle soup with one material.
+pub struct Mesh {
+    pub triangles: Vec<[[f32; 3]; 3]>,
+    pub material: Value,
+}
+
+/// A glTF material JSON: Lambertian albedo, optional emission.
+pub fn lambert(albedo: [f32; 3], emission: [f32; 3]) -> Value {
+    json!({
+        "pbrMetallicRoughness": {"baseColorFactor": [albedo[0], albedo[1], albedo[2], 1.0], "metallicFactor": 0.0},
+        "emissiveFactor": emission,
+        "extensions": {"KHR_materials_specular": {"specularFactor": 0.0}}
+    })
+}
+
+/// The two triangles of the quad a, b, c, d (counter-clockwise seen from the front).
+pub fn quad(a: [f32; 3], b: [f32; 3], c: [f32; 3], d: [f32; 3]) -> [[[f32; 3]; 3]; 2] {
+    [[a, b, c], [a, c, d]]
+}
+
+/// The six faces of the box [lo, hi]^3 facing inwards.
+pub fn inward_box(lo: f32, hi: f32) -> Vec<[[f32; 3]; 3]> {
+    let (l, h) = (lo, hi);
+    let mut t = Vec::new();
+    // Each face listed counter-clockwise as seen from outside...
+    t.extend(quad([l, l, l], [h, l, l], [h, l, h], [l, l, h])); // floor
+    t.extend(quad([l, h, l], [l, h, h], [h, h, h], [h, h, l])); // ceiling
+    t.extend(quad([l, l, l], [l, l, h], [l, h, h], [l, h, l])); // x = lo
+    t.extend(quad([h, l, l], [h, h, l], [h, h, h], [h, l, h])); // x = hi
+    t.extend(quad([l, l, l], [l, h, l], [h, h, l], [h, l, l])); // z = lo
+    t.extend(quad([l, l, h], [h, l, h], [h, h, h], [l, h, h])); // z = hi
+    // ... so reversed, each faces inwards.
+    t.iter().map(|&[a, b, c]| [a, c, b]).collect()
+}
+
+/// A glTF JSON document: the meshes, and a perspective camera at
+/// `camera` (looking down -Z) unless `None`.
+pub fn document(meshes: &[Mesh], camera: Option<([f32; 3], f32)>) -> Value {
+    let mut bytes: Vec<u8> = Vec::new();
+    let (mut accessors, mut views, mut gl_meshes, mut nodes, mut materials) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    for (i, m) in meshes.iter().enumerate() {
+        let offset = bytes.len();
+        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+        for v in m.triangles.iter().flatten() {
+            for k in 0..3 {
+                bytes.extend_from_slice(&v[k].to_le_bytes());
+                lo[k] = lo[k].min(v[k]);
+                hi[k] = hi[k].max(v[k]);
+            }
+        }
+        views.push(json!({"buffer": 0, "byteOffset": offset, "byteLength": bytes.len() - offset}));
+        accessors.push(
+            json!({"bufferView": i, "componentType": 5126, "count": m.triangles.len() * 3,
+            "type": "VEC3", "min": lo, "max": hi}),
+        );
+        materials.push(m.material.clone());
+        gl_meshes.push(json!({"primitives": [{"attributes": {"POSITION": i}, "material": i}]}));
+        nodes.push(json!({"mesh": i}));
+    }
+    if let Some((t, _)) = camera {
+        nodes.push(json!({"camera": 0, "translation": t}));
+    }
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&bytes)
+    );
+    let mut doc = json!({
+        "asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_materials_specular"],
+        "scene": 0,
+        "scenes": [{"nodes": (0..nodes.len()).collect::<Vec<_>>()}],
+        "nodes": nodes,
+        "meshes": gl_meshes,
+        "materials": materials,
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": bytes.len(), "uri": uri}],
+    });
+    if let Some((_, yfov)) = camera {
+        doc["cameras"] =
+            json!([{"type": "perspective", "perspective": {"yfov": yfov, "znear": 0.01}}]);
+    }
+    doc
+}
+
+/// The white furnace: a closed box, every face emitting `le` and
+/// reflecting Lambertian `albedo`, seen from its centre.
+pub fn furnace(albedo: f32, le: f32) -> Value {
+    document(
+        &[Mesh {
+            triangles: inward_box(-1.0, 1.0),
+            material: lambert([albedo; 3], [le; 3]),
+        }],
+        Some(([0.0, 0.0, 0.0], 1.2)),
+    )
+}
+
+/// Writes `doc` to `dir/name` and returns the path.
+pub fn write(dir: &std::path::Path, name: &str, doc: &Value) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, serde_json::to_vec_pretty(doc).unwrap()).unwrap();
+    p
+}

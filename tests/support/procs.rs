@@ -1,0 +1,109 @@
+//! The real binaries: built once per test run (so `cargo test` alone is
+//! enough), found in the test's own target folder, run as child processes.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+/// `target/<profile>` of the running test executable.
+fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("current_exe");
+    // target/<profile>/deps/<test>-<hash>
+    exe.parent()
+        .and_then(|d| d.parent())
+        .expect("target dir")
+        .to_path_buf()
+}
+
+/// Builds `sppm` and `sppm-worker` with the test's own profile (a no-op
+/// when they are up to date) and returns the folder that holds them.
+pub fn bin_dir() -> &'static PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = profile_dir();
+        let profile = dir.file_name().unwrap().to_string_lossy().to_string();
+        let profile = if profile == "debug" {
+            "dev".to_string()
+        } else {
+            profile
+        };
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml");
+        let status = Command::new(cargo)
+            .args([
+                "build",
+                "--quiet",
+                "--bins",
+                "--profile",
+                &profile,
+                "--manifest-path",
+                manifest,
+            ])
+            .args(["-p", "sppm-worker", "-p", "sppm-coordinator"])
+            .status()
+            .expect("run cargo build");
+        assert!(status.success(), "cargo build of the binaries failed");
+        dir
+    })
+}
+
+pub fn sppm() -> Command {
+    Command::new(bin_dir().join("sppm"))
+}
+
+pub fn sppm_worker() -> Command {
+    Command::new(bin_dir().join("sppm-worker"))
+}
+
+/// The repository's root (for `scenes/`).
+pub fn repo() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+/// A fresh scratch folder under the target folder.
+pub fn scratch(name: &str) -> PathBuf {
+    let d = profile_dir().join("test-scratch").join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Standard error as text, for messages.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A worker started by hand; killed when dropped.
+pub struct Worker {
+    pub child: std::process::Child,
+    pub addr: String,
+}
+
+impl Worker {
+    /// Starts `sppm-worker --listen 127.0.0.1:0` and reads the address it
+    /// prints on its first line.
+    pub fn start(extra: &[&str]) -> Worker {
+        use std::io::BufRead;
+        let mut child = sppm_worker()
+            .args(["--listen", "127.0.0.1:0"])
+            .args(extra)
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .expect("start sppm-worker");
+        let mut line = String::new();
+        std::io::BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        Worker {
+            child,
+            addr: line.trim().to_string(),
+        }
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

@@ -1,0 +1,196 @@
+//! The reference path tracer: unidirectional paths from the camera with
+//! next-event estimation for every light, multiple importance sampling
+//! (power heuristic) between light and BSDF sampling for area lights,
+//! punctual lights by next-event estimation only, Russian roulette for
+//! unbounded depth. Our ground truth where no reference exists.
+
+use super::Tile;
+use crate::bsdf::Bsdf;
+use crate::geometry::offset_origin;
+use crate::sampling::{Frame, Purpose, Stream, power_heuristic};
+use crate::scene::Scene;
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+
+/// Settings with their defaults.
+#[derive(Clone, Copy, Debug)]
+pub struct PtSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel.
+    pub spp: u32,
+    pub seed: u64,
+    /// Largest number of scattering events; 0 = unbounded.
+    pub max_depth: u32,
+}
+
+impl Default for PtSettings {
+    fn default() -> Self {
+        PtSettings {
+            width: 512,
+            height: 512,
+            spp: 64,
+            seed: 0,
+            max_depth: 0,
+        }
+    }
+}
+
+/// Depth from which Russian roulette may end a path.
+const RR_DEPTH: u32 = 3;
+/// Largest survival probability: keeps paths in white enclosures finite
+/// while leaving an albedo-0.99 furnace's throughput constant (a smaller
+/// cap such as 0.95 makes its estimator's variance infinite).
+const RR_MAX_SURVIVAL: f32 = 0.999;
+
+/// The frame in which a material's BSDF sees a path arriving along `-wo`:
+/// the front normal, flipped towards `wo` for double-sided materials, or
+/// `None` on the back of a one-sided opaque surface (a black absorber).
+#[inline]
+pub fn shading_normal(bsdf: &Bsdf, ng: Vec3, wo: Vec3, double_sided: bool) -> Option<Vec3> {
+    if bsdf.two_sided_interface() || wo.dot(ng) > 0.0 {
+        Some(ng)
+    } else if double_sided {
+        Some(-ng)
+    } else {
+        None
+    }
+}
+
+/// Radiance arriving at `o` from direction `-d`, one sample.
+pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_depth: u32) -> Vec3 {
+    let mut l = Vec3::ZERO;
+    let mut beta = Vec3::ONE;
+    let mut specular = true;
+    let mut prev_pdf = 0.0f32;
+    let mut prev_p = o;
+    let mut depth = 0u32;
+    loop {
+        let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) else {
+            break; // no environment
+        };
+        let sp = scene.surface(&hit);
+        let mat = scene.material_of(hit.tri);
+        let wo_world = -d;
+
+        // Emission, MIS-weighted against next-event estimation.
+        if mat.is_emissive() {
+            let le = mat.emitted(&scene.textures, sp.uv, wo_world.dot(sp.ng) > 0.0);
+            if le != Vec3::ZERO {
+                let w = if specular {
+                    1.0
+                } else {
+                    power_heuristic(
+                        prev_pdf,
+                        scene.lights.pdf_area(scene, hit.tri, prev_p, sp.p),
+                    )
+                };
+                l += beta * le * w;
+            }
+        }
+        if max_depth > 0 && depth >= max_depth {
+            break;
+        }
+
+        let bsdf = mat.bsdf(&scene.textures, sp.uv);
+        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
+            break;
+        };
+        let frame = Frame::new(n);
+        let wo = frame.to_local(wo_world);
+
+        // Next-event estimation.
+        let u_light = rng.next_f32();
+        let u_point = rng.next_2d();
+        if !bsdf.is_delta() {
+            if let Some(ls) = scene.lights.sample(scene, sp.p, u_light, u_point) {
+                let wi = frame.to_local(ls.wi);
+                let f = bsdf.eval(wo, wi) * wi.z.abs();
+                if f != Vec3::ZERO {
+                    let origin = offset_origin(sp.p, sp.ng, ls.wi, sp.offset);
+                    let to = ls.target - origin;
+                    let dist = to.length();
+                    if dist > 0.0 && scene.accel.unoccluded(origin, to / dist, dist) {
+                        let w = if ls.delta {
+                            1.0
+                        } else {
+                            power_heuristic(ls.pdf, bsdf.pdf(wo, wi))
+                        };
+                        l += beta * f * ls.li * (w / ls.pdf);
+                    }
+                }
+            }
+        }
+
+        // Continue the path by sampling the BSDF.
+        let u_lobe = rng.next_f32();
+        let u_dir = rng.next_2d();
+        let Some(bs) = bsdf.sample(wo, u_dir, u_lobe) else {
+            break;
+        };
+        let wi = frame.to_world(bs.wi);
+        beta *= bs.weight;
+        specular = bs.delta;
+        prev_pdf = bs.pdf;
+        prev_p = sp.p;
+        o = offset_origin(sp.p, sp.ng, wi, sp.offset);
+        d = wi;
+        depth += 1;
+
+        // Russian roulette keeping the throughput's largest channel at 1.
+        let u_rr = rng.next_f32();
+        if depth >= RR_DEPTH {
+            let q = beta.max_element().min(RR_MAX_SURVIVAL);
+            if !(u_rr < q) {
+                break;
+            }
+            beta /= q;
+        }
+    }
+    l
+}
+
+/// One camera sample of pixel (px, py): box-filtered jitter over the pixel square.
+#[inline]
+pub fn pixel_sample(scene: &Scene, s: &PtSettings, px: u32, py: u32, sample: u32) -> Vec3 {
+    let pixel = py as u64 * s.width as u64 + px as u64;
+    let mut rng = Stream::new(s.seed, Purpose::PathTracer, pixel, sample as u64);
+    let j = rng.next_2d();
+    let (o, d) = scene
+        .camera
+        .ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height);
+    radiance(scene, o, d, &mut rng, s.max_depth)
+}
+
+/// Renders a tile: row-major RGB radiance, and the count of samples whose
+/// value was not finite (dropped, so that one bad path cannot poison the image).
+pub fn render_tile(scene: &Scene, s: &PtSettings, tile: Tile) -> (Vec<f32>, u64) {
+    let w = (tile.x1 - tile.x0) as usize;
+    let mut rgb = vec![0f32; tile.pixel_count() * 3];
+    let dropped: u64 = rgb
+        .par_chunks_mut(w * 3)
+        .enumerate()
+        .map(|(row, out)| {
+            let py = tile.y0 + row as u32;
+            let mut dropped = 0;
+            for (i, px) in (tile.x0..tile.x1).enumerate() {
+                let mut sum = DVec3::ZERO;
+                for k in 0..s.spp {
+                    let v = pixel_sample(scene, s, px, py, k);
+                    if v.is_finite() {
+                        sum += v.as_dvec3();
+                    } else {
+                        dropped += 1;
+                    }
+                }
+                let mean = sum / s.spp.max(1) as f64;
+                out[i * 3..i * 3 + 3].copy_from_slice(&mean.as_vec3().to_array());
+            }
+            dropped
+        })
+        .sum();
+    (rgb, dropped)
+}
+
+#[cfg(test)]
+mod tests;

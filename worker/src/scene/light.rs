@@ -1,0 +1,240 @@
+//! The scene's lights: emissive triangles (area lights) and
+//! `KHR_lights_punctual` point, spot and directional lights, chosen in
+//! proportion to their power from one table over exactly the lights that
+//! exist.
+
+use super::Scene;
+use crate::geometry::offset_origin;
+use crate::sampling::{Distribution1D, uniform_triangle};
+use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+
+/// A `KHR_lights_punctual` light in world space.
+#[derive(Clone, Copy, Debug)]
+pub enum Punctual {
+    /// Radiant intensity I = colour * intensity (W/sr).
+    Point { position: Vec3, intensity: Vec3 },
+    /// glTF's smooth falloff: t = saturate(cos * scale + offset), I * t^2.
+    Spot {
+        position: Vec3,
+        /// Unit direction the spot points to.
+        direction: Vec3,
+        intensity: Vec3,
+        scale: f32,
+        offset: f32,
+        cos_outer: f32,
+    },
+    /// Irradiance E = colour * intensity on a surface facing it.
+    Directional { direction: Vec3, irradiance: Vec3 },
+}
+
+/// One light sample seen from a shading point.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    /// Unit direction from the shading point towards the light.
+    pub wi: Vec3,
+    /// Distance to the light point (shadow rays stop short of it).
+    pub dist: f32,
+    /// Incident radiance times the delta-light factors (intensity / d^2, E),
+    /// not yet divided by `pdf`.
+    pub li: Vec3,
+    /// Probability density of the sample: solid angle for area lights
+    /// (including the light choice); the choice probability alone for
+    /// delta lights.
+    pub pdf: f32,
+    pub delta: bool,
+    /// Where the shadow ray must end (the light point offset off its triangle).
+    pub target: Vec3,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Lights {
+    /// Triangle index of each area light.
+    pub emitters: Vec<u32>,
+    /// Area of each area light.
+    pub emitter_area: Vec<f32>,
+    pub punctual: Vec<Punctual>,
+    /// Over `emitters` then `punctual`, by power; `None` without lights.
+    pub choice: Option<Distribution1D>,
+    /// For each scene triangle, its index in `emitters` (`u32::MAX` if it
+    /// emits nothing); empty when the scene has no area light.
+    pub emitter_of_tri: Vec<u32>,
+}
+
+fn luminance(c: Vec3) -> f32 {
+    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
+}
+
+impl Lights {
+    pub fn is_empty(&self) -> bool {
+        self.choice.is_none()
+    }
+
+    /// Builds the choice table. `scene_radius` sizes the disk a directional
+    /// light shines on, for its power.
+    pub fn build(
+        emitters: Vec<u32>,
+        emitter_area: Vec<f32>,
+        emitter_power: Vec<f32>,
+        punctual: Vec<Punctual>,
+        triangle_count: usize,
+        scene_radius: f32,
+    ) -> Lights {
+        let mut weights: Vec<f64> = emitter_power.iter().map(|&p| p as f64).collect();
+        for l in &punctual {
+            weights.push(match *l {
+                Punctual::Point { intensity, .. } => 4.0 * PI * luminance(intensity),
+                Punctual::Spot {
+                    intensity,
+                    cos_outer,
+                    ..
+                } => 2.0 * PI * (1.0 - cos_outer) * luminance(intensity),
+                Punctual::Directional { irradiance, .. } => {
+                    PI * scene_radius * scene_radius * luminance(irradiance)
+                }
+            } as f64);
+        }
+        let mut emitter_of_tri = Vec::new();
+        if !emitters.is_empty() {
+            emitter_of_tri = vec![u32::MAX; triangle_count];
+            for (i, &t) in emitters.iter().enumerate() {
+                emitter_of_tri[t as usize] = i as u32;
+            }
+        }
+        Lights {
+            choice: Distribution1D::new(&weights),
+            emitters,
+            emitter_area,
+            punctual,
+            emitter_of_tri,
+        }
+    }
+
+    /// Samples a light for the shading point `p` (offset origin `o`) with
+    /// one number for the choice and two for the point on it.
+    pub fn sample(&self, scene: &Scene, p: Vec3, uc: f32, u: Vec2) -> Option<LightSample> {
+        let choice = self.choice.as_ref()?;
+        let (i, p_choice) = choice.sample(uc);
+        if p_choice <= 0.0 {
+            return None;
+        }
+        if i < self.emitters.len() {
+            let tri = self.emitters[i];
+            let t = &scene.tris[tri as usize];
+            let b = uniform_triangle(u);
+            let q = t[0] * (1.0 - b.x - b.y) + t[1] * b.x + t[2] * b.y;
+            let ng = scene.normals[tri as usize];
+            let to = q - p;
+            let d2 = to.length_squared();
+            if !(d2 > 0.0) {
+                return None;
+            }
+            let dist = d2.sqrt();
+            let wi = to / dist;
+            let cos_l = -wi.dot(ng);
+            let front = cos_l > 0.0;
+            let m = scene.material_of(tri);
+            let uv = if scene.tri_uv.is_empty() {
+                Vec2::ZERO
+            } else {
+                let w = &scene.tri_uv[tri as usize];
+                w[0] * (1.0 - b.x - b.y) + w[1] * b.x + w[2] * b.y
+            };
+            let le = m.emitted(&scene.textures, uv, front);
+            if cos_l == 0.0 || le == Vec3::ZERO {
+                return None;
+            }
+            let pdf = p_choice * d2 / (self.emitter_area[i] * cos_l.abs());
+            let target = offset_origin(q, ng, -wi, crate::geometry::offset_scale(q, t));
+            return Some(LightSample {
+                wi,
+                dist,
+                li: le,
+                pdf,
+                delta: false,
+                target,
+            });
+        }
+        match self.punctual[i - self.emitters.len()] {
+            Punctual::Point {
+                position,
+                intensity,
+            } => {
+                let to = position - p;
+                let d2 = to.length_squared();
+                let dist = d2.sqrt();
+                (d2 > 0.0).then(|| LightSample {
+                    wi: to / dist,
+                    dist,
+                    li: intensity / d2,
+                    pdf: p_choice,
+                    delta: true,
+                    target: position,
+                })
+            }
+            Punctual::Spot {
+                position,
+                direction,
+                intensity,
+                scale,
+                offset,
+                ..
+            } => {
+                let to = position - p;
+                let d2 = to.length_squared();
+                let dist = d2.sqrt();
+                if !(d2 > 0.0) {
+                    return None;
+                }
+                let wi = to / dist;
+                let t = ((-wi).dot(direction) * scale + offset).clamp(0.0, 1.0);
+                (t > 0.0).then(|| LightSample {
+                    wi,
+                    dist,
+                    li: intensity * (t * t) / d2,
+                    pdf: p_choice,
+                    delta: true,
+                    target: position,
+                })
+            }
+            Punctual::Directional {
+                direction,
+                irradiance,
+            } => {
+                let wi = -direction;
+                let dist = 4.0 * scene.radius() + (p - scene.centre()).length();
+                Some(LightSample {
+                    wi,
+                    dist,
+                    li: irradiance,
+                    pdf: p_choice,
+                    delta: true,
+                    target: p + wi * dist,
+                })
+            }
+        }
+    }
+
+    /// Solid-angle density with which [`Lights::sample`] would have chosen
+    /// the point `q` of emissive triangle `tri` from `p` (for MIS).
+    pub fn pdf_area(&self, scene: &Scene, tri: u32, p: Vec3, q: Vec3) -> f32 {
+        let Some(choice) = &self.choice else {
+            return 0.0;
+        };
+        let Some(&e) = self.emitter_of_tri.get(tri as usize) else {
+            return 0.0;
+        };
+        if e == u32::MAX {
+            return 0.0;
+        }
+        let to = q - p;
+        let d2 = to.length_squared();
+        let cos_l = (to.normalize_or_zero())
+            .dot(scene.normals[tri as usize])
+            .abs();
+        if cos_l == 0.0 {
+            return 0.0;
+        }
+        choice.pmf(e as usize) * d2 / (self.emitter_area[e as usize] * cos_l)
+    }
+}

@@ -1,0 +1,188 @@
+//! Section 3 of the conventions: triangle primitives in world space.
+
+use super::{Builder, SceneError};
+use glam::{Mat4, Vec2, Vec3};
+use gltf::mesh::Mode;
+
+impl Builder<'_> {
+    pub(super) fn primitive(
+        &mut self,
+        mesh: &gltf::Mesh,
+        prim: &gltf::Primitive,
+        world: Mat4,
+    ) -> Result<(), SceneError> {
+        let file = self.file.clone();
+        let err = |message: String| SceneError::Primitive {
+            file: file.clone(),
+            mesh: mesh.index(),
+            name: mesh.name().unwrap_or("unnamed").to_string(),
+            primitive: prim.index(),
+            message,
+        };
+        let mode = prim.mode();
+        if matches!(
+            mode,
+            Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip
+        ) {
+            self.warn(format!(
+                "mesh {} primitive {}: {:?} primitives are skipped",
+                mesh.index(),
+                prim.index(),
+                mode
+            ));
+            return Ok(());
+        }
+        let pos_acc = prim
+            .get(&gltf::Semantic::Positions)
+            .ok_or_else(|| err("has no POSITION attribute".into()))?;
+        if pos_acc.dimensions() != gltf::accessor::Dimensions::Vec3
+            || pos_acc.data_type() != gltf::accessor::DataType::F32
+        {
+            return Err(err("POSITION is not a float VEC3 accessor".into()));
+        }
+        let material = self.material(prim.material())?;
+        let buffers = &self.buffers;
+        let reader = prim.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
+        let positions: Vec<Vec3> = if pos_acc.count() == 0 {
+            Vec::new()
+        } else {
+            reader
+                .read_positions()
+                .ok_or_else(|| {
+                    err(format!(
+                        "POSITION accessor {} reaches past the end of its buffer",
+                        pos_acc.index()
+                    ))
+                })?
+                .map(Vec3::from)
+                .collect()
+        };
+        if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+            return Err(err(format!("POSITION of vertex {i} is not finite")));
+        }
+        let n = positions.len();
+        let indices: Vec<u32> = match prim.indices() {
+            None => (0..n as u32).collect(),
+            Some(acc) if acc.count() == 0 => Vec::new(),
+            Some(acc) => reader
+                .read_indices()
+                .ok_or_else(|| {
+                    err(format!(
+                        "index accessor {} reaches past the end of its buffer",
+                        acc.index()
+                    ))
+                })?
+                .into_u32()
+                .collect(),
+        };
+        if let Some((k, &i)) = indices.iter().enumerate().find(|(_, i)| **i as usize >= n) {
+            return Err(err(format!(
+                "index {k} is {i}, but there are only {n} vertices"
+            )));
+        }
+        let triangles = assemble(&indices, mode);
+        if triangles.is_empty() {
+            return Ok(());
+        }
+
+        let textured = self.materials[material as usize].is_textured();
+        let uvs: Option<Vec<Vec2>> = if textured {
+            match reader.read_tex_coords(0) {
+                Some(t) => Some(t.into_f32().map(Vec2::from).collect()),
+                None if prim.get(&gltf::Semantic::TexCoords(0)).is_some() => {
+                    return Err(err("TEXCOORD_0 reaches past the end of its buffer".into()));
+                }
+                None => {
+                    self.warn(format!(
+                        "mesh {} primitive {}: textured material but no TEXCOORD_0; textures read at (0, 0)",
+                        mesh.index(),
+                        prim.index()
+                    ));
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        if let Some(uv) = &uvs {
+            if uv.len() != n {
+                return Err(err(format!(
+                    "TEXCOORD_0 has {} entries for {n} vertices",
+                    uv.len()
+                )));
+            }
+        }
+        if prim.get(&gltf::Semantic::Normals).is_some() {
+            self.warn(
+                "NORMAL attributes are ignored: shading uses the flat geometric normal".into(),
+            );
+        }
+        if prim.get(&gltf::Semantic::Colors(0)).is_some() {
+            self.warn("vertex colours are ignored".into());
+        }
+
+        let world_pos: Vec<Vec3> = positions
+            .iter()
+            .map(|&p| world.transform_point3(p))
+            .collect();
+        if let Some(i) = world_pos.iter().position(|p| !p.is_finite()) {
+            return Err(err(format!("vertex {i} is not finite in world space")));
+        }
+        for [a, b, c] in triangles {
+            let t = [
+                world_pos[a as usize],
+                world_pos[b as usize],
+                world_pos[c as usize],
+            ];
+            let cross = (t[1] - t[0]).cross(t[2] - t[0]);
+            // Zero-area triangles can never be hit and would divide by zero
+            // as lights: dropped, and counted in a warning.
+            if !(cross.length_squared() > 0.0) || !cross.is_finite() {
+                self.degenerate += 1;
+                continue;
+            }
+            self.tris.push(t);
+            self.tri_material.push(material);
+            if textured {
+                let uv = |i: u32| uvs.as_ref().map_or(Vec2::ZERO, |u| u[i as usize]);
+                self.tri_uv.push([uv(a), uv(b), uv(c)]);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Vertex triples of a triangle list, strip or fan (glTF 2.0, 3.7.2.1).
+fn assemble(idx: &[u32], mode: Mode) -> Vec<[u32; 3]> {
+    match mode {
+        Mode::Triangles => idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        Mode::TriangleStrip => (0..idx.len().saturating_sub(2))
+            .map(|i| {
+                let (a, b) = (i + 1 + i % 2, i + 2 - i % 2);
+                [idx[i], idx[a], idx[b]]
+            })
+            .collect(),
+        Mode::TriangleFan => (1..idx.len().saturating_sub(1))
+            .map(|i| [idx[i], idx[i + 1], idx[0]])
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_and_fans_keep_the_winding() {
+        assert_eq!(
+            assemble(&[0, 1, 2, 3], Mode::TriangleStrip),
+            vec![[0, 1, 2], [1, 3, 2]]
+        );
+        assert_eq!(
+            assemble(&[0, 1, 2, 3], Mode::TriangleFan),
+            vec![[1, 2, 0], [2, 3, 0]]
+        );
+        assert_eq!(assemble(&[0, 1, 2, 3, 4, 5, 6], Mode::Triangles).len(), 2);
+    }
+}

@@ -1,0 +1,372 @@
+//! glTF 2.0 to [`Scene`], following the scene conventions section by
+//! section. Every failure names the file and the offending element; nothing
+//! here panics on bad input.
+
+mod materials;
+mod mesh;
+
+use super::light::{Lights, Punctual};
+use super::material::Material;
+use super::texture::Texture;
+use super::{Camera, Scene};
+use crate::geometry::Accel;
+use base64::Engine;
+use glam::{Mat3, Mat4, Vec2, Vec3};
+use sppm_proto::pb::SceneBundle;
+use std::collections::HashMap;
+
+/// Why a scene cannot be rendered; the message names the file and element.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: not a valid glTF 2.0 file: {message}")]
+    Gltf { file: String, message: String },
+    #[error("{file}: buffer {index}: {message}")]
+    Buffer {
+        file: String,
+        index: usize,
+        message: String,
+    },
+    #[error("{file}: mesh {mesh} ({name}) primitive {primitive}: {message}")]
+    Primitive {
+        file: String,
+        mesh: usize,
+        name: String,
+        primitive: usize,
+        message: String,
+    },
+    #[error("{file}: image {index}: {message}")]
+    Image {
+        file: String,
+        index: usize,
+        message: String,
+    },
+    #[error("{file}: node {node}: {message}")]
+    Node {
+        file: String,
+        node: usize,
+        message: String,
+    },
+    #[error("{file}: {message}")]
+    Scene { file: String, message: String },
+    #[error(transparent)]
+    Bundle(#[from] sppm_proto::bundle::BundleError),
+}
+
+/// Loads a scene from its bundle (the glTF and every file it names).
+pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
+    let file = bundle.main_name.clone();
+    let gltf = gltf::Gltf::from_slice(&bundle.main).map_err(|e| SceneError::Gltf {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    let mut b = Builder {
+        file,
+        bundle,
+        buffers: Vec::new(),
+        warnings: Vec::new(),
+        tris: Vec::new(),
+        tri_material: Vec::new(),
+        tri_uv: Vec::new(),
+        materials: Vec::new(),
+        material_of_gltf: HashMap::new(),
+        textures: Vec::new(),
+        texture_of_gltf: HashMap::new(),
+        punctual: Vec::new(),
+        camera: None,
+        degenerate: 0,
+    };
+    b.load_buffers(&gltf)?;
+    b.warn_unsupported(&gltf.document);
+    let scene = gltf
+        .document
+        .default_scene()
+        .or_else(|| gltf.document.scenes().next())
+        .ok_or_else(|| b.scene_error("it has no scene"))?;
+    for node in scene.nodes() {
+        b.visit(&node, Mat4::IDENTITY)?;
+    }
+    b.finish()
+}
+
+struct Builder<'a> {
+    file: String,
+    bundle: &'a SceneBundle,
+    buffers: Vec<Vec<u8>>,
+    warnings: Vec<String>,
+    tris: Vec<[Vec3; 3]>,
+    tri_material: Vec<u32>,
+    tri_uv: Vec<[Vec2; 3]>,
+    materials: Vec<Material>,
+    material_of_gltf: HashMap<Option<usize>, u32>,
+    textures: Vec<Texture>,
+    texture_of_gltf: HashMap<usize, u32>,
+    punctual: Vec<Punctual>,
+    camera: Option<Camera>,
+    degenerate: usize,
+}
+
+impl Builder<'_> {
+    fn scene_error(&self, message: &str) -> SceneError {
+        SceneError::Scene {
+            file: self.file.clone(),
+            message: message.to_string(),
+        }
+    }
+
+    fn warn(&mut self, w: String) {
+        if !self.warnings.contains(&w) {
+            self.warnings.push(w);
+        }
+    }
+
+    /// Section 1: buffers from the GLB chunk, `data:` URIs or the bundle's files.
+    fn load_buffers(&mut self, gltf: &gltf::Gltf) -> Result<(), SceneError> {
+        for buffer in gltf.buffers() {
+            let index = buffer.index();
+            let err = |message: String| SceneError::Buffer {
+                file: self.file.clone(),
+                index,
+                message,
+            };
+            let data = match buffer.source() {
+                gltf::buffer::Source::Bin => gltf.blob.clone().ok_or_else(|| {
+                    err("refers to the GLB binary chunk, but there is none".into())
+                })?,
+                gltf::buffer::Source::Uri(uri) => self.uri_bytes(uri).map_err(err)?,
+            };
+            if data.len() < buffer.length() {
+                return Err(err(format!(
+                    "has {} bytes, but its byteLength is {}",
+                    data.len(),
+                    buffer.length()
+                )));
+            }
+            self.buffers.push(data);
+        }
+        Ok(())
+    }
+
+    fn uri_bytes(&self, uri: &str) -> Result<Vec<u8>, String> {
+        if let Some(rest) = uri.strip_prefix("data:") {
+            let (_, payload) = rest
+                .split_once(";base64,")
+                .ok_or_else(|| format!("data URI is not base64: {:.40}", uri))?;
+            return base64::engine::general_purpose::STANDARD
+                .decode(payload)
+                .map_err(|e| format!("data URI: bad base64: {e}"));
+        }
+        self.bundle
+            .file(uri)
+            .map(<[u8]>::to_vec)
+            .ok_or_else(|| format!("file {uri:?} is missing"))
+    }
+
+    fn warn_unsupported(&mut self, doc: &gltf::Document) {
+        const KNOWN: [&str; 7] = [
+            "KHR_materials_transmission",
+            "KHR_materials_ior",
+            "KHR_materials_emissive_strength",
+            "KHR_materials_specular",
+            "KHR_materials_volume",
+            "KHR_lights_punctual",
+            "KHR_texture_transform",
+        ];
+        for ext in doc.extensions_used() {
+            if !KNOWN.contains(&ext) {
+                self.warn(format!("extension {ext} is not supported and is ignored"));
+            }
+        }
+        if doc.skins().next().is_some() {
+            self.warn("skins are ignored".into());
+        }
+        if doc.animations().next().is_some() {
+            self.warn("animations are ignored (rendered at time 0)".into());
+        }
+    }
+
+    /// Section 2: depth-first pre-order, world = parent * local.
+    fn visit(&mut self, node: &gltf::Node, parent: Mat4) -> Result<(), SceneError> {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        if !world.is_finite() {
+            return Err(SceneError::Node {
+                file: self.file.clone(),
+                node: node.index(),
+                message: "its transform is not finite".into(),
+            });
+        }
+        if let Some(cam) = node.camera() {
+            self.camera_from(node, &cam, world)?;
+        }
+        if let Some(light) = node.light() {
+            self.light_from(&light, world);
+        }
+        if let Some(mesh) = node.mesh() {
+            if node.skin().is_some() || mesh.weights().is_some() {
+                self.warn(format!(
+                    "mesh {}: skins and morph targets are ignored",
+                    mesh.index()
+                ));
+            }
+            for prim in mesh.primitives() {
+                self.primitive(&mesh, &prim, world)?;
+            }
+        }
+        for child in node.children() {
+            self.visit(&child, world)?;
+        }
+        Ok(())
+    }
+
+    /// Section 4: the first perspective camera in traversal order.
+    fn camera_from(
+        &mut self,
+        node: &gltf::Node,
+        cam: &gltf::Camera,
+        world: Mat4,
+    ) -> Result<(), SceneError> {
+        if self.camera.is_some() {
+            return Ok(());
+        }
+        let gltf::camera::Projection::Perspective(p) = cam.projection() else {
+            self.warn(format!(
+                "camera {} is orthographic and is ignored",
+                cam.index()
+            ));
+            return Ok(());
+        };
+        let yfov = p.yfov();
+        if !(yfov > 0.0 && yfov < std::f32::consts::PI) {
+            return Err(SceneError::Node {
+                file: self.file.clone(),
+                node: node.index(),
+                message: format!("camera yfov {yfov} is not in (0, pi)"),
+            });
+        }
+        // The transform is rigid by convention; strip any scale so the
+        // basis stays orthonormal.
+        let m = Mat3::from_mat4(world);
+        let rotation = Mat3::from_cols(
+            m.x_axis.normalize_or_zero(),
+            m.y_axis.normalize_or_zero(),
+            m.z_axis.normalize_or_zero(),
+        );
+        if rotation.determinant().abs() < 0.5 {
+            return Err(SceneError::Node {
+                file: self.file.clone(),
+                node: node.index(),
+                message: "the camera's transform is degenerate".into(),
+            });
+        }
+        self.camera = Some(Camera {
+            position: world.w_axis.truncate(),
+            rotation,
+            yfov,
+            aspect_ratio: p.aspect_ratio().filter(|a| *a > 0.0 && a.is_finite()),
+        });
+        Ok(())
+    }
+
+    fn light_from(&mut self, light: &gltf::khr_lights_punctual::Light, world: Mat4) {
+        use gltf::khr_lights_punctual::Kind;
+        let power = Vec3::from(light.color()) * light.intensity();
+        if !power.is_finite() || power.min_element() < 0.0 {
+            self.warn(format!(
+                "light {} has a non-finite or negative colour and is ignored",
+                light.index()
+            ));
+            return;
+        }
+        let position = world.w_axis.truncate();
+        let direction = (-world.z_axis.truncate()).normalize_or_zero();
+        self.punctual.push(match light.kind() {
+            Kind::Point => Punctual::Point {
+                position,
+                intensity: power,
+            },
+            Kind::Spot {
+                inner_cone_angle,
+                outer_cone_angle,
+            } => {
+                let (ci, co) = (inner_cone_angle.cos(), outer_cone_angle.cos());
+                let scale = 1.0 / (ci - co).max(1e-3);
+                Punctual::Spot {
+                    position,
+                    direction,
+                    intensity: power,
+                    scale,
+                    offset: -co * scale,
+                    cos_outer: co,
+                }
+            }
+            Kind::Directional => Punctual::Directional {
+                direction,
+                irradiance: power,
+            },
+        });
+    }
+}
+
+impl Builder<'_> {
+    /// Normals, lights, the BVH; the camera check.
+    fn finish(mut self) -> Result<Scene, SceneError> {
+        let camera = self.camera.ok_or_else(|| {
+            self.scene_error("it has no perspective camera (section 4 needs one)")
+        })?;
+        if self.degenerate > 0 {
+            self.warn(format!(
+                "{} zero-area triangles were dropped",
+                self.degenerate
+            ));
+        }
+        if self.tris.is_empty() {
+            self.warn("the scene has no triangles".into());
+        }
+        let normals: Vec<Vec3> = self
+            .tris
+            .iter()
+            .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).normalize())
+            .collect();
+        let mut bounds = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for t in &self.tris {
+            for p in t {
+                bounds = (bounds.0.min(*p), bounds.1.max(*p));
+            }
+        }
+        if self.tris.is_empty() {
+            bounds = (camera.position, camera.position);
+        }
+        let (mut emitters, mut area, mut power) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, t) in self.tris.iter().enumerate() {
+            let m = &self.materials[self.tri_material[i] as usize];
+            if m.is_emissive() {
+                let a = 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length();
+                let sides = if m.double_sided { 2.0 } else { 1.0 };
+                let lum = m.emission.dot(Vec3::new(0.2126, 0.7152, 0.0722));
+                emitters.push(i as u32);
+                area.push(a);
+                power.push(lum * a * std::f32::consts::PI * sides);
+            }
+        }
+        let radius = 0.5 * (bounds.1 - bounds.0).length();
+        let punctual = std::mem::take(&mut self.punctual);
+        let lights = Lights::build(emitters, area, power, punctual, self.tris.len(), radius);
+        if lights.is_empty() {
+            self.warn("the scene has no light: the image will be black".into());
+        }
+        let accel = Accel::build(&self.tris);
+        Ok(Scene {
+            name: self.file,
+            normals,
+            accel,
+            tris: self.tris,
+            tri_material: self.tri_material,
+            tri_uv: self.tri_uv,
+            materials: self.materials,
+            textures: self.textures,
+            lights,
+            camera,
+            bounds,
+            warnings: self.warnings,
+        })
+    }
+}

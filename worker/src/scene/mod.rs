@@ -1,0 +1,102 @@
+//! A scene ready for tracing, built from glTF 2.0 exactly as the scene
+//! conventions say: world-space triangles, their materials, the lights, the
+//! camera. Loading lives in [`load`]; materials in [`material`]; light
+//! sampling in [`light`].
+
+mod camera;
+pub mod light;
+mod load;
+pub mod material;
+pub mod texture;
+
+pub use camera::Camera;
+pub use light::{LightSample, Lights};
+pub use load::SceneError;
+pub use material::{Material, MaterialKind};
+
+use crate::geometry::{Accel, Hit};
+use glam::{Vec2, Vec3};
+use texture::Texture;
+
+/// Everything the integrators need, immutable once loaded.
+pub struct Scene {
+    /// The file name, for messages.
+    pub name: String,
+    /// World-space vertices of every triangle, in traversal order.
+    pub tris: Vec<[Vec3; 3]>,
+    /// Unit geometric normal of every triangle ((p1 - p0) x (p2 - p0)).
+    pub normals: Vec<Vec3>,
+    pub tri_material: Vec<u32>,
+    /// TEXCOORD_0 of each triangle's vertices; empty unless some material is textured.
+    pub tri_uv: Vec<[Vec2; 3]>,
+    pub materials: Vec<Material>,
+    pub textures: Vec<Texture>,
+    pub lights: Lights,
+    pub camera: Camera,
+    pub accel: Accel,
+    /// Axis-aligned bounds of all triangles.
+    pub bounds: (Vec3, Vec3),
+    /// What was ignored or odd, one sentence each.
+    pub warnings: Vec<String>,
+}
+
+/// The surface at a ray's hit, in world space.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfacePoint {
+    pub p: Vec3,
+    /// Geometric normal of the front side.
+    pub ng: Vec3,
+    pub uv: Vec2,
+    pub tri: u32,
+    /// How far to offset new rays from `p` (see `geometry::offset_scale`).
+    pub offset: f32,
+}
+
+impl Scene {
+    /// Loads a scene from its bundle (the glTF and every file it names).
+    pub fn from_bundle(bundle: &sppm_proto::pb::SceneBundle) -> Result<Scene, SceneError> {
+        load::load(bundle)
+    }
+
+    /// Reads a glTF file and the files it refers to, then loads it.
+    pub fn open(path: &std::path::Path) -> Result<Scene, SceneError> {
+        Scene::from_bundle(&sppm_proto::pb::SceneBundle::from_path(path)?)
+    }
+
+    /// The surface point of a hit; position from the barycentrics, so its
+    /// error is that of the triangle's vertices, not of `o + t d`.
+    #[inline]
+    pub fn surface(&self, hit: &Hit) -> SurfacePoint {
+        let i = hit.tri as usize;
+        let t = &self.tris[i];
+        let b0 = 1.0 - hit.b1 - hit.b2;
+        let p = t[0] * b0 + t[1] * hit.b1 + t[2] * hit.b2;
+        let uv = if self.tri_uv.is_empty() {
+            Vec2::ZERO
+        } else {
+            let w = &self.tri_uv[i];
+            w[0] * b0 + w[1] * hit.b1 + w[2] * hit.b2
+        };
+        SurfacePoint {
+            p,
+            ng: self.normals[i],
+            uv,
+            tri: hit.tri,
+            offset: crate::geometry::offset_scale(p, t),
+        }
+    }
+
+    #[inline]
+    pub fn material_of(&self, tri: u32) -> &Material {
+        &self.materials[self.tri_material[tri as usize] as usize]
+    }
+
+    /// Radius of the bounding sphere of the scene.
+    pub fn radius(&self) -> f32 {
+        0.5 * (self.bounds.1 - self.bounds.0).length()
+    }
+
+    pub fn centre(&self) -> Vec3 {
+        0.5 * (self.bounds.0 + self.bounds.1)
+    }
+}
