@@ -1,1 +1,223 @@
+//! Bad input gets a clear one-line error naming the file and what is
+//! wrong, a non-zero exit and no panic; a scene with no light renders black
+//! with a warning.
 
+use serde_json::{Value, json};
+use sppm_tests::gltf::{Mesh, document, lambert, write};
+use sppm_tests::image::Rgb;
+use sppm_tests::procs;
+use std::path::Path;
+
+fn triangle_scene() -> Value {
+    document(
+        &[Mesh {
+            triangles: vec![[[-1.0, -1.0, -3.0], [1.0, -1.0, -3.0], [0.0, 1.0, -3.0]]],
+            material: lambert([0.5; 3], [1.0; 3]),
+        }],
+        Some(([0.0, 0.0, 0.0], 0.8)),
+    )
+}
+
+/// Runs `sppm render` on `scene` and returns (exit success, stderr).
+fn run(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
+    let o = procs::sppm()
+        .arg("render")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--quiet",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--spp",
+            "2",
+            "--workers",
+            "1",
+        ])
+        .args(extra)
+        .output()
+        .unwrap();
+    (o.status.success(), procs::stderr(&o))
+}
+
+fn assert_clear_error(scene: &Path, needle: &str) {
+    let out = scene.with_extension("exr");
+    let (ok, err) = run(scene, &out, &[]);
+    assert!(
+        !ok,
+        "{} rendered, but should have been refused",
+        scene.display()
+    );
+    assert!(
+        !err.contains("panicked"),
+        "panic on {}: {err}",
+        scene.display()
+    );
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "expected one line, got: {err}");
+    let line = lines[0];
+    assert!(line.starts_with("error: "), "{line}");
+    let name = scene.display().to_string();
+    assert!(
+        line.contains(&name),
+        "the message does not name {name}: {line}"
+    );
+    assert!(
+        line.contains(needle),
+        "the message does not say {needle:?}: {line}"
+    );
+    assert!(!out.exists(), "an image was written for a refused scene");
+}
+
+#[test]
+fn missing_file() {
+    let dir = procs::scratch("bad-missing");
+    assert_clear_error(&dir.join("nope.gltf"), "cannot read");
+}
+
+#[test]
+fn invalid_json() {
+    let dir = procs::scratch("bad-json");
+    let p = dir.join("broken.gltf");
+    std::fs::write(&p, b"{\"asset\": {\"version\": \"2.0\"}, \"nodes\": [").unwrap();
+    assert_clear_error(&p, "not a valid glTF");
+}
+
+#[test]
+fn buffer_shorter_than_declared() {
+    let dir = procs::scratch("bad-short");
+    let mut doc = triangle_scene();
+    doc["buffers"][0]["byteLength"] = json!(4096);
+    doc["bufferViews"][0]["byteLength"] = json!(4096);
+    assert_clear_error(&write(&dir, "short.gltf", &doc), "byteLength is 4096");
+}
+
+#[test]
+fn accessor_past_the_end_of_its_buffer() {
+    let dir = procs::scratch("bad-accessor");
+    let mut doc = triangle_scene();
+    doc["accessors"][0]["count"] = json!(300);
+    assert_clear_error(&write(&dir, "accessor.gltf", &doc), "reaches past the end");
+}
+
+#[test]
+fn missing_external_buffer() {
+    let dir = procs::scratch("bad-external");
+    let mut doc = triangle_scene();
+    doc["buffers"][0]["uri"] = json!("gone.bin");
+    assert_clear_error(&write(&dir, "external.gltf", &doc), "gone.bin");
+}
+
+#[test]
+fn index_out_of_range() {
+    let dir = procs::scratch("bad-index");
+    let mut doc = triangle_scene();
+    // Vertex data (36 bytes) then three u16 indices 0, 1, 99 (+2 padding).
+    let mut bin: Vec<u8> = Vec::new();
+    for v in [[-1f32, -1.0, -3.0], [1.0, -1.0, -3.0], [0.0, 1.0, -3.0]] {
+        for c in v {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 99, 0] {
+        bin.extend_from_slice(&i.to_le_bytes());
+    }
+    std::fs::write(dir.join("index.bin"), &bin).unwrap();
+    doc["buffers"] = json!([{"byteLength": bin.len(), "uri": "index.bin"}]);
+    doc["bufferViews"] = json!([
+        {"buffer": 0, "byteOffset": 0, "byteLength": 36},
+        {"buffer": 0, "byteOffset": 36, "byteLength": 6}
+    ]);
+    doc["accessors"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}));
+    doc["meshes"][0]["primitives"][0]["indices"] = json!(1);
+    assert_clear_error(
+        &write(&dir, "index.gltf", &doc),
+        "index 2 is 99, but there are only 3 vertices",
+    );
+}
+
+#[test]
+fn nan_vertex() {
+    let dir = procs::scratch("bad-nan");
+    let mut doc = document(
+        &[Mesh {
+            triangles: vec![[[-1.0, -1.0, -3.0], [f32::NAN, -1.0, -3.0], [0.0, 1.0, -3.0]]],
+            material: lambert([0.5; 3], [1.0; 3]),
+        }],
+        Some(([0.0, 0.0, 0.0], 0.8)),
+    );
+    // min/max cannot hold a NaN in JSON (they came out null): finite stand-ins.
+    doc["accessors"][0]["min"] = json!([-1.0, -1.0, -3.0]);
+    doc["accessors"][0]["max"] = json!([1.0, 1.0, -3.0]);
+    assert_clear_error(
+        &write(&dir, "nan.gltf", &doc),
+        "POSITION of vertex 1 is not finite",
+    );
+}
+
+#[test]
+fn no_camera() {
+    let dir = procs::scratch("bad-camera");
+    let doc = document(
+        &[Mesh {
+            triangles: vec![[[-1.0, -1.0, -3.0], [1.0, -1.0, -3.0], [0.0, 1.0, -3.0]]],
+            material: lambert([0.5; 3], [1.0; 3]),
+        }],
+        None,
+    );
+    assert_clear_error(&write(&dir, "nocam.gltf", &doc), "no perspective camera");
+}
+
+#[test]
+fn no_light_renders_black_with_a_warning() {
+    let dir = procs::scratch("no-light");
+    let mut doc = triangle_scene();
+    doc["materials"][0]["emissiveFactor"] = json!([0.0, 0.0, 0.0]);
+    let scene = write(&dir, "dark.gltf", &doc);
+    let out = dir.join("dark.exr");
+    let (ok, err) = run(&scene, &out, &[]);
+    assert!(ok, "a scene without light must render: {err}");
+    assert!(
+        err.contains("warning") && err.contains("no light"),
+        "no warning: {err}"
+    );
+    let img = Rgb::read(&out);
+    assert!(
+        img.data.iter().all(|p| *p == [0.0; 3]),
+        "a scene without light must be black"
+    );
+}
+
+#[test]
+fn bad_command_line_values_are_refused() {
+    let dir = procs::scratch("bad-cli");
+    let scene = procs::repo().join("scenes/cornell-box/scene.gltf");
+    for (flag, value) in [
+        ("--spp", "0"),
+        ("--width", "0"),
+        ("--workers", "0"),
+        ("--width", "abc"),
+    ] {
+        let o = procs::sppm()
+            .arg("render")
+            .arg(&scene)
+            .arg("--out")
+            .arg(dir.join("x.exr"))
+            .args([flag, value])
+            .output()
+            .unwrap();
+        let err = procs::stderr(&o);
+        assert!(!o.status.success(), "{flag} {value} was accepted");
+        assert!(
+            err.contains(flag) && !err.contains("panicked"),
+            "{flag} {value}: {err}"
+        );
+    }
+    let (ok, err) = run(&scene, &dir.join("missing-folder/x.exr"), &[]);
+    assert!(!ok && err.contains("does not exist"), "{err}");
+}

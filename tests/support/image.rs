@@ -48,7 +48,7 @@ impl Rgb {
 
     /// Averages over `k` x `k` blocks (the size must divide evenly).
     pub fn block_average(&self, k: usize) -> Rgb {
-        assert!(self.width % k == 0 && self.height % k == 0);
+        assert!(self.width.is_multiple_of(k) && self.height.is_multiple_of(k));
         let (w, h) = (self.width / k, self.height / k);
         let mut data = vec![[0f32; 3]; w * h];
         for y in 0..self.height {

@@ -10,8 +10,12 @@
 //! The network (knows no light transport beyond calling the integrators):
 //! - [`service`]: the gRPC `Worker` service, its scene cache and wire conversions.
 
+// `!(x > 0.0)` is how this crate says "not positive, or NaN": it is meant.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod bsdf;
 pub mod geometry;
 pub mod integrators;
 pub mod sampling;
 pub mod scene;
+pub mod service;

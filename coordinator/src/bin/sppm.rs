@@ -1,1 +1,64 @@
-fn main() {}
+//! `sppm`: the coordinator's command line.
+
+use clap::Parser;
+use sppm_coordinator::cli::{Cli, Command};
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    let code = runtime.block_on(async {
+        match cli.command {
+            Command::Render(args) => {
+                let bar = if args.quiet {
+                    indicatif::ProgressBar::hidden()
+                } else {
+                    let bar = indicatif::ProgressBar::new(0);
+                    bar.set_style(
+                        indicatif::ProgressStyle::with_template(
+                            "{spinner} [{elapsed_precise}] {wide_bar} {percent}% {human_pos}/{human_len} samples, ETA {eta}",
+                        )
+                        .expect("progress template"),
+                    );
+                    bar
+                };
+                match sppm_coordinator::render::render(&args, &bar).await {
+                    Ok(s) => {
+                        for w in &s.warnings {
+                            eprintln!("warning: {}: {w}", args.scene.display());
+                        }
+                        let failures: u64 = s.workers.iter().map(|w| w.failures).sum();
+                        println!(
+                            "sppm: wrote {} ({}x{}, {} spp) in {:.2} s: {:.3} M samples/s on {} workers{}",
+                            args.out.display(),
+                            s.width,
+                            s.height,
+                            args.spp,
+                            s.seconds,
+                            s.samples as f64 / s.seconds / 1e6,
+                            s.workers.len(),
+                            if failures > 0 { format!(", {failures} worker failures") } else { String::new() }
+                        );
+                        0
+                    }
+                    Err(e) => {
+                        bar.finish_and_clear();
+                        eprintln!("error: {e}");
+                        1
+                    }
+                }
+            }
+        }
+    });
+    // Local workers are killed as the runtime drops; exit after that.
+    drop(runtime);
+    std::process::exit(code);
+}

@@ -1,1 +1,76 @@
-fn main() {}
+//! `sppm-worker`: serves the tracing core over gRPC.
+//!
+//! Prints the address it bound on the first line of standard output, so a
+//! coordinator (or a person) that asked for port 0 learns the port.
+
+use clap::Parser;
+use std::io::Write;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sppm-worker",
+    version,
+    about = "A render worker for the sppm coordinator"
+)]
+struct Args {
+    /// Address to listen on (port 0: any free port).
+    #[arg(long, default_value = "127.0.0.1:0")]
+    listen: std::net::SocketAddr,
+    /// Rendering threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Exit when standard input closes: how a coordinator that spawned this
+    /// worker makes sure it never outlives it, even after a kill -9.
+    #[arg(long, hide = true)]
+    exit_with_stdin: bool,
+}
+
+#[tokio::main]
+async fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    if let Some(n) = args.threads {
+        if n == 0 {
+            eprintln!("error: --threads must be at least 1");
+            std::process::exit(2);
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .ok();
+    }
+    let listener = match tokio::net::TcpListener::bind(args.listen).await {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: cannot listen on {}: {e}", args.listen);
+            std::process::exit(1);
+        }
+    };
+    let addr = listener.local_addr().expect("bound socket has an address");
+    println!("{addr}");
+    std::io::stdout().flush().ok();
+
+    if args.exit_with_stdin {
+        // The parent is gone (or let go of us): stop at once, in-flight
+        // work included; nobody is left to receive it.
+        tokio::spawn(async {
+            use tokio::io::AsyncReadExt;
+            let mut buf = [0u8; 64];
+            let mut stdin = tokio::io::stdin();
+            while matches!(stdin.read(&mut buf).await, Ok(n) if n > 0) {}
+            std::process::exit(0);
+        });
+    }
+    let shutdown = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    if let Err(e) = sppm_worker::service::run(listener, shutdown).await {
+        eprintln!("error: worker server failed: {e}");
+        std::process::exit(1);
+    }
+}

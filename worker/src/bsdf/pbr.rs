@@ -118,8 +118,7 @@ impl Pbr {
             let sin_h = (1.0 - cos2).max(0.0).sqrt();
             let phi = 2.0 * PI * u.y;
             let h = Vec3::new(sin_h * phi.cos(), sin_h * phi.sin(), cos_h);
-            let wi = 2.0 * wo.dot(h) * h - wo;
-            wi
+            2.0 * wo.dot(h) * h - wo
         } else {
             cosine_hemisphere(u)
         };

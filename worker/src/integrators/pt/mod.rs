@@ -65,10 +65,8 @@ pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_d
     let mut prev_pdf = 0.0f32;
     let mut prev_p = o;
     let mut depth = 0u32;
-    loop {
-        let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) else {
-            break; // no environment
-        };
+    // A ray that leaves the scene ends the path: there is no environment.
+    while let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) {
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let wo_world = -d;
@@ -102,22 +100,22 @@ pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_d
         // Next-event estimation.
         let u_light = rng.next_f32();
         let u_point = rng.next_2d();
-        if !bsdf.is_delta() {
-            if let Some(ls) = scene.lights.sample(scene, sp.p, u_light, u_point) {
-                let wi = frame.to_local(ls.wi);
-                let f = bsdf.eval(wo, wi) * wi.z.abs();
-                if f != Vec3::ZERO {
-                    let origin = offset_origin(sp.p, sp.ng, ls.wi, sp.offset);
-                    let to = ls.target - origin;
-                    let dist = to.length();
-                    if dist > 0.0 && scene.accel.unoccluded(origin, to / dist, dist) {
-                        let w = if ls.delta {
-                            1.0
-                        } else {
-                            power_heuristic(ls.pdf, bsdf.pdf(wo, wi))
-                        };
-                        l += beta * f * ls.li * (w / ls.pdf);
-                    }
+        if !bsdf.is_delta()
+            && let Some(ls) = scene.lights.sample(scene, sp.p, u_light, u_point)
+        {
+            let wi = frame.to_local(ls.wi);
+            let f = bsdf.eval(wo, wi) * wi.z.abs();
+            if f != Vec3::ZERO {
+                let origin = offset_origin(sp.p, sp.ng, ls.wi, sp.offset);
+                let to = ls.target - origin;
+                let dist = to.length();
+                if dist > 0.0 && scene.accel.unoccluded(origin, to / dist, dist) {
+                    let w = if ls.delta {
+                        1.0
+                    } else {
+                        power_heuristic(ls.pdf, bsdf.pdf(wo, wi))
+                    };
+                    l += beta * f * ls.li * (w / ls.pdf);
                 }
             }
         }

@@ -104,13 +104,13 @@ impl Builder<'_> {
         } else {
             None
         };
-        if let Some(uv) = &uvs {
-            if uv.len() != n {
-                return Err(err(format!(
-                    "TEXCOORD_0 has {} entries for {n} vertices",
-                    uv.len()
-                )));
-            }
+        if let Some(uv) = &uvs
+            && uv.len() != n
+        {
+            return Err(err(format!(
+                "TEXCOORD_0 has {} entries for {n} vertices",
+                uv.len()
+            )));
         }
         if prim.get(&gltf::Semantic::Normals).is_some() {
             self.warn(

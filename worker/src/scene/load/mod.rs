@@ -309,9 +309,9 @@ impl Builder<'_> {
 impl Builder<'_> {
     /// Normals, lights, the BVH; the camera check.
     fn finish(mut self) -> Result<Scene, SceneError> {
-        let camera = self.camera.ok_or_else(|| {
-            self.scene_error("it has no perspective camera (section 4 needs one)")
-        })?;
+        let camera = self
+            .camera
+            .ok_or_else(|| self.scene_error("it has no perspective camera"))?;
         if self.degenerate > 0 {
             self.warn(format!(
                 "{} zero-area triangles were dropped",

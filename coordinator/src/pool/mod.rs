@@ -1,0 +1,184 @@
+//! The workers of a render: local `sppm-worker` processes spawned on
+//! loopback ports they report, or running workers named on the command
+//! line; connected, greeted and given the scene.
+
+use sppm_proto::pb::{self, worker_client::WorkerClient};
+use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
+use std::path::PathBuf;
+use std::time::Duration;
+use tokio::io::AsyncBufReadExt;
+use tonic::transport::Channel;
+
+/// How long a spawned worker may take to print its address.
+const SPAWN_TIMEOUT: Duration = Duration::from_secs(20);
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
+
+#[derive(Debug, thiserror::Error)]
+pub enum PoolError {
+    #[error("cannot start local workers: {0}")]
+    Spawn(String),
+    #[error("worker {addr}: {message}")]
+    Worker { addr: String, message: String },
+    /// The scene itself was refused (the message names the file).
+    #[error("{0}")]
+    Scene(String),
+}
+
+/// One connected worker.
+#[derive(Clone, Debug)]
+pub struct WorkerConn {
+    pub addr: String,
+    pub client: WorkerClient<Channel>,
+    pub threads: u32,
+}
+
+/// Spawned workers; killed when dropped, and each also exits by itself
+/// when its standard input (held here) closes, so none outlives us.
+pub struct LocalWorkers {
+    children: Vec<tokio::process::Child>,
+}
+
+impl Drop for LocalWorkers {
+    fn drop(&mut self) {
+        for c in &mut self.children {
+            let _ = c.start_kill();
+        }
+    }
+}
+
+/// `sppm-worker` beside our own executable, or `$SPPM_WORKER`.
+fn worker_binary() -> Result<PathBuf, PoolError> {
+    if let Some(p) = std::env::var_os("SPPM_WORKER") {
+        return Ok(PathBuf::from(p));
+    }
+    let exe = std::env::current_exe().map_err(|e| PoolError::Spawn(e.to_string()))?;
+    let p = exe.with_file_name(format!("sppm-worker{}", std::env::consts::EXE_SUFFIX));
+    if p.exists() {
+        Ok(p)
+    } else {
+        Err(PoolError::Spawn(format!(
+            "{} not found (build it with `cargo build --release`, or set SPPM_WORKER)",
+            p.display()
+        )))
+    }
+}
+
+/// Starts `n` local workers with `threads` rendering threads each and
+/// returns them with the addresses they listen on.
+pub async fn spawn_local(n: u32, threads: u32) -> Result<(LocalWorkers, Vec<String>), PoolError> {
+    let bin = worker_binary()?;
+    let mut local = LocalWorkers {
+        children: Vec::new(),
+    };
+    let mut addrs = Vec::new();
+    for _ in 0..n {
+        let mut child = tokio::process::Command::new(&bin)
+            .args(["--listen", "127.0.0.1:0", "--exit-with-stdin", "--threads"])
+            .arg(threads.to_string())
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .kill_on_drop(true)
+            .spawn()
+            .map_err(|e| PoolError::Spawn(format!("{}: {e}", bin.display())))?;
+        let stdout = child.stdout.take().expect("piped stdout");
+        local.children.push(child);
+        let mut line = String::new();
+        let mut reader = tokio::io::BufReader::new(stdout);
+        match tokio::time::timeout(SPAWN_TIMEOUT, reader.read_line(&mut line)).await {
+            Ok(Ok(n)) if n > 0 => addrs.push(line.trim().to_string()),
+            Ok(Ok(_)) => {
+                return Err(PoolError::Spawn(
+                    "a worker exited before printing its address".into(),
+                ));
+            }
+            Ok(Err(e)) => return Err(PoolError::Spawn(e.to_string())),
+            Err(_) => {
+                return Err(PoolError::Spawn(
+                    "a worker did not print its address in time".into(),
+                ));
+            }
+        }
+    }
+    Ok((local, addrs))
+}
+
+/// Connects to a worker and checks that it speaks our protocol.
+pub async fn connect(addr: &str) -> Result<WorkerConn, PoolError> {
+    let err = |message: String| PoolError::Worker {
+        addr: addr.to_string(),
+        message,
+    };
+    let uri = if addr.contains("://") {
+        addr.to_string()
+    } else {
+        format!("http://{addr}")
+    };
+    let endpoint = Channel::from_shared(uri)
+        .map_err(|e| err(format!("not a valid address: {e}")))?
+        .connect_timeout(CONNECT_TIMEOUT)
+        .tcp_nodelay(true);
+    let channel = endpoint
+        .connect()
+        .await
+        .map_err(|e| err(format!("cannot connect: {e}")))?;
+    let mut client = WorkerClient::new(channel)
+        .max_decoding_message_size(MAX_MESSAGE_BYTES)
+        .max_encoding_message_size(MAX_MESSAGE_BYTES)
+        .accept_compressed(tonic::codec::CompressionEncoding::Zstd)
+        .send_compressed(tonic::codec::CompressionEncoding::Zstd);
+    let hello = client
+        .hello(pb::HelloRequest {})
+        .await
+        .map_err(|s| err(format!("hello failed: {}", s.message())))?
+        .into_inner();
+    if hello.protocol_version != PROTOCOL_VERSION {
+        return Err(err(format!(
+            "speaks protocol {}, this coordinator {}",
+            hello.protocol_version, PROTOCOL_VERSION
+        )));
+    }
+    Ok(WorkerConn {
+        addr: addr.to_string(),
+        client,
+        threads: hello.threads,
+    })
+}
+
+/// Makes the scene current on a worker, sending its bytes only if the
+/// worker does not have it cached.
+pub async fn load_scene(
+    w: &mut WorkerConn,
+    bundle: &pb::SceneBundle,
+    hash: &[u8; 32],
+) -> Result<pb::SceneInfo, PoolError> {
+    let by_hash = pb::LoadSceneRequest {
+        scene_hash: hash.to_vec().into(),
+        bundle: None,
+    };
+    let reply = match w.client.load_scene(by_hash).await {
+        Ok(r) => r,
+        Err(s) if s.code() == tonic::Code::NotFound => {
+            let full = pb::LoadSceneRequest {
+                scene_hash: hash.to_vec().into(),
+                bundle: Some(bundle.clone()),
+            };
+            w.client
+                .load_scene(full)
+                .await
+                .map_err(|s| match s.code() {
+                    tonic::Code::InvalidArgument => PoolError::Scene(s.message().to_string()),
+                    _ => PoolError::Worker {
+                        addr: w.addr.clone(),
+                        message: format!("loading the scene failed: {}", s.message()),
+                    },
+                })?
+        }
+        Err(s) => {
+            return Err(PoolError::Worker {
+                addr: w.addr.clone(),
+                message: format!("loading the scene failed: {}", s.message()),
+            });
+        }
+    };
+    Ok(reply.into_inner())
+}

@@ -1,0 +1,143 @@
+//! `sppm render`: from the command line to the image on disk.
+
+use crate::cli::{Integrator, RenderArgs};
+use crate::output::{self, Image};
+use crate::pool::{self, PoolError, WorkerConn};
+use crate::tiles::{self, TileError, WorkerStats};
+use sppm_proto::bundle::BundleError;
+use sppm_proto::pb;
+use std::time::Instant;
+
+/// Why a render failed: each a one-line message naming the culprit.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Bundle(#[from] BundleError),
+    #[error(transparent)]
+    Pool(#[from] PoolError),
+    #[error(transparent)]
+    Tiles(#[from] TileError),
+    #[error(transparent)]
+    Write(#[from] output::WriteError),
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// What a finished render reports.
+#[derive(Debug)]
+pub struct Summary {
+    pub width: u32,
+    pub height: u32,
+    pub seconds: f64,
+    pub samples: u64,
+    pub workers: Vec<WorkerStats>,
+    pub warnings: Vec<String>,
+}
+
+/// Image size from the command line and the camera's aspect ratio.
+pub fn resolution(width: Option<u32>, height: Option<u32>, aspect: f32) -> (u32, u32) {
+    let aspect = if aspect.is_finite() && aspect > 0.0 {
+        aspect as f64
+    } else {
+        1.0
+    };
+    let clamp = |v: f64| (v.round() as u32).clamp(1, 65536);
+    match (width, height) {
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (w, clamp(w as f64 / aspect)),
+        (None, Some(h)) => (clamp(h as f64 * aspect), h),
+        (None, None) => (512, clamp(512.0 / aspect)),
+    }
+}
+
+/// Renders as `args` says and writes the EXR and PNG.
+pub async fn render(
+    args: &RenderArgs,
+    progress: &indicatif::ProgressBar,
+) -> Result<Summary, RenderError> {
+    let start = Instant::now();
+    let bundle = pb::SceneBundle::from_path(&args.scene)?;
+    let hash = bundle.content_hash();
+    if let Some(parent) = args
+        .out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty() && !p.is_dir())
+    {
+        return Err(RenderError::Usage(format!(
+            "{}: the output folder {} does not exist",
+            args.out.display(),
+            parent.display()
+        )));
+    }
+
+    // Workers: spawned here, or running elsewhere.
+    let (_local, addrs) = if args.connect.is_empty() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
+        let n = args.workers.unwrap_or(cores);
+        let threads = (cores / n).max(1);
+        let (local, addrs) = pool::spawn_local(n, threads).await?;
+        (Some(local), addrs)
+    } else {
+        (None, args.connect.clone())
+    };
+    let mut workers: Vec<WorkerConn> = Vec::new();
+    for a in &addrs {
+        workers.push(pool::connect(a).await?);
+    }
+    let mut info = None;
+    for w in &mut workers {
+        let i = pool::load_scene(w, &bundle, &hash).await?;
+        info.get_or_insert(i);
+    }
+    let info = info.expect("at least one worker");
+    let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
+
+    let template = pb::TileRequest {
+        scene_hash: hash.to_vec().into(),
+        integrator: match args.integrator {
+            Integrator::Pt => pb::TileIntegrator::Pt as i32,
+        },
+        width,
+        height,
+        spp: args.spp,
+        seed: args.seed,
+        max_depth: args.max_depth,
+        ..Default::default()
+    };
+    let total = width as u64 * height as u64 * args.spp as u64;
+    progress.set_length(total);
+    let bar = progress.clone();
+    let (img, stats) =
+        tiles::render(workers, template, args.tile_size, move |n| bar.inc(n)).await?;
+    progress.finish_and_clear();
+
+    write_outputs(&args.out, &img)?;
+    Ok(Summary {
+        width,
+        height,
+        seconds: start.elapsed().as_secs_f64(),
+        samples: total,
+        workers: stats,
+        warnings: info.warnings,
+    })
+}
+
+pub fn write_outputs(out: &std::path::Path, img: &Image) -> Result<(), output::WriteError> {
+    output::write_exr(out, img)?;
+    output::write_png(&output::preview_path(out), img)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_resolution_follows_the_aspect_ratio() {
+        assert_eq!(resolution(None, None, 1.0), (512, 512));
+        assert_eq!(resolution(None, None, 2.0), (512, 256));
+        assert_eq!(resolution(Some(300), None, 1.5), (300, 200));
+        assert_eq!(resolution(None, Some(100), 1.5), (150, 100));
+        assert_eq!(resolution(Some(7), Some(9), 1.5), (7, 9));
+        assert_eq!(resolution(None, None, f32::NAN), (512, 512));
+    }
+}

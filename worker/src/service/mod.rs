@@ -1,0 +1,150 @@
+//! The gRPC `Worker` service: a cache of loaded scenes keyed by content
+//! hash, and tile rendering handed to the integrators on blocking threads.
+//! No light transport here: only checking, caching and calling.
+
+mod convert;
+
+pub use convert::{RequestError, TileJob};
+
+use crate::integrators::pt;
+use crate::scene::Scene;
+use sppm_proto::pb::{self, worker_server::WorkerServer};
+use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
+use std::collections::HashMap;
+use std::future::Future;
+use std::sync::{Arc, Mutex};
+use tonic::{Request, Response, Status};
+
+/// Scenes kept loaded at once; the least recently loaded goes first.
+const CACHE_SCENES: usize = 4;
+
+#[derive(Default)]
+struct Cache {
+    scenes: HashMap<[u8; 32], Arc<Scene>>,
+    order: Vec<[u8; 32]>,
+}
+
+/// The service state.
+#[derive(Clone, Default)]
+pub struct WorkerService {
+    cache: Arc<Mutex<Cache>>,
+}
+
+fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
+    pb::SceneInfo {
+        scene_hash: hash.to_vec().into(),
+        aspect_ratio: s.camera.aspect_ratio.unwrap_or(1.0),
+        triangles: s.tris.len() as u32,
+        emissive_triangles: s.lights.emitters.len() as u32,
+        punctual_lights: s.lights.punctual.len() as u32,
+        warnings: s.warnings.clone(),
+    }
+}
+
+impl WorkerService {
+    fn cached(&self, hash: &[u8; 32]) -> Option<Arc<Scene>> {
+        self.cache.lock().unwrap().scenes.get(hash).cloned()
+    }
+
+    fn insert(&self, hash: [u8; 32], scene: Arc<Scene>) {
+        let mut c = self.cache.lock().unwrap();
+        if c.scenes.insert(hash, scene).is_none() {
+            c.order.push(hash);
+        }
+        while c.order.len() > CACHE_SCENES {
+            let old = c.order.remove(0);
+            c.scenes.remove(&old);
+        }
+    }
+}
+
+#[tonic::async_trait]
+impl pb::worker_server::Worker for WorkerService {
+    async fn hello(
+        &self,
+        _: Request<pb::HelloRequest>,
+    ) -> Result<Response<pb::HelloReply>, Status> {
+        Ok(Response::new(pb::HelloReply {
+            protocol_version: PROTOCOL_VERSION,
+            threads: rayon::current_num_threads() as u32,
+            worker_version: env!("CARGO_PKG_VERSION").into(),
+        }))
+    }
+
+    async fn load_scene(
+        &self,
+        req: Request<pb::LoadSceneRequest>,
+    ) -> Result<Response<pb::SceneInfo>, Status> {
+        let req = req.into_inner();
+        let hash = convert::scene_hash(&req.scene_hash)
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        if let Some(s) = self.cached(&hash) {
+            return Ok(Response::new(info(&hash, &s)));
+        }
+        let Some(bundle) = req.bundle else {
+            return Err(Status::not_found("scene not cached: send its bundle"));
+        };
+        if bundle.content_hash() != hash {
+            return Err(Status::invalid_argument(
+                "scene_hash does not match the bundle's content",
+            ));
+        }
+        let scene = tokio::task::spawn_blocking(move || Scene::from_bundle(&bundle))
+            .await
+            .map_err(|e| Status::internal(format!("scene loading failed: {e}")))?
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let scene = Arc::new(scene);
+        tracing::info!(scene = %scene.name, triangles = scene.tris.len(), "scene loaded");
+        let reply = info(&hash, &scene);
+        self.insert(hash, scene);
+        Ok(Response::new(reply))
+    }
+
+    async fn render_tile(
+        &self,
+        req: Request<pb::TileRequest>,
+    ) -> Result<Response<pb::TileResult>, Status> {
+        let job = TileJob::try_from(req.get_ref())
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let scene = self
+            .cached(&job.scene_hash)
+            .ok_or_else(|| Status::failed_precondition("scene not loaded: call LoadScene first"))?;
+        let start = std::time::Instant::now();
+        let (rgb, dropped) =
+            tokio::task::spawn_blocking(move || pt::render_tile(&scene, &job.settings, job.tile))
+                .await
+                .map_err(|e| Status::internal(format!("tile rendering failed: {e}")))?;
+        if dropped > 0 {
+            tracing::warn!(dropped, "non-finite samples dropped");
+        }
+        let t = job.tile;
+        Ok(Response::new(pb::TileResult {
+            x0: t.x0,
+            y0: t.y0,
+            x1: t.x1,
+            y1: t.y1,
+            rgb: convert::rgb_bytes(&rgb),
+            samples: t.pixel_count() as u64 * job.settings.spp as u64,
+            seconds: start.elapsed().as_secs_f64(),
+        }))
+    }
+}
+
+/// Serves the `Worker` service on `listener` until `shutdown` completes.
+pub async fn run(
+    listener: tokio::net::TcpListener,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), tonic::transport::Error> {
+    let svc = WorkerServer::new(WorkerService::default())
+        .max_decoding_message_size(MAX_MESSAGE_BYTES)
+        .max_encoding_message_size(MAX_MESSAGE_BYTES)
+        .accept_compressed(tonic::codec::CompressionEncoding::Zstd)
+        .send_compressed(tonic::codec::CompressionEncoding::Zstd);
+    tonic::transport::Server::builder()
+        .add_service(svc)
+        .serve_with_incoming_shutdown(
+            tokio_stream::wrappers::TcpListenerStream::new(listener),
+            shutdown,
+        )
+        .await
+}
