@@ -109,3 +109,44 @@ pub fn write(dir: &std::path::Path, name: &str, doc: &Value) -> std::path::PathB
     std::fs::write(&p, serde_json::to_vec_pretty(doc).unwrap()).unwrap();
     p
 }
+
+/// The same scene as a binary glTF: buffer 0's data-URI bytes move into
+/// the GLB's BIN chunk (glTF 2.0, section 4.4).
+pub fn to_glb(doc: &Value) -> Vec<u8> {
+    let mut doc = doc.clone();
+    let uri = doc["buffers"][0]["uri"]
+        .as_str()
+        .expect("data URI buffer")
+        .to_string();
+    let payload = uri.split_once(";base64,").expect("base64 data URI").1;
+    let mut bin = base64::engine::general_purpose::STANDARD
+        .decode(payload)
+        .unwrap();
+    doc["buffers"][0].as_object_mut().unwrap().remove("uri");
+    let mut json = serde_json::to_vec(&doc).unwrap();
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
+/// A quad at z = `z` facing +Z (towards a camera at the origin), `half`
+/// metres to each side.
+pub fn facing_quad(z: f32, half: f32) -> Vec<[[f32; 3]; 3]> {
+    let h = half;
+    quad([-h, -h, z], [h, -h, z], [h, h, z], [-h, h, z]).to_vec()
+}

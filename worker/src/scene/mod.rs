@@ -9,6 +9,9 @@ mod load;
 pub mod material;
 pub mod texture;
 
+#[cfg(test)]
+mod tests;
+
 pub use camera::Camera;
 pub use light::{LightSample, Lights};
 pub use load::SceneError;

@@ -148,3 +148,6 @@ pub async fn run(
         )
         .await
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,207 @@
+//! Scene loading: punctual lights against closed-form irradiance, textures
+//! with their encodings and transforms, binary glTF.
+
+use crate::bsdf::Bsdf;
+use crate::integrators::pt::{PtSettings, pixel_sample};
+use crate::scene::Scene;
+use glam::{Vec2, Vec3};
+use serde_json::{Value, json};
+use sppm_proto::pb::SceneBundle;
+use sppm_tests::gltf::{Mesh, document, facing_quad, lambert, to_glb};
+
+fn load(name: &str, main: Vec<u8>) -> Scene {
+    Scene::from_bundle(&SceneBundle {
+        main_name: name.into(),
+        main: main.into(),
+        files: vec![],
+    })
+    .unwrap()
+}
+
+fn json_scene(doc: &Value) -> Scene {
+    load("test.gltf", serde_json::to_vec(doc).unwrap())
+}
+
+/// A grey (albedo 0.5) wall at z = -2 facing a narrow camera at the origin,
+/// lit only by `light` on a node at (0, 0, -1) with `rotation`.
+fn lit_wall(light: Value, rotation: [f32; 4]) -> Value {
+    let mut doc = document(
+        &[Mesh {
+            triangles: facing_quad(-2.0, 10.0),
+            material: lambert([0.5; 3], [0.0; 3]),
+        }],
+        Some(([0.0, 0.0, 0.0], 0.05)),
+    );
+    doc["extensionsUsed"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!("KHR_lights_punctual"));
+    doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [light]}});
+    let n = doc["nodes"].as_array().unwrap().len();
+    doc["nodes"].as_array_mut().unwrap().push(json!({
+        "translation": [0.0, 0.0, -1.0], "rotation": rotation,
+        "extensions": {"KHR_lights_punctual": {"light": 0}}
+    }));
+    doc["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!(n));
+    doc
+}
+
+/// The centre pixel's radiance (mean of 16 jittered paths).
+fn centre(scene: &Scene) -> Vec3 {
+    let s = PtSettings {
+        width: 5,
+        height: 5,
+        spp: 16,
+        seed: 2,
+        max_depth: 0,
+    };
+    (0..s.spp)
+        .map(|k| pixel_sample(scene, &s, 2, 2, k))
+        .sum::<Vec3>()
+        / s.spp as f32
+}
+
+/// L = albedo / pi * E with E = I cos / d^2 (point, spot inside its inner
+/// cone) or E = colour * intensity (directional); the pixel spans 0.4 mrad,
+/// over which cos / d^2 changes by less than 1e-5.
+#[test]
+fn punctual_lights_give_the_closed_form_radiance() {
+    let identity = [0.0, 0.0, 0.0, 1.0];
+    let expect = |e: f32| 0.5 / std::f32::consts::PI * e;
+    let cases = [
+        (
+            "point",
+            json!({"type": "point", "color": [1.0, 0.5, 0.25], "intensity": 10.0}),
+            identity,
+            Vec3::new(10.0, 5.0, 2.5),
+        ),
+        (
+            "spot",
+            json!({"type": "spot", "intensity": 8.0, "spot": {"innerConeAngle": 0.1, "outerConeAngle": 0.3}}),
+            identity,
+            Vec3::splat(8.0),
+        ),
+        // Turned half a turn about +Y, the spot shines away from the wall.
+        (
+            "spot turned away",
+            json!({"type": "spot", "intensity": 8.0, "spot": {"innerConeAngle": 0.1, "outerConeAngle": 0.3}}),
+            [0.0, 1.0, 0.0, 0.0],
+            Vec3::ZERO,
+        ),
+        (
+            "directional",
+            json!({"type": "directional", "intensity": 3.0}),
+            identity,
+            Vec3::splat(3.0),
+        ),
+    ];
+    for (name, light, rotation, e) in cases {
+        let scene = json_scene(&lit_wall(light, rotation));
+        assert_eq!(scene.lights.punctual.len(), 1);
+        let l = centre(&scene);
+        let want = Vec3::new(expect(e.x), expect(e.y), expect(e.z));
+        assert!(
+            (l - want).abs().max_element() <= 1e-3 * want.max_element().max(1e-3),
+            "{name}: {l} vs {want}"
+        );
+    }
+}
+
+/// A 2 x 2 RGBA PNG as a data URI.
+fn png_uri(texels: [[u8; 4]; 4]) -> String {
+    use base64::Engine;
+    let mut img = image::RgbaImage::new(2, 2);
+    for (i, t) in texels.iter().enumerate() {
+        img.put_pixel(i as u32 % 2, i as u32 / 2, image::Rgba(*t));
+    }
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    format!(
+        "data:image/png;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(png.into_inner())
+    )
+}
+
+#[test]
+fn textures_are_decoded_transformed_and_classified_on_factors() {
+    let mut doc = document(
+        &[Mesh {
+            triangles: facing_quad(-2.0, 1.0),
+            material: json!({}),
+        }],
+        Some(([0.0, 0.0, 0.0], 0.8)),
+    );
+    // Texels: (0,0) mid grey, (1,0) red, (0,1) green, (1,1) blue.
+    doc["images"] = json!([
+        {"uri": png_uri([[128, 128, 128, 255], [255, 0, 0, 255], [0, 255, 0, 255], [0, 0, 255, 255]])},
+        {"uri": png_uri([[0, 64, 255, 255], [0, 255, 0, 255], [0, 0, 0, 255], [0, 0, 0, 255]])}
+    ]);
+    doc["samplers"] = json!([{"magFilter": 9728, "wrapS": 33071, "wrapT": 33071}]);
+    doc["textures"] = json!([{"source": 0, "sampler": 0}, {"source": 1, "sampler": 0}]);
+    doc["extensionsUsed"] = json!(["KHR_texture_transform", "KHR_materials_emissive_strength"]);
+    doc["materials"] = json!([{
+        "pbrMetallicRoughness": {
+            "baseColorFactor": [1.0, 0.5, 1.0, 1.0],
+            "baseColorTexture": {"index": 0, "extensions": {"KHR_texture_transform": {"offset": [0.5, 0.0]}}},
+            "metallicFactor": 0.5, "roughnessFactor": 1.0,
+            "metallicRoughnessTexture": {"index": 1}
+        },
+        "emissiveFactor": [1.0, 1.0, 1.0],
+        "emissiveTexture": {"index": 0},
+        "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 2.0}}
+    }]);
+    // UVs for the quad's six vertices (the texture is sampled per point).
+    let scene = json_scene(&doc);
+    let m = &scene.materials[0];
+    assert!(m.is_textured());
+    let decode = |c: u8| crate::scene::texture::srgb_to_linear(c as f32 / 255.0);
+    // uv (0.25, 0.25) + offset (0.5, 0) lands on texel (1, 0): red, times the factor.
+    match m.bsdf(&scene.textures, Vec2::new(0.25, 0.25)) {
+        Bsdf::Pbr(p) => {
+            assert!(
+                (p.base - Vec3::new(1.0, 0.0, 0.0)).length() < 1e-6,
+                "{}",
+                p.base
+            );
+            // Metallic-roughness texel (0, 0) is linear: B = 1, G = 64/255.
+            assert!((p.metallic - 0.5).abs() < 1e-6);
+            let r = 64.0f32 / 255.0;
+            assert!((p.alpha - r * r).abs() < 1e-5, "alpha {}", p.alpha);
+        }
+        b => panic!("expected the glTF BRDF, got {b:?}"),
+    }
+    // The emissive texture has no transform: texel (0, 0), sRGB-decoded, x strength 2.
+    let le = m.emitted(&scene.textures, Vec2::new(0.25, 0.25), true);
+    assert!(
+        (le - Vec3::splat(2.0 * decode(128))).length() < 1e-5,
+        "{le}"
+    );
+    // Without TEXCOORD_0 the loader says so.
+    assert!(
+        scene.warnings.iter().any(|w| w.contains("TEXCOORD_0")),
+        "{:?}",
+        scene.warnings
+    );
+}
+
+/// A .glb with its BIN chunk renders the same bits as the .gltf.
+#[test]
+fn binary_gltf_renders_like_its_json_twin() {
+    let doc = sppm_tests::gltf::furnace(0.5, 1.0);
+    let a = json_scene(&doc);
+    let b = load("test.glb", to_glb(&doc));
+    assert_eq!(a.tris, b.tris);
+    let s = PtSettings {
+        width: 4,
+        height: 4,
+        spp: 4,
+        seed: 9,
+        max_depth: 0,
+    };
+    for k in 0..s.spp {
+        assert_eq!(pixel_sample(&a, &s, 1, 2, k), pixel_sample(&b, &s, 1, 2, k));
+    }
+}
