@@ -124,10 +124,10 @@ pub fn to_glb(doc: &Value) -> Vec<u8> {
         .unwrap();
     doc["buffers"][0].as_object_mut().unwrap().remove("uri");
     let mut json = serde_json::to_vec(&doc).unwrap();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json.len() + 8 + bin.len();
