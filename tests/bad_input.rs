@@ -218,6 +218,13 @@ fn bad_command_line_values_are_refused() {
             "{flag} {value}: {err}"
         );
     }
-    let (ok, err) = run(&scene, &dir.join("missing-folder/x.exr"), &[]);
-    assert!(!ok && err.contains("does not exist"), "{err}");
+    // A missing output folder is made; one that cannot be (under a file) is named.
+    let (ok, err) = run(&scene, &dir.join("new/folder/x.exr"), &[]);
+    assert!(ok && dir.join("new/folder/x.png").exists(), "{err}");
+    std::fs::write(dir.join("file"), b"").unwrap();
+    let (ok, err) = run(&scene, &dir.join("file/x.exr"), &[]);
+    assert!(
+        !ok && err.contains("cannot create the output folder"),
+        "{err}"
+    );
 }

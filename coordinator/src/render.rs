@@ -58,13 +58,11 @@ pub async fn render(
     let start = Instant::now();
     let bundle = pb::SceneBundle::from_path(&args.scene)?;
     let hash = bundle.content_hash();
-    if let Some(parent) = args
-        .out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty() && !p.is_dir())
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty())
+        && let Err(e) = std::fs::create_dir_all(parent)
     {
         return Err(RenderError::Usage(format!(
-            "{}: the output folder {} does not exist",
+            "{}: cannot create the output folder {}: {e}",
             args.out.display(),
             parent.display()
         )));
