@@ -22,6 +22,10 @@ pub enum Command {
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Integrator {
+    /// Stochastic progressive photon mapping (Hachisuka & Jensen 2009).
+    Sppm,
+    /// Progressive photon mapping (Hachisuka, Ogaki & Jensen 2008): the visible points of iteration 0 throughout.
+    Ppm,
     /// The reference path tracer (tiles).
     Pt,
 }
@@ -39,9 +43,30 @@ pub struct RenderArgs {
     /// Image height in pixels [default: from the width and the camera's aspect ratio].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub height: Option<u32>,
-    #[arg(long, value_enum, default_value_t = Integrator::Pt)]
+    #[arg(long, value_enum, default_value_t = Integrator::Sppm)]
     pub integrator: Integrator,
-    /// Samples per pixel (pt).
+    /// SPPM/PPM iterations (each: a camera pass and a photon pass).
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..))]
+    pub iterations: u64,
+    /// Photons per iteration [default: the pixel count].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 40)))]
+    pub photons_per_iteration: Option<u64>,
+    /// Photons per batch handed to a worker (fixed: the image does not depend on it being split differently).
+    #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
+    pub photon_batch: u32,
+    /// Stop after the iteration that crosses this many seconds.
+    #[arg(long, value_parser = positive_seconds)]
+    pub time_limit: Option<f64>,
+    /// SPPM's radius reduction alpha, in (0, 1).
+    #[arg(long, default_value_t = 0.7, value_parser = unit_open)]
+    pub alpha: f64,
+    /// Initial photon radius in metres [default: 4 x the scene's diagonal / the image's larger side].
+    #[arg(long, value_parser = positive_metres)]
+    pub initial_radius: Option<f64>,
+    /// Write OUT (EXR and PNG) every K iterations [default: after 1, 2, 4, ... 64, then every 64]; 0 = only at the end.
+    #[arg(long)]
+    pub snapshot_every: Option<u64>,
+    /// Samples per pixel (pt only).
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=1_048_576))]
     pub spp: u32,
     /// Seed of every random number of the render.
@@ -62,4 +87,25 @@ pub struct RenderArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a positive number of seconds")),
+    }
+}
+
+fn positive_metres(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a positive length")),
+    }
+}
+
+fn unit_open(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v < 1.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a number strictly between 0 and 1")),
+    }
 }

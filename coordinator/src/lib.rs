@@ -2,7 +2,9 @@
 //!
 //! - [`cli`]: the command line and its defaults.
 //! - [`pool`]: spawning local workers, connecting, greeting, loading the scene.
-//! - [`tiles`]: tiled integrators (pt): the tile queue, checks, assembly.
+//! - [`schedule`]: one queue of jobs (tiles, photon batches) for whichever worker is free.
+//! - [`tiles`]: tiled integrators (pt): checks and assembly.
+//! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop.
 //! - [`output`]: EXR and PNG preview.
 //! - [`render`]: `sppm render` from arguments to files.
 
@@ -10,4 +12,6 @@ pub mod cli;
 pub mod output;
 pub mod pool;
 pub mod render;
+pub mod schedule;
+pub mod sppm;
 pub mod tiles;

@@ -3,7 +3,9 @@
 use crate::cli::{Integrator, RenderArgs};
 use crate::output::{self, Image};
 use crate::pool::{self, PoolError, WorkerConn};
-use crate::tiles::{self, TileError, WorkerStats};
+use crate::schedule::{ScheduleError, WorkerStats};
+use crate::sppm::run::{ProgressiveSettings, snapshot_due};
+use crate::tiles;
 use sppm_proto::bundle::BundleError;
 use sppm_proto::pb;
 use std::time::Instant;
@@ -16,7 +18,7 @@ pub enum RenderError {
     #[error(transparent)]
     Pool(#[from] PoolError),
     #[error(transparent)]
-    Tiles(#[from] TileError),
+    Schedule(#[from] ScheduleError),
     #[error(transparent)]
     Write(#[from] output::WriteError),
     #[error("{0}")]
@@ -29,7 +31,9 @@ pub struct Summary {
     pub width: u32,
     pub height: u32,
     pub seconds: f64,
+    /// Camera samples (pt) or photons (sppm, ppm).
     pub samples: u64,
+    pub iterations: u64,
     pub workers: Vec<WorkerStats>,
     pub warnings: Vec<String>,
 }
@@ -90,23 +94,72 @@ pub async fn render(
     let info = info.expect("at least one worker");
     let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
 
-    let template = pb::TileRequest {
-        scene_hash: hash.to_vec().into(),
-        integrator: match args.integrator {
-            Integrator::Pt => pb::TileIntegrator::Pt as i32,
-        },
-        width,
-        height,
-        spp: args.spp,
-        seed: args.seed,
-        max_depth: args.max_depth,
-        ..Default::default()
+    for w in &info.warnings {
+        progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
+    }
+    let (img, samples, iterations, workers) = match args.integrator {
+        Integrator::Pt => {
+            let template = pb::TileRequest {
+                scene_hash: hash.to_vec().into(),
+                integrator: pb::TileIntegrator::Pt as i32,
+                width,
+                height,
+                spp: args.spp,
+                seed: args.seed,
+                max_depth: args.max_depth,
+                ..Default::default()
+            };
+            let total = width as u64 * height as u64 * args.spp as u64;
+            progress.set_length(total);
+            let bar = progress.clone();
+            let (img, stats) = tiles::render(
+                &workers,
+                template,
+                args.tile_size,
+                std::sync::Arc::new(move |n| bar.inc(n)),
+            )
+            .await?;
+            (img, total, 1, stats.into_iter().map(|(s, _)| s).collect())
+        }
+        Integrator::Sppm | Integrator::Ppm => {
+            let s = ProgressiveSettings {
+                ppm: args.integrator == Integrator::Ppm,
+                width,
+                height,
+                seed: args.seed,
+                iterations: args.iterations,
+                photons_per_iteration: args
+                    .photons_per_iteration
+                    .unwrap_or(width as u64 * height as u64),
+                batch: args.photon_batch,
+                time_limit: args.time_limit.map(std::time::Duration::from_secs_f64),
+                alpha: args.alpha,
+                initial_radius: args
+                    .initial_radius
+                    .unwrap_or(4.0 * info.scene_diameter.max(1e-30) / width.max(height) as f64),
+                max_depth: args.max_depth,
+            };
+            progress.set_length(s.iterations);
+            let mut write_error = None;
+            let (regions, stats) = crate::sppm::run::run(workers, hash, &s, |r, elapsed| {
+                progress.set_position(r.iterations);
+                progress.set_message(format!(
+                    "{:.2} M photons/s",
+                    r.photons as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6
+                ));
+                if snapshot_due(r.iterations, args.snapshot_every)
+                    && let Err(e) = write_outputs(&args.out, &r.image())
+                {
+                    write_error.get_or_insert(e);
+                }
+            })
+            .await?;
+            if let Some(e) = write_error {
+                return Err(e.into());
+            }
+            (regions.image(), regions.photons, regions.iterations, stats)
+        }
     };
-    let total = width as u64 * height as u64 * args.spp as u64;
-    progress.set_length(total);
-    let bar = progress.clone();
-    let (img, stats) =
-        tiles::render(workers, template, args.tile_size, move |n| bar.inc(n)).await?;
     progress.finish_and_clear();
 
     write_outputs(&args.out, &img)?;
@@ -114,8 +167,9 @@ pub async fn render(
         width,
         height,
         seconds: start.elapsed().as_secs_f64(),
-        samples: total,
-        workers: stats,
+        samples,
+        iterations,
+        workers,
         warnings: info.warnings,
     })
 }

@@ -1,7 +1,7 @@
 //! `sppm`: the coordinator's command line.
 
 use clap::Parser;
-use sppm_coordinator::cli::{Cli, Command};
+use sppm_coordinator::cli::{Cli, Command, Integrator};
 
 fn main() {
     tracing_subscriber::fmt()
@@ -24,7 +24,7 @@ fn main() {
                     let bar = indicatif::ProgressBar::new(0);
                     bar.set_style(
                         indicatif::ProgressStyle::with_template(
-                            "{spinner} [{elapsed_precise}] {wide_bar} {percent}% {human_pos}/{human_len} samples, ETA {eta}",
+                            "{spinner} [{elapsed_precise}] {wide_bar} {human_pos}/{human_len} {msg} ETA {eta}",
                         )
                         .expect("progress template"),
                     );
@@ -32,16 +32,17 @@ fn main() {
                 };
                 match sppm_coordinator::render::render(&args, &bar).await {
                     Ok(s) => {
-                        for w in &s.warnings {
-                            eprintln!("warning: {}: {w}", args.scene.display());
-                        }
                         let failures: u64 = s.workers.iter().map(|w| w.failures).sum();
+                        let what = match args.integrator {
+                            Integrator::Pt => format!("pt, {} spp", args.spp),
+                            i => format!("{i:?}, {} iterations", s.iterations).to_lowercase(),
+                        };
+                        let unit = if args.integrator == Integrator::Pt { "samples" } else { "photons" };
                         println!(
-                            "sppm: wrote {} ({}x{}, {} spp) in {:.2} s: {:.3} M samples/s on {} workers{}",
+                            "sppm: wrote {} ({}x{}, {what}) in {:.2} s: {:.3} M {unit}/s on {} workers{}",
                             args.out.display(),
                             s.width,
                             s.height,
-                            args.spp,
                             s.seconds,
                             s.samples as f64 / s.seconds / 1e6,
                             s.workers.len(),

@@ -4,9 +4,10 @@
 
 use crate::output::Image;
 use crate::pool::WorkerConn;
-use sppm_proto::pb;
-use std::collections::VecDeque;
-use std::sync::{Arc, Mutex};
+use crate::schedule::{self, Fault, ScheduleError, WorkerStats};
+use sppm_proto::pb::{self, worker_client::WorkerClient};
+use std::sync::Arc;
+use tonic::transport::Channel;
 
 /// A rectangle [x0, x1) x [y0, y1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,24 +38,6 @@ pub fn tiles(width: u32, height: u32, size: u32) -> Vec<Rect> {
         }
     }
     out
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum TileError {
-    #[error("every worker failed; the last said: {0}")]
-    NoWorkers(String),
-    #[error("the workers refused the request: {0}")]
-    Refused(String),
-}
-
-/// Per-worker accounting for the summary.
-#[derive(Clone, Debug, Default)]
-pub struct WorkerStats {
-    pub addr: String,
-    pub tiles: u64,
-    pub samples: u64,
-    pub seconds: f64,
-    pub failures: u64,
 }
 
 /// Checks a worker's answer against what was asked; `Err` names the fault.
@@ -92,109 +75,37 @@ pub fn check_result(r: &pb::TileResult, asked: &Rect) -> Result<Vec<f32>, String
 /// Renders every tile of `template`'s image on `workers`. `progress` is
 /// called with the samples of each finished tile.
 pub async fn render(
-    workers: Vec<WorkerConn>,
+    workers: &[WorkerConn],
     template: pb::TileRequest,
     tile_size: u32,
-    progress: impl Fn(u64) + Send + Sync + 'static,
-) -> Result<(Image, Vec<WorkerStats>), TileError> {
+    progress: Arc<dyn Fn(u64) + Send + Sync>,
+) -> Result<(Image, Vec<(WorkerStats, bool)>), ScheduleError> {
     let (w, h) = (template.width, template.height);
-    let all = tiles(w, h, tile_size);
-    let total = all.len();
-    let queue = Arc::new(Mutex::new(VecDeque::from(all)));
-    // Tiles not yet assembled: a worker with nothing to take waits while
-    // this is positive, in case a failing worker gives its tile back.
-    let remaining = Arc::new(std::sync::atomic::AtomicUsize::new(total));
-    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(Rect, Vec<f32>)>();
-    let progress = Arc::new(progress);
-    let mut tasks = Vec::new();
-    for mut conn in workers {
-        let (queue, tx, template, progress) = (
-            queue.clone(),
-            tx.clone(),
-            template.clone(),
-            progress.clone(),
-        );
-        let remaining = remaining.clone();
-        tasks.push(tokio::spawn(async move {
-            let mut stats = WorkerStats {
-                addr: conn.addr.clone(),
-                ..Default::default()
-            };
-            loop {
-                let next = queue.lock().unwrap().pop_front();
-                let Some(rect) = next else {
-                    if remaining.load(std::sync::atomic::Ordering::SeqCst) == 0 {
-                        return (stats, None);
-                    }
-                    tokio::time::sleep(std::time::Duration::from_millis(10)).await;
-                    continue;
-                };
-                let req = pb::TileRequest {
-                    x0: rect.x0,
-                    y0: rect.y0,
-                    x1: rect.x1,
-                    y1: rect.y1,
-                    ..template.clone()
-                };
-                let outcome = match conn.client.render_tile(req).await {
-                    Ok(r) => {
-                        let r = r.into_inner();
-                        check_result(&r, &rect).map(|rgb| (r, rgb)).map_err(|m| (tonic::Code::DataLoss, m))
-                    }
-                    Err(s) => Err((s.code(), s.message().to_string())),
-                };
-                match outcome {
-                    Ok((r, rgb)) => {
-                        stats.tiles += 1;
-                        stats.samples += r.samples;
-                        stats.seconds += r.seconds;
-                        progress(r.samples);
-                        remaining.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
-                        if tx.send((rect, rgb)).is_err() {
-                            return (stats, None);
-                        }
-                    }
-                    Err((code, message)) => {
-                        // Give the tile back and retire this worker.
-                        queue.lock().unwrap().push_front(rect);
-                        stats.failures += 1;
-                        tracing::warn!(worker = %conn.addr, %message, "worker failed; its tile goes to another");
-                        return (stats, Some((code, format!("worker {}: {message}", conn.addr))));
-                    }
-                }
-            }
-        }));
-    }
-    drop(tx);
+    let call = move |mut client: WorkerClient<Channel>, rect: Rect| {
+        let req = pb::TileRequest {
+            x0: rect.x0,
+            y0: rect.y0,
+            x1: rect.x1,
+            y1: rect.y1,
+            ..template.clone()
+        };
+        async move {
+            let r = client.render_tile(req).await?.into_inner();
+            let rgb = check_result(&r, &rect).map_err(|message| Fault {
+                code: tonic::Code::DataLoss,
+                message,
+            })?;
+            Ok(((rect, rgb), r.samples, r.seconds))
+        }
+    };
+    let (done, stats) = schedule::run(workers, tiles(w, h, tile_size), call, progress).await?;
     let mut img = Image::new(w, h);
-    let mut done = 0usize;
-    while let Some((rect, rgb)) = rx.recv().await {
+    for (rect, rgb) in done {
         let tw = (rect.x1 - rect.x0) as usize;
         for row in 0..(rect.y1 - rect.y0) as usize {
             let dst = ((rect.y0 as usize + row) * w as usize + rect.x0 as usize) * 3;
             img.rgb[dst..dst + tw * 3].copy_from_slice(&rgb[row * tw * 3..(row + 1) * tw * 3]);
         }
-        done += 1;
-        if done == total {
-            break;
-        }
-    }
-    let mut stats = Vec::new();
-    let mut last_error = None;
-    for t in tasks {
-        if let Ok((s, e)) = t.await {
-            stats.push(s);
-            if e.is_some() {
-                last_error = e;
-            }
-        }
-    }
-    if done < total {
-        return Err(match last_error {
-            Some((tonic::Code::InvalidArgument, m)) => TileError::Refused(m),
-            Some((_, m)) => TileError::NoWorkers(m),
-            None => TileError::NoWorkers("no worker was available".into()),
-        });
     }
     Ok((img, stats))
 }

@@ -22,6 +22,9 @@ pub use pbr::{MIN_ALPHA, Pbr};
 
 use glam::{Vec2, Vec3};
 
+/// GGX alpha below which a mostly metallic surface counts as glossy.
+pub const GLOSSY_ALPHA: f32 = 0.09;
+
 /// One sampled direction.
 #[derive(Clone, Copy, Debug)]
 pub struct BsdfSample {
@@ -61,6 +64,14 @@ impl Bsdf {
     #[inline]
     pub fn is_delta(&self) -> bool {
         matches!(self, Bsdf::Mirror(_) | Bsdf::Dielectric(_))
+    }
+
+    /// A narrow lobe that density estimation would blur: a smooth metal.
+    /// Photon mappers look through it, like through a delta, rather than
+    /// storing a visible point or a photon on it (pbrt-v4 does the same).
+    #[inline]
+    pub fn is_glossy(&self) -> bool {
+        matches!(self, Bsdf::Pbr(p) if p.metallic > 0.5 && p.alpha < GLOSSY_ALPHA)
     }
 
     /// Whether the frame must keep the geometric front side as +z (the

@@ -2,6 +2,13 @@
 //! the tile interface below.
 
 pub mod pt;
+pub mod sppm;
+
+use crate::bsdf::Bsdf;
+use crate::geometry::offset_origin;
+use crate::sampling::{Frame, Stream, power_heuristic};
+use crate::scene::{Scene, SurfacePoint};
+use glam::Vec3;
 
 /// A rectangle of pixels [x0, x1) x [y0, y1) of a `width` x `height` image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -16,4 +23,57 @@ impl Tile {
     pub fn pixel_count(&self) -> usize {
         ((self.x1 - self.x0) * (self.y1 - self.y0)) as usize
     }
+}
+
+/// The frame in which a material's BSDF sees a path arriving along `-wo`:
+/// the front normal, flipped towards `wo` for double-sided materials, or
+/// `None` on the back of a one-sided opaque surface (a black absorber).
+#[inline]
+pub fn shading_normal(bsdf: &Bsdf, ng: Vec3, wo: Vec3, double_sided: bool) -> Option<Vec3> {
+    if bsdf.two_sided_interface() || wo.dot(ng) > 0.0 {
+        Some(ng)
+    } else if double_sided {
+        Some(-ng)
+    } else {
+        None
+    }
+}
+
+/// Next-event estimation at a non-delta vertex: one light sample (three
+/// random numbers, always drawn), its shadow ray, and f |cos| Li / pdf,
+/// weighted by the power heuristic against BSDF sampling when `mis` (the
+/// path goes on and may hit the same light), or not at all when the path
+/// stops here (SPPM's visible point). `wo` is in `frame`'s local coordinates.
+#[inline]
+pub fn next_event(
+    scene: &Scene,
+    sp: &SurfacePoint,
+    frame: &Frame,
+    wo: Vec3,
+    bsdf: &Bsdf,
+    rng: &mut Stream,
+    mis: bool,
+) -> Vec3 {
+    let u_light = rng.next_f32();
+    let u_point = rng.next_2d();
+    let Some(ls) = scene.lights.sample(scene, sp.p, u_light, u_point) else {
+        return Vec3::ZERO;
+    };
+    let wi = frame.to_local(ls.wi);
+    let f = bsdf.eval(wo, wi) * wi.z.abs();
+    if f == Vec3::ZERO {
+        return Vec3::ZERO;
+    }
+    let origin = offset_origin(sp.p, sp.ng, ls.wi, sp.offset);
+    let to = ls.target - origin;
+    let dist = to.length();
+    if !(dist > 0.0) || !scene.accel.unoccluded(origin, to / dist, dist) {
+        return Vec3::ZERO;
+    }
+    let w = if ls.delta || !mis {
+        1.0
+    } else {
+        power_heuristic(ls.pdf, bsdf.pdf(wo, wi))
+    };
+    f * ls.li * (w / ls.pdf)
 }

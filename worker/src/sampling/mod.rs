@@ -16,6 +16,10 @@ pub use warp::*;
 pub enum Purpose {
     /// One camera path of the path tracer: `(pixel, sample)`.
     PathTracer = 1,
+    /// The camera path of SPPM/PPM: `(iteration, pixel)`.
+    SppmCamera = 2,
+    /// One photon path: `(iteration, photon index)`.
+    Photon = 3,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

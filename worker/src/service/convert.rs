@@ -134,3 +134,124 @@ mod tests {
         );
     }
 }
+
+/// Largest photon batch accepted.
+pub const MAX_BATCH: u32 = 1 << 24;
+
+/// A checked `BeginIteration`.
+#[derive(Clone, Debug)]
+pub struct IterationJob {
+    pub scene_hash: [u8; 32],
+    pub settings: crate::integrators::sppm::SppmSettings,
+    pub iteration: u64,
+    pub camera_iteration: u64,
+    pub radii: Vec<f32>,
+    pub ld_rows: std::ops::Range<u32>,
+}
+
+/// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SppmRequestError {
+    #[error(transparent)]
+    Request(#[from] RequestError),
+    #[error("radii hold {0} bytes, but a {1}x{2} image needs {3}")]
+    Radii(usize, u32, u32, usize),
+    #[error("radius {1} of region {0} is not finite and non-negative")]
+    Radius(usize, f32),
+    #[error("direct-light rows [{0}, {0} + {1}) are outside the image's {2} rows")]
+    Rows(u32, u32, u32),
+    #[error("photon count {0} is not within 1..={MAX_BATCH}")]
+    Count(u32),
+    #[error("camera iteration {0} is later than iteration {1}")]
+    CameraIteration(u64, u64),
+}
+
+impl TryFrom<&pb::IterationRequest> for IterationJob {
+    type Error = SppmRequestError;
+
+    fn try_from(r: &pb::IterationRequest) -> Result<Self, Self::Error> {
+        let scene_hash = scene_hash(&r.scene_hash)?;
+        let (w, h) = (r.width, r.height);
+        if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
+            return Err(RequestError::Size(w, h).into());
+        }
+        let n = w as usize * h as usize;
+        if r.radii.len() != n * 4 {
+            return Err(SppmRequestError::Radii(r.radii.len(), w, h, n * 4));
+        }
+        let radii: Vec<f32> = r
+            .radii
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        if let Some((i, &v)) = radii
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite() || **v < 0.0)
+        {
+            return Err(SppmRequestError::Radius(i, v));
+        }
+        if r.ld_first_row
+            .checked_add(r.ld_rows)
+            .is_none_or(|end| end > h)
+        {
+            return Err(SppmRequestError::Rows(r.ld_first_row, r.ld_rows, h));
+        }
+        if r.camera_iteration > r.iteration {
+            return Err(SppmRequestError::CameraIteration(
+                r.camera_iteration,
+                r.iteration,
+            ));
+        }
+        Ok(IterationJob {
+            scene_hash,
+            settings: crate::integrators::sppm::SppmSettings {
+                width: w,
+                height: h,
+                seed: r.seed,
+                max_depth: r.max_depth,
+            },
+            iteration: r.iteration,
+            camera_iteration: r.camera_iteration,
+            radii,
+            ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
+        })
+    }
+}
+
+/// A checked `TracePhotons`.
+pub fn photon_batch(r: &pb::PhotonBatch) -> Result<([u8; 32], u64, u64, u32), SppmRequestError> {
+    let hash = scene_hash(&r.scene_hash)?;
+    if !(1..=MAX_BATCH).contains(&r.count) {
+        return Err(SppmRequestError::Count(r.count));
+    }
+    Ok((hash, r.iteration, r.first, r.count))
+}
+
+/// A batch's deltas on the wire.
+pub fn deltas_message(
+    d: &crate::integrators::sppm::Deltas,
+    iteration: u64,
+    first: u64,
+    count: u32,
+) -> pb::PhotonDeltas {
+    let mut regions = Vec::with_capacity(d.regions.len() * 4);
+    let mut phi = Vec::with_capacity(d.regions.len() * 12);
+    let mut m = Vec::with_capacity(d.regions.len() * 4);
+    for i in 0..d.regions.len() {
+        regions.extend_from_slice(&d.regions[i].to_le_bytes());
+        for c in d.phi[i] {
+            phi.extend_from_slice(&c.to_le_bytes());
+        }
+        m.extend_from_slice(&d.m[i].to_le_bytes());
+    }
+    pb::PhotonDeltas {
+        iteration,
+        first,
+        count,
+        regions: regions.into(),
+        phi: phi.into(),
+        m: m.into(),
+        seconds: 0.0,
+    }
+}

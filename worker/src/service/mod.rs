@@ -3,8 +3,9 @@
 //! No light transport here: only checking, caching and calling.
 
 mod convert;
+mod iteration;
 
-pub use convert::{RequestError, TileJob};
+pub use convert::{IterationJob, RequestError, SppmRequestError, TileJob};
 
 use crate::integrators::pt;
 use crate::scene::Scene;
@@ -28,6 +29,7 @@ struct Cache {
 #[derive(Clone, Default)]
 pub struct WorkerService {
     cache: Arc<Mutex<Cache>>,
+    sppm: iteration::SppmState,
 }
 
 fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
@@ -38,6 +40,7 @@ fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
         emissive_triangles: s.lights.emitters.len() as u32,
         punctual_lights: s.lights.punctual.len() as u32,
         warnings: s.warnings.clone(),
+        scene_diameter: (s.bounds.1 - s.bounds.0).length() as f64,
     }
 }
 
@@ -127,6 +130,29 @@ impl pb::worker_server::Worker for WorkerService {
             samples: t.pixel_count() as u64 * job.settings.spp as u64,
             seconds: start.elapsed().as_secs_f64(),
         }))
+    }
+
+    async fn begin_iteration(
+        &self,
+        req: Request<pb::IterationRequest>,
+    ) -> Result<Response<pb::IterationReply>, Status> {
+        let job = IterationJob::try_from(req.get_ref())
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let scene = self
+            .cached(&job.scene_hash)
+            .ok_or_else(|| Status::failed_precondition("scene not loaded: call LoadScene first"))?;
+        Ok(Response::new(self.sppm.begin(scene, job).await?))
+    }
+
+    async fn trace_photons(
+        &self,
+        req: Request<pb::PhotonBatch>,
+    ) -> Result<Response<pb::PhotonDeltas>, Status> {
+        let (hash, iteration, first, count) = convert::photon_batch(req.get_ref())
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        Ok(Response::new(
+            self.sppm.trace(hash, iteration, first, count).await?,
+        ))
     }
 }
 

@@ -4,8 +4,7 @@
 //! punctual lights by next-event estimation only, Russian roulette for
 //! unbounded depth. Our ground truth where no reference exists.
 
-use super::Tile;
-use crate::bsdf::Bsdf;
+use super::{Tile, next_event, shading_normal};
 use crate::geometry::offset_origin;
 use crate::sampling::{Frame, Purpose, Stream, power_heuristic};
 use crate::scene::Scene;
@@ -42,20 +41,6 @@ const RR_DEPTH: u32 = 3;
 /// while leaving an albedo-0.99 furnace's throughput constant (a smaller
 /// cap such as 0.95 makes its estimator's variance infinite).
 const RR_MAX_SURVIVAL: f32 = 0.999;
-
-/// The frame in which a material's BSDF sees a path arriving along `-wo`:
-/// the front normal, flipped towards `wo` for double-sided materials, or
-/// `None` on the back of a one-sided opaque surface (a black absorber).
-#[inline]
-pub fn shading_normal(bsdf: &Bsdf, ng: Vec3, wo: Vec3, double_sided: bool) -> Option<Vec3> {
-    if bsdf.two_sided_interface() || wo.dot(ng) > 0.0 {
-        Some(ng)
-    } else if double_sided {
-        Some(-ng)
-    } else {
-        None
-    }
-}
 
 /// Radiance arriving at `o` from direction `-d`, one sample.
 pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_depth: u32) -> Vec3 {
@@ -98,26 +83,11 @@ pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_d
         let wo = frame.to_local(wo_world);
 
         // Next-event estimation.
-        let u_light = rng.next_f32();
-        let u_point = rng.next_2d();
-        if !bsdf.is_delta()
-            && let Some(ls) = scene.lights.sample(scene, sp.p, u_light, u_point)
-        {
-            let wi = frame.to_local(ls.wi);
-            let f = bsdf.eval(wo, wi) * wi.z.abs();
-            if f != Vec3::ZERO {
-                let origin = offset_origin(sp.p, sp.ng, ls.wi, sp.offset);
-                let to = ls.target - origin;
-                let dist = to.length();
-                if dist > 0.0 && scene.accel.unoccluded(origin, to / dist, dist) {
-                    let w = if ls.delta {
-                        1.0
-                    } else {
-                        power_heuristic(ls.pdf, bsdf.pdf(wo, wi))
-                    };
-                    l += beta * f * ls.li * (w / ls.pdf);
-                }
-            }
+        if !bsdf.is_delta() {
+            l += beta * next_event(scene, &sp, &frame, wo, &bsdf, rng, true);
+        } else {
+            rng.next_f32();
+            rng.next_2d();
         }
 
         // Continue the path by sampling the BSDF.

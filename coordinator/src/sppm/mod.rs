@@ -1,0 +1,172 @@
+//! The SPPM region statistics (design, step 4): per pixel the photon count
+//! N, squared radius R2, flux tau and direct light Ld, all f64, merged once
+//! per iteration from the workers' per-region deltas in batch order.
+
+mod deltas;
+pub mod run;
+
+pub use deltas::Deltas;
+
+use crate::output::Image;
+
+/// One region's progressive statistics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Region {
+    /// Accumulated (fractional) photon count N.
+    pub n: f64,
+    /// Squared radius R^2.
+    pub r2: f64,
+    /// Accumulated, radius-corrected flux tau (RGB).
+    pub tau: [f64; 3],
+}
+
+/// The progressive radius reduction of Hachisuka & Jensen (2009, eqs. 4-6;
+/// SPPM section 3.2), for one region that received `m` photons carrying
+/// flux `phi` this iteration:
+///
+/// ```text
+/// N'   = N + alpha M
+/// R2'  = R2 (N + alpha M) / (N + M)
+/// tau' = (tau + Phi) R2' / R2
+/// ```
+///
+/// `m = 0` changes nothing (and so never divides by N + M = 0). The ratio
+/// (N + alpha M) / (N + M) lies in [alpha, 1], so the radius never grows; a
+/// reduction that would underflow R2 to zero (after ~1e300) is not applied,
+/// so no region's flux is ever scaled away.
+pub fn merge(r: Region, phi: [f64; 3], m: u64, alpha: f64) -> Region {
+    if m == 0 {
+        return r;
+    }
+    let m = m as f64;
+    let ratio = (r.n + alpha * m) / (r.n + m);
+    let r2 = r.r2 * ratio;
+    if r2.is_nan() || r2 <= f64::MIN_POSITIVE || !ratio.is_finite() {
+        return Region {
+            n: r.n + alpha * m,
+            r2: r.r2,
+            tau: [0, 1, 2].map(|c| r.tau[c] + phi[c]),
+        };
+    }
+    Region {
+        n: r.n + alpha * m,
+        r2,
+        tau: [0, 1, 2].map(|c| (r.tau[c] + phi[c]) * ratio),
+    }
+}
+
+/// Every region of the image, the direct light, and the global counts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Regions {
+    pub width: u32,
+    pub height: u32,
+    pub alpha: f64,
+    pub regions: Vec<Region>,
+    /// Sum of the per-iteration direct light (RGB).
+    pub ld: Vec<[f64; 3]>,
+    /// Iterations whose Ld was summed into `ld` (1 for PPM).
+    pub ld_iterations: u64,
+    /// Iterations merged.
+    pub iterations: u64,
+    /// Photons emitted in all merged iterations (N_e).
+    pub photons: u64,
+    // Scratch for one iteration's sums (kept to avoid reallocating).
+    sum_phi: Vec<[f64; 3]>,
+    sum_m: Vec<u64>,
+    touched: Vec<u32>,
+}
+
+impl Regions {
+    pub fn new(width: u32, height: u32, initial_radius: f64, alpha: f64) -> Regions {
+        let n = width as usize * height as usize;
+        Regions {
+            width,
+            height,
+            alpha,
+            regions: vec![
+                Region {
+                    n: 0.0,
+                    r2: initial_radius * initial_radius,
+                    tau: [0.0; 3],
+                };
+                n
+            ],
+            ld: vec![[0.0; 3]; n],
+            ld_iterations: 0,
+            iterations: 0,
+            photons: 0,
+            sum_phi: vec![[0.0; 3]; n],
+            sum_m: vec![0; n],
+            touched: Vec::new(),
+        }
+    }
+
+    /// The current radius of every region, as the workers receive it.
+    pub fn radii_f32(&self) -> Vec<f32> {
+        self.regions.iter().map(|r| r.r2.sqrt() as f32).collect()
+    }
+
+    /// Adds one iteration's direct light for rows starting at `first_row`.
+    pub fn add_ld(&mut self, first_row: u32, rgb: &[f32]) {
+        let start = first_row as usize * self.width as usize;
+        for (i, px) in rgb.chunks_exact(3).enumerate() {
+            let l = &mut self.ld[start + i];
+            for c in 0..3 {
+                l[c] += px[c] as f64;
+            }
+        }
+    }
+
+    /// Merges one iteration: the batches' deltas in batch order, whatever
+    /// order they come in (so the sums are the same bits), then the
+    /// radius reduction of every region that received photons.
+    pub fn merge_iteration(&mut self, batches: &[Deltas], photons: u64, counts_ld: bool) {
+        let mut order: Vec<&Deltas> = batches.iter().collect();
+        order.sort_by_key(|d| d.first);
+        for d in order {
+            for (k, &j) in d.regions.iter().enumerate() {
+                let j = j as usize;
+                if self.sum_m[j] == 0 {
+                    self.touched.push(j as u32);
+                }
+                self.sum_m[j] += d.m[k] as u64;
+                for c in 0..3 {
+                    self.sum_phi[j][c] += d.phi[k][c] as f64;
+                }
+            }
+        }
+        for &j in &self.touched {
+            let j = j as usize;
+            self.regions[j] = merge(self.regions[j], self.sum_phi[j], self.sum_m[j], self.alpha);
+            self.sum_phi[j] = [0.0; 3];
+            self.sum_m[j] = 0;
+        }
+        self.touched.clear();
+        self.photons += photons;
+        self.iterations += 1;
+        if counts_ld {
+            self.ld_iterations += 1;
+        }
+    }
+
+    /// Radiance L = Ld / iterations + tau / (N_e pi R2) (design, step 5).
+    pub fn image(&self) -> Image {
+        let mut img = Image::new(self.width, self.height);
+        let ld_scale = if self.ld_iterations > 0 {
+            1.0 / self.ld_iterations as f64
+        } else {
+            0.0
+        };
+        for (i, r) in self.regions.iter().enumerate() {
+            let denom = self.photons as f64 * std::f64::consts::PI * r.r2;
+            for c in 0..3 {
+                let indirect = if denom > 0.0 { r.tau[c] / denom } else { 0.0 };
+                img.rgb[i * 3 + c] = (self.ld[i][c] * ld_scale + indirect) as f32;
+            }
+        }
+        img
+    }
+}
+
+#[cfg(test)]
+mod tests;

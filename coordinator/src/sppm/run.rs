@@ -1,0 +1,226 @@
+//! The SPPM / PPM iteration loop on the coordinator: broadcast the radii,
+//! let every worker make its visible points, hand out the seeded photon
+//! batches, merge their deltas, write snapshots.
+
+use super::{Deltas, Regions};
+use crate::pool::WorkerConn;
+use crate::schedule::{self, Fault, ScheduleError, WorkerStats};
+use sppm_proto::pb::{self, worker_client::WorkerClient};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tonic::transport::Channel;
+
+/// The settings of a progressive render.
+#[derive(Clone, Debug)]
+pub struct ProgressiveSettings {
+    /// PPM: the visible points of iteration 0 are kept for every iteration.
+    pub ppm: bool,
+    pub width: u32,
+    pub height: u32,
+    pub seed: u64,
+    pub iterations: u64,
+    pub photons_per_iteration: u64,
+    /// Photons per batch: fixed, so the sums (and the image) do not depend
+    /// on how many workers there are.
+    pub batch: u32,
+    pub time_limit: Option<Duration>,
+    pub alpha: f64,
+    pub initial_radius: f64,
+    pub max_depth: u32,
+}
+
+/// Which iterations get a snapshot: every `k`, or pbrt's 1, 2, 4 ... 64,
+/// then every 64.
+pub fn snapshot_due(iterations_done: u64, every: Option<u64>) -> bool {
+    match every {
+        Some(0) => false,
+        Some(k) => iterations_done.is_multiple_of(k),
+        None => {
+            if iterations_done <= 64 {
+                iterations_done.is_power_of_two()
+            } else {
+                iterations_done.is_multiple_of(64)
+            }
+        }
+    }
+}
+
+fn f32_bytes(v: &[f32]) -> bytes::Bytes {
+    v.iter()
+        .flat_map(|x| x.to_le_bytes())
+        .collect::<Vec<u8>>()
+        .into()
+}
+
+fn ld_of(reply: &pb::IterationReply, rows: u32, width: u32) -> Result<Vec<f32>, String> {
+    let n = rows as usize * width as usize * 3;
+    if reply.ld.len() != n * 4 {
+        return Err(format!(
+            "sent {} bytes of direct light for {n} values",
+            reply.ld.len()
+        ));
+    }
+    let v: Vec<f32> = reply
+        .ld
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    if let Some(x) = v.iter().find(|x| !x.is_finite() || **x < 0.0) {
+        return Err(format!(
+            "sent direct light {x}, which is not finite and non-negative"
+        ));
+    }
+    Ok(v)
+}
+
+/// Steps 1-2: every live worker makes the iteration's visible points; each
+/// returns the Ld of its share of the rows. A worker that fails is
+/// retired and the broadcast is repeated with the others, so every row's
+/// Ld is counted exactly once.
+async fn broadcast(
+    workers: &mut Vec<WorkerConn>,
+    scene_hash: &[u8; 32],
+    s: &ProgressiveSettings,
+    regions: &mut Regions,
+    iteration: u64,
+    stats: &mut [WorkerStats],
+) -> Result<bool, ScheduleError> {
+    let wants_ld = !s.ppm || iteration == 0;
+    let radii = f32_bytes(&regions.radii_f32());
+    loop {
+        if workers.is_empty() {
+            return Err(ScheduleError::NoWorkers(
+                "no worker left for the camera pass".into(),
+            ));
+        }
+        let n = workers.len() as u32;
+        let calls = workers.iter().enumerate().map(|(w, conn)| {
+            let (first, end) = if wants_ld {
+                (w as u32 * s.height / n, (w as u32 + 1) * s.height / n)
+            } else {
+                (0, 0)
+            };
+            let req = pb::IterationRequest {
+                scene_hash: scene_hash.to_vec().into(),
+                width: s.width,
+                height: s.height,
+                seed: s.seed,
+                iteration,
+                camera_iteration: if s.ppm { 0 } else { iteration },
+                max_depth: s.max_depth,
+                radii: radii.clone(),
+                ld_first_row: first,
+                ld_rows: end - first,
+            };
+            let mut client = conn.client.clone();
+            async move {
+                let r = client
+                    .begin_iteration(req)
+                    .await
+                    .map_err(Fault::from)?
+                    .into_inner();
+                let ld = ld_of(&r, end - first, s.width).map_err(|message| Fault {
+                    code: tonic::Code::DataLoss,
+                    message,
+                })?;
+                Ok::<_, Fault>((first, ld, r.seconds))
+            }
+        });
+        // Concurrently: each is an RPC to another process.
+        let results = futures::future::join_all(calls).await;
+        if let Some((w, f)) = results
+            .iter()
+            .enumerate()
+            .find_map(|(w, r)| r.as_ref().err().map(|f| (w, f.clone())))
+        {
+            if f.code == tonic::Code::InvalidArgument {
+                return Err(ScheduleError::Refused(f.message));
+            }
+            tracing::warn!(worker = %workers[w].addr, message = %f.message, "camera pass failed; retiring the worker");
+            if let Some(st) = stats.iter_mut().find(|st| st.addr == workers[w].addr) {
+                st.failures += 1;
+            }
+            workers.remove(w);
+            continue;
+        }
+        for r in results.into_iter().flatten() {
+            let (first, ld, _) = r;
+            regions.add_ld(first, &ld);
+        }
+        return Ok(wants_ld);
+    }
+}
+
+/// Runs the iterations; `on_iteration(regions, elapsed)` is called after
+/// each merge (snapshots, progress).
+pub async fn run(
+    mut workers: Vec<WorkerConn>,
+    scene_hash: [u8; 32],
+    s: &ProgressiveSettings,
+    mut on_iteration: impl FnMut(&Regions, Duration),
+) -> Result<(Regions, Vec<WorkerStats>), ScheduleError> {
+    let start = Instant::now();
+    let mut regions = Regions::new(s.width, s.height, s.initial_radius, s.alpha);
+    let mut stats: Vec<WorkerStats> = workers
+        .iter()
+        .map(|w| WorkerStats {
+            addr: w.addr.clone(),
+            ..Default::default()
+        })
+        .collect();
+    let pixels = s.width as usize * s.height as usize;
+    for iteration in 0..s.iterations {
+        let counts_ld = broadcast(
+            &mut workers,
+            &scene_hash,
+            s,
+            &mut regions,
+            iteration,
+            &mut stats,
+        )
+        .await?;
+
+        // Step 3: the seeded batches, to whichever worker is free.
+        let batch = s.batch as u64;
+        let jobs: Vec<(u64, u32)> = (0..s.photons_per_iteration)
+            .step_by(batch as usize)
+            .map(|first| (first, batch.min(s.photons_per_iteration - first) as u32))
+            .collect();
+        let hash = scene_hash;
+        let call = move |mut client: WorkerClient<Channel>, (first, count): (u64, u32)| async move {
+            let req = pb::PhotonBatch {
+                scene_hash: hash.to_vec().into(),
+                iteration,
+                first,
+                count,
+            };
+            let r = client.trace_photons(req).await?.into_inner();
+            let d =
+                Deltas::check(&r, iteration, first, count, pixels).map_err(|message| Fault {
+                    code: tonic::Code::DataLoss,
+                    message,
+                })?;
+            Ok((d, count as u64, r.seconds))
+        };
+        let (batches, worker_stats) = schedule::run(&workers, jobs, call, Arc::new(|_| {})).await?;
+        let mut alive = Vec::new();
+        for (conn, (st, ok)) in workers.drain(..).zip(worker_stats) {
+            if let Some(total) = stats.iter_mut().find(|t| t.addr == st.addr) {
+                total.add(&st);
+            }
+            if ok {
+                alive.push(conn);
+            }
+        }
+        workers = alive;
+
+        // Step 4: merge, in batch order.
+        regions.merge_iteration(&batches, s.photons_per_iteration, counts_ld);
+        let elapsed = start.elapsed();
+        on_iteration(&regions, elapsed);
+        if s.time_limit.is_some_and(|t| elapsed >= t) {
+            break;
+        }
+    }
+    Ok((regions, stats))
+}

@@ -1,0 +1,160 @@
+//! The camera pass (design step 2): one path per pixel from
+//! `(seed, iteration, pixel)`, followed through delta and glossy vertices
+//! to the first diffuse one, where the visible point is stored. Direct
+//! light (emission along the path, next-event estimation) goes to Ld.
+
+use super::SppmSettings;
+use crate::bsdf::Bsdf;
+use crate::geometry::offset_origin;
+use crate::integrators::{next_event, shading_normal};
+use crate::sampling::{Frame, Purpose, Stream, power_heuristic};
+use crate::scene::Scene;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Where a camera path met the first diffuse surface.
+#[derive(Clone, Copy, Debug)]
+pub struct VisiblePoint {
+    pub p: Vec3,
+    /// Shading normal on the side the camera path arrived from.
+    pub n: Vec3,
+    /// Direction back along the camera path (world).
+    pub wo: Vec3,
+    pub bsdf: Bsdf,
+    /// Camera path throughput up to here.
+    pub beta: Vec3,
+    /// The region (pixel) it belongs to.
+    pub pixel: u32,
+}
+
+/// Survival cap of Russian roulette on camera paths (as in the path tracer).
+const RR_DEPTH: u32 = 3;
+const RR_MAX_SURVIVAL: f32 = 0.999;
+
+/// Traces the camera path of `pixel`; returns its Ld and visible point.
+pub fn camera_path(
+    scene: &Scene,
+    s: &SppmSettings,
+    iteration: u64,
+    pixel: u32,
+) -> (Vec3, Option<VisiblePoint>) {
+    let mut rng = Stream::new(s.seed, Purpose::SppmCamera, iteration, pixel as u64);
+    let (px, py) = (pixel % s.width, pixel / s.width);
+    let j = rng.next_2d();
+    let (mut o, mut d) = scene
+        .camera
+        .ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height);
+    let (mut ld, mut beta) = (Vec3::ZERO, Vec3::ONE);
+    let (mut specular, mut prev_pdf, mut prev_p) = (true, 0.0f32, o);
+    let mut depth = 0u32;
+    while let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) {
+        let sp = scene.surface(&hit);
+        let mat = scene.material_of(hit.tri);
+        let wo_world = -d;
+
+        // Emission seen along the path, MIS-weighted like the path tracer.
+        if mat.is_emissive() {
+            let le = mat.emitted(&scene.textures, sp.uv, wo_world.dot(sp.ng) > 0.0);
+            if le != Vec3::ZERO {
+                let w = if specular {
+                    1.0
+                } else {
+                    power_heuristic(
+                        prev_pdf,
+                        scene.lights.pdf_area(scene, hit.tri, prev_p, sp.p),
+                    )
+                };
+                ld += beta * le * w;
+            }
+        }
+        let bsdf = mat.bsdf(&scene.textures, sp.uv);
+        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
+            break;
+        };
+        let frame = Frame::new(n);
+        let wo = frame.to_local(wo_world);
+        let last = max_depth_reached(s.max_depth, depth + 1);
+
+        // A diffuse vertex (or a glossy one where the depth budget ends)
+        // becomes the visible point; its direct light is NEE alone, since
+        // the path stops and cannot hit the light by BSDF sampling.
+        if !bsdf.is_delta() && (!bsdf.is_glossy() || last) {
+            ld += beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut rng, false);
+            let vp = VisiblePoint {
+                p: sp.p,
+                n,
+                wo: wo_world,
+                bsdf,
+                beta,
+                pixel,
+            };
+            return (ld, Some(vp));
+        }
+        if !bsdf.is_delta() {
+            ld += beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut rng, true);
+        }
+        if last {
+            break;
+        }
+        let (u_lobe, u_dir) = (rng.next_f32(), rng.next_2d());
+        let Some(bs) = bsdf.sample(wo, u_dir, u_lobe) else {
+            break;
+        };
+        let wi = frame.to_world(bs.wi);
+        beta *= bs.weight;
+        specular = bs.delta;
+        prev_pdf = bs.pdf;
+        prev_p = sp.p;
+        o = offset_origin(sp.p, sp.ng, wi, sp.offset);
+        d = wi;
+        depth += 1;
+        let u_rr = rng.next_f32();
+        if depth >= RR_DEPTH {
+            let q = beta.max_element().min(RR_MAX_SURVIVAL);
+            if !(u_rr < q) {
+                break;
+            }
+            beta /= q;
+        }
+    }
+    (ld, None)
+}
+
+#[inline]
+fn max_depth_reached(max_depth: u32, depth: u32) -> bool {
+    max_depth > 0 && depth >= max_depth
+}
+
+/// The camera pass of `iteration` over every pixel: visible points in pixel
+/// order, and Ld (RGB) for the rows `ld_rows` only.
+pub fn camera_pass(
+    scene: &Scene,
+    s: &SppmSettings,
+    iteration: u64,
+    ld_rows: std::ops::Range<u32>,
+) -> (Vec<VisiblePoint>, Vec<f32>) {
+    let rows: Vec<(Vec<VisiblePoint>, Vec<f32>)> = (0..s.height)
+        .into_par_iter()
+        .map(|y| {
+            let mut vps = Vec::with_capacity(s.width as usize);
+            let want_ld = ld_rows.contains(&y);
+            let mut ld = Vec::with_capacity(if want_ld { s.width as usize * 3 } else { 0 });
+            for x in 0..s.width {
+                let (l, vp) = camera_path(scene, s, iteration, y * s.width + x);
+                if want_ld {
+                    let l = if l.is_finite() { l } else { Vec3::ZERO };
+                    ld.extend_from_slice(&l.to_array());
+                }
+                vps.extend(vp.filter(|v| v.beta.is_finite() && v.p.is_finite()));
+            }
+            (vps, ld)
+        })
+        .collect();
+    let mut points = Vec::new();
+    let mut ld = Vec::new();
+    for (v, l) in rows {
+        points.extend(v);
+        ld.extend(l);
+    }
+    (points, ld)
+}

@@ -1,0 +1,51 @@
+//! Stochastic progressive photon mapping (Hachisuka & Jensen 2009) and
+//! progressive photon mapping (Hachisuka, Ogaki & Jensen 2008), the
+//! worker's half: the camera pass that makes visible points, their hash
+//! grid, and photon batches that return per-region deltas. The statistics
+//! and the radius reduction live on the coordinator.
+
+mod camera;
+mod grid;
+mod photon;
+
+#[cfg(test)]
+mod tests;
+
+pub use camera::{VisiblePoint, camera_pass};
+pub use grid::Grid;
+pub use photon::{Deltas, trace_batch};
+
+/// What a worker needs to know of an iteration, with defaults.
+#[derive(Clone, Copy, Debug)]
+pub struct SppmSettings {
+    pub width: u32,
+    pub height: u32,
+    pub seed: u64,
+    /// Largest number of scattering events of camera and photon paths; 0 = unbounded.
+    pub max_depth: u32,
+}
+
+impl Default for SppmSettings {
+    fn default() -> Self {
+        SppmSettings {
+            width: 512,
+            height: 512,
+            seed: 0,
+            max_depth: 0,
+        }
+    }
+}
+
+/// The visible points of one camera pass with their grid for given radii.
+pub struct IterationPoints {
+    pub points: std::sync::Arc<Vec<VisiblePoint>>,
+    pub grid: Grid,
+}
+
+impl IterationPoints {
+    /// Builds the grid of `points` with `radii[pixel]`.
+    pub fn new(points: std::sync::Arc<Vec<VisiblePoint>>, radii: &[f32]) -> Self {
+        let grid = Grid::build(&points, radii);
+        IterationPoints { points, grid }
+    }
+}

@@ -1,0 +1,222 @@
+//! The photon pass (design step 3): photon `k` of iteration `i` comes from
+//! `(seed, i, k)` alone. Lights are chosen in proportion to power, so all
+//! photons start with about the same flux; Russian roulette keeps the
+//! flux's largest channel constant. Photons deposit at every non-delta,
+//! non-glossy vertex after the first (direct light is Ld's job), into the
+//! visible points they arrive in front of.
+
+use super::{IterationPoints, SppmSettings};
+use crate::geometry::offset_origin;
+use crate::integrators::shading_normal;
+use crate::sampling::{
+    Frame, Purpose, Stream, cosine_hemisphere, uniform_sphere, uniform_triangle,
+};
+use crate::scene::Scene;
+use crate::scene::light::Punctual;
+use glam::{DVec3, Vec2, Vec3};
+use rayon::prelude::*;
+use std::f32::consts::PI;
+
+/// Per-region sums of a batch, sorted by region, each region once.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Deltas {
+    pub regions: Vec<u32>,
+    pub phi: Vec<[f32; 3]>,
+    pub m: Vec<u32>,
+}
+
+/// Photons traced in sequence by one task. Fixed, so that the order of
+/// every floating-point sum is fixed whatever the number of threads.
+const CHUNK: u64 = 256;
+
+/// Samples photon `k`'s origin, direction and flux (the power estimate of
+/// one sample: Le cos / (p_light p_pos p_dir)).
+pub fn emit(scene: &Scene, rng: &mut Stream) -> Option<(Vec3, Vec3, Vec3, Vec3)> {
+    let lights = &scene.lights;
+    let choice = lights.choice.as_ref()?;
+    let (i, p_choice) = choice.sample(rng.next_f32());
+    let (u_pos, u_dir) = (rng.next_2d(), rng.next_2d());
+    let u_side = rng.next_f32();
+    if i < lights.emitters.len() {
+        let tri = lights.emitters[i];
+        let t = &scene.tris[tri as usize];
+        let b = uniform_triangle(u_pos);
+        let p = t[0] * (1.0 - b.x - b.y) + t[1] * b.x + t[2] * b.y;
+        let mat = scene.material_of(tri);
+        let mut ng = scene.normals[tri as usize];
+        let mut sides = 1.0;
+        if mat.double_sided {
+            sides = 2.0;
+            if u_side < 0.5 {
+                ng = -ng;
+            }
+        }
+        let uv = if scene.tri_uv.is_empty() {
+            Vec2::ZERO
+        } else {
+            let w = &scene.tri_uv[tri as usize];
+            w[0] * (1.0 - b.x - b.y) + w[1] * b.x + w[2] * b.y
+        };
+        let le = mat.emitted(&scene.textures, uv, true);
+        // Cosine-weighted: Le cos / (p_choice / A * cos / pi / sides).
+        let d = Frame::new(ng).to_world(cosine_hemisphere(u_dir));
+        let flux = le * (PI * lights.emitter_area[i] * sides / p_choice);
+        let o = offset_origin(p, ng, d, crate::geometry::offset_scale(p, t));
+        return Some((o, d, flux, ng));
+    }
+    match lights.punctual[i - lights.emitters.len()] {
+        Punctual::Point {
+            position,
+            intensity,
+        } => {
+            let d = uniform_sphere(u_dir);
+            Some((position, d, intensity * (4.0 * PI / p_choice), d))
+        }
+        Punctual::Spot {
+            position,
+            direction,
+            intensity,
+            scale,
+            offset,
+            cos_outer,
+        } => {
+            // Uniform in the outer cone: pdf = 1 / (2 pi (1 - cos_outer)).
+            let cos = 1.0 - u_dir.x * (1.0 - cos_outer);
+            let sin = (1.0 - cos * cos).max(0.0).sqrt();
+            let phi = 2.0 * PI * u_dir.y;
+            let d =
+                Frame::new(direction).to_world(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos));
+            let t = (cos * scale + offset).clamp(0.0, 1.0);
+            let flux = intensity * (t * t * 2.0 * PI * (1.0 - cos_outer) / p_choice);
+            (t > 0.0).then_some((position, d, flux, d))
+        }
+        Punctual::Directional {
+            direction,
+            irradiance,
+        } => {
+            // A disk of the scene's bounding radius, across the beam.
+            let r = scene.radius();
+            let disk = crate::sampling::concentric_disk(u_pos) * r;
+            let f = Frame::new(direction);
+            let o = scene.centre() - direction * (2.0 * r) + f.s * disk.x + f.t * disk.y;
+            Some((
+                o,
+                direction,
+                irradiance * (PI * r * r / p_choice),
+                direction,
+            ))
+        }
+    }
+}
+
+/// Traces one photon and calls `deposit(region, flux)` for each visible
+/// point it lands in.
+fn trace(
+    scene: &Scene,
+    pts: &IterationPoints,
+    s: &SppmSettings,
+    rng: &mut Stream,
+    deposit: &mut impl FnMut(u32, Vec3),
+) {
+    let Some((mut o, mut d, mut beta, _)) = emit(scene, rng) else {
+        return;
+    };
+    if !(beta.max_element() > 0.0) || !beta.is_finite() {
+        return;
+    }
+    let mut depth = 0u32;
+    while let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) {
+        let sp = scene.surface(&hit);
+        let mat = scene.material_of(hit.tri);
+        let wo_world = -d;
+        let bsdf = mat.bsdf(&scene.textures, sp.uv);
+        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
+            break; // the back of a one-sided surface absorbs
+        };
+
+        // Deposit into the visible points around, from their front side only
+        // (a photon from behind is neither flux nor count: Mitsuba 0.6 #145).
+        if depth > 0 && !bsdf.is_delta() && !bsdf.is_glossy() {
+            for &i in pts.grid.candidates(sp.p) {
+                let vp = &pts.points[i as usize];
+                if (vp.p - sp.p).length_squared() > pts.grid.r2[i as usize]
+                    || vp.n.dot(wo_world) <= 0.0
+                {
+                    continue;
+                }
+                let f = Frame::new(vp.n);
+                let fr = vp.bsdf.eval(f.to_local(vp.wo), f.to_local(wo_world));
+                deposit(vp.pixel, vp.beta * fr * beta);
+            }
+        }
+        depth += 1;
+        if s.max_depth > 0 && depth >= s.max_depth {
+            break;
+        }
+        let frame = Frame::new(n);
+        let (u_lobe, u_dir, u_rr) = (rng.next_f32(), rng.next_2d(), rng.next_f32());
+        let Some(bs) = bsdf.sample(frame.to_local(wo_world), u_dir, u_lobe) else {
+            break;
+        };
+        let beta_new = beta * bs.weight;
+        // Russian roulette: survive with the ratio of the largest channels,
+        // so the survivor carries the flux of the absorbed photons.
+        let q = (beta_new.max_element() / beta.max_element()).min(1.0);
+        if !(u_rr < q) {
+            break;
+        }
+        beta = beta_new / q;
+        let wi = frame.to_world(bs.wi);
+        o = offset_origin(sp.p, sp.ng, wi, sp.offset);
+        d = wi;
+    }
+}
+
+/// Traces photons `[first, first + count)` of `iteration` and sums their
+/// deposits per region in a fixed order (chunks in order, photons in order
+/// within a chunk), so the result is the same bits on any machine and any
+/// number of threads.
+pub fn trace_batch(
+    scene: &Scene,
+    pts: &IterationPoints,
+    s: &SppmSettings,
+    iteration: u64,
+    first: u64,
+    count: u32,
+) -> Deltas {
+    let end = first + count as u64;
+    let chunks: Vec<u64> = (first..end).step_by(CHUNK as usize).collect();
+    let per_chunk: Vec<Vec<(u32, Vec3)>> = chunks
+        .par_iter()
+        .map(|&c| {
+            let mut out = Vec::new();
+            for k in c..(c + CHUNK).min(end) {
+                let mut rng = Stream::new(s.seed, Purpose::Photon, iteration, k);
+                trace(scene, pts, s, &mut rng, &mut |j, phi| {
+                    if phi.is_finite() && phi.min_element() >= 0.0 {
+                        out.push((j, phi))
+                    }
+                });
+            }
+            out
+        })
+        .collect();
+    let mut all: Vec<(u32, Vec3)> = per_chunk.into_iter().flatten().collect();
+    all.sort_by_key(|&(j, _)| j); // stable: equal regions keep photon order
+    let mut d = Deltas::default();
+    let mut i = 0;
+    while i < all.len() {
+        let j = all[i].0;
+        let mut sum = DVec3::ZERO;
+        let mut m = 0u32;
+        while i < all.len() && all[i].0 == j {
+            sum += all[i].1.as_dvec3();
+            m += 1;
+            i += 1;
+        }
+        d.regions.push(j);
+        d.phi.push(sum.as_vec3().to_array());
+        d.m.push(m);
+    }
+    d
+}

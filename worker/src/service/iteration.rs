@@ -1,0 +1,117 @@
+//! The SPPM/PPM state of a worker: the current iteration's visible points
+//! and grid, and the last camera pass kept for PPM, which reuses it.
+
+use super::convert::{self, IterationJob};
+use crate::integrators::sppm::{self, IterationPoints, SppmSettings, VisiblePoint};
+use crate::scene::Scene;
+use sppm_proto::pb;
+use std::sync::{Arc, Mutex};
+use tonic::Status;
+
+/// What identifies a camera pass: the same key gives the same points.
+type CameraKey = ([u8; 32], u64, u32, u32, u32, u64);
+
+struct Current {
+    scene_hash: [u8; 32],
+    iteration: u64,
+    settings: SppmSettings,
+    scene: Arc<Scene>,
+    points: IterationPoints,
+}
+
+#[derive(Clone, Default)]
+pub struct SppmState {
+    current: Arc<Mutex<Option<Arc<Current>>>>,
+    camera: Arc<Mutex<Option<(CameraKey, Arc<Vec<VisiblePoint>>)>>>,
+}
+
+impl SppmState {
+    pub async fn begin(
+        &self,
+        scene: Arc<Scene>,
+        job: IterationJob,
+    ) -> Result<pb::IterationReply, Status> {
+        let start = std::time::Instant::now();
+        let s = job.settings;
+        let key: CameraKey = (
+            job.scene_hash,
+            s.seed,
+            s.width,
+            s.height,
+            s.max_depth,
+            job.camera_iteration,
+        );
+        // PPM asks for the same camera pass again without Ld: reuse it.
+        let cached = match &*self.camera.lock().unwrap() {
+            Some((k, pts)) if *k == key && job.ld_rows.is_empty() => Some(pts.clone()),
+            _ => None,
+        };
+        let this = self.clone();
+        let reply = tokio::task::spawn_blocking(move || {
+            let (points, ld) = match cached {
+                Some(p) => (p, Vec::new()),
+                None => {
+                    let (p, ld) =
+                        sppm::camera_pass(&scene, &s, job.camera_iteration, job.ld_rows.clone());
+                    let p = Arc::new(p);
+                    *this.camera.lock().unwrap() = Some((key, p.clone()));
+                    (p, ld)
+                }
+            };
+            let visible_points = points.len() as u32;
+            let current = Current {
+                scene_hash: job.scene_hash,
+                iteration: job.iteration,
+                settings: s,
+                scene,
+                points: IterationPoints::new(points, &job.radii),
+            };
+            *this.current.lock().unwrap() = Some(Arc::new(current));
+            pb::IterationReply {
+                iteration: job.iteration,
+                ld: convert::rgb_bytes(&ld),
+                visible_points,
+                seconds: start.elapsed().as_secs_f64(),
+            }
+        })
+        .await
+        .map_err(|e| Status::internal(format!("camera pass failed: {e}")))?;
+        Ok(reply)
+    }
+
+    pub async fn trace(
+        &self,
+        hash: [u8; 32],
+        iteration: u64,
+        first: u64,
+        count: u32,
+    ) -> Result<pb::PhotonDeltas, Status> {
+        let start = std::time::Instant::now();
+        let current = self
+            .current
+            .lock()
+            .unwrap()
+            .clone()
+            .filter(|c| c.scene_hash == hash && c.iteration == iteration)
+            .ok_or_else(|| {
+                Status::failed_precondition(format!(
+                    "iteration {iteration} of that scene is not current here"
+                ))
+            })?;
+        let mut msg = tokio::task::spawn_blocking(move || {
+            let d = sppm::trace_batch(
+                &current.scene,
+                &current.points,
+                &current.settings,
+                iteration,
+                first,
+                count,
+            );
+            convert::deltas_message(&d, iteration, first, count)
+        })
+        .await
+        .map_err(|e| Status::internal(format!("photon pass failed: {e}")))?;
+        msg.seconds = start.elapsed().as_secs_f64();
+        Ok(msg)
+    }
+}
