@@ -10,6 +10,8 @@ use tonic::Status;
 
 /// What identifies a camera pass: the same key gives the same points.
 type CameraKey = ([u8; 32], u64, u32, u32, u32, u64);
+/// The last camera pass, kept for PPM.
+type CameraCache = Option<(CameraKey, Arc<Vec<VisiblePoint>>)>;
 
 struct Current {
     scene_hash: [u8; 32],
@@ -22,7 +24,7 @@ struct Current {
 #[derive(Clone, Default)]
 pub struct SppmState {
     current: Arc<Mutex<Option<Arc<Current>>>>,
-    camera: Arc<Mutex<Option<(CameraKey, Arc<Vec<VisiblePoint>>)>>>,
+    camera: Arc<Mutex<CameraCache>>,
 }
 
 impl SppmState {
