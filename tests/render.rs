@@ -15,7 +15,7 @@ fn render(out: &Path, args: &[&str]) {
         .arg(cornell())
         .arg("--out")
         .arg(out)
-        .arg("--quiet")
+        .args(["--quiet", "--integrator", "pt"])
         .args(args)
         .output()
         .unwrap();

@@ -18,6 +18,8 @@ pub struct Cli {
 pub enum Command {
     /// Render a glTF scene to a linear-RGB EXR (and a PNG preview beside it).
     Render(RenderArgs),
+    /// Compare an EXR with a reference EXR: RMSE, relative RMSE, channel means, 8x8-block RMSE.
+    Compare { image: PathBuf, reference: PathBuf },
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

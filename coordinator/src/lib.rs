@@ -5,10 +5,11 @@
 //! - [`schedule`]: one queue of jobs (tiles, photon batches) for whichever worker is free.
 //! - [`tiles`]: tiled integrators (pt): checks and assembly.
 //! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop.
-//! - [`output`]: EXR and PNG preview.
+//! - [`output`]: EXR and PNG preview; [`compare`]: images against references.
 //! - [`render`]: `sppm render` from arguments to files.
 
 pub mod cli;
+pub mod compare;
 pub mod output;
 pub mod pool;
 pub mod render;

@@ -17,6 +17,31 @@ fn main() {
         .expect("tokio runtime");
     let code = runtime.block_on(async {
         match cli.command {
+            Command::Compare { image, reference } => {
+                use sppm_coordinator::compare::{compare, read_exr};
+                match read_exr(&image).and_then(|a| read_exr(&reference).and_then(|b| compare(&a, &b))) {
+                    Ok(c) => {
+                        println!(
+                            "rmse {:.6} relative {:.5} block8 {:.6} relative {:.5} means {:.6} {:.6} {:.6} reference {:.6} {:.6} {:.6}",
+                            c.rmse,
+                            c.relative_rmse,
+                            c.block_rmse,
+                            c.relative_block_rmse,
+                            c.means[0],
+                            c.means[1],
+                            c.means[2],
+                            c.reference_means[0],
+                            c.reference_means[1],
+                            c.reference_means[2]
+                        );
+                        0
+                    }
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        1
+                    }
+                }
+            }
             Command::Render(args) => {
                 let bar = if args.quiet {
                     indicatif::ProgressBar::hidden()

@@ -64,8 +64,6 @@ pub struct Regions {
     pub regions: Vec<Region>,
     /// Sum of the per-iteration direct light (RGB).
     pub ld: Vec<[f64; 3]>,
-    /// Iterations whose Ld was summed into `ld` (1 for PPM).
-    pub ld_iterations: u64,
     /// Iterations merged.
     pub iterations: u64,
     /// Photons emitted in all merged iterations (N_e).
@@ -92,7 +90,6 @@ impl Regions {
                 n
             ],
             ld: vec![[0.0; 3]; n],
-            ld_iterations: 0,
             iterations: 0,
             photons: 0,
             sum_phi: vec![[0.0; 3]; n],
@@ -120,7 +117,7 @@ impl Regions {
     /// Merges one iteration: the batches' deltas in batch order, whatever
     /// order they come in (so the sums are the same bits), then the
     /// radius reduction of every region that received photons.
-    pub fn merge_iteration(&mut self, batches: &[Deltas], photons: u64, counts_ld: bool) {
+    pub fn merge_iteration(&mut self, batches: &[Deltas], photons: u64) {
         let mut order: Vec<&Deltas> = batches.iter().collect();
         order.sort_by_key(|d| d.first);
         for d in order {
@@ -144,16 +141,13 @@ impl Regions {
         self.touched.clear();
         self.photons += photons;
         self.iterations += 1;
-        if counts_ld {
-            self.ld_iterations += 1;
-        }
     }
 
     /// Radiance L = Ld / iterations + tau / (N_e pi R2) (design, step 5).
     pub fn image(&self) -> Image {
         let mut img = Image::new(self.width, self.height);
-        let ld_scale = if self.ld_iterations > 0 {
-            1.0 / self.ld_iterations as f64
+        let ld_scale = if self.iterations > 0 {
+            1.0 / self.iterations as f64
         } else {
             0.0
         };

@@ -84,8 +84,7 @@ async fn broadcast(
     regions: &mut Regions,
     iteration: u64,
     stats: &mut [WorkerStats],
-) -> Result<bool, ScheduleError> {
-    let wants_ld = !s.ppm || iteration == 0;
+) -> Result<(), ScheduleError> {
     let radii = f32_bytes(&regions.radii_f32());
     loop {
         if workers.is_empty() {
@@ -95,11 +94,7 @@ async fn broadcast(
         }
         let n = workers.len() as u32;
         let calls = workers.iter().enumerate().map(|(w, conn)| {
-            let (first, end) = if wants_ld {
-                (w as u32 * s.height / n, (w as u32 + 1) * s.height / n)
-            } else {
-                (0, 0)
-            };
+            let (first, end) = (w as u32 * s.height / n, (w as u32 + 1) * s.height / n);
             let req = pb::IterationRequest {
                 scene_hash: scene_hash.to_vec().into(),
                 width: s.width,
@@ -147,7 +142,7 @@ async fn broadcast(
             let (first, ld, _) = r;
             regions.add_ld(first, &ld);
         }
-        return Ok(wants_ld);
+        return Ok(());
     }
 }
 
@@ -170,7 +165,7 @@ pub async fn run(
         .collect();
     let pixels = s.width as usize * s.height as usize;
     for iteration in 0..s.iterations {
-        let counts_ld = broadcast(
+        broadcast(
             &mut workers,
             &scene_hash,
             s,
@@ -215,7 +210,7 @@ pub async fn run(
         workers = alive;
 
         // Step 4: merge, in batch order.
-        regions.merge_iteration(&batches, s.photons_per_iteration, counts_ld);
+        regions.merge_iteration(&batches, s.photons_per_iteration);
         let elapsed = start.elapsed();
         on_iteration(&regions, elapsed);
         if s.time_limit.is_some_and(|t| elapsed >= t) {

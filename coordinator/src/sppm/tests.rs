@@ -93,7 +93,7 @@ fn merge_order_does_not_matter() {
         .collect();
     let mut reference = Regions::new(4, 3, 0.1, 0.7);
     for it in 0..5 {
-        reference.merge_iteration(&batches, 800, true);
+        reference.merge_iteration(&batches, 800);
         let _ = it;
     }
     for rotation in 1..8 {
@@ -102,7 +102,7 @@ fn merge_order_does_not_matter() {
         shuffled.swap(0, 5);
         let mut r = Regions::new(4, 3, 0.1, 0.7);
         for _ in 0..5 {
-            r.merge_iteration(&shuffled, 800, true);
+            r.merge_iteration(&shuffled, 800);
         }
         assert_eq!(r, reference);
         let (a, b) = (r.image(), reference.image());
@@ -127,7 +127,6 @@ fn radiance_is_ld_per_iteration_plus_density() {
             m: vec![2],
         }],
         10,
-        true,
     );
     // N' = 1, R2' = 0.5, tau' = pi * 0.5; L = Ld + tau / (10 pi 0.5) = Ld + 0.1.
     let img = r.image();

@@ -23,8 +23,16 @@ pub struct Hit {
 }
 
 /// Triangles in BVH order plus the map back to scene order.
+///
+/// The BVH lives in a frame scaled by a power of two (exact in floating
+/// point) so that the scene's diagonal is about 1024: obvhs clamps a node's
+/// entry distance to an absolute 1e-4, which would drop every hit closer
+/// than that in a millimetre-sized scene and blur hits in a 1 m one.
 pub struct Accel {
     bvh: CwBvh,
+    /// 2^k: world to BVH frame, and back.
+    scale: f32,
+    inv_scale: f32,
     /// `rt[i]` is the triangle at BVH primitive slot `i`.
     rt: Vec<RtTriangle>,
     /// Scene triangle index of BVH slot `i`.
@@ -37,16 +45,28 @@ impl Accel {
         if tris.is_empty() {
             return Accel {
                 bvh: CwBvh::default(),
+                scale: 1.0,
+                inv_scale: 1.0,
                 rt: Vec::new(),
                 slot_tri: Vec::new(),
             };
         }
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for t in tris {
+            for p in t {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+        }
+        let diag = (hi - lo).length().max(f32::MIN_POSITIVE);
+        let k = (1024.0 / diag).log2().round().clamp(-100.0, 100.0) as i32;
+        let scale = 2f32.powi(k);
         let obvhs_tris: Vec<Triangle> = tris
             .iter()
             .map(|t| Triangle {
-                v0: t[0].into(),
-                v1: t[1].into(),
-                v2: t[2].into(),
+                v0: (t[0] * scale).into(),
+                v1: (t[1] * scale).into(),
+                v2: (t[2] * scale).into(),
             })
             .collect();
         let mut build_time = std::time::Duration::ZERO;
@@ -59,7 +79,13 @@ impl Accel {
             .iter()
             .map(|&i| RtTriangle::from(&obvhs_tris[i as usize]))
             .collect();
-        Accel { bvh, rt, slot_tri }
+        Accel {
+            bvh,
+            scale,
+            inv_scale: 1.0 / scale,
+            rt,
+            slot_tri,
+        }
     }
 
     /// The closest hit with t in (0, tmax), if any.
@@ -68,7 +94,7 @@ impl Accel {
         if self.rt.is_empty() {
             return None;
         }
-        let ray = make_ray(origin, dir, tmax);
+        let ray = make_ray(origin * self.scale, dir, tmax * self.scale);
         let mut hit = RayHit::none();
         if !self
             .bvh
@@ -77,9 +103,9 @@ impl Accel {
             return None;
         }
         let slot = hit.primitive_id as usize;
-        let (b1, b2) = barycentrics(&self.rt[slot], origin.into(), ray.direction);
+        let (b1, b2) = barycentrics(&self.rt[slot], ray.origin, ray.direction);
         Some(Hit {
-            t: hit.t,
+            t: hit.t * self.inv_scale,
             tri: self.slot_tri[slot],
             b1,
             b2,
@@ -92,7 +118,7 @@ impl Accel {
         if self.rt.is_empty() {
             return true;
         }
-        let ray = make_ray(origin, dir, tmax);
+        let ray = make_ray(origin * self.scale, dir, tmax * self.scale);
         self.bvh
             .ray_traverse_miss(ray, |r, id| self.rt[id].intersect(r))
     }
@@ -194,6 +220,47 @@ mod tests {
         );
         assert!(!accel.unoccluded(Vec3::new(0.2, 1.0, 0.3), -Vec3::Y, 2.0));
         assert!(accel.unoccluded(Vec3::new(0.2, 1.0, 0.3), -Vec3::Y, 0.5));
+    }
+
+    /// The same rays find the same triangles in a scene scaled by 1e-3 or
+    /// 1e4 (an icosphere's small triangles near the ray origins included).
+    #[test]
+    fn hits_do_not_depend_on_the_scene_scale() {
+        use crate::sampling::{Purpose, Stream, uniform_sphere};
+        // A box of quads around a fan of thin slivers near the origin.
+        let mut tris = Vec::new();
+        for i in 0..200 {
+            let a = i as f32 * 0.0314;
+            let (s, c) = a.sin_cos();
+            tris.push([
+                Vec3::new(0.0, -0.01, 0.0),
+                Vec3::new(0.05 * c, 0.0, 0.05 * s),
+                Vec3::new(0.05 * c, 0.01, 0.05 * s),
+            ]);
+        }
+        for z in [-1.0f32, 1.0] {
+            tris.extend(quad(1.0).iter().map(|t| t.map(|p| Vec3::new(p.x, p.z, z))));
+        }
+        let base = Accel::build(&tris);
+        let mut rng = Stream::new(4, Purpose::Photon, 1, 2);
+        for scale in [1e-3f32, 1e4] {
+            let scaled: Vec<[Vec3; 3]> = tris.iter().map(|t| t.map(|p| p * scale)).collect();
+            let accel = Accel::build(&scaled);
+            let mut found = 0;
+            for _ in 0..20_000 {
+                let o = Vec3::new(
+                    rng.next_f32() - 0.5,
+                    rng.next_f32() - 0.5,
+                    rng.next_f32() - 0.5,
+                ) * 0.2;
+                let d = uniform_sphere(rng.next_2d());
+                let a = base.intersect(o, d, f32::INFINITY).map(|h| h.tri);
+                let b = accel.intersect(o * scale, d, f32::INFINITY).map(|h| h.tri);
+                assert_eq!(a, b, "scale {scale}: origin {o}, direction {d}");
+                found += a.is_some() as u32;
+            }
+            assert!(found > 1000);
+        }
     }
 
     /// A ray leaving a surface never hits it again, at any scene scale and

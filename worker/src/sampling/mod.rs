@@ -20,6 +20,8 @@ pub enum Purpose {
     SppmCamera = 2,
     /// One photon path: `(iteration, photon index)`.
     Photon = 3,
+    /// Light samples of SPPM/PPM's direct light: `(iteration, pixel)`.
+    SppmLight = 4,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

@@ -1,17 +1,12 @@
 //! The SPPM/PPM state of a worker: the current iteration's visible points
-//! and grid, and the last camera pass kept for PPM, which reuses it.
+//! and their grid.
 
 use super::convert::{self, IterationJob};
-use crate::integrators::sppm::{self, IterationPoints, SppmSettings, VisiblePoint};
+use crate::integrators::sppm::{self, IterationPoints, SppmSettings};
 use crate::scene::Scene;
 use sppm_proto::pb;
 use std::sync::{Arc, Mutex};
 use tonic::Status;
-
-/// What identifies a camera pass: the same key gives the same points.
-type CameraKey = ([u8; 32], u64, u32, u32, u32, u64);
-/// The last camera pass, kept for PPM.
-type CameraCache = Option<(CameraKey, Arc<Vec<VisiblePoint>>)>;
 
 struct Current {
     scene_hash: [u8; 32],
@@ -24,7 +19,6 @@ struct Current {
 #[derive(Clone, Default)]
 pub struct SppmState {
     current: Arc<Mutex<Option<Arc<Current>>>>,
-    camera: Arc<Mutex<CameraCache>>,
 }
 
 impl SppmState {
@@ -35,38 +29,22 @@ impl SppmState {
     ) -> Result<pb::IterationReply, Status> {
         let start = std::time::Instant::now();
         let s = job.settings;
-        let key: CameraKey = (
-            job.scene_hash,
-            s.seed,
-            s.width,
-            s.height,
-            s.max_depth,
-            job.camera_iteration,
-        );
-        // PPM asks for the same camera pass again without Ld: reuse it.
-        let cached = match &*self.camera.lock().unwrap() {
-            Some((k, pts)) if *k == key && job.ld_rows.is_empty() => Some(pts.clone()),
-            _ => None,
-        };
         let this = self.clone();
         let reply = tokio::task::spawn_blocking(move || {
-            let (points, ld) = match cached {
-                Some(p) => (p, Vec::new()),
-                None => {
-                    let (p, ld) =
-                        sppm::camera_pass(&scene, &s, job.camera_iteration, job.ld_rows.clone());
-                    let p = Arc::new(p);
-                    *this.camera.lock().unwrap() = Some((key, p.clone()));
-                    (p, ld)
-                }
-            };
+            let (points, ld) = sppm::camera_pass(
+                &scene,
+                &s,
+                job.camera_iteration,
+                job.iteration,
+                job.ld_rows.clone(),
+            );
             let visible_points = points.len() as u32;
             let current = Current {
                 scene_hash: job.scene_hash,
                 iteration: job.iteration,
                 settings: s,
                 scene,
-                points: IterationPoints::new(points, &job.radii),
+                points: IterationPoints::new(Arc::new(points), &job.radii),
             };
             *this.current.lock().unwrap() = Some(Arc::new(current));
             pb::IterationReply {

@@ -1,7 +1,10 @@
 //! The camera pass (design step 2): one path per pixel from
-//! `(seed, iteration, pixel)`, followed through delta and glossy vertices
-//! to the first diffuse one, where the visible point is stored. Direct
-//! light (emission along the path, next-event estimation) goes to Ld.
+//! `(seed, camera_iteration, pixel)`, followed through delta and glossy
+//! vertices to the first diffuse one, where the visible point is stored.
+//! Direct light (emission along the path, next-event estimation) goes to
+//! Ld; its light samples come from `(seed, iteration, pixel)`, so PPM,
+//! whose camera paths stay those of iteration 0, still refines Ld with
+//! every iteration instead of keeping one light sample per pixel.
 
 use super::SppmSettings;
 use crate::bsdf::Bsdf;
@@ -35,10 +38,12 @@ const RR_MAX_SURVIVAL: f32 = 0.999;
 pub fn camera_path(
     scene: &Scene,
     s: &SppmSettings,
+    camera_iteration: u64,
     iteration: u64,
     pixel: u32,
 ) -> (Vec3, Option<VisiblePoint>) {
-    let mut rng = Stream::new(s.seed, Purpose::SppmCamera, iteration, pixel as u64);
+    let mut rng = Stream::new(s.seed, Purpose::SppmCamera, camera_iteration, pixel as u64);
+    let mut light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
     let (px, py) = (pixel % s.width, pixel / s.width);
     let j = rng.next_2d();
     let (mut o, mut d) = scene
@@ -79,7 +84,7 @@ pub fn camera_path(
         // becomes the visible point; its direct light is NEE alone, since
         // the path stops and cannot hit the light by BSDF sampling.
         if !bsdf.is_delta() && (!bsdf.is_glossy() || last) {
-            ld += beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut rng, false);
+            ld += beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut light_rng, false);
             let vp = VisiblePoint {
                 p: sp.p,
                 n,
@@ -91,7 +96,7 @@ pub fn camera_path(
             return (ld, Some(vp));
         }
         if !bsdf.is_delta() {
-            ld += beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut rng, true);
+            ld += beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut light_rng, true);
         }
         if last {
             break;
@@ -125,11 +130,12 @@ fn max_depth_reached(max_depth: u32, depth: u32) -> bool {
     max_depth > 0 && depth >= max_depth
 }
 
-/// The camera pass of `iteration` over every pixel: visible points in pixel
-/// order, and Ld (RGB) for the rows `ld_rows` only.
+/// The camera pass over every pixel: visible points in pixel order, and
+/// Ld (RGB) for the rows `ld_rows` only.
 pub fn camera_pass(
     scene: &Scene,
     s: &SppmSettings,
+    camera_iteration: u64,
     iteration: u64,
     ld_rows: std::ops::Range<u32>,
 ) -> (Vec<VisiblePoint>, Vec<f32>) {
@@ -140,7 +146,7 @@ pub fn camera_pass(
             let want_ld = ld_rows.contains(&y);
             let mut ld = Vec::with_capacity(if want_ld { s.width as usize * 3 } else { 0 });
             for x in 0..s.width {
-                let (l, vp) = camera_path(scene, s, iteration, y * s.width + x);
+                let (l, vp) = camera_path(scene, s, camera_iteration, iteration, y * s.width + x);
                 if want_ld {
                     let l = if l.is_finite() { l } else { Vec3::ZERO };
                     ld.extend_from_slice(&l.to_array());

@@ -1,0 +1,294 @@
+//! SPPM and PPM end to end: real coordinator, real workers.
+
+use sppm_tests::gltf::{furnace, write};
+use sppm_tests::image::{Rgb, rmse};
+use sppm_tests::procs;
+use std::path::{Path, PathBuf};
+
+fn render(scene: &Path, out: &Path, args: &[&str]) -> String {
+    let o = procs::sppm()
+        .arg("render")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "sppm failed: {}", procs::stderr(&o));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn cornell() -> PathBuf {
+    procs::repo().join("scenes/cornell-box/scene.gltf")
+}
+
+/// Mean, smallest and largest value over every pixel and channel.
+fn spread(img: &Rgb) -> (f64, f64, f64) {
+    let v: Vec<f64> = img.data.iter().flatten().map(|&x| x as f64).collect();
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    (mean, lo, hi)
+}
+
+/// The white furnace, Le = 1: SPPM's and PPM's image means within 1% of
+/// Le / (1 - a) in every channel. The camera at the box's centre sees only
+/// the back wall (|x|, |y| < 0.69), so a radius of 0.1 never reaches an
+/// edge of the box, where a disk would take in the next wall's photons; the
+/// radiance field is uniform, so the density estimate has no kernel bias
+/// and what is left is noise: about 3% per pixel at this budget (measured),
+/// 0.2% for the mean of 256 pixels, so a 1% error is a real one.
+#[test]
+fn white_furnace_sppm_and_ppm() {
+    let dir = procs::scratch("sppm-furnace");
+    for (albedo, photons, iterations) in [(0.8f32, "65536", "48"), (0.99, "4096", "24")] {
+        let scene = write(
+            &dir,
+            &format!("furnace-{albedo}.gltf"),
+            &furnace(albedo, 1.0),
+        );
+        let expected = 1.0 / (1.0 - albedo as f64);
+        for integrator in ["sppm", "ppm"] {
+            let out = dir.join(format!("{integrator}-{albedo}.exr"));
+            render(
+                &scene,
+                &out,
+                &[
+                    "--integrator",
+                    integrator,
+                    "--width",
+                    "16",
+                    "--height",
+                    "16",
+                    "--iterations",
+                    iterations,
+                    "--photons-per-iteration",
+                    photons,
+                    "--initial-radius",
+                    "0.1",
+                ],
+            );
+            let img = Rgb::read(&out);
+            let (_, lo, hi) = spread(&img);
+            for (c, mean) in img.channel_means().into_iter().enumerate() {
+                eprintln!(
+                    "{integrator} albedo {albedo} channel {c}: mean {mean:.4}, pixels in [{lo:.4}, {hi:.4}], expected {expected:.4}"
+                );
+                assert!(
+                    (mean - expected).abs() < 0.01 * expected,
+                    "{integrator} albedo {albedo} channel {c}: mean {mean}, expected {expected}"
+                );
+            }
+            // Every pixel is a sound estimate: no NaN, nothing wildly off.
+            assert!(
+                lo > 0.8 * expected && hi < 1.2 * expected,
+                "pixels in [{lo}, {hi}]"
+            );
+        }
+    }
+}
+
+/// 10^4 iterations of 256 photons on a 16 x 16 furnace (albedo 0.8): the
+/// radii shrink some 17-fold in area, nothing turns NaN or Inf, and the
+/// image mean is still within 1% of 5.
+#[test]
+fn ten_thousand_iterations_stay_stable() {
+    let dir = procs::scratch("sppm-stability");
+    let scene = write(&dir, "furnace.gltf", &furnace(0.8, 1.0));
+    let out = dir.join("stable.exr");
+    render(
+        &scene,
+        &out,
+        &[
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--iterations",
+            "10000",
+            "--photons-per-iteration",
+            "256",
+            "--initial-radius",
+            "0.1",
+            "--workers",
+            "1",
+            "--snapshot-every",
+            "0",
+        ],
+    );
+    let img = Rgb::read(&out);
+    assert!(
+        img.data.iter().flatten().all(|v| v.is_finite() && *v > 0.0),
+        "a pixel is not finite and positive"
+    );
+    for (c, mean) in img.channel_means().into_iter().enumerate() {
+        assert!(
+            (mean - 5.0).abs() < 0.05,
+            "channel {c}: mean {mean} after 10^4 iterations"
+        );
+    }
+}
+
+/// SPPM and PPM give the same EXR bytes with one worker and with two (and
+/// small batches, so that the two share every iteration's photons).
+#[test]
+fn one_and_two_workers_give_the_same_bits() {
+    let dir = procs::scratch("sppm-bits");
+    for integrator in ["sppm", "ppm"] {
+        let common = [
+            "--integrator",
+            integrator,
+            "--width",
+            "48",
+            "--height",
+            "40",
+            "--iterations",
+            "4",
+            "--photon-batch",
+            "700",
+            "--seed",
+            "3",
+        ];
+        let one = dir.join(format!("{integrator}-one.exr"));
+        let two = dir.join(format!("{integrator}-two.exr"));
+        render(
+            &cornell(),
+            &one,
+            &[&common[..], &["--workers", "1"]].concat(),
+        );
+        render(
+            &cornell(),
+            &two,
+            &[&common[..], &["--workers", "2"]].concat(),
+        );
+        assert_eq!(
+            std::fs::read(&one).unwrap(),
+            std::fs::read(&two).unwrap(),
+            "{integrator}: 1 and 2 workers differ"
+        );
+        assert!(Rgb::read(&one).channel_means()[0] > 0.1);
+    }
+}
+
+/// cornell-box against the Mitsuba reference: SPPM's channel means within
+/// 1.5% after 32 iterations, and the 8 x 8 block error falling from 2 to 8
+/// to 32 iterations.
+#[test]
+fn cornell_box_converges_to_the_reference() {
+    let dir = procs::scratch("sppm-cornell");
+    let reference = Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr"));
+    let ref_block = reference.block_average(8);
+    let mut errors = Vec::new();
+    for iterations in ["2", "8", "32"] {
+        let out = dir.join(format!("it{iterations}.exr"));
+        render(
+            &cornell(),
+            &out,
+            &[
+                "--width",
+                "256",
+                "--height",
+                "256",
+                "--iterations",
+                iterations,
+                "--snapshot-every",
+                "0",
+            ],
+        );
+        let img = Rgb::read(&out);
+        let e = rmse(&img.block_average(8), &ref_block);
+        eprintln!(
+            "{iterations} iterations: 8x8 block RMSE {e:.5}, means {:?}",
+            img.channel_means()
+        );
+        errors.push(e);
+        if iterations == "32" {
+            let (m, r) = (img.channel_means(), reference.channel_means());
+            for c in 0..3 {
+                let rel = (m[c] - r[c]) / r[c];
+                assert!(
+                    rel.abs() < 0.015,
+                    "channel {c}: mean {} vs reference {} ({:+.2}%)",
+                    m[c],
+                    r[c],
+                    rel * 100.0
+                );
+            }
+        }
+    }
+    assert!(
+        errors[0] > errors[1] && errors[1] > errors[2],
+        "block errors do not fall: {errors:?}"
+    );
+}
+
+/// The cornell-box scaled by 1e-3 and by 1e4 (a scaled root node; light
+/// radiance unchanged) renders the same image: with the same seed the paths
+/// are the same up to rounding, so the 8 x 8 block difference from the
+/// unscaled image is a small part of the difference between two seeds
+/// (measured: 0.1 and 0.01 of it; a 3.8% darkening at 1e-3, from an
+/// absolute epsilon in the BVH, made it 1.2), and the means agree to 0.5%.
+#[test]
+fn scene_scale_does_not_change_the_image() {
+    let dir = procs::scratch("sppm-scale");
+    std::fs::copy(
+        procs::repo().join("scenes/cornell-box/scene.bin"),
+        dir.join("scene.bin"),
+    )
+    .unwrap();
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cornell()).unwrap()).unwrap();
+    let args = [
+        "--width",
+        "64",
+        "--height",
+        "64",
+        "--iterations",
+        "16",
+        "--snapshot-every",
+        "0",
+    ];
+    let base = dir.join("base.exr");
+    render(&cornell(), &base, &args);
+    let other_seed = dir.join("seed.exr");
+    render(
+        &cornell(),
+        &other_seed,
+        &[&args[..], &["--seed", "9"]].concat(),
+    );
+    let base_img = Rgb::read(&base);
+    let noise = rmse(
+        &base_img.block_average(8),
+        &Rgb::read(&other_seed).block_average(8),
+    );
+    for scale in [1e-3f64, 1e4] {
+        let mut d = doc.clone();
+        let roots = d["scenes"][0]["nodes"].clone();
+        let n = d["nodes"].as_array().unwrap().len();
+        d["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(serde_json::json!({"scale": [scale, scale, scale], "children": roots}));
+        d["scenes"][0]["nodes"] = serde_json::json!([n]);
+        let scene = write(&dir, &format!("scaled-{scale}.gltf"), &d);
+        let out = dir.join(format!("scaled-{scale}.exr"));
+        render(&scene, &out, &args);
+        let img = Rgb::read(&out);
+        let diff = rmse(&img.block_average(8), &base_img.block_average(8));
+        eprintln!("scale {scale}: block difference {diff:.5}, two seeds differ by {noise:.5}");
+        assert!(
+            diff < 0.35 * noise,
+            "scale {scale}: block difference {diff} against a seed-to-seed {noise}"
+        );
+        let (m, b) = (img.channel_means(), base_img.channel_means());
+        for c in 0..3 {
+            assert!(
+                ((m[c] - b[c]) / b[c]).abs() < 0.005,
+                "scale {scale} channel {c}: mean {} vs {}",
+                m[c],
+                b[c]
+            );
+        }
+    }
+}
