@@ -77,6 +77,12 @@ pub struct RenderArgs {
     /// Largest number of scattering events per path; 0 = unbounded (Russian roulette).
     #[arg(long, default_value_t = 0)]
     pub max_depth: u32,
+    /// Thin-lens aperture radius in metres (overrides the camera's `aperture_radius` extra; 0 = pinhole).
+    #[arg(long, value_parser = non_negative_metres)]
+    pub aperture: Option<f64>,
+    /// Distance in focus along the view axis, metres (overrides the camera's `focus_distance` extra).
+    #[arg(long, value_parser = positive_metres)]
+    pub focus_distance: Option<f64>,
     /// Local worker processes to spawn [default: one per core].
     #[arg(long, conflicts_with = "connect", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub workers: Option<u32>,
@@ -102,6 +108,13 @@ fn positive_metres(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("{s:?} is not a positive length")),
+    }
+}
+
+fn non_negative_metres(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a length >= 0")),
     }
 }
 

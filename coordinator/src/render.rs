@@ -107,6 +107,8 @@ pub async fn render(
                 spp: args.spp,
                 seed: args.seed,
                 max_depth: args.max_depth,
+                aperture_radius: args.aperture.map(|v| v as f32),
+                focus_distance: args.focus_distance.map(|v| v as f32),
                 ..Default::default()
             };
             let total = width as u64 * height as u64 * args.spp as u64;
@@ -138,6 +140,8 @@ pub async fn render(
                     .initial_radius
                     .unwrap_or(4.0 * info.scene_diameter.max(1e-30) / width.max(height) as f64),
                 max_depth: args.max_depth,
+                aperture_radius: args.aperture.map(|v| v as f32),
+                focus_distance: args.focus_distance.map(|v| v as f32),
             };
             progress.set_length(s.iterations);
             let mut write_error = None;

@@ -5,7 +5,8 @@
 //! - [`geometry`]: the obvhs BVH, closest hit and occlusion, robust ray offsets.
 //! - [`bsdf`]: Lambert, mirror, smooth dielectric, glTF metallic-roughness.
 //! - [`scene`]: glTF loading per the scene conventions: materials, textures, lights, camera.
-//! - [`integrators`]: the reference path tracer (`pt`), rendering tiles.
+//! - [`integrators`]: the reference path tracer (`pt`, in tiles) and SPPM/PPM
+//!   (`sppm`: camera pass, visible-point grid, photon batches).
 //!
 //! The network (knows no light transport beyond calling the integrators):
 //! - [`service`]: the gRPC `Worker` service, its scene cache and wire conversions.

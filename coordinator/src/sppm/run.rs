@@ -27,6 +27,9 @@ pub struct ProgressiveSettings {
     pub alpha: f64,
     pub initial_radius: f64,
     pub max_depth: u32,
+    /// Lens overrides (aperture radius, focus distance).
+    pub aperture_radius: Option<f32>,
+    pub focus_distance: Option<f32>,
 }
 
 /// Which iterations get a snapshot: every `k`, or pbrt's 1, 2, 4 ... 64,
@@ -106,6 +109,8 @@ async fn broadcast(
                 radii: radii.clone(),
                 ld_first_row: first,
                 ld_rows: end - first,
+                aperture_radius: s.aperture_radius,
+                focus_distance: s.focus_distance,
             };
             let mut client = conn.client.clone();
             async move {

@@ -3,7 +3,7 @@
 //! camera. Loading lives in [`load`]; materials in [`material`]; light
 //! sampling in [`light`].
 
-mod camera;
+pub mod camera;
 pub mod light;
 mod load;
 pub mod material;

@@ -57,6 +57,7 @@ fn centre(scene: &Scene) -> Vec3 {
         spp: 16,
         seed: 2,
         max_depth: 0,
+        lens: Default::default(),
     };
     (0..s.spp)
         .map(|k| pixel_sample(scene, &s, 2, 2, k))
@@ -200,6 +201,7 @@ fn binary_gltf_renders_like_its_json_twin() {
         spp: 4,
         seed: 9,
         max_depth: 0,
+        lens: Default::default(),
     };
     for k in 0..s.spp {
         assert_eq!(pixel_sample(&a, &s, 1, 2, k), pixel_sample(&b, &s, 1, 2, k));

@@ -3,6 +3,7 @@
 
 use crate::integrators::Tile;
 use crate::integrators::pt::PtSettings;
+use crate::scene::camera::Lens;
 use sppm_proto::pb;
 
 /// Largest image side accepted.
@@ -31,6 +32,21 @@ pub enum RequestError {
     Spp(u32),
     #[error("integrator {0} is not a tiled integrator this worker knows")]
     Integrator(i32),
+    #[error("lens: aperture_radius {0:?} must be >= 0 and focus_distance {1:?} > 0, both finite")]
+    Lens(Option<f32>, Option<f32>),
+}
+
+/// Checked lens overrides.
+pub fn lens(aperture: Option<f32>, focus: Option<f32>) -> Result<Lens, RequestError> {
+    let ok_a = aperture.is_none_or(|a| a.is_finite() && a >= 0.0);
+    let ok_f = focus.is_none_or(|f| f.is_finite() && f > 0.0);
+    if !(ok_a && ok_f) {
+        return Err(RequestError::Lens(aperture, focus));
+    }
+    Ok(Lens {
+        aperture_radius: aperture,
+        focus_distance: focus,
+    })
 }
 
 pub fn scene_hash(bytes: &[u8]) -> Result<[u8; 32], RequestError> {
@@ -65,6 +81,7 @@ impl TryFrom<&pb::TileRequest> for TileJob {
                 spp: r.spp,
                 seed: r.seed,
                 max_depth: r.max_depth,
+                lens: lens(r.aperture_radius, r.focus_distance)?,
             },
             tile: Tile {
                 x0: r.x0,
@@ -102,6 +119,8 @@ mod tests {
             spp: 4,
             seed: 1,
             max_depth: 0,
+            aperture_radius: None,
+            focus_distance: None,
         }
     }
 
@@ -126,6 +145,9 @@ mod tests {
             TileJob::try_from(&r),
             Err(RequestError::Size(0, 32))
         ));
+        let mut r = request();
+        r.focus_distance = Some(0.0);
+        assert!(matches!(TileJob::try_from(&r), Err(RequestError::Lens(..))));
         let mut r = request();
         r.integrator = 0;
         assert_eq!(
@@ -210,6 +232,7 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
                 height: h,
                 seed: r.seed,
                 max_depth: r.max_depth,
+                lens: lens(r.aperture_radius, r.focus_distance)?,
             },
             iteration: r.iteration,
             camera_iteration: r.camera_iteration,

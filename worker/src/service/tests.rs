@@ -42,6 +42,8 @@ fn tile(hash: &[u8; 32]) -> pb::TileRequest {
         spp: 4,
         seed: 1,
         max_depth: 0,
+        aperture_radius: None,
+        focus_distance: None,
     }
 }
 

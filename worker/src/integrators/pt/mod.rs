@@ -8,7 +8,7 @@ use super::{Tile, next_event, shading_normal};
 use crate::geometry::offset_origin;
 use crate::sampling::{Frame, Purpose, Stream, power_heuristic};
 use crate::scene::Scene;
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
 
 /// Settings with their defaults.
@@ -21,6 +21,8 @@ pub struct PtSettings {
     pub seed: u64,
     /// Largest number of scattering events; 0 = unbounded.
     pub max_depth: u32,
+    /// Command-line lens overrides.
+    pub lens: crate::scene::camera::Lens,
 }
 
 impl Default for PtSettings {
@@ -31,6 +33,7 @@ impl Default for PtSettings {
             spp: 64,
             seed: 0,
             max_depth: 0,
+            lens: Default::default(),
         }
     }
 }
@@ -124,9 +127,13 @@ pub fn pixel_sample(scene: &Scene, s: &PtSettings, px: u32, py: u32, sample: u32
     let pixel = py as u64 * s.width as u64 + px as u64;
     let mut rng = Stream::new(s.seed, Purpose::PathTracer, pixel, sample as u64);
     let j = rng.next_2d();
-    let (o, d) = scene
-        .camera
-        .ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height);
+    let cam = scene.camera.with_lens(&s.lens);
+    let lens = if cam.has_aperture() {
+        rng.next_2d()
+    } else {
+        Vec2::ZERO
+    };
+    let (o, d) = cam.ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height, lens);
     radiance(scene, o, d, &mut rng, s.max_depth)
 }
 

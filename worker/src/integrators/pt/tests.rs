@@ -29,6 +29,7 @@ fn white_furnace() {
             spp: 256,
             seed: 7,
             max_depth: 0,
+            lens: Default::default(),
         };
         let expected = 1.0 / (1.0 - albedo as f64);
         let (mut all_sum, mut all_sq, mut n_all) = (0f64, 0f64, 0f64);
@@ -87,6 +88,7 @@ fn orientation_red_left_green_right_light_on_top() {
         spp: 16,
         seed: 1,
         max_depth: 1,
+        lens: Default::default(),
     };
     let (img, dropped) = render_tile(
         &scene,
@@ -128,6 +130,7 @@ fn tiles_in_any_order_give_the_same_bits() {
         spp: 4,
         seed: 3,
         max_depth: 0,
+        lens: Default::default(),
     };
     let (whole, _) = render_tile(
         &scene,

@@ -46,9 +46,13 @@ pub fn camera_path(
     let mut light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
     let (px, py) = (pixel % s.width, pixel / s.width);
     let j = rng.next_2d();
-    let (mut o, mut d) = scene
-        .camera
-        .ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height);
+    let cam = scene.camera.with_lens(&s.lens);
+    let lens = if cam.has_aperture() {
+        rng.next_2d()
+    } else {
+        glam::Vec2::ZERO
+    };
+    let (mut o, mut d) = cam.ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height, lens);
     let (mut ld, mut beta) = (Vec3::ZERO, Vec3::ONE);
     let (mut specular, mut prev_pdf, mut prev_p) = (true, 0.0f32, o);
     let mut depth = 0u32;

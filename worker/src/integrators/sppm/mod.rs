@@ -23,6 +23,8 @@ pub struct SppmSettings {
     pub seed: u64,
     /// Largest number of scattering events of camera and photon paths; 0 = unbounded.
     pub max_depth: u32,
+    /// Command-line lens overrides.
+    pub lens: crate::scene::camera::Lens,
 }
 
 impl Default for SppmSettings {
@@ -32,6 +34,7 @@ impl Default for SppmSettings {
             height: 512,
             seed: 0,
             max_depth: 0,
+            lens: Default::default(),
         }
     }
 }

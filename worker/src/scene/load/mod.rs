@@ -257,11 +257,43 @@ impl Builder<'_> {
                 message: "the camera's transform is degenerate".into(),
             });
         }
+        // Section 6b: a thin lens from the camera's (or its node's) extras.
+        let extras = |e: &gltf::json::Extras| {
+            e.as_ref()
+                .and_then(|r| serde_json::from_str::<serde_json::Value>(r.get()).ok())
+        };
+        let ex = extras(cam.extras()).or_else(|| extras(node.extras()));
+        let number = |key: &str| ex.as_ref().and_then(|v| v.get(key)).map(|v| v.as_f64());
+        let bad = |message: String| SceneError::Node {
+            file: self.file.clone(),
+            node: node.index(),
+            message,
+        };
+        let aperture_radius = match number("aperture_radius") {
+            None => 0.0,
+            Some(Some(a)) if a.is_finite() && a >= 0.0 => a as f32,
+            Some(_) => {
+                return Err(bad(
+                    "camera extras: aperture_radius must be a number >= 0".into()
+                ));
+            }
+        };
+        let focus_distance = match number("focus_distance") {
+            None => 0.0, // resolved in `finish`
+            Some(Some(f)) if f.is_finite() && f > 0.0 => f as f32,
+            Some(_) => {
+                return Err(bad(
+                    "camera extras: focus_distance must be a number > 0".into()
+                ));
+            }
+        };
         self.camera = Some(Camera {
             position: world.w_axis.truncate(),
             rotation,
             yfov,
             aspect_ratio: p.aspect_ratio().filter(|a| *a > 0.0 && a.is_finite()),
+            aperture_radius,
+            focus_distance,
         });
         Ok(())
     }
@@ -309,7 +341,7 @@ impl Builder<'_> {
 impl Builder<'_> {
     /// Normals, lights, the BVH; the camera check.
     fn finish(mut self) -> Result<Scene, SceneError> {
-        let camera = self
+        let mut camera = self
             .camera
             .ok_or_else(|| self.scene_error("it has no perspective camera"))?;
         if self.degenerate > 0 {
@@ -334,6 +366,20 @@ impl Builder<'_> {
         }
         if self.tris.is_empty() {
             bounds = (camera.position, camera.position);
+        }
+        if camera.focus_distance <= 0.0 {
+            // No focus distance given: the scene's centre, along the view axis.
+            let axis = camera.rotation * -Vec3::Z;
+            let centre = 0.5 * (bounds.0 + bounds.1);
+            camera.focus_distance = (centre - camera.position)
+                .dot(axis)
+                .max(1e-6 * (1.0 + camera.position.abs().max_element()));
+            if camera.aperture_radius > 0.0 {
+                self.warn(format!(
+                    "the camera has an aperture but no focus_distance: focusing at {} m",
+                    camera.focus_distance
+                ));
+            }
         }
         let (mut emitters, mut area, mut power) = (Vec::new(), Vec::new(), Vec::new());
         for (i, t) in self.tris.iter().enumerate() {
