@@ -119,3 +119,123 @@ fn depth_of_field_blurs_an_edge_by_the_circle_of_confusion() {
         "pinhole edge is not sharp: {p:?}"
     );
 }
+
+/// An emissive square 0.4 m wide at depth 4, its node moving from x = -0.5
+/// to x = +0.5 (LINEAR) over animation seconds 0..1, rendered by SPPM with
+/// `--shutter 0,1`: one time per iteration. The square's image is 12.5
+/// pixels wide and moves 31.3 pixels, so the smear spans 43.9 pixels centred
+/// on column 32 and, where every time covers less than the square's width,
+/// is lit 0.4 of the time. Without a shutter the square sits sharp at its
+/// time-0 place. The image's total is the square's area either way.
+#[test]
+fn motion_blur_smears_a_moving_object_over_its_path() {
+    use base64::Engine;
+    let dir = procs::scratch("motion");
+    let mut doc = document(
+        &[Mesh {
+            triangles: facing_quad(-4.0, 0.2),
+            material: json!({"pbrMetallicRoughness": {"baseColorFactor": [0.0, 0.0, 0.0, 1.0], "metallicFactor": 0.0},
+                "emissiveFactor": [1.0, 1.0, 1.0]}),
+        }],
+        Some(([0.0, 0.0, 0.0], 0.5)),
+    );
+    let mut anim: Vec<u8> = Vec::new();
+    for t in [0f32, 1.0] {
+        anim.extend_from_slice(&t.to_le_bytes());
+    }
+    for x in [-0.5f32, 0.0, 0.0, 0.5, 0.0, 0.0] {
+        anim.extend_from_slice(&x.to_le_bytes());
+    }
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&anim)
+    );
+    doc["buffers"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"byteLength": anim.len(), "uri": uri}));
+    let views = doc["bufferViews"].as_array().unwrap().len();
+    doc["bufferViews"].as_array_mut().unwrap().extend([
+        json!({"buffer": 1, "byteOffset": 0, "byteLength": 8}),
+        json!({"buffer": 1, "byteOffset": 8, "byteLength": 24}),
+    ]);
+    let accs = doc["accessors"].as_array().unwrap().len();
+    doc["accessors"].as_array_mut().unwrap().extend([
+        json!({"bufferView": views, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0.0], "max": [1.0]}),
+        json!({"bufferView": views + 1, "componentType": 5126, "count": 2, "type": "VEC3"}),
+    ]);
+    doc["animations"] = json!([{
+        "samplers": [{"input": accs, "output": accs + 1, "interpolation": "LINEAR"}],
+        "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]
+    }]);
+    let scene = write(&dir, "moving.gltf", &doc);
+    let base = [
+        "--width",
+        "64",
+        "--height",
+        "64",
+        "--photons-per-iteration",
+        "64",
+        "--seed",
+        "2",
+    ];
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.join(name);
+        let o = procs::sppm()
+            .arg("render")
+            .arg(&scene)
+            .arg("--out")
+            .arg(&out)
+            .arg("--quiet")
+            .args(base)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{name}: {}", procs::stderr(&o));
+        Rgb::read(&out)
+    };
+    let row = |img: &Rgb| -> Vec<f64> { (0..64).map(|x| img.at(x, 32)[0] as f64).collect() };
+    let total = |img: &Rgb| img.data.iter().map(|p| p[0] as f64).sum::<f64>();
+    let px_per_m = 64.0 / (2.0 * 4.0 * 0.25f64.tan());
+    let area = (0.4 * px_per_m) * (0.4 * px_per_m);
+
+    let still = run("still.exr", &["--iterations", "4"]);
+    let r = row(&still);
+    let lit: Vec<usize> = (0..64).filter(|&x| r[x] > 0.5).collect();
+    let centre = 32.0 - 0.5 * px_per_m;
+    assert!(
+        (lit[0] as f64 - (centre - 0.2 * px_per_m)).abs() <= 1.0
+            && (*lit.last().unwrap() as f64 - (centre + 0.2 * px_per_m)).abs() <= 1.0,
+        "the still square is not at its time-0 place: lit columns {lit:?}"
+    );
+    assert!(
+        (total(&still) - area).abs() < 0.02 * area,
+        "still total {} vs area {area}",
+        total(&still)
+    );
+
+    let blurred = run("blurred.exr", &["--iterations", "256", "--shutter", "0,1"]);
+    let r = row(&blurred);
+    let seen: Vec<usize> = (0..64).filter(|&x| r[x] > 0.0).collect();
+    let half = 0.5 * (1.0 + 0.4) * px_per_m;
+    assert!(
+        (seen[0] as f64 - (32.0 - half)).abs() <= 1.5
+            && (*seen.last().unwrap() as f64 - (32.0 + half)).abs() <= 1.5,
+        "the smear spans columns {:?}..{:?}, expected {:.1}..{:.1}",
+        seen.first(),
+        seen.last(),
+        32.0 - half,
+        32.0 + half
+    );
+    let plateau: Vec<f64> = (27..37).map(|x| r[x]).collect();
+    let mean = plateau.iter().sum::<f64>() / plateau.len() as f64;
+    assert!(
+        (mean - 0.4).abs() < 0.05,
+        "the smear's middle is lit {mean:.3} of the time, expected 0.4"
+    );
+    assert!(
+        (total(&blurred) - area).abs() < 0.03 * area,
+        "blurred total {} vs area {area}",
+        total(&blurred)
+    );
+}

@@ -17,7 +17,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Render a glTF scene to a linear-RGB EXR (and a PNG preview beside it).
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Compare an EXR with a reference EXR: RMSE, relative RMSE, channel means, 8x8-block RMSE.
     Compare { image: PathBuf, reference: PathBuf },
 }
@@ -83,6 +83,9 @@ pub struct RenderArgs {
     /// Distance in focus along the view axis, metres (overrides the camera's `focus_distance` extra).
     #[arg(long, value_parser = positive_metres)]
     pub focus_distance: Option<f64>,
+    /// Shutter interval OPEN,CLOSE in animation seconds, for motion blur (sppm, ppm) [default: the scene at time 0].
+    #[arg(long, value_delimiter = ',', value_parser = finite_seconds)]
+    pub shutter: Vec<f64>,
     /// Local worker processes to spawn [default: one per core].
     #[arg(long, conflicts_with = "connect", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub workers: Option<u32>,
@@ -108,6 +111,13 @@ fn positive_metres(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("{s:?} is not a positive length")),
+    }
+}
+
+fn finite_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("{s:?} is not a finite time in seconds")),
     }
 }
 

@@ -94,6 +94,11 @@ pub async fn render(
     let info = info.expect("at least one worker");
     let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
 
+    if args.integrator == Integrator::Pt && !args.shutter.is_empty() {
+        return Err(RenderError::Usage(
+            "--shutter: motion blur is rendered by --integrator sppm and ppm (one shutter time per iteration); pt renders one time".into(),
+        ));
+    }
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
@@ -142,6 +147,7 @@ pub async fn render(
                 max_depth: args.max_depth,
                 aperture_radius: args.aperture.map(|v| v as f32),
                 focus_distance: args.focus_distance.map(|v| v as f32),
+                shutter: shutter_interval(&args.shutter)?,
             };
             progress.set_length(s.iterations);
             let mut write_error = None;
@@ -176,6 +182,17 @@ pub async fn render(
         workers,
         warnings: info.warnings,
     })
+}
+
+/// `--shutter OPEN,CLOSE`, checked.
+fn shutter_interval(v: &[f64]) -> Result<Option<(f64, f64)>, RenderError> {
+    match v {
+        [] => Ok(None),
+        [a, b] if a <= b => Ok(Some((*a, *b))),
+        _ => Err(RenderError::Usage(format!(
+            "--shutter {v:?}: give OPEN,CLOSE with OPEN <= CLOSE"
+        ))),
+    }
 }
 
 pub fn write_outputs(out: &std::path::Path, img: &Image) -> Result<(), output::WriteError> {

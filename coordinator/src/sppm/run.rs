@@ -30,6 +30,8 @@ pub struct ProgressiveSettings {
     /// Lens overrides (aperture radius, focus distance).
     pub aperture_radius: Option<f32>,
     pub focus_distance: Option<f32>,
+    /// Shutter interval (animation seconds) for motion blur.
+    pub shutter: Option<(f64, f64)>,
 }
 
 /// Which iterations get a snapshot: every `k`, or pbrt's 1, 2, 4 ... 64,
@@ -111,6 +113,8 @@ async fn broadcast(
                 ld_rows: end - first,
                 aperture_radius: s.aperture_radius,
                 focus_distance: s.focus_distance,
+                shutter_open: s.shutter.map(|t| t.0),
+                shutter_close: s.shutter.map(|t| t.1),
             };
             let mut client = conn.client.clone();
             async move {

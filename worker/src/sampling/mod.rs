@@ -22,6 +22,8 @@ pub enum Purpose {
     Photon = 3,
     /// Light samples of SPPM/PPM's direct light: `(iteration, pixel)`.
     SppmLight = 4,
+    /// The shutter time of an iteration: `(iteration, 0)`.
+    Shutter = 5,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

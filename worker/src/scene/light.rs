@@ -28,6 +28,46 @@ pub enum Punctual {
     Directional { direction: Vec3, irradiance: Vec3 },
 }
 
+impl Punctual {
+    /// The light moved by a node's world matrix (defined at the node's
+    /// origin, pointing down its -Z).
+    pub fn transformed(&self, m: &glam::Mat4) -> Punctual {
+        let pos = |p: Vec3| m.transform_point3(p);
+        let dir = |d: Vec3| m.transform_vector3(d).normalize_or_zero();
+        match *self {
+            Punctual::Point {
+                position,
+                intensity,
+            } => Punctual::Point {
+                position: pos(position),
+                intensity,
+            },
+            Punctual::Spot {
+                position,
+                direction,
+                intensity,
+                scale,
+                offset,
+                cos_outer,
+            } => Punctual::Spot {
+                position: pos(position),
+                direction: dir(direction),
+                intensity,
+                scale,
+                offset,
+                cos_outer,
+            },
+            Punctual::Directional {
+                direction,
+                irradiance,
+            } => Punctual::Directional {
+                direction: dir(direction),
+                irradiance,
+            },
+        }
+    }
+}
+
 /// One light sample seen from a shading point.
 #[derive(Clone, Copy, Debug)]
 pub struct LightSample {

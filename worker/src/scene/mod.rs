@@ -3,10 +3,12 @@
 //! camera. Loading lives in [`load`]; materials in [`material`]; light
 //! sampling in [`light`].
 
+pub mod animation;
 pub mod camera;
 pub mod light;
 mod load;
 pub mod material;
+mod pose;
 pub mod texture;
 
 #[cfg(test)]
@@ -33,7 +35,7 @@ pub struct Scene {
     /// TEXCOORD_0 of each triangle's vertices; empty unless some material is textured.
     pub tri_uv: Vec<[Vec2; 3]>,
     pub materials: Vec<Material>,
-    pub textures: Vec<Texture>,
+    pub textures: std::sync::Arc<Vec<Texture>>,
     pub lights: Lights,
     pub camera: Camera,
     pub accel: Accel,
@@ -41,6 +43,8 @@ pub struct Scene {
     pub bounds: (Vec3, Vec3),
     /// What was ignored or odd, one sentence each.
     pub warnings: Vec<String>,
+    /// Node animations, only when the scene has any.
+    pub animation: Option<std::sync::Arc<animation::Animated>>,
 }
 
 /// The surface at a ray's hit, in world space.

@@ -169,6 +169,8 @@ pub struct IterationJob {
     pub camera_iteration: u64,
     pub radii: Vec<f32>,
     pub ld_rows: std::ops::Range<u32>,
+    /// Animation-time interval of the shutter.
+    pub shutter: Option<(f64, f64)>,
 }
 
 /// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
@@ -186,6 +188,8 @@ pub enum SppmRequestError {
     Count(u32),
     #[error("camera iteration {0} is later than iteration {1}")]
     CameraIteration(u64, u64),
+    #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
+    Shutter(Option<f64>, Option<f64>),
 }
 
 impl TryFrom<&pb::IterationRequest> for IterationJob {
@@ -225,7 +229,13 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
                 r.iteration,
             ));
         }
+        let shutter = match (r.shutter_open, r.shutter_close) {
+            (None, None) => None,
+            (Some(a), Some(b)) if a.is_finite() && b.is_finite() && a <= b => Some((a, b)),
+            (a, b) => return Err(SppmRequestError::Shutter(a, b)),
+        };
         Ok(IterationJob {
+            shutter,
             scene_hash,
             settings: crate::integrators::sppm::SppmSettings {
                 width: w,

@@ -3,6 +3,7 @@
 
 use super::convert::{self, IterationJob};
 use crate::integrators::sppm::{self, IterationPoints, SppmSettings};
+use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
 use sppm_proto::pb;
 use std::sync::{Arc, Mutex};
@@ -31,6 +32,15 @@ impl SppmState {
         let s = job.settings;
         let this = self.clone();
         let reply = tokio::task::spawn_blocking(move || {
+            // Motion blur: this iteration's one shutter time.
+            let scene = match job.shutter {
+                Some((open, close)) if scene.is_animated() => {
+                    let u =
+                        Stream::new(s.seed, Purpose::Shutter, job.iteration, 0).next_f32() as f64;
+                    scene.at_time((open + (close - open) * u) as f32)
+                }
+                _ => scene,
+            };
             let (points, ld) = sppm::camera_pass(
                 &scene,
                 &s,

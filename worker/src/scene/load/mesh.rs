@@ -10,6 +10,7 @@ impl Builder<'_> {
         mesh: &gltf::Mesh,
         prim: &gltf::Primitive,
         world: Mat4,
+        node: usize,
     ) -> Result<(), SceneError> {
         let file = self.file.clone();
         let err = |message: String| SceneError::Primitive {
@@ -128,6 +129,7 @@ impl Builder<'_> {
         if let Some(i) = world_pos.iter().position(|p| !p.is_finite()) {
             return Err(err(format!("vertex {i} is not finite in world space")));
         }
+        let first_tri = self.tris.len();
         for [a, b, c] in triangles {
             let t = [
                 world_pos[a as usize],
@@ -143,10 +145,20 @@ impl Builder<'_> {
             }
             self.tris.push(t);
             self.tri_material.push(material);
+            if let Some(anim) = self.animated.as_mut() {
+                anim.local_tris.push([
+                    positions[a as usize],
+                    positions[b as usize],
+                    positions[c as usize],
+                ]);
+            }
             if textured {
                 let uv = |i: u32| uvs.as_ref().map_or(Vec2::ZERO, |u| u[i as usize]);
                 self.tri_uv.push([uv(a), uv(b), uv(c)]);
             }
+        }
+        if let Some(anim) = self.animated.as_mut() {
+            anim.instances.push((node, first_tri..self.tris.len()));
         }
         Ok(())
     }

@@ -2,14 +2,14 @@
 //! section. Every failure names the file and the offending element; nothing
 //! here panics on bad input.
 
+mod animation;
 mod materials;
 mod mesh;
 
-use super::light::{Lights, Punctual};
+use super::light::Punctual;
 use super::material::Material;
 use super::texture::Texture;
 use super::{Camera, Scene};
-use crate::geometry::Accel;
 use base64::Engine;
 use glam::{Mat3, Mat4, Vec2, Vec3};
 use sppm_proto::pb::SceneBundle;
@@ -74,6 +74,7 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         punctual: Vec::new(),
         camera: None,
         degenerate: 0,
+        animated: None,
     };
     b.load_buffers(&gltf)?;
     b.warn_unsupported(&gltf.document);
@@ -82,6 +83,9 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         .default_scene()
         .or_else(|| gltf.document.scenes().next())
         .ok_or_else(|| b.scene_error("it has no scene"))?;
+    if gltf.document.animations().next().is_some() {
+        b.animated = Some(b.animation(&gltf.document, &scene)?);
+    }
     for node in scene.nodes() {
         b.visit(&node, Mat4::IDENTITY)?;
     }
@@ -103,6 +107,8 @@ struct Builder<'a> {
     punctual: Vec<Punctual>,
     camera: Option<Camera>,
     degenerate: usize,
+    /// Only for scenes with animations.
+    animated: Option<super::animation::Animated>,
 }
 
 impl Builder<'_> {
@@ -179,9 +185,6 @@ impl Builder<'_> {
         if doc.skins().next().is_some() {
             self.warn("skins are ignored".into());
         }
-        if doc.animations().next().is_some() {
-            self.warn("animations are ignored (rendered at time 0)".into());
-        }
     }
 
     /// Section 2: depth-first pre-order, world = parent * local.
@@ -195,10 +198,24 @@ impl Builder<'_> {
             });
         }
         if let Some(cam) = node.camera() {
+            let first = self.camera.is_none();
             self.camera_from(node, &cam, world)?;
+            if let Some(a) = self
+                .animated
+                .as_mut()
+                .filter(|_| first && self.camera.is_some())
+            {
+                a.camera_node = Some(node.index());
+            }
         }
         if let Some(light) = node.light() {
+            let before = self.punctual.len();
             self.light_from(&light, world);
+            if let (Some(a), Some(l)) = (self.animated.as_mut(), self.punctual.get(before)) {
+                // The same light in its node's own frame, for re-posing.
+                let local = l.transformed(&world.inverse());
+                a.lights.push((node.index(), local));
+            }
         }
         if let Some(mesh) = node.mesh() {
             if node.skin().is_some() || mesh.weights().is_some() {
@@ -208,7 +225,7 @@ impl Builder<'_> {
                 ));
             }
             for prim in mesh.primitives() {
-                self.primitive(&mesh, &prim, world)?;
+                self.primitive(&mesh, &prim, world, node.index())?;
             }
         }
         for child in node.children() {
@@ -353,20 +370,15 @@ impl Builder<'_> {
         if self.tris.is_empty() {
             self.warn("the scene has no triangles".into());
         }
-        let normals: Vec<Vec3> = self
-            .tris
-            .iter()
-            .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).normalize())
-            .collect();
-        let mut bounds = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-        for t in &self.tris {
-            for p in t {
-                bounds = (bounds.0.min(*p), bounds.1.max(*p));
-            }
-        }
-        if self.tris.is_empty() {
-            bounds = (camera.position, camera.position);
-        }
+        let punctual = std::mem::take(&mut self.punctual);
+        let d = super::pose::derive(
+            &self.tris,
+            &self.tri_material,
+            &self.materials,
+            punctual,
+            camera.position,
+        );
+        let bounds = d.bounds;
         if camera.focus_distance <= 0.0 {
             // No focus distance given: the scene's centre, along the view axis.
             let axis = camera.rotation * -Vec3::Z;
@@ -381,38 +393,35 @@ impl Builder<'_> {
                 ));
             }
         }
-        let (mut emitters, mut area, mut power) = (Vec::new(), Vec::new(), Vec::new());
-        for (i, t) in self.tris.iter().enumerate() {
-            let m = &self.materials[self.tri_material[i] as usize];
-            if m.is_emissive() {
-                let a = 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length();
-                let sides = if m.double_sided { 2.0 } else { 1.0 };
-                let lum = m.emission.dot(Vec3::new(0.2126, 0.7152, 0.0722));
-                emitters.push(i as u32);
-                area.push(a);
-                power.push(lum * a * std::f32::consts::PI * sides);
-            }
-        }
-        let radius = 0.5 * (bounds.1 - bounds.0).length();
-        let punctual = std::mem::take(&mut self.punctual);
-        let lights = Lights::build(emitters, area, power, punctual, self.tris.len(), radius);
+        let lights = d.lights;
         if lights.is_empty() {
             self.warn("the scene has no light: the image will be black".into());
         }
-        let accel = Accel::build(&self.tris);
-        Ok(Scene {
+        let animation = self
+            .animated
+            .take()
+            .filter(|a| !a.channels.is_empty())
+            .map(std::sync::Arc::new);
+        let scene = Scene {
             name: self.file,
-            normals,
-            accel,
+            normals: d.normals,
+            accel: d.accel,
             tris: self.tris,
             tri_material: self.tri_material,
             tri_uv: self.tri_uv,
             materials: self.materials,
-            textures: self.textures,
+            textures: std::sync::Arc::new(self.textures),
             lights,
             camera,
             bounds,
             warnings: self.warnings,
+            animation,
+        };
+        // Section 6b: without a shutter the scene is seen at time 0, which an
+        // animation may move away from the rest pose.
+        Ok(match &scene.animation {
+            Some(a) => scene.posed(&a.clone(), 0.0),
+            None => scene,
         })
     }
 }
