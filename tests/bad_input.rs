@@ -202,6 +202,15 @@ fn bad_command_line_values_are_refused() {
         ("--width", "0"),
         ("--workers", "0"),
         ("--width", "abc"),
+        ("--alpha", "1.5"),
+        ("--alpha", "0"),
+        ("--time-limit", "-1"),
+        ("--initial-radius", "nan"),
+        ("--iterations", "0"),
+        ("--aperture", "-0.1"),
+        ("--focus-distance", "0"),
+        ("--shutter", "x,1"),
+        ("--photon-batch", "0"),
     ] {
         let o = procs::sppm()
             .arg("render")
@@ -217,6 +226,11 @@ fn bad_command_line_values_are_refused() {
             err.contains(flag) && !err.contains("panicked"),
             "{flag} {value}: {err}"
         );
+    }
+    // A shutter that closes before it opens, or has one time, is refused by name.
+    for shutter in ["1,0", "0.5"] {
+        let (ok, err) = run(&scene, &dir.join("s.exr"), &["--shutter", shutter]);
+        assert!(!ok && err.contains("--shutter"), "--shutter {shutter}: {err}");
     }
     // A missing output folder is made; one that cannot be (under a file) is named.
     let (ok, err) = run(&scene, &dir.join("new/folder/x.exr"), &[]);
