@@ -217,7 +217,7 @@ fn bad_command_line_values_are_refused() {
             .arg(&scene)
             .arg("--out")
             .arg(dir.join("x.exr"))
-            .args([flag, value])
+            .arg(format!("{flag}={value}"))
             .output()
             .unwrap();
         let err = procs::stderr(&o);
@@ -230,7 +230,10 @@ fn bad_command_line_values_are_refused() {
     // A shutter that closes before it opens, or has one time, is refused by name.
     for shutter in ["1,0", "0.5"] {
         let (ok, err) = run(&scene, &dir.join("s.exr"), &["--shutter", shutter]);
-        assert!(!ok && err.contains("--shutter"), "--shutter {shutter}: {err}");
+        assert!(
+            !ok && err.contains("--shutter"),
+            "--shutter {shutter}: {err}"
+        );
     }
     // A missing output folder is made; one that cannot be (under a file) is named.
     let (ok, err) = run(&scene, &dir.join("new/folder/x.exr"), &[]);
