@@ -39,6 +39,26 @@ pub fn shading_normal(bsdf: &Bsdf, ng: Vec3, wo: Vec3, double_sided: bool) -> Op
     }
 }
 
+/// Radiance emitted towards `wo` at a surface point, weighted by the power
+/// heuristic against next-event estimation when the path got here by BSDF
+/// sampling from `from = (previous vertex, its BSDF pdf)`; unweighted when
+/// it came straight from the camera or through a delta lobe (`None`), which
+/// next-event estimation cannot sample.
+#[inline]
+pub fn emitted(scene: &Scene, sp: &SurfacePoint, wo: Vec3, from: Option<(Vec3, f32)>) -> Vec3 {
+    let mat = scene.material_of(sp.tri);
+    if !mat.is_emissive() {
+        return Vec3::ZERO;
+    }
+    let le = mat.emitted(&scene.textures, sp.uv, wo.dot(sp.ng) > 0.0);
+    match from {
+        Some((prev_p, prev_pdf)) if le != Vec3::ZERO => {
+            le * power_heuristic(prev_pdf, scene.lights.pdf_area(scene, sp.tri, prev_p, sp.p))
+        }
+        _ => le,
+    }
+}
+
 /// Next-event estimation at a non-delta vertex: one light sample (three
 /// random numbers, always drawn), its shadow ray, and f |cos| Li / pdf,
 /// weighted by the power heuristic against BSDF sampling when `mis` (the

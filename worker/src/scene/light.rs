@@ -174,12 +174,7 @@ impl Lights {
             let cos_l = -wi.dot(ng);
             let front = cos_l > 0.0;
             let m = scene.material_of(tri);
-            let uv = if scene.tri_uv.is_empty() {
-                Vec2::ZERO
-            } else {
-                let w = &scene.tri_uv[tri as usize];
-                w[0] * (1.0 - b.x - b.y) + w[1] * b.x + w[2] * b.y
-            };
+            let uv = scene.uv_at(tri, b.x, b.y);
             let le = m.emitted(&scene.textures, uv, front);
             if cos_l == 0.0 || le == Vec3::ZERO {
                 return None;

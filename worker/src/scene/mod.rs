@@ -78,18 +78,23 @@ impl Scene {
         let t = &self.tris[i];
         let b0 = 1.0 - hit.b1 - hit.b2;
         let p = t[0] * b0 + t[1] * hit.b1 + t[2] * hit.b2;
-        let uv = if self.tri_uv.is_empty() {
-            Vec2::ZERO
-        } else {
-            let w = &self.tri_uv[i];
-            w[0] * b0 + w[1] * hit.b1 + w[2] * hit.b2
-        };
+        let uv = self.uv_at(hit.tri, hit.b1, hit.b2);
         SurfacePoint {
             p,
             ng: self.normals[i],
             uv,
             tri: hit.tri,
             offset: crate::geometry::offset_scale(p, t),
+        }
+    }
+
+    /// TEXCOORD_0 at barycentrics (b1, b2) of a triangle; zero in a scene
+    /// without textures, which stores no texture coordinates.
+    #[inline]
+    pub fn uv_at(&self, tri: u32, b1: f32, b2: f32) -> Vec2 {
+        match self.tri_uv.get(tri as usize) {
+            Some(w) => w[0] * (1.0 - b1 - b2) + w[1] * b1 + w[2] * b2,
+            None => Vec2::ZERO,
         }
     }
 

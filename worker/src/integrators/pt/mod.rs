@@ -4,9 +4,9 @@
 //! punctual lights by next-event estimation only, Russian roulette for
 //! unbounded depth. Our ground truth where no reference exists.
 
-use super::{Tile, next_event, shading_normal};
+use super::{Tile, emitted, next_event, shading_normal};
 use crate::geometry::offset_origin;
-use crate::sampling::{Frame, Purpose, Stream, power_heuristic};
+use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
 use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
@@ -60,20 +60,13 @@ pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_d
         let wo_world = -d;
 
         // Emission, MIS-weighted against next-event estimation.
-        if mat.is_emissive() {
-            let le = mat.emitted(&scene.textures, sp.uv, wo_world.dot(sp.ng) > 0.0);
-            if le != Vec3::ZERO {
-                let w = if specular {
-                    1.0
-                } else {
-                    power_heuristic(
-                        prev_pdf,
-                        scene.lights.pdf_area(scene, hit.tri, prev_p, sp.p),
-                    )
-                };
-                l += beta * le * w;
-            }
-        }
+        l += beta
+            * emitted(
+                scene,
+                &sp,
+                wo_world,
+                (!specular).then_some((prev_p, prev_pdf)),
+            );
         if max_depth > 0 && depth >= max_depth {
             break;
         }

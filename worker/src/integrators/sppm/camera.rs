@@ -9,8 +9,8 @@
 use super::SppmSettings;
 use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;
-use crate::integrators::{next_event, shading_normal};
-use crate::sampling::{Frame, Purpose, Stream, power_heuristic};
+use crate::integrators::{emitted, next_event, shading_normal};
+use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -62,20 +62,13 @@ pub fn camera_path(
         let wo_world = -d;
 
         // Emission seen along the path, MIS-weighted like the path tracer.
-        if mat.is_emissive() {
-            let le = mat.emitted(&scene.textures, sp.uv, wo_world.dot(sp.ng) > 0.0);
-            if le != Vec3::ZERO {
-                let w = if specular {
-                    1.0
-                } else {
-                    power_heuristic(
-                        prev_pdf,
-                        scene.lights.pdf_area(scene, hit.tri, prev_p, sp.p),
-                    )
-                };
-                ld += beta * le * w;
-            }
-        }
+        ld += beta
+            * emitted(
+                scene,
+                &sp,
+                wo_world,
+                (!specular).then_some((prev_p, prev_pdf)),
+            );
         let bsdf = mat.bsdf(&scene.textures, sp.uv);
         let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
             break;

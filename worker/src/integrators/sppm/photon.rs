@@ -13,7 +13,7 @@ use crate::sampling::{
 };
 use crate::scene::Scene;
 use crate::scene::light::Punctual;
-use glam::{DVec3, Vec2, Vec3};
+use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use std::f32::consts::PI;
 
@@ -51,12 +51,7 @@ pub fn emit(scene: &Scene, rng: &mut Stream) -> Option<(Vec3, Vec3, Vec3, Vec3)>
                 ng = -ng;
             }
         }
-        let uv = if scene.tri_uv.is_empty() {
-            Vec2::ZERO
-        } else {
-            let w = &scene.tri_uv[tri as usize];
-            w[0] * (1.0 - b.x - b.y) + w[1] * b.x + w[2] * b.y
-        };
+        let uv = scene.uv_at(tri, b.x, b.y);
         let le = mat.emitted(&scene.textures, uv, true);
         // Cosine-weighted: Le cos / (p_choice / A * cos / pi / sides).
         let d = Frame::new(ng).to_world(cosine_hemisphere(u_dir));
