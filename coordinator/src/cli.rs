@@ -92,6 +92,14 @@ pub struct RenderArgs {
     /// Use running workers instead of spawning local ones: host:port,...
     #[arg(long, value_delimiter = ',', num_args = 1..)]
     pub connect: Vec<String>,
+    /// The render's shared secret: workers serve only a coordinator that presents it
+    /// [default for spawned workers: a random one].
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Seconds a worker may take for one job (tile, batch, camera pass) before
+    /// the job goes to another worker [default: 10 x the slowest job so far, at least 2 s].
+    #[arg(long, value_parser = positive_seconds)]
+    pub deadline: Option<f64>,
     /// Side of the square tiles handed to workers, in pixels.
     #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub tile_size: u32,

@@ -2,8 +2,8 @@
 
 use crate::cli::{Integrator, RenderArgs};
 use crate::output::{self, Image};
-use crate::pool::{self, PoolError, WorkerConn};
-use crate::schedule::{ScheduleError, WorkerStats};
+use crate::pool::{self, PoolError, Token, WorkerConn};
+use crate::schedule::{Deadline, ScheduleError, WorkerStats};
 use crate::sppm::run::{ProgressiveSettings, snapshot_due};
 use crate::tiles;
 use sppm_proto::bundle::BundleError;
@@ -72,19 +72,30 @@ pub async fn render(
         )));
     }
 
-    // Workers: spawned here, or running elsewhere.
+    // Workers: spawned here (with a token of their own unless one is given),
+    // or running elsewhere.
+    let token = args.token.clone().unwrap_or_else(Token::random);
+    let deadline = Deadline {
+        fixed: args.deadline.map(std::time::Duration::from_secs_f64),
+        ..Default::default()
+    };
     let (_local, addrs) = if args.connect.is_empty() {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
         let n = args.workers.unwrap_or(cores);
         let threads = (cores / n).max(1);
-        let (local, addrs) = pool::spawn_local(n, threads).await?;
+        let (local, addrs) = pool::spawn_local(n, threads, &token).await?;
         (Some(local), addrs)
     } else {
         (None, args.connect.clone())
     };
+    let token = Token::new(
+        Some(&token)
+            .filter(|_| args.connect.is_empty() || args.token.is_some())
+            .map(String::as_str),
+    )?;
     let mut workers: Vec<WorkerConn> = Vec::new();
     for a in &addrs {
-        workers.push(pool::connect(a).await?);
+        workers.push(pool::connect(a, &token).await?);
     }
     let mut info = None;
     for w in &mut workers {
@@ -124,6 +135,7 @@ pub async fn render(
                 template,
                 args.tile_size,
                 std::sync::Arc::new(move |n| bar.inc(n)),
+                deadline,
             )
             .await?;
             (img, total, 1, stats.into_iter().map(|(s, _)| s).collect())
@@ -148,6 +160,7 @@ pub async fn render(
                 aperture_radius: args.aperture.map(|v| v as f32),
                 focus_distance: args.focus_distance.map(|v| v as f32),
                 shutter: shutter_interval(&args.shutter)?,
+                deadline,
             };
             progress.set_length(s.iterations);
             let mut write_error = None;

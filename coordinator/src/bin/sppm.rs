@@ -73,6 +73,18 @@ fn main() {
                             s.workers.len(),
                             if failures > 0 { format!(", {failures} worker failures") } else { String::new() }
                         );
+                        for w in &s.workers {
+                            println!(
+                                "  worker {}: {} jobs, {:.3} M {unit}/s of its own time, {} failed, {} late, {} dropped, {} backups",
+                                w.addr,
+                                w.jobs,
+                                w.samples as f64 / w.seconds.max(1e-9) / 1e6,
+                                w.failures,
+                                w.late,
+                                w.dropped,
+                                w.backups
+                            );
+                        }
                         0
                     }
                     Err(e) => {

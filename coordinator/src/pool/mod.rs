@@ -7,7 +7,50 @@ use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
 use std::path::PathBuf;
 use std::time::Duration;
 use tokio::io::AsyncBufReadExt;
+use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Channel;
+
+/// The render's shared secret, sent as `authorization: Bearer TOKEN` on
+/// every call; a worker that has one serves no one without it.
+#[derive(Clone, Debug, Default)]
+pub struct Token(Option<tonic::metadata::AsciiMetadataValue>);
+
+impl Token {
+    pub fn new(secret: Option<&str>) -> Result<Token, PoolError> {
+        secret
+            .map(|s| {
+                format!("Bearer {s}")
+                    .parse()
+                    .map_err(|_| PoolError::Spawn("the token must be printable ASCII".into()))
+            })
+            .transpose()
+            .map(Token)
+    }
+
+    /// A fresh random token (128 bits from the OS-seeded hasher keys).
+    pub fn random() -> String {
+        use std::hash::{BuildHasher, Hasher};
+        let mut out = String::new();
+        for i in 0..2u64 {
+            let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+            h.write_u64(i ^ std::process::id() as u64);
+            out.push_str(&format!("{:016x}", h.finish()));
+        }
+        out
+    }
+}
+
+impl tonic::service::Interceptor for Token {
+    fn call(&mut self, mut req: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
+        if let Some(t) = &self.0 {
+            req.metadata_mut().insert("authorization", t.clone());
+        }
+        Ok(req)
+    }
+}
+
+/// A connected worker's client.
+pub type Client = WorkerClient<InterceptedService<Channel, Token>>;
 
 /// How long a spawned worker may take to print its address.
 const SPAWN_TIMEOUT: Duration = Duration::from_secs(20);
@@ -28,7 +71,7 @@ pub enum PoolError {
 #[derive(Clone, Debug)]
 pub struct WorkerConn {
     pub addr: String,
-    pub client: WorkerClient<Channel>,
+    pub client: Client,
     pub threads: u32,
 }
 
@@ -65,7 +108,11 @@ fn worker_binary() -> Result<PathBuf, PoolError> {
 
 /// Starts `n` local workers with `threads` rendering threads each and
 /// returns them with the addresses they listen on.
-pub async fn spawn_local(n: u32, threads: u32) -> Result<(LocalWorkers, Vec<String>), PoolError> {
+pub async fn spawn_local(
+    n: u32,
+    threads: u32,
+    token: &str,
+) -> Result<(LocalWorkers, Vec<String>), PoolError> {
     let bin = worker_binary()?;
     let mut local = LocalWorkers {
         children: Vec::new(),
@@ -75,6 +122,8 @@ pub async fn spawn_local(n: u32, threads: u32) -> Result<(LocalWorkers, Vec<Stri
         let mut child = tokio::process::Command::new(&bin)
             .args(["--listen", "127.0.0.1:0", "--exit-with-stdin", "--threads"])
             .arg(threads.to_string())
+            // In the environment, not argv: `ps` shows arguments to everyone.
+            .env("SPPM_TOKEN", token)
             .stdin(std::process::Stdio::piped())
             .stdout(std::process::Stdio::piped())
             .kill_on_drop(true)
@@ -103,7 +152,7 @@ pub async fn spawn_local(n: u32, threads: u32) -> Result<(LocalWorkers, Vec<Stri
 }
 
 /// Connects to a worker and checks that it speaks our protocol.
-pub async fn connect(addr: &str) -> Result<WorkerConn, PoolError> {
+pub async fn connect(addr: &str, token: &Token) -> Result<WorkerConn, PoolError> {
     let err = |message: String| PoolError::Worker {
         addr: addr.to_string(),
         message,
@@ -121,7 +170,7 @@ pub async fn connect(addr: &str) -> Result<WorkerConn, PoolError> {
         .connect()
         .await
         .map_err(|e| err(format!("cannot connect: {e}")))?;
-    let mut client = WorkerClient::new(channel)
+    let mut client = WorkerClient::with_interceptor(channel, token.clone())
         .max_decoding_message_size(MAX_MESSAGE_BYTES)
         .max_encoding_message_size(MAX_MESSAGE_BYTES)
         .accept_compressed(tonic::codec::CompressionEncoding::Zstd)

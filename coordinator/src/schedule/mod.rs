@@ -1,15 +1,22 @@
 //! Handing jobs (tiles, photon batches) from one queue to whichever worker
-//! is free. A worker whose call fails gives its job back and is retired;
-//! the others finish the queue. Results come back in job order, so
-//! whatever merges them never depends on who answered first.
+//! is free, like a well-run task scheduler:
+//!
+//! - a job that fails, or whose worker misses its deadline, goes back to
+//!   the queue for another worker; a worker whose call failed is retired;
+//! - when the queue is empty, idle workers take backup copies of jobs still
+//!   running elsewhere (stragglers);
+//! - the first valid result of a job wins and later ones are dropped, so
+//!   nothing is merged twice and nothing is lost;
+//! - results come back in job order, so whatever merges them never depends
+//!   on who answered first.
 
-use crate::pool::WorkerConn;
-use sppm_proto::pb::worker_client::WorkerClient;
+use crate::pool::{Client, WorkerConn};
+use futures::StreamExt;
+use futures::stream::FuturesUnordered;
 use std::collections::VecDeque;
 use std::future::Future;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
-use tonic::transport::Channel;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// Why one call failed.
 #[derive(Clone, Debug)]
@@ -45,128 +52,230 @@ pub struct WorkerStats {
     pub jobs: u64,
     pub samples: u64,
     pub seconds: f64,
+    /// Calls that failed (the worker was retired).
     pub failures: u64,
+    /// Deadlines missed (the job went to another worker).
+    pub late: u64,
+    /// Results that came after another copy had won, dropped.
+    pub dropped: u64,
+    /// Backup copies of other workers' stragglers taken.
+    pub backups: u64,
 }
 
 impl WorkerStats {
-    pub fn add(&mut self, other: &WorkerStats) {
-        self.jobs += other.jobs;
-        self.samples += other.samples;
-        self.seconds += other.seconds;
-        self.failures += other.failures;
+    pub fn add(&mut self, o: &WorkerStats) {
+        self.jobs += o.jobs;
+        self.samples += o.samples;
+        self.seconds += o.seconds;
+        self.failures += o.failures;
+        self.late += o.late;
+        self.dropped += o.dropped;
+        self.backups += o.backups;
     }
 }
 
+/// How a worker ended a run of jobs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Health {
+    /// Answered everything it was given.
+    Good,
+    /// Still had a call out past its deadline when the jobs were done.
+    Late,
+    /// A call failed or returned garbage.
+    Failed,
+}
+
+/// Deadlines: a fixed one, or adaptive (10 x the slowest job done so far,
+/// at least `floor`, and `initial` before any job is done).
+#[derive(Clone, Copy, Debug)]
+pub struct Deadline {
+    pub fixed: Option<Duration>,
+    pub initial: Duration,
+    pub floor: Duration,
+}
+
+impl Default for Deadline {
+    fn default() -> Self {
+        Deadline {
+            fixed: None,
+            initial: Duration::from_secs(300),
+            floor: Duration::from_secs(2),
+        }
+    }
+}
+
+impl Deadline {
+    fn current(&self, slowest: Option<Duration>) -> Duration {
+        self.fixed
+            .unwrap_or_else(|| slowest.map_or(self.initial, |s| (s * 10).max(self.floor)))
+    }
+}
+
+fn median(d: &[Duration]) -> Option<Duration> {
+    let mut v = d.to_vec();
+    v.sort();
+    v.get(v.len() / 2).copied()
+}
+
+#[derive(Clone, Copy, Debug)]
+enum State {
+    Idle,
+    Busy {
+        job: usize,
+        since: Instant,
+        late: bool,
+    },
+    Retired,
+}
+
 /// Runs every job on `workers`; `call` does one job on one worker.
-/// Returns the outputs in job order, each worker's stats, and whether each
-/// worker is still usable.
+/// Returns the outputs in job order and each worker's stats and health.
 pub async fn run<J, O, F, Fut>(
     workers: &[WorkerConn],
     jobs: Vec<J>,
     call: F,
     progress: Arc<dyn Fn(u64) + Send + Sync>,
-) -> Result<(Vec<O>, Vec<(WorkerStats, bool)>), ScheduleError>
+    deadline: Deadline,
+) -> Result<(Vec<O>, Vec<(WorkerStats, Health)>), ScheduleError>
 where
     J: Clone + Send + 'static,
     O: Send + 'static,
-    F: Fn(WorkerClient<Channel>, J) -> Fut + Send + Sync + 'static,
-    Fut: Future<Output = Result<Done<O>, Fault>> + Send,
+    F: Fn(Client, J) -> Fut + Send + Sync + 'static,
+    Fut: Future<Output = Result<Done<O>, Fault>> + Send + 'static,
 {
     let total = jobs.len();
-    let queue: Arc<Mutex<VecDeque<(usize, J)>>> =
-        Arc::new(Mutex::new(jobs.into_iter().enumerate().collect()));
-    // Jobs not yet done: a worker with nothing to take waits while this is
-    // positive, in case a failing worker gives its job back.
-    let remaining = Arc::new(AtomicUsize::new(total));
     let call = Arc::new(call);
-    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(usize, O)>();
-    let mut tasks = Vec::new();
-    for conn in workers {
-        let (queue, remaining, call, tx, progress) = (
-            queue.clone(),
-            remaining.clone(),
-            call.clone(),
-            tx.clone(),
-            progress.clone(),
-        );
-        let (client, addr) = (conn.client.clone(), conn.addr.clone());
-        tasks.push(tokio::spawn(async move {
-            let mut stats = WorkerStats {
-                addr: addr.clone(),
-                ..Default::default()
+    let mut queue: VecDeque<usize> = (0..total).collect();
+    let mut running = vec![0u32; total];
+    let mut outputs: Vec<Option<O>> = (0..total).map(|_| None).collect();
+    let mut done = 0usize;
+    let mut state = vec![State::Idle; workers.len()];
+    let mut health = vec![Health::Good; workers.len()];
+    let mut stats: Vec<WorkerStats> = workers
+        .iter()
+        .map(|w| WorkerStats {
+            addr: w.addr.clone(),
+            ..Default::default()
+        })
+        .collect();
+    let mut slowest: Option<Duration> = None;
+    let mut durations: Vec<Duration> = Vec::new();
+    let mut last_fault: Option<Fault> = None;
+    let mut calls = FuturesUnordered::new();
+
+    while done < total {
+        // Give every idle worker a queued job, or else a backup copy of a
+        // straggler: the longest-running job with one copy out, once it has
+        // run 1.5 x the median time of the jobs done so far.
+        let straggling = median(&durations).map(|m| m.mul_f64(1.5));
+        for w in 0..workers.len() {
+            if !matches!(state[w], State::Idle) {
+                continue;
+            }
+            let job = match queue.pop_front() {
+                Some(j) => Some(j),
+                None => straggling.and_then(|limit| {
+                    state
+                        .iter()
+                        .filter_map(|s| match *s {
+                            State::Busy { job, since, .. }
+                                if outputs[job].is_none()
+                                    && running[job] == 1
+                                    && since.elapsed() > limit =>
+                            {
+                                Some((since, job))
+                            }
+                            _ => None,
+                        })
+                        .min()
+                        .map(|(_, job)| job)
+                        .inspect(|_| stats[w].backups += 1)
+                }),
             };
-            loop {
-                let next = queue.lock().unwrap().pop_front();
-                let Some((index, job)) = next else {
-                    if remaining.load(Ordering::SeqCst) == 0 {
-                        return (stats, None);
-                    }
-                    tokio::time::sleep(std::time::Duration::from_millis(2)).await;
-                    continue;
+            let Some(j) = job else { break };
+            running[j] += 1;
+            state[w] = State::Busy {
+                job: j,
+                since: Instant::now(),
+                late: false,
+            };
+            let (call, client, input) = (call.clone(), workers[w].client.clone(), jobs[j].clone());
+            let started = Instant::now();
+            // A task of its own: a late call runs on when we stop waiting for
+            // it, and its result is dropped.
+            calls.push(tokio::spawn(async move {
+                (w, j, started.elapsed(), call(client, input).await)
+            }));
+        }
+        if calls.is_empty() {
+            return Err(match last_fault {
+                Some(f) if f.code == tonic::Code::InvalidArgument => {
+                    ScheduleError::Refused(f.message)
+                }
+                Some(f) => ScheduleError::NoWorkers(f.message),
+                None => ScheduleError::NoWorkers("no worker was available".into()),
+            });
+        }
+        let limit = deadline.current(slowest);
+        tokio::select! {
+            Some(joined) = calls.next() => {
+                let Ok((w, j, queued, result)) = joined else { continue };
+                running[j] -= 1;
+                let took = match state[w] {
+                    State::Busy { since, .. } => since.elapsed(),
+                    _ => queued,
                 };
-                match call(client.clone(), job.clone()).await {
+                match result {
                     Ok((out, samples, seconds)) => {
-                        stats.jobs += 1;
-                        stats.samples += samples;
-                        stats.seconds += seconds;
-                        progress(samples);
-                        remaining.fetch_sub(1, Ordering::SeqCst);
-                        let _ = tx.send((index, out));
+                        state[w] = State::Idle;
+                        if health[w] == Health::Late {
+                            health[w] = Health::Good;
+                        }
+                        if outputs[j].is_none() {
+                            outputs[j] = Some(out);
+                            done += 1;
+                            stats[w].jobs += 1;
+                            stats[w].samples += samples;
+                            stats[w].seconds += seconds;
+                            slowest = Some(slowest.map_or(took, |s| s.max(took)));
+                            durations.push(took);
+                            progress(samples);
+                        } else {
+                            stats[w].dropped += 1;
+                        }
                     }
                     Err(fault) => {
-                        queue.lock().unwrap().push_front((index, job));
-                        stats.failures += 1;
-                        tracing::warn!(worker = %addr, message = %fault.message, "worker failed; its job goes to another");
-                        let fault = Fault {
-                            message: format!("worker {addr}: {}", fault.message),
-                            ..fault
-                        };
-                        return (stats, Some(fault));
+                        state[w] = State::Retired;
+                        health[w] = Health::Failed;
+                        stats[w].failures += 1;
+                        tracing::warn!(worker = %workers[w].addr, message = %fault.message, "worker failed; its job goes to another");
+                        if outputs[j].is_none() && running[j] == 0 && !queue.contains(&j) {
+                            queue.push_front(j);
+                        }
+                        last_fault = Some(Fault { message: format!("worker {}: {}", workers[w].addr, fault.message), ..fault });
                     }
                 }
             }
-        }));
-    }
-    drop(tx);
-    let mut outputs: Vec<Option<O>> = (0..total).map(|_| None).collect();
-    let mut done = 0;
-    while done < total {
-        let Some((i, o)) = rx.recv().await else { break };
-        if outputs[i].is_none() {
-            done += 1;
-        }
-        outputs[i] = Some(o);
-    }
-    let mut stats = Vec::new();
-    let mut last = None;
-    for t in tasks {
-        match t.await {
-            Ok((s, fault)) => {
-                stats.push((s, fault.is_none()));
-                if fault.is_some() {
-                    last = fault;
+            _ = tokio::time::sleep(Duration::from_millis(20)) => {
+                for w in 0..workers.len() {
+                    if let State::Busy { job, since, late: false } = state[w]
+                        && since.elapsed() > limit
+                    {
+                        state[w] = State::Busy { job, since, late: true };
+                        health[w] = Health::Late;
+                        stats[w].late += 1;
+                        tracing::warn!(worker = %workers[w].addr, seconds = limit.as_secs_f64(), "worker missed its deadline; its job goes to another");
+                        if outputs[job].is_none() && !queue.contains(&job) {
+                            queue.push_front(job);
+                        }
+                    }
                 }
             }
-            Err(e) => {
-                last = Some(Fault {
-                    code: tonic::Code::Internal,
-                    message: e.to_string(),
-                })
-            }
         }
     }
-    if done < total {
-        return Err(match last {
-            Some(f) if f.code == tonic::Code::InvalidArgument => ScheduleError::Refused(f.message),
-            Some(f) => ScheduleError::NoWorkers(f.message),
-            None => ScheduleError::NoWorkers("no worker was available".into()),
-        });
-    }
-    Ok((
-        outputs
-            .into_iter()
-            .map(|o| o.expect("every job done"))
-            .collect(),
-        stats,
-    ))
+    let outputs = outputs
+        .into_iter()
+        .map(|o| o.expect("every job done"))
+        .collect();
+    Ok((outputs, stats.into_iter().zip(health).collect()))
 }

@@ -3,12 +3,11 @@
 //! batches, merge their deltas, write snapshots.
 
 use super::{Deltas, Regions};
-use crate::pool::WorkerConn;
-use crate::schedule::{self, Fault, ScheduleError, WorkerStats};
-use sppm_proto::pb::{self, worker_client::WorkerClient};
+use crate::pool::{Client, WorkerConn};
+use crate::schedule::{self, Deadline, Fault, Health, ScheduleError, WorkerStats};
+use sppm_proto::pb;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tonic::transport::Channel;
 
 /// The settings of a progressive render.
 #[derive(Clone, Debug)]
@@ -32,6 +31,7 @@ pub struct ProgressiveSettings {
     pub focus_distance: Option<f32>,
     /// Shutter interval (animation seconds) for motion blur.
     pub shutter: Option<(f64, f64)>,
+    pub deadline: Deadline,
 }
 
 /// Which iterations get a snapshot: every `k`, or pbrt's 1, 2, 4 ... 64,
@@ -89,6 +89,7 @@ async fn broadcast(
     regions: &mut Regions,
     iteration: u64,
     stats: &mut [WorkerStats],
+    limit: Duration,
 ) -> Result<(), ScheduleError> {
     let radii = f32_bytes(&regions.radii_f32());
     loop {
@@ -118,9 +119,15 @@ async fn broadcast(
             };
             let mut client = conn.client.clone();
             async move {
-                let r = client
-                    .begin_iteration(req)
+                let r = tokio::time::timeout(limit, client.begin_iteration(req))
                     .await
+                    .map_err(|_| Fault {
+                        code: tonic::Code::DeadlineExceeded,
+                        message: format!(
+                            "camera pass missed its {:.1} s deadline",
+                            limit.as_secs_f64()
+                        ),
+                    })?
                     .map_err(Fault::from)?
                     .into_inner();
                 let ld = ld_of(&r, end - first, s.width).map_err(|message| Fault {
@@ -142,7 +149,13 @@ async fn broadcast(
             }
             tracing::warn!(worker = %workers[w].addr, message = %f.message, "camera pass failed; retiring the worker");
             if let Some(st) = stats.iter_mut().find(|st| st.addr == workers[w].addr) {
-                st.failures += 1;
+                // A stalled worker is late, not broken; its answer, if it
+                // ever comes, is dropped with the abandoned call.
+                if f.code == tonic::Code::DeadlineExceeded {
+                    st.late += 1;
+                } else {
+                    st.failures += 1;
+                }
             }
             workers.remove(w);
             continue;
@@ -173,7 +186,15 @@ pub async fn run(
         })
         .collect();
     let pixels = s.width as usize * s.height as usize;
+    let mut last_broadcast: Option<Duration> = None;
     for iteration in 0..s.iterations {
+        // The camera pass's deadline: fixed, or 10 x the last one (at least 5 s).
+        let limit = s.deadline.fixed.unwrap_or_else(|| {
+            last_broadcast.map_or(s.deadline.initial, |d: Duration| {
+                (d * 10).max(Duration::from_secs(5))
+            })
+        });
+        let t0 = Instant::now();
         broadcast(
             &mut workers,
             &scene_hash,
@@ -181,8 +202,10 @@ pub async fn run(
             &mut regions,
             iteration,
             &mut stats,
+            limit,
         )
         .await?;
+        last_broadcast = Some(t0.elapsed());
 
         // Step 3: the seeded batches, to whichever worker is free.
         let batch = s.batch as u64;
@@ -191,7 +214,7 @@ pub async fn run(
             .map(|first| (first, batch.min(s.photons_per_iteration - first) as u32))
             .collect();
         let hash = scene_hash;
-        let call = move |mut client: WorkerClient<Channel>, (first, count): (u64, u32)| async move {
+        let call = move |mut client: Client, (first, count): (u64, u32)| async move {
             let req = pb::PhotonBatch {
                 scene_hash: hash.to_vec().into(),
                 iteration,
@@ -206,13 +229,16 @@ pub async fn run(
                 })?;
             Ok((d, count as u64, r.seconds))
         };
-        let (batches, worker_stats) = schedule::run(&workers, jobs, call, Arc::new(|_| {})).await?;
+        let (batches, worker_stats) =
+            schedule::run(&workers, jobs, call, Arc::new(|_| {}), s.deadline).await?;
+        // A worker that failed is retired; one still late on a call sits out
+        // (its late answer will be dropped) rather than stall the next camera pass.
         let mut alive = Vec::new();
-        for (conn, (st, ok)) in workers.drain(..).zip(worker_stats) {
+        for (conn, (st, health)) in workers.drain(..).zip(worker_stats) {
             if let Some(total) = stats.iter_mut().find(|t| t.addr == st.addr) {
                 total.add(&st);
             }
-            if ok {
+            if health == Health::Good {
                 alive.push(conn);
             }
         }

@@ -3,11 +3,10 @@
 //! assembled. A worker that fails loses its tile to the others.
 
 use crate::output::Image;
-use crate::pool::WorkerConn;
-use crate::schedule::{self, Fault, ScheduleError, WorkerStats};
-use sppm_proto::pb::{self, worker_client::WorkerClient};
+use crate::pool::{Client, WorkerConn};
+use crate::schedule::{self, Deadline, Fault, Health, ScheduleError, WorkerStats};
+use sppm_proto::pb;
 use std::sync::Arc;
-use tonic::transport::Channel;
 
 /// A rectangle [x0, x1) x [y0, y1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -79,9 +78,10 @@ pub async fn render(
     template: pb::TileRequest,
     tile_size: u32,
     progress: Arc<dyn Fn(u64) + Send + Sync>,
-) -> Result<(Image, Vec<(WorkerStats, bool)>), ScheduleError> {
+    deadline: Deadline,
+) -> Result<(Image, Vec<(WorkerStats, Health)>), ScheduleError> {
     let (w, h) = (template.width, template.height);
-    let call = move |mut client: WorkerClient<Channel>, rect: Rect| {
+    let call = move |mut client: Client, rect: Rect| {
         let req = pb::TileRequest {
             x0: rect.x0,
             y0: rect.y0,
@@ -98,7 +98,8 @@ pub async fn render(
             Ok(((rect, rgb), r.samples, r.seconds))
         }
     };
-    let (done, stats) = schedule::run(workers, tiles(w, h, tile_size), call, progress).await?;
+    let (done, stats) =
+        schedule::run(workers, tiles(w, h, tile_size), call, progress, deadline).await?;
     let mut img = Image::new(w, h);
     for (rect, rgb) in done {
         let tw = (rect.x1 - rect.x0) as usize;

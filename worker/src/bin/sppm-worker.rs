@@ -16,6 +16,10 @@ struct Args {
     /// Address to listen on (port 0: any free port).
     #[arg(long, default_value = "127.0.0.1:0")]
     listen: std::net::SocketAddr,
+    /// The render's shared secret; only a coordinator presenting it is served
+    /// [default: none, any coordinator is served].
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true)]
+    token: Option<String>,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -69,7 +73,12 @@ async fn main() {
     let shutdown = async {
         let _ = tokio::signal::ctrl_c().await;
     };
-    if let Err(e) = sppm_worker::service::run(listener, shutdown).await {
+    if args.token.is_none() {
+        eprintln!(
+            "warning: no --token (or SPPM_TOKEN): serving any coordinator that can reach {addr}"
+        );
+    }
+    if let Err(e) = sppm_worker::service::run(listener, args.token, shutdown).await {
         eprintln!("error: worker server failed: {e}");
         std::process::exit(1);
     }

@@ -156,9 +156,41 @@ impl pb::worker_server::Worker for WorkerService {
     }
 }
 
-/// Serves the `Worker` service on `listener` until `shutdown` completes.
+/// Refuses calls that do not present the render's token (when there is one).
+#[derive(Clone)]
+struct CheckToken(Option<Arc<str>>);
+
+impl tonic::service::Interceptor for CheckToken {
+    fn call(&mut self, req: Request<()>) -> Result<Request<()>, Status> {
+        let Some(token) = &self.0 else { return Ok(req) };
+        let presented = req
+            .metadata()
+            .get("authorization")
+            .and_then(|v| v.to_str().ok());
+        match presented.and_then(|p| p.strip_prefix("Bearer ")) {
+            // Compare without an early exit on the first differing byte.
+            Some(p)
+                if p.len() == token.len()
+                    && p.bytes()
+                        .zip(token.bytes())
+                        .fold(0u8, |a, (x, y)| a | (x ^ y))
+                        == 0 =>
+            {
+                Ok(req)
+            }
+            Some(_) => Err(Status::unauthenticated("wrong render token")),
+            None => Err(Status::unauthenticated(
+                "this worker needs the render's token",
+            )),
+        }
+    }
+}
+
+/// Serves the `Worker` service on `listener` until `shutdown` completes;
+/// with a `token`, only to callers that present it.
 pub async fn run(
     listener: tokio::net::TcpListener,
+    token: Option<String>,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), tonic::transport::Error> {
     let svc = WorkerServer::new(WorkerService::default())
@@ -166,6 +198,8 @@ pub async fn run(
         .max_encoding_message_size(MAX_MESSAGE_BYTES)
         .accept_compressed(tonic::codec::CompressionEncoding::Zstd)
         .send_compressed(tonic::codec::CompressionEncoding::Zstd);
+    let svc =
+        tonic::service::interceptor::InterceptedService::new(svc, CheckToken(token.map(Arc::from)));
     // Small RPCs answered at once: without TCP_NODELAY, Nagle's algorithm
     // and delayed ACKs add ~40 ms to every iteration's round trips.
     use tokio_stream::StreamExt;

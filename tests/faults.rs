@@ -1,0 +1,167 @@
+//! Faults survived: a worker killed, a worker stalled past its deadline,
+//! the wrong token. The image stays the fault-free one, bit for bit.
+
+use sppm_tests::procs::{self, Worker};
+use std::path::Path;
+use std::process::{Child, Output};
+use std::time::Duration;
+
+const SETTINGS: [&str; 12] = [
+    "--width",
+    "64",
+    "--height",
+    "48",
+    "--iterations",
+    "60",
+    "--photons-per-iteration",
+    "20000",
+    "--photon-batch",
+    "1000",
+    "--seed",
+    "11",
+];
+
+fn cornell() -> std::path::PathBuf {
+    procs::repo().join("scenes/cornell-box/scene.gltf")
+}
+
+fn start(out: &Path, extra: &[&str]) -> Child {
+    procs::sppm()
+        .arg("render")
+        .arg(cornell())
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(SETTINGS)
+        .args(extra)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn finish(child: Child) -> (Output, String) {
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "sppm failed: {}", procs::stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    (o, stdout)
+}
+
+/// The fault-free image, from one spawned worker.
+fn reference(dir: &Path) -> Vec<u8> {
+    let out = dir.join("reference.exr");
+    finish(start(&out, &["--workers", "1"]));
+    std::fs::read(out).unwrap()
+}
+
+fn signal(pid: u32, sig: &str) {
+    let ok = std::process::Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success(), "kill {sig} {pid}");
+}
+
+/// kill -9 of a worker in the middle of an iteration: the other finishes
+/// the render, and the image is the fault-free one.
+#[test]
+fn a_killed_worker_changes_nothing() {
+    let dir = procs::scratch("fault-kill");
+    let expected = reference(&dir);
+    let (a, mut b) = (
+        Worker::start(&["--threads", "1"]),
+        Worker::start(&["--threads", "1"]),
+    );
+    let out = dir.join("killed.exr");
+    let coord = start(&out, &["--connect", &format!("{},{}", a.addr, b.addr)]);
+    std::thread::sleep(Duration::from_millis(700));
+    b.child.kill().unwrap(); // SIGKILL
+    let (_, stdout) = finish(coord);
+    assert!(
+        stdout.contains(&format!("worker {}", b.addr)) && stdout.contains("1 failed"),
+        "no failure reported: {stdout}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image differs from the fault-free one"
+    );
+}
+
+/// A worker stopped with SIGSTOP past its deadline loses its batch to the
+/// other; resumed with SIGCONT, its late answer is dropped. Same image.
+#[test]
+fn a_stalled_worker_loses_its_batch_and_its_late_answer_is_dropped() {
+    let dir = procs::scratch("fault-stall");
+    let expected = reference(&dir);
+    let (a, b) = (
+        Worker::start(&["--threads", "1"]),
+        Worker::start(&["--threads", "1"]),
+    );
+    let out = dir.join("stalled.exr");
+    let coord = start(
+        &out,
+        &[
+            "--connect",
+            &format!("{},{}", a.addr, b.addr),
+            "--deadline",
+            "0.5",
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(600));
+    signal(b.child.id(), "-STOP");
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(b.child.id(), "-CONT");
+    let (_, stdout) = finish(coord);
+    let line = stdout
+        .lines()
+        .find(|l| l.contains(&format!("worker {}", b.addr)))
+        .unwrap_or_default()
+        .to_string();
+    assert!(
+        !line.contains(" 0 late"),
+        "the stalled worker was not marked late: {stdout}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image differs from the fault-free one"
+    );
+}
+
+/// A worker with a token serves no coordinator without it: a clear
+/// Unauthenticated error, and with the token the render works.
+#[test]
+fn workers_serve_only_the_render_token() {
+    let dir = procs::scratch("fault-token");
+    let w = Worker::start(&["--token", "s3cret"]);
+    let out = dir.join("t.exr");
+    let short = ["--width", "16", "--height", "16", "--iterations", "1"];
+    for (token, ok) in [
+        (None, false),
+        (Some("wrong"), false),
+        (Some("s3cret"), true),
+    ] {
+        let mut cmd = procs::sppm();
+        cmd.arg("render")
+            .arg(cornell())
+            .arg("--out")
+            .arg(&out)
+            .arg("--quiet")
+            .args(short)
+            .args(["--connect", &w.addr]);
+        cmd.env_remove("SPPM_TOKEN");
+        if let Some(t) = token {
+            cmd.args(["--token", t]);
+        }
+        let o = cmd.output().unwrap();
+        let err = procs::stderr(&o);
+        assert_eq!(o.status.success(), ok, "token {token:?}: {err}");
+        if !ok {
+            assert!(
+                err.contains("token") && err.lines().count() == 1,
+                "token {token:?}: {err}"
+            );
+        }
+    }
+}
