@@ -165,3 +165,106 @@ fn workers_serve_only_the_render_token() {
         }
     }
 }
+
+/// The coordinator killed with SIGKILL mid-render, then resumed from its
+/// last checkpoint, writes the image of a run never interrupted; so does one
+/// stopped by SIGTERM (which checkpoints on its way out, exit code 130).
+#[test]
+fn a_resumed_render_is_the_uninterrupted_one() {
+    let dir = procs::scratch("fault-resume");
+    let expected = reference(&dir);
+    for (sig, name) in [("-KILL", "killed"), ("-TERM", "stopped")] {
+        let ck = dir.join(format!("{name}.ckpt"));
+        let out = dir.join(format!("{name}.exr"));
+        let ckpt = ck.to_str().unwrap();
+        let coord = start(
+            &out,
+            &[
+                "--workers",
+                "2",
+                "--checkpoint",
+                ckpt,
+                "--checkpoint-every",
+                "5",
+            ],
+        );
+        std::thread::sleep(Duration::from_millis(1200));
+        signal(coord.id(), sig);
+        let o = coord.wait_with_output().unwrap();
+        if sig == "-TERM" {
+            assert_eq!(o.status.code(), Some(130), "SIGTERM: {}", procs::stderr(&o));
+            assert!(String::from_utf8_lossy(&o.stdout).contains("--resume"));
+        }
+        assert!(ck.exists(), "{name}: no checkpoint was written");
+        let (_, stdout) = finish(start(
+            &out,
+            &["--workers", "2", "--resume", ckpt, "--checkpoint", ckpt],
+        ));
+        assert!(stdout.contains("60 iterations"), "{stdout}");
+        assert_eq!(
+            std::fs::read(&out).unwrap(),
+            expected,
+            "{name} and resumed: the image differs"
+        );
+    }
+}
+
+/// A checkpoint of other settings or another scene is refused, by name.
+#[test]
+fn a_checkpoint_of_another_render_is_refused() {
+    let dir = procs::scratch("fault-mismatch");
+    let ck = dir.join("a.ckpt");
+    let ckpt = ck.to_str().unwrap();
+    finish(start(
+        &dir.join("a.exr"),
+        &[
+            "--workers",
+            "1",
+            "--time-limit",
+            "0.01",
+            "--checkpoint",
+            ckpt,
+        ],
+    ));
+    let o = start(
+        &dir.join("b.exr"),
+        &["--workers", "1", "--resume", ckpt, "--alpha", "0.6"],
+    )
+    .wait_with_output()
+    .unwrap();
+    let err = procs::stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("another render") && err.contains("--alpha"),
+        "{err}"
+    );
+    let other = sppm_tests::gltf::write(&dir, "furnace.gltf", &sppm_tests::gltf::furnace(0.5, 1.0));
+    let o = procs::sppm()
+        .arg("render")
+        .arg(&other)
+        .arg("--out")
+        .arg(dir.join("c.exr"))
+        .arg("--quiet")
+        .args(SETTINGS)
+        .args(["--workers", "1", "--resume", ckpt])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success() && err.contains("the scene"), "{err}");
+    std::fs::write(dir.join("junk.ckpt"), b"not a checkpoint").unwrap();
+    let o = start(
+        &dir.join("d.exr"),
+        &[
+            "--workers",
+            "1",
+            "--resume",
+            dir.join("junk.ckpt").to_str().unwrap(),
+        ],
+    )
+    .wait_with_output()
+    .unwrap();
+    assert!(
+        !o.status.success() && procs::stderr(&o).contains("cannot read the checkpoint"),
+        "{}",
+        procs::stderr(&o)
+    );
+}

@@ -86,6 +86,14 @@ pub struct RenderArgs {
     /// Shutter interval OPEN,CLOSE in animation seconds, for motion blur (sppm, ppm) [default: the scene at time 0].
     #[arg(long, value_delimiter = ',', value_parser = finite_seconds)]
     pub shutter: Vec<f64>,
+    /// Checkpoint the SPPM/PPM statistics to FILE (atomically) every K iterations and on Ctrl-C/SIGTERM.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..))]
+    pub checkpoint_every: u64,
+    /// Continue the render saved in this checkpoint (same scene and settings; --iterations and --time-limit may change).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
     /// Local worker processes to spawn [default: one per core].
     #[arg(long, conflicts_with = "connect", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub workers: Option<u32>,

@@ -5,9 +5,11 @@
 //! - [`schedule`]: one queue of jobs (tiles, photon batches) for whichever worker is free.
 //! - [`tiles`]: tiled integrators (pt): checks and assembly.
 //! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop.
+//! - [`checkpoint`]: versioned, atomic snapshots of the statistics, and resuming.
 //! - [`output`]: EXR and PNG preview; [`compare`]: images against references.
 //! - [`render`]: `sppm render` from arguments to files.
 
+pub mod checkpoint;
 pub mod cli;
 pub mod compare;
 pub mod output;

@@ -4,7 +4,7 @@ use crate::cli::{Integrator, RenderArgs};
 use crate::output::{self, Image};
 use crate::pool::{self, PoolError, Token, WorkerConn};
 use crate::schedule::{Deadline, ScheduleError, WorkerStats};
-use crate::sppm::run::{ProgressiveSettings, snapshot_due};
+use crate::sppm::run::{Persistence, ProgressiveSettings, snapshot_due};
 use crate::tiles;
 use sppm_proto::bundle::BundleError;
 use sppm_proto::pb;
@@ -21,8 +21,38 @@ pub enum RenderError {
     Schedule(#[from] ScheduleError),
     #[error(transparent)]
     Write(#[from] output::WriteError),
+    #[error(transparent)]
+    Run(#[from] crate::sppm::run::RunError),
+    #[error(transparent)]
+    Checkpoint(#[from] crate::checkpoint::CheckpointError),
     #[error("{0}")]
     Usage(String),
+}
+
+/// A flag raised by Ctrl-C or SIGTERM: the render stops after the current
+/// iteration, checkpointed.
+fn stop_on_signal() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let f = flag.clone();
+    tokio::spawn(async move {
+        let mut term =
+            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+        let term = async {
+            match term.as_mut() {
+                Some(t) => {
+                    t.recv().await;
+                }
+                None => std::future::pending::<()>().await,
+            }
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {},
+            _ = term => {},
+        }
+        tracing::warn!("stopping after this iteration");
+        f.store(true, std::sync::atomic::Ordering::SeqCst);
+    });
+    flag
 }
 
 /// What a finished render reports.
@@ -36,6 +66,8 @@ pub struct Summary {
     pub iterations: u64,
     pub workers: Vec<WorkerStats>,
     pub warnings: Vec<String>,
+    /// Stopped by Ctrl-C or SIGTERM (after a checkpoint, when one was asked for).
+    pub interrupted: bool,
 }
 
 /// Image size from the command line and the camera's aspect ratio.
@@ -105,6 +137,11 @@ pub async fn render(
     let info = info.expect("at least one worker");
     let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
 
+    if args.integrator == Integrator::Pt && (args.checkpoint.is_some() || args.resume.is_some()) {
+        return Err(RenderError::Usage(
+            "--checkpoint and --resume are for --integrator sppm and ppm".into(),
+        ));
+    }
     if args.integrator == Integrator::Pt && !args.shutter.is_empty() {
         return Err(RenderError::Usage(
             "--shutter: motion blur is rendered by --integrator sppm and ppm (one shutter time per iteration); pt renders one time".into(),
@@ -113,6 +150,7 @@ pub async fn render(
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
+    let mut interrupted = false;
     let (img, samples, iterations, workers) = match args.integrator {
         Integrator::Pt => {
             let template = pb::TileRequest {
@@ -163,20 +201,32 @@ pub async fn render(
                 deadline,
             };
             progress.set_length(s.iterations);
+            let identity = crate::checkpoint::Identity::of(hash, &s);
+            let regions = match &args.resume {
+                Some(path) => crate::checkpoint::load(path, &identity, s.alpha)?,
+                None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha),
+            };
+            let persist = Persistence {
+                checkpoint: args.checkpoint.clone().map(|p| (p, args.checkpoint_every)),
+                identity,
+                stop: stop_on_signal(),
+            };
             let mut write_error = None;
-            let (regions, stats) = crate::sppm::run::run(workers, hash, &s, |r, elapsed| {
-                progress.set_position(r.iterations);
-                progress.set_message(format!(
-                    "{:.2} M photons/s",
-                    r.photons as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6
-                ));
-                if snapshot_due(r.iterations, args.snapshot_every)
-                    && let Err(e) = write_outputs(&args.out, &r.image())
-                {
-                    write_error.get_or_insert(e);
-                }
-            })
-            .await?;
+            let (regions, stats, stopped) =
+                crate::sppm::run::run(workers, hash, &s, regions, &persist, |r, elapsed| {
+                    progress.set_position(r.iterations);
+                    progress.set_message(format!(
+                        "{:.2} M photons/s",
+                        r.photons as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6
+                    ));
+                    if snapshot_due(r.iterations, args.snapshot_every)
+                        && let Err(e) = write_outputs(&args.out, &r.image())
+                    {
+                        write_error.get_or_insert(e);
+                    }
+                })
+                .await?;
+            interrupted = stopped;
             if let Some(e) = write_error {
                 return Err(e.into());
             }
@@ -194,6 +244,7 @@ pub async fn render(
         iterations,
         workers,
         warnings: info.warnings,
+        interrupted,
     })
 }
 

@@ -73,6 +73,16 @@ fn main() {
                             s.workers.len(),
                             if failures > 0 { format!(", {failures} worker failures") } else { String::new() }
                         );
+                        if s.interrupted {
+                            match &args.checkpoint {
+                                Some(c) => println!(
+                                    "sppm: interrupted after {} iterations; continue with --resume {}",
+                                    s.iterations,
+                                    c.display()
+                                ),
+                                None => println!("sppm: interrupted after {} iterations (no --checkpoint)", s.iterations),
+                            }
+                        }
                         for w in &s.workers {
                             println!(
                                 "  worker {}: {} jobs, {:.3} M {unit}/s of its own time, {} failed, {} late, {} dropped, {} backups",
@@ -85,7 +95,7 @@ fn main() {
                                 w.backups
                             );
                         }
-                        0
+                        if s.interrupted { 130 } else { 0 }
                     }
                     Err(e) => {
                         bar.finish_and_clear();

@@ -98,6 +98,27 @@ impl Regions {
         }
     }
 
+    /// Statistics read back from a checkpoint.
+    pub fn restore(
+        width: u32,
+        height: u32,
+        alpha: f64,
+        regions: Vec<(f64, f64, [f64; 3])>,
+        ld: Vec<[f64; 3]>,
+        iterations: u64,
+        photons: u64,
+    ) -> Regions {
+        let mut r = Regions::new(width, height, 1.0, alpha);
+        r.regions = regions
+            .into_iter()
+            .map(|(n, r2, tau)| Region { n, r2, tau })
+            .collect();
+        r.ld = ld;
+        r.iterations = iterations;
+        r.photons = photons;
+        r
+    }
+
     /// The current radius of every region, as the workers receive it.
     pub fn radii_f32(&self) -> Vec<f32> {
         self.regions.iter().map(|r| r.r2.sqrt() as f32).collect()

@@ -168,16 +168,34 @@ async fn broadcast(
     }
 }
 
-/// Runs the iterations; `on_iteration(regions, elapsed)` is called after
-/// each merge (snapshots, progress).
+/// Where and how often to checkpoint, and the flag that asks for a stop.
+pub struct Persistence {
+    pub checkpoint: Option<(std::path::PathBuf, u64)>,
+    pub identity: crate::checkpoint::Identity,
+    pub stop: Arc<std::sync::atomic::AtomicBool>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Schedule(#[from] ScheduleError),
+    #[error(transparent)]
+    Checkpoint(#[from] crate::checkpoint::CheckpointError),
+}
+
+/// Runs the iterations from `regions` (fresh, or a resumed checkpoint) up
+/// to `s.iterations`; `on_iteration(regions, elapsed)` is called after each
+/// merge (snapshots, progress). Returns early, checkpointed, when `stop` is
+/// raised (the bool says so).
 pub async fn run(
     mut workers: Vec<WorkerConn>,
     scene_hash: [u8; 32],
     s: &ProgressiveSettings,
+    mut regions: Regions,
+    persist: &Persistence,
     mut on_iteration: impl FnMut(&Regions, Duration),
-) -> Result<(Regions, Vec<WorkerStats>), ScheduleError> {
+) -> Result<(Regions, Vec<WorkerStats>, bool), RunError> {
     let start = Instant::now();
-    let mut regions = Regions::new(s.width, s.height, s.initial_radius, s.alpha);
     let mut stats: Vec<WorkerStats> = workers
         .iter()
         .map(|w| WorkerStats {
@@ -187,7 +205,7 @@ pub async fn run(
         .collect();
     let pixels = s.width as usize * s.height as usize;
     let mut last_broadcast: Option<Duration> = None;
-    for iteration in 0..s.iterations {
+    for iteration in regions.iterations..s.iterations {
         // The camera pass's deadline: fixed, or 10 x the last one (at least 5 s).
         let limit = s.deadline.fixed.unwrap_or_else(|| {
             last_broadcast.map_or(s.deadline.initial, |d: Duration| {
@@ -248,9 +266,19 @@ pub async fn run(
         regions.merge_iteration(&batches, s.photons_per_iteration);
         let elapsed = start.elapsed();
         on_iteration(&regions, elapsed);
-        if s.time_limit.is_some_and(|t| elapsed >= t) {
+        let stop = persist.stop.load(std::sync::atomic::Ordering::SeqCst);
+        let last = regions.iterations == s.iterations || s.time_limit.is_some_and(|t| elapsed >= t);
+        if let Some((path, every)) = &persist.checkpoint
+            && (stop || last || regions.iterations.is_multiple_of(*every))
+        {
+            crate::checkpoint::save(path, &persist.identity, &regions)?;
+        }
+        if stop {
+            return Ok((regions, stats, true));
+        }
+        if last {
             break;
         }
     }
-    Ok((regions, stats))
+    Ok((regions, stats, false))
 }

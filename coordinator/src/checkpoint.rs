@@ -1,0 +1,203 @@
+//! Versioned, atomic snapshots of the SPPM statistics (write, fsync,
+//! rename), from which a render resumes to the same image, bit for bit, as
+//! one never interrupted. bincode 2 is kept to this file, so the format's
+//! crate can be swapped without touching the rest.
+
+use crate::sppm::Regions;
+use crate::sppm::run::ProgressiveSettings;
+use std::io::Write;
+use std::path::Path;
+
+const MAGIC: [u8; 8] = *b"SPPMCKPT";
+const VERSION: u32 = 1;
+
+/// Everything that must match for a resumed render to be the same render.
+#[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
+pub struct Identity {
+    pub scene_hash: [u8; 32],
+    pub ppm: bool,
+    pub width: u32,
+    pub height: u32,
+    pub seed: u64,
+    pub photons_per_iteration: u64,
+    pub batch: u32,
+    pub alpha: u64,
+    pub initial_radius: u64,
+    pub max_depth: u32,
+    pub aperture_radius: Option<u32>,
+    pub focus_distance: Option<u32>,
+    pub shutter: Option<(u64, u64)>,
+}
+
+impl Identity {
+    pub fn of(scene_hash: [u8; 32], s: &ProgressiveSettings) -> Identity {
+        Identity {
+            scene_hash,
+            ppm: s.ppm,
+            width: s.width,
+            height: s.height,
+            seed: s.seed,
+            photons_per_iteration: s.photons_per_iteration,
+            batch: s.batch,
+            // Bit patterns: "the same" means the same bits.
+            alpha: s.alpha.to_bits(),
+            initial_radius: s.initial_radius.to_bits(),
+            max_depth: s.max_depth,
+            aperture_radius: s.aperture_radius.map(f32::to_bits),
+            focus_distance: s.focus_distance.map(f32::to_bits),
+            shutter: s.shutter.map(|(a, b)| (a.to_bits(), b.to_bits())),
+        }
+    }
+
+    /// What differs between a checkpoint's render and this one, in words.
+    pub fn differences(&self, other: &Identity) -> Vec<String> {
+        let mut d = Vec::new();
+        if self.scene_hash != other.scene_hash {
+            d.push("the scene (its content hash differs)".to_string());
+        }
+        macro_rules! field {
+            ($f:ident, $name:expr) => {
+                if self.$f != other.$f {
+                    d.push(format!(
+                        "{} ({:?} in the checkpoint, {:?} now)",
+                        $name, self.$f, other.$f
+                    ));
+                }
+            };
+        }
+        field!(ppm, "the integrator (ppm)");
+        field!(width, "--width");
+        field!(height, "--height");
+        field!(seed, "--seed");
+        field!(photons_per_iteration, "--photons-per-iteration");
+        field!(batch, "--photon-batch");
+        if self.alpha != other.alpha {
+            d.push(format!(
+                "--alpha ({} in the checkpoint, {} now)",
+                f64::from_bits(self.alpha),
+                f64::from_bits(other.alpha)
+            ));
+        }
+        if self.initial_radius != other.initial_radius {
+            d.push("--initial-radius".to_string());
+        }
+        field!(max_depth, "--max-depth");
+        field!(aperture_radius, "--aperture");
+        field!(focus_distance, "--focus-distance");
+        field!(shutter, "--shutter");
+        d
+    }
+}
+
+#[derive(bincode::Encode, bincode::Decode)]
+struct Snapshot {
+    magic: [u8; 8],
+    version: u32,
+    identity: Identity,
+    iterations: u64,
+    photons: u64,
+    /// (N, R2, tau) per region.
+    regions: Vec<(f64, f64, [f64; 3])>,
+    ld: Vec<[f64; 3]>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: cannot write the checkpoint: {source}")]
+    Write {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: cannot read the checkpoint: {message}")]
+    Read { path: String, message: String },
+    #[error("{path}: the checkpoint is of another render: {what}")]
+    Mismatch { path: String, what: String },
+}
+
+/// Writes the statistics atomically: a temporary file beside `path`,
+/// fsynced, renamed over it, and the folder fsynced.
+pub fn save(path: &Path, identity: &Identity, r: &Regions) -> Result<(), CheckpointError> {
+    let err = |source| CheckpointError::Write {
+        path: path.display().to_string(),
+        source,
+    };
+    let snap = Snapshot {
+        magic: MAGIC,
+        version: VERSION,
+        identity: identity.clone(),
+        iterations: r.iterations,
+        photons: r.photons,
+        regions: r.regions.iter().map(|g| (g.n, g.r2, g.tau)).collect(),
+        ld: r.ld.clone(),
+    };
+    let bytes = bincode::encode_to_vec(&snap, bincode::config::standard())
+        .map_err(|e| err(std::io::Error::other(e.to_string())))?;
+    let tmp = path.with_extension("tmp");
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(err)?;
+        f.write_all(&bytes).map_err(err)?;
+        f.sync_all().map_err(err)?;
+    }
+    std::fs::rename(&tmp, path).map_err(err)?;
+    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty())
+        && let Ok(d) = std::fs::File::open(dir)
+    {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Reads a checkpoint and checks that it belongs to the render `identity`.
+pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, CheckpointError> {
+    let name = path.display().to_string();
+    let read = |message: String| CheckpointError::Read {
+        path: name.clone(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| read(e.to_string()))?;
+    let (snap, _): (Snapshot, usize) =
+        bincode::decode_from_slice(&bytes, bincode::config::standard())
+            .map_err(|e| read(format!("not a checkpoint of this program ({e})")))?;
+    if snap.magic != MAGIC {
+        return Err(read("not a checkpoint of this program".into()));
+    }
+    if snap.version != VERSION {
+        return Err(read(format!(
+            "format version {} (this program reads {VERSION})",
+            snap.version
+        )));
+    }
+    let diff = snap.identity.differences(identity);
+    if !diff.is_empty() {
+        return Err(CheckpointError::Mismatch {
+            path: name,
+            what: diff.join("; "),
+        });
+    }
+    let n = identity.width as usize * identity.height as usize;
+    if snap.regions.len() != n || snap.ld.len() != n {
+        return Err(read(format!(
+            "holds {} regions for {n} pixels",
+            snap.regions.len()
+        )));
+    }
+    let bad = snap.regions.iter().any(|(nn, r2, tau)| {
+        !(nn.is_finite()
+            && *nn >= 0.0
+            && r2.is_finite()
+            && *r2 > 0.0
+            && tau.iter().all(|t| t.is_finite() && *t >= 0.0))
+    });
+    if bad || snap.ld.iter().flatten().any(|v| !v.is_finite() || *v < 0.0) {
+        return Err(read("holds non-finite or negative statistics".into()));
+    }
+    Ok(Regions::restore(
+        identity.width,
+        identity.height,
+        alpha,
+        snap.regions,
+        snap.ld,
+        snap.iterations,
+        snap.photons,
+    ))
+}
