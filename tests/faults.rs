@@ -268,3 +268,79 @@ fn a_checkpoint_of_another_render_is_refused() {
         procs::stderr(&o)
     );
 }
+
+/// A worker joins a running render (`--listen` / `--join`) and later
+/// leaves (killed): the render takes its work while it is there and
+/// finishes without it, with the fault-free image.
+#[test]
+fn a_worker_joins_and_leaves_mid_render() {
+    use std::io::BufRead;
+    let dir = procs::scratch("fault-join");
+    let expected = reference(&dir);
+    let out = dir.join("joined.exr");
+    let mut coord = start(
+        &out,
+        &[
+            "--workers",
+            "1",
+            "--listen",
+            "127.0.0.1:0",
+            "--token",
+            "join-me",
+        ],
+    );
+    let stderr = coord.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let _ = tx.send(line);
+        }
+    });
+    let addr = loop {
+        let line = rx
+            .recv_timeout(Duration::from_secs(30))
+            .expect("the coordinator did not say where it listens");
+        if let Some(a) = line.strip_prefix("sppm: listening for workers on ") {
+            break a.trim().to_string();
+        }
+    };
+    let mut joiner = Worker::start(&["--threads", "1", "--join", &addr, "--token", "join-me"]);
+    // A worker without the render's token is turned away.
+    let o = procs::sppm_worker()
+        .args([
+            "--listen",
+            "127.0.0.1:0",
+            "--join",
+            &addr,
+            "--token",
+            "guess",
+        ])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("refused") && err.contains("token"),
+        "{err}"
+    );
+    std::thread::sleep(Duration::from_millis(1200));
+    joiner.child.kill().unwrap();
+    let o = coord.wait_with_output().unwrap();
+    assert!(o.status.success(), "sppm failed");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let line = stdout
+        .lines()
+        .find(|l| l.contains(&format!("worker {}:", joiner.addr)))
+        .unwrap_or_default();
+    assert!(
+        !line.is_empty() && !line.contains(": 0 jobs"),
+        "the joined worker did no work: {stdout}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image differs from the fault-free one"
+    );
+}

@@ -94,8 +94,12 @@ pub struct RenderArgs {
     /// Continue the render saved in this checkpoint (same scene and settings; --iterations and --time-limit may change).
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Listen here for workers that join the render (`sppm-worker --join`); needs --token.
+    #[arg(long)]
+    pub listen: Option<std::net::SocketAddr>,
     /// Local worker processes to spawn [default: one per core].
-    #[arg(long, conflicts_with = "connect", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    /// (0 with --listen: only workers that join.)
+    #[arg(long, conflicts_with = "connect", value_parser = clap::value_parser!(u32).range(0..=1024))]
     pub workers: Option<u32>,
     /// Use running workers instead of spawning local ones: host:port,...
     #[arg(long, value_delimiter = ',', num_args = 1..)]

@@ -104,6 +104,29 @@ pub async fn render(
         )));
     }
 
+    let joined = match args.listen {
+        None => None,
+        Some(addr) => {
+            let Some(secret) = &args.token else {
+                return Err(RenderError::Usage(
+                    "--listen needs --token (or SPPM_TOKEN), so that only your workers can join"
+                        .into(),
+                ));
+            };
+            let listener = tokio::net::TcpListener::bind(addr)
+                .await
+                .map_err(|e| RenderError::Usage(format!("--listen {addr}: {e}")))?;
+            let bound = listener
+                .local_addr()
+                .map_err(|e| RenderError::Usage(e.to_string()))?;
+            progress.suspend(|| eprintln!("sppm: listening for workers on {bound}"));
+            Some(crate::pool::join::serve(
+                listener,
+                secret,
+                Token::new(Some(secret))?,
+            ))
+        }
+    };
     // Workers: spawned here (with a token of their own unless one is given),
     // or running elsewhere.
     let token = args.token.clone().unwrap_or_else(Token::random);
@@ -114,7 +137,7 @@ pub async fn render(
     let (_local, addrs) = if args.connect.is_empty() {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
         let n = args.workers.unwrap_or(cores);
-        let threads = (cores / n).max(1);
+        let threads = (cores / n.max(1)).max(1);
         let (local, addrs) = pool::spawn_local(n, threads, &token).await?;
         (Some(local), addrs)
     } else {
@@ -129,12 +152,24 @@ pub async fn render(
     for a in &addrs {
         workers.push(pool::connect(a, &token).await?);
     }
+    if workers.is_empty()
+        && let Some(j) = &joined
+    {
+        // A coordinator started with --workers 0: wait for the first to join.
+        progress.suspend(|| eprintln!("sppm: waiting for a worker to join"));
+        j.wait().await;
+        workers = j.take();
+    }
     let mut info = None;
     for w in &mut workers {
         let i = pool::load_scene(w, &bundle, &hash).await?;
         info.get_or_insert(i);
     }
-    let info = info.expect("at least one worker");
+    let Some(info) = info else {
+        return Err(RenderError::Usage(
+            "no workers: give --workers N, --connect or --listen".into(),
+        ));
+    };
     let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
 
     if args.integrator == Integrator::Pt && (args.checkpoint.is_some() || args.resume.is_some()) {
@@ -207,6 +242,8 @@ pub async fn render(
                 None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha),
             };
             let persist = Persistence {
+                joined,
+                scene: (std::sync::Arc::new(bundle.clone()), hash),
                 checkpoint: args.checkpoint.clone().map(|p| (p, args.checkpoint_every)),
                 identity,
                 stop: stop_on_signal(),

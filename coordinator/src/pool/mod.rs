@@ -2,6 +2,8 @@
 //! loopback ports they report, or running workers named on the command
 //! line; connected, greeted and given the scene.
 
+pub mod join;
+
 use sppm_proto::pb::{self, worker_client::WorkerClient};
 use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
 use std::path::PathBuf;

@@ -86,11 +86,11 @@ async fn broadcast(
     workers: &mut Vec<WorkerConn>,
     scene_hash: &[u8; 32],
     s: &ProgressiveSettings,
-    regions: &mut Regions,
+    regions: &Regions,
     iteration: u64,
     stats: &mut [WorkerStats],
     limit: Duration,
-) -> Result<(), ScheduleError> {
+) -> Result<Vec<(u32, Vec<f32>)>, ScheduleError> {
     let radii = f32_bytes(&regions.radii_f32());
     loop {
         if workers.is_empty() {
@@ -160,16 +160,97 @@ async fn broadcast(
             workers.remove(w);
             continue;
         }
-        for r in results.into_iter().flatten() {
-            let (first, ld, _) = r;
-            regions.add_ld(first, &ld);
+        return Ok(results
+            .into_iter()
+            .flatten()
+            .map(|(first, ld, _)| (first, ld))
+            .collect());
+    }
+}
+
+/// Step 3: the seeded batches of `iteration`, to whichever worker is free;
+/// the deltas come back in batch order.
+async fn photon_pass(
+    workers: &mut Vec<WorkerConn>,
+    scene_hash: [u8; 32],
+    s: &ProgressiveSettings,
+    iteration: u64,
+    stats: &mut [WorkerStats],
+) -> Result<Vec<Deltas>, ScheduleError> {
+    let pixels = s.width as usize * s.height as usize;
+    let batch = s.batch as u64;
+    let jobs: Vec<(u64, u32)> = (0..s.photons_per_iteration)
+        .step_by(batch as usize)
+        .map(|first| (first, batch.min(s.photons_per_iteration - first) as u32))
+        .collect();
+    let call = move |mut client: Client, (first, count): (u64, u32)| async move {
+        let req = pb::PhotonBatch {
+            scene_hash: scene_hash.to_vec().into(),
+            iteration,
+            first,
+            count,
+        };
+        let r = client.trace_photons(req).await?.into_inner();
+        let d = Deltas::check(&r, iteration, first, count, pixels).map_err(|message| Fault {
+            code: tonic::Code::DataLoss,
+            message,
+        })?;
+        Ok((d, count as u64, r.seconds))
+    };
+    let result = schedule::run(workers, jobs, call, Arc::new(|_| {}), s.deadline).await;
+    let (batches, worker_stats) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            workers.clear();
+            return Err(e);
         }
-        return Ok(());
+    };
+    // A worker that failed is retired; one still late on a call sits out
+    // (its late answer will be dropped) rather than stall the next camera pass.
+    let mut alive = Vec::new();
+    for (conn, (st, health)) in workers.drain(..).zip(worker_stats) {
+        if let Some(total) = stats.iter_mut().find(|t| t.addr == st.addr) {
+            total.add(&st);
+        }
+        if health == Health::Good {
+            alive.push(conn);
+        }
+    }
+    *workers = alive;
+    Ok(batches)
+}
+
+/// Gives joined workers the scene and takes them into the render.
+async fn admit(
+    joined: Vec<WorkerConn>,
+    workers: &mut Vec<WorkerConn>,
+    stats: &mut Vec<WorkerStats>,
+    scene: &(Arc<pb::SceneBundle>, [u8; 32]),
+) {
+    for mut w in joined {
+        match crate::pool::load_scene(&mut w, &scene.0, &scene.1).await {
+            Ok(_) => {
+                if !stats.iter().any(|s| s.addr == w.addr) {
+                    stats.push(WorkerStats {
+                        addr: w.addr.clone(),
+                        ..Default::default()
+                    });
+                }
+                workers.push(w);
+            }
+            Err(e) => {
+                tracing::warn!(worker = %w.addr, error = %e, "a joining worker could not load the scene")
+            }
+        }
     }
 }
 
 /// Where and how often to checkpoint, and the flag that asks for a stop.
 pub struct Persistence {
+    /// Workers joining the render, when the coordinator listens for them.
+    pub joined: Option<crate::pool::join::Joined>,
+    /// The scene's bundle and hash, for joining workers.
+    pub scene: (Arc<pb::SceneBundle>, [u8; 32]),
     pub checkpoint: Option<(std::path::PathBuf, u64)>,
     pub identity: crate::checkpoint::Identity,
     pub stop: Arc<std::sync::atomic::AtomicBool>,
@@ -203,7 +284,6 @@ pub async fn run(
             ..Default::default()
         })
         .collect();
-    let pixels = s.width as usize * s.height as usize;
     let mut last_broadcast: Option<Duration> = None;
     for iteration in regions.iterations..s.iterations {
         // The camera pass's deadline: fixed, or 10 x the last one (at least 5 s).
@@ -212,55 +292,46 @@ pub async fn run(
                 (d * 10).max(Duration::from_secs(5))
             })
         });
-        let t0 = Instant::now();
-        broadcast(
-            &mut workers,
-            &scene_hash,
-            s,
-            &mut regions,
-            iteration,
-            &mut stats,
-            limit,
-        )
-        .await?;
-        last_broadcast = Some(t0.elapsed());
-
-        // Step 3: the seeded batches, to whichever worker is free.
-        let batch = s.batch as u64;
-        let jobs: Vec<(u64, u32)> = (0..s.photons_per_iteration)
-            .step_by(batch as usize)
-            .map(|first| (first, batch.min(s.photons_per_iteration - first) as u32))
-            .collect();
-        let hash = scene_hash;
-        let call = move |mut client: Client, (first, count): (u64, u32)| async move {
-            let req = pb::PhotonBatch {
-                scene_hash: hash.to_vec().into(),
-                iteration,
-                first,
-                count,
+        // One attempt at the iteration; if every worker is lost on the
+        // way, a listening coordinator waits for one to join and starts the
+        // iteration again (nothing of the failed attempt is kept).
+        let (ld, batches) = loop {
+            if let Some(joined) = &persist.joined {
+                admit(joined.take(), &mut workers, &mut stats, &persist.scene).await;
+                if workers.is_empty() {
+                    eprintln!("sppm: no worker left; waiting for one to join");
+                    joined.wait().await;
+                    continue;
+                }
+            }
+            let t0 = Instant::now();
+            let attempt = async {
+                let ld = broadcast(
+                    &mut workers,
+                    &scene_hash,
+                    s,
+                    &regions,
+                    iteration,
+                    &mut stats,
+                    limit,
+                )
+                .await?;
+                last_broadcast = Some(t0.elapsed());
+                let batches =
+                    photon_pass(&mut workers, scene_hash, s, iteration, &mut stats).await?;
+                Ok::<_, ScheduleError>((ld, batches))
             };
-            let r = client.trace_photons(req).await?.into_inner();
-            let d =
-                Deltas::check(&r, iteration, first, count, pixels).map_err(|message| Fault {
-                    code: tonic::Code::DataLoss,
-                    message,
-                })?;
-            Ok((d, count as u64, r.seconds))
+            match attempt.await {
+                Ok(done) => break done,
+                Err(ScheduleError::NoWorkers(m)) if persist.joined.is_some() => {
+                    tracing::warn!(message = %m, "iteration lost its workers; retrying it");
+                }
+                Err(e) => return Err(e.into()),
+            }
         };
-        let (batches, worker_stats) =
-            schedule::run(&workers, jobs, call, Arc::new(|_| {}), s.deadline).await?;
-        // A worker that failed is retired; one still late on a call sits out
-        // (its late answer will be dropped) rather than stall the next camera pass.
-        let mut alive = Vec::new();
-        for (conn, (st, health)) in workers.drain(..).zip(worker_stats) {
-            if let Some(total) = stats.iter_mut().find(|t| t.addr == st.addr) {
-                total.add(&st);
-            }
-            if health == Health::Good {
-                alive.push(conn);
-            }
+        for (first, rows) in &ld {
+            regions.add_ld(*first, rows);
         }
-        workers = alive;
 
         // Step 4: merge, in batch order.
         regions.merge_iteration(&batches, s.photons_per_iteration);

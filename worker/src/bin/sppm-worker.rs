@@ -20,6 +20,12 @@ struct Args {
     /// [default: none, any coordinator is served].
     #[arg(long, env = "SPPM_TOKEN", hide_env_values = true)]
     token: Option<String>,
+    /// Join the render of the coordinator listening at this host:port (`sppm render --listen`).
+    #[arg(long)]
+    join: Option<String>,
+    /// The address the coordinator should call back [default: the bound address].
+    #[arg(long, requires = "join")]
+    advertise: Option<String>,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -77,6 +83,20 @@ async fn main() {
         eprintln!(
             "warning: no --token (or SPPM_TOKEN): serving any coordinator that can reach {addr}"
         );
+    }
+    if let Some(coordinator) = args.join.clone() {
+        let advertise = args.advertise.clone().unwrap_or_else(|| addr.to_string());
+        let token = args.token.clone();
+        // The server must be up before the coordinator calls back.
+        tokio::spawn(async move {
+            match sppm_worker::service::join(&coordinator, &advertise, token.as_deref()).await {
+                Ok(m) => eprintln!("sppm-worker: {m}"),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    std::process::exit(1);
+                }
+            }
+        });
     }
     if let Err(e) = sppm_worker::service::run(listener, args.token, shutdown).await {
         eprintln!("error: worker server failed: {e}");

@@ -156,6 +156,41 @@ impl pb::worker_server::Worker for WorkerService {
     }
 }
 
+/// Offers this worker, reachable at `advertise`, to the coordinator at
+/// `coordinator` (host:port), presenting the render's token.
+pub async fn join(
+    coordinator: &str,
+    advertise: &str,
+    token: Option<&str>,
+) -> Result<String, String> {
+    let uri = if coordinator.contains("://") {
+        coordinator.to_string()
+    } else {
+        format!("http://{coordinator}")
+    };
+    let channel = tonic::transport::Endpoint::from_shared(uri)
+        .map_err(|e| format!("{coordinator}: not an address: {e}"))?
+        .connect_timeout(std::time::Duration::from_secs(10))
+        .connect()
+        .await
+        .map_err(|e| format!("cannot reach the coordinator at {coordinator}: {e}"))?;
+    let mut client = pb::coordinator_client::CoordinatorClient::new(channel);
+    let mut req = Request::new(pb::JoinRequest {
+        addr: advertise.to_string(),
+    });
+    if let Some(t) = token {
+        let v = format!("Bearer {t}")
+            .parse()
+            .map_err(|_| "the token must be printable ASCII".to_string())?;
+        req.metadata_mut().insert("authorization", v);
+    }
+    client
+        .join(req)
+        .await
+        .map(|r| r.into_inner().message)
+        .map_err(|s| format!("the coordinator at {coordinator} refused: {}", s.message()))
+}
+
 /// Refuses calls that do not present the render's token (when there is one).
 #[derive(Clone)]
 struct CheckToken(Option<Arc<str>>);

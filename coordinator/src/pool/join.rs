@@ -1,0 +1,77 @@
+//! Workers that join a running render: the coordinator's `Coordinator`
+//! service takes a worker's address, connects back with the render's token
+//! and hands the connection to the render loop, which gives it the scene
+//! and work from the next iteration on.
+
+use super::{Token, WorkerConn, connect};
+use sppm_proto::pb::{self, coordinator_server::CoordinatorServer};
+use std::sync::{Arc, Mutex};
+use tonic::{Request, Response, Status};
+
+/// Workers that joined and have not been taken into the render yet.
+#[derive(Clone, Default)]
+pub struct Joined(Arc<Mutex<Vec<WorkerConn>>>, Arc<tokio::sync::Notify>);
+
+impl Joined {
+    /// Takes the workers that joined since the last call.
+    pub fn take(&self) -> Vec<WorkerConn> {
+        std::mem::take(&mut *self.0.lock().unwrap())
+    }
+
+    /// Waits until some worker joins.
+    pub async fn wait(&self) {
+        loop {
+            if !self.0.lock().unwrap().is_empty() {
+                return;
+            }
+            self.1.notified().await;
+        }
+    }
+}
+
+struct Service {
+    joined: Joined,
+    token: Token,
+    secret: Arc<str>,
+}
+
+#[tonic::async_trait]
+impl pb::coordinator_server::Coordinator for Service {
+    async fn join(&self, req: Request<pb::JoinRequest>) -> Result<Response<pb::JoinReply>, Status> {
+        let presented = req
+            .metadata()
+            .get("authorization")
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.strip_prefix("Bearer "));
+        if presented != Some(&*self.secret) {
+            return Err(Status::unauthenticated("joining needs the render's token"));
+        }
+        let addr = req.into_inner().addr;
+        let conn = connect(&addr, &self.token)
+            .await
+            .map_err(|e| Status::unavailable(format!("cannot reach you back: {e}")))?;
+        tracing::info!(worker = %addr, "worker joined");
+        eprintln!("sppm: worker {addr} joined");
+        self.joined.0.lock().unwrap().push(conn);
+        self.joined.1.notify_waiters();
+        Ok(Response::new(pb::JoinReply {
+            message: "joined: work starts with the next iteration".into(),
+        }))
+    }
+}
+
+/// Listens for joining workers on `listener` (for as long as the render runs).
+pub fn serve(listener: tokio::net::TcpListener, secret: &str, token: Token) -> Joined {
+    let joined = Joined::default();
+    let svc = Service {
+        joined: joined.clone(),
+        token,
+        secret: Arc::from(secret),
+    };
+    tokio::spawn(
+        tonic::transport::Server::builder()
+            .add_service(CoordinatorServer::new(svc).max_decoding_message_size(1 << 16))
+            .serve_with_incoming(tokio_stream::wrappers::TcpListenerStream::new(listener)),
+    );
+    joined
+}
