@@ -248,13 +248,16 @@ pub async fn render(
                 identity,
                 stop: stop_on_signal(),
             };
+            let photons_at_start = regions.photons;
             let mut write_error = None;
             let (regions, stats, stopped) =
-                crate::sppm::run::run(workers, hash, &s, regions, &persist, |r, elapsed| {
+                crate::sppm::run::run(workers, hash, &s, regions, &persist, |r, elapsed, live| {
                     progress.set_position(r.iterations);
                     progress.set_message(format!(
-                        "{:.2} M photons/s",
-                        r.photons as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6
+                        "iterations, {:.2} M photons/s, {live} workers",
+                        (r.photons - photons_at_start) as f64
+                            / elapsed.as_secs_f64().max(1e-9)
+                            / 1e6
                     ));
                     if snapshot_due(r.iterations, args.snapshot_every)
                         && let Err(e) = write_outputs(&args.out, &r.image())
@@ -267,7 +270,12 @@ pub async fn render(
             if let Some(e) = write_error {
                 return Err(e.into());
             }
-            (regions.image(), regions.photons, regions.iterations, stats)
+            (
+                regions.image(),
+                regions.photons - photons_at_start,
+                regions.iterations,
+                stats,
+            )
         }
     };
     progress.finish_and_clear();

@@ -265,7 +265,7 @@ pub enum RunError {
 }
 
 /// Runs the iterations from `regions` (fresh, or a resumed checkpoint) up
-/// to `s.iterations`; `on_iteration(regions, elapsed)` is called after each
+/// to `s.iterations`; `on_iteration(regions, elapsed, live workers)` is called after each
 /// merge (snapshots, progress). Returns early, checkpointed, when `stop` is
 /// raised (the bool says so).
 pub async fn run(
@@ -274,7 +274,7 @@ pub async fn run(
     s: &ProgressiveSettings,
     mut regions: Regions,
     persist: &Persistence,
-    mut on_iteration: impl FnMut(&Regions, Duration),
+    mut on_iteration: impl FnMut(&Regions, Duration, usize),
 ) -> Result<(Regions, Vec<WorkerStats>, bool), RunError> {
     let start = Instant::now();
     let mut stats: Vec<WorkerStats> = workers
@@ -336,7 +336,7 @@ pub async fn run(
         // Step 4: merge, in batch order.
         regions.merge_iteration(&batches, s.photons_per_iteration);
         let elapsed = start.elapsed();
-        on_iteration(&regions, elapsed);
+        on_iteration(&regions, elapsed, workers.len());
         let stop = persist.stop.load(std::sync::atomic::Ordering::SeqCst);
         let last = regions.iterations == s.iterations || s.time_limit.is_some_and(|t| elapsed >= t);
         if let Some((path, every)) = &persist.checkpoint
