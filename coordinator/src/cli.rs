@@ -94,6 +94,17 @@ pub struct RenderArgs {
     /// Continue the render saved in this checkpoint (same scene and settings; --iterations and --time-limit may change).
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// CA certificate (PEM) that signed the workers' TLS certificates: talk TLS to --connect and joining workers.
+    #[arg(long)]
+    pub tls_ca: Option<PathBuf>,
+    /// Name to check the workers' certificates against [default: the host of each address].
+    #[arg(long, requires = "tls_ca")]
+    pub tls_domain: Option<String>,
+    /// TLS certificate and key (PEM) of the --listen service, for joining workers.
+    #[arg(long, requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    #[arg(long, requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
     /// Listen here for workers that join the render (`sppm-worker --join`); needs --token.
     #[arg(long)]
     pub listen: Option<std::net::SocketAddr>,

@@ -2,7 +2,7 @@
 
 use crate::cli::{Integrator, RenderArgs};
 use crate::output::{self, Image};
-use crate::pool::{self, PoolError, Token, WorkerConn};
+use crate::pool::{self, Credentials, PoolError, Token, WorkerConn};
 use crate::schedule::{Deadline, ScheduleError, WorkerStats};
 use crate::sppm::run::{Persistence, ProgressiveSettings, snapshot_due};
 use crate::tiles;
@@ -104,6 +104,19 @@ pub async fn render(
         )));
     }
 
+    // Credentials for workers elsewhere (--connect, joining): the given
+    // token, and TLS with --tls-ca.
+    let read = |p: &std::path::PathBuf| {
+        std::fs::read(p)
+            .map_err(|e| RenderError::Usage(format!("{}: cannot read: {e}", p.display())))
+    };
+    let remote = Credentials {
+        token: Token::new(args.token.as_deref())?,
+        tls: match &args.tls_ca {
+            Some(ca) => Some(pool::client_tls(&read(ca)?, args.tls_domain.as_deref())),
+            None => None,
+        },
+    };
     let joined = match args.listen {
         None => None,
         Some(addr) => {
@@ -113,44 +126,47 @@ pub async fn render(
                         .into(),
                 ));
             };
+            let identity = match (&args.tls_cert, &args.tls_key) {
+                (Some(c), Some(k)) => {
+                    Some(tonic::transport::Identity::from_pem(read(c)?, read(k)?))
+                }
+                _ => None,
+            };
             let listener = tokio::net::TcpListener::bind(addr)
                 .await
                 .map_err(|e| RenderError::Usage(format!("--listen {addr}: {e}")))?;
             let bound = listener
                 .local_addr()
                 .map_err(|e| RenderError::Usage(e.to_string()))?;
+            let joined = crate::pool::join::serve(listener, secret, remote.clone(), identity)
+                .map_err(|e| RenderError::Usage(format!("--tls-cert/--tls-key: {e}")))?;
             progress.suspend(|| eprintln!("sppm: listening for workers on {bound}"));
-            Some(crate::pool::join::serve(
-                listener,
-                secret,
-                Token::new(Some(secret))?,
-            ))
+            Some(joined)
         }
     };
-    // Workers: spawned here (with a token of their own unless one is given),
-    // or running elsewhere.
-    let token = args.token.clone().unwrap_or_else(Token::random);
     let deadline = Deadline {
         fixed: args.deadline.map(std::time::Duration::from_secs_f64),
         ..Default::default()
     };
-    let (_local, addrs) = if args.connect.is_empty() {
+    // Workers: spawned here, on loopback, with a token of their own unless
+    // one is given; or running elsewhere.
+    let (_local, addrs, creds) = if args.connect.is_empty() {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
         let n = args.workers.unwrap_or(cores);
         let threads = (cores / n.max(1)).max(1);
-        let (local, addrs) = pool::spawn_local(n, threads, &token).await?;
-        (Some(local), addrs)
+        let secret = args.token.clone().unwrap_or_else(Token::random);
+        let (local, addrs) = pool::spawn_local(n, threads, &secret).await?;
+        let creds = Credentials {
+            token: Token::new(Some(&secret))?,
+            tls: None,
+        };
+        (Some(local), addrs, creds)
     } else {
-        (None, args.connect.clone())
+        (None, args.connect.clone(), remote.clone())
     };
-    let token = Token::new(
-        Some(&token)
-            .filter(|_| args.connect.is_empty() || args.token.is_some())
-            .map(String::as_str),
-    )?;
     let mut workers: Vec<WorkerConn> = Vec::new();
     for a in &addrs {
-        workers.push(pool::connect(a, &token).await?);
+        workers.push(pool::connect(a, &creds).await?);
     }
     if workers.is_empty()
         && let Some(j) = &joined

@@ -3,7 +3,7 @@
 //! and hands the connection to the render loop, which gives it the scene
 //! and work from the next iteration on.
 
-use super::{Token, WorkerConn, connect};
+use super::{Credentials, WorkerConn, connect};
 use sppm_proto::pb::{self, coordinator_server::CoordinatorServer};
 use std::sync::{Arc, Mutex};
 use tonic::{Request, Response, Status};
@@ -31,7 +31,7 @@ impl Joined {
 
 struct Service {
     joined: Joined,
-    token: Token,
+    creds: Credentials,
     secret: Arc<str>,
 }
 
@@ -47,7 +47,7 @@ impl pb::coordinator_server::Coordinator for Service {
             return Err(Status::unauthenticated("joining needs the render's token"));
         }
         let addr = req.into_inner().addr;
-        let conn = connect(&addr, &self.token)
+        let conn = connect(&addr, &self.creds)
             .await
             .map_err(|e| Status::unavailable(format!("cannot reach you back: {e}")))?;
         tracing::info!(worker = %addr, "worker joined");
@@ -60,18 +60,28 @@ impl pb::coordinator_server::Coordinator for Service {
     }
 }
 
-/// Listens for joining workers on `listener` (for as long as the render runs).
-pub fn serve(listener: tokio::net::TcpListener, secret: &str, token: Token) -> Joined {
+/// Listens for joining workers on `listener` (for as long as the render
+/// runs), over TLS with `identity` when given.
+pub fn serve(
+    listener: tokio::net::TcpListener,
+    secret: &str,
+    creds: Credentials,
+    identity: Option<tonic::transport::Identity>,
+) -> Result<Joined, tonic::transport::Error> {
     let joined = Joined::default();
     let svc = Service {
         joined: joined.clone(),
-        token,
+        creds,
         secret: Arc::from(secret),
     };
+    let mut builder = tonic::transport::Server::builder();
+    if let Some(id) = identity {
+        builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(id))?;
+    }
     tokio::spawn(
-        tonic::transport::Server::builder()
+        builder
             .add_service(CoordinatorServer::new(svc).max_decoding_message_size(1 << 16))
             .serve_with_incoming(tokio_stream::wrappers::TcpListenerStream::new(listener)),
     );
-    joined
+    Ok(joined)
 }

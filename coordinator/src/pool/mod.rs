@@ -51,6 +51,25 @@ impl tonic::service::Interceptor for Token {
     }
 }
 
+/// What a coordinator presents to its workers: the token, and TLS when
+/// the workers serve it (`--tls-ca`, the CA that signed their certificates).
+#[derive(Clone, Debug, Default)]
+pub struct Credentials {
+    pub token: Token,
+    pub tls: Option<tonic::transport::ClientTlsConfig>,
+}
+
+/// TLS for calls to a server whose certificate `ca_pem` signed, checked
+/// against `domain` (or the host the address names).
+pub fn client_tls(ca_pem: &[u8], domain: Option<&str>) -> tonic::transport::ClientTlsConfig {
+    let cfg = tonic::transport::ClientTlsConfig::new()
+        .ca_certificate(tonic::transport::Certificate::from_pem(ca_pem));
+    match domain {
+        Some(d) => cfg.domain_name(d),
+        None => cfg,
+    }
+}
+
 /// A connected worker's client.
 pub type Client = WorkerClient<InterceptedService<Channel, Token>>;
 
@@ -154,25 +173,31 @@ pub async fn spawn_local(
 }
 
 /// Connects to a worker and checks that it speaks our protocol.
-pub async fn connect(addr: &str, token: &Token) -> Result<WorkerConn, PoolError> {
+pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, PoolError> {
     let err = |message: String| PoolError::Worker {
         addr: addr.to_string(),
         message,
     };
+    let scheme = if creds.tls.is_some() { "https" } else { "http" };
     let uri = if addr.contains("://") {
         addr.to_string()
     } else {
-        format!("http://{addr}")
+        format!("{scheme}://{addr}")
     };
-    let endpoint = Channel::from_shared(uri)
+    let mut endpoint = Channel::from_shared(uri)
         .map_err(|e| err(format!("not a valid address: {e}")))?
         .connect_timeout(CONNECT_TIMEOUT)
         .tcp_nodelay(true);
+    if let Some(tls) = &creds.tls {
+        endpoint = endpoint
+            .tls_config(tls.clone())
+            .map_err(|e| err(format!("TLS: {e}")))?;
+    }
     let channel = endpoint
         .connect()
         .await
         .map_err(|e| err(format!("cannot connect: {e}")))?;
-    let mut client = WorkerClient::with_interceptor(channel, token.clone())
+    let mut client = WorkerClient::with_interceptor(channel, creds.token.clone())
         .max_decoding_message_size(MAX_MESSAGE_BYTES)
         .max_encoding_message_size(MAX_MESSAGE_BYTES)
         .accept_compressed(tonic::codec::CompressionEncoding::Zstd)

@@ -26,6 +26,17 @@ struct Args {
     /// The address the coordinator should call back [default: the bound address].
     #[arg(long, requires = "join")]
     advertise: Option<String>,
+    /// TLS certificate and key (PEM) to serve with.
+    #[arg(long, requires = "tls_key")]
+    tls_cert: Option<std::path::PathBuf>,
+    #[arg(long, requires = "tls_cert")]
+    tls_key: Option<std::path::PathBuf>,
+    /// CA certificate (PEM) of the coordinator to --join over TLS.
+    #[arg(long, requires = "join")]
+    tls_ca: Option<std::path::PathBuf>,
+    /// Name to check the coordinator's certificate against [default: its host].
+    #[arg(long, requires = "tls_ca")]
+    tls_domain: Option<String>,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -84,12 +95,32 @@ async fn main() {
             "warning: no --token (or SPPM_TOKEN): serving any coordinator that can reach {addr}"
         );
     }
+    let read = |p: &std::path::Path| {
+        std::fs::read(p).unwrap_or_else(|e| {
+            eprintln!("error: {}: cannot read: {e}", p.display());
+            std::process::exit(1)
+        })
+    };
+    let identity = match (&args.tls_cert, &args.tls_key) {
+        (Some(c), Some(k)) => Some(tonic::transport::Identity::from_pem(read(c), read(k))),
+        _ => None,
+    };
+    let join_tls = args.tls_ca.as_deref().map(|ca| {
+        let cfg = tonic::transport::ClientTlsConfig::new()
+            .ca_certificate(tonic::transport::Certificate::from_pem(read(ca)));
+        match &args.tls_domain {
+            Some(d) => cfg.domain_name(d.clone()),
+            None => cfg,
+        }
+    });
     if let Some(coordinator) = args.join.clone() {
         let advertise = args.advertise.clone().unwrap_or_else(|| addr.to_string());
         let token = args.token.clone();
         // The server must be up before the coordinator calls back.
         tokio::spawn(async move {
-            match sppm_worker::service::join(&coordinator, &advertise, token.as_deref()).await {
+            match sppm_worker::service::join(&coordinator, &advertise, token.as_deref(), join_tls)
+                .await
+            {
                 Ok(m) => eprintln!("sppm-worker: {m}"),
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -98,7 +129,7 @@ async fn main() {
             }
         });
     }
-    if let Err(e) = sppm_worker::service::run(listener, args.token, shutdown).await {
+    if let Err(e) = sppm_worker::service::run(listener, args.token, identity, shutdown).await {
         eprintln!("error: worker server failed: {e}");
         std::process::exit(1);
     }

@@ -162,15 +162,21 @@ pub async fn join(
     coordinator: &str,
     advertise: &str,
     token: Option<&str>,
+    tls: Option<tonic::transport::ClientTlsConfig>,
 ) -> Result<String, String> {
+    let scheme = if tls.is_some() { "https" } else { "http" };
     let uri = if coordinator.contains("://") {
         coordinator.to_string()
     } else {
-        format!("http://{coordinator}")
+        format!("{scheme}://{coordinator}")
     };
-    let channel = tonic::transport::Endpoint::from_shared(uri)
+    let mut endpoint = tonic::transport::Endpoint::from_shared(uri)
         .map_err(|e| format!("{coordinator}: not an address: {e}"))?
-        .connect_timeout(std::time::Duration::from_secs(10))
+        .connect_timeout(std::time::Duration::from_secs(10));
+    if let Some(tls) = tls {
+        endpoint = endpoint.tls_config(tls).map_err(|e| format!("TLS: {e}"))?;
+    }
+    let channel = endpoint
         .connect()
         .await
         .map_err(|e| format!("cannot reach the coordinator at {coordinator}: {e}"))?;
@@ -222,10 +228,11 @@ impl tonic::service::Interceptor for CheckToken {
 }
 
 /// Serves the `Worker` service on `listener` until `shutdown` completes;
-/// with a `token`, only to callers that present it.
+/// with a `token`, only to callers that present it; over TLS with `identity`.
 pub async fn run(
     listener: tokio::net::TcpListener,
     token: Option<String>,
+    identity: Option<tonic::transport::Identity>,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), tonic::transport::Error> {
     let svc = WorkerServer::new(WorkerService::default())
@@ -244,7 +251,11 @@ pub async fn run(
         }
         s
     });
-    tonic::transport::Server::builder()
+    let mut builder = tonic::transport::Server::builder();
+    if let Some(id) = identity {
+        builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(id))?;
+    }
+    builder
         .add_service(svc)
         .serve_with_incoming_shutdown(incoming, shutdown)
         .await
