@@ -168,6 +168,13 @@ async fn broadcast(
     }
 }
 
+/// Resolves once `flag` is raised.
+async fn raised(flag: &std::sync::atomic::AtomicBool) {
+    while !flag.load(std::sync::atomic::Ordering::SeqCst) {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
 /// Step 3: the seeded batches of `iteration`, to whichever worker is free;
 /// the deltas come back in batch order.
 async fn photon_pass(
@@ -299,9 +306,18 @@ pub async fn run(
             if let Some(joined) = &persist.joined {
                 admit(joined.take(), &mut workers, &mut stats, &persist.scene).await;
                 if workers.is_empty() {
-                    eprintln!("sppm: no worker left; waiting for one to join");
-                    joined.wait().await;
-                    continue;
+                    eprintln!(
+                        "sppm: no worker left; waiting for one to join (Ctrl-C stops, checkpointed)"
+                    );
+                    tokio::select! {
+                        _ = joined.wait() => continue,
+                        _ = raised(&persist.stop) => {
+                            if let Some((path, _)) = &persist.checkpoint {
+                                crate::checkpoint::save(path, &persist.identity, &regions)?;
+                            }
+                            return Ok((regions, stats, true));
+                        }
+                    }
                 }
             }
             let t0 = Instant::now();
