@@ -63,6 +63,13 @@ pub struct WorkerStats {
 }
 
 impl WorkerStats {
+    pub fn new(addr: &str) -> WorkerStats {
+        WorkerStats {
+            addr: addr.to_string(),
+            ..Default::default()
+        }
+    }
+
     pub fn add(&mut self, o: &WorkerStats) {
         self.jobs += o.jobs;
         self.samples += o.samples;
@@ -151,13 +158,7 @@ where
     let mut done = 0usize;
     let mut state = vec![State::Idle; workers.len()];
     let mut health = vec![Health::Good; workers.len()];
-    let mut stats: Vec<WorkerStats> = workers
-        .iter()
-        .map(|w| WorkerStats {
-            addr: w.addr.clone(),
-            ..Default::default()
-        })
-        .collect();
+    let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
     let mut slowest: Option<Duration> = None;
     let mut durations: Vec<Duration> = Vec::new();
     let mut last_fault: Option<Fault> = None;

@@ -238,10 +238,7 @@ async fn admit(
         match crate::pool::load_scene(&mut w, &scene.0, &scene.1).await {
             Ok(_) => {
                 if !stats.iter().any(|s| s.addr == w.addr) {
-                    stats.push(WorkerStats {
-                        addr: w.addr.clone(),
-                        ..Default::default()
-                    });
+                    stats.push(WorkerStats::new(&w.addr));
                 }
                 workers.push(w);
             }
@@ -284,13 +281,7 @@ pub async fn run(
     mut on_iteration: impl FnMut(&Regions, Duration, usize),
 ) -> Result<(Regions, Vec<WorkerStats>, bool), RunError> {
     let start = Instant::now();
-    let mut stats: Vec<WorkerStats> = workers
-        .iter()
-        .map(|w| WorkerStats {
-            addr: w.addr.clone(),
-            ..Default::default()
-        })
-        .collect();
+    let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
     let mut last_broadcast: Option<Duration> = None;
     for iteration in regions.iterations..s.iterations {
         // The camera pass's deadline: fixed, or 10 x the last one (at least 5 s).

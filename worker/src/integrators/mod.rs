@@ -39,6 +39,29 @@ pub fn shading_normal(bsdf: &Bsdf, ng: Vec3, wo: Vec3, double_sided: bool) -> Op
     }
 }
 
+/// Depth from which Russian roulette may end a camera path.
+const RR_DEPTH: u32 = 3;
+/// Largest survival probability: keeps paths in white enclosures finite
+/// while leaving an albedo-0.99 furnace's throughput constant (a smaller
+/// cap such as 0.95 makes its estimator's variance infinite).
+const RR_MAX_SURVIVAL: f32 = 0.999;
+
+/// Russian roulette on a camera path after `depth` bounces: survives with
+/// the throughput's largest channel as probability (capped), and rescales
+/// `beta` so the estimate stays unbiased. False: the path ends.
+#[inline]
+pub fn survives(beta: &mut Vec3, depth: u32, u: f32) -> bool {
+    if depth < RR_DEPTH {
+        return true;
+    }
+    let q = beta.max_element().min(RR_MAX_SURVIVAL);
+    if !(u < q) {
+        return false;
+    }
+    *beta /= q;
+    true
+}
+
 /// Radiance emitted towards `wo` at a surface point, weighted by the power
 /// heuristic against next-event estimation when the path got here by BSDF
 /// sampling from `from = (previous vertex, its BSDF pdf)`; unweighted when

@@ -4,7 +4,7 @@
 //! punctual lights by next-event estimation only, Russian roulette for
 //! unbounded depth. Our ground truth where no reference exists.
 
-use super::{Tile, emitted, next_event, shading_normal};
+use super::{Tile, emitted, next_event, shading_normal, survives};
 use crate::geometry::offset_origin;
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
@@ -37,13 +37,6 @@ impl Default for PtSettings {
         }
     }
 }
-
-/// Depth from which Russian roulette may end a path.
-const RR_DEPTH: u32 = 3;
-/// Largest survival probability: keeps paths in white enclosures finite
-/// while leaving an albedo-0.99 furnace's throughput constant (a smaller
-/// cap such as 0.95 makes its estimator's variance infinite).
-const RR_MAX_SURVIVAL: f32 = 0.999;
 
 /// Radiance arriving at `o` from direction `-d`, one sample.
 pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_depth: u32) -> Vec3 {
@@ -102,13 +95,8 @@ pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_d
         depth += 1;
 
         // Russian roulette keeping the throughput's largest channel at 1.
-        let u_rr = rng.next_f32();
-        if depth >= RR_DEPTH {
-            let q = beta.max_element().min(RR_MAX_SURVIVAL);
-            if !(u_rr < q) {
-                break;
-            }
-            beta /= q;
+        if !survives(&mut beta, depth, rng.next_f32()) {
+            break;
         }
     }
     l

@@ -9,7 +9,7 @@
 use super::SppmSettings;
 use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;
-use crate::integrators::{emitted, next_event, shading_normal};
+use crate::integrators::{emitted, next_event, shading_normal, survives};
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
@@ -29,10 +29,6 @@ pub struct VisiblePoint {
     /// The region (pixel) it belongs to.
     pub pixel: u32,
 }
-
-/// Survival cap of Russian roulette on camera paths (as in the path tracer).
-const RR_DEPTH: u32 = 3;
-const RR_MAX_SURVIVAL: f32 = 0.999;
 
 /// Traces the camera path of `pixel`; returns its Ld and visible point.
 pub fn camera_path(
@@ -110,13 +106,8 @@ pub fn camera_path(
         o = offset_origin(sp.p, sp.ng, wi, sp.offset);
         d = wi;
         depth += 1;
-        let u_rr = rng.next_f32();
-        if depth >= RR_DEPTH {
-            let q = beta.max_element().min(RR_MAX_SURVIVAL);
-            if !(u_rr < q) {
-                break;
-            }
-            beta /= q;
+        if !survives(&mut beta, depth, rng.next_f32()) {
+            break;
         }
     }
     (ld, None)
