@@ -122,6 +122,10 @@ fn a_stalled_worker_loses_its_batch_and_its_late_answer_is_dropped() {
         !line.contains(" 0 late"),
         "the stalled worker was not marked late: {stdout}"
     );
+    assert!(
+        !line.contains(" 0 dropped"),
+        "the stalled worker's late answer was not dropped: {stdout}"
+    );
     assert_eq!(
         std::fs::read(&out).unwrap(),
         expected,
@@ -431,5 +435,34 @@ fn tls_between_coordinator_and_workers() {
         std::fs::read(&joined_out).unwrap(),
         expected,
         "the joined TLS image differs"
+    );
+}
+
+/// A worker whose deltas name a region outside the image is rejected (its
+/// batches go to the other worker, it is retired as faulty) and the render
+/// ends with the fault-free image.
+#[test]
+fn garbage_deltas_are_rejected_and_the_render_goes_on() {
+    let dir = procs::scratch("fault-garbage");
+    let expected = reference(&dir);
+    let good = Worker::start(&["--threads", "1"]);
+    let bad = Worker::start(&["--threads", "1", "--corrupt-deltas"]);
+    let out = dir.join("garbage.exr");
+    let (_, stdout) = finish(start(
+        &out,
+        &["--connect", &format!("{},{}", bad.addr, good.addr)],
+    ));
+    let line = stdout
+        .lines()
+        .find(|l| l.contains(&format!("worker {}:", bad.addr)))
+        .unwrap_or_default();
+    assert!(
+        line.contains("1 failed"),
+        "the faulty worker was not retired: {stdout}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image differs from the fault-free one"
     );
 }

@@ -130,8 +130,8 @@ fn ten_thousand_iterations_stay_stable() {
     }
 }
 
-/// SPPM and PPM give the same EXR bytes with one worker and with two (and
-/// small batches, so that the two share every iteration's photons).
+/// SPPM and PPM give the same EXR bytes with one, two and four workers
+/// (small batches, so that they share every iteration's photons).
 #[test]
 fn one_and_two_workers_give_the_same_bits() {
     let dir = procs::scratch("sppm-bits");
@@ -166,6 +166,17 @@ fn one_and_two_workers_give_the_same_bits() {
             std::fs::read(&one).unwrap(),
             std::fs::read(&two).unwrap(),
             "{integrator}: 1 and 2 workers differ"
+        );
+        let four = dir.join(format!("{integrator}-four.exr"));
+        render(
+            &cornell(),
+            &four,
+            &[&common[..], &["--workers", "4"]].concat(),
+        );
+        assert_eq!(
+            std::fs::read(&one).unwrap(),
+            std::fs::read(&four).unwrap(),
+            "{integrator}: 1 and 4 workers differ"
         );
         assert!(Rgb::read(&one).channel_means()[0] > 0.1);
     }

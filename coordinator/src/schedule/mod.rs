@@ -16,6 +16,7 @@ use futures::stream::FuturesUnordered;
 use std::collections::VecDeque;
 use std::future::Future;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Why one call failed.
@@ -135,15 +136,24 @@ enum State {
     Retired,
 }
 
+/// What a run of jobs gives back.
+pub struct RunOutcome<O> {
+    /// In job order.
+    pub outputs: Vec<O>,
+    /// Each worker's stats and health, in the order given.
+    pub workers: Vec<(WorkerStats, Health)>,
+    /// For each late worker, a flag raised when its outstanding call ends.
+    pub late: Vec<Option<Arc<AtomicBool>>>,
+}
+
 /// Runs every job on `workers`; `call` does one job on one worker.
-/// Returns the outputs in job order and each worker's stats and health.
 pub async fn run<J, O, F, Fut>(
     workers: &[WorkerConn],
     jobs: Vec<J>,
     call: F,
     progress: Arc<dyn Fn(u64) + Send + Sync>,
     deadline: Deadline,
-) -> Result<(Vec<O>, Vec<(WorkerStats, Health)>), ScheduleError>
+) -> Result<RunOutcome<O>, ScheduleError>
 where
     J: Clone + Send + 'static,
     O: Send + 'static,
@@ -163,6 +173,9 @@ where
     let mut durations: Vec<Duration> = Vec::new();
     let mut last_fault: Option<Fault> = None;
     let mut calls = FuturesUnordered::new();
+    let mut finished: Vec<Arc<AtomicBool>> = (0..workers.len())
+        .map(|_| Arc::new(AtomicBool::new(true)))
+        .collect();
 
     while done < total {
         // Give every idle worker a queued job, or else a backup copy of a
@@ -204,8 +217,12 @@ where
             let started = Instant::now();
             // A task of its own: a late call runs on when we stop waiting for
             // it, and its result is dropped.
+            let flag = Arc::new(AtomicBool::new(false));
+            finished[w] = flag.clone();
             calls.push(tokio::spawn(async move {
-                (w, j, started.elapsed(), call(client, input).await)
+                let r = call(client, input).await;
+                flag.store(true, Ordering::SeqCst);
+                (w, j, started.elapsed(), r)
             }));
         }
         if calls.is_empty() {
@@ -278,5 +295,14 @@ where
         .into_iter()
         .map(|o| o.expect("every job done"))
         .collect();
-    Ok((outputs, stats.into_iter().zip(health).collect()))
+    // A late worker's call is still out: its flag tells when it has
+    // answered (and been dropped), so the caller can take it back then.
+    let late = (0..workers.len())
+        .map(|w| (health[w] == Health::Late).then(|| finished[w].clone()))
+        .collect();
+    Ok(RunOutcome {
+        outputs,
+        workers: stats.into_iter().zip(health).collect(),
+        late,
+    })
 }

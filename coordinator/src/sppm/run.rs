@@ -82,6 +82,9 @@ fn ld_of(reply: &pb::IterationReply, rows: u32, width: u32) -> Result<Vec<f32>, 
 /// returns the Ld of its share of the rows. A worker that fails is
 /// retired and the broadcast is repeated with the others, so every row's
 /// Ld is counted exactly once.
+// The iteration's whole context: splitting it into a struct would only
+// move the same eight names one level down.
+#[allow(clippy::too_many_arguments)]
 async fn broadcast(
     workers: &mut Vec<WorkerConn>,
     scene_hash: &[u8; 32],
@@ -90,6 +93,7 @@ async fn broadcast(
     iteration: u64,
     stats: &mut [WorkerStats],
     limit: Duration,
+    probation: &mut Vec<Probation>,
 ) -> Result<Vec<(u32, Vec<f32>)>, ScheduleError> {
     let radii = f32_bytes(&regions.radii_f32());
     loop {
@@ -99,6 +103,7 @@ async fn broadcast(
             ));
         }
         let n = workers.len() as u32;
+        let mut flags = Vec::new();
         let calls = workers.iter().enumerate().map(|(w, conn)| {
             let (first, end) = (w as u32 * s.height / n, (w as u32 + 1) * s.height / n);
             let req = pb::IterationRequest {
@@ -118,8 +123,17 @@ async fn broadcast(
                 shutter_close: s.shutter.map(|t| t.1),
             };
             let mut client = conn.client.clone();
+            // A task of its own, so a stalled worker's call runs on (and
+            // raises its flag when it ends) after we stop waiting for it.
+            let flag = Arc::new(std::sync::atomic::AtomicBool::new(false));
+            flags.push(flag.clone());
+            let call = tokio::spawn(async move {
+                let r = client.begin_iteration(req).await;
+                flag.store(true, std::sync::atomic::Ordering::SeqCst);
+                r
+            });
             async move {
-                let r = tokio::time::timeout(limit, client.begin_iteration(req))
+                let r = tokio::time::timeout(limit, call)
                     .await
                     .map_err(|_| Fault {
                         code: tonic::Code::DeadlineExceeded,
@@ -127,6 +141,10 @@ async fn broadcast(
                             "camera pass missed its {:.1} s deadline",
                             limit.as_secs_f64()
                         ),
+                    })?
+                    .map_err(|e| Fault {
+                        code: tonic::Code::Internal,
+                        message: e.to_string(),
                     })?
                     .map_err(Fault::from)?
                     .into_inner();
@@ -138,7 +156,7 @@ async fn broadcast(
             }
         });
         // Concurrently: each is an RPC to another process.
-        let results = futures::future::join_all(calls).await;
+        let results = futures::future::join_all(calls.collect::<Vec<_>>()).await;
         if let Some((w, f)) = results
             .iter()
             .enumerate()
@@ -157,7 +175,10 @@ async fn broadcast(
                     st.failures += 1;
                 }
             }
-            workers.remove(w);
+            let conn = workers.remove(w);
+            if f.code == tonic::Code::DeadlineExceeded {
+                probation.push((conn, flags[w].clone()));
+            }
             continue;
         }
         return Ok(results
@@ -166,6 +187,32 @@ async fn broadcast(
             .map(|(first, ld, _)| (first, ld))
             .collect());
     }
+}
+
+/// A late worker and the flag its outstanding call raises when it ends.
+type Probation = (WorkerConn, Arc<std::sync::atomic::AtomicBool>);
+
+/// Takes back the late workers whose outstanding call has ended: that
+/// answer was dropped (the job went to another worker), and the worker is
+/// healthy again.
+fn release(
+    probation: &mut Vec<Probation>,
+    workers: &mut Vec<WorkerConn>,
+    stats: &mut [WorkerStats],
+) {
+    let mut waiting = Vec::new();
+    for (conn, flag) in probation.drain(..) {
+        if flag.load(std::sync::atomic::Ordering::SeqCst) {
+            if let Some(st) = stats.iter_mut().find(|st| st.addr == conn.addr) {
+                st.dropped += 1;
+            }
+            tracing::info!(worker = %conn.addr, "late worker answered (answer dropped); back at work");
+            workers.push(conn);
+        } else {
+            waiting.push((conn, flag));
+        }
+    }
+    *probation = waiting;
 }
 
 /// Resolves once `flag` is raised.
@@ -183,6 +230,7 @@ async fn photon_pass(
     s: &ProgressiveSettings,
     iteration: u64,
     stats: &mut [WorkerStats],
+    probation: &mut Vec<Probation>,
 ) -> Result<Vec<Deltas>, ScheduleError> {
     let pixels = s.width as usize * s.height as usize;
     let batch = s.batch as u64;
@@ -205,7 +253,7 @@ async fn photon_pass(
         Ok((d, count as u64, r.seconds))
     };
     let result = schedule::run(workers, jobs, call, Arc::new(|_| {}), s.deadline).await;
-    let (batches, worker_stats) = match result {
+    let outcome = match result {
         Ok(r) => r,
         Err(e) => {
             workers.clear();
@@ -213,18 +261,21 @@ async fn photon_pass(
         }
     };
     // A worker that failed is retired; one still late on a call sits out
-    // (its late answer will be dropped) rather than stall the next camera pass.
+    // on probation (so it cannot stall the next camera pass) until that
+    // call ends, and its answer is dropped.
     let mut alive = Vec::new();
-    for (conn, (st, health)) in workers.drain(..).zip(worker_stats) {
+    for ((conn, (st, health)), late) in workers.drain(..).zip(outcome.workers).zip(outcome.late) {
         if let Some(total) = stats.iter_mut().find(|t| t.addr == st.addr) {
             total.add(&st);
         }
-        if health == Health::Good {
-            alive.push(conn);
+        match (health, late) {
+            (Health::Good, _) => alive.push(conn),
+            (Health::Late, Some(flag)) => probation.push((conn, flag)),
+            _ => {}
         }
     }
     *workers = alive;
-    Ok(batches)
+    Ok(outcome.outputs)
 }
 
 /// Gives joined workers the scene and takes them into the render.
@@ -283,6 +334,7 @@ pub async fn run(
     let start = Instant::now();
     let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
     let mut last_broadcast: Option<Duration> = None;
+    let mut probation: Vec<Probation> = Vec::new();
     for iteration in regions.iterations..s.iterations {
         // The camera pass's deadline: fixed, or 10 x the last one (at least 5 s).
         let limit = s.deadline.fixed.unwrap_or_else(|| {
@@ -294,6 +346,7 @@ pub async fn run(
         // way, a listening coordinator waits for one to join and starts the
         // iteration again (nothing of the failed attempt is kept).
         let (ld, batches) = loop {
+            release(&mut probation, &mut workers, &mut stats);
             if let Some(joined) = &persist.joined {
                 admit(joined.take(), &mut workers, &mut stats, &persist.scene).await;
                 if workers.is_empty() {
@@ -321,11 +374,19 @@ pub async fn run(
                     iteration,
                     &mut stats,
                     limit,
+                    &mut probation,
                 )
                 .await?;
                 last_broadcast = Some(t0.elapsed());
-                let batches =
-                    photon_pass(&mut workers, scene_hash, s, iteration, &mut stats).await?;
+                let batches = photon_pass(
+                    &mut workers,
+                    scene_hash,
+                    s,
+                    iteration,
+                    &mut stats,
+                    &mut probation,
+                )
+                .await?;
                 Ok::<_, ScheduleError>((ld, batches))
             };
             match attempt.await {

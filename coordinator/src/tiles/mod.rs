@@ -98,8 +98,8 @@ pub async fn render(
             Ok(((rect, rgb), r.samples, r.seconds))
         }
     };
-    let (done, stats) =
-        schedule::run(workers, tiles(w, h, tile_size), call, progress, deadline).await?;
+    let outcome = schedule::run(workers, tiles(w, h, tile_size), call, progress, deadline).await?;
+    let (done, stats) = (outcome.outputs, outcome.workers);
     let mut img = Image::new(w, h);
     for (rect, rgb) in done {
         let tw = (rect.x1 - rect.x0) as usize;

@@ -37,6 +37,9 @@ struct Args {
     /// Name to check the coordinator's certificate against [default: its host].
     #[arg(long, requires = "tls_ca")]
     tls_domain: Option<String>,
+    /// Fault injection for tests: corrupt every photon batch's answer.
+    #[arg(long, hide = true)]
+    corrupt_deltas: bool,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -129,7 +132,17 @@ async fn main() {
             }
         });
     }
-    if let Err(e) = sppm_worker::service::run(listener, args.token, identity, shutdown).await {
+    if let Err(e) = sppm_worker::service::run(
+        listener,
+        sppm_worker::service::ServeOptions {
+            token: args.token,
+            identity,
+            corrupt_deltas: args.corrupt_deltas,
+        },
+        shutdown,
+    )
+    .await
+    {
         eprintln!("error: worker server failed: {e}");
         std::process::exit(1);
     }

@@ -30,6 +30,7 @@ struct Cache {
 pub struct WorkerService {
     cache: Arc<Mutex<Cache>>,
     sppm: iteration::SppmState,
+    corrupt_deltas: bool,
 }
 
 fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
@@ -150,9 +151,15 @@ impl pb::worker_server::Worker for WorkerService {
     ) -> Result<Response<pb::PhotonDeltas>, Status> {
         let (hash, iteration, first, count) = convert::photon_batch(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        Ok(Response::new(
-            self.sppm.trace(hash, iteration, first, count).await?,
-        ))
+        let mut deltas = self.sppm.trace(hash, iteration, first, count).await?;
+        if self.corrupt_deltas {
+            let mut regions = deltas.regions.to_vec();
+            if regions.len() >= 4 {
+                regions[..4].copy_from_slice(&u32::MAX.to_le_bytes());
+            }
+            deltas.regions = regions.into();
+        }
+        Ok(Response::new(deltas))
     }
 }
 
@@ -227,19 +234,37 @@ impl tonic::service::Interceptor for CheckToken {
     }
 }
 
-/// Serves the `Worker` service on `listener` until `shutdown` completes;
-/// with a `token`, only to callers that present it; over TLS with `identity`.
+/// How the server runs.
+#[derive(Default)]
+pub struct ServeOptions {
+    /// Serve only callers that present this token.
+    pub token: Option<String>,
+    /// Serve over TLS with this certificate and key.
+    pub identity: Option<tonic::transport::Identity>,
+    /// Fault injection for tests of the coordinator's checks: every photon
+    /// batch answers with a region index outside the image.
+    pub corrupt_deltas: bool,
+}
+
+/// Serves the `Worker` service on `listener` until `shutdown` completes.
 pub async fn run(
     listener: tokio::net::TcpListener,
-    token: Option<String>,
-    identity: Option<tonic::transport::Identity>,
+    options: ServeOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), tonic::transport::Error> {
-    let svc = WorkerServer::new(WorkerService::default())
-        .max_decoding_message_size(MAX_MESSAGE_BYTES)
-        .max_encoding_message_size(MAX_MESSAGE_BYTES)
-        .accept_compressed(tonic::codec::CompressionEncoding::Zstd)
-        .send_compressed(tonic::codec::CompressionEncoding::Zstd);
+    let ServeOptions {
+        token,
+        identity,
+        corrupt_deltas,
+    } = options;
+    let svc = WorkerServer::new(WorkerService {
+        corrupt_deltas,
+        ..Default::default()
+    })
+    .max_decoding_message_size(MAX_MESSAGE_BYTES)
+    .max_encoding_message_size(MAX_MESSAGE_BYTES)
+    .accept_compressed(tonic::codec::CompressionEncoding::Zstd)
+    .send_compressed(tonic::codec::CompressionEncoding::Zstd);
     let svc =
         tonic::service::interceptor::InterceptedService::new(svc, CheckToken(token.map(Arc::from)));
     // Small RPCs answered at once: without TCP_NODELAY, Nagle's algorithm

@@ -10,7 +10,7 @@ async fn serve() -> (
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-    tokio::spawn(run(listener, None, None, async {
+    tokio::spawn(run(listener, ServeOptions::default(), async {
         let _ = rx.await;
     }));
     let client = WorkerClient::connect(format!("http://{addr}"))
