@@ -28,6 +28,14 @@ pub enum Punctual {
     Directional { direction: Vec3, irradiance: Vec3 },
 }
 
+/// glTF's smooth spot falloff at `cos` from the axis: saturate(cos * scale
+/// + offset)^2 (KHR_lights_punctual's reference implementation).
+#[inline]
+pub fn spot_falloff(cos: f32, scale: f32, offset: f32) -> f32 {
+    let t = (cos * scale + offset).clamp(0.0, 1.0);
+    t * t
+}
+
 impl Punctual {
     /// The light moved by a node's world matrix (defined at the node's
     /// origin, pointing down its -Z).
@@ -222,11 +230,11 @@ impl Lights {
                     return None;
                 }
                 let wi = to / dist;
-                let t = ((-wi).dot(direction) * scale + offset).clamp(0.0, 1.0);
-                (t > 0.0).then(|| LightSample {
+                let falloff = spot_falloff((-wi).dot(direction), scale, offset);
+                (falloff > 0.0).then(|| LightSample {
                     wi,
                     dist,
-                    li: intensity * (t * t) / d2,
+                    li: intensity * falloff / d2,
                     pdf: p_choice,
                     delta: true,
                     target: position,

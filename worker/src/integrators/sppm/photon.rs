@@ -12,7 +12,7 @@ use crate::sampling::{
     Frame, Purpose, Stream, cosine_hemisphere, uniform_sphere, uniform_triangle,
 };
 use crate::scene::Scene;
-use crate::scene::light::Punctual;
+use crate::scene::light::{Punctual, spot_falloff};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -81,9 +81,9 @@ pub fn emit(scene: &Scene, rng: &mut Stream) -> Option<(Vec3, Vec3, Vec3, Vec3)>
             let phi = 2.0 * PI * u_dir.y;
             let d =
                 Frame::new(direction).to_world(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos));
-            let t = (cos * scale + offset).clamp(0.0, 1.0);
-            let flux = intensity * (t * t * 2.0 * PI * (1.0 - cos_outer) / p_choice);
-            (t > 0.0).then_some((position, d, flux, d))
+            let falloff = spot_falloff(cos, scale, offset);
+            let flux = intensity * (falloff * 2.0 * PI * (1.0 - cos_outer) / p_choice);
+            (falloff > 0.0).then_some((position, d, flux, d))
         }
         Punctual::Directional {
             direction,
