@@ -303,3 +303,111 @@ fn scene_scale_does_not_change_the_image() {
         }
     }
 }
+
+/// Photons from punctual lights carry the right flux: in a grey corner
+/// (floor, back and side wall) lit by a point, a spot or a directional
+/// light, SPPM's image mean, half of which is light bounced off the walls,
+/// agrees with the path tracer's within 1%. The radius is set small (0.08):
+/// at the default for 32 pixels (0.43 m) the disks reach past the walls'
+/// edges and SPPM's boundary bias darkens the image by 1.6-1.9% (measured),
+/// at 0.08 by 0.2-0.3%.
+#[test]
+fn punctual_light_photons_match_the_path_tracer() {
+    use serde_json::json;
+    use sppm_tests::gltf::{Mesh, document, lambert, quad};
+    let dir = procs::scratch("sppm-punctual");
+    let grey = lambert([0.7; 3], [0.0; 3]);
+    let mut tris = Vec::new();
+    tris.extend(quad(
+        [-1.0, -1.0, -4.0],
+        [-1.0, -1.0, -2.0],
+        [1.0, -1.0, -2.0],
+        [1.0, -1.0, -4.0],
+    )); // floor, +y
+    tris.extend(quad(
+        [-1.0, -1.0, -4.0],
+        [1.0, -1.0, -4.0],
+        [1.0, 1.0, -4.0],
+        [-1.0, 1.0, -4.0],
+    )); // back, +z
+    tris.extend(quad(
+        [-1.0, -1.0, -4.0],
+        [-1.0, 1.0, -4.0],
+        [-1.0, 1.0, -2.0],
+        [-1.0, -1.0, -2.0],
+    )); // left, +x
+    let lights = [
+        (
+            "point",
+            json!({"type": "point", "intensity": 3.0}),
+            [0.0, 0.0, 0.0, 1.0],
+        ),
+        (
+            "spot",
+            json!({"type": "spot", "intensity": 6.0, "spot": {"innerConeAngle": 0.5, "outerConeAngle": 0.9}}),
+            [-0.3826834, 0.0, 0.0, 0.9238795],
+        ),
+        (
+            "directional",
+            json!({"type": "directional", "intensity": 1.5}),
+            [-0.2705981, -0.2705981, -0.0729307, 0.9203438],
+        ),
+    ];
+    for (name, light, rotation) in lights {
+        let mut doc = document(
+            &[Mesh {
+                triangles: tris.clone(),
+                material: grey.clone(),
+            }],
+            Some(([0.0, 0.0, 0.0], 0.9)),
+        );
+        doc["extensionsUsed"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!("KHR_lights_punctual"));
+        doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [light]}});
+        let n = doc["nodes"].as_array().unwrap().len();
+        doc["nodes"].as_array_mut().unwrap().push(
+            json!({"translation": [0.3, 0.6, -2.6], "rotation": rotation,
+            "extensions": {"KHR_lights_punctual": {"light": 0}}}),
+        );
+        doc["scenes"][0]["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!(n));
+        let scene = write(&dir, &format!("{name}.gltf"), &doc);
+        let (pt, sppm) = (
+            dir.join(format!("{name}-pt.exr")),
+            dir.join(format!("{name}-sppm.exr")),
+        );
+        let size = ["--width", "32", "--height", "32"];
+        render(
+            &scene,
+            &pt,
+            &[&size[..], &["--integrator", "pt", "--spp", "512"]].concat(),
+        );
+        render(
+            &scene,
+            &sppm,
+            &[
+                &size[..],
+                &[
+                    "--iterations",
+                    "64",
+                    "--photons-per-iteration",
+                    "20000",
+                    "--initial-radius",
+                    "0.08",
+                ],
+            ]
+            .concat(),
+        );
+        let (a, b) = (
+            Rgb::read(&pt).channel_means()[0],
+            Rgb::read(&sppm).channel_means()[0],
+        );
+        eprintln!("{name}: pt {a:.5}, sppm {b:.5}");
+        assert!(a > 0.01, "{name}: the corner is dark");
+        assert!(((b - a) / a).abs() < 0.01, "{name}: sppm {b} vs pt {a}");
+    }
+}
