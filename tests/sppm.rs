@@ -314,7 +314,7 @@ fn scene_scale_does_not_change_the_image() {
 #[test]
 fn punctual_light_photons_match_the_path_tracer() {
     use serde_json::json;
-    use sppm_tests::gltf::{Mesh, document, lambert, quad};
+    use sppm_tests::gltf::{Mesh, add_punctual_light, document, lambert, quad};
     let dir = procs::scratch("sppm-punctual");
     let grey = lambert([0.7; 3], [0.0; 3]);
     let mut tris = Vec::new();
@@ -361,20 +361,7 @@ fn punctual_light_photons_match_the_path_tracer() {
             }],
             Some(([0.0, 0.0, 0.0], 0.9)),
         );
-        doc["extensionsUsed"]
-            .as_array_mut()
-            .unwrap()
-            .push(json!("KHR_lights_punctual"));
-        doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [light]}});
-        let n = doc["nodes"].as_array().unwrap().len();
-        doc["nodes"].as_array_mut().unwrap().push(
-            json!({"translation": [0.3, 0.6, -2.6], "rotation": rotation,
-            "extensions": {"KHR_lights_punctual": {"light": 0}}}),
-        );
-        doc["scenes"][0]["nodes"]
-            .as_array_mut()
-            .unwrap()
-            .push(json!(n));
+        add_punctual_light(&mut doc, light, [0.3, 0.6, -2.6], rotation);
         let scene = write(&dir, &format!("{name}.gltf"), &doc);
         let (pt, sppm) = (
             dir.join(format!("{name}-pt.exr")),

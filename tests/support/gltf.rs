@@ -150,3 +150,27 @@ pub fn facing_quad(z: f32, half: f32) -> Vec<[[f32; 3]; 3]> {
     let h = half;
     quad([-h, -h, z], [h, -h, z], [h, h, z], [-h, h, z]).to_vec()
 }
+
+/// Adds a `KHR_lights_punctual` light on a new root node at `translation`
+/// with `rotation` (quaternion x, y, z, w).
+pub fn add_punctual_light(
+    doc: &mut Value,
+    light: Value,
+    translation: [f32; 3],
+    rotation: [f32; 4],
+) {
+    doc["extensionsUsed"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!("KHR_lights_punctual"));
+    doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [light]}});
+    let n = doc["nodes"].as_array().unwrap().len();
+    doc["nodes"].as_array_mut().unwrap().push(json!({
+        "translation": translation, "rotation": rotation,
+        "extensions": {"KHR_lights_punctual": {"light": 0}}
+    }));
+    doc["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!(n));
+}

@@ -62,6 +62,69 @@ pub fn survives(beta: &mut Vec3, depth: u32, u: f32) -> bool {
     true
 }
 
+/// The state of a camera path between vertices (path tracer and SPPM's
+/// camera pass share it).
+#[derive(Clone, Copy, Debug)]
+pub struct CameraPath {
+    pub o: Vec3,
+    pub d: Vec3,
+    /// Throughput so far.
+    pub beta: Vec3,
+    /// The last scattering was a delta lobe (or there was none yet).
+    pub specular: bool,
+    pub prev_pdf: f32,
+    pub prev_p: Vec3,
+    /// Scattering events so far.
+    pub depth: u32,
+}
+
+impl CameraPath {
+    pub fn new(o: Vec3, d: Vec3) -> CameraPath {
+        CameraPath {
+            o,
+            d,
+            beta: Vec3::ONE,
+            specular: true,
+            prev_pdf: 0.0,
+            prev_p: o,
+            depth: 0,
+        }
+    }
+
+    /// Emission at `sp`, weighted for how the path got there.
+    #[inline]
+    pub fn emitted(&self, scene: &Scene, sp: &SurfacePoint) -> Vec3 {
+        let from = (!self.specular).then_some((self.prev_p, self.prev_pdf));
+        self.beta * emitted(scene, sp, -self.d, from)
+    }
+
+    /// Samples the BSDF at `sp` (three numbers) and moves the path on, then
+    /// Russian roulette (one more number). False: the path ends.
+    #[inline]
+    pub fn scatter(
+        &mut self,
+        bsdf: &Bsdf,
+        frame: &Frame,
+        wo: Vec3,
+        sp: &SurfacePoint,
+        rng: &mut Stream,
+    ) -> bool {
+        let (u_lobe, u_dir) = (rng.next_f32(), rng.next_2d());
+        let Some(bs) = bsdf.sample(wo, u_dir, u_lobe) else {
+            return false;
+        };
+        let wi = frame.to_world(bs.wi);
+        self.beta *= bs.weight;
+        self.specular = bs.delta;
+        self.prev_pdf = bs.pdf;
+        self.prev_p = sp.p;
+        self.o = offset_origin(sp.p, sp.ng, wi, sp.offset);
+        self.d = wi;
+        self.depth += 1;
+        survives(&mut self.beta, self.depth, rng.next_f32())
+    }
+}
+
 /// Radiance emitted towards `wo` at a surface point, weighted by the power
 /// heuristic against next-event estimation when the path got here by BSDF
 /// sampling from `from = (previous vertex, its BSDF pdf)`; unweighted when

@@ -7,7 +7,7 @@ use crate::scene::Scene;
 use glam::{Vec2, Vec3};
 use serde_json::{Value, json};
 use sppm_proto::pb::SceneBundle;
-use sppm_tests::gltf::{Mesh, document, facing_quad, lambert, to_glb};
+use sppm_tests::gltf::{Mesh, add_punctual_light, document, facing_quad, lambert, to_glb};
 
 fn load(name: &str, main: Vec<u8>) -> Scene {
     Scene::from_bundle(&SceneBundle {
@@ -32,20 +32,7 @@ fn lit_wall(light: Value, rotation: [f32; 4]) -> Value {
         }],
         Some(([0.0, 0.0, 0.0], 0.05)),
     );
-    doc["extensionsUsed"]
-        .as_array_mut()
-        .unwrap()
-        .push(json!("KHR_lights_punctual"));
-    doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [light]}});
-    let n = doc["nodes"].as_array().unwrap().len();
-    doc["nodes"].as_array_mut().unwrap().push(json!({
-        "translation": [0.0, 0.0, -1.0], "rotation": rotation,
-        "extensions": {"KHR_lights_punctual": {"light": 0}}
-    }));
-    doc["scenes"][0]["nodes"]
-        .as_array_mut()
-        .unwrap()
-        .push(json!(n));
+    add_punctual_light(&mut doc, light, [0.0, 0.0, -1.0], rotation);
     doc
 }
 

@@ -4,8 +4,7 @@
 //! punctual lights by next-event estimation only, Russian roulette for
 //! unbounded depth. Our ground truth where no reference exists.
 
-use super::{Tile, emitted, next_event, shading_normal, survives};
-use crate::geometry::offset_origin;
+use super::{CameraPath, Tile, next_event, shading_normal};
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
 use glam::{DVec3, Vec2, Vec3};
@@ -39,28 +38,18 @@ impl Default for PtSettings {
 }
 
 /// Radiance arriving at `o` from direction `-d`, one sample.
-pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_depth: u32) -> Vec3 {
+pub fn radiance(scene: &Scene, o: Vec3, d: Vec3, rng: &mut Stream, max_depth: u32) -> Vec3 {
     let mut l = Vec3::ZERO;
-    let mut beta = Vec3::ONE;
-    let mut specular = true;
-    let mut prev_pdf = 0.0f32;
-    let mut prev_p = o;
-    let mut depth = 0u32;
+    let mut path = CameraPath::new(o, d);
     // A ray that leaves the scene ends the path: there is no environment.
-    while let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) {
+    while let Some(hit) = scene.accel.intersect(path.o, path.d, f32::INFINITY) {
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
-        let wo_world = -d;
+        let wo_world = -path.d;
 
         // Emission, MIS-weighted against next-event estimation.
-        l += beta
-            * emitted(
-                scene,
-                &sp,
-                wo_world,
-                (!specular).then_some((prev_p, prev_pdf)),
-            );
-        if max_depth > 0 && depth >= max_depth {
+        l += path.emitted(scene, &sp);
+        if max_depth > 0 && path.depth >= max_depth {
             break;
         }
 
@@ -73,29 +62,15 @@ pub fn radiance(scene: &Scene, mut o: Vec3, mut d: Vec3, rng: &mut Stream, max_d
 
         // Next-event estimation.
         if !bsdf.is_delta() {
-            l += beta * next_event(scene, &sp, &frame, wo, &bsdf, rng, true);
+            l += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, rng, true);
         } else {
             rng.next_f32();
             rng.next_2d();
         }
 
-        // Continue the path by sampling the BSDF.
-        let u_lobe = rng.next_f32();
-        let u_dir = rng.next_2d();
-        let Some(bs) = bsdf.sample(wo, u_dir, u_lobe) else {
-            break;
-        };
-        let wi = frame.to_world(bs.wi);
-        beta *= bs.weight;
-        specular = bs.delta;
-        prev_pdf = bs.pdf;
-        prev_p = sp.p;
-        o = offset_origin(sp.p, sp.ng, wi, sp.offset);
-        d = wi;
-        depth += 1;
-
-        // Russian roulette keeping the throughput's largest channel at 1.
-        if !survives(&mut beta, depth, rng.next_f32()) {
+        // Continue by sampling the BSDF; Russian roulette keeps the
+        // throughput's largest channel at 1.
+        if !path.scatter(&bsdf, &frame, wo, &sp, rng) {
             break;
         }
     }

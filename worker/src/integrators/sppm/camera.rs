@@ -8,8 +8,7 @@
 
 use super::SppmSettings;
 use crate::bsdf::Bsdf;
-use crate::geometry::offset_origin;
-use crate::integrators::{emitted, next_event, shading_normal, survives};
+use crate::integrators::{CameraPath, next_event, shading_normal};
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
@@ -48,65 +47,43 @@ pub fn camera_path(
     } else {
         glam::Vec2::ZERO
     };
-    let (mut o, mut d) = cam.ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height, lens);
-    let (mut ld, mut beta) = (Vec3::ZERO, Vec3::ONE);
-    let (mut specular, mut prev_pdf, mut prev_p) = (true, 0.0f32, o);
-    let mut depth = 0u32;
-    while let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) {
+    let (o, d) = cam.ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height, lens);
+    let mut ld = Vec3::ZERO;
+    let mut path = CameraPath::new(o, d);
+    while let Some(hit) = scene.accel.intersect(path.o, path.d, f32::INFINITY) {
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
-        let wo_world = -d;
+        let wo_world = -path.d;
 
         // Emission seen along the path, MIS-weighted like the path tracer.
-        ld += beta
-            * emitted(
-                scene,
-                &sp,
-                wo_world,
-                (!specular).then_some((prev_p, prev_pdf)),
-            );
+        ld += path.emitted(scene, &sp);
         let bsdf = mat.bsdf(&scene.textures, sp.uv);
         let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
             break;
         };
         let frame = Frame::new(n);
         let wo = frame.to_local(wo_world);
-        let last = max_depth_reached(s.max_depth, depth + 1);
+        let last = max_depth_reached(s.max_depth, path.depth + 1);
 
         // A diffuse vertex (or a glossy one where the depth budget ends)
         // becomes the visible point; its direct light is NEE alone, since
         // the path stops and cannot hit the light by BSDF sampling.
         if !bsdf.is_delta() && (!bsdf.is_glossy() || last) {
-            ld += beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut light_rng, false);
+            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut light_rng, false);
             let vp = VisiblePoint {
                 p: sp.p,
                 n,
                 wo: wo_world,
                 bsdf,
-                beta,
+                beta: path.beta,
                 pixel,
             };
             return (ld, Some(vp));
         }
         if !bsdf.is_delta() {
-            ld += beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut light_rng, true);
+            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut light_rng, true);
         }
-        if last {
-            break;
-        }
-        let (u_lobe, u_dir) = (rng.next_f32(), rng.next_2d());
-        let Some(bs) = bsdf.sample(wo, u_dir, u_lobe) else {
-            break;
-        };
-        let wi = frame.to_world(bs.wi);
-        beta *= bs.weight;
-        specular = bs.delta;
-        prev_pdf = bs.pdf;
-        prev_p = sp.p;
-        o = offset_origin(sp.p, sp.ng, wi, sp.offset);
-        d = wi;
-        depth += 1;
-        if !survives(&mut beta, depth, rng.next_f32()) {
+        if last || !path.scatter(&bsdf, &frame, wo, &sp, &mut rng) {
             break;
         }
     }
