@@ -211,6 +211,14 @@ fn bad_command_line_values_are_refused() {
         ("--focus-distance", "0"),
         ("--shutter", "x,1"),
         ("--photon-batch", "0"),
+        ("--global-photons", "0"),
+        ("--caustic-photons", "-3"),
+        ("--pm-k", "0"),
+        ("--pm-max-radius", "0"),
+        ("--final-gather", "0"),
+        ("--irradiance-cache", "0"),
+        ("--irradiance-cache", "inf"),
+        ("--pm-term", "glossy"),
     ] {
         let o = procs::sppm()
             .arg("render")
@@ -233,6 +241,24 @@ fn bad_command_line_values_are_refused() {
         assert!(
             !ok && err.contains("--shutter"),
             "--shutter {shutter}: {err}"
+        );
+    }
+    // Photon mapping refuses what it cannot do, by name.
+    for (args, named) in [
+        (
+            &["--integrator", "pm", "--checkpoint", "c.ckpt"][..],
+            "--checkpoint",
+        ),
+        (&["--integrator", "pm", "--shutter", "0,1"][..], "--shutter"),
+        (
+            &["--integrator", "pm", "--pm-direct", "--irradiance-cache"][..],
+            "--pm-direct",
+        ),
+    ] {
+        let (ok, err) = run(&scene, &dir.join("p.exr"), args);
+        assert!(
+            !ok && err.contains(named) && !err.contains("panicked"),
+            "{args:?}: {err}"
         );
     }
     // A missing output folder is made; one that cannot be (under a file) is named.

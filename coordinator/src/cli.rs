@@ -30,6 +30,21 @@ pub enum Integrator {
     Ppm,
     /// The reference path tracer (tiles).
     Pt,
+    /// Classic photon mapping (Jensen 1996): global and caustic maps, final gathering, irradiance cache (tiles).
+    Pm,
+}
+
+/// Which part of photon mapping's radiance to render (for checks).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PmTerm {
+    /// Everything.
+    All,
+    /// Emission and next-event estimation only.
+    Direct,
+    /// The caustic map's estimate only.
+    Caustic,
+    /// Final gathering (or the global map with --pm-direct) only.
+    Indirect,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -68,9 +83,33 @@ pub struct RenderArgs {
     /// Write OUT (EXR and PNG) every K iterations [default: after 1, 2, 4, ... 64, then every 64]; 0 = only at the end.
     #[arg(long)]
     pub snapshot_every: Option<u64>,
-    /// Samples per pixel (pt only).
-    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=1_048_576))]
-    pub spp: u32,
+    /// Samples per pixel (pt, pm) [default: 64 for pt, 4 for pm].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_048_576))]
+    pub spp: Option<u32>,
+    /// pm: photons in the global map (at least; whole batches are kept).
+    #[arg(long, default_value_t = 200_000, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 32)))]
+    pub global_photons: u64,
+    /// pm: photons in the caustic map (at least; whole batches are kept).
+    #[arg(long, default_value_t = 50_000, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 32)))]
+    pub caustic_photons: u64,
+    /// pm: photons per radiance estimate (the k nearest).
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub pm_k: u32,
+    /// pm: largest radius of a radiance estimate in metres [default: the scene's diagonal / 20].
+    #[arg(long, value_parser = positive_metres)]
+    pub pm_max_radius: Option<f64>,
+    /// pm: final-gather rays per visible point.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=65_536))]
+    pub final_gather: u32,
+    /// pm: query the global map at the first diffuse vertex instead of final gathering (noisy by design).
+    #[arg(long, conflicts_with = "irradiance_cache")]
+    pub pm_direct: bool,
+    /// pm: irradiance caching for final gathering, with Ward's error bound a (smaller: more records, closer to plain gathering).
+    #[arg(long, num_args = 0..=1, default_missing_value = "0.2", value_parser = cache_quality)]
+    pub irradiance_cache: Option<f64>,
+    /// pm: render one part of the radiance only.
+    #[arg(long, value_enum, default_value_t = PmTerm::All)]
+    pub pm_term: PmTerm,
     /// Seed of every random number of the render.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -156,6 +195,13 @@ fn non_negative_metres(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
         _ => Err(format!("{s:?} is not a length >= 0")),
+    }
+}
+
+fn cache_quality(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 10.0 => Ok(v),
+        _ => Err(format!("{s:?} is not an error bound a in (0, 10]")),
     }
 }
 

@@ -3,7 +3,8 @@
 //! - [`cli`]: the command line and its defaults.
 //! - [`pool`]: spawning local workers, connecting, greeting, loading the scene.
 //! - [`schedule`]: one queue of jobs (tiles, photon batches) for whichever worker is free.
-//! - [`tiles`]: tiled integrators (pt): checks and assembly.
+//! - [`tiles`]: tiled integrators (pt, pm): checks and assembly.
+//! - [`pm`]: classic photon mapping: photon batches into maps, the maps to every worker, the irradiance cache's levels, tiles.
 //! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop.
 //! - [`checkpoint`]: versioned, atomic snapshots of the statistics, and resuming.
 //! - [`output`]: EXR and PNG preview; [`compare`]: images against references.
@@ -13,6 +14,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod compare;
 pub mod output;
+pub mod pm;
 pub mod pool;
 pub mod render;
 pub mod schedule;

@@ -25,6 +25,8 @@ pub enum RenderError {
     Run(#[from] crate::sppm::run::RunError),
     #[error(transparent)]
     Checkpoint(#[from] crate::checkpoint::CheckpointError),
+    #[error(transparent)]
+    Pm(#[from] crate::pm::PmError),
     #[error("{0}")]
     Usage(String),
 }
@@ -68,6 +70,8 @@ pub struct Summary {
     pub warnings: Vec<String>,
     /// Stopped by Ctrl-C or SIGTERM (after a checkpoint, when one was asked for).
     pub interrupted: bool,
+    /// What the integrator reports beyond the counts (pm: its maps).
+    pub notes: Vec<String>,
 }
 
 /// Image size from the command line and the camera's aspect ratio.
@@ -188,35 +192,82 @@ pub async fn render(
     };
     let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
 
-    if args.integrator == Integrator::Pt && (args.checkpoint.is_some() || args.resume.is_some()) {
+    let tiled = matches!(args.integrator, Integrator::Pt | Integrator::Pm);
+    if tiled && (args.checkpoint.is_some() || args.resume.is_some()) {
         return Err(RenderError::Usage(
             "--checkpoint and --resume are for --integrator sppm and ppm".into(),
         ));
     }
-    if args.integrator == Integrator::Pt && !args.shutter.is_empty() {
+    if tiled && !args.shutter.is_empty() {
         return Err(RenderError::Usage(
-            "--shutter: motion blur is rendered by --integrator sppm and ppm (one shutter time per iteration); pt renders one time".into(),
+            "--shutter: motion blur is rendered by --integrator sppm and ppm (one shutter time per iteration); pt and pm render one time".into(),
         ));
     }
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
     let mut interrupted = false;
+    let mut notes = Vec::new();
     let (img, samples, iterations, workers) = match args.integrator {
+        Integrator::Pm => {
+            let spp = args.spp.unwrap_or(4);
+            let max_radius = args
+                .pm_max_radius
+                .unwrap_or(info.scene_diameter.max(1e-30) / 20.0);
+            let term = match args.pm_term {
+                crate::cli::PmTerm::All => pb::PmTerm::All,
+                crate::cli::PmTerm::Direct => pb::PmTerm::Direct,
+                crate::cli::PmTerm::Caustic => pb::PmTerm::Caustic,
+                crate::cli::PmTerm::Indirect => pb::PmTerm::Indirect,
+            };
+            let run = crate::pm::PmRun {
+                template: pb::TileRequest {
+                    scene_hash: hash.to_vec().into(),
+                    integrator: pb::TileIntegrator::Pm as i32,
+                    width,
+                    height,
+                    spp,
+                    seed: args.seed,
+                    max_depth: args.max_depth,
+                    aperture_radius: args.aperture.map(|v| v as f32),
+                    focus_distance: args.focus_distance.map(|v| v as f32),
+                    pm_k: args.pm_k,
+                    pm_max_radius: max_radius as f32,
+                    final_gather: args.final_gather,
+                    pm_direct: args.pm_direct,
+                    irradiance_cache: args.irradiance_cache.map(|a| a as f32),
+                    pm_term: term as i32,
+                    ..Default::default()
+                },
+                global_photons: args.global_photons,
+                caustic_photons: args.caustic_photons,
+                batch: args.photon_batch,
+                tile_size: args.tile_size,
+                deadline,
+            };
+            let total = width as u64 * height as u64 * spp as u64;
+            progress.set_length(total);
+            let bar = progress.clone();
+            let (img, stats, report, pm_notes) =
+                crate::pm::render(workers, &run, std::sync::Arc::new(move |n| bar.inc(n))).await?;
+            notes = pm_notes;
+            notes.push(report.describe());
+            (img, total, 1, stats)
+        }
         Integrator::Pt => {
             let template = pb::TileRequest {
                 scene_hash: hash.to_vec().into(),
                 integrator: pb::TileIntegrator::Pt as i32,
                 width,
                 height,
-                spp: args.spp,
+                spp: args.spp.unwrap_or(64),
                 seed: args.seed,
                 max_depth: args.max_depth,
                 aperture_radius: args.aperture.map(|v| v as f32),
                 focus_distance: args.focus_distance.map(|v| v as f32),
                 ..Default::default()
             };
-            let total = width as u64 * height as u64 * args.spp as u64;
+            let total = width as u64 * height as u64 * args.spp.unwrap_or(64) as u64;
             progress.set_length(total);
             let bar = progress.clone();
             let (img, stats) = tiles::render(
@@ -306,6 +357,7 @@ pub async fn render(
         workers,
         warnings: info.warnings,
         interrupted,
+        notes,
     })
 }
 

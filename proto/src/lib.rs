@@ -15,7 +15,12 @@ pub mod pb {
 }
 
 /// Bumped whenever a message changes meaning.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
+
+/// Bytes of one photon in `StoredPhotons` and `PhotonMaps`.
+pub const PHOTON_BYTES: usize = 28;
+/// Bytes of one irradiance record in `RecordBatch` and `RecordLevel`.
+pub const RECORD_BYTES: usize = 112;
 
 /// The largest message either side sends or accepts: a scene bundle or a
 /// tile of a 16k image fits well within it; anything larger is refused.

@@ -59,10 +59,13 @@ fn main() {
                     Ok(s) => {
                         let failures: u64 = s.workers.iter().map(|w| w.failures).sum();
                         let what = match args.integrator {
-                            Integrator::Pt => format!("pt, {} spp", args.spp),
+                            Integrator::Pt | Integrator::Pm => format!("{:?}, {} spp", args.integrator, s.samples / (s.width as u64 * s.height as u64).max(1)).to_lowercase(),
                             i => format!("{i:?}, {} iterations", s.iterations).to_lowercase(),
                         };
-                        let unit = if args.integrator == Integrator::Pt { "samples" } else { "photons" };
+                        let unit = if matches!(args.integrator, Integrator::Pt | Integrator::Pm) { "samples" } else { "photons" };
+                        for n in &s.notes {
+                            println!("sppm: {n}");
+                        }
                         println!(
                             "sppm: wrote {} ({}x{}, {what}) in {:.2} s: {:.3} M {unit}/s on {} workers{}",
                             args.out.display(),

@@ -1,6 +1,7 @@
 //! Light transport algorithms. Each folder is one integrator; they share
 //! the tile interface below.
 
+pub mod pm;
 pub mod pt;
 pub mod sppm;
 
@@ -8,7 +9,8 @@ use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;
 use crate::sampling::{Frame, Stream, power_heuristic};
 use crate::scene::{Scene, SurfacePoint};
-use glam::Vec3;
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 
 /// A rectangle of pixels [x0, x1) x [y0, y1) of a `width` x `height` image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -23,6 +25,62 @@ impl Tile {
     pub fn pixel_count(&self) -> usize {
         ((self.x1 - self.x0) * (self.y1 - self.y0)) as usize
     }
+}
+
+/// The camera ray of one sample of pixel (px, py): box-filtered jitter over
+/// the pixel square (two numbers of `rng`), then a lens position (two more)
+/// if the camera has an aperture.
+#[inline]
+pub fn camera_ray(
+    scene: &Scene,
+    lens: &crate::scene::camera::Lens,
+    (width, height): (u32, u32),
+    (px, py): (u32, u32),
+    rng: &mut Stream,
+) -> (Vec3, Vec3) {
+    let j = rng.next_2d();
+    let cam = scene.camera.with_lens(lens);
+    let lens = if cam.has_aperture() {
+        rng.next_2d()
+    } else {
+        glam::Vec2::ZERO
+    };
+    cam.ray(px as f32 + j.x, py as f32 + j.y, width, height, lens)
+}
+
+/// Renders a tile with `spp` calls of `sample(px, py, k)` per pixel, rows
+/// in parallel: row-major RGB means, and the count of samples whose value
+/// was not finite (dropped, so that one bad path cannot poison the image).
+pub fn render_tile_with(
+    tile: Tile,
+    spp: u32,
+    sample: impl Fn(u32, u32, u32) -> Vec3 + Sync,
+) -> (Vec<f32>, u64) {
+    let w = (tile.x1 - tile.x0) as usize;
+    let mut rgb = vec![0f32; tile.pixel_count() * 3];
+    let dropped: u64 = rgb
+        .par_chunks_mut(w * 3)
+        .enumerate()
+        .map(|(row, out)| {
+            let py = tile.y0 + row as u32;
+            let mut dropped = 0;
+            for (i, px) in (tile.x0..tile.x1).enumerate() {
+                let mut sum = DVec3::ZERO;
+                for k in 0..spp {
+                    let v = sample(px, py, k);
+                    if v.is_finite() {
+                        sum += v.as_dvec3();
+                    } else {
+                        dropped += 1;
+                    }
+                }
+                let mean = sum / spp.max(1) as f64;
+                out[i * 3..i * 3 + 3].copy_from_slice(&mean.as_vec3().to_array());
+            }
+            dropped
+        })
+        .sum();
+    (rgb, dropped)
 }
 
 /// The frame in which a material's BSDF sees a path arriving along `-wo`:

@@ -24,6 +24,16 @@ pub enum Purpose {
     SppmLight = 4,
     /// The shutter time of an iteration: `(iteration, 0)`.
     Shutter = 5,
+    /// One photon of classic photon mapping's maps: `(0, photon index)`.
+    PmPhoton = 6,
+    /// A camera sample of classic photon mapping: `(pixel, sample)`.
+    PmCamera = 7,
+    /// Its light samples: `(pixel, sample)`.
+    PmLight = 8,
+    /// Its final-gather rays: `(pixel, sample)`.
+    PmGather = 9,
+    /// An irradiance-cache candidate's camera path and gather: `(pixel, 0 or 1)`.
+    PmCache = 10,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

@@ -55,40 +55,48 @@ pub fn scene_hash(bytes: &[u8]) -> Result<[u8; 32], RequestError> {
         .map_err(|_| RequestError::Hash(bytes.len()))
 }
 
+/// The checks every tile request shares: hash, image size, rectangle,
+/// samples per pixel and lens.
+pub fn tile_frame(r: &pb::TileRequest) -> Result<([u8; 32], Tile, Lens), RequestError> {
+    let scene_hash = scene_hash(&r.scene_hash)?;
+    let (w, h) = (r.width, r.height);
+    if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
+        return Err(RequestError::Size(w, h));
+    }
+    if r.x0 >= r.x1 || r.y0 >= r.y1 || r.x1 > w || r.y1 > h {
+        return Err(RequestError::Tile(r.x0, r.x1, r.y0, r.y1, w, h));
+    }
+    if !(1..=MAX_SPP).contains(&r.spp) {
+        return Err(RequestError::Spp(r.spp));
+    }
+    let tile = Tile {
+        x0: r.x0,
+        y0: r.y0,
+        x1: r.x1,
+        y1: r.y1,
+    };
+    Ok((scene_hash, tile, lens(r.aperture_radius, r.focus_distance)?))
+}
+
 impl TryFrom<&pb::TileRequest> for TileJob {
     type Error = RequestError;
 
     fn try_from(r: &pb::TileRequest) -> Result<Self, Self::Error> {
-        let scene_hash = scene_hash(&r.scene_hash)?;
         if r.integrator != pb::TileIntegrator::Pt as i32 {
             return Err(RequestError::Integrator(r.integrator));
         }
-        let (w, h) = (r.width, r.height);
-        if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
-            return Err(RequestError::Size(w, h));
-        }
-        if r.x0 >= r.x1 || r.y0 >= r.y1 || r.x1 > w || r.y1 > h {
-            return Err(RequestError::Tile(r.x0, r.x1, r.y0, r.y1, w, h));
-        }
-        if !(1..=MAX_SPP).contains(&r.spp) {
-            return Err(RequestError::Spp(r.spp));
-        }
+        let (scene_hash, tile, lens) = tile_frame(r)?;
         Ok(TileJob {
             scene_hash,
             settings: PtSettings {
-                width: w,
-                height: h,
+                width: r.width,
+                height: r.height,
                 spp: r.spp,
                 seed: r.seed,
                 max_depth: r.max_depth,
-                lens: lens(r.aperture_radius, r.focus_distance)?,
+                lens,
             },
-            tile: Tile {
-                x0: r.x0,
-                y0: r.y0,
-                x1: r.x1,
-                y1: r.y1,
-            },
+            tile,
         })
     }
 }
@@ -121,6 +129,7 @@ mod tests {
             max_depth: 0,
             aperture_radius: None,
             focus_distance: None,
+            ..Default::default()
         }
     }
 

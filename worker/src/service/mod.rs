@@ -4,8 +4,10 @@
 
 mod convert;
 mod iteration;
+mod pm;
 
 pub use convert::{IterationJob, RequestError, SppmRequestError, TileJob};
+pub use pm::{PmRequestError, PmTileJob};
 
 use crate::integrators::pt;
 use crate::scene::Scene;
@@ -30,6 +32,7 @@ struct Cache {
 pub struct WorkerService {
     cache: Arc<Mutex<Cache>>,
     sppm: iteration::SppmState,
+    pm: pm::PmState,
     corrupt_deltas: bool,
 }
 
@@ -48,6 +51,11 @@ fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
 impl WorkerService {
     fn cached(&self, hash: &[u8; 32]) -> Option<Arc<Scene>> {
         self.cache.lock().unwrap().scenes.get(hash).cloned()
+    }
+
+    fn scene(&self, hash: &[u8; 32]) -> Result<Arc<Scene>, Status> {
+        self.cached(hash)
+            .ok_or_else(|| Status::failed_precondition("scene not loaded: call LoadScene first"))
     }
 
     fn insert(&self, hash: [u8; 32], scene: Arc<Scene>) {
@@ -108,29 +116,69 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::TileRequest>,
     ) -> Result<Response<pb::TileResult>, Status> {
-        let job = TileJob::try_from(req.get_ref())
-            .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        let scene = self
-            .cached(&job.scene_hash)
-            .ok_or_else(|| Status::failed_precondition("scene not loaded: call LoadScene first"))?;
+        let req = req.into_inner();
         let start = std::time::Instant::now();
-        let (rgb, dropped) =
+        let (tile, spp) = ((req.x0, req.y0, req.x1, req.y1), req.spp);
+        let invalid = |e: String| Status::invalid_argument(e);
+        let (rgb, dropped) = if req.integrator == pb::TileIntegrator::Pm as i32 {
+            let job = PmTileJob::try_from(&req).map_err(|e| invalid(e.to_string()))?;
+            let scene = self.scene(&job.scene_hash)?;
+            self.pm.render(scene, job).await?
+        } else {
+            let job = TileJob::try_from(&req).map_err(|e| invalid(e.to_string()))?;
+            let scene = self.scene(&job.scene_hash)?;
             tokio::task::spawn_blocking(move || pt::render_tile(&scene, &job.settings, job.tile))
                 .await
-                .map_err(|e| Status::internal(format!("tile rendering failed: {e}")))?;
+                .map_err(|e| Status::internal(format!("tile rendering failed: {e}")))?
+        };
         if dropped > 0 {
             tracing::warn!(dropped, "non-finite samples dropped");
         }
-        let t = job.tile;
+        let (x0, y0, x1, y1) = tile;
         Ok(Response::new(pb::TileResult {
-            x0: t.x0,
-            y0: t.y0,
-            x1: t.x1,
-            y1: t.y1,
+            x0,
+            y0,
+            x1,
+            y1,
             rgb: convert::rgb_bytes(&rgb),
-            samples: t.pixel_count() as u64 * job.settings.spp as u64,
+            samples: (x1 - x0) as u64 * (y1 - y0) as u64 * spp as u64,
             seconds: start.elapsed().as_secs_f64(),
         }))
+    }
+
+    async fn trace_photon_map(
+        &self,
+        req: Request<pb::PhotonMapBatch>,
+    ) -> Result<Response<pb::StoredPhotons>, Status> {
+        let req = req.into_inner();
+        let hash = convert::scene_hash(&req.scene_hash)
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let scene = self.scene(&hash)?;
+        Ok(Response::new(self.pm.trace(scene, &req).await?))
+    }
+
+    async fn load_photon_maps(
+        &self,
+        req: Request<pb::PhotonMaps>,
+    ) -> Result<Response<pb::PhotonMapsInfo>, Status> {
+        Ok(Response::new(self.pm.load(req.into_inner()).await?))
+    }
+
+    async fn irradiance_records(
+        &self,
+        req: Request<pb::TileRequest>,
+    ) -> Result<Response<pb::RecordBatch>, Status> {
+        let job = PmTileJob::try_from(req.get_ref())
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let scene = self.scene(&job.scene_hash)?;
+        Ok(Response::new(self.pm.records(scene, job).await?))
+    }
+
+    async fn add_irradiance_records(
+        &self,
+        req: Request<pb::RecordLevel>,
+    ) -> Result<Response<pb::RecordLevelReply>, Status> {
+        Ok(Response::new(self.pm.add_records(req.into_inner()).await?))
     }
 
     async fn begin_iteration(
@@ -139,9 +187,7 @@ impl pb::worker_server::Worker for WorkerService {
     ) -> Result<Response<pb::IterationReply>, Status> {
         let job = IterationJob::try_from(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        let scene = self
-            .cached(&job.scene_hash)
-            .ok_or_else(|| Status::failed_precondition("scene not loaded: call LoadScene first"))?;
+        let scene = self.scene(&job.scene_hash)?;
         Ok(Response::new(self.sppm.begin(scene, job).await?))
     }
 

@@ -44,6 +44,7 @@ fn tile(hash: &[u8; 32]) -> pb::TileRequest {
         max_depth: 0,
         aperture_radius: None,
         focus_distance: None,
+        ..Default::default()
     }
 }
 
@@ -114,4 +115,127 @@ async fn a_broken_scene_is_refused_with_its_name() {
         "{}",
         e.message()
     );
+}
+
+/// The photon-mapping RPCs in order, and what each refuses: photons of a
+/// batch, maps whose photons are poisoned, tiles before their maps, cache
+/// levels out of order.
+#[tokio::test]
+async fn photon_maps_are_traced_loaded_and_checked() {
+    use crate::integrators::pm::{cache, photons};
+    assert_eq!(photons::PHOTON_BYTES, sppm_proto::PHOTON_BYTES);
+    assert_eq!(cache::RECORD_BYTES, sppm_proto::RECORD_BYTES);
+    let (mut c, _stop) = serve().await;
+    let b = bundle();
+    let hash = b.content_hash();
+    c.load_scene(pb::LoadSceneRequest {
+        scene_hash: hash.to_vec().into(),
+        bundle: Some(b),
+    })
+    .await
+    .unwrap();
+    let batch = pb::PhotonMapBatch {
+        scene_hash: hash.to_vec().into(),
+        seed: 1,
+        first: 0,
+        count: 2000,
+        max_depth: 0,
+        global: true,
+    };
+    let stored = c
+        .trace_photon_map(batch.clone())
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!((stored.first, stored.count), (0, 2000));
+    assert!(!stored.direct.is_empty() && !stored.indirect.is_empty());
+    assert!(
+        stored.caustic.is_empty(),
+        "a furnace has no specular surface"
+    );
+    let e = c
+        .trace_photon_map(pb::PhotonMapBatch { count: 0, ..batch })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+
+    let mut pm_tile = tile(&hash);
+    pm_tile.integrator = pb::TileIntegrator::Pm as i32;
+    pm_tile.maps_id = vec![5u8; 32].into();
+    pm_tile.pm_k = 20;
+    pm_tile.pm_max_radius = 0.5;
+    pm_tile.final_gather = 8;
+    let e = c.render_tile(pm_tile.clone()).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{}", e.message());
+
+    let mut maps = pb::PhotonMaps {
+        scene_hash: hash.to_vec().into(),
+        maps_id: vec![5u8; 32].into(),
+        global_direct: stored.direct.clone(),
+        global_caustic: Default::default(),
+        global_indirect: stored.indirect.clone(),
+        global_emitted: 2000,
+        caustic: Default::default(),
+        caustic_emitted: 2000,
+        indirect_map: false,
+    };
+    let mut poisoned = stored.indirect.to_vec();
+    poisoned[12..16].copy_from_slice(&f32::NAN.to_le_bytes());
+    let bad = pb::PhotonMaps {
+        global_indirect: poisoned.into(),
+        ..maps.clone()
+    };
+    let e = c.load_photon_maps(bad).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    assert!(
+        e.message().starts_with("global_indirect: photon 0"),
+        "{}",
+        e.message()
+    );
+    let info = c.load_photon_maps(maps.clone()).await.unwrap().into_inner();
+    assert_eq!(
+        info.global_photons as usize,
+        (stored.direct.len() + stored.indirect.len()) / photons::PHOTON_BYTES
+    );
+    let r = c.render_tile(pm_tile.clone()).await.unwrap().into_inner();
+    assert_eq!(r.rgb.len(), 4 * 3 * 3 * 4);
+
+    // The cache: level 1 before level 0 is refused; a tile needing the
+    // whole cache before it is complete, too.
+    pm_tile.irradiance_cache = Some(0.3);
+    let level = |level: u32, records: bytes::Bytes| pb::RecordLevel {
+        maps_id: maps.maps_id.clone(),
+        a: 0.3,
+        level,
+        records,
+    };
+    let e = c
+        .add_irradiance_records(level(1, Default::default()))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition);
+    let e = c.render_tile(pm_tile.clone()).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition);
+    for l in 0..cache::LEVELS {
+        let recs = c
+            .irradiance_records(pb::TileRequest {
+                cache_level: l,
+                ..pm_tile.clone()
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        c.add_irradiance_records(level(l, recs.records))
+            .await
+            .unwrap();
+    }
+    assert!(c.render_tile(pm_tile.clone()).await.is_ok());
+    let e = c
+        .add_irradiance_records(level(0, vec![1u8; 7].into()))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    maps.maps_id = vec![1u8; 3].into();
+    let e = c.load_photon_maps(maps).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
 }

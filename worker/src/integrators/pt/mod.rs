@@ -7,8 +7,7 @@
 use super::{CameraPath, Tile, next_event, shading_normal};
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
-use glam::{DVec3, Vec2, Vec3};
-use rayon::prelude::*;
+use glam::Vec3;
 
 /// Settings with their defaults.
 #[derive(Clone, Copy, Debug)]
@@ -82,46 +81,15 @@ pub fn radiance(scene: &Scene, o: Vec3, d: Vec3, rng: &mut Stream, max_depth: u3
 pub fn pixel_sample(scene: &Scene, s: &PtSettings, px: u32, py: u32, sample: u32) -> Vec3 {
     let pixel = py as u64 * s.width as u64 + px as u64;
     let mut rng = Stream::new(s.seed, Purpose::PathTracer, pixel, sample as u64);
-    let j = rng.next_2d();
-    let cam = scene.camera.with_lens(&s.lens);
-    let lens = if cam.has_aperture() {
-        rng.next_2d()
-    } else {
-        Vec2::ZERO
-    };
-    let (o, d) = cam.ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height, lens);
+    let (o, d) = super::camera_ray(scene, &s.lens, (s.width, s.height), (px, py), &mut rng);
     radiance(scene, o, d, &mut rng, s.max_depth)
 }
 
 /// Renders a tile: row-major RGB radiance, and the count of samples whose
 /// value was not finite (dropped, so that one bad path cannot poison the image).
 pub fn render_tile(scene: &Scene, s: &PtSettings, tile: Tile) -> (Vec<f32>, u64) {
-    let w = (tile.x1 - tile.x0) as usize;
-    let mut rgb = vec![0f32; tile.pixel_count() * 3];
-    let dropped: u64 = rgb
-        .par_chunks_mut(w * 3)
-        .enumerate()
-        .map(|(row, out)| {
-            let py = tile.y0 + row as u32;
-            let mut dropped = 0;
-            for (i, px) in (tile.x0..tile.x1).enumerate() {
-                let mut sum = DVec3::ZERO;
-                for k in 0..s.spp {
-                    let v = pixel_sample(scene, s, px, py, k);
-                    if v.is_finite() {
-                        sum += v.as_dvec3();
-                    } else {
-                        dropped += 1;
-                    }
-                }
-                let mean = sum / s.spp.max(1) as f64;
-                out[i * 3..i * 3 + 3].copy_from_slice(&mean.as_vec3().to_array());
-            }
-            dropped
-        })
-        .sum();
-    (rgb, dropped)
+    super::render_tile_with(tile, s.spp, |px, py, k| pixel_sample(scene, s, px, py, k))
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::scene::Scene;
+use glam::DVec3;
 use sppm_proto::pb::SceneBundle;
 
 pub(crate) fn scene_from_json(name: &str, doc: &serde_json::Value) -> Scene {

@@ -8,7 +8,7 @@
 
 use super::SppmSettings;
 use crate::bsdf::Bsdf;
-use crate::integrators::{CameraPath, next_event, shading_normal};
+use crate::integrators::{CameraPath, camera_ray, next_event, shading_normal};
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
@@ -23,6 +23,9 @@ pub struct VisiblePoint {
     /// Direction back along the camera path (world).
     pub wo: Vec3,
     pub bsdf: Bsdf,
+    /// Geometric normal and ray-offset scale, for rays leaving the point.
+    pub ng: Vec3,
+    pub offset: f32,
     /// Camera path throughput up to here.
     pub beta: Vec3,
     /// The region (pixel) it belongs to.
@@ -40,14 +43,25 @@ pub fn camera_path(
     let mut rng = Stream::new(s.seed, Purpose::SppmCamera, camera_iteration, pixel as u64);
     let mut light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
     let (px, py) = (pixel % s.width, pixel / s.width);
-    let j = rng.next_2d();
-    let cam = scene.camera.with_lens(&s.lens);
-    let lens = if cam.has_aperture() {
-        rng.next_2d()
-    } else {
-        glam::Vec2::ZERO
-    };
-    let (o, d) = cam.ray(px as f32 + j.x, py as f32 + j.y, s.width, s.height, lens);
+    let (o, d) = camera_ray(scene, &s.lens, (s.width, s.height), (px, py), &mut rng);
+    follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, &mut light_rng, pixel)
+}
+
+/// Follows a camera ray from `o` along `d` through delta and glossy
+/// vertices to the first diffuse one (or a glossy one where `max_depth`
+/// ends the path); returns the direct light gathered on the way and the
+/// visible point. `rng` scatters the path, `light_rng` samples the lights.
+/// Shared with classic photon mapping, whose first diffuse vertex is where
+/// the photon maps are queried.
+pub fn follow_to_diffuse(
+    scene: &Scene,
+    o: Vec3,
+    d: Vec3,
+    max_depth: u32,
+    rng: &mut Stream,
+    light_rng: &mut Stream,
+    pixel: u32,
+) -> (Vec3, Option<VisiblePoint>) {
     let mut ld = Vec3::ZERO;
     let mut path = CameraPath::new(o, d);
     while let Some(hit) = scene.accel.intersect(path.o, path.d, f32::INFINITY) {
@@ -63,27 +77,29 @@ pub fn camera_path(
         };
         let frame = Frame::new(n);
         let wo = frame.to_local(wo_world);
-        let last = max_depth_reached(s.max_depth, path.depth + 1);
+        let last = max_depth_reached(max_depth, path.depth + 1);
 
         // A diffuse vertex (or a glossy one where the depth budget ends)
         // becomes the visible point; its direct light is NEE alone, since
         // the path stops and cannot hit the light by BSDF sampling.
         if !bsdf.is_delta() && (!bsdf.is_glossy() || last) {
-            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut light_rng, false);
+            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, light_rng, false);
             let vp = VisiblePoint {
                 p: sp.p,
                 n,
                 wo: wo_world,
                 bsdf,
+                ng: sp.ng,
+                offset: sp.offset,
                 beta: path.beta,
                 pixel,
             };
             return (ld, Some(vp));
         }
         if !bsdf.is_delta() {
-            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, &mut light_rng, true);
+            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, light_rng, true);
         }
-        if last || !path.scatter(&bsdf, &frame, wo, &sp, &mut rng) {
+        if last || !path.scatter(&bsdf, &frame, wo, &sp, rng) {
             break;
         }
     }

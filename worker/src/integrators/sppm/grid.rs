@@ -133,6 +133,8 @@ mod tests {
                 n: Vec3::Z,
                 wo: Vec3::Z,
                 bsdf: Bsdf::Lambert(Lambert { albedo: Vec3::ONE }),
+                ng: Vec3::Z,
+                offset: 1e-4,
                 beta: Vec3::ONE,
                 pixel: i,
             })

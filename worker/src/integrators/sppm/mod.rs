@@ -11,9 +11,9 @@ mod photon;
 #[cfg(test)]
 mod tests;
 
-pub use camera::{VisiblePoint, camera_pass};
+pub use camera::{VisiblePoint, camera_pass, follow_to_diffuse};
 pub use grid::Grid;
-pub use photon::{Deltas, trace_batch};
+pub use photon::{Deltas, emit, scatter, trace_batch};
 
 /// What a worker needs to know of an iteration, with defaults.
 #[derive(Clone, Copy, Debug)]

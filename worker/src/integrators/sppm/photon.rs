@@ -6,13 +6,14 @@
 //! visible points they arrive in front of.
 
 use super::{IterationPoints, SppmSettings};
+use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;
 use crate::integrators::shading_normal;
 use crate::sampling::{
     Frame, Purpose, Stream, cosine_hemisphere, uniform_sphere, uniform_triangle,
 };
-use crate::scene::Scene;
 use crate::scene::light::{Punctual, spot_falloff};
+use crate::scene::{Scene, SurfacePoint};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -148,23 +149,37 @@ fn trace(
         if s.max_depth > 0 && depth >= s.max_depth {
             break;
         }
-        let frame = Frame::new(n);
-        let (u_lobe, u_dir, u_rr) = (rng.next_f32(), rng.next_2d(), rng.next_f32());
-        let Some(bs) = bsdf.sample(frame.to_local(wo_world), u_dir, u_lobe) else {
+        let Some(next) = scatter(&bsdf, n, wo_world, &sp, beta, rng) else {
             break;
         };
-        let beta_new = beta * bs.weight;
-        // Russian roulette: survive with the ratio of the largest channels,
-        // so the survivor carries the flux of the absorbed photons.
-        let q = (beta_new.max_element() / beta.max_element()).min(1.0);
-        if !(u_rr < q) {
-            break;
-        }
-        beta = beta_new / q;
-        let wi = frame.to_world(bs.wi);
-        o = offset_origin(sp.p, sp.ng, wi, sp.offset);
-        d = wi;
+        (o, d, beta) = next;
     }
+}
+
+/// A photon's next direction at `sp` (shading normal `n`): the BSDF
+/// sampled (three numbers), then Russian roulette (one more) that survives
+/// with the ratio of the largest channels, so the survivor carries the
+/// flux of the absorbed photons. `None`: absorbed. Else the new origin,
+/// direction and flux.
+#[inline]
+pub fn scatter(
+    bsdf: &Bsdf,
+    n: Vec3,
+    wo_world: Vec3,
+    sp: &SurfacePoint,
+    beta: Vec3,
+    rng: &mut Stream,
+) -> Option<(Vec3, Vec3, Vec3)> {
+    let frame = Frame::new(n);
+    let (u_lobe, u_dir, u_rr) = (rng.next_f32(), rng.next_2d(), rng.next_f32());
+    let bs = bsdf.sample(frame.to_local(wo_world), u_dir, u_lobe)?;
+    let beta_new = beta * bs.weight;
+    let q = (beta_new.max_element() / beta.max_element()).min(1.0);
+    if !(u_rr < q) {
+        return None;
+    }
+    let wi = frame.to_world(bs.wi);
+    Some((offset_origin(sp.p, sp.ng, wi, sp.offset), wi, beta_new / q))
 }
 
 /// Traces photons `[first, first + count)` of `iteration` and sums their
