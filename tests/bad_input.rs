@@ -219,6 +219,11 @@ fn bad_command_line_values_are_refused() {
         ("--irradiance-cache", "0"),
         ("--irradiance-cache", "inf"),
         ("--pm-term", "glossy"),
+        ("--target-error", "0"),
+        ("--confidence", "1"),
+        ("--target-coverage", "0"),
+        ("--error-floor", "-1"),
+        ("--kernel", "box"),
     ] {
         let o = procs::sppm()
             .arg("render")
@@ -243,7 +248,7 @@ fn bad_command_line_values_are_refused() {
             "--shutter {shutter}: {err}"
         );
     }
-    // Photon mapping refuses what it cannot do, by name.
+    // Photon mapping, and the disk kernel, refuse what they cannot do, by name.
     for (args, named) in [
         (
             &["--integrator", "pm", "--checkpoint", "c.ckpt"][..],
@@ -253,6 +258,10 @@ fn bad_command_line_values_are_refused() {
         (
             &["--integrator", "pm", "--pm-direct", "--irradiance-cache"][..],
             "--pm-direct",
+        ),
+        (
+            &["--kernel", "disk", "--target-error", "0.1"][..],
+            "--target-error",
         ),
     ] {
         let (ok, err) = run(&scene, &dir.join("p.exr"), args);

@@ -6,23 +6,11 @@ use sppm_tests::procs;
 use std::path::{Path, PathBuf};
 
 fn render(scene: &Path, out: &Path, args: &[&str]) -> String {
-    let o = procs::sppm()
-        .arg("render")
-        .arg(scene)
-        .arg("--out")
-        .arg(out)
-        .arg("--quiet")
-        .arg("--integrator")
-        .arg("pm")
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "sppm failed: {}", procs::stderr(&o));
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    procs::render(scene, out, &[&["--integrator", "pm"][..], args].concat())
 }
 
 fn cornell() -> PathBuf {
-    procs::repo().join("scenes/cornell-box/scene.gltf")
+    procs::cornell()
 }
 
 fn mean(img: &Rgb) -> f64 {

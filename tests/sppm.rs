@@ -6,21 +6,11 @@ use sppm_tests::procs;
 use std::path::{Path, PathBuf};
 
 fn render(scene: &Path, out: &Path, args: &[&str]) -> String {
-    let o = procs::sppm()
-        .arg("render")
-        .arg(scene)
-        .arg("--out")
-        .arg(out)
-        .arg("--quiet")
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "sppm failed: {}", procs::stderr(&o));
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    procs::render(scene, out, args)
 }
 
 fn cornell() -> PathBuf {
-    procs::repo().join("scenes/cornell-box/scene.gltf")
+    procs::cornell()
 }
 
 /// Mean, smallest and largest value over every pixel and channel.
@@ -166,6 +156,19 @@ fn one_and_two_workers_give_the_same_bits() {
             std::fs::read(&one).unwrap(),
             std::fs::read(&two).unwrap(),
             "{integrator}: 1 and 2 workers differ"
+        );
+        // The error estimate too: its statistics merge like the rest.
+        let error = |p: &Path| {
+            std::fs::read(p.with_file_name(format!(
+                "{}.error.exr",
+                p.file_stem().unwrap().to_string_lossy()
+            )))
+            .unwrap()
+        };
+        assert_eq!(
+            error(&one),
+            error(&two),
+            "{integrator}: error bounds differ"
         );
         let four = dir.join(format!("{integrator}-four.exr"));
         render(

@@ -9,7 +9,7 @@ use std::io::Write;
 use std::path::Path;
 
 const MAGIC: [u8; 8] = *b"SPPMCKPT";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// Everything that must match for a resumed render to be the same render.
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
@@ -27,6 +27,7 @@ pub struct Identity {
     pub aperture_radius: Option<u32>,
     pub focus_distance: Option<u32>,
     pub shutter: Option<(u64, u64)>,
+    pub disk_kernel: bool,
 }
 
 impl Identity {
@@ -46,6 +47,7 @@ impl Identity {
             aperture_radius: s.aperture_radius.map(f32::to_bits),
             focus_distance: s.focus_distance.map(f32::to_bits),
             shutter: s.shutter.map(|(a, b)| (a.to_bits(), b.to_bits())),
+            disk_kernel: s.disk_kernel,
         }
     }
 
@@ -85,6 +87,7 @@ impl Identity {
         field!(aperture_radius, "--aperture");
         field!(focus_distance, "--focus-distance");
         field!(shutter, "--shutter");
+        field!(disk_kernel, "--kernel (disk)");
         d
     }
 }
@@ -99,6 +102,7 @@ struct Snapshot {
     /// (N, R2, tau) per region.
     regions: Vec<(f64, f64, [f64; 3])>,
     ld: Vec<[f64; 3]>,
+    err: Vec<crate::sppm::error::ErrorStats>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -129,6 +133,7 @@ pub fn save(path: &Path, identity: &Identity, r: &Regions) -> Result<(), Checkpo
         photons: r.photons,
         regions: r.regions.iter().map(|g| (g.n, g.r2, g.tau)).collect(),
         ld: r.ld.clone(),
+        err: r.err.clone(),
     };
     let bytes = bincode::encode_to_vec(&snap, bincode::config::standard())
         .map_err(|e| err(std::io::Error::other(e.to_string())))?;
@@ -175,7 +180,7 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
         });
     }
     let n = identity.width as usize * identity.height as usize;
-    if snap.regions.len() != n || snap.ld.len() != n {
+    if snap.regions.len() != n || snap.ld.len() != n || snap.err.len() != n {
         return Err(read(format!(
             "holds {} regions for {n} pixels",
             snap.regions.len()
@@ -188,10 +193,27 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
             && *r2 > 0.0
             && tau.iter().all(|t| t.is_finite() && *t >= 0.0))
     });
-    if bad || snap.ld.iter().flatten().any(|v| !v.is_finite() || *v < 0.0) {
+    let bad_err = snap.err.iter().any(|e| {
+        e.n != snap.iterations
+            || !(e
+                .sum
+                .iter()
+                .chain(&e.sum_sq)
+                .chain(&e.bias)
+                .chain(&e.bias_sq))
+            .chain(
+                e.last
+                    .iter()
+                    .chain(&e.last_bias)
+                    .chain(&e.sum_d2)
+                    .chain(&e.bias_d2),
+            )
+            .all(|v| v.is_finite())
+    });
+    if bad || bad_err || snap.ld.iter().flatten().any(|v| !v.is_finite() || *v < 0.0) {
         return Err(read("holds non-finite or negative statistics".into()));
     }
-    Ok(Regions::restore(
+    let mut r = Regions::restore(
         identity.width,
         identity.height,
         alpha,
@@ -199,5 +221,7 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
         snap.ld,
         snap.iterations,
         snap.photons,
-    ))
+    );
+    r.err = snap.err;
+    Ok(r)
 }

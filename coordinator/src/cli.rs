@@ -34,6 +34,15 @@ pub enum Integrator {
     Pm,
 }
 
+/// SPPM/PPM kernels.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum KernelArg {
+    /// 1 - 10 t^3 + 15 t^4 - 6 t^5, normalised over the disk (Hachisuka, Jarosz & Jensen 2010).
+    Smooth,
+    /// Constant over the disk (Hachisuka & Jensen 2009): no bias estimate.
+    Disk,
+}
+
 /// Which part of photon mapping's radiance to render (for checks).
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PmTerm {
@@ -74,6 +83,21 @@ pub struct RenderArgs {
     /// Stop after the iteration that crosses this many seconds.
     #[arg(long, value_parser = positive_seconds)]
     pub time_limit: Option<f64>,
+    /// SPPM/PPM density-estimation kernel: smooth (its Laplacian gives the bias estimate) or disk.
+    #[arg(long, value_enum, default_value_t = KernelArg::Smooth)]
+    pub kernel: KernelArg,
+    /// SPPM/PPM: stop when the estimated error bound (a pixel's largest channel bound over its largest channel) is under E for --target-coverage of the pixels.
+    #[arg(long, value_parser = positive_fraction)]
+    pub target_error: Option<f64>,
+    /// Confidence of the error bound, in (0, 1).
+    #[arg(long, default_value_t = 0.9, value_parser = unit_open)]
+    pub confidence: f64,
+    /// Share of pixels that must be under --target-error, in (0, 1].
+    #[arg(long, default_value_t = 0.95, value_parser = unit_half_open)]
+    pub target_coverage: f64,
+    /// Radiance floor of the relative error, as a fraction of the image's mean (so black pixels do not block the stop).
+    #[arg(long, default_value_t = 0.01, value_parser = positive_fraction)]
+    pub error_floor: f64,
     /// SPPM's radius reduction alpha, in (0, 1).
     #[arg(long, default_value_t = 0.7, value_parser = unit_open)]
     pub alpha: f64,
@@ -202,6 +226,20 @@ fn cache_quality(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v > 0.0 && v <= 10.0 => Ok(v),
         _ => Err(format!("{s:?} is not an error bound a in (0, 10]")),
+    }
+}
+
+fn positive_fraction(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a positive number")),
+    }
+}
+
+fn unit_half_open(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a number in (0, 1]")),
     }
 }
 

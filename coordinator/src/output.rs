@@ -75,6 +75,29 @@ pub fn write_png(path: &Path, img: &Image) -> Result<(), WriteError> {
     })
 }
 
+/// Writes `img` (values in [0, 1], already display-encoded, e.g. false
+/// colour) as an 8-bit PNG without the sRGB curve.
+pub fn write_png_linear(path: &Path, img: &Image) -> Result<(), WriteError> {
+    let bytes: Vec<u8> = img
+        .rgb
+        .iter()
+        .map(|&v| {
+            (if v.is_finite() {
+                v.clamp(0.0, 1.0)
+            } else {
+                0.0
+            } * 255.0
+                + 0.5) as u8
+        })
+        .collect();
+    image::save_buffer(path, &bytes, img.width, img.height, image::ColorType::Rgb8).map_err(|e| {
+        WriteError {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

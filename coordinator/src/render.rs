@@ -4,6 +4,7 @@ use crate::cli::{Integrator, RenderArgs};
 use crate::output::{self, Image};
 use crate::pool::{self, Credentials, PoolError, Token, WorkerConn};
 use crate::schedule::{Deadline, ScheduleError, WorkerStats};
+use crate::sppm::error;
 use crate::sppm::run::{Persistence, ProgressiveSettings, snapshot_due};
 use crate::tiles;
 use sppm_proto::bundle::BundleError;
@@ -301,7 +302,14 @@ pub async fn render(
                 focus_distance: args.focus_distance.map(|v| v as f32),
                 shutter: shutter_interval(&args.shutter)?,
                 deadline,
+                disk_kernel: args.kernel == crate::cli::KernelArg::Disk,
             };
+            if s.disk_kernel && args.target_error.is_some() {
+                return Err(RenderError::Usage(
+                    "--target-error needs --kernel smooth: the disk kernel gives no bias estimate"
+                        .into(),
+                ));
+            }
             progress.set_length(s.iterations);
             let identity = crate::checkpoint::Identity::of(hash, &s);
             let regions = match &args.resume {
@@ -317,22 +325,57 @@ pub async fn render(
             };
             let photons_at_start = regions.photons;
             let mut write_error = None;
+            let mut stopped_at = None;
             let (regions, stats, stopped) =
                 crate::sppm::run::run(workers, hash, &s, regions, &persist, |r, elapsed, live| {
                     progress.set_position(r.iterations);
-                    progress.set_message(format!(
+                    let mut msg = format!(
                         "iterations, {:.2} M photons/s, {live} workers",
                         (r.photons - photons_at_start) as f64
                             / elapsed.as_secs_f64().max(1e-9)
                             / 1e6
-                    ));
+                    );
+                    // The error target: the share of pixels under it.
+                    let mut reached = false;
+                    if let Some(target) = args.target_error
+                        && r.iterations >= 2
+                    {
+                        let img = r.image();
+                        let e =
+                            error::images(r.width, r.height, &r.err, r.iterations, args.confidence);
+                        let (share, median) =
+                            error::coverage(&img, &e.bound, target, args.error_floor);
+                        msg += &format!(
+                            ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
+                            median * 100.0,
+                            share * 100.0,
+                            target * 100.0
+                        );
+                        reached = share >= args.target_coverage;
+                        stopped_at = reached.then_some((share, median));
+                    }
+                    progress.set_message(msg);
                     if snapshot_due(r.iterations, args.snapshot_every)
                         && let Err(e) = write_outputs(&args.out, &r.image())
                     {
                         write_error.get_or_insert(e);
                     }
+                    reached
                 })
                 .await?;
+            if let Some((share, median)) = stopped_at {
+                notes.push(format!(
+                    "stopped at the error target after {} iterations: {:.1}% of pixels under {:.2}% (median bound {:.2}%) at confidence {}",
+                    regions.iterations,
+                    share * 100.0,
+                    args.target_error.unwrap_or_default() * 100.0,
+                    median * 100.0,
+                    args.confidence
+                ));
+            }
+            if !s.disk_kernel {
+                write_error_outputs(&args.out, &regions, args.confidence, args.error_floor)?;
+            }
             interrupted = stopped;
             if let Some(e) = write_error {
                 return Err(e.into());
@@ -375,6 +418,39 @@ fn shutter_interval(v: &[f64]) -> Result<Option<(f64, f64)>, RenderError> {
 pub fn write_outputs(out: &std::path::Path, img: &Image) -> Result<(), output::WriteError> {
     output::write_exr(out, img)?;
     output::write_png(&output::preview_path(out), img)
+}
+
+/// The error estimate beside `out`: `<stem>.error.exr` (the bound, RGB),
+/// `<stem>.bias-noise.exr` (|bias| / noise), `<stem>.bias.exr` (signed),
+/// `<stem>.noise.exr` (t times the standard error), and false-colour PNGs
+/// of the first two.
+pub fn write_error_outputs(
+    out: &std::path::Path,
+    r: &crate::sppm::Regions,
+    confidence: f64,
+    floor: f64,
+) -> Result<(), output::WriteError> {
+    let e = error::images(r.width, r.height, &r.err, r.iterations, confidence);
+    let beside = |suffix: &str| {
+        let stem = out
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        out.with_file_name(format!("{stem}.{suffix}"))
+    };
+    output::write_exr(&beside("error.exr"), &e.bound)?;
+    output::write_exr(&beside("bias-noise.exr"), &e.ratio)?;
+    output::write_exr(&beside("bias.exr"), &e.bias)?;
+    output::write_exr(&beside("noise.exr"), &e.noise)?;
+    let img = r.image();
+    output::write_png_linear(
+        &beside("error.png"),
+        &error::false_colour_error(&img, &e.bound, floor),
+    )?;
+    output::write_png_linear(
+        &beside("bias-noise.png"),
+        &error::false_colour_ratio(&e.ratio),
+    )
 }
 
 #[cfg(test)]

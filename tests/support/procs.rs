@@ -56,6 +56,27 @@ pub fn sppm_worker() -> Command {
 }
 
 /// The repository's root (for `scenes/`).
+/// Runs `sppm render SCENE --out OUT --quiet ARGS`, asserts that it
+/// succeeded, and returns its standard output (the summary).
+pub fn render(scene: &std::path::Path, out: &std::path::Path, args: &[&str]) -> String {
+    let o = sppm()
+        .arg("render")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "sppm failed: {}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The cornell-box scene shipped in `scenes/`.
+pub fn cornell() -> PathBuf {
+    repo().join("scenes/cornell-box/scene.gltf")
+}
+
 pub fn repo() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }

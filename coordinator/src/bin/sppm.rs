@@ -1,6 +1,14 @@
 //! `sppm`: the coordinator's command line.
 
 use clap::Parser;
+use std::io::Write;
+
+/// `println!` that does not panic when stdout is closed (`sppm ... | head`).
+macro_rules! say {
+    ($($t:tt)*) => {{
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
 use sppm_coordinator::cli::{Cli, Command, Integrator};
 
 fn main() {
@@ -21,7 +29,7 @@ fn main() {
                 use sppm_coordinator::compare::{compare, read_exr};
                 match read_exr(&image).and_then(|a| read_exr(&reference).and_then(|b| compare(&a, &b))) {
                     Ok(c) => {
-                        println!(
+                        say!(
                             "rmse {:.6} relative {:.5} block8 {:.6} relative {:.5} means {:.6} {:.6} {:.6} reference {:.6} {:.6} {:.6}",
                             c.rmse,
                             c.relative_rmse,
@@ -64,9 +72,9 @@ fn main() {
                         };
                         let unit = if matches!(args.integrator, Integrator::Pt | Integrator::Pm) { "samples" } else { "photons" };
                         for n in &s.notes {
-                            println!("sppm: {n}");
+                            say!("sppm: {n}");
                         }
-                        println!(
+                        say!(
                             "sppm: wrote {} ({}x{}, {what}) in {:.2} s: {:.3} M {unit}/s on {} workers{}",
                             args.out.display(),
                             s.width,
@@ -78,16 +86,16 @@ fn main() {
                         );
                         if s.interrupted {
                             match &args.checkpoint {
-                                Some(c) => println!(
+                                Some(c) => say!(
                                     "sppm: interrupted after {} iterations; continue with --resume {}",
                                     s.iterations,
                                     c.display()
                                 ),
-                                None => println!("sppm: interrupted after {} iterations (no --checkpoint)", s.iterations),
+                                None => say!("sppm: interrupted after {} iterations (no --checkpoint)", s.iterations),
                             }
                         }
                         for w in &s.workers {
-                            println!(
+                            say!(
                                 "  worker {}: {} jobs, {:.3} M {unit}/s of its own time, {} failed, {} late, {} dropped, {} backups",
                                 w.addr,
                                 w.jobs,

@@ -11,6 +11,8 @@ pub struct Deltas {
     pub regions: Vec<u32>,
     pub phi: Vec<[f32; 3]>,
     pub m: Vec<u32>,
+    /// Bias-weighted flux (any sign).
+    pub bias: Vec<[f32; 3]>,
 }
 
 fn u32s(b: &[u8]) -> impl Iterator<Item = u32> + '_ {
@@ -35,12 +37,17 @@ impl Deltas {
             ));
         }
         let n = msg.regions.len() / 4;
-        if msg.regions.len() != n * 4 || msg.phi.len() != n * 12 || msg.m.len() != n * 4 {
+        if msg.regions.len() != n * 4
+            || msg.phi.len() != n * 12
+            || msg.m.len() != n * 4
+            || msg.bias.len() != n * 12
+        {
             return Err(format!(
-                "inconsistent delta sizes: {} region bytes, {} flux bytes, {} count bytes",
+                "inconsistent delta sizes: {} region bytes, {} flux bytes, {} count bytes, {} bias bytes",
                 msg.regions.len(),
                 msg.phi.len(),
-                msg.m.len()
+                msg.m.len(),
+                msg.bias.len()
             ));
         }
         let ids: Vec<u32> = u32s(&msg.regions).collect();
@@ -65,11 +72,17 @@ impl Deltas {
             return Err(format!("flux {v} is not finite and non-negative"));
         }
         let phi = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let flat: Vec<f32> = u32s(&msg.bias).map(f32::from_bits).collect();
+        if let Some(v) = flat.iter().find(|v| !v.is_finite()) {
+            return Err(format!("bias {v} is not finite"));
+        }
+        let bias = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
         Ok(Deltas {
             first,
             regions: ids,
             phi,
             m,
+            bias,
         })
     }
 }
@@ -88,6 +101,7 @@ mod tests {
             phi: b(phi.iter().flat_map(|v| v.to_le_bytes()).collect()),
             m: b(m.iter().flat_map(|v| v.to_le_bytes()).collect()),
             seconds: 0.0,
+            bias: b(vec![0u8; m.len() * 12]),
         }
     }
 

@@ -3,6 +3,7 @@
 //! per iteration from the workers' per-region deltas in batch order.
 
 mod deltas;
+pub mod error;
 pub mod run;
 
 pub use deltas::Deltas;
@@ -68,9 +69,13 @@ pub struct Regions {
     pub iterations: u64,
     /// Photons emitted in all merged iterations (N_e).
     pub photons: u64,
+    /// Per region, what the error estimate needs (see `error`).
+    pub err: Vec<error::ErrorStats>,
     // Scratch for one iteration's sums (kept to avoid reallocating).
     sum_phi: Vec<[f64; 3]>,
+    sum_bias: Vec<[f64; 3]>,
     sum_m: Vec<u64>,
+    ld_iter: Vec<[f64; 3]>,
     touched: Vec<u32>,
 }
 
@@ -92,8 +97,11 @@ impl Regions {
             ld: vec![[0.0; 3]; n],
             iterations: 0,
             photons: 0,
+            err: vec![Default::default(); n],
             sum_phi: vec![[0.0; 3]; n],
+            sum_bias: vec![[0.0; 3]; n],
             sum_m: vec![0; n],
+            ld_iter: vec![[0.0; 3]; n],
             touched: Vec::new(),
         }
     }
@@ -128,9 +136,10 @@ impl Regions {
     pub fn add_ld(&mut self, first_row: u32, rgb: &[f32]) {
         let start = first_row as usize * self.width as usize;
         for (i, px) in rgb.chunks_exact(3).enumerate() {
-            let l = &mut self.ld[start + i];
+            let (l, it) = (&mut self.ld[start + i], &mut self.ld_iter[start + i]);
             for c in 0..3 {
                 l[c] += px[c] as f64;
+                it[c] = px[c] as f64;
             }
         }
     }
@@ -150,13 +159,28 @@ impl Regions {
                 self.sum_m[j] += d.m[k] as u64;
                 for c in 0..3 {
                     self.sum_phi[j][c] += d.phi[k][c] as f64;
+                    self.sum_bias[j][c] += d.bias[k][c] as f64;
                 }
             }
+        }
+        // This iteration's own estimate of every region, at the radius it
+        // was traced with, for the error estimate.
+        for j in 0..self.regions.len() {
+            let area = std::f64::consts::PI * self.regions[j].r2;
+            self.err[j].add_iteration(
+                self.ld_iter[j],
+                self.sum_phi[j],
+                self.sum_bias[j],
+                area,
+                photons,
+            );
+            self.ld_iter[j] = [0.0; 3];
         }
         for &j in &self.touched {
             let j = j as usize;
             self.regions[j] = merge(self.regions[j], self.sum_phi[j], self.sum_m[j], self.alpha);
             self.sum_phi[j] = [0.0; 3];
+            self.sum_bias[j] = [0.0; 3];
             self.sum_m[j] = 0;
         }
         self.touched.clear();

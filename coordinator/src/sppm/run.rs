@@ -32,6 +32,8 @@ pub struct ProgressiveSettings {
     /// Shutter interval (animation seconds) for motion blur.
     pub shutter: Option<(f64, f64)>,
     pub deadline: Deadline,
+    /// The disk kernel instead of the smooth one (no bias estimate).
+    pub disk_kernel: bool,
 }
 
 /// Which iterations get a snapshot: every `k`, or pbrt's 1, 2, 4 ... 64,
@@ -113,6 +115,11 @@ async fn broadcast(
                 seed: s.seed,
                 iteration,
                 camera_iteration: if s.ppm { 0 } else { iteration },
+                kernel: if s.disk_kernel {
+                    pb::Kernel::Disk as i32
+                } else {
+                    pb::Kernel::Smooth as i32
+                },
                 max_depth: s.max_depth,
                 radii: radii.clone(),
                 ld_first_row: first,
@@ -320,16 +327,17 @@ pub enum RunError {
 }
 
 /// Runs the iterations from `regions` (fresh, or a resumed checkpoint) up
-/// to `s.iterations`; `on_iteration(regions, elapsed, live workers)` is called after each
-/// merge (snapshots, progress). Returns early, checkpointed, when `stop` is
-/// raised (the bool says so).
+/// to `s.iterations`; `on_iteration(regions, elapsed, live workers)` is
+/// called after each merge (snapshots, progress, the error target) and
+/// ends the render when it returns true. Returns early, checkpointed, when
+/// `stop` is raised (the bool says so).
 pub async fn run(
     mut workers: Vec<WorkerConn>,
     scene_hash: [u8; 32],
     s: &ProgressiveSettings,
     mut regions: Regions,
     persist: &Persistence,
-    mut on_iteration: impl FnMut(&Regions, Duration, usize),
+    mut on_iteration: impl FnMut(&Regions, Duration, usize) -> bool,
 ) -> Result<(Regions, Vec<WorkerStats>, bool), RunError> {
     let start = Instant::now();
     let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
@@ -404,9 +412,11 @@ pub async fn run(
         // Step 4: merge, in batch order.
         regions.merge_iteration(&batches, s.photons_per_iteration);
         let elapsed = start.elapsed();
-        on_iteration(&regions, elapsed, workers.len());
+        let reached = on_iteration(&regions, elapsed, workers.len());
         let stop = persist.stop.load(std::sync::atomic::Ordering::SeqCst);
-        let last = regions.iterations == s.iterations || s.time_limit.is_some_and(|t| elapsed >= t);
+        let last = reached
+            || regions.iterations == s.iterations
+            || s.time_limit.is_some_and(|t| elapsed >= t);
         if let Some((path, every)) = &persist.checkpoint
             && (stop || last || regions.iterations.is_multiple_of(*every))
         {

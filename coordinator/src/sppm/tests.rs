@@ -82,6 +82,10 @@ fn batch(first: u64, regions: &[u32], seed: u32) -> Deltas {
             })
             .collect(),
         m: regions.iter().map(|&j| 1 + j % 3).collect(),
+        bias: regions
+            .iter()
+            .map(|&j| [j as f32 * 1e-3 - 0.004; 3])
+            .collect(),
     }
 }
 
@@ -125,6 +129,7 @@ fn radiance_is_ld_per_iteration_plus_density() {
             regions: vec![0],
             phi: vec![[std::f32::consts::PI; 3]],
             m: vec![2],
+            bias: vec![[0.0; 3]],
         }],
         10,
     );

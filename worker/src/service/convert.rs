@@ -199,6 +199,8 @@ pub enum SppmRequestError {
     CameraIteration(u64, u64),
     #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
     Shutter(Option<f64>, Option<f64>),
+    #[error("kernel {0} is unknown")]
+    Kernel(i32),
 }
 
 impl TryFrom<&pb::IterationRequest> for IterationJob {
@@ -252,6 +254,11 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
                 seed: r.seed,
                 max_depth: r.max_depth,
                 lens: lens(r.aperture_radius, r.focus_distance)?,
+                kernel: match pb::Kernel::try_from(r.kernel) {
+                    Ok(pb::Kernel::Smooth) => crate::integrators::sppm::Kernel::Smooth,
+                    Ok(pb::Kernel::Disk) => crate::integrators::sppm::Kernel::Disk,
+                    Err(_) => return Err(SppmRequestError::Kernel(r.kernel)),
+                },
             },
             iteration: r.iteration,
             camera_iteration: r.camera_iteration,
@@ -280,12 +287,16 @@ pub fn deltas_message(
     let mut regions = Vec::with_capacity(d.regions.len() * 4);
     let mut phi = Vec::with_capacity(d.regions.len() * 12);
     let mut m = Vec::with_capacity(d.regions.len() * 4);
+    let mut bias = Vec::with_capacity(d.regions.len() * 12);
     for i in 0..d.regions.len() {
         regions.extend_from_slice(&d.regions[i].to_le_bytes());
         for c in d.phi[i] {
             phi.extend_from_slice(&c.to_le_bytes());
         }
         m.extend_from_slice(&d.m[i].to_le_bytes());
+        for c in d.bias[i] {
+            bias.extend_from_slice(&c.to_le_bytes());
+        }
     }
     pb::PhotonDeltas {
         iteration,
@@ -295,5 +306,6 @@ pub fn deltas_message(
         phi: phi.into(),
         m: m.into(),
         seconds: 0.0,
+        bias: bias.into(),
     }
 }

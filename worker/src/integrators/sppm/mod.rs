@@ -6,6 +6,7 @@
 
 mod camera;
 mod grid;
+pub mod kernel;
 mod photon;
 
 #[cfg(test)]
@@ -13,6 +14,7 @@ mod tests;
 
 pub use camera::{VisiblePoint, camera_pass, follow_to_diffuse};
 pub use grid::Grid;
+pub use kernel::Kernel;
 pub use photon::{Deltas, emit, scatter, trace_batch};
 
 /// What a worker needs to know of an iteration, with defaults.
@@ -25,6 +27,8 @@ pub struct SppmSettings {
     pub max_depth: u32,
     /// Command-line lens overrides.
     pub lens: crate::scene::camera::Lens,
+    /// The density-estimation kernel.
+    pub kernel: Kernel,
 }
 
 impl Default for SppmSettings {
@@ -35,6 +39,7 @@ impl Default for SppmSettings {
             seed: 0,
             max_depth: 0,
             lens: Default::default(),
+            kernel: Kernel::Smooth,
         }
     }
 }

@@ -22,8 +22,12 @@ use std::f32::consts::PI;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Deltas {
     pub regions: Vec<u32>,
+    /// Kernel-weighted flux.
     pub phi: Vec<[f32; 3]>,
+    /// Photon count within the radius.
     pub m: Vec<u32>,
+    /// Bias-weighted flux (see `kernel`).
+    pub bias: Vec<[f32; 3]>,
 }
 
 /// Photons traced in sequence by one task. Fixed, so that the order of
@@ -105,14 +109,14 @@ pub fn emit(scene: &Scene, rng: &mut Stream) -> Option<(Vec3, Vec3, Vec3, Vec3)>
     }
 }
 
-/// Traces one photon and calls `deposit(region, flux)` for each visible
-/// point it lands in.
+/// Traces one photon and calls `deposit(region, flux, t)` for each
+/// visible point it lands in, t being the distance over the point's radius.
 fn trace(
     scene: &Scene,
     pts: &IterationPoints,
     s: &SppmSettings,
     rng: &mut Stream,
-    deposit: &mut impl FnMut(u32, Vec3),
+    deposit: &mut impl FnMut(u32, Vec3, f32),
 ) {
     let Some((mut o, mut d, mut beta, _)) = emit(scene, rng) else {
         return;
@@ -135,14 +139,14 @@ fn trace(
         if depth > 0 && !bsdf.is_delta() && !bsdf.is_glossy() {
             for &i in pts.grid.candidates(sp.p) {
                 let vp = &pts.points[i as usize];
-                if (vp.p - sp.p).length_squared() > pts.grid.r2[i as usize]
-                    || vp.n.dot(wo_world) <= 0.0
-                {
+                let (d2, r2) = ((vp.p - sp.p).length_squared(), pts.grid.r2[i as usize]);
+                if d2 > r2 || vp.n.dot(wo_world) <= 0.0 {
                     continue;
                 }
                 let f = Frame::new(vp.n);
                 let fr = vp.bsdf.eval(f.to_local(vp.wo), f.to_local(wo_world));
-                deposit(vp.pixel, vp.beta * fr * beta);
+                let t = if r2 > 0.0 { (d2 / r2).sqrt() } else { 0.0 };
+                deposit(vp.pixel, vp.beta * fr * beta, t);
             }
         }
         depth += 1;
@@ -196,37 +200,40 @@ pub fn trace_batch(
 ) -> Deltas {
     let end = first + count as u64;
     let chunks: Vec<u64> = (first..end).step_by(CHUNK as usize).collect();
-    let per_chunk: Vec<Vec<(u32, Vec3)>> = chunks
+    let per_chunk: Vec<Vec<(u32, Vec3, Vec3)>> = chunks
         .par_iter()
         .map(|&c| {
             let mut out = Vec::new();
             for k in c..(c + CHUNK).min(end) {
                 let mut rng = Stream::new(s.seed, Purpose::Photon, iteration, k);
-                trace(scene, pts, s, &mut rng, &mut |j, phi| {
+                trace(scene, pts, s, &mut rng, &mut |j, phi, t| {
                     if phi.is_finite() && phi.min_element() >= 0.0 {
-                        out.push((j, phi))
+                        let (w, wb) = s.kernel.weights(t);
+                        out.push((j, phi * w, phi * wb))
                     }
                 });
             }
             out
         })
         .collect();
-    let mut all: Vec<(u32, Vec3)> = per_chunk.into_iter().flatten().collect();
-    all.sort_by_key(|&(j, _)| j); // stable: equal regions keep photon order
+    let mut all: Vec<(u32, Vec3, Vec3)> = per_chunk.into_iter().flatten().collect();
+    all.sort_by_key(|&(j, _, _)| j); // stable: equal regions keep photon order
     let mut d = Deltas::default();
     let mut i = 0;
     while i < all.len() {
         let j = all[i].0;
-        let mut sum = DVec3::ZERO;
+        let (mut sum, mut bias) = (DVec3::ZERO, DVec3::ZERO);
         let mut m = 0u32;
         while i < all.len() && all[i].0 == j {
             sum += all[i].1.as_dvec3();
+            bias += all[i].2.as_dvec3();
             m += 1;
             i += 1;
         }
         d.regions.push(j);
         d.phi.push(sum.as_vec3().to_array());
         d.m.push(m);
+        d.bias.push(bias.as_vec3().to_array());
     }
     d
 }

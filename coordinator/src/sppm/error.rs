@@ -1,0 +1,295 @@
+//! Progressive error estimation after Hachisuka, Jarosz & Jensen (2010):
+//! per region a bias estimate and a noise estimate, and from them a bound
+//! |bias| + t sqrt(variance / iterations) at a confidence. The formulas,
+//! and where they come from, are in `docs/error-estimation.md`.
+//!
+//! Both come from one fact of the radius reduction: with
+//! tau' = (tau + Phi) R2' / R2, tau_i / R2_(i+1) = sum_j Phi_j / R2_j, so
+//! the SPPM estimate after i iterations is exactly the photon-weighted mean
+//! of the iterations' own estimates l_j = Ld_j + Phi_j / (pi R2_j N_j).
+//! Its noise is the spread of the l_j over sqrt(i); its bias is the mean of
+//! the iterations' kernel biases, each estimated from the same photons by
+//! the kernel's Laplacian (the workers' bias-weighted flux).
+
+use crate::output::Image;
+
+/// One region's sums over iterations, in f64.
+#[derive(Clone, Copy, Debug, Default, PartialEq, bincode::Encode, bincode::Decode)]
+pub struct ErrorStats {
+    /// Sum over iterations of l_j (RGB).
+    pub sum: [f64; 3],
+    /// Sum over iterations of l_j^2.
+    pub sum_sq: [f64; 3],
+    /// Sum over iterations of the iteration's bias estimate
+    /// b_j = beta_j / (pi R2_j N_j).
+    pub bias: [f64; 3],
+    /// Sum over iterations of b_j^2.
+    pub bias_sq: [f64; 3],
+    /// The last iteration's l_j and b_j, and the sums of the squared
+    /// differences of successive ones (for the variance, see `estimates`).
+    pub last: [f64; 3],
+    pub last_bias: [f64; 3],
+    pub sum_d2: [f64; 3],
+    pub bias_d2: [f64; 3],
+    /// Iterations added.
+    pub n: u64,
+}
+
+impl ErrorStats {
+    /// Adds iteration j: direct light `ld`, kernel-weighted flux `phi` and
+    /// bias-weighted flux `beta` at disk area `area` (pi R2_j), from
+    /// `photons` emitted.
+    pub fn add_iteration(
+        &mut self,
+        ld: [f64; 3],
+        phi: [f64; 3],
+        beta: [f64; 3],
+        area: f64,
+        photons: u64,
+    ) {
+        let denom = area * photons as f64;
+        for c in 0..3 {
+            let (l, b) = if denom > 0.0 {
+                (ld[c] + phi[c] / denom, beta[c] / denom)
+            } else {
+                (ld[c], 0.0)
+            };
+            self.sum[c] += l;
+            self.sum_sq[c] += l * l;
+            self.bias[c] += b;
+            self.bias_sq[c] += b * b;
+            if self.n > 0 {
+                self.sum_d2[c] += (l - self.last[c]).powi(2);
+                self.bias_d2[c] += (b - self.last_bias[c]).powi(2);
+            }
+            self.last[c] = l;
+            self.last_bias[c] = b;
+        }
+        self.n += 1;
+    }
+
+    /// Per channel: the bias estimate (mean of the b_j), its standard
+    /// error, and the standard error of the radiance estimate (the mean of
+    /// the l_j); the standard errors are infinite below 2 iterations.
+    ///
+    /// The variances come from successive differences (von Neumann's mean
+    /// square successive difference, sum (x_j - x_(j-1))^2 / (2 (n - 1))):
+    /// as the radius shrinks, the iterations' estimates drift (their kernel
+    /// bias shrinks with R^2), and the plain sample variance would count the
+    /// drift as noise.
+    pub fn estimates(&self) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        let (mut bias, mut bias_se, mut se) = ([0.0; 3], [f64::INFINITY; 3], [f64::INFINITY; 3]);
+        let n = self.n as f64;
+        let spread = |d2: f64| (d2 / (2.0 * (n - 1.0)) / n).sqrt();
+        for c in 0..3 {
+            if self.n > 0 {
+                bias[c] = self.bias[c] / n;
+            }
+            if self.n >= 2 {
+                se[c] = spread(self.sum_d2[c]);
+                bias_se[c] = spread(self.bias_d2[c]);
+            }
+        }
+        (bias, bias_se, se)
+    }
+}
+
+/// The two-sided Student t quantile for `confidence` with `dof` degrees
+/// of freedom: P(|T| <= t) = confidence.
+pub fn t_quantile(confidence: f64, dof: u64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    let p = 0.5 + confidence / 2.0;
+    match StudentsT::new(0.0, 1.0, dof.max(1) as f64) {
+        Ok(t) => t.inverse_cdf(p),
+        Err(_) => f64::INFINITY,
+    }
+}
+
+/// The least number of its standard errors by which the bias estimate is
+/// shrunk: only a bias that a two-sided 95% test tells from zero counts.
+pub const BIAS_Z: f64 = 1.96;
+
+/// The per-pixel error images of a render.
+pub struct ErrorImages {
+    /// max(0, |bias| - t se_bias) + t se, RGB, in the image's units.
+    pub bound: Image,
+    /// The bias estimate (signed), before shrinking.
+    pub bias: Image,
+    /// t se: the noise part of the bound.
+    pub noise: Image,
+    /// |bias| / (t se), RGB (0 where there is no noise estimate yet).
+    pub ratio: Image,
+}
+
+/// Error images at `confidence` for statistics `err` after `iterations`.
+///
+/// The bias enters the bound shrunk by its own noise, max(0, |b| - t
+/// se_b): the Laplacian estimate is noisy, and the magnitude of a noisy
+/// estimate of a small bias is biased upwards (on cornell-box the raw |b|
+/// made the bound cover 96% of pixels at confidence 0.9 and 73% at 0.5).
+pub fn images(
+    width: u32,
+    height: u32,
+    err: &[ErrorStats],
+    iterations: u64,
+    confidence: f64,
+) -> ErrorImages {
+    let t = if iterations >= 2 {
+        t_quantile(confidence, iterations - 1)
+    } else {
+        f64::INFINITY
+    };
+    let mut out = ErrorImages {
+        bound: Image::new(width, height),
+        bias: Image::new(width, height),
+        noise: Image::new(width, height),
+        ratio: Image::new(width, height),
+    };
+    for (i, e) in err.iter().enumerate() {
+        let (bias, bias_se, se) = e.estimates();
+        for c in 0..3 {
+            let noise = t * se[c];
+            let b = (bias[c].abs() - t.max(BIAS_Z) * bias_se[c]).max(0.0);
+            let k = i * 3 + c;
+            out.bound.rgb[k] = (b + noise) as f32;
+            out.bias.rgb[k] = bias[c] as f32;
+            out.noise.rgb[k] = noise as f32;
+            out.ratio.rgb[k] = if noise > 0.0 && noise.is_finite() {
+                (b / noise) as f32
+            } else {
+                0.0
+            };
+        }
+    }
+    out
+}
+
+/// A pixel's relative bound: its largest channel bound over its largest
+/// channel radiance, floored at `lo` (so a dim channel of a coloured pixel
+/// is held to the pixel's brightness, not its own).
+#[inline]
+fn relative(img: &Image, bound: &Image, i: usize, lo: f64) -> f64 {
+    let l = (0..3)
+        .map(|c| img.rgb[i * 3 + c] as f64)
+        .fold(0.0, f64::max);
+    let b = (0..3)
+        .map(|c| bound.rgb[i * 3 + c] as f64)
+        .fold(0.0, f64::max);
+    b / l.max(lo)
+}
+
+/// The image's mean radiance times `floor`: the smallest radiance a
+/// relative error is taken against.
+fn floor_of(img: &Image, floor: f64) -> f64 {
+    let mean = img.rgb.iter().map(|&v| v as f64).sum::<f64>() / img.rgb.len().max(1) as f64;
+    (floor * mean).max(f64::MIN_POSITIVE)
+}
+
+/// The share of pixels whose relative bound (see `relative`) is under
+/// `target`, and the median relative bound.
+pub fn coverage(img: &Image, bound: &Image, target: f64, floor: f64) -> (f64, f64) {
+    let n = img.rgb.len() / 3;
+    if n == 0 {
+        return (0.0, f64::INFINITY);
+    }
+    let lo = floor_of(img, floor);
+    let mut rel: Vec<f64> = (0..n).map(|i| relative(img, bound, i, lo)).collect();
+    let under = rel.iter().filter(|&&r| r <= target).count();
+    rel.sort_by(f64::total_cmp);
+    (under as f64 / n as f64, rel[n / 2])
+}
+
+/// A colour ramp: dark blue (0) through cyan, green and yellow to red (1).
+fn ramp(x: f64) -> [f32; 3] {
+    let x = x.clamp(0.0, 1.0) as f32;
+    let stops = [
+        [0.0, 0.0, 0.4],
+        [0.0, 0.6, 1.0],
+        [0.0, 0.8, 0.2],
+        [1.0, 0.9, 0.0],
+        [0.9, 0.0, 0.0],
+    ];
+    let f = x * 4.0;
+    let i = (f as usize).min(3);
+    let t = f - i as f32;
+    [0, 1, 2].map(|c| stops[i][c] * (1.0 - t) + stops[i + 1][c] * t)
+}
+
+/// The relative bound of each pixel (see `relative`) in false colour, log
+/// scale: blue 0.1%, green about 1%, yellow about 10%, red 100% and more.
+pub fn false_colour_error(img: &Image, bound: &Image, floor: f64) -> Image {
+    let lo = floor_of(img, floor);
+    let mut out = Image::new(img.width, img.height);
+    for i in 0..img.rgb.len() / 3 {
+        let x = (relative(img, bound, i, lo).max(1e-3).log10() + 3.0) / 3.0;
+        out.rgb[i * 3..i * 3 + 3].copy_from_slice(&ramp(x));
+    }
+    out
+}
+
+/// |bias| / noise in false colour, as the paper shows it: green where
+/// noise dominates, red where bias does (worst channel; r / (1 + r)).
+pub fn false_colour_ratio(ratio: &Image) -> Image {
+    let mut out = Image::new(ratio.width, ratio.height);
+    for i in 0..ratio.rgb.len() / 3 {
+        let r = (0..3)
+            .map(|c| ratio.rgb[i * 3 + c] as f64)
+            .fold(0.0, f64::max);
+        let x = (r / (1.0 + r)) as f32;
+        out.rgb[i * 3..i * 3 + 3].copy_from_slice(&[x, 1.0 - x, 0.0]);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn t_quantiles_are_the_tables() {
+        // Two-sided 90%: t(0.95, 1) = 6.314, t(0.95, 10) = 1.812, normal 1.645.
+        assert!((t_quantile(0.9, 1) - 6.3138).abs() < 1e-3);
+        assert!((t_quantile(0.9, 10) - 1.8125).abs() < 1e-3);
+        assert!((t_quantile(0.9, 100_000) - 1.6449).abs() < 1e-3);
+        assert!((t_quantile(0.5, 100_000) - 0.6745).abs() < 1e-3);
+    }
+
+    /// Iterations with known estimates: the mean, the standard error of
+    /// the mean and the photon-weighted bias come out as computed by hand.
+    #[test]
+    fn stats_give_the_mean_spread_and_bias() {
+        let mut e = ErrorStats::default();
+        // l_j = Ld + phi / (area photons) = 1 + phi / 10.
+        for phi in [0.0, 10.0, 20.0, 30.0] {
+            e.add_iteration([1.0; 3], [phi; 3], [2.0, -2.0, 0.0], 5.0, 2);
+        }
+        assert_eq!(e.n, 4);
+        assert_eq!(e.sum[0], 4.0 + 6.0);
+        let (bias, bias_se, se) = e.estimates();
+        // Successive differences of {1, 2, 3, 4}: 3 x 1^2 / (2 x 3) = 1/2
+        // (a steady drift, not noise: the sample variance would say 5/3).
+        assert!((se[0] - (0.5f64 / 4.0).sqrt()).abs() < 1e-12);
+        // b_j = 2 / (5 x 2) every iteration: no spread.
+        assert!((bias[0] - 0.2).abs() < 1e-12 && (bias[1] + 0.2).abs() < 1e-12);
+        assert!(bias_se[0] < 1e-12);
+        let one = {
+            let mut o = ErrorStats::default();
+            o.add_iteration([1.0; 3], [0.0; 3], [0.0; 3], 1.0, 1);
+            o
+        };
+        assert!(one.estimates().2[0].is_infinite());
+    }
+
+    #[test]
+    fn coverage_counts_pixels_under_the_target() {
+        let mut img = Image::new(2, 1);
+        img.rgb = vec![1.0, 1.0, 1.0, 0.0, 0.0, 0.0];
+        let mut bound = Image::new(2, 1);
+        bound.rgb = vec![0.04, 0.049, 0.01, 0.001, 0.001, 0.001];
+        // Pixel 0: largest channel bound 0.049 of radiance 1: 4.9% <= 5%.
+        // Pixel 1: black, floored at 1% of the mean 0.5 = 0.005:
+        // 0.001 / 0.005 = 20% > 5%.
+        assert_eq!(coverage(&img, &bound, 0.05, 0.01).0, 0.5);
+        assert_eq!(coverage(&img, &bound, 0.25, 0.01).0, 1.0);
+    }
+}

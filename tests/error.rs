@@ -1,0 +1,362 @@
+//! Progressive error estimation end to end: the bound's coverage against
+//! the reference, the automatic stop, and the bias and noise estimates each
+//! against what they estimate.
+
+use sppm_tests::gltf::{document, lambert, quad, write};
+use sppm_tests::image::Rgb;
+use sppm_tests::procs;
+use std::path::{Path, PathBuf};
+
+fn render(scene: &Path, out: &Path, args: &[&str]) -> String {
+    procs::render(scene, out, &[&["--snapshot-every", "0"][..], args].concat())
+}
+
+fn cornell() -> PathBuf {
+    procs::cornell()
+}
+
+fn beside(out: &Path, suffix: &str) -> PathBuf {
+    let stem = out.file_stem().unwrap().to_string_lossy();
+    out.with_file_name(format!("{stem}.{suffix}"))
+}
+
+/// The reference's noise per pixel of a 4 x 4 downsampled image, per
+/// channel: its README's per-channel noise (0.008659, 0.006136, 0.001916)
+/// scaled to the figure without the 1% noisiest pixels (0.003355 of
+/// 0.006226: light edges, caustic and fireflies hold most of the noise)
+/// and divided by 4 for the 16 pixels averaged.
+fn reference_noise_64() -> [f64; 3] {
+    let trim = 0.003355 / 0.006226;
+    [0.008659, 0.006136, 0.001916].map(|s| s * trim / 4.0)
+}
+
+/// The share of pixel channels whose error against the reference lies
+/// within the bound: the bound widened by the reference's own noise at the
+/// same confidence (in quadrature: for Gaussian errors the difference of
+/// two noisy images has the two variances added).
+fn coverage(img: &Rgb, bound: &Rgb, reference: &Rgb, z: f64) -> f64 {
+    let s = reference_noise_64();
+    let (mut inside, mut n) = (0, 0);
+    for i in 0..img.data.len() {
+        for (c, sc) in s.iter().enumerate() {
+            let e = (img.data[i][c] as f64 - reference.data[i][c] as f64).abs();
+            let b = bound.data[i][c] as f64;
+            if (b * b + (z * sc).powi(2)).sqrt() >= e {
+                inside += 1;
+            }
+            n += 1;
+        }
+    }
+    inside as f64 / n as f64
+}
+
+/// cornell-box at 64 x 64 (the reference averaged 4 x 4, so its noise is
+/// small beside ours): at 16, 64 and 256 iterations the bound at
+/// confidence 0.9 holds for 85 to 95% of pixel channels, and at confidence
+/// 0.5 for 45 to 55%.
+#[test]
+fn the_bound_covers_the_true_error_at_its_confidence() {
+    let dir = procs::scratch("error-coverage");
+    let full = Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr"));
+    let reference = full.block_average(4);
+    for iterations in ["16", "64", "256"] {
+        for (confidence, z, lo, hi) in [("0.9", 1.6449, 0.85, 0.95), ("0.5", 0.6745, 0.45, 0.55)] {
+            let out = dir.join(format!("c{iterations}-{confidence}.exr"));
+            render(
+                &cornell(),
+                &out,
+                &[
+                    "--width",
+                    "64",
+                    "--height",
+                    "64",
+                    "--iterations",
+                    iterations,
+                    "--confidence",
+                    confidence,
+                ],
+            );
+            let img = Rgb::read(&out);
+            let bound = Rgb::read(&beside(&out, "error.exr"));
+            let cov = coverage(&img, &bound, &reference, z);
+            eprintln!("{iterations} iterations, confidence {confidence}: coverage {cov:.3}");
+            assert!(
+                (lo..=hi).contains(&cov),
+                "{iterations} iterations, confidence {confidence}: coverage {cov:.3} outside [{lo}, {hi}]"
+            );
+        }
+    }
+}
+
+/// The share of pixels whose error against the reference, relative as the
+/// stop measures it (largest channel over largest channel, floored at 1% of
+/// the mean), is within `target`, the reference's noise allowed for as in
+/// `coverage`.
+fn share_within(img: &Rgb, reference: &Rgb, target: f64, z: f64) -> f64 {
+    let s = reference_noise_64();
+    let all: Vec<f64> = img.data.iter().flatten().map(|&v| v as f64).collect();
+    let lo = 0.01 * all.iter().sum::<f64>() / all.len() as f64;
+    let ok = (0..img.data.len())
+        .filter(|&i| {
+            let l = img.data[i].iter().fold(0f32, |a, &b| a.max(b)) as f64;
+            (0..3).all(|c| {
+                let e = (img.data[i][c] as f64 - reference.data[i][c] as f64).abs();
+                e <= ((target * l.max(lo)).powi(2) + (z * s[c]).powi(2)).sqrt()
+            })
+        })
+        .count();
+    ok as f64 / img.data.len() as f64
+}
+
+/// `--target-error 0.05`: the render stops by itself, long before its
+/// iteration limit, and then the error against the reference is within 5%
+/// for the share of pixels the stop promised (95%), less the 10% the
+/// bound's confidence (0.9) allows to fall outside it.
+#[test]
+fn the_render_stops_at_the_error_target() {
+    let dir = procs::scratch("error-stop");
+    let out = dir.join("stop.exr");
+    let log = render(
+        &cornell(),
+        &out,
+        &[
+            "--width",
+            "64",
+            "--height",
+            "64",
+            "--iterations",
+            "100000",
+            "--target-error",
+            "0.05",
+        ],
+    );
+    eprintln!("{log}");
+    assert!(log.contains("stopped at the error target"), "{log}");
+    let iterations: u64 = log
+        .split(", sppm, ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .expect("iterations in the summary");
+    assert!(iterations < 100_000);
+    let reference =
+        Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr")).block_average(4);
+    let img = Rgb::read(&out);
+    let share = share_within(&img, &reference, 0.05, 1.6449);
+    eprintln!("after {iterations} iterations: {share:.3} of pixels within 5% of the reference");
+    assert!(share >= 0.95 * 0.9, "{share}");
+}
+
+/// The noise estimate against the spread of independent renders: eight
+/// seeds of the same render; per pixel channel the standard deviation of
+/// the eight images, against the estimated standard error (the noise
+/// image over its t quantile), compared on their means over the image.
+/// Eight samples give a standard deviation to within about 25%; over 3072
+/// pixel channels the means agree far closer: asked within 15%.
+#[test]
+fn the_noise_estimate_matches_the_spread_of_independent_renders() {
+    let dir = procs::scratch("error-noise");
+    let iterations = "32";
+    // t(0.95, 31) for the default confidence 0.9.
+    let t = 1.6955;
+    let mut imgs = Vec::new();
+    let mut se = Vec::new();
+    for seed in 0..8 {
+        let out = dir.join(format!("n{seed}.exr"));
+        render(
+            &cornell(),
+            &out,
+            &[
+                "--width",
+                "32",
+                "--height",
+                "32",
+                "--iterations",
+                iterations,
+                "--seed",
+                &seed.to_string(),
+            ],
+        );
+        imgs.push(Rgb::read(&out));
+        se.push(Rgb::read(&beside(&out, "noise.exr")));
+    }
+    let n = imgs.len() as f64;
+    let (mut spread, mut estimate, mut count) = (0.0, 0.0, 0.0);
+    for i in 0..imgs[0].data.len() {
+        for c in 0..3 {
+            let v: Vec<f64> = imgs.iter().map(|im| im.data[i][c] as f64).collect();
+            let mean = v.iter().sum::<f64>() / n;
+            let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            let est = se.iter().map(|s| s.data[i][c] as f64 / t).sum::<f64>() / n;
+            spread += sd;
+            estimate += est;
+            count += 1.0;
+        }
+    }
+    // E[sd] of 8 normal samples is 0.965 sigma (c4).
+    let (spread, estimate) = (spread / count / 0.9650, estimate / count);
+    eprintln!("noise: spread of 8 seeds {spread:.5}, estimated {estimate:.5}");
+    assert!(
+        (estimate / spread - 1.0).abs() < 0.15,
+        "{estimate} vs {spread}"
+    );
+}
+
+/// A diffuse plane z = 0 (albedo `A`) under a point light at height 1 and
+/// an ideal mirror at z = 2 facing it: the light the mirror sends down is
+/// that of the light's image at height `H` = 3, so the photon-mapped part
+/// of the radiance (the photons arrive after one specular bounce) is
+/// L(rho) = A / pi * I H / (H^2 + rho^2)^(3/2), whose Laplacian is
+/// A / pi * -3 I H (2 H^2 - 3 rho^2) / (H^2 + rho^2)^(7/2).
+/// Photon paths stop after 2 bounces, so nothing else is density-estimated.
+/// The camera at z = 1.5 looks straight down at rho <= 1.
+const A: f64 = 0.5;
+const I: f64 = 10.0;
+const H: f64 = 3.0;
+
+fn mirror_scene(dir: &Path) -> PathBuf {
+    let mirror = serde_json::json!({
+        "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.0}
+    });
+    let up = quad(
+        [-6.0, -6.0, 0.0],
+        [6.0, -6.0, 0.0],
+        [6.0, 6.0, 0.0],
+        [-6.0, 6.0, 0.0],
+    );
+    let down: Vec<[[f32; 3]; 3]> = quad(
+        [-6.0, -6.0, 2.0],
+        [6.0, -6.0, 2.0],
+        [6.0, 6.0, 2.0],
+        [-6.0, 6.0, 2.0],
+    )
+    .iter()
+    .map(|&[a, b, c]| [a, c, b])
+    .collect();
+    let mut doc = document(
+        &[
+            sppm_tests::gltf::Mesh {
+                triangles: up.to_vec(),
+                material: lambert([A as f32; 3], [0.0; 3]),
+            },
+            sppm_tests::gltf::Mesh {
+                triangles: down,
+                material: mirror,
+            },
+        ],
+        Some(([0.0, 0.0, 1.5], (2.0f32 * (1.0f32 / 1.5).atan()))),
+    );
+    sppm_tests::gltf::add_punctual_light(
+        &mut doc,
+        serde_json::json!({"type": "point", "color": [1.0, 1.0, 1.0], "intensity": I}),
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, 0.0, 1.0],
+    );
+    write(dir, "mirror.gltf", &doc)
+}
+
+/// The bias estimate where the radiance's Laplacian is known: with a
+/// radius held nearly fixed (alpha 0.999, R = 0.9 = 0.3 H), the bias
+/// image in the middle of the view is 5/96 R^2 lap L (the kernel's
+/// second-order bias), and the image's actual error there against the
+/// exact answer is that bias too.
+#[test]
+fn the_bias_estimate_matches_a_known_laplacian() {
+    let dir = procs::scratch("error-bias");
+    let scene = mirror_scene(&dir);
+    let out = dir.join("bias.exr");
+    let (w, r) = (32usize, 0.9f64);
+    render(
+        &scene,
+        &out,
+        &[
+            "--width",
+            "32",
+            "--height",
+            "32",
+            "--iterations",
+            "64",
+            "--photons-per-iteration",
+            "262144",
+            "--initial-radius",
+            "0.9",
+            "--alpha",
+            "0.999",
+            "--max-depth",
+            "2",
+        ],
+    );
+    let img = Rgb::read(&out);
+    let bias = Rgb::read(&beside(&out, "bias.exr"));
+    let noise = Rgb::read(&beside(&out, "noise.exr"));
+    // Pixel (x, y) sees the plane at (u, v), u right, v up, over [-1, 1]^2.
+    let at = |x: f64, y: f64| (2.0 * x / w as f64 - 1.0, 1.0 - 2.0 * y / w as f64);
+    let lc = |rho2: f64| A / std::f64::consts::PI * I * H / (H * H + rho2).powf(1.5);
+    let ld = |rho2: f64| A / std::f64::consts::PI * I * 1.0 / (1.0 + rho2).powf(1.5);
+    let lap = |rho2: f64| {
+        A / std::f64::consts::PI * -3.0 * I * H * (2.0 * H * H - 3.0 * rho2)
+            / (H * H + rho2).powf(3.5)
+    };
+    // The exact mean of the kernel estimate: L convolved with the
+    // normalised smooth kernel of radius R, by quadrature over the disk.
+    let smoothed = |u: f64, v: f64| {
+        let (mut s, mut wsum) = (0.0, 0.0);
+        let n = 200;
+        for i in 0..n {
+            let t = (i as f64 + 0.5) / n as f64;
+            let k = 1.0 - 10.0 * t.powi(3) + 15.0 * t.powi(4) - 6.0 * t.powi(5);
+            for j in 0..64 {
+                let phi = std::f64::consts::TAU * (j as f64 + 0.5) / 64.0;
+                let (du, dv) = (r * t * phi.cos(), r * t * phi.sin());
+                let wgt = k * t;
+                s += wgt * lc((u + du).powi(2) + (v + dv).powi(2));
+                wsum += wgt;
+            }
+        }
+        s / wsum
+    };
+    let (mut est, mut want, mut err, mut exact, mut se2, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for y in 12..20 {
+        for x in 12..20 {
+            // The pixel's true radiance: a 4 x 4 average over its square.
+            let (mut truth, mut lap_px, mut sm) = (0.0, 0.0, 0.0);
+            for sy in 0..4 {
+                for sx in 0..4 {
+                    let (u, v) = at(
+                        x as f64 + (sx as f64 + 0.5) / 4.0,
+                        y as f64 + (sy as f64 + 0.5) / 4.0,
+                    );
+                    let rho2 = u * u + v * v;
+                    truth += (ld(rho2) + lc(rho2)) / 16.0;
+                    lap_px += lap(rho2) / 16.0;
+                    sm += (smoothed(u, v) - lc(rho2)) / 16.0;
+                }
+            }
+            est += bias.data[y * w + x][0] as f64;
+            want += 5.0 / 96.0 * r * r * lap_px;
+            err += img.data[y * w + x][0] as f64 - truth;
+            exact += sm;
+            se2 += (noise.data[y * w + x][0] as f64 / 1.6690).powi(2);
+            n += 1.0;
+        }
+    }
+    let (est, want, err, exact) = (est / n, want / n, err / n, exact / n);
+    let se = (se2 / n).sqrt();
+    eprintln!(
+        "bias estimate {est:.5}, second-order bias {want:.5}, exact kernel bias {exact:.5}, actual error {err:.5} (one pixel's standard error {se:.5})"
+    );
+    // Measured: the estimate within 3% of the second-order bias, and the
+    // block's actual error within 1% of the exact kernel bias (16.7 M
+    // photons make the block's noise far smaller than one pixel's, which
+    // is mostly the direct light's variation over the pixel). Asked: 15%
+    // and 25%, so that an error of zero (no bias) or of twice it fails.
+    assert!(want < 0.0 && exact < 0.0);
+    assert!(
+        (est - want).abs() < 0.15 * want.abs(),
+        "bias estimate {est} vs {want}"
+    );
+    assert!(
+        (err - exact).abs() < 0.25 * exact.abs(),
+        "error {err} vs exact bias {exact}"
+    );
+}
