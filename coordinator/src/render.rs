@@ -236,7 +236,11 @@ pub async fn render(
                     pm_max_radius: max_radius as f32,
                     final_gather: args.final_gather,
                     pm_direct: args.pm_direct,
-                    irradiance_cache: args.irradiance_cache.map(|a| a as f32),
+                    // The cache serves the indirect term only: not made for the others alone.
+                    irradiance_cache: args
+                        .irradiance_cache
+                        .filter(|_| matches!(term, pb::PmTerm::All | pb::PmTerm::Indirect))
+                        .map(|a| a as f32),
                     pm_term: term as i32,
                     ..Default::default()
                 },
