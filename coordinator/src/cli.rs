@@ -20,6 +20,14 @@ pub enum Command {
     Render(Box<RenderArgs>),
     /// Compare an EXR with a reference EXR: RMSE, relative RMSE, channel means, 8x8-block RMSE.
     Compare { image: PathBuf, reference: PathBuf },
+    /// Average EXRs of the same size (e.g. passes with different seeds) into one.
+    Average {
+        /// The images, at least one.
+        #[arg(required = true)]
+        images: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

@@ -18,6 +18,32 @@ pub fn read_exr(path: &Path) -> Result<Image, String> {
     Ok(img.layer_data.channel_data.pixels)
 }
 
+/// The pixel-wise mean of `images` (all of one size), in f64.
+pub fn average(images: &[Image]) -> Result<Image, String> {
+    let first = images.first().ok_or("no images to average")?;
+    let mut sum = vec![0f64; first.rgb.len()];
+    for (k, img) in images.iter().enumerate() {
+        if (img.width, img.height) != (first.width, first.height) {
+            return Err(format!(
+                "image {} is {}x{}, the first {}x{}",
+                k + 1,
+                img.width,
+                img.height,
+                first.width,
+                first.height
+            ));
+        }
+        for (s, &v) in sum.iter_mut().zip(&img.rgb) {
+            *s += v as f64;
+        }
+    }
+    let mut out = Image::new(first.width, first.height);
+    for (o, s) in out.rgb.iter_mut().zip(sum) {
+        *o = (s / images.len() as f64) as f32;
+    }
+    Ok(out)
+}
+
 /// The comparison figures.
 #[derive(Clone, Debug)]
 pub struct Comparison {
@@ -78,4 +104,24 @@ pub fn compare(img: &Image, reference: &Image) -> Result<Comparison, String> {
         block_rmse: block,
         relative_block_rmse: block / mean_ref,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn averages_pixel_by_pixel_and_names_a_size_mismatch() {
+        let mut a = Image::new(1, 1);
+        a.rgb = vec![1.0, 2.0, 3.0];
+        let mut b = Image::new(1, 1);
+        b.rgb = vec![3.0, 2.0, 1.0];
+        assert_eq!(average(&[a.clone(), b]).unwrap().rgb, vec![2.0, 2.0, 2.0]);
+        assert!(
+            average(&[a, Image::new(2, 1)])
+                .unwrap_err()
+                .contains("image 2 is 2x1")
+        );
+        assert!(average(&[]).is_err());
+    }
 }

@@ -50,6 +50,19 @@ fn main() {
                     }
                 }
             }
+            Command::Average { images, out } => {
+                use sppm_coordinator::compare::{average, read_exr};
+                let read: Result<Vec<_>, String> = images.iter().map(|p| read_exr(p)).collect();
+                match read.and_then(|v| average(&v)).and_then(|img| {
+                    sppm_coordinator::render::write_outputs(&out, &img).map_err(|e| e.to_string())
+                }) {
+                    Ok(()) => 0,
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        1
+                    }
+                }
+            }
             Command::Render(args) => {
                 let bar = if args.quiet {
                     indicatif::ProgressBar::hidden()
