@@ -198,3 +198,47 @@ fn spawned_workers_exit_when_the_coordinator_is_killed() {
         "workers {workers:?} outlived the coordinator"
     );
 }
+
+/// The caustic scene loads and the path tracer agrees with its reference
+/// on the image mean: three seeds at 32 x 32, their mean within 4 of its
+/// standard errors (from the seeds' spread) of the reference's mean.
+#[test]
+fn the_caustic_scene_renders_to_its_reference_mean() {
+    let dir = procs::scratch("caustic-mean");
+    let scene = procs::repo().join("scenes/caustic/scene.gltf");
+    let reference =
+        sppm_tests::image::Rgb::read(&procs::repo().join("scenes/caustic/reference.exr"));
+    let mean = |img: &sppm_tests::image::Rgb| img.channel_means().iter().sum::<f64>() / 3.0;
+    let want = mean(&reference);
+    let got: Vec<f64> = (1..=3)
+        .map(|seed| {
+            let out = dir.join(format!("c{seed}.exr"));
+            let s = seed.to_string();
+            procs::render(
+                &scene,
+                &out,
+                &[
+                    "--integrator",
+                    "pt",
+                    "--width",
+                    "32",
+                    "--height",
+                    "32",
+                    "--spp",
+                    "1024",
+                    "--seed",
+                    &s,
+                ],
+            );
+            mean(&sppm_tests::image::Rgb::read(&out))
+        })
+        .collect();
+    let m = got.iter().sum::<f64>() / 3.0;
+    let sd = (got.iter().map(|g| (g - m).powi(2)).sum::<f64>() / 2.0).sqrt();
+    let se = sd / 3f64.sqrt();
+    eprintln!("caustic scene: means {got:?}, reference {want:.5}, se {se:.5}");
+    assert!(
+        (m - want).abs() < 4.0 * se.max(1e-4),
+        "{m} vs {want} (se {se})"
+    );
+}
