@@ -409,13 +409,7 @@ async fn cache_level(
         ..template.clone()
     };
     let call = move |mut client: Client, rect: Rect| {
-        let req = pb::TileRequest {
-            x0: rect.x0,
-            y0: rect.y0,
-            x1: rect.x1,
-            y1: rect.y1,
-            ..t.clone()
-        };
+        let req = rect.request(&t);
         async move {
             let r = client.irradiance_records(req).await?.into_inner();
             let got = Rect {

@@ -18,6 +18,17 @@ pub struct Rect {
 }
 
 impl Rect {
+    /// `template` asked for this rectangle.
+    pub fn request(&self, template: &pb::TileRequest) -> pb::TileRequest {
+        pb::TileRequest {
+            x0: self.x0,
+            y0: self.y0,
+            x1: self.x1,
+            y1: self.y1,
+            ..template.clone()
+        }
+    }
+
     pub fn pixels(&self) -> u64 {
         (self.x1 - self.x0) as u64 * (self.y1 - self.y0) as u64
     }
@@ -82,13 +93,7 @@ pub async fn render(
 ) -> Result<(Image, Vec<(WorkerStats, Health)>), ScheduleError> {
     let (w, h) = (template.width, template.height);
     let call = move |mut client: Client, rect: Rect| {
-        let req = pb::TileRequest {
-            x0: rect.x0,
-            y0: rect.y0,
-            x1: rect.x1,
-            y1: rect.y1,
-            ..template.clone()
-        };
+        let req = rect.request(&template);
         async move {
             let r = client.render_tile(req).await?.into_inner();
             let rgb = check_result(&r, &rect).map_err(|message| Fault {
