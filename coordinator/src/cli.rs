@@ -19,8 +19,14 @@ pub enum Command {
     /// Render a glTF scene to a linear-RGB EXR (and a PNG preview beside it).
     Render(Box<RenderArgs>),
     /// Compare an EXR with a reference EXR: RMSE, relative RMSE, channel means, 8x8-block RMSE.
-    Compare { image: PathBuf, reference: PathBuf },
-    /// Average EXRs of the same size (e.g. passes with different seeds) into one.
+    Compare {
+        image: PathBuf,
+        reference: PathBuf,
+        /// Leave out pixels within one pixel of a reference value above V.
+        #[arg(long, value_name = "V", value_parser = positive_fraction)]
+        exclude_above: Option<f64>,
+    },
+    /// Average EXRs of the same size (e.g. passes with different seeds) into one; with two or more, OUT-stem.variance.exr is the variance of the mean.
     Average {
         /// The images, at least one.
         #[arg(required = true)]
@@ -28,6 +34,89 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Benchmarks: error against time for each integrator, and scaling with workers.
+    #[command(subcommand)]
+    Bench(Bench),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Bench {
+    /// Each integrator for a time budget: RMSE against a reference at log-spaced times (accuracy.csv, accuracy.png).
+    Accuracy(Box<AccuracyArgs>),
+    /// SPPM with 1, 2, 4 ... workers: photons/s, efficiency, bytes on the wire, merge, camera pass, idle (scaling.csv).
+    Scaling(Box<ScalingArgs>),
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct AccuracyArgs {
+    pub scene: PathBuf,
+    /// The reference EXR; its size is the benchmark's. A `<stem>.variance.exr` beside it (from `sppm average`) is its noise.
+    #[arg(long)]
+    pub reference: PathBuf,
+    /// Seconds per integrator, counted from when the workers have the scene.
+    #[arg(long, default_value_t = 60.0, value_parser = positive_seconds)]
+    pub time_limit: f64,
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "sppm,ppm,pm,pt"
+    )]
+    pub integrators: Vec<Integrator>,
+    /// Folder for accuracy.csv and accuracy.png [default: only print the table].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Another renderer's timings (a CSV with columns integrator, seconds, relative_rmse): more lines on the plot.
+    #[arg(long)]
+    pub compare: Vec<PathBuf>,
+    /// Render flags for one integrator, INTEGRATOR=FLAGS (e.g. 'pm=--irradiance-cache 0.1 --pm-k 50') [default: pm=--irradiance-cache 0.2].
+    #[arg(long = "flags", value_name = "INTEGRATOR=FLAGS")]
+    pub flags: Vec<String>,
+    /// Leave out pixels within one pixel of a reference value above V (emitters seen directly, whose
+    /// anti-aliased edges measure camera sampling, not light transport) [default: keep every pixel].
+    #[arg(long, value_name = "V", value_parser = positive_fraction)]
+    pub exclude_above: Option<f64>,
+    /// Fit the slope over checkpoints after this many seconds [default: the budget / 30].
+    #[arg(long, value_parser = positive_seconds)]
+    pub fit_from: Option<f64>,
+    /// Local worker processes [default: one per core].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub workers: Option<u32>,
+    /// Seed of the benchmark's renders (pt and pm passes derive one each; none repeats a reference pass's 1..8).
+    #[arg(long, default_value_t = 1000)]
+    pub seed: u64,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ScalingArgs {
+    pub scene: PathBuf,
+    /// Worker counts to measure, each with --threads threads.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub workers: Vec<u32>,
+    /// Rendering threads per worker (1: one worker is one core, so the counts compare cores).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads: u32,
+    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub width: u32,
+    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub height: u32,
+    /// Iterations measured per worker count (after one warm-up iteration).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..))]
+    pub iterations: u64,
+    /// Photons per iteration [default: the pixel count].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 40)))]
+    pub photons_per_iteration: Option<u64>,
+    #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
+    pub photon_batch: u32,
+    /// The coordinator's link for the model, in Gbit/s.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_fraction)]
+    pub link_gbits: f64,
+    /// Worker counts to model from the measured costs.
+    #[arg(long, value_delimiter = ',', default_value = "8,16,64,256", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub model: Vec<u32>,
+    /// Folder for scaling.csv [default: only print the table].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

@@ -44,6 +44,27 @@ pub fn average(images: &[Image]) -> Result<Image, String> {
     Ok(out)
 }
 
+/// The variance of the pixel-wise mean of `images` (at least two, all of
+/// one size, independent passes): the sample variance over the passes
+/// divided by their number.
+pub fn variance_of_mean(images: &[Image]) -> Result<Image, String> {
+    if images.len() < 2 {
+        return Err("a variance needs at least two images".into());
+    }
+    let mean = average(images)?;
+    let n = images.len() as f64;
+    let mut out = Image::new(mean.width, mean.height);
+    for (i, o) in out.rgb.iter_mut().enumerate() {
+        let m = mean.rgb[i] as f64;
+        let ss: f64 = images
+            .iter()
+            .map(|img| (img.rgb[i] as f64 - m).powi(2))
+            .sum();
+        *o = (ss / (n - 1.0) / n) as f32;
+    }
+    Ok(out)
+}
+
 /// The comparison figures.
 #[derive(Clone, Debug)]
 pub struct Comparison {
@@ -56,25 +77,77 @@ pub struct Comparison {
     pub relative_block_rmse: f64,
 }
 
-fn block_average(img: &Image, k: usize) -> Vec<f64> {
+/// Block averages of `k` x `k` pixels, and whether each block is wholly kept.
+fn block_average(img: &Image, k: usize, keep: &[bool]) -> (Vec<f64>, Vec<bool>) {
     let (bw, bh) = (img.width as usize / k, img.height as usize / k);
     let mut out = vec![0.0; bw * bh * 3];
+    let mut whole = vec![true; bw * bh];
     for y in 0..bh * k {
         for x in 0..bw * k {
+            let p = y * img.width as usize + x;
+            let b = (y / k) * bw + x / k;
+            whole[b] &= keep[p];
             for c in 0..3 {
-                out[((y / k) * bw + x / k) * 3 + c] +=
-                    img.rgb[(y * img.width as usize + x) * 3 + c] as f64 / (k * k) as f64;
+                out[b * 3 + c] += img.rgb[p * 3 + c] as f64 / (k * k) as f64;
             }
         }
     }
-    out
+    (out, whole)
 }
 
-fn rmse(a: &[f64], b: &[f64]) -> f64 {
-    (a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>() / a.len().max(1) as f64).sqrt()
+/// RMSE over the pixels (of 3 values each) with `keep` set.
+fn rmse(a: &[f64], b: &[f64], keep: &[bool]) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for ((pa, pb), _) in a
+        .chunks_exact(3)
+        .zip(b.chunks_exact(3))
+        .zip(keep)
+        .filter(|(_, k)| **k)
+    {
+        sum += pa
+            .iter()
+            .zip(pb)
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f64>();
+        n += 3;
+    }
+    (sum / n.max(1) as f64).sqrt()
 }
 
+/// The figures over every pixel.
 pub fn compare(img: &Image, reference: &Image) -> Result<Comparison, String> {
+    let keep = vec![true; reference.width as usize * reference.height as usize];
+    compare_masked(img, reference, &keep)
+}
+
+/// The pixels to keep when those near a bright reference value are left
+/// out: a pixel goes if any reference value in its 3 x 3 neighbourhood
+/// exceeds `above` (an emitter seen directly, with its anti-aliased edge).
+pub fn mask_above(reference: &Image, above: f64) -> Vec<bool> {
+    let (w, h) = (reference.width as i64, reference.height as i64);
+    let bright: Vec<bool> = reference
+        .rgb
+        .chunks_exact(3)
+        .map(|p| p.iter().any(|&v| v as f64 > above))
+        .collect();
+    let mut keep = vec![true; bright.len()];
+    for y in 0..h {
+        for x in 0..w {
+            let near = (-1..=1).any(|dy| {
+                (-1..=1).any(|dx| {
+                    let (u, v) = (x + dx, y + dy);
+                    u >= 0 && v >= 0 && u < w && v < h && bright[(v * w + u) as usize]
+                })
+            });
+            keep[(y * w + x) as usize] = !near;
+        }
+    }
+    keep
+}
+
+/// The figures over the pixels with `keep` set (and the 8 x 8 blocks made
+/// wholly of them); means and the relative figures are over those too.
+pub fn compare_masked(img: &Image, reference: &Image, keep: &[bool]) -> Result<Comparison, String> {
     if (img.width, img.height) != (reference.width, reference.height) {
         return Err(format!(
             "sizes differ: {}x{} against the reference's {}x{}",
@@ -83,19 +156,22 @@ pub fn compare(img: &Image, reference: &Image) -> Result<Comparison, String> {
     }
     let a: Vec<f64> = img.rgb.iter().map(|&v| v as f64).collect();
     let b: Vec<f64> = reference.rgb.iter().map(|&v| v as f64).collect();
+    let kept = keep.iter().filter(|k| **k).count().max(1) as f64;
     let means = |v: &[f64]| {
         let mut m = [0.0; 3];
-        for p in v.chunks_exact(3) {
+        for (p, _) in v.chunks_exact(3).zip(keep).filter(|(_, k)| **k) {
             for c in 0..3 {
-                m[c] += p[c] / (v.len() / 3) as f64;
+                m[c] += p[c] / kept;
             }
         }
         m
     };
     let (ma, mb) = (means(&a), means(&b));
     let mean_ref = (mb[0] + mb[1] + mb[2]) / 3.0;
-    let rm = rmse(&a, &b);
-    let block = rmse(&block_average(img, 8), &block_average(reference, 8));
+    let rm = rmse(&a, &b, keep);
+    let (ba, whole) = block_average(img, 8, keep);
+    let (bb, _) = block_average(reference, 8, keep);
+    let block = rmse(&ba, &bb, &whole);
     Ok(Comparison {
         rmse: rm,
         relative_rmse: rm / mean_ref,
@@ -123,5 +199,37 @@ mod tests {
                 .contains("image 2 is 2x1")
         );
         assert!(average(&[]).is_err());
+        // Two passes 1 and 3: sample variance 2, of their mean 1.
+        let mut c = Image::new(1, 1);
+        c.rgb = vec![1.0, 1.0, 1.0];
+        let mut d = Image::new(1, 1);
+        d.rgb = vec![3.0, 1.0, 1.0];
+        assert_eq!(
+            variance_of_mean(&[c.clone(), d]).unwrap().rgb,
+            vec![1.0, 0.0, 0.0]
+        );
+        assert!(variance_of_mean(&[c]).is_err());
+    }
+
+    #[test]
+    fn a_bright_pixel_and_its_neighbours_are_left_out() {
+        let mut r = Image::new(4, 4);
+        r.rgb.iter_mut().for_each(|v| *v = 1.0);
+        r.rgb[(5 * 3) + 1] = 100.0; // pixel (1, 1), green
+        let keep = mask_above(&r, 10.0);
+        let gone: Vec<usize> = (0..16).filter(|&p| !keep[p]).collect();
+        assert_eq!(gone, vec![0, 1, 2, 4, 5, 6, 8, 9, 10]);
+        // An image wrong only on the left-out pixels compares as exact.
+        let mut img = r.clone();
+        img.rgb[0] = 7.0;
+        img.rgb[5 * 3 + 1] = 0.0;
+        let c = compare_masked(&img, &r, &keep).unwrap();
+        assert_eq!(c.rmse, 0.0);
+        assert!(
+            c.means.iter().all(|m| (m - 1.0).abs() < 1e-12),
+            "{:?}",
+            c.means
+        );
+        assert!(compare(&img, &r).unwrap().rmse > 1.0);
     }
 }

@@ -8,8 +8,10 @@
 //! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop.
 //! - [`checkpoint`]: versioned, atomic snapshots of the statistics, and resuming.
 //! - [`output`]: EXR and PNG preview; [`compare`]: images against references.
-//! - [`render`]: `sppm render` from arguments to files.
+//! - [`bench`]: `sppm bench accuracy` (error against time) and `sppm bench scaling` (workers).
+//! - [`render`]: `sppm render` from arguments to files; [`settings`]: the flags as each integrator's settings.
 
+pub mod bench;
 pub mod checkpoint;
 pub mod cli;
 pub mod compare;
@@ -18,5 +20,6 @@ pub mod pm;
 pub mod pool;
 pub mod render;
 pub mod schedule;
+pub mod settings;
 pub mod sppm;
 pub mod tiles;

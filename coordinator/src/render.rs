@@ -4,8 +4,9 @@ use crate::cli::{Integrator, RenderArgs};
 use crate::output::{self, Image};
 use crate::pool::{self, Credentials, PoolError, Token, WorkerConn};
 use crate::schedule::{Deadline, ScheduleError, WorkerStats};
+use crate::settings;
 use crate::sppm::error;
-use crate::sppm::run::{Persistence, ProgressiveSettings, snapshot_due};
+use crate::sppm::run::{Persistence, snapshot_due};
 use crate::tiles;
 use sppm_proto::bundle::BundleError;
 use sppm_proto::pb;
@@ -211,45 +212,8 @@ pub async fn render(
     let mut notes = Vec::new();
     let (img, samples, iterations, workers) = match args.integrator {
         Integrator::Pm => {
-            let spp = args.spp.unwrap_or(4);
-            let max_radius = args
-                .pm_max_radius
-                .unwrap_or(info.scene_diameter.max(1e-30) / 20.0);
-            let term = match args.pm_term {
-                crate::cli::PmTerm::All => pb::PmTerm::All,
-                crate::cli::PmTerm::Direct => pb::PmTerm::Direct,
-                crate::cli::PmTerm::Caustic => pb::PmTerm::Caustic,
-                crate::cli::PmTerm::Indirect => pb::PmTerm::Indirect,
-            };
-            let run = crate::pm::PmRun {
-                template: pb::TileRequest {
-                    scene_hash: hash.to_vec().into(),
-                    integrator: pb::TileIntegrator::Pm as i32,
-                    width,
-                    height,
-                    spp,
-                    seed: args.seed,
-                    max_depth: args.max_depth,
-                    aperture_radius: args.aperture.map(|v| v as f32),
-                    focus_distance: args.focus_distance.map(|v| v as f32),
-                    pm_k: args.pm_k,
-                    pm_max_radius: max_radius as f32,
-                    final_gather: args.final_gather,
-                    pm_direct: args.pm_direct,
-                    // The cache serves the indirect term only: not made for the others alone.
-                    irradiance_cache: args
-                        .irradiance_cache
-                        .filter(|_| matches!(term, pb::PmTerm::All | pb::PmTerm::Indirect))
-                        .map(|a| a as f32),
-                    pm_term: term as i32,
-                    ..Default::default()
-                },
-                global_photons: args.global_photons,
-                caustic_photons: args.caustic_photons,
-                batch: args.photon_batch,
-                tile_size: args.tile_size,
-                deadline,
-            };
+            let run = settings::pm_run(args, &hash, width, height, &info, deadline);
+            let spp = run.template.spp;
             let total = width as u64 * height as u64 * spp as u64;
             progress.set_length(total);
             let bar = progress.clone();
@@ -260,18 +224,7 @@ pub async fn render(
             (img, total, 1, stats)
         }
         Integrator::Pt => {
-            let template = pb::TileRequest {
-                scene_hash: hash.to_vec().into(),
-                integrator: pb::TileIntegrator::Pt as i32,
-                width,
-                height,
-                spp: args.spp.unwrap_or(64),
-                seed: args.seed,
-                max_depth: args.max_depth,
-                aperture_radius: args.aperture.map(|v| v as f32),
-                focus_distance: args.focus_distance.map(|v| v as f32),
-                ..Default::default()
-            };
+            let template = settings::pt_request(args, &hash, width, height);
             let total = width as u64 * height as u64 * args.spp.unwrap_or(64) as u64;
             progress.set_length(total);
             let bar = progress.clone();
@@ -286,28 +239,7 @@ pub async fn render(
             (img, total, 1, stats.into_iter().map(|(s, _)| s).collect())
         }
         Integrator::Sppm | Integrator::Ppm => {
-            let s = ProgressiveSettings {
-                ppm: args.integrator == Integrator::Ppm,
-                width,
-                height,
-                seed: args.seed,
-                iterations: args.iterations,
-                photons_per_iteration: args
-                    .photons_per_iteration
-                    .unwrap_or(width as u64 * height as u64),
-                batch: args.photon_batch,
-                time_limit: args.time_limit.map(std::time::Duration::from_secs_f64),
-                alpha: args.alpha,
-                initial_radius: args
-                    .initial_radius
-                    .unwrap_or(4.0 * info.scene_diameter.max(1e-30) / width.max(height) as f64),
-                max_depth: args.max_depth,
-                aperture_radius: args.aperture.map(|v| v as f32),
-                focus_distance: args.focus_distance.map(|v| v as f32),
-                shutter: shutter_interval(&args.shutter)?,
-                deadline,
-                disk_kernel: args.kernel == crate::cli::KernelArg::Disk,
-            };
+            let s = settings::progressive(args, width, height, &info, deadline)?;
             if s.disk_kernel && args.target_error.is_some() {
                 return Err(RenderError::Usage(
                     "--target-error needs --kernel smooth: the disk kernel gives no bias estimate"
@@ -330,8 +262,13 @@ pub async fn render(
             let photons_at_start = regions.photons;
             let mut write_error = None;
             let mut stopped_at = None;
-            let (regions, stats, stopped) =
-                crate::sppm::run::run(workers, hash, &s, regions, &persist, |r, elapsed, live| {
+            let (regions, stats, stopped) = crate::sppm::run::run(
+                workers,
+                hash,
+                &s,
+                regions,
+                &persist,
+                |r, elapsed, live, _| {
                     progress.set_position(r.iterations);
                     let mut msg = format!(
                         "iterations, {:.2} M photons/s, {live} workers",
@@ -365,8 +302,9 @@ pub async fn render(
                         write_error.get_or_insert(e);
                     }
                     reached
-                })
-                .await?;
+                },
+            )
+            .await?;
             if let Some((share, median)) = stopped_at {
                 notes.push(format!(
                     "stopped at the error target after {} iterations: {:.1}% of pixels under {:.2}% (median bound {:.2}%) at confidence {}",
@@ -406,17 +344,6 @@ pub async fn render(
         interrupted,
         notes,
     })
-}
-
-/// `--shutter OPEN,CLOSE`, checked.
-fn shutter_interval(v: &[f64]) -> Result<Option<(f64, f64)>, RenderError> {
-    match v {
-        [] => Ok(None),
-        [a, b] if a <= b => Ok(Some((*a, *b))),
-        _ => Err(RenderError::Usage(format!(
-            "--shutter {v:?}: give OPEN,CLOSE with OPEN <= CLOSE"
-        ))),
-    }
 }
 
 pub fn write_outputs(out: &std::path::Path, img: &Image) -> Result<(), output::WriteError> {

@@ -25,9 +25,13 @@ fn main() {
         .expect("tokio runtime");
     let code = runtime.block_on(async {
         match cli.command {
-            Command::Compare { image, reference } => {
-                use sppm_coordinator::compare::{compare, read_exr};
-                match read_exr(&image).and_then(|a| read_exr(&reference).and_then(|b| compare(&a, &b))) {
+            Command::Compare { image, reference, exclude_above } => {
+                use sppm_coordinator::compare::{compare_masked, mask_above, read_exr};
+                let keep = |r: &sppm_coordinator::output::Image| match exclude_above {
+                    Some(v) => mask_above(r, v),
+                    None => vec![true; r.width as usize * r.height as usize],
+                };
+                match read_exr(&image).and_then(|a| read_exr(&reference).and_then(|b| compare_masked(&a, &b, &keep(&b)))) {
                     Ok(c) => {
                         say!(
                             "rmse {:.6} relative {:.5} block8 {:.6} relative {:.5} means {:.6} {:.6} {:.6} reference {:.6} {:.6} {:.6}",
@@ -51,11 +55,38 @@ fn main() {
                 }
             }
             Command::Average { images, out } => {
-                use sppm_coordinator::compare::{average, read_exr};
+                use sppm_coordinator::compare::{average, read_exr, variance_of_mean};
+                use sppm_coordinator::render::write_outputs;
                 let read: Result<Vec<_>, String> = images.iter().map(|p| read_exr(p)).collect();
-                match read.and_then(|v| average(&v)).and_then(|img| {
-                    sppm_coordinator::render::write_outputs(&out, &img).map_err(|e| e.to_string())
-                }) {
+                // With two passes or more, their spread: the mean's noise, beside it.
+                let variance = out.with_file_name(format!(
+                    "{}.variance.exr",
+                    out.file_stem().unwrap_or_default().to_string_lossy()
+                ));
+                let written = read.and_then(|v| {
+                    write_outputs(&out, &average(&v)?).map_err(|e| e.to_string())?;
+                    if v.len() >= 2 {
+                        sppm_coordinator::output::write_exr(&variance, &variance_of_mean(&v)?)
+                            .map_err(|e| e.to_string())?;
+                    }
+                    Ok(())
+                });
+                match written {
+                    Ok(()) => 0,
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        1
+                    }
+                }
+            }
+            Command::Bench(b) => {
+                use sppm_coordinator::{bench, cli::Bench};
+                let mut print = |line: String| say!("{line}");
+                let r = match &b {
+                    Bench::Accuracy(a) => bench::report::accuracy_command(a, &mut print).await,
+                    Bench::Scaling(a) => bench::report::scaling_command(a, &mut print).await,
+                };
+                match r {
                     Ok(()) => 0,
                     Err(e) => {
                         eprintln!("error: {e}");

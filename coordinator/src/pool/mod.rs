@@ -3,6 +3,7 @@
 //! line; connected, greeted and given the scene.
 
 pub mod join;
+pub mod wire;
 
 use sppm_proto::pb::{self, worker_client::WorkerClient};
 use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
@@ -94,6 +95,8 @@ pub struct WorkerConn {
     pub addr: String,
     pub client: Client,
     pub threads: u32,
+    /// The bytes this connection has moved, counted on the socket.
+    pub wire: std::sync::Arc<wire::Wire>,
 }
 
 /// Spawned workers; killed when dropped, and each also exits by itself
@@ -193,8 +196,10 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Pool
             .tls_config(tls.clone())
             .map_err(|e| err(format!("TLS: {e}")))?;
     }
+    let counter = std::sync::Arc::new(wire::Wire::default());
+    let c = counter.clone();
     let channel = endpoint
-        .connect()
+        .connect_with_connector(tower::service_fn(move |uri| wire::connect(uri, c.clone())))
         .await
         .map_err(|e| err(format!("cannot connect: {e}")))?;
     let mut client = WorkerClient::with_interceptor(channel, creds.token.clone())
@@ -217,6 +222,7 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Pool
         addr: addr.to_string(),
         client,
         threads: hello.threads,
+        wire: counter,
     })
 }
 

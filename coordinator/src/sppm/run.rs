@@ -96,7 +96,7 @@ async fn broadcast(
     stats: &mut [WorkerStats],
     limit: Duration,
     probation: &mut Vec<Probation>,
-) -> Result<Vec<(u32, Vec<f32>)>, ScheduleError> {
+) -> Result<(Vec<(u32, Vec<f32>)>, f64), ScheduleError> {
     let radii = f32_bytes(&regions.radii_f32());
     loop {
         if workers.is_empty() {
@@ -188,11 +188,15 @@ async fn broadcast(
             }
             continue;
         }
-        return Ok(results
-            .into_iter()
-            .flatten()
-            .map(|(first, ld, _)| (first, ld))
-            .collect());
+        let busy = results.iter().flatten().map(|(_, _, secs)| secs).sum();
+        return Ok((
+            results
+                .into_iter()
+                .flatten()
+                .map(|(first, ld, _)| (first, ld))
+                .collect(),
+            busy,
+        ));
     }
 }
 
@@ -230,7 +234,7 @@ async fn raised(flag: &std::sync::atomic::AtomicBool) {
 }
 
 /// Step 3: the seeded batches of `iteration`, to whichever worker is free;
-/// the deltas come back in batch order.
+/// the deltas come back in batch order, with the workers' own seconds.
 async fn photon_pass(
     workers: &mut Vec<WorkerConn>,
     scene_hash: [u8; 32],
@@ -238,7 +242,7 @@ async fn photon_pass(
     iteration: u64,
     stats: &mut [WorkerStats],
     probation: &mut Vec<Probation>,
-) -> Result<Vec<Deltas>, ScheduleError> {
+) -> Result<(Vec<Deltas>, f64), ScheduleError> {
     let pixels = s.width as usize * s.height as usize;
     let batch = s.batch as u64;
     let jobs: Vec<(u64, u32)> = (0..s.photons_per_iteration)
@@ -271,6 +275,7 @@ async fn photon_pass(
     // on probation (so it cannot stall the next camera pass) until that
     // call ends, and its answer is dropped.
     let mut alive = Vec::new();
+    let busy = outcome.workers.iter().map(|(st, _)| st.seconds).sum();
     for ((conn, (st, health)), late) in workers.drain(..).zip(outcome.workers).zip(outcome.late) {
         if let Some(total) = stats.iter_mut().find(|t| t.addr == st.addr) {
             total.add(&st);
@@ -282,7 +287,7 @@ async fn photon_pass(
         }
     }
     *workers = alive;
-    Ok(outcome.outputs)
+    Ok((outcome.outputs, busy))
 }
 
 /// Gives joined workers the scene and takes them into the render.
@@ -307,6 +312,27 @@ async fn admit(
     }
 }
 
+/// What one iteration cost, measured on the coordinator: the scaling
+/// benchmark's raw figures.
+#[derive(Clone, Debug, Default)]
+pub struct IterationCost {
+    /// Workers at the start of the iteration.
+    pub workers: usize,
+    pub batches: usize,
+    /// Wall seconds of the camera pass (every worker's, concurrently) and
+    /// of the photon pass.
+    pub camera_wall: f64,
+    pub photon_wall: f64,
+    /// The workers' own seconds, summed over workers: camera pass, batches.
+    pub camera_busy: f64,
+    pub photon_busy: f64,
+    /// The coordinator's merge: deltas, radius reduction, error statistics.
+    pub merge: f64,
+    /// Bytes on the worker sockets during the iteration (to / from workers).
+    pub sent: u64,
+    pub received: u64,
+}
+
 /// Where and how often to checkpoint, and the flag that asks for a stop.
 pub struct Persistence {
     /// Workers joining the render, when the coordinator listens for them.
@@ -327,7 +353,7 @@ pub enum RunError {
 }
 
 /// Runs the iterations from `regions` (fresh, or a resumed checkpoint) up
-/// to `s.iterations`; `on_iteration(regions, elapsed, live workers)` is
+/// to `s.iterations`; `on_iteration(regions, elapsed, live workers, cost)` is
 /// called after each merge (snapshots, progress, the error target) and
 /// ends the render when it returns true. Returns early, checkpointed, when
 /// `stop` is raised (the bool says so).
@@ -337,7 +363,7 @@ pub async fn run(
     s: &ProgressiveSettings,
     mut regions: Regions,
     persist: &Persistence,
-    mut on_iteration: impl FnMut(&Regions, Duration, usize) -> bool,
+    mut on_iteration: impl FnMut(&Regions, Duration, usize, &IterationCost) -> bool,
 ) -> Result<(Regions, Vec<WorkerStats>, bool), RunError> {
     let start = Instant::now();
     let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
@@ -353,7 +379,7 @@ pub async fn run(
         // One attempt at the iteration; if every worker is lost on the
         // way, a listening coordinator waits for one to join and starts the
         // iteration again (nothing of the failed attempt is kept).
-        let (ld, batches) = loop {
+        let (ld, batches, mut cost) = loop {
             release(&mut probation, &mut workers, &mut stats);
             if let Some(joined) = &persist.joined {
                 admit(joined.take(), &mut workers, &mut stats, &persist.scene).await;
@@ -373,8 +399,14 @@ pub async fn run(
                 }
             }
             let t0 = Instant::now();
+            let mut cost = IterationCost {
+                workers: workers.len(),
+                ..Default::default()
+            };
+            let wires: Vec<_> = workers.iter().map(|w| w.wire.clone()).collect();
+            let bytes_before = wire_totals(&wires);
             let attempt = async {
-                let ld = broadcast(
+                let (ld, camera_busy) = broadcast(
                     &mut workers,
                     &scene_hash,
                     s,
@@ -386,7 +418,8 @@ pub async fn run(
                 )
                 .await?;
                 last_broadcast = Some(t0.elapsed());
-                let batches = photon_pass(
+                let t1 = Instant::now();
+                let (batches, photon_busy) = photon_pass(
                     &mut workers,
                     scene_hash,
                     s,
@@ -395,10 +428,19 @@ pub async fn run(
                     &mut probation,
                 )
                 .await?;
-                Ok::<_, ScheduleError>((ld, batches))
+                Ok::<_, ScheduleError>((ld, batches, (camera_busy, photon_busy, t1)))
             };
             match attempt.await {
-                Ok(done) => break done,
+                Ok((ld, batches, (camera_busy, photon_busy, t1))) => {
+                    cost.camera_wall = (t1 - t0).as_secs_f64();
+                    cost.photon_wall = t1.elapsed().as_secs_f64();
+                    (cost.camera_busy, cost.photon_busy) = (camera_busy, photon_busy);
+                    cost.batches = batches.len();
+                    let after = wire_totals(&wires);
+                    (cost.sent, cost.received) =
+                        (after.0 - bytes_before.0, after.1 - bytes_before.1);
+                    break (ld, batches, cost);
+                }
                 Err(ScheduleError::NoWorkers(m)) if persist.joined.is_some() => {
                     tracing::warn!(message = %m, "iteration lost its workers; retrying it");
                 }
@@ -410,9 +452,11 @@ pub async fn run(
         }
 
         // Step 4: merge, in batch order.
+        let t2 = Instant::now();
         regions.merge_iteration(&batches, s.photons_per_iteration);
+        cost.merge = t2.elapsed().as_secs_f64();
         let elapsed = start.elapsed();
-        let reached = on_iteration(&regions, elapsed, workers.len());
+        let reached = on_iteration(&regions, elapsed, workers.len(), &cost);
         let stop = persist.stop.load(std::sync::atomic::Ordering::SeqCst);
         let last = reached
             || regions.iterations == s.iterations
@@ -430,4 +474,12 @@ pub async fn run(
         }
     }
     Ok((regions, stats, false))
+}
+
+/// (sent, received) summed over connections.
+fn wire_totals(wires: &[Arc<crate::pool::wire::Wire>]) -> (u64, u64) {
+    wires
+        .iter()
+        .map(|w| w.totals())
+        .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
 }

@@ -1,0 +1,337 @@
+//! `sppm bench accuracy`: every integrator gets the same time budget on the
+//! same workers; at checkpoints spaced logarithmically in time its image is
+//! compared with the reference.
+//!
+//! - sppm, ppm: the running estimate after an iteration, recorded when the
+//!   elapsed time has grown by 2^(1/4) since the last record.
+//! - pt, pm: passes of growing sample counts (each with its own seed, so
+//!   each is independent), averaged by samples; a pass is sized so the
+//!   total grows by about sqrt(2), and the last is cut to fit the budget.
+//!   Each pm pass traces new photon maps, so its map noise averages out
+//!   too; its kernel bias does not.
+
+use super::Session;
+use super::table::Row;
+use crate::cli::{AccuracyArgs, Cli, Command, Integrator, RenderArgs};
+use crate::compare::{compare_masked, read_exr};
+use crate::output::Image;
+use crate::render::RenderError;
+use crate::settings;
+use clap::Parser;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Records grow by this factor in time (four per octave).
+const RECORD_STEP: f64 = 1.189_207_115; // 2^(1/4)
+/// pt/pm passes grow the total sample count by this factor.
+const PASS_GROWTH: f64 = std::f64::consts::SQRT_2;
+
+/// The reference, and its noise when a variance image sits beside it.
+pub struct Scorer {
+    pub reference: Image,
+    /// Mean over the kept pixels and channels of the reference's variance.
+    pub variance: Option<f64>,
+    /// The pixels compared.
+    pub keep: Vec<bool>,
+}
+
+impl Scorer {
+    /// Reads `reference` and `<stem>.variance.exr` beside it, if there;
+    /// with `exclude_above`, leaves out the pixels near brighter values.
+    pub fn open(
+        reference: &std::path::Path,
+        exclude_above: Option<f64>,
+    ) -> Result<Scorer, RenderError> {
+        let img = read_exr(reference).map_err(RenderError::Usage)?;
+        let keep = match exclude_above {
+            Some(v) => crate::compare::mask_above(&img, v),
+            None => vec![true; img.width as usize * img.height as usize],
+        };
+        let kept = keep.iter().filter(|k| **k).count().max(1) as f64;
+        let stem = reference
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let vpath = reference.with_file_name(format!("{stem}.variance.exr"));
+        let variance = if vpath.exists() {
+            let v = read_exr(&vpath).map_err(RenderError::Usage)?;
+            if (v.width, v.height) != (img.width, img.height) {
+                return Err(RenderError::Usage(format!(
+                    "{}: {}x{}, the reference {}x{}",
+                    vpath.display(),
+                    v.width,
+                    v.height,
+                    img.width,
+                    img.height
+                )));
+            }
+            let sum: f64 = v
+                .rgb
+                .chunks_exact(3)
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(p, _)| p.iter().map(|&x| x.max(0.0) as f64).sum::<f64>())
+                .sum();
+            Some(sum / (3.0 * kept))
+        } else {
+            None
+        };
+        Ok(Scorer {
+            reference: img,
+            variance,
+            keep,
+        })
+    }
+
+    /// One row: `img` against the reference.
+    pub fn row(
+        &self,
+        integrator: &str,
+        seconds: f64,
+        samples: u64,
+        iterations: u64,
+        img: &Image,
+    ) -> Result<Row, RenderError> {
+        let c = compare_masked(img, &self.reference, &self.keep).map_err(RenderError::Usage)?;
+        let mean = c.rmse / c.relative_rmse.max(1e-300);
+        // E[mse(image, reference)] = mse(image, truth) + var(reference),
+        // for an image independent of the reference.
+        let net = self
+            .variance
+            .map(|v| (c.rmse * c.rmse - v).max(0.0).sqrt() / mean);
+        Ok(Row {
+            integrator: integrator.to_string(),
+            seconds,
+            samples,
+            iterations,
+            rmse: c.rmse,
+            relative_rmse: c.relative_rmse,
+            block_rmse: c.block_rmse,
+            relative_block_rmse: c.relative_block_rmse,
+            relative_rmse_net: net,
+        })
+    }
+}
+
+/// `sppm render` arguments for one integrator: the benchmark's size and
+/// seed, then the user's `--flags` for it (pm by default uses the
+/// irradiance cache, a = 0.2: without it a pass at this size takes minutes).
+fn render_args(
+    a: &AccuracyArgs,
+    integrator: Integrator,
+    width: u32,
+    height: u32,
+) -> Result<RenderArgs, RenderError> {
+    let name = format!("{integrator:?}").to_lowercase();
+    let mut argv: Vec<String> = [
+        "sppm",
+        "render",
+        &a.scene.to_string_lossy(),
+        "--out",
+        "bench.exr",
+        "--quiet",
+        "--integrator",
+        &name,
+        "--width",
+        &width.to_string(),
+        "--height",
+        &height.to_string(),
+        "--seed",
+        &a.seed.to_string(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let mut given = false;
+    for f in &a.flags {
+        let Some((who, flags)) = f.split_once('=') else {
+            return Err(RenderError::Usage(format!(
+                "--flags {f:?}: give INTEGRATOR=FLAGS, e.g. 'pm=--pm-k 50'"
+            )));
+        };
+        if who.trim() == name {
+            argv.extend(flags.split_whitespace().map(String::from));
+            given = true;
+        }
+    }
+    if integrator == Integrator::Pm && !given {
+        argv.extend(["--irradiance-cache".to_string(), "0.2".to_string()]);
+    }
+    match Cli::try_parse_from(&argv) {
+        Ok(Cli {
+            command: Command::Render(r),
+        }) => Ok(*r),
+        Ok(_) => unreachable!("argv starts with render"),
+        Err(e) => Err(RenderError::Usage(format!(
+            "--flags for {name}: {}",
+            e.to_string().lines().next().unwrap_or_default()
+        ))),
+    }
+}
+
+/// Runs every integrator for the budget; returns the rows in order.
+pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>, RenderError> {
+    let scorer = Scorer::open(&a.reference, a.exclude_above)?;
+    if let Some(v) = a.exclude_above {
+        let gone = scorer.keep.iter().filter(|k| !**k).count();
+        eprintln!(
+            "sppm: leaving out {gone} of {} pixels (within one pixel of a reference value above {v})",
+            scorer.keep.len()
+        );
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
+    let n = a.workers.unwrap_or(cores);
+    let session = Session::start(&a.scene, n, (cores / n).max(1)).await?;
+    let (w, h) = (scorer.reference.width, scorer.reference.height);
+    let budget = Duration::from_secs_f64(a.time_limit);
+    let mut rows = Vec::new();
+    for &integrator in &a.integrators {
+        let args = render_args(a, integrator, w, h)?;
+        let name = format!("{integrator:?}").to_lowercase();
+        let mut push = |r: Row, rows: &mut Vec<Row>| {
+            log(&r);
+            rows.push(r);
+        };
+        match integrator {
+            Integrator::Sppm | Integrator::Ppm => {
+                let mut s = settings::progressive(&args, w, h, &session.info, Default::default())?;
+                s.iterations = 1 << 40;
+                s.time_limit = Some(budget);
+                let mut next = 0.0;
+                let mut failed = None;
+                session
+                    .progressive(&s, |r, elapsed, _, _| {
+                        let t = elapsed.as_secs_f64();
+                        if t >= next || elapsed >= budget {
+                            next = t * RECORD_STEP;
+                            match scorer.row(&name, t, r.photons, r.iterations, &r.image()) {
+                                Ok(row) => push(row, &mut rows),
+                                Err(e) => {
+                                    failed.get_or_insert(e);
+                                    return true;
+                                }
+                            }
+                        }
+                        false
+                    })
+                    .await?;
+                if let Some(e) = failed {
+                    return Err(e);
+                }
+            }
+            Integrator::Pt | Integrator::Pm => {
+                let start = Instant::now();
+                let mut acc = vec![0f64; w as usize * h as usize * 3];
+                let (mut spp, mut pass) = (0u64, 0u64);
+                loop {
+                    let t = start.elapsed().as_secs_f64();
+                    let left = a.time_limit - t;
+                    if left <= 0.0 {
+                        break;
+                    }
+                    let mut k = ((spp as f64 * PASS_GROWTH).ceil() as u64)
+                        .saturating_sub(spp)
+                        .max(1);
+                    if spp > 0 {
+                        // Cut the last pass to what the budget has room for.
+                        let fits = (left * spp as f64 / t) as u64;
+                        if fits == 0 {
+                            break;
+                        }
+                        k = k.min(fits);
+                    }
+                    let img = render_pass(
+                        &session,
+                        &args,
+                        integrator,
+                        k as u32,
+                        pass_seed(a.seed, pass),
+                        w,
+                        h,
+                    )
+                    .await?;
+                    for (s, &v) in acc.iter_mut().zip(&img.rgb) {
+                        *s += v as f64 * k as f64;
+                    }
+                    spp += k;
+                    pass += 1;
+                    let mut mean = Image::new(w, h);
+                    for (o, s) in mean.rgb.iter_mut().zip(&acc) {
+                        *o = (s / spp as f64) as f32;
+                    }
+                    let row = scorer.row(
+                        &name,
+                        start.elapsed().as_secs_f64(),
+                        spp * w as u64 * h as u64,
+                        pass,
+                        &mean,
+                    )?;
+                    push(row, &mut rows);
+                }
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// The seed of a pt/pm pass: derived from the benchmark's, far from the
+/// small seeds references are rendered with (a pass that repeated a
+/// reference pass's samples would be correlated with it).
+fn pass_seed(seed: u64, pass: u64) -> u64 {
+    (seed ^ 0xB5AD_4ECE_DA1C_E2A9)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(pass)
+}
+
+async fn render_pass(
+    session: &Session,
+    args: &RenderArgs,
+    integrator: Integrator,
+    spp: u32,
+    seed: u64,
+    w: u32,
+    h: u32,
+) -> Result<Image, RenderError> {
+    let none = Arc::new(|_| {});
+    if integrator == Integrator::Pt {
+        let mut t = settings::pt_request(args, &session.hash, w, h);
+        (t.spp, t.seed) = (spp, seed);
+        let (img, _) = crate::tiles::render(
+            &session.workers,
+            t,
+            args.tile_size,
+            none,
+            Default::default(),
+        )
+        .await?;
+        Ok(img)
+    } else {
+        let mut run =
+            settings::pm_run(args, &session.hash, w, h, &session.info, Default::default());
+        (run.template.spp, run.template.seed) = (spp, seed);
+        let (img, ..) = crate::pm::render(session.workers.clone(), &run, none).await?;
+        Ok(img)
+    }
+}
+
+/// The fitted slope of each integrator's error against time, over the
+/// rows at or after `from` seconds.
+pub fn slopes(rows: &[Row], from: f64) -> Vec<(String, Option<f64>, usize)> {
+    let mut names: Vec<&str> = Vec::new();
+    for r in rows {
+        if !names.contains(&r.integrator.as_str()) {
+            names.push(&r.integrator);
+        }
+    }
+    names
+        .into_iter()
+        .map(|n| {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.integrator == n && r.seconds >= from)
+                .map(|r| (r.seconds, r.error()))
+                .collect();
+            (n.to_string(), super::log_log_slope(&pts), pts.len())
+        })
+        .collect()
+}

@@ -1,0 +1,94 @@
+//! The accuracy figure: relative RMSE against wall time, log-log, one line
+//! per integrator, its fitted slope in the legend.
+
+use super::table::Row;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// DejaVu Sans (free licence, `assets/DejaVuSans-LICENSE.txt`): plotters'
+/// ab_glyph text needs a registered font, and none is assumed installed.
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Draws `lines` (a name with its rows and fitted slope) to `path` as PNG.
+pub fn accuracy(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    lines: &[(String, Vec<Row>, Option<f64>)],
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| err(&"the bundled font is not a valid TTF"))?;
+    let pts: Vec<(f64, f64)> = lines
+        .iter()
+        .flat_map(|(_, rows, _)| rows.iter().map(|r| (r.seconds, r.error())))
+        .filter(|(t, e)| *t > 0.0 && *e > 0.0)
+        .collect();
+    if pts.is_empty() {
+        return Err(err(&"no positive (time, error) points to plot"));
+    }
+    let (t0, t1) = pts
+        .iter()
+        .fold((f64::MAX, 0f64), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+    let (e0, e1) = pts
+        .iter()
+        .fold((f64::MAX, 0f64), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d(
+            (t0 / 1.5..t1 * 1.5).log_scale(),
+            (e0 / 1.5..e1 * 1.5).log_scale(),
+        )
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("wall time (s)")
+        .y_desc(y_label)
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (k, (name, rows, slope)) in lines.iter().enumerate() {
+        let colour = COLOURS[k % COLOURS.len()];
+        let series: Vec<(f64, f64)> = rows
+            .iter()
+            .map(|r| (r.seconds, r.error()))
+            .filter(|(t, e)| *t > 0.0 && *e > 0.0)
+            .collect();
+        let label = match slope {
+            Some(s) => format!("{name} (slope {s:.2})"),
+            None => name.clone(),
+        };
+        chart
+            .draw_series(LineSeries::new(series.clone(), colour.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+        chart
+            .draw_series(series.iter().map(|&p| Circle::new(p, 3, colour.filled())))
+            .map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}

@@ -1,0 +1,178 @@
+//! The two commands: measure, print the table as it grows, write the files.
+
+use super::{accuracy, plot, scaling, table};
+use crate::render::RenderError;
+
+/// `sppm bench accuracy`: the table as it is measured, then the slopes;
+/// `accuracy.csv` and `accuracy.png` in `--out`.
+pub async fn accuracy_command(
+    a: &crate::cli::AccuracyArgs,
+    say: &mut dyn FnMut(String),
+) -> Result<(), RenderError> {
+    let mut compared = Vec::new();
+    for p in &a.compare {
+        compared.push(table::read_csv(p).map_err(RenderError::Usage)?);
+    }
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| RenderError::Usage(format!("{}: cannot create: {e}", dir.display())))?;
+    }
+    say(format!(
+        "{:>6} {:>9} {:>12} {:>6} {:>10} {:>9} {:>9} {:>9}",
+        "", "seconds", "samples", "iter", "rmse", "rel", "rel net", "block rel"
+    ));
+    let rows = accuracy::run(a, |r| {
+        say(format!(
+            "{:>6} {:>9.3} {:>12} {:>6} {:>10.5} {:>9.5} {:>9} {:>9.5}",
+            r.integrator,
+            r.seconds,
+            r.samples,
+            r.iterations,
+            r.rmse,
+            r.relative_rmse,
+            r.relative_rmse_net
+                .map_or("-".into(), |v| format!("{v:.5}")),
+            r.relative_block_rmse
+        ))
+    })
+    .await?;
+    let from = a.fit_from.unwrap_or(a.time_limit / 30.0);
+    let net = rows.iter().all(|r| r.relative_rmse_net.is_some());
+    let mut lines = Vec::new();
+    for (name, slope, n) in accuracy::slopes(&rows, from) {
+        say(format!(
+            "{name}: slope {} over {n} checkpoints after {from:.2} s",
+            slope.map_or("-".into(), |s| format!("{s:.3}"))
+        ));
+        let own: Vec<_> = rows
+            .iter()
+            .filter(|r| r.integrator == name)
+            .cloned()
+            .collect();
+        lines.push((name, own, slope));
+    }
+    for other in compared {
+        for (name, slope, _) in accuracy::slopes(&other, from) {
+            let own: Vec<_> = other
+                .iter()
+                .filter(|r| r.integrator == name)
+                .cloned()
+                .collect();
+            lines.push((name, own, slope));
+        }
+    }
+    if let Some(dir) = &a.out {
+        let csv = dir.join("accuracy.csv");
+        std::fs::write(&csv, table::to_csv(&rows))
+            .map_err(|e| RenderError::Usage(format!("{}: cannot write: {e}", csv.display())))?;
+        let png = dir.join("accuracy.png");
+        let scene = a.scene.file_stem().unwrap_or_default().to_string_lossy();
+        let scene = if scene == "scene" {
+            a.scene
+                .parent()
+                .and_then(|p| p.file_name())
+                .map_or(scene.to_string(), |n| n.to_string_lossy().into_owned())
+        } else {
+            scene.into_owned()
+        };
+        let y = if net {
+            "relative RMSE (reference noise removed)"
+        } else {
+            "relative RMSE"
+        };
+        plot::accuracy(
+            &png,
+            &format!("{scene}: error against time (slopes fitted after {from:.1} s)"),
+            y,
+            &lines,
+        )
+        .map_err(RenderError::Usage)?;
+        say(format!(
+            "sppm: wrote {} and {}",
+            csv.display(),
+            png.display()
+        ));
+    }
+    Ok(())
+}
+
+/// `sppm bench scaling`: each count measured, then the model.
+pub async fn scaling_command(
+    a: &crate::cli::ScalingArgs,
+    say: &mut dyn FnMut(String),
+) -> Result<(), RenderError> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| RenderError::Usage(format!("{}: cannot create: {e}", dir.display())))?;
+    }
+    say(format!(
+        "sppm: {}x{}, {} photons per iteration in batches of {}, {} thread(s) per worker, {cores} cores here",
+        a.width,
+        a.height,
+        a.photons_per_iteration
+            .unwrap_or(a.width as u64 * a.height as u64),
+        a.photon_batch,
+        a.threads
+    ));
+    say(format!(
+        "{:>8} {:>8} {:>12} {:>6} {:>11} {:>11} {:>9} {:>7} {:>6}",
+        "workers",
+        "s/iter",
+        "photons/s",
+        "eff",
+        "sent B/it",
+        "recv B/it",
+        "merge ms",
+        "camera",
+        "idle"
+    ));
+    let mut measured: Vec<scaling::Measured> = Vec::new();
+    for &n in &a.workers {
+        let m = scaling::measure(a, n).await?;
+        let one = measured
+            .iter()
+            .chain(std::iter::once(&m))
+            .find(|m| m.workers == 1)
+            .map(|o| o.photons_per_second());
+        say(format!(
+            "{:>8} {:>8.4} {:>12.0} {:>6} {:>11.0} {:>11.0} {:>9.2} {:>6.1}% {:>5.1}%{}",
+            n,
+            m.seconds,
+            m.photons_per_second(),
+            one.map_or("-".into(), |p| format!(
+                "{:.2}",
+                m.photons_per_second() / (n as f64 * p)
+            )),
+            m.sent,
+            m.received,
+            m.merge * 1e3,
+            m.camera_share() * 100.0,
+            m.idle_share() * 100.0,
+            if n * a.threads > cores {
+                "  (oversubscribed)"
+            } else {
+                ""
+            }
+        ));
+        measured.push(m);
+    }
+    let modelled = scaling::model(&measured, &a.model, a.link_gbits);
+    say(format!(
+        "model ({} Gbit/s link at the coordinator):",
+        a.link_gbits
+    ));
+    for m in &modelled {
+        say(format!(
+            "{:>8} {:>8.4} {:>12.0} {:>6.2} {:>11.0} {:>11.0}   limited by {}",
+            m.workers, m.seconds, m.photons_per_second, m.efficiency, m.sent, m.received, m.limit
+        ));
+    }
+    if let Some(dir) = &a.out {
+        let csv = dir.join("scaling.csv");
+        std::fs::write(&csv, scaling::to_csv(&measured, &modelled))
+            .map_err(|e| RenderError::Usage(format!("{}: cannot write: {e}", csv.display())))?;
+        say(format!("sppm: wrote {}", csv.display()));
+    }
+    Ok(())
+}

@@ -1,0 +1,213 @@
+//! `sppm bench` through real processes, in its short mode: the scaling
+//! benchmark's measured rows and model, and the accuracy benchmark's
+//! table, slopes and plot against an analytic reference (the white
+//! furnace: Le / (1 - albedo) everywhere).
+
+use sppm_tests::gltf::{furnace, write};
+use sppm_tests::procs;
+use std::collections::HashMap;
+use std::path::Path;
+
+/// The CSV as rows of column name -> text.
+fn read_csv(path: &Path) -> Vec<HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+fn num(row: &HashMap<String, String>, col: &str) -> f64 {
+    row[col]
+        .parse()
+        .unwrap_or_else(|_| panic!("{col} = {:?}", row[col]))
+}
+
+/// The CI's short mode: 1 and 2 workers on a tiny image. Bytes are counted
+/// on the sockets: the radii go to every worker (so the bytes sent grow
+/// with the count), the deltas come back once per batch (so the bytes
+/// received do not).
+#[test]
+fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
+    let dir = procs::scratch("bench-scaling");
+    let o = procs::sppm()
+        .args(["bench", "scaling"])
+        .arg(procs::cornell())
+        .args([
+            "--workers",
+            "1,2",
+            "--width",
+            "48",
+            "--height",
+            "48",
+            "--iterations",
+            "4",
+        ])
+        .args(["--photon-batch", "576", "--model", "8,64"])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", procs::stderr(&o));
+    let rows = read_csv(&dir.join("scaling.csv"));
+    let measured: Vec<_> = rows.iter().filter(|r| r["kind"] == "measured").collect();
+    let model: Vec<_> = rows.iter().filter(|r| r["kind"] == "model").collect();
+    assert_eq!(measured.len(), 2, "{rows:?}");
+    assert_eq!(
+        model
+            .iter()
+            .map(|r| r["workers"].as_str())
+            .collect::<Vec<_>>(),
+        ["8", "64"]
+    );
+    assert_eq!(num(measured[0], "efficiency"), 1.0);
+    // 48 x 48 = 2304 photons in batches of 576: 4 batches, so past 4
+    // workers nothing more is divided, and the efficiency falls as 1/M.
+    let (e8, e64) = (num(model[0], "efficiency"), num(model[1], "efficiency"));
+    assert!(e64 <= e8 * 8.0 / 64.0 * 1.01 && e64 > 0.0, "{e8} {e64}");
+    assert!(model.iter().all(|m| !m["limit"].is_empty()), "{model:?}");
+    let (s1, s2) = (
+        num(measured[0], "bytes_sent_per_iteration"),
+        num(measured[1], "bytes_sent_per_iteration"),
+    );
+    let (r1, r2) = (
+        num(measured[0], "bytes_received_per_iteration"),
+        num(measured[1], "bytes_received_per_iteration"),
+    );
+    // The radii: 2304 f32 per worker and iteration, before compression.
+    assert!(s1 > 1000.0 && s2 > 1.6 * s1, "sent {s1} and {s2}");
+    assert!((r2 / r1 - 1.0).abs() < 0.25, "received {r1} and {r2}");
+    for m in &measured {
+        let (cam, idle) = (num(m, "camera_share"), num(m, "idle_share"));
+        assert!(
+            cam > 0.0 && cam < 1.0 && (0.0..1.0).contains(&idle),
+            "{m:?}"
+        );
+        assert!(num(m, "merge_seconds_per_iteration") > 0.0);
+    }
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("limited by"), "{out}");
+}
+
+/// A constant EXR: the furnace's analytic radiance.
+fn constant_exr(path: &Path, w: usize, h: usize, v: f32) {
+    exr::prelude::write_rgb_file(path, w, h, |_, _| (v, v, v)).unwrap();
+}
+
+#[test]
+fn accuracy_short_mode_tables_fits_and_plots_every_integrator() {
+    let dir = procs::scratch("bench-accuracy");
+    let scene = write(&dir, "furnace.gltf", &furnace(0.8, 1.0));
+    let reference = dir.join("five.exr");
+    constant_exr(&reference, 24, 24, 5.0);
+    let other = dir.join("other.csv");
+    std::fs::write(
+        &other,
+        "integrator,seconds,relative_rmse\nelsewhere,0.5,0.3\nelsewhere,1.5,0.2\n",
+    )
+    .unwrap();
+    let o = procs::sppm()
+        .args(["bench", "accuracy"])
+        .arg(&scene)
+        .arg("--reference")
+        .arg(&reference)
+        .args([
+            "--time-limit",
+            "1.5",
+            "--flags",
+            "pm=--irradiance-cache 0.4 --global-photons 20000",
+        ])
+        .arg("--compare")
+        .arg(&other)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", procs::stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let rows = read_csv(&dir.join("accuracy.csv"));
+    for name in ["sppm", "ppm", "pm", "pt"] {
+        let own: Vec<_> = rows.iter().filter(|r| r["integrator"] == name).collect();
+        assert!(own.len() >= 2, "{name}: {own:?}\n{stdout}");
+        let t: Vec<f64> = own.iter().map(|r| num(r, "seconds")).collect();
+        assert!(t.windows(2).all(|w| w[1] > w[0]), "{name}: {t:?}");
+        // The budget, give or take the last pass or iteration.
+        assert!(
+            *t.last().unwrap() >= 1.0 && *t.last().unwrap() < 4.0,
+            "{name}: {t:?}"
+        );
+        let e: Vec<f64> = own.iter().map(|r| num(r, "relative_rmse")).collect();
+        // The furnace is 5.0 everywhere; every integrator gets there.
+        assert!(*e.last().unwrap() < 0.1, "{name}: {e:?}");
+        assert!(stdout.contains(&format!("{name}: slope")), "{stdout}");
+    }
+    // Log-spaced: each recorded SPPM iteration 2^(1/4) later than the one
+    // before (the last, at the budget, may come sooner).
+    let t: Vec<f64> = rows
+        .iter()
+        .filter(|r| r["integrator"] == "sppm")
+        .map(|r| num(r, "seconds"))
+        .collect();
+    assert!(
+        t[..t.len() - 1].windows(2).all(|w| w[1] >= 1.18 * w[0]),
+        "{t:?}"
+    );
+    // The path tracer's error falls with its samples.
+    let pt: Vec<f64> = rows
+        .iter()
+        .filter(|r| r["integrator"] == "pt")
+        .map(|r| num(r, "rmse"))
+        .collect();
+    assert!(pt.last() < pt.first(), "{pt:?}");
+    let png = std::fs::read(dir.join("accuracy.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 960);
+}
+
+#[test]
+fn accuracy_refuses_bad_flags_and_compare_files_by_name() {
+    let dir = procs::scratch("bench-accuracy-bad");
+    let scene = write(&dir, "furnace.gltf", &furnace(0.8, 1.0));
+    let reference = dir.join("five.exr");
+    constant_exr(&reference, 8, 8, 5.0);
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "integrator,seconds,relative_rmse\nx,1,lots\n").unwrap();
+    let run = |extra: &[&str]| {
+        procs::sppm()
+            .args(["bench", "accuracy"])
+            .arg(&scene)
+            .arg("--reference")
+            .arg(&reference)
+            .args(["--time-limit", "0.2", "--integrators", "pt"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--compare", bad.to_str().unwrap()]);
+    let e = procs::stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("bad.csv") && e.contains("line 2"),
+        "{e}"
+    );
+    let o = run(&["--flags", "pt=--spp 0"]);
+    let e = procs::stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("--flags for pt") && e.contains("spp"),
+        "{e}"
+    );
+    let o = run(&["--flags", "pt"]);
+    assert!(
+        procs::stderr(&o).contains("INTEGRATOR=FLAGS"),
+        "{}",
+        procs::stderr(&o)
+    );
+    let o = run(&["--exclude-above", "-1"]);
+    assert!(!o.status.success());
+}
