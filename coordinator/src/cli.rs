@@ -43,6 +43,19 @@ pub enum Command {
 pub enum Bench {
     /// Each integrator for a time budget: RMSE against a reference at log-spaced times (accuracy.csv, accuracy.png).
     Accuracy(Box<AccuracyArgs>),
+    /// Draw accuracy.png again from accuracy CSVs (ours or another renderer's), without rendering.
+    Plot {
+        #[arg(required = true)]
+        csv: Vec<PathBuf>,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Fit the slopes over rows after this many seconds [default: the last row's time / 30].
+        #[arg(long, value_parser = positive_seconds)]
+        fit_from: Option<f64>,
+        #[arg(long, default_value = "error against time")]
+        title: String,
+    },
     /// SPPM with 1, 2, 4 ... workers: photons/s, efficiency, bytes on the wire, merge, camera pass, idle (scaling.csv).
     Scaling(Box<ScalingArgs>),
 }

@@ -18,6 +18,15 @@ const COLOURS: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
+/// A log axis's tick: two significant digits, no float noise (0.7, 0.05, 20).
+fn tick(v: f64) -> String {
+    if v <= 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (1 - v.log10().floor() as i32).max(0) as usize;
+    format!("{v:.digits$}")
+}
+
 /// Draws `lines` (a name with its rows and fitted slope) to `path` as PNG.
 pub fn accuracy(
     path: &Path,
@@ -56,6 +65,8 @@ pub fn accuracy(
         .map_err(|e| err(&e))?;
     chart
         .configure_mesh()
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
         .x_desc("wall time (s)")
         .y_desc(y_label)
         .label_style(("sans-serif", 15))
@@ -91,4 +102,15 @@ pub fn accuracy(
         .draw()
         .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn ticks_have_two_significant_digits() {
+        assert_eq!(super::tick(0.7000000001), "0.70");
+        assert_eq!(super::tick(0.05), "0.050");
+        assert_eq!(super::tick(20.0), "20");
+        assert_eq!(super::tick(3.0), "3.0");
+    }
 }

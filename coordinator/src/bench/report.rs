@@ -38,29 +38,13 @@ pub async fn accuracy_command(
     .await?;
     let from = a.fit_from.unwrap_or(a.time_limit / 30.0);
     let net = rows.iter().all(|r| r.relative_rmse_net.is_some());
-    let mut lines = Vec::new();
     for (name, slope, n) in accuracy::slopes(&rows, from) {
         say(format!(
             "{name}: slope {} over {n} checkpoints after {from:.2} s",
             slope.map_or("-".into(), |s| format!("{s:.3}"))
         ));
-        let own: Vec<_> = rows
-            .iter()
-            .filter(|r| r.integrator == name)
-            .cloned()
-            .collect();
-        lines.push((name, own, slope));
     }
-    for other in compared {
-        for (name, slope, _) in accuracy::slopes(&other, from) {
-            let own: Vec<_> = other
-                .iter()
-                .filter(|r| r.integrator == name)
-                .cloned()
-                .collect();
-            lines.push((name, own, slope));
-        }
-    }
+    let lines = lines_of(&[&[rows.clone()][..], &compared].concat(), from);
     if let Some(dir) = &a.out {
         let csv = dir.join("accuracy.csv");
         std::fs::write(&csv, table::to_csv(&rows))
@@ -75,15 +59,10 @@ pub async fn accuracy_command(
         } else {
             scene.into_owned()
         };
-        let y = if net {
-            "relative RMSE (reference noise removed)"
-        } else {
-            "relative RMSE"
-        };
         plot::accuracy(
             &png,
             &format!("{scene}: error against time (slopes fitted after {from:.1} s)"),
-            y,
+            y_label(net),
             &lines,
         )
         .map_err(RenderError::Usage)?;
@@ -174,5 +153,65 @@ pub async fn scaling_command(
             .map_err(|e| RenderError::Usage(format!("{}: cannot write: {e}", csv.display())))?;
         say(format!("sppm: wrote {}", csv.display()));
     }
+    Ok(())
+}
+
+/// Each table's integrators as plot lines, with their slopes after `from`.
+fn lines_of(tables: &[Vec<table::Row>], from: f64) -> Vec<(String, Vec<table::Row>, Option<f64>)> {
+    let mut lines = Vec::new();
+    for t in tables {
+        for (name, slope, _) in accuracy::slopes(t, from) {
+            let own: Vec<_> = t.iter().filter(|r| r.integrator == name).cloned().collect();
+            lines.push((name, own, slope));
+        }
+    }
+    lines
+}
+
+fn y_label(net: bool) -> &'static str {
+    if net {
+        "relative RMSE (reference noise removed)"
+    } else {
+        "relative RMSE"
+    }
+}
+
+/// `sppm bench plot`: the figure again from CSVs.
+pub fn plot_command(
+    csvs: &[std::path::PathBuf],
+    out: &std::path::Path,
+    fit_from: Option<f64>,
+    title: &str,
+    say: &mut dyn FnMut(String),
+) -> Result<(), RenderError> {
+    let mut tables = Vec::new();
+    for p in csvs {
+        tables.push(table::read_csv(p).map_err(RenderError::Usage)?);
+    }
+    let last = tables
+        .iter()
+        .flatten()
+        .map(|r| r.seconds)
+        .fold(0.0, f64::max);
+    let from = fit_from.unwrap_or(last / 30.0);
+    let net = tables[..1]
+        .iter()
+        .flatten()
+        .all(|r| r.relative_rmse_net.is_some());
+    let lines = lines_of(&tables, from);
+    for (name, _, slope) in &lines {
+        say(format!(
+            "{name}: slope {}",
+            slope.map_or("-".into(), |s| format!("{s:.3}"))
+        ));
+    }
+    plot::accuracy(
+        out,
+        &format!("{title} (slopes fitted after {from:.1} s)"),
+        y_label(net),
+        &lines,
+    )
+    .map_err(RenderError::Usage)?;
+    say(format!("sppm: wrote {}", out.display()));
     Ok(())
 }

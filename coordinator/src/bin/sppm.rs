@@ -64,6 +64,10 @@ fn main() {
                     out.file_stem().unwrap_or_default().to_string_lossy()
                 ));
                 let written = read.and_then(|v| {
+                    if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+                        std::fs::create_dir_all(dir)
+                            .map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+                    }
                     write_outputs(&out, &average(&v)?).map_err(|e| e.to_string())?;
                     if v.len() >= 2 {
                         sppm_coordinator::output::write_exr(&variance, &variance_of_mean(&v)?)
@@ -85,6 +89,9 @@ fn main() {
                 let r = match &b {
                     Bench::Accuracy(a) => bench::report::accuracy_command(a, &mut print).await,
                     Bench::Scaling(a) => bench::report::scaling_command(a, &mut print).await,
+                    Bench::Plot { csv, out, fit_from, title } => {
+                        bench::report::plot_command(csv, out, *fit_from, title, &mut print)
+                    }
                 };
                 match r {
                     Ok(()) => 0,
