@@ -93,7 +93,7 @@ impl Scorer {
         img: &Image,
     ) -> Result<Row, RenderError> {
         let c = compare_masked(img, &self.reference, &self.keep).map_err(RenderError::Usage)?;
-        let mean = c.rmse / c.relative_rmse.max(1e-300);
+        let mean = c.reference_means.iter().sum::<f64>() / 3.0;
         // E[mse(image, reference)] = mse(image, truth) + var(reference),
         // for an image independent of the reference.
         let net = self
@@ -334,4 +334,29 @@ pub fn slopes(rows: &[Row], from: f64) -> Vec<(String, Option<f64>, usize)> {
             (n.to_string(), super::log_log_slope(&pts), pts.len())
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_noise_comes_out_in_quadrature_and_an_exact_image_scores_zero() {
+        let mut reference = Image::new(2, 1);
+        reference.rgb = vec![2.0; 6];
+        let scorer = Scorer {
+            reference: reference.clone(),
+            variance: Some(0.25),
+            keep: vec![true; 2],
+        };
+        // Exact: zero, not 0/0.
+        let r = scorer.row("x", 1.0, 1, 1, &reference).unwrap();
+        assert_eq!((r.rmse, r.relative_rmse_net), (0.0, Some(0.0)));
+        // Off by 1 everywhere: mse 1, less the reference's 0.25, over the mean 2.
+        let mut img = reference.clone();
+        img.rgb.iter_mut().for_each(|v| *v += 1.0);
+        let r = scorer.row("x", 1.0, 1, 1, &img).unwrap();
+        assert!((r.relative_rmse - 0.5).abs() < 1e-12);
+        assert!((r.relative_rmse_net.unwrap() - 0.75f64.sqrt() / 2.0).abs() < 1e-12);
+    }
 }

@@ -194,8 +194,10 @@ pub fn plot_command(
         .map(|r| r.seconds)
         .fold(0.0, f64::max);
     let from = fit_from.unwrap_or(last / 30.0);
-    let net = tables[..1]
-        .iter()
+    // The label follows our own table, the first.
+    let net = tables
+        .first()
+        .into_iter()
         .flatten()
         .all(|r| r.relative_rmse_net.is_some());
     let lines = lines_of(&tables, from);

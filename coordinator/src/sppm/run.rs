@@ -319,10 +319,6 @@ pub struct IterationCost {
     /// Workers at the start of the iteration.
     pub workers: usize,
     pub batches: usize,
-    /// Wall seconds of the camera pass (every worker's, concurrently) and
-    /// of the photon pass.
-    pub camera_wall: f64,
-    pub photon_wall: f64,
     /// The workers' own seconds, summed over workers: camera pass, batches.
     pub camera_busy: f64,
     pub photon_busy: f64,
@@ -399,10 +395,7 @@ pub async fn run(
                 }
             }
             let t0 = Instant::now();
-            let mut cost = IterationCost {
-                workers: workers.len(),
-                ..Default::default()
-            };
+            let live = workers.len();
             let wires: Vec<_> = workers.iter().map(|w| w.wire.clone()).collect();
             let bytes_before = wire_totals(&wires);
             let attempt = async {
@@ -418,7 +411,6 @@ pub async fn run(
                 )
                 .await?;
                 last_broadcast = Some(t0.elapsed());
-                let t1 = Instant::now();
                 let (batches, photon_busy) = photon_pass(
                     &mut workers,
                     scene_hash,
@@ -428,17 +420,20 @@ pub async fn run(
                     &mut probation,
                 )
                 .await?;
-                Ok::<_, ScheduleError>((ld, batches, (camera_busy, photon_busy, t1)))
+                Ok::<_, ScheduleError>((ld, batches, camera_busy, photon_busy))
             };
             match attempt.await {
-                Ok((ld, batches, (camera_busy, photon_busy, t1))) => {
-                    cost.camera_wall = (t1 - t0).as_secs_f64();
-                    cost.photon_wall = t1.elapsed().as_secs_f64();
-                    (cost.camera_busy, cost.photon_busy) = (camera_busy, photon_busy);
-                    cost.batches = batches.len();
+                Ok((ld, batches, camera_busy, photon_busy)) => {
                     let after = wire_totals(&wires);
-                    (cost.sent, cost.received) =
-                        (after.0 - bytes_before.0, after.1 - bytes_before.1);
+                    let cost = IterationCost {
+                        workers: live,
+                        batches: batches.len(),
+                        camera_busy,
+                        photon_busy,
+                        merge: 0.0,
+                        sent: after.0 - bytes_before.0,
+                        received: after.1 - bytes_before.1,
+                    };
                     break (ld, batches, cost);
                 }
                 Err(ScheduleError::NoWorkers(m)) if persist.joined.is_some() => {
