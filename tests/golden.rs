@@ -1,0 +1,235 @@
+//! The bytes of a handful of fixed renders, pinned: a change that is meant
+//! to leave the numerics alone (a redesign, a move of code) must leave
+//! these hashes alone too. A change that is meant to alter the image (new
+//! sampling, new sums) updates the table in the same commit and says why.
+//!
+//! Each render is small (32 x 32) so the whole table costs seconds. The
+//! hashes are blake3 of the EXR files as written (the image, and for the
+//! smooth kernel the error bound beside it). Renders that must agree by
+//! design (1 and 2 workers, a resumed render and an uninterrupted one)
+//! share one expected hash.
+
+use sppm_tests::procs;
+use std::path::Path;
+
+fn hash(p: &Path) -> String {
+    let bytes = std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    blake3::hash(&bytes).to_hex()[..16].to_string()
+}
+
+const SIZE: [&str; 4] = ["--width", "32", "--height", "32"];
+
+/// (name, scene, flags, files beside OUT to hash).
+type Render = (
+    &'static str,
+    std::path::PathBuf,
+    Vec<String>,
+    &'static [&'static str],
+);
+
+fn renders() -> Vec<Render> {
+    let cornell = procs::cornell();
+    let caustic = procs::repo().join("scenes/caustic/scene.gltf");
+    let sppm = ["--integrator", "sppm", "--iterations", "4", "--seed", "3"];
+    let pm = [
+        "--integrator",
+        "pm",
+        "--spp",
+        "1",
+        "--global-photons",
+        "4000",
+        "--caustic-photons",
+        "1000",
+        "--photon-batch",
+        "1000",
+        "--final-gather",
+        "4",
+        "--irradiance-cache",
+        "0.3",
+        "--tile-size",
+        "8",
+        "--seed",
+        "4",
+    ];
+    let pt = [
+        "--integrator",
+        "pt",
+        "--spp",
+        "4",
+        "--seed",
+        "5",
+        "--tile-size",
+        "8",
+    ];
+    let both: &[&str] = &["exr", "error.exr"];
+    let image: &[&str] = &["exr"];
+    let with = |a: &[&str], b: &[&str]| -> Vec<String> {
+        [a, b, &SIZE[..]]
+            .concat()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    };
+    vec![
+        (
+            "sppm-1",
+            cornell.clone(),
+            with(&sppm, &["--workers", "1"]),
+            both,
+        ),
+        (
+            "sppm-2",
+            cornell.clone(),
+            with(&sppm, &["--workers", "2"]),
+            both,
+        ),
+        (
+            "ppm-1",
+            cornell.clone(),
+            with(
+                &["--integrator", "ppm", "--iterations", "4", "--seed", "3"],
+                &["--workers", "1"],
+            ),
+            both,
+        ),
+        (
+            "sppm-caustic-disk-2",
+            caustic.clone(),
+            with(
+                &[
+                    "--integrator",
+                    "sppm",
+                    "--iterations",
+                    "3",
+                    "--kernel",
+                    "disk",
+                    "--photon-batch",
+                    "300",
+                ],
+                &[
+                    "--workers",
+                    "2",
+                    "--aperture",
+                    "0.01",
+                    "--focus-distance",
+                    "3",
+                ],
+            ),
+            image,
+        ),
+        (
+            "pm-1",
+            cornell.clone(),
+            with(&pm, &["--workers", "1"]),
+            image,
+        ),
+        (
+            "pm-2",
+            cornell.clone(),
+            with(&pm, &["--workers", "2"]),
+            image,
+        ),
+        (
+            "pt-1",
+            caustic.clone(),
+            with(&pt, &["--workers", "1"]),
+            image,
+        ),
+        (
+            "pt-2",
+            caustic.clone(),
+            with(&pt, &["--workers", "2"]),
+            image,
+        ),
+    ]
+}
+
+/// The pinned hashes, by render name and file; 1 and 2 workers agree.
+const EXPECTED: &[(&str, &str, &str)] = &[
+    ("sppm-1", "exr", "c8cf02103a5ae7ee"),
+    ("sppm-1", "error.exr", "b49fe5ee3858d59e"),
+    ("sppm-2", "exr", "c8cf02103a5ae7ee"),
+    ("sppm-2", "error.exr", "b49fe5ee3858d59e"),
+    ("ppm-1", "exr", "a6fcf7e82113e0b3"),
+    ("ppm-1", "error.exr", "2406f21ea19b6f34"),
+    ("sppm-caustic-disk-2", "exr", "003c16c8b59cb772"),
+    ("pm-1", "exr", "563150a8b5abb28c"),
+    ("pm-2", "exr", "563150a8b5abb28c"),
+    ("pt-1", "exr", "164e8dfe6c39cdb6"),
+    ("pt-2", "exr", "164e8dfe6c39cdb6"),
+    ("resume", "exr", "c8cf02103a5ae7ee"),
+    ("resume", "error.exr", "b49fe5ee3858d59e"),
+];
+
+#[test]
+fn fixed_renders_keep_their_bytes() {
+    let dir = procs::scratch("golden");
+    let mut got: Vec<(String, String, String)> = Vec::new();
+    for (name, scene, flags, files) in renders() {
+        let out = dir.join(format!("{name}.exr"));
+        let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
+        procs::render(&scene, &out, &flags);
+        for f in files {
+            got.push((
+                name.to_string(),
+                f.to_string(),
+                hash(&out.with_extension(f)),
+            ));
+        }
+    }
+    // A resumed render: 2 iterations checkpointed, then resumed to 4 on
+    // two workers, is the uninterrupted sppm-1.
+    let ck = dir.join("resume.ckpt");
+    let ck_s = ck.to_str().unwrap();
+    let out = dir.join("resume.exr");
+    let base = [
+        "--integrator",
+        "sppm",
+        "--seed",
+        "3",
+        "--width",
+        "32",
+        "--height",
+        "32",
+    ];
+    procs::render(
+        &procs::cornell(),
+        &out,
+        &[
+            &base[..],
+            &["--iterations", "2", "--workers", "1", "--checkpoint", ck_s],
+        ]
+        .concat(),
+    );
+    procs::render(
+        &procs::cornell(),
+        &out,
+        &[
+            &base[..],
+            &["--iterations", "4", "--workers", "2", "--resume", ck_s],
+        ]
+        .concat(),
+    );
+    got.push(("resume".into(), "exr".into(), hash(&out)));
+    got.push((
+        "resume".into(),
+        "error.exr".into(),
+        hash(&out.with_extension("error.exr")),
+    ));
+
+    let table: String = got
+        .iter()
+        .map(|(n, f, h)| format!("    (\"{n}\", \"{f}\", \"{h}\"),\n"))
+        .collect();
+    for (n, f, h) in &got {
+        let want = EXPECTED
+            .iter()
+            .find(|(en, ef, _)| en == n && ef == f)
+            .map(|e| e.2);
+        assert_eq!(
+            want,
+            Some(h.as_str()),
+            "{n} {f}: the bytes changed; this run's table:\n{table}"
+        );
+    }
+}
