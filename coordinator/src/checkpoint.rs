@@ -3,8 +3,8 @@
 //! one never interrupted. bincode 2 is kept to this file, so the format's
 //! crate can be swapped without touching the rest.
 
+use crate::settings::ProgressiveSettings;
 use crate::sppm::Regions;
-use crate::sppm::run::ProgressiveSettings;
 use std::io::Write;
 use std::path::Path;
 

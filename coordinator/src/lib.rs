@@ -1,9 +1,10 @@
 //! The coordinator: orchestration and statistics, no light transport.
 //!
 //! - [`cli`]: the command line and its defaults.
-//! - [`pool`]: spawning local workers, connecting, greeting, loading the scene.
-//! - [`schedule`]: one queue of jobs (tiles, photon batches) for whichever worker is free.
-//! - [`tiles`]: tiled integrators (pt, pm): checks and assembly.
+//! - [`cluster`]: the only code that talks to workers: spawning, connecting,
+//!   joining, one queue of jobs and one broadcast, with one deadline,
+//!   probation, retry and backup rule, and the bytes each socket moved.
+//! - [`tiles`]: tiled integrators (pt, pm's last pass): tiles, checks and assembly.
 //! - [`pm`]: classic photon mapping: photon batches into maps, the maps to every worker, the irradiance cache's levels, tiles.
 //! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop.
 //! - [`checkpoint`]: versioned, atomic snapshots of the statistics, and resuming.
@@ -14,12 +15,11 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod cli;
+pub mod cluster;
 pub mod compare;
 pub mod output;
 pub mod pm;
-pub mod pool;
 pub mod render;
-pub mod schedule;
 pub mod settings;
 pub mod sppm;
 pub mod tiles;

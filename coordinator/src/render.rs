@@ -1,10 +1,12 @@
 //! `sppm render`: from the command line to the image on disk.
 
 use crate::cli::{Integrator, RenderArgs};
+use crate::cluster::{
+    Cluster, ClusterError, ConnectError, Credentials, Deadline, Setup, Token, WorkerStats, connect,
+    join,
+};
 use crate::output::{self, Image};
-use crate::pool::{self, Credentials, PoolError, Token, WorkerConn};
-use crate::schedule::{Deadline, ScheduleError, WorkerStats};
-use crate::settings;
+use crate::settings::{self, SettingsError};
 use crate::sppm::error;
 use crate::sppm::run::{Persistence, snapshot_due};
 use crate::tiles;
@@ -18,9 +20,9 @@ pub enum RenderError {
     #[error(transparent)]
     Bundle(#[from] BundleError),
     #[error(transparent)]
-    Pool(#[from] PoolError),
+    Cluster(#[from] ClusterError),
     #[error(transparent)]
-    Schedule(#[from] ScheduleError),
+    Connect(#[from] ConnectError),
     #[error(transparent)]
     Write(#[from] output::WriteError),
     #[error(transparent)]
@@ -28,9 +30,28 @@ pub enum RenderError {
     #[error(transparent)]
     Checkpoint(#[from] crate::checkpoint::CheckpointError),
     #[error(transparent)]
-    Pm(#[from] crate::pm::PmError),
+    Settings(#[from] SettingsError),
+    #[error("{path}: {what}: {source}")]
+    Io {
+        path: String,
+        what: &'static str,
+        source: std::io::Error,
+    },
+    #[error("--listen {addr}: {message}")]
+    Listen { addr: String, message: String },
+    /// Flags that do not go together.
     #[error("{0}")]
     Usage(String),
+}
+
+impl RenderError {
+    fn io(path: &std::path::Path, what: &'static str, source: std::io::Error) -> RenderError {
+        RenderError::Io {
+            path: path.display().to_string(),
+            what,
+            source,
+        }
+    }
 }
 
 /// A flag raised by Ctrl-C or SIGTERM: the render stops after the current
@@ -92,34 +113,16 @@ pub fn resolution(width: Option<u32>, height: Option<u32>, aspect: f32) -> (u32,
     }
 }
 
-/// Renders as `args` says and writes the EXR and PNG.
-pub async fn render(
-    args: &RenderArgs,
-    progress: &indicatif::ProgressBar,
-) -> Result<Summary, RenderError> {
-    let start = Instant::now();
-    let bundle = pb::SceneBundle::from_path(&args.scene)?;
-    let hash = bundle.content_hash();
-    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty())
-        && let Err(e) = std::fs::create_dir_all(parent)
-    {
-        return Err(RenderError::Usage(format!(
-            "{}: cannot create the output folder {}: {e}",
-            args.out.display(),
-            parent.display()
-        )));
-    }
-
-    // Credentials for workers elsewhere (--connect, joining): the given
-    // token, and TLS with --tls-ca.
-    let read = |p: &std::path::PathBuf| {
-        std::fs::read(p)
-            .map_err(|e| RenderError::Usage(format!("{}: cannot read: {e}", p.display())))
-    };
+/// The cluster `args` asks for: spawned local workers (with a token of
+/// their own unless one is given), or workers elsewhere (`--connect`,
+/// `--listen`) shown the token and, with `--tls-ca`, checked over TLS.
+async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<Setup, RenderError> {
+    let read =
+        |p: &std::path::PathBuf| std::fs::read(p).map_err(|e| RenderError::io(p, "cannot read", e));
     let remote = Credentials {
         token: Token::new(args.token.as_deref())?,
         tls: match &args.tls_ca {
-            Some(ca) => Some(pool::client_tls(&read(ca)?, args.tls_domain.as_deref())),
+            Some(ca) => Some(connect::client_tls(&read(ca)?, args.tls_domain.as_deref())),
             None => None,
         },
     };
@@ -138,62 +141,43 @@ pub async fn render(
                 }
                 _ => None,
             };
+            let listen_error = |message: String| RenderError::Listen {
+                addr: addr.to_string(),
+                message,
+            };
             let listener = tokio::net::TcpListener::bind(addr)
                 .await
-                .map_err(|e| RenderError::Usage(format!("--listen {addr}: {e}")))?;
+                .map_err(|e| listen_error(e.to_string()))?;
             let bound = listener
                 .local_addr()
-                .map_err(|e| RenderError::Usage(e.to_string()))?;
-            let joined = crate::pool::join::serve(listener, secret, remote.clone(), identity)
+                .map_err(|e| listen_error(e.to_string()))?;
+            let joined = join::serve(listener, secret, remote.clone(), identity)
                 .map_err(|e| RenderError::Usage(format!("--tls-cert/--tls-key: {e}")))?;
             progress.suspend(|| eprintln!("sppm: listening for workers on {bound}"));
             Some(joined)
         }
     };
-    let deadline = Deadline {
-        fixed: args.deadline.map(std::time::Duration::from_secs_f64),
-        ..Default::default()
-    };
-    // Workers: spawned here, on loopback, with a token of their own unless
-    // one is given; or running elsewhere.
-    let (_local, addrs, creds) = if args.connect.is_empty() {
+    let local = args.connect.is_empty().then(|| {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
         let n = args.workers.unwrap_or(cores);
         let threads = (cores / n.max(1)).max(1);
         let secret = args.token.clone().unwrap_or_else(Token::random);
-        let (local, addrs) = pool::spawn_local(n, threads, &secret).await?;
-        let creds = Credentials {
-            token: Token::new(Some(&secret))?,
-            tls: None,
-        };
-        (Some(local), addrs, creds)
-    } else {
-        (None, args.connect.clone(), remote.clone())
-    };
-    let mut workers: Vec<WorkerConn> = Vec::new();
-    for a in &addrs {
-        workers.push(pool::connect(a, &creds).await?);
-    }
-    if workers.is_empty()
-        && let Some(j) = &joined
-    {
-        // A coordinator started with --workers 0: wait for the first to join.
-        progress.suspend(|| eprintln!("sppm: waiting for a worker to join"));
-        j.wait().await;
-        workers = j.take();
-    }
-    let mut info = None;
-    for w in &mut workers {
-        let i = pool::load_scene(w, &bundle, &hash).await?;
-        info.get_or_insert(i);
-    }
-    let Some(info) = info else {
-        return Err(RenderError::Usage(
-            "no workers: give --workers N, --connect or --listen".into(),
-        ));
-    };
-    let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
+        (n, threads, secret)
+    });
+    Ok(Setup {
+        local,
+        connect: args.connect.clone(),
+        remote,
+        joined,
+        deadline: Deadline {
+            fixed: args.deadline.map(std::time::Duration::from_secs_f64),
+            ..Default::default()
+        },
+    })
+}
 
+/// The flags that only some integrators take.
+fn check_flags(args: &RenderArgs) -> Result<(), RenderError> {
     let tiled = matches!(args.integrator, Integrator::Pt | Integrator::Pm);
     if tiled && (args.checkpoint.is_some() || args.resume.is_some()) {
         return Err(RenderError::Usage(
@@ -205,142 +189,170 @@ pub async fn render(
             "--shutter: motion blur is rendered by --integrator sppm and ppm (one shutter time per iteration); pt and pm render one time".into(),
         ));
     }
+    if args.kernel == crate::cli::KernelArg::Disk && args.target_error.is_some() {
+        return Err(RenderError::Usage(
+            "--target-error needs --kernel smooth: the disk kernel gives no bias estimate".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// What one integrator's render gives back.
+struct Rendered {
+    img: Image,
+    samples: u64,
+    iterations: u64,
+    interrupted: bool,
+    notes: Vec<String>,
+}
+
+/// Renders as `args` says and writes the EXR and PNG.
+pub async fn render(
+    args: &RenderArgs,
+    progress: &indicatif::ProgressBar,
+) -> Result<Summary, RenderError> {
+    let start = Instant::now();
+    let bundle = pb::SceneBundle::from_path(&args.scene)?;
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| RenderError::io(parent, "cannot create the output folder", e))?;
+    }
+    check_flags(args)?;
+    let setup = setup(args, progress).await?;
+    let waiting = || progress.suspend(|| eprintln!("sppm: waiting for a worker to join"));
+    let (mut cluster, info) = Cluster::start(setup, bundle, waiting).await?;
+    let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
-    let mut interrupted = false;
-    let mut notes = Vec::new();
-    let (img, samples, iterations, workers) = match args.integrator {
+    let bar = progress.clone();
+    let tick = std::sync::Arc::new(move |n| bar.inc(n));
+    let hash = cluster.scene_hash();
+    let r = match args.integrator {
         Integrator::Pm => {
-            let run = settings::pm_run(args, &hash, width, height, &info, deadline);
-            let spp = run.template.spp;
-            let total = width as u64 * height as u64 * spp as u64;
+            let run = settings::pm_run(args, &hash, width, height, &info);
+            let total = width as u64 * height as u64 * run.template.spp as u64;
             progress.set_length(total);
-            let bar = progress.clone();
-            let (img, stats, report, pm_notes) =
-                crate::pm::render(workers, &run, std::sync::Arc::new(move |n| bar.inc(n))).await?;
-            notes = pm_notes;
+            let (img, report, mut notes) = crate::pm::render(&mut cluster, &run, tick).await?;
             notes.push(report.describe());
-            (img, total, 1, stats)
+            Rendered {
+                img,
+                samples: total,
+                iterations: 1,
+                interrupted: false,
+                notes,
+            }
         }
         Integrator::Pt => {
             let template = settings::pt_request(args, &hash, width, height);
-            let total = width as u64 * height as u64 * args.spp.unwrap_or(64) as u64;
+            let total = width as u64 * height as u64 * template.spp as u64;
             progress.set_length(total);
-            let bar = progress.clone();
-            let (img, stats) = tiles::render(
-                &workers,
-                template,
-                args.tile_size,
-                std::sync::Arc::new(move |n| bar.inc(n)),
-                deadline,
-            )
-            .await?;
-            (img, total, 1, stats.into_iter().map(|(s, _)| s).collect())
+            let img = tiles::render(&mut cluster, template, args.tile_size, tick).await?;
+            Rendered {
+                img,
+                samples: total,
+                iterations: 1,
+                interrupted: false,
+                notes: Vec::new(),
+            }
         }
         Integrator::Sppm | Integrator::Ppm => {
-            let s = settings::progressive(args, width, height, &info, deadline)?;
-            if s.disk_kernel && args.target_error.is_some() {
-                return Err(RenderError::Usage(
-                    "--target-error needs --kernel smooth: the disk kernel gives no bias estimate"
-                        .into(),
-                ));
-            }
-            progress.set_length(s.iterations);
-            let identity = crate::checkpoint::Identity::of(hash, &s);
-            let regions = match &args.resume {
-                Some(path) => crate::checkpoint::load(path, &identity, s.alpha)?,
-                None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha),
-            };
-            let persist = Persistence {
-                joined,
-                scene: (std::sync::Arc::new(bundle.clone()), hash),
-                checkpoint: args.checkpoint.clone().map(|p| (p, args.checkpoint_every)),
-                identity,
-                stop: stop_on_signal(),
-            };
-            let photons_at_start = regions.photons;
-            let mut write_error = None;
-            let mut stopped_at = None;
-            let (regions, stats, stopped) = crate::sppm::run::run(
-                workers,
-                hash,
-                &s,
-                regions,
-                &persist,
-                |r, elapsed, live, _| {
-                    progress.set_position(r.iterations);
-                    let mut msg = format!(
-                        "iterations, {:.2} M photons/s, {live} workers",
-                        (r.photons - photons_at_start) as f64
-                            / elapsed.as_secs_f64().max(1e-9)
-                            / 1e6
-                    );
-                    // The error target: the share of pixels under it.
-                    let mut reached = false;
-                    if let Some(target) = args.target_error
-                        && r.iterations >= 2
-                    {
-                        let img = r.image();
-                        let e =
-                            error::images(r.width, r.height, &r.err, r.iterations, args.confidence);
-                        let (share, median) =
-                            error::coverage(&img, &e.bound, target, args.error_floor);
-                        msg += &format!(
-                            ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
-                            median * 100.0,
-                            share * 100.0,
-                            target * 100.0
-                        );
-                        reached = share >= args.target_coverage;
-                        stopped_at = reached.then_some((share, median));
-                    }
-                    progress.set_message(msg);
-                    if snapshot_due(r.iterations, args.snapshot_every)
-                        && let Err(e) = write_outputs(&args.out, &r.image())
-                    {
-                        write_error.get_or_insert(e);
-                    }
-                    reached
-                },
-            )
-            .await?;
-            if let Some((share, median)) = stopped_at {
-                notes.push(format!(
-                    "stopped at the error target after {} iterations: {:.1}% of pixels under {:.2}% (median bound {:.2}%) at confidence {}",
-                    regions.iterations,
-                    share * 100.0,
-                    args.target_error.unwrap_or_default() * 100.0,
-                    median * 100.0,
-                    args.confidence
-                ));
-            }
-            if !s.disk_kernel {
-                write_error_outputs(&args.out, &regions, args.confidence, args.error_floor)?;
-            }
-            interrupted = stopped;
-            if let Some(e) = write_error {
-                return Err(e.into());
-            }
-            (
-                regions.image(),
-                regions.photons - photons_at_start,
-                regions.iterations,
-                stats,
-            )
+            let s = settings::progressive(args, width, height, &info)?;
+            progressive(args, &mut cluster, &s, progress).await?
         }
     };
     progress.finish_and_clear();
 
-    write_outputs(&args.out, &img)?;
+    write_outputs(&args.out, &r.img)?;
     Ok(Summary {
         width,
         height,
         seconds: start.elapsed().as_secs_f64(),
-        samples,
-        iterations,
-        workers,
+        samples: r.samples,
+        iterations: r.iterations,
+        workers: cluster.stats(),
         warnings: info.warnings,
+        interrupted: r.interrupted,
+        notes: r.notes,
+    })
+}
+
+/// SPPM or PPM: fresh or resumed statistics, the progress line, the error
+/// target, snapshots and checkpoints.
+async fn progressive(
+    args: &RenderArgs,
+    cluster: &mut Cluster,
+    s: &settings::ProgressiveSettings,
+    progress: &indicatif::ProgressBar,
+) -> Result<Rendered, RenderError> {
+    progress.set_length(s.iterations);
+    let identity = crate::checkpoint::Identity::of(cluster.scene_hash(), s);
+    let regions = match &args.resume {
+        Some(path) => crate::checkpoint::load(path, &identity, s.alpha)?,
+        None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha),
+    };
+    let persist = Persistence {
+        checkpoint: args.checkpoint.clone().map(|p| (p, args.checkpoint_every)),
+        identity,
+        stop: stop_on_signal(),
+    };
+    let photons_at_start = regions.photons;
+    let mut write_error = None;
+    let mut stopped_at = None;
+    let (regions, interrupted) =
+        crate::sppm::run::run(cluster, s, regions, &persist, |r, elapsed, live, _| {
+            progress.set_position(r.iterations);
+            let mut msg = format!(
+                "iterations, {:.2} M photons/s, {live} workers",
+                (r.photons - photons_at_start) as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6
+            );
+            // The error target: the share of pixels under it.
+            let mut reached = false;
+            if let Some(target) = args.target_error
+                && r.iterations >= 2
+            {
+                let img = r.image();
+                let e = error::images(r.width, r.height, &r.err, r.iterations, args.confidence);
+                let (share, median) = error::coverage(&img, &e.bound, target, args.error_floor);
+                msg += &format!(
+                    ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
+                    median * 100.0,
+                    share * 100.0,
+                    target * 100.0
+                );
+                reached = share >= args.target_coverage;
+                stopped_at = reached.then_some((share, median));
+            }
+            progress.set_message(msg);
+            if snapshot_due(r.iterations, args.snapshot_every)
+                && let Err(e) = write_outputs(&args.out, &r.image())
+            {
+                write_error.get_or_insert(e);
+            }
+            reached
+        })
+        .await?;
+    let mut notes = Vec::new();
+    if let Some((share, median)) = stopped_at {
+        notes.push(format!(
+            "stopped at the error target after {} iterations: {:.1}% of pixels under {:.2}% (median bound {:.2}%) at confidence {}",
+            regions.iterations,
+            share * 100.0,
+            args.target_error.unwrap_or_default() * 100.0,
+            median * 100.0,
+            args.confidence
+        ));
+    }
+    if !s.disk_kernel {
+        write_error_outputs(&args.out, &regions, args.confidence, args.error_floor)?;
+    }
+    if let Some(e) = write_error {
+        return Err(e.into());
+    }
+    Ok(Rendered {
+        img: regions.image(),
+        samples: regions.photons - photons_at_start,
+        iterations: regions.iterations,
         interrupted,
         notes,
     })

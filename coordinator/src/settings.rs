@@ -3,10 +3,39 @@
 //! same flags would.
 
 use crate::cli::{Integrator, KernelArg, PmTerm, RenderArgs};
-use crate::render::RenderError;
-use crate::schedule::Deadline;
-use crate::sppm::run::ProgressiveSettings;
 use sppm_proto::pb;
+use std::time::Duration;
+
+/// A combination of flags that cannot be rendered.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct SettingsError(pub String);
+
+/// The settings of a progressive render.
+#[derive(Clone, Debug)]
+pub struct ProgressiveSettings {
+    /// PPM: the visible points of iteration 0 are kept for every iteration.
+    pub ppm: bool,
+    pub width: u32,
+    pub height: u32,
+    pub seed: u64,
+    pub iterations: u64,
+    pub photons_per_iteration: u64,
+    /// Photons per batch: fixed, so the sums (and the image) do not depend
+    /// on how many workers there are.
+    pub batch: u32,
+    pub time_limit: Option<Duration>,
+    pub alpha: f64,
+    pub initial_radius: f64,
+    pub max_depth: u32,
+    /// Lens overrides (aperture radius, focus distance).
+    pub aperture_radius: Option<f32>,
+    pub focus_distance: Option<f32>,
+    /// Shutter interval (animation seconds) for motion blur.
+    pub shutter: Option<(f64, f64)>,
+    /// The disk kernel instead of the smooth one (no bias estimate).
+    pub disk_kernel: bool,
+}
 
 /// The path tracer's tile request.
 pub fn pt_request(args: &RenderArgs, hash: &[u8; 32], width: u32, height: u32) -> pb::TileRequest {
@@ -31,7 +60,6 @@ pub fn pm_run(
     width: u32,
     height: u32,
     info: &pb::SceneInfo,
-    deadline: Deadline,
 ) -> crate::pm::PmRun {
     let max_radius = args
         .pm_max_radius
@@ -63,7 +91,6 @@ pub fn pm_run(
         caustic_photons: args.caustic_photons,
         batch: args.photon_batch,
         tile_size: args.tile_size,
-        deadline,
     }
 }
 
@@ -73,8 +100,7 @@ pub fn progressive(
     width: u32,
     height: u32,
     info: &pb::SceneInfo,
-    deadline: Deadline,
-) -> Result<ProgressiveSettings, RenderError> {
+) -> Result<ProgressiveSettings, SettingsError> {
     Ok(ProgressiveSettings {
         ppm: args.integrator == Integrator::Ppm,
         width,
@@ -85,7 +111,7 @@ pub fn progressive(
             .photons_per_iteration
             .unwrap_or(width as u64 * height as u64),
         batch: args.photon_batch,
-        time_limit: args.time_limit.map(std::time::Duration::from_secs_f64),
+        time_limit: args.time_limit.map(Duration::from_secs_f64),
         alpha: args.alpha,
         initial_radius: args
             .initial_radius
@@ -94,17 +120,16 @@ pub fn progressive(
         aperture_radius: args.aperture.map(|v| v as f32),
         focus_distance: args.focus_distance.map(|v| v as f32),
         shutter: shutter_interval(&args.shutter)?,
-        deadline,
         disk_kernel: args.kernel == KernelArg::Disk,
     })
 }
 
 /// `--shutter OPEN,CLOSE`, checked.
-fn shutter_interval(v: &[f64]) -> Result<Option<(f64, f64)>, RenderError> {
+fn shutter_interval(v: &[f64]) -> Result<Option<(f64, f64)>, SettingsError> {
     match v {
         [] => Ok(None),
         [a, b] if a <= b => Ok(Some((*a, *b))),
-        _ => Err(RenderError::Usage(format!(
+        _ => Err(SettingsError(format!(
             "--shutter {v:?}: give OPEN,CLOSE with OPEN <= CLOSE"
         ))),
     }

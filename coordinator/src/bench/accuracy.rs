@@ -181,7 +181,7 @@ pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
     let n = a.workers.unwrap_or(cores);
-    let session = Session::start(&a.scene, n, (cores / n).max(1)).await?;
+    let mut session = Session::start(&a.scene, n, (cores / n).max(1)).await?;
     let (w, h) = (scorer.reference.width, scorer.reference.height);
     let budget = Duration::from_secs_f64(a.time_limit);
     let mut rows = Vec::new();
@@ -194,7 +194,7 @@ pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>
         };
         match integrator {
             Integrator::Sppm | Integrator::Ppm => {
-                let mut s = settings::progressive(&args, w, h, &session.info, Default::default())?;
+                let mut s = settings::progressive(&args, w, h, &session.info)?;
                 s.iterations = 1 << 40;
                 s.time_limit = Some(budget);
                 let mut next = 0.0;
@@ -241,7 +241,7 @@ pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>
                         k = k.min(fits);
                     }
                     let img = render_pass(
-                        &session,
+                        &mut session,
                         &args,
                         integrator,
                         k as u32,
@@ -284,7 +284,7 @@ fn pass_seed(seed: u64, pass: u64) -> u64 {
 }
 
 async fn render_pass(
-    session: &Session,
+    session: &mut Session,
     args: &RenderArgs,
     integrator: Integrator,
     spp: u32,
@@ -294,22 +294,15 @@ async fn render_pass(
 ) -> Result<Image, RenderError> {
     let none = Arc::new(|_| {});
     if integrator == Integrator::Pt {
-        let mut t = settings::pt_request(args, &session.hash, w, h);
+        let hash = session.cluster.scene_hash();
+        let mut t = settings::pt_request(args, &hash, w, h);
         (t.spp, t.seed) = (spp, seed);
-        let (img, _) = crate::tiles::render(
-            &session.workers,
-            t,
-            args.tile_size,
-            none,
-            Default::default(),
-        )
-        .await?;
-        Ok(img)
+        Ok(crate::tiles::render(&mut session.cluster, t, args.tile_size, none).await?)
     } else {
-        let mut run =
-            settings::pm_run(args, &session.hash, w, h, &session.info, Default::default());
+        let hash = session.cluster.scene_hash();
+        let mut run = settings::pm_run(args, &hash, w, h, &session.info);
         (run.template.spp, run.template.seed) = (spp, seed);
-        let (img, ..) = crate::pm::render(session.workers.clone(), &run, none).await?;
+        let (img, ..) = crate::pm::render(&mut session.cluster, &run, none).await?;
         Ok(img)
     }
 }

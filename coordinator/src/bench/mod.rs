@@ -10,18 +10,14 @@ pub mod report;
 pub mod scaling;
 pub mod table;
 
-use crate::pool::{self, Credentials, LocalWorkers, Token, WorkerConn};
+use crate::cluster::{Cluster, Setup, Token};
 use crate::render::RenderError;
 use sppm_proto::pb;
 
 /// Local workers with the scene loaded.
 pub struct Session {
-    /// Kills the processes when dropped.
-    pub _local: LocalWorkers,
-    pub workers: Vec<WorkerConn>,
+    pub cluster: Cluster,
     pub info: pb::SceneInfo,
-    pub hash: [u8; 32],
-    pub bundle: pb::SceneBundle,
 }
 
 impl Session {
@@ -32,38 +28,22 @@ impl Session {
         threads: u32,
     ) -> Result<Session, RenderError> {
         let bundle = pb::SceneBundle::from_path(scene)?;
-        let hash = bundle.content_hash();
-        let secret = Token::random();
-        let (local, addrs) = pool::spawn_local(n, threads, &secret).await?;
-        let creds = Credentials {
-            token: Token::new(Some(&secret))?,
-            tls: None,
+        let setup = Setup {
+            local: Some((n, threads, Token::random())),
+            connect: Vec::new(),
+            remote: Default::default(),
+            joined: None,
+            deadline: Default::default(),
         };
-        let mut workers = Vec::new();
-        let mut info = None;
-        for a in &addrs {
-            let mut w = pool::connect(a, &creds).await?;
-            info = Some(pool::load_scene(&mut w, &bundle, &hash).await?);
-            workers.push(w);
-        }
-        let info = info.ok_or_else(|| RenderError::Usage("no workers".into()))?;
-        Ok(Session {
-            _local: local,
-            workers,
-            info,
-            hash,
-            bundle,
-        })
+        let (cluster, info) = Cluster::start(setup, bundle, || {}).await?;
+        Ok(Session { cluster, info })
     }
-}
 
-impl Session {
     /// SPPM or PPM on these workers from fresh statistics, with no
-    /// checkpoint and no joining workers; `on_iteration` as in
-    /// [`crate::sppm::run::run`].
+    /// checkpoint; `on_iteration` as in [`crate::sppm::run::run`].
     pub async fn progressive(
-        &self,
-        s: &crate::sppm::run::ProgressiveSettings,
+        &mut self,
+        s: &crate::settings::ProgressiveSettings,
         on_iteration: impl FnMut(
             &crate::sppm::Regions,
             std::time::Duration,
@@ -72,22 +52,12 @@ impl Session {
         ) -> bool,
     ) -> Result<(), RenderError> {
         let persist = crate::sppm::run::Persistence {
-            joined: None,
-            scene: (std::sync::Arc::new(self.bundle.clone()), self.hash),
             checkpoint: None,
-            identity: crate::checkpoint::Identity::of(self.hash, s),
+            identity: crate::checkpoint::Identity::of(self.cluster.scene_hash(), s),
             stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
         };
         let regions = crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha);
-        crate::sppm::run::run(
-            self.workers.clone(),
-            self.hash,
-            s,
-            regions,
-            &persist,
-            on_iteration,
-        )
-        .await?;
+        crate::sppm::run::run(&mut self.cluster, s, regions, &persist, on_iteration).await?;
         Ok(())
     }
 }

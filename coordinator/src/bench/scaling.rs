@@ -18,7 +18,8 @@
 use super::Session;
 use crate::cli::ScalingArgs;
 use crate::render::RenderError;
-use crate::sppm::run::{IterationCost, ProgressiveSettings};
+use crate::settings::ProgressiveSettings;
+use crate::sppm::run::IterationCost;
 
 /// The measured figures of one worker count, per iteration (means).
 #[derive(Clone, Debug, Default)]
@@ -76,7 +77,7 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
 
 /// Measures one worker count: a warm-up iteration, then `iterations`.
 pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, RenderError> {
-    let session = Session::start(&a.scene, workers, a.threads).await?;
+    let mut session = Session::start(&a.scene, workers, a.threads).await?;
     let s = ProgressiveSettings {
         ppm: false,
         width: a.width,
@@ -94,7 +95,6 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, RenderEr
         aperture_radius: None,
         focus_distance: None,
         shutter: None,
-        deadline: Default::default(),
         disk_kernel: false,
     };
     let mut costs = Vec::new();

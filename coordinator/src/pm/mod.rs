@@ -10,9 +10,8 @@
 //! would cost every worker the whole photon pass (BENCHMARKS.md measures
 //! both), and shipping lets the photon pass itself be shared out.
 
+use crate::cluster::{Client, Cluster, ClusterError, Fault};
 use crate::output::Image;
-use crate::pool::{Client, WorkerConn};
-use crate::schedule::{self, Deadline, Fault, Health, ScheduleError, WorkerStats};
 use crate::tiles::{self, Rect};
 use sppm_proto::{PHOTON_BYTES, RECORD_BYTES, pb};
 use std::sync::Arc;
@@ -30,7 +29,6 @@ pub struct PmRun {
     pub caustic_photons: u64,
     pub batch: u32,
     pub tile_size: u32,
-    pub deadline: Deadline,
 }
 
 /// What the photon pass and the maps cost, for the summary.
@@ -78,14 +76,6 @@ impl MapReport {
         }
         s
     }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum PmError {
-    #[error(transparent)]
-    Schedule(#[from] ScheduleError),
-    #[error("no worker took the photon maps; the last said: {0}")]
-    Load(String),
 }
 
 /// One batch's stored photons, checked for size.
@@ -152,11 +142,10 @@ fn prefix(batches: &[Stored], target: u64, count: impl Fn(&Stored) -> u64) -> Op
 /// seen so far; every decision depends on counts only, so the batches
 /// (and the maps) are the same for any number of workers.
 async fn photon_pass(
-    workers: &mut Vec<WorkerConn>,
+    cluster: &mut Cluster,
     run: &PmRun,
-    stats: &mut [WorkerStats],
     notes: &mut Vec<String>,
-) -> Result<(Vec<Stored>, usize, usize), PmError> {
+) -> Result<(Vec<Stored>, usize, usize), ClusterError> {
     let t = &run.template;
     let mut batches: Vec<Stored> = Vec::new();
     let mut next = 0u64;
@@ -222,10 +211,7 @@ async fn photon_pass(
             };
             async move {
                 let r = client.trace_photon_map(req).await?.into_inner();
-                check_stored(&r, first, count).map_err(|message| Fault {
-                    code: tonic::Code::DataLoss,
-                    message,
-                })?;
+                check_stored(&r, first, count).map_err(Fault::data_loss)?;
                 let s = Stored {
                     count,
                     direct: r.direct,
@@ -235,22 +221,10 @@ async fn photon_pass(
                 Ok((s, count as u64, r.seconds))
             }
         };
-        let out = schedule::run(workers, jobs, call, Arc::new(|_| {}), run.deadline).await?;
-        credit(workers, stats, &out.workers);
-        batches.extend(out.outputs);
-    }
-}
-
-/// Adds a run's per-worker stats to `stats` (by address) and retires the
-/// workers whose calls failed, so later passes do not try them again.
-fn credit(workers: &mut Vec<WorkerConn>, stats: &mut [WorkerStats], run: &[(WorkerStats, Health)]) {
-    for (w, h) in run {
-        if let Some(s) = stats.iter_mut().find(|s| s.addr == w.addr) {
-            s.add(w);
-        }
-        if *h == Health::Failed {
-            workers.retain(|c| c.addr != w.addr);
-        }
+        let (out, _) = cluster
+            .run_jobs("photon-map batch", jobs, call, Arc::new(|_| {}))
+            .await?;
+        batches.extend(out);
     }
 }
 
@@ -262,54 +236,19 @@ fn concat<'a>(parts: impl Iterator<Item = &'a bytes::Bytes>) -> bytes::Bytes {
     out.into()
 }
 
-/// Sends `req` to every worker at once; keeps those that answer.
-async fn to_all<R, T, F, Fut>(
-    workers: &mut Vec<WorkerConn>,
-    req: R,
-    call: F,
-) -> Result<Vec<T>, String>
-where
-    R: Clone,
-    F: Fn(Client, R) -> Fut,
-    Fut: std::future::Future<Output = Result<T, tonic::Status>>,
-{
-    let calls = workers.iter().map(|w| call(w.client.clone(), req.clone()));
-    let results = futures::future::join_all(calls).await;
-    let mut kept = Vec::new();
-    let mut out = Vec::new();
-    let mut last = String::from("no workers");
-    for (w, r) in workers.drain(..).zip(results) {
-        match r {
-            Ok(v) => {
-                out.push(v);
-                kept.push(w);
-            }
-            Err(e) => {
-                tracing::warn!(worker = %w.addr, message = %e.message(), "worker failed; retired");
-                last = format!("worker {}: {}", w.addr, e.message());
-            }
-        }
-    }
-    *workers = kept;
-    if workers.is_empty() {
-        return Err(last);
-    }
-    Ok(out)
-}
-
-/// Renders `run` on `workers`: the photon pass, the maps, the cache, tiles.
+/// Renders `run` on the cluster: the photon pass, the maps, the cache,
+/// tiles. Returns the image, the report and notes for the summary.
 pub async fn render(
-    mut workers: Vec<WorkerConn>,
+    cluster: &mut Cluster,
     run: &PmRun,
     progress: Arc<dyn Fn(u64) + Send + Sync>,
-) -> Result<(Image, Vec<WorkerStats>, MapReport, Vec<String>), PmError> {
-    let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
+) -> Result<(Image, MapReport, Vec<String>), ClusterError> {
     let mut notes = Vec::new();
     let mut report = MapReport::default();
 
     // Pass 1: the photons, in batches.
     let start = Instant::now();
-    let (batches, bg, bc) = photon_pass(&mut workers, run, &mut stats, &mut notes).await?;
+    let (batches, bg, bc) = photon_pass(cluster, run, &mut notes).await?;
     report.trace_seconds = start.elapsed().as_secs_f64();
     report.traced = batches.iter().map(|b| b.count as u64).sum();
     let g = &batches[..bg];
@@ -353,11 +292,17 @@ pub async fn render(
         + maps.global_indirect.len()
         + maps.caustic.len()) as u64;
     let start = Instant::now();
-    let infos = to_all(&mut workers, maps.clone(), |mut c, m| async move {
-        c.load_photon_maps(m).await.map(|r| r.into_inner())
-    })
-    .await
-    .map_err(PmError::Load)?;
+    let (infos, _) = cluster
+        .broadcast(
+            "photon maps",
+            |_| maps.clone(),
+            false,
+            |mut c, m| async move {
+                let r = c.load_photon_maps(m).await?.into_inner();
+                Ok((r, 0, 0.0))
+            },
+        )
+        .await?;
     report.load_seconds = start.elapsed().as_secs_f64();
     report.worker_map_bytes = infos.iter().map(|i| i.bytes).max().unwrap_or(0);
     let template = pb::TileRequest {
@@ -369,7 +314,7 @@ pub async fn render(
     if let Some(a) = t.irradiance_cache {
         let start = Instant::now();
         for level in 0..CACHE_LEVELS {
-            let records = cache_level(&mut workers, &template, level, run, &mut stats).await?;
+            let records = cache_level(cluster, &template, level, run).await?;
             report.records += (records.len() / RECORD_BYTES) as u64;
             let msg = pb::RecordLevel {
                 maps_id: maps.maps_id.clone(),
@@ -377,33 +322,36 @@ pub async fn render(
                 level,
                 records,
             };
-            to_all(&mut workers, msg, |mut c, m| async move {
-                c.add_irradiance_records(m).await.map(|r| r.into_inner())
-            })
-            .await
-            .map_err(PmError::Load)?;
+            cluster
+                .broadcast(
+                    "irradiance records",
+                    |_| msg.clone(),
+                    false,
+                    |mut c, m| async move {
+                        c.add_irradiance_records(m).await?;
+                        Ok(((), 0, 0.0))
+                    },
+                )
+                .await?;
         }
         report.cache_seconds = start.elapsed().as_secs_f64();
     }
 
     // Pass 2: tiles.
     let start = Instant::now();
-    let (img, tile_stats) =
-        tiles::render(&workers, template, run.tile_size, progress, run.deadline).await?;
+    let img = tiles::render(cluster, template, run.tile_size, progress).await?;
     report.render_seconds = start.elapsed().as_secs_f64();
-    credit(&mut workers, &mut stats, &tile_stats);
-    Ok((img, stats, report, notes))
+    Ok((img, report, notes))
 }
 
 /// One level of the irradiance cache: its records from every tile, in
 /// tile order.
 async fn cache_level(
-    workers: &mut Vec<WorkerConn>,
+    cluster: &mut Cluster,
     template: &pb::TileRequest,
     level: u32,
     run: &PmRun,
-    stats: &mut [WorkerStats],
-) -> Result<bytes::Bytes, PmError> {
+) -> Result<bytes::Bytes, ClusterError> {
     let t = pb::TileRequest {
         cache_level: level,
         ..template.clone()
@@ -418,10 +366,7 @@ async fn cache_level(
                 x1: r.x1,
                 y1: r.y1,
             };
-            let bad = |message: String| Fault {
-                code: tonic::Code::DataLoss,
-                message,
-            };
+            let bad = Fault::data_loss;
             if got != rect || r.level != level {
                 return Err(bad(format!(
                     "answered records of {got:?} level {} for {rect:?} level {level}",
@@ -441,9 +386,10 @@ async fn cache_level(
         }
     };
     let rects = tiles::tiles(template.width, template.height, run.tile_size);
-    let out = schedule::run(workers, rects, call, Arc::new(|_| {}), run.deadline).await?;
-    credit(workers, stats, &out.workers);
-    Ok(concat(out.outputs.iter()))
+    let (out, _) = cluster
+        .run_jobs("record tile", rects, call, Arc::new(|_| {}))
+        .await?;
+    Ok(concat(out.iter()))
 }
 
 #[cfg(test)]

@@ -1,9 +1,9 @@
-//! The workers of a render: local `sppm-worker` processes spawned on
-//! loopback ports they report, or running workers named on the command
-//! line; connected, greeted and given the scene.
+//! Reaching workers: local `sppm-worker` processes spawned on loopback
+//! ports they report, or running workers named on the command line;
+//! connected (every socket counted, see [`super::traffic`]), greeted and
+//! given the scene.
 
-pub mod join;
-pub mod wire;
+use super::traffic;
 
 use sppm_proto::pb::{self, worker_client::WorkerClient};
 use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
@@ -19,12 +19,12 @@ use tonic::transport::Channel;
 pub struct Token(Option<tonic::metadata::AsciiMetadataValue>);
 
 impl Token {
-    pub fn new(secret: Option<&str>) -> Result<Token, PoolError> {
+    pub fn new(secret: Option<&str>) -> Result<Token, ConnectError> {
         secret
             .map(|s| {
                 format!("Bearer {s}")
                     .parse()
-                    .map_err(|_| PoolError::Spawn("the token must be printable ASCII".into()))
+                    .map_err(|_| ConnectError::Token)
             })
             .transpose()
             .map(Token)
@@ -79,7 +79,9 @@ const SPAWN_TIMEOUT: Duration = Duration::from_secs(20);
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
 
 #[derive(Debug, thiserror::Error)]
-pub enum PoolError {
+pub enum ConnectError {
+    #[error("the token must be printable ASCII")]
+    Token,
     #[error("cannot start local workers: {0}")]
     Spawn(String),
     #[error("worker {addr}: {message}")]
@@ -96,7 +98,7 @@ pub struct WorkerConn {
     pub client: Client,
     pub threads: u32,
     /// The bytes this connection has moved, counted on the socket.
-    pub wire: std::sync::Arc<wire::Wire>,
+    pub wire: std::sync::Arc<traffic::Wire>,
 }
 
 /// Spawned workers; killed when dropped, and each also exits by itself
@@ -114,16 +116,16 @@ impl Drop for LocalWorkers {
 }
 
 /// `sppm-worker` beside our own executable, or `$SPPM_WORKER`.
-fn worker_binary() -> Result<PathBuf, PoolError> {
+fn worker_binary() -> Result<PathBuf, ConnectError> {
     if let Some(p) = std::env::var_os("SPPM_WORKER") {
         return Ok(PathBuf::from(p));
     }
-    let exe = std::env::current_exe().map_err(|e| PoolError::Spawn(e.to_string()))?;
+    let exe = std::env::current_exe().map_err(|e| ConnectError::Spawn(e.to_string()))?;
     let p = exe.with_file_name(format!("sppm-worker{}", std::env::consts::EXE_SUFFIX));
     if p.exists() {
         Ok(p)
     } else {
-        Err(PoolError::Spawn(format!(
+        Err(ConnectError::Spawn(format!(
             "{} not found (build it with `cargo build --release`, or set SPPM_WORKER)",
             p.display()
         )))
@@ -136,7 +138,7 @@ pub async fn spawn_local(
     n: u32,
     threads: u32,
     token: &str,
-) -> Result<(LocalWorkers, Vec<String>), PoolError> {
+) -> Result<(LocalWorkers, Vec<String>), ConnectError> {
     let bin = worker_binary()?;
     let mut local = LocalWorkers {
         children: Vec::new(),
@@ -152,7 +154,7 @@ pub async fn spawn_local(
             .stdout(std::process::Stdio::piped())
             .kill_on_drop(true)
             .spawn()
-            .map_err(|e| PoolError::Spawn(format!("{}: {e}", bin.display())))?;
+            .map_err(|e| ConnectError::Spawn(format!("{}: {e}", bin.display())))?;
         let stdout = child.stdout.take().expect("piped stdout");
         local.children.push(child);
         let mut line = String::new();
@@ -160,13 +162,13 @@ pub async fn spawn_local(
         match tokio::time::timeout(SPAWN_TIMEOUT, reader.read_line(&mut line)).await {
             Ok(Ok(n)) if n > 0 => addrs.push(line.trim().to_string()),
             Ok(Ok(_)) => {
-                return Err(PoolError::Spawn(
+                return Err(ConnectError::Spawn(
                     "a worker exited before printing its address".into(),
                 ));
             }
-            Ok(Err(e)) => return Err(PoolError::Spawn(e.to_string())),
+            Ok(Err(e)) => return Err(ConnectError::Spawn(e.to_string())),
             Err(_) => {
-                return Err(PoolError::Spawn(
+                return Err(ConnectError::Spawn(
                     "a worker did not print its address in time".into(),
                 ));
             }
@@ -176,8 +178,8 @@ pub async fn spawn_local(
 }
 
 /// Connects to a worker and checks that it speaks our protocol.
-pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, PoolError> {
-    let err = |message: String| PoolError::Worker {
+pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, ConnectError> {
+    let err = |message: String| ConnectError::Worker {
         addr: addr.to_string(),
         message,
     };
@@ -196,10 +198,12 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Pool
             .tls_config(tls.clone())
             .map_err(|e| err(format!("TLS: {e}")))?;
     }
-    let counter = std::sync::Arc::new(wire::Wire::default());
+    let counter = std::sync::Arc::new(traffic::Wire::default());
     let c = counter.clone();
     let channel = endpoint
-        .connect_with_connector(tower::service_fn(move |uri| wire::connect(uri, c.clone())))
+        .connect_with_connector(tower::service_fn(move |uri| {
+            traffic::connect(uri, c.clone())
+        }))
         .await
         .map_err(|e| err(format!("cannot connect: {e}")))?;
     let mut client = WorkerClient::with_interceptor(channel, creds.token.clone())
@@ -232,7 +236,7 @@ pub async fn load_scene(
     w: &mut WorkerConn,
     bundle: &pb::SceneBundle,
     hash: &[u8; 32],
-) -> Result<pb::SceneInfo, PoolError> {
+) -> Result<pb::SceneInfo, ConnectError> {
     let by_hash = pb::LoadSceneRequest {
         scene_hash: hash.to_vec().into(),
         bundle: None,
@@ -248,15 +252,15 @@ pub async fn load_scene(
                 .load_scene(full)
                 .await
                 .map_err(|s| match s.code() {
-                    tonic::Code::InvalidArgument => PoolError::Scene(s.message().to_string()),
-                    _ => PoolError::Worker {
+                    tonic::Code::InvalidArgument => ConnectError::Scene(s.message().to_string()),
+                    _ => ConnectError::Worker {
                         addr: w.addr.clone(),
                         message: format!("loading the scene failed: {}", s.message()),
                     },
                 })?
         }
         Err(s) => {
-            return Err(PoolError::Worker {
+            return Err(ConnectError::Worker {
                 addr: w.addr.clone(),
                 message: format!("loading the scene failed: {}", s.message()),
             });

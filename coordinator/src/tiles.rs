@@ -1,10 +1,10 @@
-//! Tiled integrators (the path tracer): the image cut into tiles, handed
-//! from one queue to whichever worker is free, checked on arrival and
-//! assembled. A worker that fails loses its tile to the others.
+//! The half of the tiled integrators (pt, and pm's last pass) that is
+//! theirs alike: the image cut into tiles, handed out as jobs, each answer
+//! checked on arrival, the image assembled. A worker that fails loses its
+//! tile to the others (see [`crate::cluster`]).
 
+use crate::cluster::{Client, Cluster, ClusterError, Fault};
 use crate::output::Image;
-use crate::pool::{Client, WorkerConn};
-use crate::schedule::{self, Deadline, Fault, Health, ScheduleError, WorkerStats};
 use sppm_proto::pb;
 use std::sync::Arc;
 
@@ -82,29 +82,26 @@ pub fn check_result(r: &pb::TileResult, asked: &Rect) -> Result<Vec<f32>, String
     Ok(rgb)
 }
 
-/// Renders every tile of `template`'s image on `workers`. `progress` is
+/// Renders every tile of `template`'s image on the cluster. `progress` is
 /// called with the samples of each finished tile.
 pub async fn render(
-    workers: &[WorkerConn],
+    cluster: &mut Cluster,
     template: pb::TileRequest,
     tile_size: u32,
     progress: Arc<dyn Fn(u64) + Send + Sync>,
-    deadline: Deadline,
-) -> Result<(Image, Vec<(WorkerStats, Health)>), ScheduleError> {
+) -> Result<Image, ClusterError> {
     let (w, h) = (template.width, template.height);
     let call = move |mut client: Client, rect: Rect| {
         let req = rect.request(&template);
         async move {
             let r = client.render_tile(req).await?.into_inner();
-            let rgb = check_result(&r, &rect).map_err(|message| Fault {
-                code: tonic::Code::DataLoss,
-                message,
-            })?;
+            let rgb = check_result(&r, &rect).map_err(Fault::data_loss)?;
             Ok(((rect, rgb), r.samples, r.seconds))
         }
     };
-    let outcome = schedule::run(workers, tiles(w, h, tile_size), call, progress, deadline).await?;
-    let (done, stats) = (outcome.outputs, outcome.workers);
+    let (done, _) = cluster
+        .run_jobs("tile", tiles(w, h, tile_size), call, progress)
+        .await?;
     let mut img = Image::new(w, h);
     for (rect, rgb) in done {
         let tw = (rect.x1 - rect.x0) as usize;
@@ -113,7 +110,7 @@ pub async fn render(
             img.rgb[dst..dst + tw * 3].copy_from_slice(&rgb[row * tw * 3..(row + 1) * tw * 3]);
         }
     }
-    Ok((img, stats))
+    Ok(img)
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! and hands the connection to the render loop, which gives it the scene
 //! and work from the next iteration on.
 
-use super::{Credentials, WorkerConn, connect};
+use super::connect::{Credentials, WorkerConn, connect};
 use sppm_proto::pb::{self, coordinator_server::CoordinatorServer};
 use std::sync::{Arc, Mutex};
 use tonic::{Request, Response, Status};

@@ -10,7 +10,7 @@
 //! - results come back in job order, so whatever merges them never depends
 //!   on who answered first.
 
-use crate::pool::{Client, WorkerConn};
+use super::{Client, ClusterError, Deadline, Done, Fault, WorkerConn, WorkerStats};
 use futures::StreamExt;
 use futures::stream::FuturesUnordered;
 use std::collections::VecDeque;
@@ -19,110 +19,38 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// Why one call failed.
-#[derive(Clone, Debug)]
-pub struct Fault {
-    pub code: tonic::Code,
-    pub message: String,
-}
-
-impl From<tonic::Status> for Fault {
-    fn from(s: tonic::Status) -> Self {
-        Fault {
-            code: s.code(),
-            message: s.message().to_string(),
-        }
-    }
-}
-
-/// A job's result and what it cost: (output, samples or photons, worker seconds).
-pub type Done<O> = (O, u64, f64);
-
-#[derive(Debug, thiserror::Error)]
-pub enum ScheduleError {
-    #[error("every worker failed; the last said: {0}")]
-    NoWorkers(String),
-    #[error("the workers refused the request: {0}")]
-    Refused(String),
-}
-
-/// Per-worker accounting for the summary.
-#[derive(Clone, Debug, Default)]
-pub struct WorkerStats {
-    pub addr: String,
-    pub jobs: u64,
-    pub samples: u64,
-    pub seconds: f64,
-    /// Calls that failed (the worker was retired).
-    pub failures: u64,
-    /// Deadlines missed (the job went to another worker).
-    pub late: u64,
-    /// Results that came after another copy had won, dropped.
-    pub dropped: u64,
-    /// Backup copies of other workers' stragglers taken.
-    pub backups: u64,
-}
-
-impl WorkerStats {
-    pub fn new(addr: &str) -> WorkerStats {
-        WorkerStats {
-            addr: addr.to_string(),
-            ..Default::default()
-        }
-    }
-
-    pub fn add(&mut self, o: &WorkerStats) {
-        self.jobs += o.jobs;
-        self.samples += o.samples;
-        self.seconds += o.seconds;
-        self.failures += o.failures;
-        self.late += o.late;
-        self.dropped += o.dropped;
-        self.backups += o.backups;
-    }
-}
-
 /// How a worker ended a run of jobs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug)]
 pub enum Health {
     /// Answered everything it was given.
     Good,
-    /// Still had a call out past its deadline when the jobs were done.
-    Late,
+    /// Still had a call out past its deadline when the jobs were done; the
+    /// flag is raised when that call ends.
+    Late(Arc<AtomicBool>),
     /// A call failed or returned garbage.
     Failed,
 }
 
-/// Deadlines: a fixed one, or adaptive (10 x the slowest job done so far,
-/// at least `floor`, and `initial` before any job is done).
+/// The deadline of a run: the policy, and the slowest job of this kind
+/// before the run.
 #[derive(Clone, Copy, Debug)]
-pub struct Deadline {
-    pub fixed: Option<Duration>,
-    pub initial: Duration,
-    pub floor: Duration,
-}
-
-impl Default for Deadline {
-    fn default() -> Self {
-        Deadline {
-            fixed: None,
-            initial: Duration::from_secs(300),
-            floor: Duration::from_secs(2),
-        }
-    }
-}
-
-impl Deadline {
-    fn current(&self, slowest: Option<Duration>) -> Duration {
-        self.fixed
-            .unwrap_or_else(|| slowest.map_or(self.initial, |s| (s * 10).max(self.floor)))
-    }
+pub struct Policy {
+    pub deadline: Deadline,
+    pub slowest: Option<Duration>,
 }
 
 fn median(d: &[Duration]) -> Option<Duration> {
     let mut v = d.to_vec();
     v.sort();
     v.get(v.len() / 2).copied()
+}
+
+/// What the run thinks of a worker so far.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Mark {
+    Good,
+    Late,
+    Failed,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -142,8 +70,8 @@ pub struct RunOutcome<O> {
     pub outputs: Vec<O>,
     /// Each worker's stats and health, in the order given.
     pub workers: Vec<(WorkerStats, Health)>,
-    /// For each late worker, a flag raised when its outstanding call ends.
-    pub late: Vec<Option<Arc<AtomicBool>>>,
+    /// The slowest job of the run and before it (for the next deadline).
+    pub slowest: Option<Duration>,
 }
 
 /// Runs every job on `workers`; `call` does one job on one worker.
@@ -152,8 +80,8 @@ pub async fn run<J, O, F, Fut>(
     jobs: Vec<J>,
     call: F,
     progress: Arc<dyn Fn(u64) + Send + Sync>,
-    deadline: Deadline,
-) -> Result<RunOutcome<O>, ScheduleError>
+    policy: Policy,
+) -> Result<RunOutcome<O>, ClusterError>
 where
     J: Clone + Send + 'static,
     O: Send + 'static,
@@ -167,9 +95,9 @@ where
     let mut outputs: Vec<Option<O>> = (0..total).map(|_| None).collect();
     let mut done = 0usize;
     let mut state = vec![State::Idle; workers.len()];
-    let mut health = vec![Health::Good; workers.len()];
+    let mut health = vec![Mark::Good; workers.len()];
     let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
-    let mut slowest: Option<Duration> = None;
+    let mut slowest: Option<Duration> = policy.slowest;
     let mut durations: Vec<Duration> = Vec::new();
     let mut last_fault: Option<Fault> = None;
     let mut calls = FuturesUnordered::new();
@@ -228,13 +156,13 @@ where
         if calls.is_empty() {
             return Err(match last_fault {
                 Some(f) if f.code == tonic::Code::InvalidArgument => {
-                    ScheduleError::Refused(f.message)
+                    ClusterError::Refused(f.message)
                 }
-                Some(f) => ScheduleError::NoWorkers(f.message),
-                None => ScheduleError::NoWorkers("no worker was available".into()),
+                Some(f) => ClusterError::NoWorkers(f.message),
+                None => ClusterError::NoWorkers("no worker was available".into()),
             });
         }
-        let limit = deadline.current(slowest);
+        let limit = policy.deadline.limit(slowest);
         tokio::select! {
             Some(joined) = calls.next() => {
                 let Ok((w, j, queued, result)) = joined else { continue };
@@ -246,8 +174,8 @@ where
                 match result {
                     Ok((out, samples, seconds)) => {
                         state[w] = State::Idle;
-                        if health[w] == Health::Late {
-                            health[w] = Health::Good;
+                        if health[w] == Mark::Late {
+                            health[w] = Mark::Good;
                         }
                         if outputs[j].is_none() {
                             outputs[j] = Some(out);
@@ -264,7 +192,7 @@ where
                     }
                     Err(fault) => {
                         state[w] = State::Retired;
-                        health[w] = Health::Failed;
+                        health[w] = Mark::Failed;
                         stats[w].failures += 1;
                         tracing::warn!(worker = %workers[w].addr, message = %fault.message, "worker failed; its job goes to another");
                         if outputs[j].is_none() && running[j] == 0 && !queue.contains(&j) {
@@ -280,7 +208,7 @@ where
                         && since.elapsed() > limit
                     {
                         state[w] = State::Busy { job, since, late: true };
-                        health[w] = Health::Late;
+                        health[w] = Mark::Late;
                         stats[w].late += 1;
                         tracing::warn!(worker = %workers[w].addr, seconds = limit.as_secs_f64(), "worker missed its deadline; its job goes to another");
                         if outputs[job].is_none() && !queue.contains(&job) {
@@ -297,12 +225,22 @@ where
         .collect();
     // A late worker's call is still out: its flag tells when it has
     // answered (and been dropped), so the caller can take it back then.
-    let late = (0..workers.len())
-        .map(|w| (health[w] == Health::Late).then(|| finished[w].clone()))
+    let workers = stats
+        .into_iter()
+        .zip(health)
+        .zip(finished)
+        .map(|((st, h), flag)| {
+            let h = match h {
+                Mark::Good => Health::Good,
+                Mark::Late => Health::Late(flag),
+                Mark::Failed => Health::Failed,
+            };
+            (st, h)
+        })
         .collect();
     Ok(RunOutcome {
         outputs,
-        workers: stats.into_iter().zip(health).collect(),
-        late,
+        workers,
+        slowest,
     })
 }

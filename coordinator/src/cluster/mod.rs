@@ -1,0 +1,539 @@
+//! The only code that talks to workers. The integrators' halves (`sppm`,
+//! `pm`, `pt`) say what to ask and how to merge; everything about who
+//! answers lives here:
+//!
+//! - [`connect`]: spawning local `sppm-worker` processes, connecting,
+//!   greeting, the token and TLS, loading the scene.
+//! - [`join`]: the `Coordinator` service that workers join a render through.
+//! - [`jobs`]: one queue of jobs (tiles, photon batches, record tiles) for
+//!   whichever worker is free, with deadlines, backups of stragglers and
+//!   first-result-wins.
+//! - [`traffic`]: every connection's bytes, counted on its socket.
+//!
+//! [`Cluster`] holds the workers of one render and applies the same rules
+//! to every kind of call:
+//!
+//! - **Deadline**: fixed (`--deadline`), or 10 x the slowest call of the
+//!   same kind so far, at least [`Deadline::floor`], and
+//!   [`Deadline::initial`] before any has ended.
+//! - **Probation**: a worker that misses a deadline is late, not broken: it
+//!   sits out until its outstanding call ends (that answer is dropped),
+//!   then comes back. A worker whose call fails is retired for the render.
+//! - **Retry**: a job whose worker failed or is late goes back to the queue
+//!   for another; a broadcast whose shares depend on the worker count is
+//!   repeated with the workers that are left, so every share is counted
+//!   exactly once.
+//! - **Backup**: when the queue is empty, idle workers take copies of jobs
+//!   that have run 1.5 x the median job; the first valid result wins.
+//! - **Joining**: workers that joined are given the scene and taken in by
+//!   [`Cluster::refresh`], between iterations.
+
+pub mod connect;
+pub mod jobs;
+pub mod join;
+pub mod traffic;
+
+pub use connect::{Client, ConnectError, Credentials, LocalWorkers, Token, WorkerConn};
+
+use sppm_proto::pb;
+use std::collections::HashMap;
+use std::future::Future;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Why one call failed.
+#[derive(Clone, Debug)]
+pub struct Fault {
+    pub code: tonic::Code,
+    pub message: String,
+}
+
+impl Fault {
+    /// An answer that arrived but is not what was asked for.
+    pub fn data_loss(message: impl Into<String>) -> Fault {
+        Fault {
+            code: tonic::Code::DataLoss,
+            message: message.into(),
+        }
+    }
+}
+
+impl From<tonic::Status> for Fault {
+    fn from(s: tonic::Status) -> Self {
+        Fault {
+            code: s.code(),
+            message: s.message().to_string(),
+        }
+    }
+}
+
+/// A call's result and what it cost: (output, samples or photons, the
+/// worker's own seconds).
+pub type Done<O> = (O, u64, f64);
+
+/// Why the cluster could not do what it was asked.
+#[derive(Debug, thiserror::Error)]
+pub enum ClusterError {
+    #[error("every worker failed; the last said: {0}")]
+    NoWorkers(String),
+    #[error("the workers refused the request: {0}")]
+    Refused(String),
+    #[error(transparent)]
+    Connect(#[from] ConnectError),
+}
+
+/// Per-worker accounting for the summary.
+#[derive(Clone, Debug, Default)]
+pub struct WorkerStats {
+    pub addr: String,
+    pub jobs: u64,
+    pub samples: u64,
+    pub seconds: f64,
+    /// Calls that failed (the worker was retired).
+    pub failures: u64,
+    /// Deadlines missed (the job went to another worker).
+    pub late: u64,
+    /// Results that came after another copy had won, dropped.
+    pub dropped: u64,
+    /// Backup copies of other workers' stragglers taken.
+    pub backups: u64,
+}
+
+impl WorkerStats {
+    pub fn new(addr: &str) -> WorkerStats {
+        WorkerStats {
+            addr: addr.to_string(),
+            ..Default::default()
+        }
+    }
+
+    pub fn add(&mut self, o: &WorkerStats) {
+        self.jobs += o.jobs;
+        self.samples += o.samples;
+        self.seconds += o.seconds;
+        self.failures += o.failures;
+        self.late += o.late;
+        self.dropped += o.dropped;
+        self.backups += o.backups;
+    }
+}
+
+/// The deadline policy of every call: a fixed one, or adaptive (10 x the
+/// slowest call of the same kind so far, at least `floor`, and `initial`
+/// before any has ended).
+#[derive(Clone, Copy, Debug)]
+pub struct Deadline {
+    pub fixed: Option<Duration>,
+    pub initial: Duration,
+    pub floor: Duration,
+}
+
+impl Default for Deadline {
+    fn default() -> Self {
+        Deadline {
+            fixed: None,
+            initial: Duration::from_secs(300),
+            // Above a busy machine's hiccups; a stall costs at most this.
+            floor: Duration::from_secs(5),
+        }
+    }
+}
+
+impl Deadline {
+    /// The limit for a call whose kind's slowest so far took `slowest`.
+    pub fn limit(&self, slowest: Option<Duration>) -> Duration {
+        self.fixed
+            .unwrap_or_else(|| slowest.map_or(self.initial, |s| (s * 10).max(self.floor)))
+    }
+}
+
+/// Which worker of how many a broadcast call goes to, for requests that
+/// divide something among the workers (rows of direct light).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Share {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl Share {
+    /// Rows [first, end) of `rows` that this share takes.
+    pub fn rows(&self, rows: u32) -> (u32, u32) {
+        let at = |i: u32| (i as u64 * rows as u64 / self.count as u64) as u32;
+        (at(self.index), at(self.index + 1))
+    }
+}
+
+/// A late worker and the flag its outstanding call raises when it ends.
+struct Late {
+    conn: WorkerConn,
+    ended: Arc<AtomicBool>,
+}
+
+/// The workers of one render and the rules for calling them.
+pub struct Cluster {
+    live: Vec<WorkerConn>,
+    probation: Vec<Late>,
+    stats: Vec<WorkerStats>,
+    joined: Option<join::Joined>,
+    scene: Arc<pb::SceneBundle>,
+    scene_hash: [u8; 32],
+    deadline: Deadline,
+    /// Per kind of call, the slowest that has ended: the adaptive deadline.
+    slowest: HashMap<&'static str, Duration>,
+    /// Every connection's counter, also of workers no longer live.
+    wires: Vec<Arc<traffic::Wire>>,
+    _local: Option<LocalWorkers>,
+}
+
+/// Where a render's workers come from.
+pub struct Setup {
+    /// Spawn this many local workers with this many threads each, with
+    /// this token; or else connect to `connect`.
+    pub local: Option<(u32, u32, String)>,
+    pub connect: Vec<String>,
+    /// What remote workers (named or joining) are shown.
+    pub remote: Credentials,
+    /// Workers that join the render, when it listens for them.
+    pub joined: Option<join::Joined>,
+    pub deadline: Deadline,
+}
+
+impl Cluster {
+    /// Starts or reaches the workers of `setup` and gives each the scene;
+    /// with none and a listener, waits for the first to join (`waiting`
+    /// is told first). Returns the scene's info from the first worker.
+    pub async fn start(
+        setup: Setup,
+        scene: pb::SceneBundle,
+        waiting: impl FnOnce(),
+    ) -> Result<(Cluster, pb::SceneInfo), ClusterError> {
+        let scene_hash = scene.content_hash();
+        let (local, addrs, creds) = match setup.local {
+            Some((n, threads, secret)) => {
+                let (local, addrs) = connect::spawn_local(n, threads, &secret).await?;
+                let creds = Credentials {
+                    token: Token::new(Some(&secret))?,
+                    tls: None,
+                };
+                (Some(local), addrs, creds)
+            }
+            None => (None, setup.connect, setup.remote),
+        };
+        let mut workers = Vec::new();
+        for a in &addrs {
+            workers.push(connect::connect(a, &creds).await?);
+        }
+        if workers.is_empty()
+            && let Some(j) = &setup.joined
+        {
+            waiting();
+            j.wait().await;
+            workers = j.take();
+        }
+        let mut info = None;
+        for w in &mut workers {
+            let i = connect::load_scene(w, &scene, &scene_hash).await?;
+            info.get_or_insert(i);
+        }
+        let Some(info) = info else {
+            return Err(ClusterError::NoWorkers(
+                "no workers: give --workers N, --connect or --listen".into(),
+            ));
+        };
+        let cluster = Cluster {
+            stats: workers.iter().map(|w| WorkerStats::new(&w.addr)).collect(),
+            wires: workers.iter().map(|w| w.wire.clone()).collect(),
+            live: workers,
+            probation: Vec::new(),
+            joined: setup.joined,
+            scene: Arc::new(scene),
+            scene_hash,
+            deadline: setup.deadline,
+            slowest: HashMap::new(),
+            _local: local,
+        };
+        Ok((cluster, info))
+    }
+
+    /// The scene's content hash, as every request names it.
+    pub fn scene_hash(&self) -> [u8; 32] {
+        self.scene_hash
+    }
+
+    /// Workers taking work now.
+    pub fn live(&self) -> usize {
+        self.live.len()
+    }
+
+    /// Per-worker accounting, in the order the workers came.
+    pub fn stats(&self) -> Vec<WorkerStats> {
+        self.stats.clone()
+    }
+
+    /// (sent, received) bytes on every worker socket so far.
+    pub fn traffic(&self) -> (u64, u64) {
+        self.wires
+            .iter()
+            .map(|w| w.totals())
+            .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+    }
+
+    /// Whether workers can join (the render listens for them).
+    pub fn listening(&self) -> bool {
+        self.joined.is_some()
+    }
+
+    /// Resolves when a worker has joined (never, without a listener).
+    pub async fn joining(&self) {
+        match &self.joined {
+            Some(j) => j.wait().await,
+            None => std::future::pending().await,
+        }
+    }
+
+    fn stats_of(&mut self, addr: &str) -> &mut WorkerStats {
+        if let Some(i) = self.stats.iter().position(|s| s.addr == addr) {
+            return &mut self.stats[i];
+        }
+        self.stats.push(WorkerStats::new(addr));
+        self.stats.last_mut().expect("just pushed")
+    }
+
+    /// Between iterations: late workers whose call has ended come back
+    /// (their answer was dropped); workers that joined get the scene and
+    /// are taken in.
+    pub async fn refresh(&mut self) {
+        let mut waiting = Vec::new();
+        for late in std::mem::take(&mut self.probation) {
+            if late.ended.load(Ordering::SeqCst) {
+                self.stats_of(&late.conn.addr).dropped += 1;
+                tracing::info!(worker = %late.conn.addr, "late worker answered (answer dropped); back at work");
+                self.live.push(late.conn);
+            } else {
+                waiting.push(late);
+            }
+        }
+        self.probation = waiting;
+        let joined = self.joined.as_ref().map(|j| j.take()).unwrap_or_default();
+        for mut w in joined {
+            match connect::load_scene(&mut w, &self.scene, &self.scene_hash).await {
+                Ok(_) => {
+                    self.stats_of(&w.addr);
+                    self.wires.push(w.wire.clone());
+                    self.live.push(w);
+                }
+                Err(e) => {
+                    tracing::warn!(worker = %w.addr, error = %e, "a joining worker could not load the scene")
+                }
+            }
+        }
+    }
+
+    /// Every job of `jobs` done once, on whichever worker is free (see
+    /// [`jobs::run`]); outputs in job order, and the workers' own seconds.
+    /// Afterwards a failed worker is retired and a late one on probation.
+    pub async fn run_jobs<J, O, F, Fut>(
+        &mut self,
+        kind: &'static str,
+        jobs: Vec<J>,
+        call: F,
+        progress: Arc<dyn Fn(u64) + Send + Sync>,
+    ) -> Result<(Vec<O>, f64), ClusterError>
+    where
+        J: Clone + Send + 'static,
+        O: Send + 'static,
+        F: Fn(Client, J) -> Fut + Send + Sync + 'static,
+        Fut: Future<Output = Result<Done<O>, Fault>> + Send + 'static,
+    {
+        let policy = jobs::Policy {
+            deadline: self.deadline,
+            slowest: self.slowest.get(kind).copied(),
+        };
+        let result = jobs::run(&self.live, jobs, call, progress, policy).await;
+        let outcome = match result {
+            Ok(o) => o,
+            Err(e) => {
+                // Every worker failed: none is left for this render.
+                self.live.clear();
+                return Err(e);
+            }
+        };
+        if let Some(s) = outcome.slowest {
+            self.slowest.insert(kind, s);
+        }
+        let busy = outcome.workers.iter().map(|(st, _)| st.seconds).sum();
+        let mut alive = Vec::new();
+        for (conn, (st, health)) in std::mem::take(&mut self.live)
+            .into_iter()
+            .zip(outcome.workers)
+        {
+            self.stats_of(&st.addr).add(&st);
+            match health {
+                jobs::Health::Good => alive.push(conn),
+                jobs::Health::Late(ended) => self.probation.push(Late { conn, ended }),
+                jobs::Health::Failed => {}
+            }
+        }
+        self.live = alive;
+        Ok((outcome.outputs, busy))
+    }
+
+    /// One call to every live worker at once, `request(share)` each, under
+    /// the deadline of `kind`. A worker that fails is retired, one that is
+    /// late goes on probation; when `divided` (the requests depend on how
+    /// many workers there are), the call is then repeated with the others,
+    /// so every share is answered exactly once. Returns the outputs in
+    /// worker order and the workers' own seconds.
+    pub async fn broadcast<R, O, F, Fut>(
+        &mut self,
+        kind: &'static str,
+        request: impl Fn(Share) -> R,
+        divided: bool,
+        call: F,
+    ) -> Result<(Vec<O>, f64), ClusterError>
+    where
+        R: Send + 'static,
+        O: Send + 'static,
+        F: Fn(Client, R) -> Fut,
+        Fut: Future<Output = Result<Done<O>, Fault>> + Send + 'static,
+    {
+        let mut last = String::from("no worker was available");
+        loop {
+            if self.live.is_empty() {
+                return Err(ClusterError::NoWorkers(format!("{kind}: {last}")));
+            }
+            let limit = self.deadline.limit(self.slowest.get(kind).copied());
+            let count = self.live.len() as u32;
+            let started = Instant::now();
+            let mut flags = Vec::new();
+            let calls: Vec<_> = self
+                .live
+                .iter()
+                .enumerate()
+                .map(|(index, conn)| {
+                    let req = request(Share {
+                        index: index as u32,
+                        count,
+                    });
+                    // A task of its own, so a stalled worker's call runs on
+                    // (and raises its flag when it ends) after we stop
+                    // waiting for it.
+                    let flag = Arc::new(AtomicBool::new(false));
+                    flags.push(flag.clone());
+                    let call = tokio::spawn({
+                        let fut = call(conn.client.clone(), req);
+                        async move {
+                            let r = fut.await;
+                            flag.store(true, Ordering::SeqCst);
+                            r
+                        }
+                    });
+                    async move {
+                        match tokio::time::timeout(limit, call).await {
+                            Err(_) => Err(Fault {
+                                code: tonic::Code::DeadlineExceeded,
+                                message: format!(
+                                    "missed its {:.1} s deadline",
+                                    limit.as_secs_f64()
+                                ),
+                            }),
+                            Ok(Err(e)) => Err(Fault {
+                                code: tonic::Code::Internal,
+                                message: e.to_string(),
+                            }),
+                            Ok(Ok(r)) => r,
+                        }
+                    }
+                })
+                .collect();
+            let results = futures::future::join_all(calls).await;
+            let mut outputs = Vec::new();
+            let mut busy = 0.0;
+            let mut kept = Vec::new();
+            let mut failed = false;
+            let mut refused = None;
+            for ((conn, flag), r) in std::mem::take(&mut self.live)
+                .into_iter()
+                .zip(flags)
+                .zip(results)
+            {
+                match r {
+                    Ok((out, _, seconds)) => {
+                        outputs.push(out);
+                        busy += seconds;
+                        kept.push(conn);
+                    }
+                    Err(f) if f.code == tonic::Code::InvalidArgument => {
+                        // The request itself is wrong: no other worker
+                        // would take it either.
+                        refused.get_or_insert(f.message);
+                        kept.push(conn);
+                    }
+                    Err(f) => {
+                        failed = true;
+                        last = format!("worker {}: {}", conn.addr, f.message);
+                        tracing::warn!(worker = %conn.addr, message = %f.message, "{kind} failed; the worker sits out");
+                        if f.code == tonic::Code::DeadlineExceeded {
+                            self.stats_of(&conn.addr).late += 1;
+                            self.probation.push(Late { conn, ended: flag });
+                        } else {
+                            self.stats_of(&conn.addr).failures += 1;
+                        }
+                    }
+                }
+            }
+            self.live = kept;
+            if let Some(message) = refused {
+                return Err(ClusterError::Refused(message));
+            }
+            if failed && divided {
+                continue;
+            }
+            if self.live.is_empty() {
+                return Err(ClusterError::NoWorkers(format!("{kind}: {last}")));
+            }
+            let took = started.elapsed();
+            let slowest = self.slowest.entry(kind).or_insert(took);
+            *slowest = (*slowest).max(took);
+            return Ok((outputs, busy));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shares_cover_the_rows_once() {
+        for count in 1..7 {
+            let mut next = 0;
+            for index in 0..count {
+                let (a, b) = Share { index, count }.rows(37);
+                assert_eq!(a, next);
+                next = b;
+            }
+            assert_eq!(next, 37);
+        }
+    }
+
+    #[test]
+    fn the_adaptive_deadline_is_ten_times_the_slowest_above_the_floor() {
+        let d = Deadline::default();
+        assert_eq!(d.limit(None), d.initial);
+        assert_eq!(d.limit(Some(Duration::from_millis(10))), d.floor);
+        assert_eq!(
+            d.limit(Some(Duration::from_secs(1))),
+            Duration::from_secs(10)
+        );
+        let fixed = Deadline {
+            fixed: Some(Duration::from_secs(3)),
+            ..d
+        };
+        assert_eq!(
+            fixed.limit(Some(Duration::from_secs(100))),
+            Duration::from_secs(3)
+        );
+    }
+}
