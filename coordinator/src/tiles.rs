@@ -5,7 +5,7 @@
 
 use crate::cluster::{Client, Cluster, ClusterError, Fault};
 use crate::output::Image;
-use sppm_proto::pb;
+use sppm_proto::{codec, pb};
 use std::sync::Arc;
 
 /// A rectangle [x0, x1) x [y0, y1).
@@ -51,7 +51,7 @@ pub fn tiles(width: u32, height: u32, size: u32) -> Vec<Rect> {
 }
 
 /// Checks a worker's answer against what was asked; `Err` names the fault.
-pub fn check_result(r: &pb::TileResult, asked: &Rect) -> Result<Vec<f32>, String> {
+pub fn check_result(r: &pb::TileResult, asked: &Rect) -> Result<Vec<f32>, Fault> {
     let got = Rect {
         x0: r.x0,
         y0: r.y0,
@@ -59,27 +59,11 @@ pub fn check_result(r: &pb::TileResult, asked: &Rect) -> Result<Vec<f32>, String
         y1: r.y1,
     };
     if got != *asked {
-        return Err(format!("answered tile {got:?} for {asked:?}"));
+        return Err(Fault::data_loss(format!(
+            "answered tile {got:?} for {asked:?}"
+        )));
     }
-    let n = asked.pixels() as usize * 3;
-    if r.rgb.len() != n * 4 {
-        return Err(format!(
-            "sent {} bytes of radiance for {} values",
-            r.rgb.len(),
-            n
-        ));
-    }
-    let rgb: Vec<f32> = r
-        .rgb
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    if let Some(v) = rgb.iter().find(|v| !v.is_finite() || **v < 0.0) {
-        return Err(format!(
-            "sent radiance {v}, which is not finite and non-negative"
-        ));
-    }
-    Ok(rgb)
+    codec::unpack_non_negative(&r.rgb, "radiance", asked.pixels() as usize * 3).map_err(Fault::from)
 }
 
 /// Renders every tile of `template`'s image on the cluster. `progress` is
@@ -95,7 +79,7 @@ pub async fn render(
         let req = rect.request(&template);
         async move {
             let r = client.render_tile(req).await?.into_inner();
-            let rgb = check_result(&r, &rect).map_err(Fault::data_loss)?;
+            let rgb = check_result(&r, &rect)?;
             Ok(((rect, rgb), r.samples, r.seconds))
         }
     };
@@ -146,28 +130,17 @@ mod tests {
             y0: 0,
             x1: 1,
             y1: 1,
-            rgb: [1f32, 2.0, 3.0]
-                .iter()
-                .flat_map(|v| v.to_le_bytes())
-                .collect::<Vec<u8>>()
-                .into(),
+            rgb: codec::pack_f32(&[1.0, 2.0, 3.0]),
             samples: 1,
             seconds: 0.0,
         };
         assert_eq!(check_result(&r, &asked).unwrap(), vec![1.0, 2.0, 3.0]);
-        r.rgb = [1f32, f32::NAN, 3.0]
-            .iter()
-            .flat_map(|v| v.to_le_bytes())
-            .collect::<Vec<u8>>()
-            .into();
-        assert!(check_result(&r, &asked).unwrap_err().contains("not finite"));
+        r.rgb = codec::pack_f32(&[1.0, f32::NAN, 3.0]);
+        let message = |r: &pb::TileResult| check_result(r, &asked).unwrap_err().message;
+        assert!(message(&r).contains("not finite"));
         r.rgb = vec![0u8; 8].into();
-        assert!(check_result(&r, &asked).unwrap_err().contains("8 bytes"));
+        assert!(message(&r).contains("8 bytes"));
         r.x1 = 2;
-        assert!(
-            check_result(&r, &asked)
-                .unwrap_err()
-                .contains("answered tile")
-        );
+        assert!(message(&r).contains("answered tile"));
     }
 }

@@ -3,10 +3,13 @@
 //! - [`pb`]: the gRPC messages and services generated from `proto/sppm.proto`.
 //! - [`bundle`]: packing a glTF scene and every file it refers to into one
 //!   [`pb::SceneBundle`], and its content hash.
+//! - [`codec`]: the byte layout of every packed array (radii, direct light,
+//!   radiance, deltas, photons, irradiance records), encoder beside decoder.
 //!
 //! Neither side's logic lives here: only what both must agree on.
 
 pub mod bundle;
+pub mod codec;
 
 /// Generated from `proto/sppm.proto` (package `sppm.v1`).
 pub mod pb {
@@ -16,11 +19,6 @@ pub mod pb {
 
 /// Bumped whenever a message changes meaning.
 pub const PROTOCOL_VERSION: u32 = 2;
-
-/// Bytes of one photon in `StoredPhotons` and `PhotonMaps`.
-pub const PHOTON_BYTES: usize = 28;
-/// Bytes of one irradiance record in `RecordBatch` and `RecordLevel`.
-pub const RECORD_BYTES: usize = 112;
 
 /// The largest message either side sends or accepts: a scene bundle or a
 /// tile of a 16k image fits well within it; anything larger is refused.

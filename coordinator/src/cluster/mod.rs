@@ -59,6 +59,13 @@ impl Fault {
     }
 }
 
+/// A malformed answer: a data-loss fault naming the array.
+impl From<sppm_proto::codec::CodecError> for Fault {
+    fn from(e: sppm_proto::codec::CodecError) -> Self {
+        Fault::data_loss(e.to_string())
+    }
+}
+
 impl From<tonic::Status> for Fault {
     fn from(s: tonic::Status) -> Self {
         Fault {

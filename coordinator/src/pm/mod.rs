@@ -13,12 +13,10 @@
 use crate::cluster::{Client, Cluster, ClusterError, Fault};
 use crate::output::Image;
 use crate::tiles::{self, Rect};
-use sppm_proto::{PHOTON_BYTES, RECORD_BYTES, pb};
+use sppm_proto::codec::{self, CACHE_LEVELS, PHOTON_BYTES, RECORD_BYTES};
+use sppm_proto::pb;
 use std::sync::Arc;
 use std::time::Instant;
-
-/// Levels of the irradiance cache (the worker's `cache::LEVELS`).
-pub const CACHE_LEVELS: u32 = 6;
 
 /// What a photon-mapping render needs beyond the tile template.
 #[derive(Clone, Debug)]
@@ -95,31 +93,25 @@ impl Stored {
     }
 }
 
-fn check_stored(r: &pb::StoredPhotons, first: u64, count: u32) -> Result<(), String> {
+fn check_stored(r: &pb::StoredPhotons, first: u64, count: u32) -> Result<(), Fault> {
     if r.first != first || r.count != count {
-        return Err(format!(
+        return Err(Fault::data_loss(format!(
             "answered photons [{}, +{}) for [{first}, +{count})",
             r.first, r.count
-        ));
+        )));
     }
     for (name, b) in [
         ("direct", &r.direct),
         ("caustic", &r.caustic),
         ("indirect", &r.indirect),
     ] {
-        if !b.len().is_multiple_of(PHOTON_BYTES) {
-            return Err(format!(
-                "sent {} bytes of {name} photons, not a multiple of {PHOTON_BYTES}",
-                b.len()
-            ));
-        }
+        let n = codec::entries(b, PHOTON_BYTES, name)?;
         // Each photon traced stores at most one photon per bounce; a batch
         // claiming more than 64 per photon traced is garbage.
-        if b.len() / PHOTON_BYTES > count as usize * 64 {
-            return Err(format!(
-                "sent {} {name} photons for {count} traced",
-                b.len()
-            ));
+        if n > count as usize * 64 {
+            return Err(Fault::data_loss(format!(
+                "sent {n} {name} photons for {count} traced"
+            )));
         }
     }
     Ok(())
@@ -211,7 +203,7 @@ async fn photon_pass(
             };
             async move {
                 let r = client.trace_photon_map(req).await?.into_inner();
-                check_stored(&r, first, count).map_err(Fault::data_loss)?;
+                check_stored(&r, first, count)?;
                 let s = Stored {
                     count,
                     direct: r.direct,
@@ -373,12 +365,10 @@ async fn cache_level(
                     r.level
                 )));
             }
-            if !r.records.len().is_multiple_of(RECORD_BYTES)
-                || r.records.len() / RECORD_BYTES > r.candidates as usize
-            {
+            let n = codec::entries(&r.records, RECORD_BYTES, "irradiance records")?;
+            if n > r.candidates as usize {
                 return Err(bad(format!(
-                    "sent {} bytes of records for {} candidates",
-                    r.records.len(),
+                    "sent {n} records for {} candidates",
                     r.candidates
                 )));
             }
@@ -424,8 +414,18 @@ mod tests {
             ..Default::default()
         };
         assert!(check_stored(&r, 0, 4).is_ok());
-        assert!(check_stored(&r, 8, 4).unwrap_err().contains("answered"));
+        assert!(
+            check_stored(&r, 8, 4)
+                .unwrap_err()
+                .message
+                .contains("answered")
+        );
         r.caustic = vec![0u8; 5].into();
-        assert!(check_stored(&r, 0, 4).unwrap_err().contains("caustic"));
+        assert!(
+            check_stored(&r, 0, 4)
+                .unwrap_err()
+                .message
+                .contains("caustic")
+        );
     }
 }

@@ -3,9 +3,9 @@
 //! batches, merge their deltas, write snapshots.
 
 use super::{Deltas, Regions};
-use crate::cluster::{Client, Cluster, ClusterError, Fault, Share};
+use crate::cluster::{Client, Cluster, ClusterError, Share};
 use crate::settings::ProgressiveSettings;
-use sppm_proto::pb;
+use sppm_proto::{codec, pb};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -25,34 +25,6 @@ pub fn snapshot_due(iterations_done: u64, every: Option<u64>) -> bool {
     }
 }
 
-fn f32_bytes(v: &[f32]) -> bytes::Bytes {
-    v.iter()
-        .flat_map(|x| x.to_le_bytes())
-        .collect::<Vec<u8>>()
-        .into()
-}
-
-fn ld_of(reply: &pb::IterationReply, rows: u32, width: u32) -> Result<Vec<f32>, String> {
-    let n = rows as usize * width as usize * 3;
-    if reply.ld.len() != n * 4 {
-        return Err(format!(
-            "sent {} bytes of direct light for {n} values",
-            reply.ld.len()
-        ));
-    }
-    let v: Vec<f32> = reply
-        .ld
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    if let Some(x) = v.iter().find(|x| !x.is_finite() || **x < 0.0) {
-        return Err(format!(
-            "sent direct light {x}, which is not finite and non-negative"
-        ));
-    }
-    Ok(v)
-}
-
 /// Steps 1-2: every live worker makes the iteration's visible points; each
 /// returns the Ld of its share of the rows. The cluster repeats the
 /// broadcast without a worker that fails, so every row's Ld is counted
@@ -63,7 +35,7 @@ async fn camera_pass(
     regions: &Regions,
     iteration: u64,
 ) -> Result<(Vec<(u32, Vec<f32>)>, f64), ClusterError> {
-    let radii = f32_bytes(&regions.radii_f32());
+    let radii = codec::pack_f32(&regions.radii_f32());
     let scene_hash = cluster.scene_hash();
     let request = |share: Share| {
         let (first, end) = share.rows(s.height);
@@ -93,7 +65,8 @@ async fn camera_pass(
     let call = move |mut client: Client, req: pb::IterationRequest| async move {
         let (first, rows) = (req.ld_first_row, req.ld_rows);
         let r = client.begin_iteration(req).await?.into_inner();
-        let ld = ld_of(&r, rows, width).map_err(Fault::data_loss)?;
+        let n = rows as usize * width as usize * 3;
+        let ld = codec::unpack_non_negative(&r.ld, "direct light", n)?;
         Ok(((first, ld), 0, r.seconds))
     };
     cluster.broadcast("camera pass", request, true, call).await
@@ -121,7 +94,7 @@ async fn photon_pass(
             count,
         };
         let r = client.trace_photons(req).await?.into_inner();
-        let d = Deltas::check(&r, iteration, first, count, pixels).map_err(Fault::data_loss)?;
+        let d = Deltas::check(&r, iteration, first, count, pixels)?;
         Ok((d, count as u64, r.seconds))
     };
     cluster

@@ -4,7 +4,7 @@
 use crate::integrators::Tile;
 use crate::integrators::pt::PtSettings;
 use crate::scene::camera::Lens;
-use sppm_proto::pb;
+use sppm_proto::{codec, pb};
 
 /// Largest image side accepted.
 pub const MAX_SIDE: u32 = 1 << 16;
@@ -101,13 +101,114 @@ impl TryFrom<&pb::TileRequest> for TileJob {
     }
 }
 
-/// Tile radiance as little-endian f32 bytes.
-pub fn rgb_bytes(rgb: &[f32]) -> bytes::Bytes {
-    let mut out = Vec::with_capacity(rgb.len() * 4);
-    for v in rgb {
-        out.extend_from_slice(&v.to_le_bytes());
+/// Largest photon batch accepted.
+pub const MAX_BATCH: u32 = 1 << 24;
+
+/// A checked `BeginIteration`.
+#[derive(Clone, Debug)]
+pub struct IterationJob {
+    pub scene_hash: [u8; 32],
+    pub settings: crate::integrators::sppm::SppmSettings,
+    pub iteration: u64,
+    pub camera_iteration: u64,
+    pub radii: Vec<f32>,
+    pub ld_rows: std::ops::Range<u32>,
+    /// Animation-time interval of the shutter.
+    pub shutter: Option<(f64, f64)>,
+}
+
+/// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SppmRequestError {
+    #[error(transparent)]
+    Request(#[from] RequestError),
+    #[error(transparent)]
+    Radii(#[from] sppm_proto::codec::CodecError),
+    #[error("direct-light rows [{0}, {0} + {1}) are outside the image's {2} rows")]
+    Rows(u32, u32, u32),
+    #[error("photon count {0} is not within 1..={MAX_BATCH}")]
+    Count(u32),
+    #[error("camera iteration {0} is later than iteration {1}")]
+    CameraIteration(u64, u64),
+    #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
+    Shutter(Option<f64>, Option<f64>),
+    #[error("kernel {0} is unknown")]
+    Kernel(i32),
+}
+
+impl TryFrom<&pb::IterationRequest> for IterationJob {
+    type Error = SppmRequestError;
+
+    fn try_from(r: &pb::IterationRequest) -> Result<Self, Self::Error> {
+        let scene_hash = scene_hash(&r.scene_hash)?;
+        let (w, h) = (r.width, r.height);
+        if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
+            return Err(RequestError::Size(w, h).into());
+        }
+        let radii = codec::unpack_non_negative(&r.radii, "radii", w as usize * h as usize)?;
+        if r.ld_first_row
+            .checked_add(r.ld_rows)
+            .is_none_or(|end| end > h)
+        {
+            return Err(SppmRequestError::Rows(r.ld_first_row, r.ld_rows, h));
+        }
+        if r.camera_iteration > r.iteration {
+            return Err(SppmRequestError::CameraIteration(
+                r.camera_iteration,
+                r.iteration,
+            ));
+        }
+        let shutter = match (r.shutter_open, r.shutter_close) {
+            (None, None) => None,
+            (Some(a), Some(b)) if a.is_finite() && b.is_finite() && a <= b => Some((a, b)),
+            (a, b) => return Err(SppmRequestError::Shutter(a, b)),
+        };
+        Ok(IterationJob {
+            shutter,
+            scene_hash,
+            settings: crate::integrators::sppm::SppmSettings {
+                width: w,
+                height: h,
+                seed: r.seed,
+                max_depth: r.max_depth,
+                lens: lens(r.aperture_radius, r.focus_distance)?,
+                kernel: match pb::Kernel::try_from(r.kernel) {
+                    Ok(pb::Kernel::Smooth) => crate::integrators::sppm::Kernel::Smooth,
+                    Ok(pb::Kernel::Disk) => crate::integrators::sppm::Kernel::Disk,
+                    Err(_) => return Err(SppmRequestError::Kernel(r.kernel)),
+                },
+            },
+            iteration: r.iteration,
+            camera_iteration: r.camera_iteration,
+            radii,
+            ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
+        })
     }
-    out.into()
+}
+
+/// A checked `TracePhotons`.
+pub fn photon_batch(r: &pb::PhotonBatch) -> Result<([u8; 32], u64, u64, u32), SppmRequestError> {
+    let hash = scene_hash(&r.scene_hash)?;
+    if !(1..=MAX_BATCH).contains(&r.count) {
+        return Err(SppmRequestError::Count(r.count));
+    }
+    Ok((hash, r.iteration, r.first, r.count))
+}
+
+/// A batch's deltas on the wire.
+pub fn deltas_message(
+    d: crate::integrators::sppm::Deltas,
+    iteration: u64,
+    first: u64,
+    count: u32,
+) -> pb::PhotonDeltas {
+    let arrays = codec::DeltaArrays {
+        regions: d.regions,
+        phi: d.phi,
+        m: d.m,
+        bias: d.bias,
+    };
+    arrays.encode(iteration, first, count)
 }
 
 #[cfg(test)]
@@ -163,149 +264,5 @@ mod tests {
             TileJob::try_from(&r).unwrap_err(),
             RequestError::Integrator(0)
         );
-    }
-}
-
-/// Largest photon batch accepted.
-pub const MAX_BATCH: u32 = 1 << 24;
-
-/// A checked `BeginIteration`.
-#[derive(Clone, Debug)]
-pub struct IterationJob {
-    pub scene_hash: [u8; 32],
-    pub settings: crate::integrators::sppm::SppmSettings,
-    pub iteration: u64,
-    pub camera_iteration: u64,
-    pub radii: Vec<f32>,
-    pub ld_rows: std::ops::Range<u32>,
-    /// Animation-time interval of the shutter.
-    pub shutter: Option<(f64, f64)>,
-}
-
-/// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum SppmRequestError {
-    #[error(transparent)]
-    Request(#[from] RequestError),
-    #[error("radii hold {0} bytes, but a {1}x{2} image needs {3}")]
-    Radii(usize, u32, u32, usize),
-    #[error("radius {1} of region {0} is not finite and non-negative")]
-    Radius(usize, f32),
-    #[error("direct-light rows [{0}, {0} + {1}) are outside the image's {2} rows")]
-    Rows(u32, u32, u32),
-    #[error("photon count {0} is not within 1..={MAX_BATCH}")]
-    Count(u32),
-    #[error("camera iteration {0} is later than iteration {1}")]
-    CameraIteration(u64, u64),
-    #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
-    Shutter(Option<f64>, Option<f64>),
-    #[error("kernel {0} is unknown")]
-    Kernel(i32),
-}
-
-impl TryFrom<&pb::IterationRequest> for IterationJob {
-    type Error = SppmRequestError;
-
-    fn try_from(r: &pb::IterationRequest) -> Result<Self, Self::Error> {
-        let scene_hash = scene_hash(&r.scene_hash)?;
-        let (w, h) = (r.width, r.height);
-        if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
-            return Err(RequestError::Size(w, h).into());
-        }
-        let n = w as usize * h as usize;
-        if r.radii.len() != n * 4 {
-            return Err(SppmRequestError::Radii(r.radii.len(), w, h, n * 4));
-        }
-        let radii: Vec<f32> = r
-            .radii
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect();
-        if let Some((i, &v)) = radii
-            .iter()
-            .enumerate()
-            .find(|(_, v)| !v.is_finite() || **v < 0.0)
-        {
-            return Err(SppmRequestError::Radius(i, v));
-        }
-        if r.ld_first_row
-            .checked_add(r.ld_rows)
-            .is_none_or(|end| end > h)
-        {
-            return Err(SppmRequestError::Rows(r.ld_first_row, r.ld_rows, h));
-        }
-        if r.camera_iteration > r.iteration {
-            return Err(SppmRequestError::CameraIteration(
-                r.camera_iteration,
-                r.iteration,
-            ));
-        }
-        let shutter = match (r.shutter_open, r.shutter_close) {
-            (None, None) => None,
-            (Some(a), Some(b)) if a.is_finite() && b.is_finite() && a <= b => Some((a, b)),
-            (a, b) => return Err(SppmRequestError::Shutter(a, b)),
-        };
-        Ok(IterationJob {
-            shutter,
-            scene_hash,
-            settings: crate::integrators::sppm::SppmSettings {
-                width: w,
-                height: h,
-                seed: r.seed,
-                max_depth: r.max_depth,
-                lens: lens(r.aperture_radius, r.focus_distance)?,
-                kernel: match pb::Kernel::try_from(r.kernel) {
-                    Ok(pb::Kernel::Smooth) => crate::integrators::sppm::Kernel::Smooth,
-                    Ok(pb::Kernel::Disk) => crate::integrators::sppm::Kernel::Disk,
-                    Err(_) => return Err(SppmRequestError::Kernel(r.kernel)),
-                },
-            },
-            iteration: r.iteration,
-            camera_iteration: r.camera_iteration,
-            radii,
-            ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
-        })
-    }
-}
-
-/// A checked `TracePhotons`.
-pub fn photon_batch(r: &pb::PhotonBatch) -> Result<([u8; 32], u64, u64, u32), SppmRequestError> {
-    let hash = scene_hash(&r.scene_hash)?;
-    if !(1..=MAX_BATCH).contains(&r.count) {
-        return Err(SppmRequestError::Count(r.count));
-    }
-    Ok((hash, r.iteration, r.first, r.count))
-}
-
-/// A batch's deltas on the wire.
-pub fn deltas_message(
-    d: &crate::integrators::sppm::Deltas,
-    iteration: u64,
-    first: u64,
-    count: u32,
-) -> pb::PhotonDeltas {
-    let mut regions = Vec::with_capacity(d.regions.len() * 4);
-    let mut phi = Vec::with_capacity(d.regions.len() * 12);
-    let mut m = Vec::with_capacity(d.regions.len() * 4);
-    let mut bias = Vec::with_capacity(d.regions.len() * 12);
-    for i in 0..d.regions.len() {
-        regions.extend_from_slice(&d.regions[i].to_le_bytes());
-        for c in d.phi[i] {
-            phi.extend_from_slice(&c.to_le_bytes());
-        }
-        m.extend_from_slice(&d.m[i].to_le_bytes());
-        for c in d.bias[i] {
-            bias.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    pb::PhotonDeltas {
-        iteration,
-        first,
-        count,
-        regions: regions.into(),
-        phi: phi.into(),
-        m: m.into(),
-        seconds: 0.0,
-        bias: bias.into(),
     }
 }

@@ -59,7 +59,7 @@ impl SppmState {
             *this.current.lock().unwrap() = Some(Arc::new(current));
             pb::IterationReply {
                 iteration: job.iteration,
-                ld: convert::rgb_bytes(&ld),
+                ld: sppm_proto::codec::pack_f32(&ld),
                 visible_points,
                 seconds: start.elapsed().as_secs_f64(),
             }
@@ -97,7 +97,7 @@ impl SppmState {
                 first,
                 count,
             );
-            convert::deltas_message(&d, iteration, first, count)
+            convert::deltas_message(d, iteration, first, count)
         })
         .await
         .map_err(|e| Status::internal(format!("photon pass failed: {e}")))?;

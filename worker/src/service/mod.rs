@@ -140,7 +140,7 @@ impl pb::worker_server::Worker for WorkerService {
             y0,
             x1,
             y1,
-            rgb: convert::rgb_bytes(&rgb),
+            rgb: sppm_proto::codec::pack_f32(&rgb),
             samples: (x1 - x0) as u64 * (y1 - y0) as u64 * spp as u64,
             seconds: start.elapsed().as_secs_f64(),
         }))

@@ -4,9 +4,11 @@
 
 use super::convert::{RequestError, scene_hash, tile_frame};
 use crate::integrators::Tile;
-use crate::integrators::pm::cache::{self, LEVELS, RecordSet};
-use crate::integrators::pm::{self, Maps, PhotonMap, PmSettings, Term, photons};
+use crate::integrators::pm::cache::{self, LEVELS, Record, RecordSet};
+use crate::integrators::pm::{self, Maps, Photon, PhotonMap, PmSettings, Term};
 use crate::scene::Scene;
+use glam::Vec3;
+use sppm_proto::codec::{self, CodecError, WirePhoton, WireRecord};
 use sppm_proto::pb;
 use std::sync::{Arc, Mutex};
 use tonic::Status;
@@ -39,10 +41,48 @@ pub enum PmRequestError {
     Level(u32),
     #[error("photon count {0} is not within 1..={MAX_MAP_BATCH}")]
     Count(u32),
-    #[error("{0}: {1}")]
-    Photons(&'static str, photons::PhotonDecodeError),
-    #[error("records: {0}")]
-    Records(cache::RecordDecodeError),
+    #[error(transparent)]
+    Packed(#[from] CodecError),
+}
+
+/// A stored photon on the wire.
+fn wire_photon(p: &Photon) -> WirePhoton {
+    WirePhoton {
+        position: p.p.to_array(),
+        power: p.power.to_array(),
+        direction: p.wi.to_array(),
+    }
+}
+
+fn photon(w: WirePhoton) -> Photon {
+    Photon {
+        p: Vec3::from(w.position),
+        wi: Vec3::from(w.direction),
+        power: Vec3::from(w.power),
+    }
+}
+
+/// An irradiance record on the wire.
+fn wire_record(r: &Record) -> WireRecord {
+    WireRecord {
+        position: r.p.to_array(),
+        normal: r.n.to_array(),
+        irradiance: r.e.to_array(),
+        radius: r.r,
+        rotational: r.rot.map(|g| g.to_array()),
+        translational: r.trans.map(|g| g.to_array()),
+    }
+}
+
+fn record(w: WireRecord) -> Record {
+    Record {
+        p: Vec3::from(w.position),
+        n: Vec3::from(w.normal),
+        e: Vec3::from(w.irradiance),
+        r: w.radius,
+        rot: w.rotational.map(Vec3::from),
+        trans: w.translational.map(Vec3::from),
+    }
 }
 
 /// A checked photon-mapping tile (or irradiance-record) request.
@@ -149,9 +189,9 @@ impl PmState {
         })
         .await
         .map_err(|e| Status::internal(format!("photon pass failed: {e}")))?;
-        let bytes = |v: &[pm::Photon]| {
+        let bytes = |v: &[Photon]| {
             let mut out = Vec::new();
-            photons::encode(v, &mut out);
+            codec::pack_photons(&v.iter().map(wire_photon).collect::<Vec<_>>(), &mut out);
             bytes::Bytes::from(out)
         };
         Ok(pb::StoredPhotons {
@@ -175,7 +215,9 @@ impl PmState {
         }
         let start = std::time::Instant::now();
         let decode = |name: &'static str, b: &[u8]| {
-            photons::decode(b).map_err(|e| invalid(PmRequestError::Photons(name, e)))
+            codec::unpack_photons(b, name)
+                .map(|v| v.into_iter().map(photon).collect::<Vec<_>>())
+                .map_err(|e| invalid(PmRequestError::Packed(e)))
         };
         let mut global = decode("global_direct", &r.global_direct)?;
         global.extend(decode("global_caustic", &r.global_caustic)?);
@@ -275,7 +317,10 @@ impl PmState {
         .await
         .map_err(|e| Status::internal(format!("irradiance records failed: {e}")))?;
         let mut bytes = Vec::new();
-        cache::encode(&records, &mut bytes);
+        codec::pack_records(
+            &records.iter().map(wire_record).collect::<Vec<_>>(),
+            &mut bytes,
+        );
         let t = job.tile;
         Ok(pb::RecordBatch {
             x0: t.x0,
@@ -298,7 +343,11 @@ impl PmState {
         if !(r.a > 0.0 && r.a <= 10.0) {
             return Err(invalid(PmRequestError::CacheQuality(r.a)));
         }
-        let new = cache::decode(&r.records).map_err(|e| invalid(PmRequestError::Records(e)))?;
+        let new: Vec<Record> = codec::unpack_records(&r.records, "records")
+            .map_err(|e| invalid(PmRequestError::Packed(e)))?
+            .into_iter()
+            .map(record)
+            .collect();
         let mut guard = self.current.lock().unwrap();
         let c = guard
             .as_mut()

@@ -122,9 +122,8 @@ async fn a_broken_scene_is_refused_with_its_name() {
 /// levels out of order.
 #[tokio::test]
 async fn photon_maps_are_traced_loaded_and_checked() {
-    use crate::integrators::pm::{cache, photons};
-    assert_eq!(photons::PHOTON_BYTES, sppm_proto::PHOTON_BYTES);
-    assert_eq!(cache::RECORD_BYTES, sppm_proto::RECORD_BYTES);
+    use crate::integrators::pm::cache;
+    use sppm_proto::codec::PHOTON_BYTES;
     let (mut c, _stop) = serve().await;
     let b = bundle();
     let hash = b.content_hash();
@@ -195,7 +194,7 @@ async fn photon_maps_are_traced_loaded_and_checked() {
     let info = c.load_photon_maps(maps.clone()).await.unwrap().into_inner();
     assert_eq!(
         info.global_photons as usize,
-        (stored.direct.len() + stored.indirect.len()) / photons::PHOTON_BYTES
+        (stored.direct.len() + stored.indirect.len()) / PHOTON_BYTES
     );
     let r = c.render_tile(pm_tile.clone()).await.unwrap().into_inner();
     assert_eq!(r.rgb.len(), 4 * 3 * 3 * 4);

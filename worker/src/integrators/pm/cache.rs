@@ -32,8 +32,9 @@ use std::f32::consts::PI;
 
 /// Stride of level 0's candidate grid, in pixels.
 pub const STRIDE0: u32 = 32;
-/// Levels 0..LEVELS: strides 32, 16, 8, 4, 2, 1.
-pub const LEVELS: u32 = 6;
+/// Levels 0..LEVELS: strides 32, 16, 8, 4, 2, 1 (a protocol constant:
+/// the coordinator asks for each level in turn).
+pub const LEVELS: u32 = sppm_proto::codec::CACHE_LEVELS;
 
 /// One irradiance record.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -322,70 +323,6 @@ pub fn level_records(
             let mut rng = Stream::new(s.seed, Purpose::PmCache, pixel, 2);
             let h = hemisphere(scene, maps, s, &vp, &mut rng);
             Record::new(&vp, &h, radii)
-        })
-        .collect()
-}
-
-/// Bytes of one record: 28 little-endian f32.
-pub const RECORD_BYTES: usize = 28 * 4;
-
-pub fn encode(records: &[Record], out: &mut Vec<u8>) {
-    for r in records {
-        let mut v = Vec::with_capacity(28);
-        v.extend(r.p.to_array());
-        v.extend(r.n.to_array());
-        v.extend(r.e.to_array());
-        v.push(r.r);
-        for g in r.rot.iter().chain(r.trans.iter()) {
-            v.extend(g.to_array());
-        }
-        for x in v {
-            out.extend_from_slice(&x.to_le_bytes());
-        }
-    }
-}
-
-/// Why record bytes were refused.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum RecordDecodeError {
-    #[error("{0} bytes is not a whole number of {RECORD_BYTES}-byte records")]
-    Length(usize),
-    #[error(
-        "record {0} has a non-finite value, a negative irradiance, a radius <= 0 or a normal that is not unit"
-    )]
-    Value(usize),
-}
-
-pub fn decode(bytes: &[u8]) -> Result<Vec<Record>, RecordDecodeError> {
-    if !bytes.len().is_multiple_of(RECORD_BYTES) {
-        return Err(RecordDecodeError::Length(bytes.len()));
-    }
-    bytes
-        .chunks_exact(RECORD_BYTES)
-        .enumerate()
-        .map(|(i, b)| {
-            let f: Vec<f32> = b
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect();
-            let v = |o: usize| Vec3::new(f[o], f[o + 1], f[o + 2]);
-            let r = Record {
-                p: v(0),
-                n: v(3),
-                e: v(6),
-                r: f[9],
-                rot: [v(10), v(13), v(16)],
-                trans: [v(19), v(22), v(25)],
-            };
-            let ok = f.iter().all(|x| x.is_finite())
-                && r.e.min_element() >= 0.0
-                && r.r > 0.0
-                && (r.n.length() - 1.0).abs() < 1e-3;
-            if ok {
-                Ok(r)
-            } else {
-                Err(RecordDecodeError::Value(i))
-            }
         })
         .collect()
 }

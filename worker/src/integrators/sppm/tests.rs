@@ -1,1 +1,82 @@
+//! The worker's SPPM passes against the white furnace, without the network:
+//! one camera pass and one photon pass, their estimate formed here as the
+//! coordinator would (L = Ld + Phi / (N_e pi R^2)).
 
+use super::*;
+use crate::integrators::pt::tests::scene_from_json;
+use glam::DVec3;
+
+/// Mean and standard error of the mean of `v` (the samples' own spread).
+fn mean_se(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// A closed box whose every face emits Le = 1 and reflects with albedo a:
+/// radiance is Le / (1 - a) everywhere. The camera pass's direct light at
+/// a visible point is emission plus one bounce of it, Le (1 + a); the
+/// photon pass (deposits after the first bounce) carries the rest,
+/// a^2 Le / (1 - a). The camera looks at the middle of the back face, so
+/// no visible point's disk reaches an edge, and the radius (0.04 m) is
+/// below half the 0.085 m pixel spacing there, so the pixels' estimates
+/// are independent and their spread measures the noise of their mean.
+#[test]
+fn furnace_photon_pass() {
+    let albedo = 0.8f64;
+    let scene = scene_from_json(
+        "furnace.gltf",
+        &sppm_tests::gltf::furnace(albedo as f32, 1.0),
+    );
+    for kernel in [Kernel::Disk, Kernel::Smooth] {
+        let s = SppmSettings {
+            width: 16,
+            height: 16,
+            seed: 11,
+            kernel,
+            ..Default::default()
+        };
+        let (points, ld) = camera_pass(&scene, &s, 0, 0, 0..s.height);
+        assert_eq!(points.len(), 256, "every pixel sees a diffuse wall");
+        let radius = 0.04f32;
+        let pts = IterationPoints::new(std::sync::Arc::new(points), &[radius; 256]);
+        let photons = 1_000_000u32;
+        let d = trace_batch(&scene, &pts, &s, 0, 0, photons);
+
+        // Direct light: emission and next-event estimation.
+        let ld: Vec<f64> = ld.chunks_exact(3).map(|c| c[0] as f64).collect();
+        let (m, se) = mean_se(&ld);
+        let want = 1.0 + albedo;
+        assert!(
+            (m - want).abs() < 4.0 * se,
+            "{kernel:?}: Ld {m} vs {want} (se {se})"
+        );
+
+        // Photons: flux over N_e pi R^2, every pixel (zero where none fell).
+        let mut phi = vec![DVec3::ZERO; 256];
+        for (k, &j) in d.regions.iter().enumerate() {
+            phi[j as usize] = DVec3::from(d.phi[k].map(|v| v as f64));
+        }
+        let area = std::f64::consts::PI * (radius as f64).powi(2);
+        let l: Vec<f64> = phi.iter().map(|p| p.x / (photons as f64 * area)).collect();
+        let (m, se) = mean_se(&l);
+        let want = albedo * albedo / (1.0 - albedo);
+        assert!(
+            (m - want).abs() < 4.0 * se,
+            "{kernel:?}: photon radiance {m} vs {want} (se {se})"
+        );
+        // The test can fail: 4 standard errors are a small share of the answer.
+        assert!(
+            4.0 * se < 0.03 * want,
+            "{kernel:?}: too noisy to test: se {se}"
+        );
+        // Grey in, grey out.
+        for p in &phi {
+            assert!((p.x - p.y).abs() <= 1e-4 * p.x && (p.x - p.z).abs() <= 1e-4 * p.x);
+        }
+        // The deltas are what the wire carries: sorted regions, counts > 0.
+        assert!(d.regions.windows(2).all(|w| w[0] < w[1]));
+        assert!(d.m.iter().all(|&m| m > 0));
+    }
+}

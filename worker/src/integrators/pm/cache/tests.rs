@@ -184,25 +184,3 @@ fn candidates_cover_every_pixel_once_over_the_levels() {
     assert!(seen.iter().all(|&c| c == 1));
     assert_eq!(candidates(tile, 0).len(), 3 * 2);
 }
-
-#[test]
-fn records_survive_the_round_trip_and_bad_ones_are_refused() {
-    let r = Record {
-        p: Vec3::new(1.0, 2.0, 3.0),
-        n: Vec3::Y,
-        e: Vec3::new(0.5, 0.25, 0.125),
-        r: 0.3,
-        rot: [Vec3::X, Vec3::Y, Vec3::Z],
-        trans: [Vec3::ONE, -Vec3::ONE, Vec3::ZERO],
-    };
-    let mut bytes = Vec::new();
-    encode(&[r, r], &mut bytes);
-    assert_eq!(bytes.len(), 2 * RECORD_BYTES);
-    assert_eq!(decode(&bytes).unwrap(), vec![r, r]);
-    assert_eq!(
-        decode(&bytes[..7]).unwrap_err(),
-        RecordDecodeError::Length(7)
-    );
-    bytes[RECORD_BYTES + 36..RECORD_BYTES + 40].copy_from_slice(&f32::NAN.to_le_bytes());
-    assert_eq!(decode(&bytes).unwrap_err(), RecordDecodeError::Value(1));
-}

@@ -1,0 +1,151 @@
+use super::*;
+
+#[test]
+fn f32_arrays_round_trip_and_bad_ones_are_named() {
+    let v = [0.0f32, 1.5, 3.25e-8, 7.0];
+    assert_eq!(unpack_non_negative(&pack_f32(&v), "radii", 4).unwrap(), v);
+    assert!(matches!(
+        unpack_non_negative(&pack_f32(&v), "radii", 5),
+        Err(CodecError::Length {
+            got: 16,
+            want: 20,
+            ..
+        })
+    ));
+    let e = unpack_non_negative(&pack_f32(&[1.0, f32::NAN]), "direct light", 2).unwrap_err();
+    assert!(
+        e.to_string().starts_with("direct light: value NaN at 1"),
+        "{e}"
+    );
+    let e = unpack_non_negative(&pack_f32(&[-1.0]), "radiance", 1).unwrap_err();
+    assert!(matches!(e, CodecError::Negative { index: 0, .. }));
+}
+
+fn deltas() -> DeltaArrays {
+    DeltaArrays {
+        regions: vec![1, 5, 9],
+        phi: vec![[1.0, 2.0, 3.0], [0.0, 0.0, 0.5], [4.0, 0.0, 1e-30]],
+        m: vec![2, 1, 7],
+        bias: vec![[-1.0, 0.0, 2.0], [0.0; 3], [1e3, -1e-3, 0.0]],
+    }
+}
+
+#[test]
+fn deltas_round_trip_with_their_batch() {
+    let d = deltas();
+    let msg = d.encode(3, 100, 50);
+    assert_eq!((msg.iteration, msg.first, msg.count), (3, 100, 50));
+    assert_eq!(DeltaArrays::decode(&msg, 10).unwrap(), d);
+    assert_eq!(
+        DeltaArrays::decode(&DeltaArrays::default().encode(0, 0, 1), 1).unwrap(),
+        DeltaArrays::default()
+    );
+}
+
+#[test]
+fn every_fault_in_deltas_is_named() {
+    let bad = |f: &dyn Fn(&mut DeltaArrays), regions: usize| {
+        let mut d = deltas();
+        f(&mut d);
+        DeltaArrays::decode(&d.encode(0, 0, 1), regions)
+            .unwrap_err()
+            .to_string()
+    };
+    assert!(bad(&|_| {}, 9).contains("outside"));
+    assert!(bad(&|d| d.regions.swap(0, 1), 10).contains("strictly increasing"));
+    assert!(bad(&|d| d.regions[1] = 1, 10).contains("strictly increasing"));
+    assert!(bad(&|d| d.m[2] = 0, 10).contains("count 0"));
+    assert!(bad(&|d| d.phi[1][0] = f32::INFINITY, 10).contains("not finite"));
+    assert!(bad(&|d| d.phi[1][0] = -1.0, 10).contains("non-negative"));
+    assert!(bad(&|d| d.bias[0][2] = f32::NAN, 10).contains("bias NaN"));
+    let mut msg = deltas().encode(0, 0, 1);
+    msg.phi = msg.phi.slice(..8);
+    let e = DeltaArrays::decode(&msg, 10).unwrap_err().to_string();
+    assert!(e.contains("inconsistent"), "{e}");
+}
+
+#[test]
+fn photons_round_trip_within_the_direction_quantum() {
+    let mut photons = Vec::new();
+    for i in 0..500 {
+        let (a, b) = (i as f32 * 0.37, i as f32 * 0.11);
+        let d = [a.sin() * b.cos(), a.sin() * b.sin(), a.cos()];
+        photons.push(WirePhoton {
+            position: [i as f32, -2.0 * i as f32, 1e-3],
+            power: [0.5, i as f32, 0.0],
+            direction: d,
+        });
+    }
+    let mut bytes = Vec::new();
+    pack_photons(&photons, &mut bytes);
+    assert_eq!(bytes.len(), 500 * PHOTON_BYTES);
+    assert_eq!(entries(&bytes, PHOTON_BYTES, "x").unwrap(), 500);
+    let back = unpack_photons(&bytes, "x").unwrap();
+    for (p, q) in photons.iter().zip(&back) {
+        assert_eq!((p.position, p.power), (q.position, q.power));
+        let dot: f32 = (0..3).map(|c| p.direction[c] * q.direction[c]).sum();
+        // 16 bits a side: well under a thousandth of a radian.
+        assert!(
+            dot > 1.0 - 1e-6,
+            "{:?} came back as {:?}",
+            p.direction,
+            q.direction
+        );
+    }
+    assert!(matches!(
+        unpack_photons(&bytes[..27], "caustic"),
+        Err(CodecError::Torn {
+            what: "caustic",
+            got: 27,
+            ..
+        })
+    ));
+    bytes[PHOTON_BYTES + 12..PHOTON_BYTES + 16].copy_from_slice(&(-1f32).to_le_bytes());
+    assert!(matches!(
+        unpack_photons(&bytes, "global"),
+        Err(CodecError::Entry { index: 1, .. })
+    ));
+}
+
+#[test]
+fn records_round_trip_and_bad_ones_are_named() {
+    let r = WireRecord {
+        position: [1.0, 2.0, 3.0],
+        normal: [0.0, 1.0, 0.0],
+        irradiance: [0.5, 0.25, 0.0],
+        radius: 0.1,
+        rotational: [[1.0, -1.0, 0.5], [0.0; 3], [2.0, 3.0, 4.0]],
+        translational: [[-7.0, 0.0, 0.0], [0.0, 8.0, 0.0], [0.0, 0.0, 9.0]],
+    };
+    let mut bytes = Vec::new();
+    pack_records(&[r, r], &mut bytes);
+    assert_eq!(bytes.len(), 2 * RECORD_BYTES);
+    assert_eq!(unpack_records(&bytes, "records").unwrap(), vec![r, r]);
+    assert_eq!(entries(&bytes, RECORD_BYTES, "records").unwrap(), 2);
+    assert!(matches!(
+        entries(&bytes[..5], RECORD_BYTES, "records"),
+        Err(CodecError::Torn { got: 5, .. })
+    ));
+    for broken in [
+        WireRecord { radius: 0.0, ..r },
+        WireRecord {
+            normal: [0.0, 2.0, 0.0],
+            ..r
+        },
+        WireRecord {
+            irradiance: [-1.0, 0.0, 0.0],
+            ..r
+        },
+        WireRecord {
+            position: [f32::NAN, 0.0, 0.0],
+            ..r
+        },
+    ] {
+        let mut b = Vec::new();
+        pack_records(&[r, broken], &mut b);
+        assert!(matches!(
+            unpack_records(&b, "records"),
+            Err(CodecError::Entry { index: 1, .. })
+        ));
+    }
+}
