@@ -4,12 +4,16 @@
 //! - [`sampling`]: counter-based random numbers keyed by `(seed, purpose, indices)`, warps, distributions.
 //! - [`geometry`]: the obvhs BVH, closest hit and occlusion, robust ray offsets.
 //! - [`bsdf`]: Lambert, mirror, smooth dielectric, glTF metallic-roughness.
-//! - [`scene`]: glTF loading per the scene conventions: materials, textures, lights, camera.
-//! - [`integrators`]: the reference path tracer (`pt`, in tiles) and SPPM/PPM
-//!   (`sppm`: camera pass, visible-point grid, photon batches).
+//! - [`scene`]: glTF loading per docs/scene-conventions.md: materials, textures, lights, camera.
+//! - [`integrators`]: the reference path tracer (`pt`, in tiles), SPPM/PPM
+//!   (`sppm`: camera pass, visible-point grid, photon batches) and classic
+//!   photon mapping (`pm`: maps, gathering, irradiance cache); what they
+//!   share (camera paths, visible points, photon scattering) at the top.
 //!
 //! The network (knows no light transport beyond calling the integrators):
-//! - [`service`]: the gRPC `Worker` service, its scene cache and wire conversions.
+//! - [`service`]: the gRPC `Worker` service and its scene cache; one module
+//!   per integrator's RPCs (`pt`, `sppm`, `pm`) with their checked wire
+//!   conversions.
 
 // `!(x > 0.0)` is how this crate says "not positive, or NaN": it is meant.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

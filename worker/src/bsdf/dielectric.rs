@@ -1,7 +1,7 @@
 //! A smooth dielectric interface: exact unpolarised Fresnel reflection and
 //! Snell refraction, or a thin wall that lets the transmitted part through
 //! unbent. No tint, no absorption; radiance is not rescaled by eta^2 at the
-//! interface (the scene conventions' closed glass bodies with camera and
+//! interface (docs/scene-conventions.md's closed glass bodies with camera and
 //! lights in air make the factors cancel on every path, and leaving them out
 //! keeps photon flux and camera importance symmetric).
 

@@ -1,4 +1,4 @@
-//! Scattering functions of the scene conventions' materials, in the local
+//! Scattering functions of the materials of docs/scene-conventions.md, in the local
 //! shading frame (z = normal).
 //!
 //! Conventions (pbrt's): `wo` points back along the path (towards the camera

@@ -1,9 +1,13 @@
-//! Light transport algorithms. Each folder is one integrator; they share
-//! the tile interface below.
+//! Light transport algorithms. Each folder is one integrator (`pt`,
+//! `sppm` for SPPM and PPM, `pm`); what they share sits here: the tile
+//! interface, camera rays and paths, next-event estimation below,
+//! [`visible`] points and [`photon`] scattering.
 
+pub mod photon;
 pub mod pm;
 pub mod pt;
 pub mod sppm;
+pub mod visible;
 
 use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;

@@ -1,4 +1,4 @@
-//! The perspective camera of the scene conventions (section 4): at the
+//! The perspective camera of docs/scene-conventions.md (section 4): at the
 //! origin of its node frame, looking down local -Z, +Y up, `yfov` across the
 //! full image height, pixel (0, 0) at the top left. With an aperture, a
 //! thin lens (section 6b): lens samples uniform over the aperture disk,

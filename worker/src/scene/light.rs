@@ -5,7 +5,9 @@
 
 use super::Scene;
 use crate::geometry::offset_origin;
-use crate::sampling::{Distribution1D, uniform_triangle};
+use crate::sampling::{
+    Distribution1D, Frame, Stream, cosine_hemisphere, uniform_sphere, uniform_triangle,
+};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -279,5 +281,80 @@ impl Lights {
             return 0.0;
         }
         choice.pmf(e as usize) * d2 / (self.emitter_area[e as usize] * cos_l)
+    }
+}
+
+/// Samples photon `k`'s origin, direction and flux (the power estimate of
+/// one sample: Le cos / (p_light p_pos p_dir)).
+pub fn emit(scene: &Scene, rng: &mut Stream) -> Option<(Vec3, Vec3, Vec3, Vec3)> {
+    let lights = &scene.lights;
+    let choice = lights.choice.as_ref()?;
+    let (i, p_choice) = choice.sample(rng.next_f32());
+    let (u_pos, u_dir) = (rng.next_2d(), rng.next_2d());
+    let u_side = rng.next_f32();
+    if i < lights.emitters.len() {
+        let tri = lights.emitters[i];
+        let t = &scene.tris[tri as usize];
+        let b = uniform_triangle(u_pos);
+        let p = t[0] * (1.0 - b.x - b.y) + t[1] * b.x + t[2] * b.y;
+        let mat = scene.material_of(tri);
+        let mut ng = scene.normals[tri as usize];
+        let mut sides = 1.0;
+        if mat.double_sided {
+            sides = 2.0;
+            if u_side < 0.5 {
+                ng = -ng;
+            }
+        }
+        let uv = scene.uv_at(tri, b.x, b.y);
+        let le = mat.emitted(&scene.textures, uv, true);
+        // Cosine-weighted: Le cos / (p_choice / A * cos / pi / sides).
+        let d = Frame::new(ng).to_world(cosine_hemisphere(u_dir));
+        let flux = le * (PI * lights.emitter_area[i] * sides / p_choice);
+        let o = offset_origin(p, ng, d, crate::geometry::offset_scale(p, t));
+        return Some((o, d, flux, ng));
+    }
+    match lights.punctual[i - lights.emitters.len()] {
+        Punctual::Point {
+            position,
+            intensity,
+        } => {
+            let d = uniform_sphere(u_dir);
+            Some((position, d, intensity * (4.0 * PI / p_choice), d))
+        }
+        Punctual::Spot {
+            position,
+            direction,
+            intensity,
+            scale,
+            offset,
+            cos_outer,
+        } => {
+            // Uniform in the outer cone: pdf = 1 / (2 pi (1 - cos_outer)).
+            let cos = 1.0 - u_dir.x * (1.0 - cos_outer);
+            let sin = (1.0 - cos * cos).max(0.0).sqrt();
+            let phi = 2.0 * PI * u_dir.y;
+            let d =
+                Frame::new(direction).to_world(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos));
+            let falloff = spot_falloff(cos, scale, offset);
+            let flux = intensity * (falloff * 2.0 * PI * (1.0 - cos_outer) / p_choice);
+            (falloff > 0.0).then_some((position, d, flux, d))
+        }
+        Punctual::Directional {
+            direction,
+            irradiance,
+        } => {
+            // A disk of the scene's bounding radius, across the beam.
+            let r = scene.radius();
+            let disk = crate::sampling::concentric_disk(u_pos) * r;
+            let f = Frame::new(direction);
+            let o = scene.centre() - direction * (2.0 * r) + f.s * disk.x + f.t * disk.y;
+            Some((
+                o,
+                direction,
+                irradiance * (PI * r * r / p_choice),
+                direction,
+            ))
+        }
     }
 }

@@ -1,4 +1,4 @@
-//! Materials as the scene conventions classify them (section 5), and the
+//! Materials as docs/scene-conventions.md classifies them (section 5), and the
 //! BSDF and emission they give at a surface point.
 
 use super::texture::{Encoding, TexRef, Texture};

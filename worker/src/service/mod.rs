@@ -3,13 +3,15 @@
 //! No light transport here: only checking, caching and calling.
 
 mod convert;
-mod iteration;
 mod pm;
+mod pt;
+mod sppm;
 
-pub use convert::{IterationJob, RequestError, SppmRequestError, TileJob};
+pub use convert::RequestError;
 pub use pm::{PmRequestError, PmTileJob};
+pub use pt::TileJob;
+pub use sppm::{IterationJob, SppmRequestError};
 
-use crate::integrators::pt;
 use crate::scene::Scene;
 use sppm_proto::pb::{self, worker_server::WorkerServer};
 use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
@@ -31,7 +33,7 @@ struct Cache {
 #[derive(Clone, Default)]
 pub struct WorkerService {
     cache: Arc<Mutex<Cache>>,
-    sppm: iteration::SppmState,
+    sppm: sppm::SppmState,
     pm: pm::PmState,
     corrupt_deltas: bool,
 }
@@ -127,9 +129,7 @@ impl pb::worker_server::Worker for WorkerService {
         } else {
             let job = TileJob::try_from(&req).map_err(|e| invalid(e.to_string()))?;
             let scene = self.scene(&job.scene_hash)?;
-            tokio::task::spawn_blocking(move || pt::render_tile(&scene, &job.settings, job.tile))
-                .await
-                .map_err(|e| Status::internal(format!("tile rendering failed: {e}")))?
+            pt::render(scene, job).await?
         };
         if dropped > 0 {
             tracing::warn!(dropped, "non-finite samples dropped");
@@ -195,7 +195,7 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::PhotonBatch>,
     ) -> Result<Response<pb::PhotonDeltas>, Status> {
-        let (hash, iteration, first, count) = convert::photon_batch(req.get_ref())
+        let (hash, iteration, first, count) = sppm::photon_batch(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         let mut deltas = self.sppm.trace(hash, iteration, first, count).await?;
         if self.corrupt_deltas {

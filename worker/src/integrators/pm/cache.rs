@@ -22,7 +22,7 @@ use super::gather::{Hemisphere, hemisphere};
 use super::{Maps, PmSettings};
 use crate::bsdf::Bsdf;
 use crate::integrators::Tile;
-use crate::integrators::sppm::{VisiblePoint, follow_to_diffuse};
+use crate::integrators::visible::{VisiblePoint, follow_to_diffuse};
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
 use glam::{Vec2, Vec3};

@@ -14,7 +14,7 @@
 use super::{Maps, PmSettings};
 use crate::geometry::offset_origin;
 use crate::integrators::shading_normal;
-use crate::integrators::sppm::VisiblePoint;
+use crate::integrators::visible::VisiblePoint;
 use crate::sampling::{Frame, Stream};
 use crate::scene::Scene;
 use glam::Vec3;

@@ -13,10 +13,11 @@
 //! glossy lobes of smooth metals (`Bsdf::is_glossy`); photons are never
 //! stored there, since density estimation would blur a lobe that narrow.
 
+use crate::integrators::photon::scatter;
 use crate::integrators::shading_normal;
-use crate::integrators::sppm::{emit, scatter};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
+use crate::scene::light::emit;
 use glam::Vec3;
 use rayon::prelude::*;
 

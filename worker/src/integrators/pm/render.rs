@@ -15,7 +15,7 @@ use super::gather::final_gather;
 use super::map::Query;
 use super::{Maps, PmSettings, Term};
 use crate::bsdf::Bsdf;
-use crate::integrators::sppm::{VisiblePoint, follow_to_diffuse};
+use crate::integrators::visible::{VisiblePoint, follow_to_diffuse};
 use crate::integrators::{Tile, camera_ray};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;

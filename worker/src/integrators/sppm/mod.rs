@@ -12,10 +12,11 @@ mod photon;
 #[cfg(test)]
 mod tests;
 
-pub use camera::{VisiblePoint, camera_pass, follow_to_diffuse};
+pub use crate::integrators::visible::VisiblePoint;
+pub use camera::camera_pass;
 pub use grid::Grid;
 pub use kernel::Kernel;
-pub use photon::{Deltas, emit, scatter, trace_batch};
+pub use photon::{Deltas, trace_batch};
 
 /// What a worker needs to know of an iteration, with defaults.
 #[derive(Clone, Copy, Debug)]

@@ -1,4 +1,4 @@
-//! The photon pass (design step 3): photon `k` of iteration `i` comes from
+//! The photon pass (docs/design.md, step 3): photon `k` of iteration `i` comes from
 //! `(seed, i, k)` alone. Lights are chosen in proportion to power, so all
 //! photons start with about the same flux; Russian roulette keeps the
 //! flux's largest channel constant. Photons deposit at every non-delta,
@@ -6,17 +6,13 @@
 //! visible points they arrive in front of.
 
 use super::{IterationPoints, SppmSettings};
-use crate::bsdf::Bsdf;
-use crate::geometry::offset_origin;
+use crate::integrators::photon::scatter;
 use crate::integrators::shading_normal;
-use crate::sampling::{
-    Frame, Purpose, Stream, cosine_hemisphere, uniform_sphere, uniform_triangle,
-};
-use crate::scene::light::{Punctual, spot_falloff};
-use crate::scene::{Scene, SurfacePoint};
+use crate::sampling::{Frame, Purpose, Stream};
+use crate::scene::Scene;
+use crate::scene::light::emit;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
-use std::f32::consts::PI;
 
 /// Per-region sums of a batch, sorted by region, each region once.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -33,81 +29,6 @@ pub struct Deltas {
 /// Photons traced in sequence by one task. Fixed, so that the order of
 /// every floating-point sum is fixed whatever the number of threads.
 const CHUNK: u64 = 256;
-
-/// Samples photon `k`'s origin, direction and flux (the power estimate of
-/// one sample: Le cos / (p_light p_pos p_dir)).
-pub fn emit(scene: &Scene, rng: &mut Stream) -> Option<(Vec3, Vec3, Vec3, Vec3)> {
-    let lights = &scene.lights;
-    let choice = lights.choice.as_ref()?;
-    let (i, p_choice) = choice.sample(rng.next_f32());
-    let (u_pos, u_dir) = (rng.next_2d(), rng.next_2d());
-    let u_side = rng.next_f32();
-    if i < lights.emitters.len() {
-        let tri = lights.emitters[i];
-        let t = &scene.tris[tri as usize];
-        let b = uniform_triangle(u_pos);
-        let p = t[0] * (1.0 - b.x - b.y) + t[1] * b.x + t[2] * b.y;
-        let mat = scene.material_of(tri);
-        let mut ng = scene.normals[tri as usize];
-        let mut sides = 1.0;
-        if mat.double_sided {
-            sides = 2.0;
-            if u_side < 0.5 {
-                ng = -ng;
-            }
-        }
-        let uv = scene.uv_at(tri, b.x, b.y);
-        let le = mat.emitted(&scene.textures, uv, true);
-        // Cosine-weighted: Le cos / (p_choice / A * cos / pi / sides).
-        let d = Frame::new(ng).to_world(cosine_hemisphere(u_dir));
-        let flux = le * (PI * lights.emitter_area[i] * sides / p_choice);
-        let o = offset_origin(p, ng, d, crate::geometry::offset_scale(p, t));
-        return Some((o, d, flux, ng));
-    }
-    match lights.punctual[i - lights.emitters.len()] {
-        Punctual::Point {
-            position,
-            intensity,
-        } => {
-            let d = uniform_sphere(u_dir);
-            Some((position, d, intensity * (4.0 * PI / p_choice), d))
-        }
-        Punctual::Spot {
-            position,
-            direction,
-            intensity,
-            scale,
-            offset,
-            cos_outer,
-        } => {
-            // Uniform in the outer cone: pdf = 1 / (2 pi (1 - cos_outer)).
-            let cos = 1.0 - u_dir.x * (1.0 - cos_outer);
-            let sin = (1.0 - cos * cos).max(0.0).sqrt();
-            let phi = 2.0 * PI * u_dir.y;
-            let d =
-                Frame::new(direction).to_world(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos));
-            let falloff = spot_falloff(cos, scale, offset);
-            let flux = intensity * (falloff * 2.0 * PI * (1.0 - cos_outer) / p_choice);
-            (falloff > 0.0).then_some((position, d, flux, d))
-        }
-        Punctual::Directional {
-            direction,
-            irradiance,
-        } => {
-            // A disk of the scene's bounding radius, across the beam.
-            let r = scene.radius();
-            let disk = crate::sampling::concentric_disk(u_pos) * r;
-            let f = Frame::new(direction);
-            let o = scene.centre() - direction * (2.0 * r) + f.s * disk.x + f.t * disk.y;
-            Some((
-                o,
-                direction,
-                irradiance * (PI * r * r / p_choice),
-                direction,
-            ))
-        }
-    }
-}
 
 /// Traces one photon and calls `deposit(region, flux, t)` for each
 /// visible point it lands in, t being the distance over the point's radius.
@@ -158,32 +79,6 @@ fn trace(
         };
         (o, d, beta) = next;
     }
-}
-
-/// A photon's next direction at `sp` (shading normal `n`): the BSDF
-/// sampled (three numbers), then Russian roulette (one more) that survives
-/// with the ratio of the largest channels, so the survivor carries the
-/// flux of the absorbed photons. `None`: absorbed. Else the new origin,
-/// direction and flux.
-#[inline]
-pub fn scatter(
-    bsdf: &Bsdf,
-    n: Vec3,
-    wo_world: Vec3,
-    sp: &SurfacePoint,
-    beta: Vec3,
-    rng: &mut Stream,
-) -> Option<(Vec3, Vec3, Vec3)> {
-    let frame = Frame::new(n);
-    let (u_lobe, u_dir, u_rr) = (rng.next_f32(), rng.next_2d(), rng.next_f32());
-    let bs = bsdf.sample(frame.to_local(wo_world), u_dir, u_lobe)?;
-    let beta_new = beta * bs.weight;
-    let q = (beta_new.max_element() / beta.max_element()).min(1.0);
-    if !(u_rr < q) {
-        return None;
-    }
-    let wi = frame.to_world(bs.wi);
-    Some((offset_origin(sp.p, sp.ng, wi, sp.offset), wi, beta_new / q))
 }
 
 /// Traces photons `[first, first + count)` of `iteration` and sums their

@@ -1,4 +1,4 @@
-//! Section 6b: glTF animations read into [`Animated`], checked.
+//! docs/scene-conventions.md, section 6b: glTF animations read into [`Animated`], checked.
 
 use super::{Builder, SceneError};
 use crate::scene::animation::{Animated, Channel, Interpolation, NodeRest, Path};

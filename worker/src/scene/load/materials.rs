@@ -1,4 +1,4 @@
-//! Section 5 of the conventions: glTF materials and their textures.
+//! Section 5 of docs/scene-conventions.md: glTF materials and their textures.
 
 use super::{Builder, SceneError};
 use crate::scene::material::{Material, classify};

@@ -1,4 +1,4 @@
-//! Section 3 of the conventions: triangle primitives in world space.
+//! Section 3 of docs/scene-conventions.md: triangle primitives in world space.
 
 use super::{Builder, SceneError};
 use glam::{Mat4, Vec2, Vec3};

@@ -1,4 +1,4 @@
-//! glTF 2.0 to [`Scene`], following the scene conventions section by
+//! glTF 2.0 to [`Scene`], following docs/scene-conventions.md section by
 //! section. Every failure names the file and the offending element; nothing
 //! here panics on bad input.
 

@@ -1,0 +1,89 @@
+//! Visible points: where a camera path, followed through delta and glossy
+//! vertices, meets its first diffuse surface. SPPM and PPM store one per
+//! pixel and iteration; classic photon mapping queries its maps there.
+
+use crate::bsdf::Bsdf;
+use crate::integrators::{CameraPath, next_event, shading_normal};
+use crate::sampling::{Frame, Stream};
+use crate::scene::Scene;
+use glam::Vec3;
+
+/// Where a camera path met the first diffuse surface.
+#[derive(Clone, Copy, Debug)]
+pub struct VisiblePoint {
+    pub p: Vec3,
+    /// Shading normal on the side the camera path arrived from.
+    pub n: Vec3,
+    /// Direction back along the camera path (world).
+    pub wo: Vec3,
+    pub bsdf: Bsdf,
+    /// Geometric normal and ray-offset scale, for rays leaving the point.
+    pub ng: Vec3,
+    pub offset: f32,
+    /// Camera path throughput up to here.
+    pub beta: Vec3,
+    /// The region (pixel) it belongs to.
+    pub pixel: u32,
+}
+
+/// Follows a camera ray from `o` along `d` through delta and glossy
+/// vertices to the first diffuse one (or a glossy one where `max_depth`
+/// ends the path); returns the direct light gathered on the way and the
+/// visible point. `rng` scatters the path, `light_rng` samples the lights.
+pub fn follow_to_diffuse(
+    scene: &Scene,
+    o: Vec3,
+    d: Vec3,
+    max_depth: u32,
+    rng: &mut Stream,
+    light_rng: &mut Stream,
+    pixel: u32,
+) -> (Vec3, Option<VisiblePoint>) {
+    let mut ld = Vec3::ZERO;
+    let mut path = CameraPath::new(o, d);
+    while let Some(hit) = scene.accel.intersect(path.o, path.d, f32::INFINITY) {
+        let sp = scene.surface(&hit);
+        let mat = scene.material_of(hit.tri);
+        let wo_world = -path.d;
+
+        // Emission seen along the path, MIS-weighted like the path tracer.
+        ld += path.emitted(scene, &sp);
+        let bsdf = mat.bsdf(&scene.textures, sp.uv);
+        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
+            break;
+        };
+        let frame = Frame::new(n);
+        let wo = frame.to_local(wo_world);
+        let last = max_depth_reached(max_depth, path.depth + 1);
+
+        // A diffuse vertex (or a glossy one where the depth budget ends)
+        // becomes the visible point; its direct light is NEE alone, since
+        // the path stops and cannot hit the light by BSDF sampling.
+        if !bsdf.is_delta() && (!bsdf.is_glossy() || last) {
+            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, light_rng, false);
+            let vp = VisiblePoint {
+                p: sp.p,
+                n,
+                wo: wo_world,
+                bsdf,
+                ng: sp.ng,
+                offset: sp.offset,
+                beta: path.beta,
+                pixel,
+            };
+            return (ld, Some(vp));
+        }
+        if !bsdf.is_delta() {
+            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, light_rng, true);
+        }
+        if last || !path.scatter(&bsdf, &frame, wo, &sp, rng) {
+            break;
+        }
+    }
+    (ld, None)
+}
+
+#[inline]
+fn max_depth_reached(max_depth: u32, depth: u32) -> bool {
+    max_depth > 0 && depth >= max_depth
+}

@@ -1,0 +1,106 @@
+//! The path tracer's RPC: a checked tile request, rendered on a blocking
+//! thread.
+
+use super::convert::{RequestError, tile_frame};
+use crate::integrators::Tile;
+use crate::integrators::pt::{self, PtSettings};
+use crate::scene::Scene;
+use sppm_proto::pb;
+use std::sync::Arc;
+use tonic::Status;
+
+/// A checked tile request.
+#[derive(Clone, Copy, Debug)]
+pub struct TileJob {
+    pub scene_hash: [u8; 32],
+    pub settings: PtSettings,
+    pub tile: Tile,
+}
+
+impl TryFrom<&pb::TileRequest> for TileJob {
+    type Error = RequestError;
+
+    fn try_from(r: &pb::TileRequest) -> Result<Self, Self::Error> {
+        if r.integrator != pb::TileIntegrator::Pt as i32 {
+            return Err(RequestError::Integrator(r.integrator));
+        }
+        let (scene_hash, tile, lens) = tile_frame(r)?;
+        Ok(TileJob {
+            scene_hash,
+            settings: PtSettings {
+                width: r.width,
+                height: r.height,
+                spp: r.spp,
+                seed: r.seed,
+                max_depth: r.max_depth,
+                lens,
+            },
+            tile,
+        })
+    }
+}
+
+/// Renders the tile of `job`: its radiance and the samples dropped as
+/// non-finite.
+pub async fn render(scene: Arc<Scene>, job: TileJob) -> Result<(Vec<f32>, u64), Status> {
+    tokio::task::spawn_blocking(move || pt::render_tile(&scene, &job.settings, job.tile))
+        .await
+        .map_err(|e| Status::internal(format!("tile rendering failed: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::service::convert::RequestError;
+
+    fn request() -> pb::TileRequest {
+        pb::TileRequest {
+            scene_hash: vec![0u8; 32].into(),
+            integrator: pb::TileIntegrator::Pt as i32,
+            width: 64,
+            height: 32,
+            x0: 0,
+            y0: 0,
+            x1: 32,
+            y1: 32,
+            spp: 4,
+            seed: 1,
+            max_depth: 0,
+            aperture_radius: None,
+            focus_distance: None,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn good_requests_pass_and_bad_ones_are_named() {
+        assert!(TileJob::try_from(&request()).is_ok());
+        let mut r = request();
+        r.scene_hash = vec![1u8; 3].into();
+        assert_eq!(TileJob::try_from(&r).unwrap_err(), RequestError::Hash(3));
+        let mut r = request();
+        r.y1 = 33;
+        assert!(matches!(TileJob::try_from(&r), Err(RequestError::Tile(..))));
+        let mut r = request();
+        r.x0 = 32;
+        assert!(matches!(TileJob::try_from(&r), Err(RequestError::Tile(..))));
+        let mut r = request();
+        r.spp = 0;
+        assert_eq!(TileJob::try_from(&r).unwrap_err(), RequestError::Spp(0));
+        let mut r = request();
+        r.width = 0;
+        assert!(matches!(
+            TileJob::try_from(&r),
+            Err(RequestError::Size(0, 32))
+        ));
+        let mut r = request();
+        r.focus_distance = Some(0.0);
+        assert!(matches!(TileJob::try_from(&r), Err(RequestError::Lens(..))));
+        let mut r = request();
+        r.integrator = 0;
+        assert_eq!(
+            TileJob::try_from(&r).unwrap_err(),
+            RequestError::Integrator(0)
+        );
+    }
+}

@@ -1,0 +1,217 @@
+//! The SPPM/PPM RPCs: their checked requests, and the worker's state
+//! between them (the current iteration's visible points and their grid).
+
+use super::convert::{MAX_SIDE, RequestError, lens, scene_hash};
+use crate::integrators::sppm::{self, IterationPoints, SppmSettings};
+use crate::sampling::{Purpose, Stream};
+use crate::scene::Scene;
+use sppm_proto::{codec, pb};
+use std::sync::{Arc, Mutex};
+use tonic::Status;
+
+/// Largest photon batch accepted.
+pub const MAX_BATCH: u32 = 1 << 24;
+
+/// A checked `BeginIteration`.
+#[derive(Clone, Debug)]
+pub struct IterationJob {
+    pub scene_hash: [u8; 32],
+    pub settings: crate::integrators::sppm::SppmSettings,
+    pub iteration: u64,
+    pub camera_iteration: u64,
+    pub radii: Vec<f32>,
+    pub ld_rows: std::ops::Range<u32>,
+    /// Animation-time interval of the shutter.
+    pub shutter: Option<(f64, f64)>,
+}
+
+/// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SppmRequestError {
+    #[error(transparent)]
+    Request(#[from] RequestError),
+    #[error(transparent)]
+    Radii(#[from] sppm_proto::codec::CodecError),
+    #[error("direct-light rows [{0}, {0} + {1}) are outside the image's {2} rows")]
+    Rows(u32, u32, u32),
+    #[error("photon count {0} is not within 1..={MAX_BATCH}")]
+    Count(u32),
+    #[error("camera iteration {0} is later than iteration {1}")]
+    CameraIteration(u64, u64),
+    #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
+    Shutter(Option<f64>, Option<f64>),
+    #[error("kernel {0} is unknown")]
+    Kernel(i32),
+}
+
+impl TryFrom<&pb::IterationRequest> for IterationJob {
+    type Error = SppmRequestError;
+
+    fn try_from(r: &pb::IterationRequest) -> Result<Self, Self::Error> {
+        let scene_hash = scene_hash(&r.scene_hash)?;
+        let (w, h) = (r.width, r.height);
+        if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
+            return Err(RequestError::Size(w, h).into());
+        }
+        let radii = codec::unpack_non_negative(&r.radii, "radii", w as usize * h as usize)?;
+        if r.ld_first_row
+            .checked_add(r.ld_rows)
+            .is_none_or(|end| end > h)
+        {
+            return Err(SppmRequestError::Rows(r.ld_first_row, r.ld_rows, h));
+        }
+        if r.camera_iteration > r.iteration {
+            return Err(SppmRequestError::CameraIteration(
+                r.camera_iteration,
+                r.iteration,
+            ));
+        }
+        let shutter = match (r.shutter_open, r.shutter_close) {
+            (None, None) => None,
+            (Some(a), Some(b)) if a.is_finite() && b.is_finite() && a <= b => Some((a, b)),
+            (a, b) => return Err(SppmRequestError::Shutter(a, b)),
+        };
+        Ok(IterationJob {
+            shutter,
+            scene_hash,
+            settings: crate::integrators::sppm::SppmSettings {
+                width: w,
+                height: h,
+                seed: r.seed,
+                max_depth: r.max_depth,
+                lens: lens(r.aperture_radius, r.focus_distance)?,
+                kernel: match pb::Kernel::try_from(r.kernel) {
+                    Ok(pb::Kernel::Smooth) => crate::integrators::sppm::Kernel::Smooth,
+                    Ok(pb::Kernel::Disk) => crate::integrators::sppm::Kernel::Disk,
+                    Err(_) => return Err(SppmRequestError::Kernel(r.kernel)),
+                },
+            },
+            iteration: r.iteration,
+            camera_iteration: r.camera_iteration,
+            radii,
+            ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
+        })
+    }
+}
+
+/// A checked `TracePhotons`.
+pub fn photon_batch(r: &pb::PhotonBatch) -> Result<([u8; 32], u64, u64, u32), SppmRequestError> {
+    let hash = scene_hash(&r.scene_hash)?;
+    if !(1..=MAX_BATCH).contains(&r.count) {
+        return Err(SppmRequestError::Count(r.count));
+    }
+    Ok((hash, r.iteration, r.first, r.count))
+}
+
+/// A batch's deltas on the wire.
+pub fn deltas_message(
+    d: crate::integrators::sppm::Deltas,
+    iteration: u64,
+    first: u64,
+    count: u32,
+) -> pb::PhotonDeltas {
+    let arrays = codec::DeltaArrays {
+        regions: d.regions,
+        phi: d.phi,
+        m: d.m,
+        bias: d.bias,
+    };
+    arrays.encode(iteration, first, count)
+}
+
+struct Current {
+    scene_hash: [u8; 32],
+    iteration: u64,
+    settings: SppmSettings,
+    scene: Arc<Scene>,
+    points: IterationPoints,
+}
+
+#[derive(Clone, Default)]
+pub struct SppmState {
+    current: Arc<Mutex<Option<Arc<Current>>>>,
+}
+
+impl SppmState {
+    pub async fn begin(
+        &self,
+        scene: Arc<Scene>,
+        job: IterationJob,
+    ) -> Result<pb::IterationReply, Status> {
+        let start = std::time::Instant::now();
+        let s = job.settings;
+        let this = self.clone();
+        let reply = tokio::task::spawn_blocking(move || {
+            // Motion blur: this iteration's one shutter time.
+            let scene = match job.shutter {
+                Some((open, close)) if scene.is_animated() => {
+                    let u =
+                        Stream::new(s.seed, Purpose::Shutter, job.iteration, 0).next_f32() as f64;
+                    scene.at_time((open + (close - open) * u) as f32)
+                }
+                _ => scene,
+            };
+            let (points, ld) = sppm::camera_pass(
+                &scene,
+                &s,
+                job.camera_iteration,
+                job.iteration,
+                job.ld_rows.clone(),
+            );
+            let visible_points = points.len() as u32;
+            let current = Current {
+                scene_hash: job.scene_hash,
+                iteration: job.iteration,
+                settings: s,
+                scene,
+                points: IterationPoints::new(Arc::new(points), &job.radii),
+            };
+            *this.current.lock().unwrap() = Some(Arc::new(current));
+            pb::IterationReply {
+                iteration: job.iteration,
+                ld: sppm_proto::codec::pack_f32(&ld),
+                visible_points,
+                seconds: start.elapsed().as_secs_f64(),
+            }
+        })
+        .await
+        .map_err(|e| Status::internal(format!("camera pass failed: {e}")))?;
+        Ok(reply)
+    }
+
+    pub async fn trace(
+        &self,
+        hash: [u8; 32],
+        iteration: u64,
+        first: u64,
+        count: u32,
+    ) -> Result<pb::PhotonDeltas, Status> {
+        let start = std::time::Instant::now();
+        let current = self
+            .current
+            .lock()
+            .unwrap()
+            .clone()
+            .filter(|c| c.scene_hash == hash && c.iteration == iteration)
+            .ok_or_else(|| {
+                Status::failed_precondition(format!(
+                    "iteration {iteration} of that scene is not current here"
+                ))
+            })?;
+        let mut msg = tokio::task::spawn_blocking(move || {
+            let d = sppm::trace_batch(
+                &current.scene,
+                &current.points,
+                &current.settings,
+                iteration,
+                first,
+                count,
+            );
+            deltas_message(d, iteration, first, count)
+        })
+        .await
+        .map_err(|e| Status::internal(format!("photon pass failed: {e}")))?;
+        msg.seconds = start.elapsed().as_secs_f64();
+        Ok(msg)
+    }
+}
