@@ -173,23 +173,63 @@ pub struct RenderArgs {
     /// Output EXR; the PNG preview goes beside it with the same stem.
     #[arg(long)]
     pub out: PathBuf,
+    #[arg(long, value_enum, default_value_t = Integrator::Sppm)]
+    pub integrator: Integrator,
+    /// Photons per batch handed to a worker (fixed: the image does not depend on it being split differently).
+    #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
+    pub photon_batch: u32,
+    #[command(flatten)]
+    pub camera: CameraArgs,
+    #[command(flatten)]
+    pub progressive: ProgressiveArgs,
+    #[command(flatten)]
+    pub tiled: TiledArgs,
+    #[command(flatten)]
+    pub pm: PmArgs,
+    #[command(flatten)]
+    pub cluster: ClusterArgs,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The image, the seed and the camera, for every integrator.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Image and camera (every integrator)")]
+pub struct CameraArgs {
     /// Image width in pixels [default: 512, or from --height and the camera's aspect ratio].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub width: Option<u32>,
     /// Image height in pixels [default: from the width and the camera's aspect ratio].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub height: Option<u32>,
-    #[arg(long, value_enum, default_value_t = Integrator::Sppm)]
-    pub integrator: Integrator,
+    /// Seed of every random number of the render.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Largest number of scattering events per path; 0 = unbounded (Russian roulette).
+    #[arg(long, default_value_t = 0)]
+    pub max_depth: u32,
+    /// Thin-lens aperture radius in metres (overrides the camera's `aperture_radius` extra; 0 = pinhole).
+    #[arg(long, value_parser = non_negative_metres)]
+    pub aperture: Option<f64>,
+    /// Distance in focus along the view axis, metres (overrides the camera's `focus_distance` extra).
+    #[arg(long, value_parser = positive_metres)]
+    pub focus_distance: Option<f64>,
+    /// Shutter interval OPEN,CLOSE in animation seconds, for motion blur (sppm, ppm) [default: the scene at time 0].
+    #[arg(long, value_delimiter = ',', value_parser = finite_seconds)]
+    pub shutter: Vec<f64>,
+}
+
+/// SPPM and PPM: iterations, the radius, the error target, snapshots and checkpoints.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "SPPM and PPM")]
+pub struct ProgressiveArgs {
     /// SPPM/PPM iterations (each: a camera pass and a photon pass).
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..))]
     pub iterations: u64,
     /// Photons per iteration [default: the pixel count].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 40)))]
     pub photons_per_iteration: Option<u64>,
-    /// Photons per batch handed to a worker (fixed: the image does not depend on it being split differently).
-    #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
-    pub photon_batch: u32,
     /// Stop after the iteration that crosses this many seconds.
     #[arg(long, value_parser = positive_seconds)]
     pub time_limit: Option<f64>,
@@ -217,9 +257,32 @@ pub struct RenderArgs {
     /// Write OUT (EXR and PNG) every K iterations [default: after 1, 2, 4, ... 64, then every 64]; 0 = only at the end.
     #[arg(long)]
     pub snapshot_every: Option<u64>,
+    /// Checkpoint the SPPM/PPM statistics to FILE (atomically) every K iterations and on Ctrl-C/SIGTERM.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..))]
+    pub checkpoint_every: u64,
+    /// Continue the render saved in this checkpoint (same scene and settings; --iterations and --time-limit may change).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+}
+
+/// The tiled integrators (pt, pm): samples and tiles.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Tiled integrators (pt, pm)")]
+pub struct TiledArgs {
     /// Samples per pixel (pt, pm) [default: 64 for pt, 4 for pm].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_048_576))]
     pub spp: Option<u32>,
+    /// Side of the square tiles handed to workers, in pixels.
+    #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub tile_size: u32,
+}
+
+/// Classic photon mapping: the maps, the estimate, gathering and the cache.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Photon mapping (pm)")]
+pub struct PmArgs {
     /// pm: photons in the global map (at least; whole batches are kept).
     #[arg(long, default_value_t = 200_000, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 32)))]
     pub global_photons: u64,
@@ -244,29 +307,12 @@ pub struct RenderArgs {
     /// pm: render one part of the radiance only.
     #[arg(long, value_enum, default_value_t = PmTerm::All)]
     pub pm_term: PmTerm,
-    /// Seed of every random number of the render.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Largest number of scattering events per path; 0 = unbounded (Russian roulette).
-    #[arg(long, default_value_t = 0)]
-    pub max_depth: u32,
-    /// Thin-lens aperture radius in metres (overrides the camera's `aperture_radius` extra; 0 = pinhole).
-    #[arg(long, value_parser = non_negative_metres)]
-    pub aperture: Option<f64>,
-    /// Distance in focus along the view axis, metres (overrides the camera's `focus_distance` extra).
-    #[arg(long, value_parser = positive_metres)]
-    pub focus_distance: Option<f64>,
-    /// Shutter interval OPEN,CLOSE in animation seconds, for motion blur (sppm, ppm) [default: the scene at time 0].
-    #[arg(long, value_delimiter = ',', value_parser = finite_seconds)]
-    pub shutter: Vec<f64>,
-    /// Checkpoint the SPPM/PPM statistics to FILE (atomically) every K iterations and on Ctrl-C/SIGTERM.
-    #[arg(long)]
-    pub checkpoint: Option<PathBuf>,
-    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..))]
-    pub checkpoint_every: u64,
-    /// Continue the render saved in this checkpoint (same scene and settings; --iterations and --time-limit may change).
-    #[arg(long)]
-    pub resume: Option<PathBuf>,
+}
+
+/// Where the workers come from, how they are reached, and their deadline.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Workers")]
+pub struct ClusterArgs {
     /// CA certificate (PEM) that signed the workers' TLS certificates: talk TLS to --connect and joining workers.
     #[arg(long)]
     pub tls_ca: Option<PathBuf>,
@@ -292,16 +338,10 @@ pub struct RenderArgs {
     /// [default for spawned workers: a random one].
     #[arg(long, env = "SPPM_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
-    /// Seconds a worker may take for one job (tile, batch, camera pass) before
-    /// the job goes to another worker [default: 10 x the slowest job so far, at least 2 s].
+    /// Seconds a worker may take for one call (tile, batch, camera pass) before
+    /// its work goes to another worker [default: 10 x the slowest call of the same kind so far, at least 5 s].
     #[arg(long, value_parser = positive_seconds)]
     pub deadline: Option<f64>,
-    /// Side of the square tiles handed to workers, in pixels.
-    #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u32).range(1..=4096))]
-    pub tile_size: u32,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
 }
 
 fn positive_seconds(s: &str) -> Result<f64, String> {

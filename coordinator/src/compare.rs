@@ -1,11 +1,31 @@
 //! `sppm compare`: an image against a reference, with the measures of the
-//! scene conventions (section 7).
+//! docs/scene-conventions.md (section 7).
 
-use crate::output::Image;
+use crate::output::{Image, WriteError};
 use std::path::Path;
 
+/// Why images could not be compared or averaged.
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    #[error("{path}: cannot read: {message}")]
+    Read { path: String, message: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{0}")]
+    Sizes(String),
+    #[error("no images to average")]
+    NoImages,
+    #[error("a variance needs at least two images")]
+    TooFew,
+    #[error(transparent)]
+    Write(#[from] WriteError),
+}
+
 /// Reads a linear RGB EXR (the first RGBA layer; alpha ignored).
-pub fn read_exr(path: &Path) -> Result<Image, String> {
+pub fn read_exr(path: &Path) -> Result<Image, CompareError> {
     let img = exr::prelude::read_first_rgba_layer_from_file(
         path,
         |res, _| Image::new(res.width() as u32, res.height() as u32),
@@ -14,24 +34,27 @@ pub fn read_exr(path: &Path) -> Result<Image, String> {
             img.rgb[i..i + 3].copy_from_slice(&[r, g, b]);
         },
     )
-    .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    .map_err(|e| CompareError::Read {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
     Ok(img.layer_data.channel_data.pixels)
 }
 
 /// The pixel-wise mean of `images` (all of one size), in f64.
-pub fn average(images: &[Image]) -> Result<Image, String> {
-    let first = images.first().ok_or("no images to average")?;
+pub fn average(images: &[Image]) -> Result<Image, CompareError> {
+    let first = images.first().ok_or(CompareError::NoImages)?;
     let mut sum = vec![0f64; first.rgb.len()];
     for (k, img) in images.iter().enumerate() {
         if (img.width, img.height) != (first.width, first.height) {
-            return Err(format!(
+            return Err(CompareError::Sizes(format!(
                 "image {} is {}x{}, the first {}x{}",
                 k + 1,
                 img.width,
                 img.height,
                 first.width,
                 first.height
-            ));
+            )));
         }
         for (s, &v) in sum.iter_mut().zip(&img.rgb) {
             *s += v as f64;
@@ -47,9 +70,9 @@ pub fn average(images: &[Image]) -> Result<Image, String> {
 /// The variance of the pixel-wise mean of `images` (at least two, all of
 /// one size, independent passes): the sample variance over the passes
 /// divided by their number.
-pub fn variance_of_mean(images: &[Image]) -> Result<Image, String> {
+pub fn variance_of_mean(images: &[Image]) -> Result<Image, CompareError> {
     if images.len() < 2 {
-        return Err("a variance needs at least two images".into());
+        return Err(CompareError::TooFew);
     }
     let mean = average(images)?;
     let n = images.len() as f64;
@@ -115,7 +138,7 @@ fn rmse(a: &[f64], b: &[f64], keep: &[bool]) -> f64 {
 }
 
 /// The figures over every pixel.
-pub fn compare(img: &Image, reference: &Image) -> Result<Comparison, String> {
+pub fn compare(img: &Image, reference: &Image) -> Result<Comparison, CompareError> {
     let keep = vec![true; reference.width as usize * reference.height as usize];
     compare_masked(img, reference, &keep)
 }
@@ -147,12 +170,16 @@ pub fn mask_above(reference: &Image, above: f64) -> Vec<bool> {
 
 /// The figures over the pixels with `keep` set (and the 8 x 8 blocks made
 /// wholly of them); means and the relative figures are over those too.
-pub fn compare_masked(img: &Image, reference: &Image, keep: &[bool]) -> Result<Comparison, String> {
+pub fn compare_masked(
+    img: &Image,
+    reference: &Image,
+    keep: &[bool],
+) -> Result<Comparison, CompareError> {
     if (img.width, img.height) != (reference.width, reference.height) {
-        return Err(format!(
+        return Err(CompareError::Sizes(format!(
             "sizes differ: {}x{} against the reference's {}x{}",
             img.width, img.height, reference.width, reference.height
-        ));
+        )));
     }
     let a: Vec<f64> = img.rgb.iter().map(|&v| v as f64).collect();
     let b: Vec<f64> = reference.rgb.iter().map(|&v| v as f64).collect();
@@ -196,6 +223,7 @@ mod tests {
         assert!(
             average(&[a, Image::new(2, 1)])
                 .unwrap_err()
+                .to_string()
                 .contains("image 2 is 2x1")
         );
         assert!(average(&[]).is_err());

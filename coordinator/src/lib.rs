@@ -11,11 +11,13 @@
 //! - [`output`]: EXR and PNG preview; [`compare`]: images against references.
 //! - [`bench`]: `sppm bench accuracy` (error against time) and `sppm bench scaling` (workers).
 //! - [`render`]: `sppm render` from arguments to files; [`settings`]: the flags as each integrator's settings.
+//! - [`commands`]: one file per subcommand (render, compare, average, bench): what it prints, its exit code.
 
 pub mod bench;
 pub mod checkpoint;
 pub mod cli;
 pub mod cluster;
+pub mod commands;
 pub mod compare;
 pub mod output;
 pub mod pm;

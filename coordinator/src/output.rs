@@ -1,4 +1,4 @@
-//! Image output: linear-RGB float EXR (scene conventions, section 7) and a
+//! Image output: linear-RGB float EXR (docs/scene-conventions.md, section 7) and a
 //! clipped, sRGB-encoded PNG preview.
 
 use std::path::{Path, PathBuf};

@@ -97,22 +97,6 @@ pub struct Summary {
     pub notes: Vec<String>,
 }
 
-/// Image size from the command line and the camera's aspect ratio.
-pub fn resolution(width: Option<u32>, height: Option<u32>, aspect: f32) -> (u32, u32) {
-    let aspect = if aspect.is_finite() && aspect > 0.0 {
-        aspect as f64
-    } else {
-        1.0
-    };
-    let clamp = |v: f64| (v.round() as u32).clamp(1, 65536);
-    match (width, height) {
-        (Some(w), Some(h)) => (w, h),
-        (Some(w), None) => (w, clamp(w as f64 / aspect)),
-        (None, Some(h)) => (clamp(h as f64 * aspect), h),
-        (None, None) => (512, clamp(512.0 / aspect)),
-    }
-}
-
 /// The cluster `args` asks for: spawned local workers (with a token of
 /// their own unless one is given), or workers elsewhere (`--connect`,
 /// `--listen`) shown the token and, with `--tls-ca`, checked over TLS.
@@ -120,22 +104,25 @@ async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<S
     let read =
         |p: &std::path::PathBuf| std::fs::read(p).map_err(|e| RenderError::io(p, "cannot read", e));
     let remote = Credentials {
-        token: Token::new(args.token.as_deref())?,
-        tls: match &args.tls_ca {
-            Some(ca) => Some(connect::client_tls(&read(ca)?, args.tls_domain.as_deref())),
+        token: Token::new(args.cluster.token.as_deref())?,
+        tls: match &args.cluster.tls_ca {
+            Some(ca) => Some(connect::client_tls(
+                &read(ca)?,
+                args.cluster.tls_domain.as_deref(),
+            )),
             None => None,
         },
     };
-    let joined = match args.listen {
+    let joined = match args.cluster.listen {
         None => None,
         Some(addr) => {
-            let Some(secret) = &args.token else {
+            let Some(secret) = &args.cluster.token else {
                 return Err(RenderError::Usage(
                     "--listen needs --token (or SPPM_TOKEN), so that only your workers can join"
                         .into(),
                 ));
             };
-            let identity = match (&args.tls_cert, &args.tls_key) {
+            let identity = match (&args.cluster.tls_cert, &args.cluster.tls_key) {
                 (Some(c), Some(k)) => {
                     Some(tonic::transport::Identity::from_pem(read(c)?, read(k)?))
                 }
@@ -157,20 +144,23 @@ async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<S
             Some(joined)
         }
     };
-    let local = args.connect.is_empty().then(|| {
+    let local = args.cluster.connect.is_empty().then(|| {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
-        let n = args.workers.unwrap_or(cores);
+        let n = args.cluster.workers.unwrap_or(cores);
         let threads = (cores / n.max(1)).max(1);
-        let secret = args.token.clone().unwrap_or_else(Token::random);
+        let secret = args.cluster.token.clone().unwrap_or_else(Token::random);
         (n, threads, secret)
     });
     Ok(Setup {
         local,
-        connect: args.connect.clone(),
+        connect: args.cluster.connect.clone(),
         remote,
         joined,
         deadline: Deadline {
-            fixed: args.deadline.map(std::time::Duration::from_secs_f64),
+            fixed: args
+                .cluster
+                .deadline
+                .map(std::time::Duration::from_secs_f64),
             ..Default::default()
         },
     })
@@ -179,17 +169,19 @@ async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<S
 /// The flags that only some integrators take.
 fn check_flags(args: &RenderArgs) -> Result<(), RenderError> {
     let tiled = matches!(args.integrator, Integrator::Pt | Integrator::Pm);
-    if tiled && (args.checkpoint.is_some() || args.resume.is_some()) {
+    if tiled && (args.progressive.checkpoint.is_some() || args.progressive.resume.is_some()) {
         return Err(RenderError::Usage(
             "--checkpoint and --resume are for --integrator sppm and ppm".into(),
         ));
     }
-    if tiled && !args.shutter.is_empty() {
+    if tiled && !args.camera.shutter.is_empty() {
         return Err(RenderError::Usage(
             "--shutter: motion blur is rendered by --integrator sppm and ppm (one shutter time per iteration); pt and pm render one time".into(),
         ));
     }
-    if args.kernel == crate::cli::KernelArg::Disk && args.target_error.is_some() {
+    if args.progressive.kernel == crate::cli::KernelArg::Disk
+        && args.progressive.target_error.is_some()
+    {
         return Err(RenderError::Usage(
             "--target-error needs --kernel smooth: the disk kernel gives no bias estimate".into(),
         ));
@@ -221,7 +213,8 @@ pub async fn render(
     let setup = setup(args, progress).await?;
     let waiting = || progress.suspend(|| eprintln!("sppm: waiting for a worker to join"));
     let (mut cluster, info) = Cluster::start(setup, bundle, waiting).await?;
-    let (width, height) = resolution(args.width, args.height, info.aspect_ratio);
+    let (width, height) =
+        settings::resolution(args.camera.width, args.camera.height, info.aspect_ratio);
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
@@ -247,7 +240,7 @@ pub async fn render(
             let template = settings::pt_request(args, &hash, width, height);
             let total = width as u64 * height as u64 * template.spp as u64;
             progress.set_length(total);
-            let img = tiles::render(&mut cluster, template, args.tile_size, tick).await?;
+            let img = tiles::render(&mut cluster, template, args.tiled.tile_size, tick).await?;
             Rendered {
                 img,
                 samples: total,
@@ -287,12 +280,16 @@ async fn progressive(
 ) -> Result<Rendered, RenderError> {
     progress.set_length(s.iterations);
     let identity = crate::checkpoint::Identity::of(cluster.scene_hash(), s);
-    let regions = match &args.resume {
+    let regions = match &args.progressive.resume {
         Some(path) => crate::checkpoint::load(path, &identity, s.alpha)?,
         None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha),
     };
     let persist = Persistence {
-        checkpoint: args.checkpoint.clone().map(|p| (p, args.checkpoint_every)),
+        checkpoint: args
+            .progressive
+            .checkpoint
+            .clone()
+            .map(|p| (p, args.progressive.checkpoint_every)),
         identity,
         stop: stop_on_signal(),
     };
@@ -308,23 +305,30 @@ async fn progressive(
             );
             // The error target: the share of pixels under it.
             let mut reached = false;
-            if let Some(target) = args.target_error
+            if let Some(target) = args.progressive.target_error
                 && r.iterations >= 2
             {
                 let img = r.image();
-                let e = error::images(r.width, r.height, &r.err, r.iterations, args.confidence);
-                let (share, median) = error::coverage(&img, &e.bound, target, args.error_floor);
+                let e = error::images(
+                    r.width,
+                    r.height,
+                    &r.err,
+                    r.iterations,
+                    args.progressive.confidence,
+                );
+                let (share, median) =
+                    error::coverage(&img, &e.bound, target, args.progressive.error_floor);
                 msg += &format!(
                     ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
                     median * 100.0,
                     share * 100.0,
                     target * 100.0
                 );
-                reached = share >= args.target_coverage;
+                reached = share >= args.progressive.target_coverage;
                 stopped_at = reached.then_some((share, median));
             }
             progress.set_message(msg);
-            if snapshot_due(r.iterations, args.snapshot_every)
+            if snapshot_due(r.iterations, args.progressive.snapshot_every)
                 && let Err(e) = write_outputs(&args.out, &r.image())
             {
                 write_error.get_or_insert(e);
@@ -338,13 +342,18 @@ async fn progressive(
             "stopped at the error target after {} iterations: {:.1}% of pixels under {:.2}% (median bound {:.2}%) at confidence {}",
             regions.iterations,
             share * 100.0,
-            args.target_error.unwrap_or_default() * 100.0,
+            args.progressive.target_error.unwrap_or_default() * 100.0,
             median * 100.0,
-            args.confidence
+            args.progressive.confidence
         ));
     }
     if !s.disk_kernel {
-        write_error_outputs(&args.out, &regions, args.confidence, args.error_floor)?;
+        write_error_outputs(
+            &args.out,
+            &regions,
+            args.progressive.confidence,
+            args.progressive.error_floor,
+        )?;
     }
     if let Some(e) = write_error {
         return Err(e.into());
@@ -394,19 +403,4 @@ pub fn write_error_outputs(
         &beside("bias-noise.png"),
         &error::false_colour_ratio(&e.ratio),
     )
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn default_resolution_follows_the_aspect_ratio() {
-        assert_eq!(resolution(None, None, 1.0), (512, 512));
-        assert_eq!(resolution(None, None, 2.0), (512, 256));
-        assert_eq!(resolution(Some(300), None, 1.5), (300, 200));
-        assert_eq!(resolution(None, Some(100), 1.5), (150, 100));
-        assert_eq!(resolution(Some(7), Some(9), 1.5), (7, 9));
-        assert_eq!(resolution(None, None, f32::NAN), (512, 512));
-    }
 }

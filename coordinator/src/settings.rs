@@ -6,6 +6,20 @@ use crate::cli::{Integrator, KernelArg, PmTerm, RenderArgs};
 use sppm_proto::pb;
 use std::time::Duration;
 
+// The defaults that depend on the integrator or the scene; every other
+// default is on its flag in `cli`, shown by `--help`.
+
+/// Image width without `--width` or `--height`.
+pub const WIDTH: u32 = 512;
+/// Samples per pixel of the path tracer and of photon mapping.
+pub const PT_SPP: u32 = 64;
+pub const PM_SPP: u32 = 4;
+/// SPPM's initial radius in pixel footprints (the scene's diagonal over
+/// the image's larger side), so a scene at any scale renders alike.
+pub const INITIAL_RADIUS_FOOTPRINTS: f64 = 4.0;
+/// Photon mapping's largest estimate radius, as a share of the diagonal.
+pub const PM_MAX_RADIUS_SHARE: f64 = 1.0 / 20.0;
+
 /// A combination of flags that cannot be rendered.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -44,11 +58,11 @@ pub fn pt_request(args: &RenderArgs, hash: &[u8; 32], width: u32, height: u32) -
         integrator: pb::TileIntegrator::Pt as i32,
         width,
         height,
-        spp: args.spp.unwrap_or(64),
-        seed: args.seed,
-        max_depth: args.max_depth,
-        aperture_radius: args.aperture.map(|v| v as f32),
-        focus_distance: args.focus_distance.map(|v| v as f32),
+        spp: args.tiled.spp.unwrap_or(PT_SPP),
+        seed: args.camera.seed,
+        max_depth: args.camera.max_depth,
+        aperture_radius: args.camera.aperture.map(|v| v as f32),
+        focus_distance: args.camera.focus_distance.map(|v| v as f32),
         ..Default::default()
     }
 }
@@ -62,9 +76,10 @@ pub fn pm_run(
     info: &pb::SceneInfo,
 ) -> crate::pm::PmRun {
     let max_radius = args
+        .pm
         .pm_max_radius
-        .unwrap_or(info.scene_diameter.max(1e-30) / 20.0);
-    let term = match args.pm_term {
+        .unwrap_or(info.scene_diameter.max(1e-30) * PM_MAX_RADIUS_SHARE);
+    let term = match args.pm.pm_term {
         PmTerm::All => pb::PmTerm::All,
         PmTerm::Direct => pb::PmTerm::Direct,
         PmTerm::Caustic => pb::PmTerm::Caustic,
@@ -73,13 +88,14 @@ pub fn pm_run(
     crate::pm::PmRun {
         template: pb::TileRequest {
             integrator: pb::TileIntegrator::Pm as i32,
-            spp: args.spp.unwrap_or(4),
-            pm_k: args.pm_k,
+            spp: args.tiled.spp.unwrap_or(PM_SPP),
+            pm_k: args.pm.pm_k,
             pm_max_radius: max_radius as f32,
-            final_gather: args.final_gather,
-            pm_direct: args.pm_direct,
+            final_gather: args.pm.final_gather,
+            pm_direct: args.pm.pm_direct,
             // The cache serves the indirect term only: not made for the others alone.
             irradiance_cache: args
+                .pm
                 .irradiance_cache
                 .filter(|_| matches!(term, pb::PmTerm::All | pb::PmTerm::Indirect))
                 .map(|a| a as f32),
@@ -87,10 +103,10 @@ pub fn pm_run(
             // The camera's settings are the path tracer's.
             ..pt_request(args, hash, width, height)
         },
-        global_photons: args.global_photons,
-        caustic_photons: args.caustic_photons,
+        global_photons: args.pm.global_photons,
+        caustic_photons: args.pm.caustic_photons,
         batch: args.photon_batch,
-        tile_size: args.tile_size,
+        tile_size: args.tiled.tile_size,
     }
 }
 
@@ -105,22 +121,23 @@ pub fn progressive(
         ppm: args.integrator == Integrator::Ppm,
         width,
         height,
-        seed: args.seed,
-        iterations: args.iterations,
+        seed: args.camera.seed,
+        iterations: args.progressive.iterations,
         photons_per_iteration: args
+            .progressive
             .photons_per_iteration
             .unwrap_or(width as u64 * height as u64),
         batch: args.photon_batch,
-        time_limit: args.time_limit.map(Duration::from_secs_f64),
-        alpha: args.alpha,
-        initial_radius: args
-            .initial_radius
-            .unwrap_or(4.0 * info.scene_diameter.max(1e-30) / width.max(height) as f64),
-        max_depth: args.max_depth,
-        aperture_radius: args.aperture.map(|v| v as f32),
-        focus_distance: args.focus_distance.map(|v| v as f32),
-        shutter: shutter_interval(&args.shutter)?,
-        disk_kernel: args.kernel == KernelArg::Disk,
+        time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
+        alpha: args.progressive.alpha,
+        initial_radius: args.progressive.initial_radius.unwrap_or(
+            INITIAL_RADIUS_FOOTPRINTS * info.scene_diameter.max(1e-30) / width.max(height) as f64,
+        ),
+        max_depth: args.camera.max_depth,
+        aperture_radius: args.camera.aperture.map(|v| v as f32),
+        focus_distance: args.camera.focus_distance.map(|v| v as f32),
+        shutter: shutter_interval(&args.camera.shutter)?,
+        disk_kernel: args.progressive.kernel == KernelArg::Disk,
     })
 }
 
@@ -132,5 +149,36 @@ fn shutter_interval(v: &[f64]) -> Result<Option<(f64, f64)>, SettingsError> {
         _ => Err(SettingsError(format!(
             "--shutter {v:?}: give OPEN,CLOSE with OPEN <= CLOSE"
         ))),
+    }
+}
+
+/// Image size from the command line and the camera's aspect ratio.
+pub fn resolution(width: Option<u32>, height: Option<u32>, aspect: f32) -> (u32, u32) {
+    let aspect = if aspect.is_finite() && aspect > 0.0 {
+        aspect as f64
+    } else {
+        1.0
+    };
+    let clamp = |v: f64| (v.round() as u32).clamp(1, 65536);
+    match (width, height) {
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (w, clamp(w as f64 / aspect)),
+        (None, Some(h)) => (clamp(h as f64 * aspect), h),
+        (None, None) => (WIDTH, clamp(WIDTH as f64 / aspect)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_resolution_follows_the_aspect_ratio() {
+        assert_eq!(resolution(None, None, 1.0), (512, 512));
+        assert_eq!(resolution(None, None, 2.0), (512, 256));
+        assert_eq!(resolution(Some(300), None, 1.5), (300, 200));
+        assert_eq!(resolution(None, Some(100), 1.5), (150, 100));
+        assert_eq!(resolution(Some(7), Some(9), 1.5), (7, 9));
+        assert_eq!(resolution(None, None, f32::NAN), (512, 512));
     }
 }

@@ -1,4 +1,4 @@
-//! Reading linear-RGB EXR files and the comparisons of the scene conventions
+//! Reading linear-RGB EXR files and the comparisons of docs/scene-conventions.md
 //! (section 7): RMSE, per-channel means, RMSE of 8 x 8 block averages.
 
 use exr::prelude::*;

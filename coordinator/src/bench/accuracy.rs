@@ -10,12 +10,12 @@
 //!   Each pm pass traces new photon maps, so its map noise averages out
 //!   too; its kernel bias does not.
 
+use super::BenchError;
 use super::Session;
 use super::table::Row;
 use crate::cli::{AccuracyArgs, Cli, Command, Integrator, RenderArgs};
 use crate::compare::{compare_masked, read_exr};
 use crate::output::Image;
-use crate::render::RenderError;
 use crate::settings;
 use clap::Parser;
 use std::sync::Arc;
@@ -41,8 +41,8 @@ impl Scorer {
     pub fn open(
         reference: &std::path::Path,
         exclude_above: Option<f64>,
-    ) -> Result<Scorer, RenderError> {
-        let img = read_exr(reference).map_err(RenderError::Usage)?;
+    ) -> Result<Scorer, BenchError> {
+        let img = read_exr(reference)?;
         let keep = match exclude_above {
             Some(v) => crate::compare::mask_above(&img, v),
             None => vec![true; img.width as usize * img.height as usize],
@@ -54,9 +54,9 @@ impl Scorer {
             .unwrap_or_default();
         let vpath = reference.with_file_name(format!("{stem}.variance.exr"));
         let variance = if vpath.exists() {
-            let v = read_exr(&vpath).map_err(RenderError::Usage)?;
+            let v = read_exr(&vpath)?;
             if (v.width, v.height) != (img.width, img.height) {
-                return Err(RenderError::Usage(format!(
+                return Err(BenchError::Usage(format!(
                     "{}: {}x{}, the reference {}x{}",
                     vpath.display(),
                     v.width,
@@ -91,8 +91,8 @@ impl Scorer {
         samples: u64,
         iterations: u64,
         img: &Image,
-    ) -> Result<Row, RenderError> {
-        let c = compare_masked(img, &self.reference, &self.keep).map_err(RenderError::Usage)?;
+    ) -> Result<Row, BenchError> {
+        let c = compare_masked(img, &self.reference, &self.keep)?;
         let mean = c.reference_means.iter().sum::<f64>() / 3.0;
         // E[mse(image, reference)] = mse(image, truth) + var(reference),
         // for an image independent of the reference.
@@ -121,7 +121,7 @@ fn render_args(
     integrator: Integrator,
     width: u32,
     height: u32,
-) -> Result<RenderArgs, RenderError> {
+) -> Result<RenderArgs, BenchError> {
     let name = format!("{integrator:?}").to_lowercase();
     let mut argv: Vec<String> = [
         "sppm",
@@ -145,7 +145,7 @@ fn render_args(
     let mut given = false;
     for f in &a.flags {
         let Some((who, flags)) = f.split_once('=') else {
-            return Err(RenderError::Usage(format!(
+            return Err(BenchError::Usage(format!(
                 "--flags {f:?}: give INTEGRATOR=FLAGS, e.g. 'pm=--pm-k 50'"
             )));
         };
@@ -162,7 +162,7 @@ fn render_args(
             command: Command::Render(r),
         }) => Ok(*r),
         Ok(_) => unreachable!("argv starts with render"),
-        Err(e) => Err(RenderError::Usage(format!(
+        Err(e) => Err(BenchError::Usage(format!(
             "--flags for {name}: {}",
             e.to_string().lines().next().unwrap_or_default()
         ))),
@@ -170,7 +170,7 @@ fn render_args(
 }
 
 /// Runs every integrator for the budget; returns the rows in order.
-pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>, RenderError> {
+pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>, BenchError> {
     let scorer = Scorer::open(&a.reference, a.exclude_above)?;
     if let Some(v) = a.exclude_above {
         let gone = scorer.keep.iter().filter(|k| !**k).count();
@@ -291,13 +291,13 @@ async fn render_pass(
     seed: u64,
     w: u32,
     h: u32,
-) -> Result<Image, RenderError> {
+) -> Result<Image, BenchError> {
     let none = Arc::new(|_| {});
     if integrator == Integrator::Pt {
         let hash = session.cluster.scene_hash();
         let mut t = settings::pt_request(args, &hash, w, h);
         (t.spp, t.seed) = (spp, seed);
-        Ok(crate::tiles::render(&mut session.cluster, t, args.tile_size, none).await?)
+        Ok(crate::tiles::render(&mut session.cluster, t, args.tiled.tile_size, none).await?)
     } else {
         let hash = session.cluster.scene_hash();
         let mut run = settings::pm_run(args, &hash, w, h, &session.info);

@@ -10,9 +10,49 @@ pub mod report;
 pub mod scaling;
 pub mod table;
 
-use crate::cluster::{Cluster, Setup, Token};
-use crate::render::RenderError;
+use crate::cluster::{Cluster, ClusterError, ConnectError, Setup, Token};
+use crate::compare::CompareError;
+use crate::settings::SettingsError;
 use sppm_proto::pb;
+
+/// Why a benchmark failed; each names what was wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Bundle(#[from] sppm_proto::bundle::BundleError),
+    #[error(transparent)]
+    Cluster(#[from] ClusterError),
+    #[error(transparent)]
+    Connect(#[from] ConnectError),
+    #[error(transparent)]
+    Run(#[from] crate::sppm::run::RunError),
+    #[error(transparent)]
+    Compare(#[from] CompareError),
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    #[error("{path}: {what}: {source}")]
+    Io {
+        path: String,
+        what: &'static str,
+        source: std::io::Error,
+    },
+    /// A CSV that cannot be read, or a plot that cannot be drawn.
+    #[error("{0}")]
+    Table(String),
+    /// Flags that do not go together.
+    #[error("{0}")]
+    Usage(String),
+}
+
+impl BenchError {
+    fn io(path: &std::path::Path, what: &'static str, source: std::io::Error) -> BenchError {
+        BenchError::Io {
+            path: path.display().to_string(),
+            what,
+            source,
+        }
+    }
+}
 
 /// Local workers with the scene loaded.
 pub struct Session {
@@ -26,7 +66,7 @@ impl Session {
         scene: &std::path::Path,
         n: u32,
         threads: u32,
-    ) -> Result<Session, RenderError> {
+    ) -> Result<Session, BenchError> {
         let bundle = pb::SceneBundle::from_path(scene)?;
         let setup = Setup {
             local: Some((n, threads, Token::random())),
@@ -50,7 +90,7 @@ impl Session {
             usize,
             &crate::sppm::run::IterationCost,
         ) -> bool,
-    ) -> Result<(), RenderError> {
+    ) -> Result<(), BenchError> {
         let persist = crate::sppm::run::Persistence {
             checkpoint: None,
             identity: crate::checkpoint::Identity::of(self.cluster.scene_hash(), s),

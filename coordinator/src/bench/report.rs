@@ -1,21 +1,20 @@
 //! The two commands: measure, print the table as it grows, write the files.
 
+use super::BenchError;
 use super::{accuracy, plot, scaling, table};
-use crate::render::RenderError;
 
 /// `sppm bench accuracy`: the table as it is measured, then the slopes;
 /// `accuracy.csv` and `accuracy.png` in `--out`.
 pub async fn accuracy_command(
     a: &crate::cli::AccuracyArgs,
     say: &mut dyn FnMut(String),
-) -> Result<(), RenderError> {
+) -> Result<(), BenchError> {
     let mut compared = Vec::new();
     for p in &a.compare {
-        compared.push(table::read_csv(p).map_err(RenderError::Usage)?);
+        compared.push(table::read_csv(p).map_err(BenchError::Table)?);
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| RenderError::Usage(format!("{}: cannot create: {e}", dir.display())))?;
+        std::fs::create_dir_all(dir).map_err(|e| BenchError::io(dir, "cannot create", e))?;
     }
     say(format!(
         "{:>6} {:>9} {:>12} {:>6} {:>10} {:>9} {:>9} {:>9}",
@@ -48,7 +47,7 @@ pub async fn accuracy_command(
     if let Some(dir) = &a.out {
         let csv = dir.join("accuracy.csv");
         std::fs::write(&csv, table::to_csv(&rows))
-            .map_err(|e| RenderError::Usage(format!("{}: cannot write: {e}", csv.display())))?;
+            .map_err(|e| BenchError::io(&csv, "cannot write", e))?;
         let png = dir.join("accuracy.png");
         let scene = a.scene.file_stem().unwrap_or_default().to_string_lossy();
         let scene = if scene == "scene" {
@@ -65,7 +64,7 @@ pub async fn accuracy_command(
             y_label(net),
             &lines,
         )
-        .map_err(RenderError::Usage)?;
+        .map_err(BenchError::Table)?;
         say(format!(
             "sppm: wrote {} and {}",
             csv.display(),
@@ -79,11 +78,10 @@ pub async fn accuracy_command(
 pub async fn scaling_command(
     a: &crate::cli::ScalingArgs,
     say: &mut dyn FnMut(String),
-) -> Result<(), RenderError> {
+) -> Result<(), BenchError> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| RenderError::Usage(format!("{}: cannot create: {e}", dir.display())))?;
+        std::fs::create_dir_all(dir).map_err(|e| BenchError::io(dir, "cannot create", e))?;
     }
     say(format!(
         "sppm: {}x{}, {} photons per iteration in batches of {}, {} thread(s) per worker, {cores} cores here",
@@ -150,7 +148,7 @@ pub async fn scaling_command(
     if let Some(dir) = &a.out {
         let csv = dir.join("scaling.csv");
         std::fs::write(&csv, scaling::to_csv(&measured, &modelled))
-            .map_err(|e| RenderError::Usage(format!("{}: cannot write: {e}", csv.display())))?;
+            .map_err(|e| BenchError::io(&csv, "cannot write", e))?;
         say(format!("sppm: wrote {}", csv.display()));
     }
     Ok(())
@@ -183,10 +181,10 @@ pub fn plot_command(
     fit_from: Option<f64>,
     title: &str,
     say: &mut dyn FnMut(String),
-) -> Result<(), RenderError> {
+) -> Result<(), BenchError> {
     let mut tables = Vec::new();
     for p in csvs {
-        tables.push(table::read_csv(p).map_err(RenderError::Usage)?);
+        tables.push(table::read_csv(p).map_err(BenchError::Table)?);
     }
     let last = tables
         .iter()
@@ -213,7 +211,7 @@ pub fn plot_command(
         y_label(net),
         &lines,
     )
-    .map_err(RenderError::Usage)?;
+    .map_err(BenchError::Table)?;
     say(format!("sppm: wrote {}", out.display()));
     Ok(())
 }

@@ -7,7 +7,7 @@
 //!   T(M) = t_cam + ceil(B / M) t_batch + t_merge + bytes(M) / link + t_rpc
 //!
 //! - t_cam: one worker's camera pass. Every worker makes all visible points
-//!   (the design duplicates the camera pass), so it does not shrink with M.
+//!   (docs/design.md: every worker makes every visible point), so it does not shrink with M.
 //! - t_batch: one batch's worker seconds; the batches are the only divided work.
 //! - t_merge: the coordinator's merge, serial after the last batch.
 //! - bytes(M): a line fitted through the measured bytes per iteration
@@ -15,9 +15,9 @@
 //! - t_rpc: what the one-worker iteration took beyond those terms (calls,
 //!   (de)serialisation, scheduling), held constant.
 
+use super::BenchError;
 use super::Session;
 use crate::cli::ScalingArgs;
-use crate::render::RenderError;
 use crate::settings::ProgressiveSettings;
 use crate::sppm::run::IterationCost;
 
@@ -76,7 +76,7 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
 }
 
 /// Measures one worker count: a warm-up iteration, then `iterations`.
-pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, RenderError> {
+pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchError> {
     let mut session = Session::start(&a.scene, workers, a.threads).await?;
     let s = ProgressiveSettings {
         ppm: false,
@@ -90,7 +90,9 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, RenderEr
         batch: a.photon_batch,
         time_limit: None,
         alpha: 0.7,
-        initial_radius: 4.0 * session.info.scene_diameter.max(1e-30) / a.width.max(a.height) as f64,
+        initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS
+            * session.info.scene_diameter.max(1e-30)
+            / a.width.max(a.height) as f64,
         max_depth: 0,
         aperture_radius: None,
         focus_distance: None,

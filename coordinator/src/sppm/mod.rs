@@ -1,4 +1,4 @@
-//! The SPPM region statistics (design, step 4): per pixel the photon count
+//! The SPPM region statistics (docs/design.md, step 4): per pixel the photon count
 //! N, squared radius R2, flux tau and direct light Ld, all f64, merged once
 //! per iteration from the workers' per-region deltas in batch order.
 
@@ -188,7 +188,7 @@ impl Regions {
         self.iterations += 1;
     }
 
-    /// Radiance L = Ld / iterations + tau / (N_e pi R2) (design, step 5).
+    /// Radiance L = Ld / iterations + tau / (N_e pi R2) (docs/design.md, step 5).
     pub fn image(&self) -> Image {
         let mut img = Image::new(self.width, self.height);
         let ld_scale = if self.iterations > 0 {

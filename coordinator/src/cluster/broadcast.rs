@@ -1,0 +1,130 @@
+//! [`Cluster::broadcast`]: one call to every live worker at once.
+
+use super::{Client, Cluster, ClusterError, Done, Fault, Late, Share};
+use std::future::Future;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+impl Cluster {
+    /// One call to every live worker at once, `request(share)` each, under
+    /// the deadline of `kind`. A worker that fails is retired, one that is
+    /// late goes on probation; when `divided` (the requests depend on how
+    /// many workers there are), the call is then repeated with the others,
+    /// so every share is answered exactly once. Returns the outputs in
+    /// worker order and the workers' own seconds.
+    pub async fn broadcast<R, O, F, Fut>(
+        &mut self,
+        kind: &'static str,
+        request: impl Fn(Share) -> R,
+        divided: bool,
+        call: F,
+    ) -> Result<(Vec<O>, f64), ClusterError>
+    where
+        R: Send + 'static,
+        O: Send + 'static,
+        F: Fn(Client, R) -> Fut,
+        Fut: Future<Output = Result<Done<O>, Fault>> + Send + 'static,
+    {
+        let mut last = String::from("no worker was available");
+        loop {
+            if self.live.is_empty() {
+                return Err(ClusterError::NoWorkers(format!("{kind}: {last}")));
+            }
+            let limit = self.deadline.limit(self.slowest.get(kind).copied());
+            let count = self.live.len() as u32;
+            let started = Instant::now();
+            let mut flags = Vec::new();
+            let calls: Vec<_> = self
+                .live
+                .iter()
+                .enumerate()
+                .map(|(index, conn)| {
+                    let req = request(Share {
+                        index: index as u32,
+                        count,
+                    });
+                    // A task of its own, so a stalled worker's call runs on
+                    // (and raises its flag when it ends) after we stop
+                    // waiting for it.
+                    let flag = Arc::new(AtomicBool::new(false));
+                    flags.push(flag.clone());
+                    let call = tokio::spawn({
+                        let fut = call(conn.client.clone(), req);
+                        async move {
+                            let r = fut.await;
+                            flag.store(true, Ordering::SeqCst);
+                            r
+                        }
+                    });
+                    async move {
+                        match tokio::time::timeout(limit, call).await {
+                            Err(_) => Err(Fault {
+                                code: tonic::Code::DeadlineExceeded,
+                                message: format!(
+                                    "missed its {:.1} s deadline",
+                                    limit.as_secs_f64()
+                                ),
+                            }),
+                            Ok(Err(e)) => Err(Fault {
+                                code: tonic::Code::Internal,
+                                message: e.to_string(),
+                            }),
+                            Ok(Ok(r)) => r,
+                        }
+                    }
+                })
+                .collect();
+            let results = futures::future::join_all(calls).await;
+            let mut outputs = Vec::new();
+            let mut busy = 0.0;
+            let mut kept = Vec::new();
+            let mut failed = false;
+            let mut refused = None;
+            for ((conn, flag), r) in std::mem::take(&mut self.live)
+                .into_iter()
+                .zip(flags)
+                .zip(results)
+            {
+                match r {
+                    Ok((out, _, seconds)) => {
+                        outputs.push(out);
+                        busy += seconds;
+                        kept.push(conn);
+                    }
+                    Err(f) if f.code == tonic::Code::InvalidArgument => {
+                        // The request itself is wrong: no other worker
+                        // would take it either.
+                        refused.get_or_insert(f.message);
+                        kept.push(conn);
+                    }
+                    Err(f) => {
+                        failed = true;
+                        last = format!("worker {}: {}", conn.addr, f.message);
+                        tracing::warn!(worker = %conn.addr, message = %f.message, "{kind} failed; the worker sits out");
+                        if f.code == tonic::Code::DeadlineExceeded {
+                            self.stats_of(&conn.addr).late += 1;
+                            self.probation.push(Late { conn, ended: flag });
+                        } else {
+                            self.stats_of(&conn.addr).failures += 1;
+                        }
+                    }
+                }
+            }
+            self.live = kept;
+            if let Some(message) = refused {
+                return Err(ClusterError::Refused(message));
+            }
+            if failed && divided {
+                continue;
+            }
+            if self.live.is_empty() {
+                return Err(ClusterError::NoWorkers(format!("{kind}: {last}")));
+            }
+            let took = started.elapsed();
+            let slowest = self.slowest.entry(kind).or_insert(took);
+            *slowest = (*slowest).max(took);
+            return Ok((outputs, busy));
+        }
+    }
+}

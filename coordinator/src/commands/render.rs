@@ -1,0 +1,82 @@
+//! `sppm render`: the progress bar, the render, and the summary (one line,
+//! then a line per worker).
+
+use super::say;
+use crate::cli::{Integrator, RenderArgs};
+
+/// Exit codes: 0 done, 1 failed, 130 interrupted (Ctrl-C or SIGTERM).
+pub async fn run(args: &RenderArgs) -> i32 {
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {wide_bar} {human_pos}/{human_len} {msg} ETA {eta}",
+            )
+            .expect("progress template"),
+        );
+        bar
+    };
+    let s = match crate::render::render(args, &bar).await {
+        Ok(s) => s,
+        Err(e) => {
+            bar.finish_and_clear();
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    let tiled = matches!(args.integrator, Integrator::Pt | Integrator::Pm);
+    let failures: u64 = s.workers.iter().map(|w| w.failures).sum();
+    let name = format!("{:?}", args.integrator).to_lowercase();
+    let what = if tiled {
+        let pixels = (s.width as u64 * s.height as u64).max(1);
+        format!("{name}, {} spp", s.samples / pixels)
+    } else {
+        format!("{name}, {} iterations", s.iterations)
+    };
+    let unit = if tiled { "samples" } else { "photons" };
+    for n in &s.notes {
+        say(format_args!("sppm: {n}"));
+    }
+    say(format_args!(
+        "sppm: wrote {} ({}x{}, {what}) in {:.2} s: {:.3} M {unit}/s on {} workers{}",
+        args.out.display(),
+        s.width,
+        s.height,
+        s.seconds,
+        s.samples as f64 / s.seconds / 1e6,
+        s.workers.len(),
+        if failures > 0 {
+            format!(", {failures} worker failures")
+        } else {
+            String::new()
+        }
+    ));
+    if s.interrupted {
+        match &args.progressive.checkpoint {
+            Some(c) => say(format_args!(
+                "sppm: interrupted after {} iterations; continue with --resume {}",
+                s.iterations,
+                c.display()
+            )),
+            None => say(format_args!(
+                "sppm: interrupted after {} iterations (no --checkpoint)",
+                s.iterations
+            )),
+        }
+    }
+    for w in &s.workers {
+        say(format_args!(
+            "  worker {}: {} jobs, {:.3} M {unit}/s of its own time, {} failed, {} late, {} dropped, {} backups",
+            w.addr,
+            w.jobs,
+            w.samples as f64 / w.seconds.max(1e-9) / 1e6,
+            w.failures,
+            w.late,
+            w.dropped,
+            w.backups
+        ));
+    }
+    if s.interrupted { 130 } else { 0 }
+}
