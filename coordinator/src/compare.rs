@@ -9,11 +9,8 @@ use std::path::Path;
 pub enum CompareError {
     #[error("{path}: cannot read: {message}")]
     Read { path: String, message: String },
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::output::FileError),
     #[error("{0}")]
     Sizes(String),
     #[error("no images to average")]

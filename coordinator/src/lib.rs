@@ -6,15 +6,14 @@
 //!   probation, retry and backup rule, and the bytes each socket moved.
 //! - [`tiles`]: tiled integrators (pt, pm's last pass): tiles, checks and assembly.
 //! - [`pm`]: classic photon mapping: photon batches into maps, the maps to every worker, the irradiance cache's levels, tiles.
-//! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop.
-//! - [`checkpoint`]: versioned, atomic snapshots of the statistics, and resuming.
+//! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop,
+//!   checkpoints (versioned, atomic snapshots of the statistics) and resuming.
 //! - [`output`]: EXR and PNG preview; [`compare`]: images against references.
 //! - [`bench`]: `sppm bench accuracy` (error against time) and `sppm bench scaling` (workers).
 //! - [`render`]: `sppm render` from arguments to files; [`settings`]: the flags as each integrator's settings.
 //! - [`commands`]: one file per subcommand (render, compare, average, bench): what it prints, its exit code.
 
 pub mod bench;
-pub mod checkpoint;
 pub mod cli;
 pub mod cluster;
 pub mod commands;

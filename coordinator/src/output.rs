@@ -11,6 +11,25 @@ pub struct Image {
     pub rgb: Vec<f32>,
 }
 
+/// A file or folder that could not be read, written or made.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {what}: {source}")]
+pub struct FileError {
+    pub path: String,
+    pub what: &'static str,
+    pub source: std::io::Error,
+}
+
+impl FileError {
+    pub fn new(path: &Path, what: &'static str, source: std::io::Error) -> FileError {
+        FileError {
+            path: path.display().to_string(),
+            what,
+            source,
+        }
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: cannot write: {message}")]
 pub struct WriteError {

@@ -5,7 +5,7 @@ use crate::cluster::{
     Cluster, ClusterError, ConnectError, Credentials, Deadline, Setup, Token, WorkerStats, connect,
     join,
 };
-use crate::output::{self, Image};
+use crate::output::{self, FileError, Image};
 use crate::settings::{self, SettingsError};
 use crate::sppm::error;
 use crate::sppm::run::{Persistence, snapshot_due};
@@ -28,30 +28,16 @@ pub enum RenderError {
     #[error(transparent)]
     Run(#[from] crate::sppm::run::RunError),
     #[error(transparent)]
-    Checkpoint(#[from] crate::checkpoint::CheckpointError),
+    Checkpoint(#[from] crate::sppm::checkpoint::CheckpointError),
     #[error(transparent)]
     Settings(#[from] SettingsError),
-    #[error("{path}: {what}: {source}")]
-    Io {
-        path: String,
-        what: &'static str,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] FileError),
     #[error("--listen {addr}: {message}")]
     Listen { addr: String, message: String },
     /// Flags that do not go together.
     #[error("{0}")]
     Usage(String),
-}
-
-impl RenderError {
-    fn io(path: &std::path::Path, what: &'static str, source: std::io::Error) -> RenderError {
-        RenderError::Io {
-            path: path.display().to_string(),
-            what,
-            source,
-        }
-    }
 }
 
 /// A flag raised by Ctrl-C or SIGTERM: the render stops after the current
@@ -101,8 +87,9 @@ pub struct Summary {
 /// their own unless one is given), or workers elsewhere (`--connect`,
 /// `--listen`) shown the token and, with `--tls-ca`, checked over TLS.
 async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<Setup, RenderError> {
-    let read =
-        |p: &std::path::PathBuf| std::fs::read(p).map_err(|e| RenderError::io(p, "cannot read", e));
+    let read = |p: &std::path::PathBuf| {
+        std::fs::read(p).map_err(|e| RenderError::from(FileError::new(p, "cannot read", e)))
+    };
     let remote = Credentials {
         token: Token::new(args.cluster.token.as_deref())?,
         tls: match &args.cluster.tls_ca {
@@ -207,7 +194,7 @@ pub async fn render(
     let bundle = pb::SceneBundle::from_path(&args.scene)?;
     if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
-            .map_err(|e| RenderError::io(parent, "cannot create the output folder", e))?;
+            .map_err(|e| FileError::new(parent, "cannot create the output folder", e))?;
     }
     check_flags(args)?;
     let setup = setup(args, progress).await?;
@@ -279,9 +266,9 @@ async fn progressive(
     progress: &indicatif::ProgressBar,
 ) -> Result<Rendered, RenderError> {
     progress.set_length(s.iterations);
-    let identity = crate::checkpoint::Identity::of(cluster.scene_hash(), s);
+    let identity = crate::sppm::checkpoint::Identity::of(cluster.scene_hash(), s);
     let regions = match &args.progressive.resume {
-        Some(path) => crate::checkpoint::load(path, &identity, s.alpha)?,
+        Some(path) => crate::sppm::checkpoint::load(path, &identity, s.alpha)?,
         None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha),
     };
     let persist = Persistence {

@@ -30,28 +30,14 @@ pub enum BenchError {
     Compare(#[from] CompareError),
     #[error(transparent)]
     Settings(#[from] SettingsError),
-    #[error("{path}: {what}: {source}")]
-    Io {
-        path: String,
-        what: &'static str,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::output::FileError),
     /// A CSV that cannot be read, or a plot that cannot be drawn.
     #[error("{0}")]
     Table(String),
     /// Flags that do not go together.
     #[error("{0}")]
     Usage(String),
-}
-
-impl BenchError {
-    fn io(path: &std::path::Path, what: &'static str, source: std::io::Error) -> BenchError {
-        BenchError::Io {
-            path: path.display().to_string(),
-            what,
-            source,
-        }
-    }
 }
 
 /// Local workers with the scene loaded.
@@ -93,7 +79,7 @@ impl Session {
     ) -> Result<(), BenchError> {
         let persist = crate::sppm::run::Persistence {
             checkpoint: None,
-            identity: crate::checkpoint::Identity::of(self.cluster.scene_hash(), s),
+            identity: crate::sppm::checkpoint::Identity::of(self.cluster.scene_hash(), s),
             stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
         };
         let regions = crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha);

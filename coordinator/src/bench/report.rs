@@ -2,6 +2,7 @@
 
 use super::BenchError;
 use super::{accuracy, plot, scaling, table};
+use crate::output::FileError;
 
 /// `sppm bench accuracy`: the table as it is measured, then the slopes;
 /// `accuracy.csv` and `accuracy.png` in `--out`.
@@ -14,7 +15,7 @@ pub async fn accuracy_command(
         compared.push(table::read_csv(p).map_err(BenchError::Table)?);
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| BenchError::io(dir, "cannot create", e))?;
+        std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
     }
     say(format!(
         "{:>6} {:>9} {:>12} {:>6} {:>10} {:>9} {:>9} {:>9}",
@@ -47,7 +48,7 @@ pub async fn accuracy_command(
     if let Some(dir) = &a.out {
         let csv = dir.join("accuracy.csv");
         std::fs::write(&csv, table::to_csv(&rows))
-            .map_err(|e| BenchError::io(&csv, "cannot write", e))?;
+            .map_err(|e| FileError::new(&csv, "cannot write", e))?;
         let png = dir.join("accuracy.png");
         let scene = a.scene.file_stem().unwrap_or_default().to_string_lossy();
         let scene = if scene == "scene" {
@@ -81,7 +82,7 @@ pub async fn scaling_command(
 ) -> Result<(), BenchError> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| BenchError::io(dir, "cannot create", e))?;
+        std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
     }
     say(format!(
         "sppm: {}x{}, {} photons per iteration in batches of {}, {} thread(s) per worker, {cores} cores here",
@@ -148,7 +149,7 @@ pub async fn scaling_command(
     if let Some(dir) = &a.out {
         let csv = dir.join("scaling.csv");
         std::fs::write(&csv, scaling::to_csv(&measured, &modelled))
-            .map_err(|e| BenchError::io(&csv, "cannot write", e))?;
+            .map_err(|e| FileError::new(&csv, "cannot write", e))?;
         say(format!("sppm: wrote {}", csv.display()));
     }
     Ok(())

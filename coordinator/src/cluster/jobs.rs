@@ -10,7 +10,8 @@
 //! - results come back in job order, so whatever merges them never depends
 //!   on who answered first.
 
-use super::{Client, ClusterError, Deadline, Done, Fault, WorkerConn, WorkerStats};
+use super::connect::{Client, WorkerConn};
+use super::policy::{ClusterError, Deadline, Done, Fault, WorkerStats};
 use futures::StreamExt;
 use futures::stream::FuturesUnordered;
 use std::collections::VecDeque;

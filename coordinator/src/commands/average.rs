@@ -4,7 +4,7 @@
 
 use super::exit_code;
 use crate::compare::{CompareError, average, read_exr, variance_of_mean};
-use crate::output;
+use crate::output::{self, FileError};
 use std::path::{Path, PathBuf};
 
 pub fn run(images: &[PathBuf], out: &Path) -> i32 {
@@ -14,10 +14,7 @@ pub fn run(images: &[PathBuf], out: &Path) -> i32 {
             .map(|p| read_exr(p))
             .collect::<Result<Vec<_>, _>>()?;
         if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| CompareError::Io {
-                path: dir.display().to_string(),
-                source,
-            })?;
+            std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
         }
         crate::render::write_outputs(out, &average(&v)?)?;
         if v.len() >= 2 {

@@ -2,6 +2,7 @@
 //! N, squared radius R2, flux tau and direct light Ld, all f64, merged once
 //! per iteration from the workers' per-region deltas in batch order.
 
+pub mod checkpoint;
 mod deltas;
 pub mod error;
 pub mod run;

@@ -122,7 +122,7 @@ pub struct IterationCost {
 /// Where and how often to checkpoint, and the flag that asks for a stop.
 pub struct Persistence {
     pub checkpoint: Option<(std::path::PathBuf, u64)>,
-    pub identity: crate::checkpoint::Identity,
+    pub identity: crate::sppm::checkpoint::Identity,
     pub stop: Arc<std::sync::atomic::AtomicBool>,
 }
 
@@ -131,7 +131,7 @@ pub enum RunError {
     #[error(transparent)]
     Cluster(#[from] ClusterError),
     #[error(transparent)]
-    Checkpoint(#[from] crate::checkpoint::CheckpointError),
+    Checkpoint(#[from] crate::sppm::checkpoint::CheckpointError),
 }
 
 /// Resolves once `flag` is raised.
@@ -168,7 +168,7 @@ pub async fn run(
                     _ = cluster.joining() => continue,
                     _ = raised(&persist.stop) => {
                         if let Some((path, _)) = &persist.checkpoint {
-                            crate::checkpoint::save(path, &persist.identity, &regions)?;
+                            crate::sppm::checkpoint::save(path, &persist.identity, &regions)?;
                         }
                         return Ok((regions, true));
                     }
@@ -218,7 +218,7 @@ pub async fn run(
         if let Some((path, every)) = &persist.checkpoint
             && (stop || last || regions.iterations.is_multiple_of(*every))
         {
-            crate::checkpoint::save(path, &persist.identity, &regions)?;
+            crate::sppm::checkpoint::save(path, &persist.identity, &regions)?;
         }
         if stop {
             return Ok((regions, true));

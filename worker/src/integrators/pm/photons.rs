@@ -13,11 +13,9 @@
 //! glossy lobes of smooth metals (`Bsdf::is_glossy`); photons are never
 //! stored there, since density estimation would blur a lobe that narrow.
 
-use crate::integrators::photon::scatter;
-use crate::integrators::shading_normal;
+use crate::integrators::photon::walk;
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
-use crate::scene::light::emit;
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -47,33 +45,19 @@ const CHUNK: u64 = 512;
 /// more emitted photons than the global one).
 fn trace(scene: &Scene, seed: u64, max_depth: u32, k: u64, global: bool, out: &mut StoredBatch) {
     let mut rng = Stream::new(seed, Purpose::PmPhoton, 0, k);
-    let Some((mut o, mut d, mut beta, _)) = emit(scene, &mut rng) else {
-        return;
-    };
-    if !(beta.max_element() > 0.0) || !beta.is_finite() {
-        return;
-    }
-    let mut depth = 0u32;
     // Every bounce so far was specular (true at emission).
     let mut specular_only = true;
-    while let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) {
-        let sp = scene.surface(&hit);
-        let mat = scene.material_of(hit.tri);
-        let wo_world = -d;
-        let bsdf = mat.bsdf(&scene.textures, sp.uv);
-        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
-            break; // the back of a one-sided surface absorbs
-        };
-        let specular = bsdf.is_delta() || bsdf.is_glossy();
+    walk(scene, &mut rng, max_depth, |hit| {
+        let specular = hit.bsdf.is_delta() || hit.bsdf.is_glossy();
 
         // Store at a diffuse vertex, in the list its path so far says.
-        if !specular && beta.is_finite() {
+        if !specular && hit.beta.is_finite() {
             let photon = Photon {
-                p: sp.p,
-                wi: wo_world,
-                power: beta,
+                p: hit.sp.p,
+                wi: hit.wo,
+                power: hit.beta,
             };
-            match (depth, specular_only) {
+            match (hit.depth, specular_only) {
                 (0, _) if global => out.direct.push(photon),
                 (0, _) => {}
                 (_, true) => out.caustic.push(photon),
@@ -81,21 +65,11 @@ fn trace(scene: &Scene, seed: u64, max_depth: u32, k: u64, global: bool, out: &m
                 _ => {}
             }
         }
+        specular_only &= specular;
         // A photon that can no longer become a caustic one is of no use
         // to a caustic-only batch.
-        if !global && !specular {
-            break;
-        }
-        depth += 1;
-        if max_depth > 0 && depth >= max_depth {
-            break;
-        }
-        let Some(next) = scatter(&bsdf, n, wo_world, &sp, beta, &mut rng) else {
-            break;
-        };
-        (o, d, beta) = next;
-        specular_only &= specular;
-    }
+        global || specular
+    });
 }
 
 /// Traces photons `[first, first + count)` and returns what they stored,

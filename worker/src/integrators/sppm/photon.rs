@@ -6,11 +6,9 @@
 //! visible points they arrive in front of.
 
 use super::{IterationPoints, SppmSettings};
-use crate::integrators::photon::scatter;
-use crate::integrators::shading_normal;
+use crate::integrators::photon::walk;
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
-use crate::scene::light::emit;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
@@ -39,46 +37,25 @@ fn trace(
     rng: &mut Stream,
     deposit: &mut impl FnMut(u32, Vec3, f32),
 ) {
-    let Some((mut o, mut d, mut beta, _)) = emit(scene, rng) else {
-        return;
-    };
-    if !(beta.max_element() > 0.0) || !beta.is_finite() {
-        return;
-    }
-    let mut depth = 0u32;
-    while let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) {
-        let sp = scene.surface(&hit);
-        let mat = scene.material_of(hit.tri);
-        let wo_world = -d;
-        let bsdf = mat.bsdf(&scene.textures, sp.uv);
-        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
-            break; // the back of a one-sided surface absorbs
-        };
-
+    walk(scene, rng, s.max_depth, |hit| {
         // Deposit into the visible points around, from their front side only
         // (a photon from behind is neither flux nor count: Mitsuba 0.6 #145).
-        if depth > 0 && !bsdf.is_delta() && !bsdf.is_glossy() {
-            for &i in pts.grid.candidates(sp.p) {
+        if hit.depth > 0 && !hit.bsdf.is_delta() && !hit.bsdf.is_glossy() {
+            let p = hit.sp.p;
+            for &i in pts.grid.candidates(p) {
                 let vp = &pts.points[i as usize];
-                let (d2, r2) = ((vp.p - sp.p).length_squared(), pts.grid.r2[i as usize]);
-                if d2 > r2 || vp.n.dot(wo_world) <= 0.0 {
+                let (d2, r2) = ((vp.p - p).length_squared(), pts.grid.r2[i as usize]);
+                if d2 > r2 || vp.n.dot(hit.wo) <= 0.0 {
                     continue;
                 }
                 let f = Frame::new(vp.n);
-                let fr = vp.bsdf.eval(f.to_local(vp.wo), f.to_local(wo_world));
+                let fr = vp.bsdf.eval(f.to_local(vp.wo), f.to_local(hit.wo));
                 let t = if r2 > 0.0 { (d2 / r2).sqrt() } else { 0.0 };
-                deposit(vp.pixel, vp.beta * fr * beta, t);
+                deposit(vp.pixel, vp.beta * fr * hit.beta, t);
             }
         }
-        depth += 1;
-        if s.max_depth > 0 && depth >= s.max_depth {
-            break;
-        }
-        let Some(next) = scatter(&bsdf, n, wo_world, &sp, beta, rng) else {
-            break;
-        };
-        (o, d, beta) = next;
-    }
+        true
+    });
 }
 
 /// Traces photons `[first, first + count)` of `iteration` and sums their
