@@ -32,9 +32,10 @@ pub enum BenchError {
     Settings(#[from] SettingsError),
     #[error(transparent)]
     File(#[from] crate::output::FileError),
-    /// A CSV that cannot be read, or a plot that cannot be drawn.
-    #[error("{0}")]
-    Table(String),
+    #[error(transparent)]
+    Table(#[from] table::TableError),
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
     /// Flags that do not go together.
     #[error("{0}")]
     Usage(String),

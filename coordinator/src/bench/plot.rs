@@ -27,14 +27,25 @@ fn tick(v: f64) -> String {
     format!("{v:.digits$}")
 }
 
+/// Why a plot could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: cannot draw: {message}")]
+pub struct PlotError {
+    pub path: String,
+    pub message: String,
+}
+
 /// Draws `lines` (a name with its rows and fitted slope) to `path` as PNG.
 pub fn accuracy(
     path: &Path,
     title: &str,
     y_label: &str,
     lines: &[(String, Vec<Row>, Option<f64>)],
-) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
+) -> Result<(), PlotError> {
+    let err = |e: &dyn std::fmt::Display| PlotError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
         .map_err(|_| err(&"the bundled font is not a valid TTF"))?;
     let pts: Vec<(f64, f64)> = lines

@@ -12,7 +12,7 @@ pub async fn accuracy_command(
 ) -> Result<(), BenchError> {
     let mut compared = Vec::new();
     for p in &a.compare {
-        compared.push(table::read_csv(p).map_err(BenchError::Table)?);
+        compared.push(table::read_csv(p)?);
     }
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
@@ -64,8 +64,7 @@ pub async fn accuracy_command(
             &format!("{scene}: error against time (slopes fitted after {from:.1} s)"),
             y_label(net),
             &lines,
-        )
-        .map_err(BenchError::Table)?;
+        )?;
         say(format!(
             "sppm: wrote {} and {}",
             csv.display(),
@@ -185,7 +184,7 @@ pub fn plot_command(
 ) -> Result<(), BenchError> {
     let mut tables = Vec::new();
     for p in csvs {
-        tables.push(table::read_csv(p).map_err(BenchError::Table)?);
+        tables.push(table::read_csv(p)?);
     }
     let last = tables
         .iter()
@@ -211,8 +210,7 @@ pub fn plot_command(
         &format!("{title} (slopes fitted after {from:.1} s)"),
         y_label(net),
         &lines,
-    )
-    .map_err(BenchError::Table)?;
+    )?;
     say(format!("sppm: wrote {}", out.display()));
     Ok(())
 }

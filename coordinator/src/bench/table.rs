@@ -51,15 +51,44 @@ pub fn to_csv(rows: &[Row]) -> String {
     s
 }
 
-/// Reads rows from a CSV with a header naming at least `integrator`,
-/// `seconds` and `relative_rmse`; other known columns are optional.
-pub fn read_csv(path: &Path) -> Result<Vec<Row>, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    parse_csv(&text).map_err(|e| format!("{}: {e}", path.display()))
+/// A CSV that cannot be read as accuracy rows; the message names the line.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct CsvError(pub String);
+
+impl From<String> for CsvError {
+    fn from(s: String) -> Self {
+        CsvError(s)
+    }
 }
 
-pub fn parse_csv(text: &str) -> Result<Vec<Row>, String> {
+impl From<&str> for CsvError {
+    fn from(s: &str) -> Self {
+        CsvError(s.to_string())
+    }
+}
+
+/// Why a CSV file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    #[error(transparent)]
+    File(#[from] crate::output::FileError),
+    #[error("{path}: {error}")]
+    Csv { path: String, error: CsvError },
+}
+
+/// Reads rows from a CSV with a header naming at least `integrator`,
+/// `seconds` and `relative_rmse`; other known columns are optional.
+pub fn read_csv(path: &Path) -> Result<Vec<Row>, TableError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| crate::output::FileError::new(path, "cannot read", e))?;
+    parse_csv(&text).map_err(|error| TableError::Csv {
+        path: path.display().to_string(),
+        error,
+    })
+}
+
+pub fn parse_csv(text: &str) -> Result<Vec<Row>, CsvError> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -152,11 +181,13 @@ mod tests {
         assert!(
             parse_csv("integrator,seconds\n")
                 .unwrap_err()
+                .0
                 .contains("relative_rmse")
         );
         assert!(
             parse_csv("integrator,seconds,relative_rmse\nx,1,nan\n")
                 .unwrap_err()
+                .0
                 .contains("line 2")
         );
         assert!(parse_csv("").is_err());

@@ -122,14 +122,18 @@ impl pb::worker_server::Worker for WorkerService {
         let start = std::time::Instant::now();
         let (tile, spp) = ((req.x0, req.y0, req.x1, req.y1), req.spp);
         let invalid = |e: String| Status::invalid_argument(e);
-        let (rgb, dropped) = if req.integrator == pb::TileIntegrator::Pm as i32 {
-            let job = PmTileJob::try_from(&req).map_err(|e| invalid(e.to_string()))?;
-            let scene = self.scene(&job.scene_hash)?;
-            self.pm.render(scene, job).await?
-        } else {
-            let job = TileJob::try_from(&req).map_err(|e| invalid(e.to_string()))?;
-            let scene = self.scene(&job.scene_hash)?;
-            pt::render(scene, job).await?
+        // An unknown integrator is refused by the path tracer's conversion.
+        let (rgb, dropped) = match pb::TileIntegrator::try_from(req.integrator) {
+            Ok(pb::TileIntegrator::Pm) => {
+                let job = PmTileJob::try_from(&req).map_err(|e| invalid(e.to_string()))?;
+                let scene = self.scene(&job.scene_hash)?;
+                self.pm.render(scene, job).await?
+            }
+            _ => {
+                let job = TileJob::try_from(&req).map_err(|e| invalid(e.to_string()))?;
+                let scene = self.scene(&job.scene_hash)?;
+                pt::render(scene, job).await?
+            }
         };
         if dropped > 0 {
             tracing::warn!(dropped, "non-finite samples dropped");
@@ -209,14 +213,30 @@ impl pb::worker_server::Worker for WorkerService {
     }
 }
 
+/// Why joining a coordinator failed; each names the coordinator.
+#[derive(Debug, thiserror::Error)]
+pub enum JoinError {
+    #[error("{0}: not an address: {1}")]
+    Address(String, String),
+    #[error("TLS: {0}")]
+    Tls(String),
+    #[error("cannot reach the coordinator at {0}: {1}")]
+    Unreachable(String, String),
+    #[error("the token must be printable ASCII")]
+    Token,
+    #[error("the coordinator at {0} refused: {1}")]
+    Refused(String, String),
+}
+
 /// Offers this worker, reachable at `advertise`, to the coordinator at
-/// `coordinator` (host:port), presenting the render's token.
+/// `coordinator` (host:port), presenting the render's token; returns the
+/// coordinator's answer.
 pub async fn join(
     coordinator: &str,
     advertise: &str,
     token: Option<&str>,
     tls: Option<tonic::transport::ClientTlsConfig>,
-) -> Result<String, String> {
+) -> Result<String, JoinError> {
     let scheme = if tls.is_some() { "https" } else { "http" };
     let uri = if coordinator.contains("://") {
         coordinator.to_string()
@@ -224,15 +244,17 @@ pub async fn join(
         format!("{scheme}://{coordinator}")
     };
     let mut endpoint = tonic::transport::Endpoint::from_shared(uri)
-        .map_err(|e| format!("{coordinator}: not an address: {e}"))?
+        .map_err(|e| JoinError::Address(coordinator.into(), e.to_string()))?
         .connect_timeout(std::time::Duration::from_secs(10));
     if let Some(tls) = tls {
-        endpoint = endpoint.tls_config(tls).map_err(|e| format!("TLS: {e}"))?;
+        endpoint = endpoint
+            .tls_config(tls)
+            .map_err(|e| JoinError::Tls(e.to_string()))?;
     }
     let channel = endpoint
         .connect()
         .await
-        .map_err(|e| format!("cannot reach the coordinator at {coordinator}: {e}"))?;
+        .map_err(|e| JoinError::Unreachable(coordinator.into(), e.to_string()))?;
     let mut client = pb::coordinator_client::CoordinatorClient::new(channel);
     let mut req = Request::new(pb::JoinRequest {
         addr: advertise.to_string(),
@@ -240,14 +262,14 @@ pub async fn join(
     if let Some(t) = token {
         let v = format!("Bearer {t}")
             .parse()
-            .map_err(|_| "the token must be printable ASCII".to_string())?;
+            .map_err(|_| JoinError::Token)?;
         req.metadata_mut().insert("authorization", v);
     }
     client
         .join(req)
         .await
         .map(|r| r.into_inner().message)
-        .map_err(|s| format!("the coordinator at {coordinator} refused: {}", s.message()))
+        .map_err(|s| JoinError::Refused(coordinator.into(), s.message().to_string()))
 }
 
 /// Refuses calls that do not present the render's token (when there is one).
