@@ -4,6 +4,7 @@
 //! request that fails there never reaches the integrators.
 
 use crate::integrators::Tile;
+use crate::integrators::pt::PtSettings;
 use crate::scene::camera::Lens;
 use sppm_proto::pb;
 
@@ -46,6 +47,19 @@ pub fn scene_hash(bytes: &[u8]) -> Result<[u8; 32], RequestError> {
     bytes
         .try_into()
         .map_err(|_| RequestError::Hash(bytes.len()))
+}
+
+/// The image and camera settings of a checked tile request (the path
+/// tracer's; photon mapping's camera side is the same).
+pub fn camera_settings(r: &pb::TileRequest, lens: Lens) -> PtSettings {
+    PtSettings {
+        width: r.width,
+        height: r.height,
+        spp: r.spp,
+        seed: r.seed,
+        max_depth: r.max_depth,
+        lens,
+    }
 }
 
 /// The checks every tile request shares: hash, image size, rectangle,

@@ -2,7 +2,7 @@
 //! the current photon maps (by id) and the irradiance records received so
 //! far, level by level.
 
-use super::convert::{RequestError, scene_hash, tile_frame};
+use super::convert::{RequestError, camera_settings, scene_hash, tile_frame};
 use crate::integrators::Tile;
 use crate::integrators::pm::cache::{self, LEVELS, Record, RecordSet};
 use crate::integrators::pm::{self, Maps, Photon, PhotonMap, PmSettings, Term};
@@ -135,12 +135,7 @@ impl TryFrom<&pb::TileRequest> for PmTileJob {
             scene_hash,
             maps_id: maps_id(&r.maps_id)?,
             settings: PmSettings {
-                width: r.width,
-                height: r.height,
-                spp: r.spp,
-                seed: r.seed,
-                max_depth: r.max_depth,
-                lens,
+                camera: camera_settings(r, lens),
                 k: r.pm_k,
                 max_radius: r.pm_max_radius,
                 final_gather: r.final_gather,

@@ -1,7 +1,7 @@
 //! The path tracer's RPC: a checked tile request, rendered on a blocking
 //! thread.
 
-use super::convert::{RequestError, tile_frame};
+use super::convert::{RequestError, camera_settings, tile_frame};
 use crate::integrators::Tile;
 use crate::integrators::pt::{self, PtSettings};
 use crate::scene::Scene;
@@ -27,14 +27,7 @@ impl TryFrom<&pb::TileRequest> for TileJob {
         let (scene_hash, tile, lens) = tile_frame(r)?;
         Ok(TileJob {
             scene_hash,
-            settings: PtSettings {
-                width: r.width,
-                height: r.height,
-                spp: r.spp,
-                seed: r.seed,
-                max_depth: r.max_depth,
-                lens,
-            },
+            settings: camera_settings(r, lens),
             tile,
         })
     }

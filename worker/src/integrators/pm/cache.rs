@@ -288,17 +288,23 @@ pub fn candidates(tile: Tile, level: u32) -> Vec<(u32, u32)> {
 
 /// The first diffuse vertex seen through the centre of pixel (x, y).
 fn candidate_point(scene: &Scene, s: &PmSettings, x: u32, y: u32) -> Option<VisiblePoint> {
-    let pixel = y * s.width + x;
-    let mut rng = Stream::new(s.seed, Purpose::PmCache, pixel as u64, 0);
-    let mut light = Stream::new(s.seed, Purpose::PmCache, pixel as u64, 1);
-    let cam = scene.camera.with_lens(&s.lens);
+    let pixel = y * s.camera.width + x;
+    let mut rng = Stream::new(s.camera.seed, Purpose::PmCache, pixel as u64, 0);
+    let mut light = Stream::new(s.camera.seed, Purpose::PmCache, pixel as u64, 1);
+    let cam = scene.camera.with_lens(&s.camera.lens);
     let lens = if cam.has_aperture() {
         rng.next_2d()
     } else {
         Vec2::ZERO
     };
-    let (o, d) = cam.ray(x as f32 + 0.5, y as f32 + 0.5, s.width, s.height, lens);
-    follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, &mut light, pixel).1
+    let (o, d) = cam.ray(
+        x as f32 + 0.5,
+        y as f32 + 0.5,
+        s.camera.width,
+        s.camera.height,
+        lens,
+    );
+    follow_to_diffuse(scene, o, d, s.camera.max_depth, &mut rng, &mut light, pixel).1
 }
 
 /// The records that `level`'s candidates in `tile` add to `done` (the
@@ -311,7 +317,7 @@ pub fn level_records(
     tile: Tile,
     level: u32,
 ) -> Vec<Record> {
-    let radii = Radii::for_image(scene, s.width, s.height);
+    let radii = Radii::for_image(scene, s.camera.width, s.camera.height);
     candidates(tile, level)
         .par_iter()
         .filter_map(|&(x, y)| {
@@ -319,8 +325,8 @@ pub fn level_records(
             if !matches!(vp.bsdf, Bsdf::Lambert(_)) || done.irradiance(vp.p, vp.n).is_some() {
                 return None;
             }
-            let pixel = (y * s.width + x) as u64;
-            let mut rng = Stream::new(s.seed, Purpose::PmCache, pixel, 2);
+            let pixel = (y * s.camera.width + x) as u64;
+            let mut rng = Stream::new(s.camera.seed, Purpose::PmCache, pixel, 2);
             let h = hemisphere(scene, maps, s, &vp, &mut rng);
             Record::new(&vp, &h, radii)
         })

@@ -40,14 +40,9 @@ pub enum Term {
 /// Settings of a photon-mapping render, with their defaults.
 #[derive(Clone, Copy, Debug)]
 pub struct PmSettings {
-    pub width: u32,
-    pub height: u32,
-    /// Camera samples per pixel.
-    pub spp: u32,
-    pub seed: u64,
-    /// Largest number of scattering events; 0 = unbounded.
-    pub max_depth: u32,
-    pub lens: crate::scene::camera::Lens,
+    /// The image, its samples per pixel, the seed, the depth bound and the
+    /// lens: the path tracer's, whose camera paths photon mapping shares.
+    pub camera: crate::integrators::pt::PtSettings,
     /// Photons per radiance estimate.
     pub k: u32,
     /// Largest radius of an estimate (metres).
@@ -65,12 +60,10 @@ pub struct PmSettings {
 impl Default for PmSettings {
     fn default() -> Self {
         PmSettings {
-            width: 512,
-            height: 512,
-            spp: 4,
-            seed: 0,
-            max_depth: 0,
-            lens: Default::default(),
+            camera: crate::integrators::pt::PtSettings {
+                spp: 4,
+                ..Default::default()
+            },
             k: 100,
             max_radius: 0.1,
             final_gather: 64,

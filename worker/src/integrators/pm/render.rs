@@ -64,11 +64,22 @@ pub fn pixel_sample(
     py: u32,
     sample: u32,
 ) -> Vec3 {
-    let pixel = py * s.width + px;
-    let mut rng = Stream::new(s.seed, Purpose::PmCamera, pixel as u64, sample as u64);
-    let mut light = Stream::new(s.seed, Purpose::PmLight, pixel as u64, sample as u64);
-    let (o, d) = camera_ray(scene, &s.lens, (s.width, s.height), (px, py), &mut rng);
-    let (ld, vp) = follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, &mut light, pixel);
+    let pixel = py * s.camera.width + px;
+    let mut rng = Stream::new(
+        s.camera.seed,
+        Purpose::PmCamera,
+        pixel as u64,
+        sample as u64,
+    );
+    let mut light = Stream::new(s.camera.seed, Purpose::PmLight, pixel as u64, sample as u64);
+    let (o, d) = camera_ray(
+        scene,
+        &s.camera.lens,
+        (s.camera.width, s.camera.height),
+        (px, py),
+        &mut rng,
+    );
+    let (ld, vp) = follow_to_diffuse(scene, o, d, s.camera.max_depth, &mut rng, &mut light, pixel);
     let Some(vp) = vp else {
         return if matches!(s.term, Term::All | Term::Direct) {
             ld
@@ -78,7 +89,12 @@ pub fn pixel_sample(
     };
     let r2 = s.max_radius * s.max_radius;
     let caustic = || vp.beta * maps.caustic.radiance(&query(&vp), s.k as usize, r2);
-    let mut gather_rng = Stream::new(s.seed, Purpose::PmGather, pixel as u64, sample as u64);
+    let mut gather_rng = Stream::new(
+        s.camera.seed,
+        Purpose::PmGather,
+        pixel as u64,
+        sample as u64,
+    );
     let mut rest = || vp.beta * indirect(scene, maps, cache, s, &vp, &mut gather_rng);
     match s.term {
         Term::All => ld + caustic() + rest(),
@@ -97,7 +113,7 @@ pub fn render_tile(
     s: &PmSettings,
     tile: Tile,
 ) -> (Vec<f32>, u64) {
-    crate::integrators::render_tile_with(tile, s.spp, |px, py, k| {
+    crate::integrators::render_tile_with(tile, s.camera.spp, |px, py, k| {
         pixel_sample(scene, maps, cache, s, px, py, k)
     })
 }

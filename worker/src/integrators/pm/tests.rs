@@ -5,6 +5,7 @@
 use super::cache::{self, LEVELS, RecordSet};
 use super::*;
 use crate::integrators::Tile;
+use crate::integrators::pt::PtSettings;
 use crate::integrators::pt::tests::scene_from_json;
 use crate::scene::Scene;
 
@@ -28,8 +29,8 @@ fn whole(s: &PmSettings) -> Tile {
     Tile {
         x0: 0,
         y0: 0,
-        x1: s.width,
-        y1: s.height,
+        x1: s.camera.width,
+        y1: s.camera.height,
     }
 }
 
@@ -45,10 +46,13 @@ fn white_furnace_with_final_gathering() {
     let maps = maps_of(&scene, 200_000, 3, true);
     assert!(maps.caustic.is_empty(), "a furnace has no specular surface");
     let s = PmSettings {
-        width: 16,
-        height: 16,
-        spp: 2,
-        seed: 5,
+        camera: PtSettings {
+            width: 16,
+            height: 16,
+            spp: 2,
+            seed: 5,
+            ..Default::default()
+        },
         k: 100,
         max_radius: 0.5,
         final_gather: 64,
@@ -85,10 +89,13 @@ fn white_furnace_with_the_irradiance_cache() {
     let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.8, 1.0));
     let maps = maps_of(&scene, 100_000, 4, false);
     let s = PmSettings {
-        width: 32,
-        height: 32,
-        spp: 1,
-        seed: 6,
+        camera: PtSettings {
+            width: 32,
+            height: 32,
+            spp: 1,
+            seed: 6,
+            ..Default::default()
+        },
         k: 100,
         max_radius: 0.5,
         final_gather: 128,
@@ -106,7 +113,7 @@ fn white_furnace_with_the_irradiance_cache() {
     }
     println!("records per level: {per_level:?}");
     assert!(per_level[0] > 0);
-    assert!(set.records.len() < (s.width * s.height) as usize / 2);
+    assert!(set.records.len() < (s.camera.width * s.camera.height) as usize / 2);
     let (rgb, _) = render_tile(&scene, &maps, Some(&set), &s, whole(&s));
     let m = mean(&rgb);
     println!(
