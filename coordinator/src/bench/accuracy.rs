@@ -56,14 +56,15 @@ impl Scorer {
         let variance = if vpath.exists() {
             let v = read_exr(&vpath)?;
             if (v.width, v.height) != (img.width, img.height) {
-                return Err(BenchError::Usage(format!(
+                return Err(crate::compare::CompareError::Sizes(format!(
                     "{}: {}x{}, the reference {}x{}",
                     vpath.display(),
                     v.width,
                     v.height,
                     img.width,
                     img.height
-                )));
+                ))
+                .into());
             }
             let sum: f64 = v
                 .rgb
