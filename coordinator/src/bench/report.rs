@@ -17,23 +17,9 @@ pub async fn accuracy_command(
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
     }
-    say(format!(
-        "{:>6} {:>9} {:>12} {:>6} {:>10} {:>9} {:>9} {:>9}",
-        "", "seconds", "samples", "iter", "rmse", "rel", "rel net", "block rel"
-    ));
+    say(table::console_header());
     let rows = accuracy::run(a, |r| {
-        say(format!(
-            "{:>6} {:>9.3} {:>12} {:>6} {:>10.5} {:>9.5} {:>9} {:>9.5}",
-            r.integrator,
-            r.seconds,
-            r.samples,
-            r.iterations,
-            r.rmse,
-            r.relative_rmse,
-            r.relative_rmse_net
-                .map_or("-".into(), |v| format!("{v:.5}")),
-            r.relative_block_rmse
-        ))
+        say(table::console_line(&r.cells(table::Style::Console)))
     })
     .await?;
     let from = a.fit_from.unwrap_or(a.time_limit / 30.0);

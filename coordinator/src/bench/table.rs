@@ -29,26 +29,91 @@ impl Row {
     }
 }
 
-const HEADER: &str = "integrator,seconds,samples,iterations,rmse,relative_rmse,block_rmse,relative_block_rmse,relative_rmse_net";
+/// The columns of a row, in CSV and console order.
+pub const COLUMNS: [&str; 9] = [
+    "integrator",
+    "seconds",
+    "samples",
+    "iterations",
+    "rmse",
+    "relative_rmse",
+    "block_rmse",
+    "relative_block_rmse",
+    "relative_rmse_net",
+];
+
+/// Where a row is written: a CSV file (full precision, empty for a missing
+/// value) or the console (a few digits, `-`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Style {
+    Csv,
+    Console,
+}
+
+impl Row {
+    /// The row's values as text, one per column of [`COLUMNS`].
+    pub fn cells(&self, style: Style) -> [String; 9] {
+        let csv = style == Style::Csv;
+        let real = |v: f64| {
+            if csv {
+                format!("{v:.6e}")
+            } else {
+                format!("{v:.5}")
+            }
+        };
+        let missing = if csv { "" } else { "-" };
+        [
+            self.integrator.clone(),
+            if csv {
+                format!("{:.4}", self.seconds)
+            } else {
+                format!("{:.3}", self.seconds)
+            },
+            self.samples.to_string(),
+            self.iterations.to_string(),
+            real(self.rmse),
+            real(self.relative_rmse),
+            real(self.block_rmse),
+            real(self.relative_block_rmse),
+            self.relative_rmse_net.map_or(missing.to_string(), real),
+        ]
+    }
+}
 
 pub fn to_csv(rows: &[Row]) -> String {
-    let mut s = format!("{HEADER}\n");
+    let mut s = COLUMNS.join(",") + "\n";
     for r in rows {
-        s += &format!(
-            "{},{:.4},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{}\n",
-            r.integrator,
-            r.seconds,
-            r.samples,
-            r.iterations,
-            r.rmse,
-            r.relative_rmse,
-            r.block_rmse,
-            r.relative_block_rmse,
-            r.relative_rmse_net
-                .map_or(String::new(), |v| format!("{v:.6e}"))
-        );
+        s += &r.cells(Style::Csv).join(",");
+        s.push('\n');
     }
     s
+}
+
+/// One console line: the cells right-aligned under [`console_header`].
+pub fn console_line(cells: &[String]) -> String {
+    let widths = [6, 9, 12, 6, 10, 9, 10, 9, 9];
+    cells
+        .iter()
+        .zip(widths)
+        .map(|(c, w)| format!("{c:>w$}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// The console table's header.
+pub fn console_header() -> String {
+    let names = [
+        "",
+        "seconds",
+        "samples",
+        "iter",
+        "rmse",
+        "rel",
+        "block",
+        "block rel",
+        "rel net",
+    ];
+    console_line(&names.map(String::from))
 }
 
 /// A CSV that cannot be read as accuracy rows; the message names the line.
