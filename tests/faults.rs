@@ -77,10 +77,9 @@ fn a_killed_worker_changes_nothing() {
     std::thread::sleep(Duration::from_millis(700));
     b.child.kill().unwrap(); // SIGKILL
     let (_, stdout) = finish(coord);
-    assert!(
-        stdout.contains(&format!("worker {}", b.addr)) && stdout.contains("1 failed"),
-        "no failure reported: {stdout}"
-    );
+    let killed =
+        procs::worker_counts(&stdout, &b.addr).expect("a summary line for the killed worker");
+    assert!(killed.failed >= 1, "no failure reported: {stdout}");
     assert_eq!(
         std::fs::read(&out).unwrap(),
         expected,
@@ -113,18 +112,19 @@ fn a_stalled_worker_loses_its_batch_and_its_late_answer_is_dropped() {
     std::thread::sleep(Duration::from_millis(1500));
     signal(b.child.id(), "-CONT");
     let (_, stdout) = finish(coord);
-    let line = stdout
-        .lines()
-        .find(|l| l.contains(&format!("worker {}", b.addr)))
-        .unwrap_or_default()
-        .to_string();
+    let stalled =
+        procs::worker_counts(&stdout, &b.addr).expect("a summary line for the stalled worker");
     assert!(
-        !line.contains(" 0 late"),
+        stalled.late >= 1,
         "the stalled worker was not marked late: {stdout}"
     );
     assert!(
-        !line.contains(" 0 dropped"),
+        stalled.dropped >= 1,
         "the stalled worker's late answer was not dropped: {stdout}"
+    );
+    assert_eq!(
+        stalled.failed, 0,
+        "a stalled worker is late, not broken: {stdout}"
     );
     assert_eq!(
         std::fs::read(&out).unwrap(),
@@ -192,7 +192,11 @@ fn a_resumed_render_is_the_uninterrupted_one() {
                 "5",
             ],
         );
-        std::thread::sleep(Duration::from_millis(1200));
+        // The first checkpoint (iteration 5 of 60) says the render is under way.
+        let waited = std::time::Instant::now();
+        while !ck.exists() && waited.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
         signal(coord.id(), sig);
         let o = coord.wait_with_output().unwrap();
         if sig == "-TERM" {
@@ -200,11 +204,23 @@ fn a_resumed_render_is_the_uninterrupted_one() {
             assert!(String::from_utf8_lossy(&o.stdout).contains("--resume"));
         }
         assert!(ck.exists(), "{name}: no checkpoint was written");
-        let (_, stdout) = finish(start(
+        let (o, stdout) = finish(start(
             &out,
             &["--workers", "2", "--resume", ckpt, "--checkpoint", ckpt],
         ));
         assert!(stdout.contains("60 iterations"), "{stdout}");
+        // The signal came mid-render: the checkpoint is short of the end.
+        let err = procs::stderr(&o);
+        let at: u64 = err
+            .lines()
+            .find_map(|l| l.split(" at iteration ").nth(1))
+            .and_then(|rest| rest.split(" of ").next())
+            .and_then(|k| k.parse().ok())
+            .unwrap_or_else(|| panic!("{name}: the resume did not say where it starts: {err}"));
+        assert!(
+            at > 0 && at < 60,
+            "{name}: resumed at iteration {at}, not mid-render"
+        );
         assert_eq!(
             std::fs::read(&out).unwrap(),
             expected,
@@ -334,12 +350,9 @@ fn a_worker_joins_and_leaves_mid_render() {
     let o = coord.wait_with_output().unwrap();
     assert!(o.status.success(), "sppm failed");
     let stdout = String::from_utf8_lossy(&o.stdout);
-    let line = stdout
-        .lines()
-        .find(|l| l.contains(&format!("worker {}:", joiner.addr)))
-        .unwrap_or_default();
+    let joined = procs::worker_counts(&stdout, &joiner.addr);
     assert!(
-        !line.is_empty() && !line.contains(": 0 jobs"),
+        joined.is_some_and(|c| c.jobs >= 1),
         "the joined worker did no work: {stdout}"
     );
     assert_eq!(
@@ -386,6 +399,37 @@ fn tls_between_coordinator_and_workers() {
         "{}",
         procs::stderr(&o)
     );
+    // A client that skipped verification would pass with a certificate of
+    // another CA or for another name: both are refused, as certificates.
+    let other = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
+    let other_ca = dir.join("other-ca.pem");
+    std::fs::write(&other_ca, other.cert.pem()).unwrap();
+    for (ca, domain, why) in [
+        // Signed by a key the CA does not hold (rcgen names both alike).
+        (other_ca.to_str().unwrap(), "localhost", "BadSignature"),
+        (c, "otherhost", "not valid for name"),
+    ] {
+        let o = start(
+            &dir.join("refused.exr"),
+            &[
+                "--connect",
+                &w.addr,
+                "--token",
+                "t",
+                "--tls-ca",
+                ca,
+                "--tls-domain",
+                domain,
+            ],
+        )
+        .wait_with_output()
+        .unwrap();
+        let err = procs::stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("invalid peer certificate") && err.contains(why),
+            "CA {ca}, domain {domain}: {err}"
+        );
+    }
     // A worker joins a coordinator that listens over TLS.
     use std::io::BufRead;
     let joined_out = dir.join("joined.exr");
@@ -452,12 +496,10 @@ fn garbage_deltas_are_rejected_and_the_render_goes_on() {
         &out,
         &["--connect", &format!("{},{}", bad.addr, good.addr)],
     ));
-    let line = stdout
-        .lines()
-        .find(|l| l.contains(&format!("worker {}:", bad.addr)))
-        .unwrap_or_default();
-    assert!(
-        line.contains("1 failed"),
+    let faulty =
+        procs::worker_counts(&stdout, &bad.addr).expect("a summary line for the faulty worker");
+    assert_eq!(
+        faulty.failed, 1,
         "the faulty worker was not retired: {stdout}"
     );
     assert_eq!(

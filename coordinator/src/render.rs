@@ -268,7 +268,18 @@ async fn progressive(
     progress.set_length(s.iterations);
     let identity = crate::sppm::checkpoint::Identity::of(cluster.scene_hash(), s);
     let regions = match &args.progressive.resume {
-        Some(path) => crate::sppm::checkpoint::load(path, &identity, s.alpha)?,
+        Some(path) => {
+            let r = crate::sppm::checkpoint::load(path, &identity, s.alpha)?;
+            progress.suspend(|| {
+                eprintln!(
+                    "sppm: resuming {} at iteration {} of {}",
+                    path.display(),
+                    r.iterations,
+                    s.iterations
+                )
+            });
+            r
+        }
         None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha),
     };
     let persist = Persistence {

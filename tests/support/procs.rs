@@ -47,8 +47,43 @@ pub fn bin_dir() -> &'static PathBuf {
     })
 }
 
+/// `sppm`, with no `SPPM_WORKER` from the environment: a stray one would
+/// make every test spawn another worker binary than the one built here.
 pub fn sppm() -> Command {
-    Command::new(bin_dir().join("sppm"))
+    let mut c = Command::new(bin_dir().join("sppm"));
+    c.env_remove("SPPM_WORKER");
+    c
+}
+
+/// One worker's line of a render's summary, parsed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WorkerCounts {
+    pub jobs: u64,
+    pub failed: u64,
+    pub late: u64,
+    pub dropped: u64,
+    pub backups: u64,
+}
+
+/// The counts of worker `addr` in `stdout`'s summary
+/// ("  worker ADDR: N jobs, R M photons/s of its own time, F failed, L late,
+/// D dropped, B backups"); `None` if the summary has no such line.
+pub fn worker_counts(stdout: &str, addr: &str) -> Option<WorkerCounts> {
+    let line = stdout
+        .lines()
+        .find_map(|l| l.trim().strip_prefix(&format!("worker {addr}: ")))?;
+    let count = |what: &str| -> Option<u64> {
+        line.split(", ")
+            .find_map(|part| part.strip_suffix(&format!(" {what}")))
+            .and_then(|n| n.trim().parse().ok())
+    };
+    Some(WorkerCounts {
+        jobs: count("jobs")?,
+        failed: count("failed")?,
+        late: count("late")?,
+        dropped: count("dropped")?,
+        backups: count("backups")?,
+    })
 }
 
 pub fn sppm_worker() -> Command {

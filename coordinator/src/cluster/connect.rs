@@ -205,7 +205,7 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
             traffic::connect(uri, c.clone())
         }))
         .await
-        .map_err(|e| err(format!("cannot connect: {e}")))?;
+        .map_err(|e| err(format!("cannot connect: {}", causes(&e))))?;
     let mut client = WorkerClient::with_interceptor(channel, creds.token.clone())
         .max_decoding_message_size(MAX_MESSAGE_BYTES)
         .max_encoding_message_size(MAX_MESSAGE_BYTES)
@@ -228,6 +228,21 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
         threads: hello.threads,
         wire: counter,
     })
+}
+
+/// An error and every cause under it, so that "transport error" says why
+/// (a refused connection, a certificate of another CA or another name).
+fn causes(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut next = e.source();
+    while let Some(c) = next {
+        let text = c.to_string();
+        if !out.ends_with(&text) {
+            out += &format!(": {text}");
+        }
+        next = c.source();
+    }
+    out
 }
 
 /// Makes the scene current on a worker, sending its bytes only if the
