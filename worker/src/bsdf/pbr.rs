@@ -138,3 +138,129 @@ impl Pbr {
         })
     }
 }
+
+/// The pieces of the BRDF against closed forms derived apart from the code
+/// (not against `eval`, which the sampler also uses).
+#[cfg(test)]
+mod closed_forms {
+    use super::*;
+
+    fn pbr(alpha: f32) -> Pbr {
+        Pbr {
+            base: Vec3::ONE,
+            metallic: 1.0,
+            alpha,
+            f0_dielectric: Vec3::splat(0.04),
+            f90_dielectric: 1.0,
+        }
+    }
+
+    /// Projected microfacet area is the macro surface's: the integral of
+    /// D(h) cos(theta_h) over the hemisphere is 1, i.e. 2 pi times the
+    /// integral of D(mu) mu over mu = cos(theta_h) in [0, 1] (midpoint
+    /// rule, fine enough to resolve the sharpest lobe tested).
+    #[test]
+    fn ggx_is_normalised() {
+        for alpha in [0.05f32, 0.2, 0.5, 1.0] {
+            let p = pbr(alpha);
+            let n = 2_000_000;
+            let sum: f64 = (0..n)
+                .map(|i| {
+                    let mu = (i as f64 + 0.5) / n as f64;
+                    p.d(mu as f32) as f64 * mu
+                })
+                .sum();
+            let integral = 2.0 * std::f64::consts::PI * sum / n as f64;
+            assert!(
+                (integral - 1.0).abs() < 2e-3,
+                "alpha {alpha}: integral of D cos = {integral}"
+            );
+        }
+    }
+
+    /// V = G2 / (4 n.l n.v) with Smith's height-correlated G2 = 1 / (1 +
+    /// Lambda(v) + Lambda(l)) and GGX's Lambda(mu) = (sqrt(1 + alpha^2
+    /// tan^2 theta) - 1) / 2 (Heitz 2014, eqs. 72 and 99): the code's
+    /// rearranged form must agree.
+    #[test]
+    fn smith_visibility_is_the_height_correlated_g2() {
+        let lambda = |alpha: f64, mu: f64| {
+            let tan2 = (1.0 - mu * mu) / (mu * mu);
+            ((1.0 + alpha * alpha * tan2).sqrt() - 1.0) / 2.0
+        };
+        for alpha in [0.05f32, 0.3, 0.7, 1.0] {
+            for nv in [0.05f32, 0.3, 0.6, 0.99] {
+                for nl in [0.1f32, 0.5, 0.9] {
+                    let a = alpha as f64;
+                    let g2 = 1.0 / (1.0 + lambda(a, nv as f64) + lambda(a, nl as f64));
+                    let want = g2 / (4.0 * nl as f64 * nv as f64);
+                    let got = pbr(alpha).v(nl, nv) as f64;
+                    assert!(
+                        (got - want).abs() <= 1e-4 * want,
+                        "alpha {alpha}, n.v {nv}, n.l {nl}: V {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// Schlick's F = f0 + (f90 - f0)(1 - cos)^5: f0 head-on, f90 at grazing,
+    /// and the fifth power between (a fourth power is 2x off at cos 0.5).
+    #[test]
+    fn schlick_fresnel_at_its_ends_and_between() {
+        let f0 = Vec3::new(0.04, 0.5, 0.9);
+        assert_eq!(schlick(f0, 1.0, 1.0), f0);
+        assert!(
+            (schlick(f0, 0.7, 0.0) - Vec3::splat(0.7))
+                .abs()
+                .max_element()
+                < 1e-6
+        );
+        for cos in [0.1f32, 0.5, 0.8] {
+            let want = f0 + (Vec3::ONE - f0) * (1.0 - cos).powi(5);
+            let got = schlick(f0, 1.0, cos);
+            assert!(
+                (got - want).abs().max_element() < 1e-6,
+                "cos {cos}: {got} vs {want}"
+            );
+        }
+    }
+
+    /// A white conductor (F = 1), its single-scattering albedo integrated
+    /// over the hemisphere by quadrature: nearly 1 when smooth (alpha 0.1:
+    /// the microfacet multiple scattering it leaves out is under 3%),
+    /// never above 1, and exactly 1 - ln 2 head-on at alpha = 1, where
+    /// D = 1/pi and V = 1 / (2 (n.l + n.v)), so the albedo is the integral
+    /// of mu / (1 + mu) over mu in [0, 1].
+    #[test]
+    fn a_white_conductor_conserves_energy() {
+        let albedo = |alpha: f32, wo: Vec3| {
+            let p = pbr(alpha);
+            let (nt, np) = (1200, 240);
+            let mut sum = 0f64;
+            for i in 0..nt {
+                // mu = cos(theta) in (0, 1), midpoints; d omega = d mu d phi.
+                let mu = (i as f64 + 0.5) / nt as f64;
+                let s = (1.0 - mu * mu).sqrt();
+                for j in 0..np {
+                    let phi = 2.0 * std::f64::consts::PI * (j as f64 + 0.5) / np as f64;
+                    let wi = Vec3::new((s * phi.cos()) as f32, (s * phi.sin()) as f32, mu as f32);
+                    sum += p.eval(wo, wi).x as f64 * mu;
+                }
+            }
+            sum * 2.0 * std::f64::consts::PI / (nt * np) as f64
+        };
+        let up = Vec3::Z;
+        let e = albedo(0.1, up);
+        assert!((0.97..=1.001).contains(&e), "alpha 0.1: albedo {e}");
+        let exact = 1.0 - std::f64::consts::LN_2;
+        let e = albedo(1.0, up);
+        assert!((e - exact).abs() < 1e-4, "alpha 1: albedo {e} vs 1 - ln 2");
+        for alpha in [0.3f32, 0.6, 1.0] {
+            for wo in [up, Vec3::new(0.8, 0.0, 0.6)] {
+                let e = albedo(alpha, wo);
+                assert!(e <= 1.001 && e > 0.25, "alpha {alpha}, wo {wo}: albedo {e}");
+            }
+        }
+    }
+}
