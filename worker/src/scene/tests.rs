@@ -53,8 +53,8 @@ fn centre(scene: &Scene) -> Vec3 {
 }
 
 /// L = albedo / pi * E with E = I cos / d^2 (point, spot inside its inner
-/// cone) or E = colour * intensity (directional); the pixel spans 0.4 mrad,
-/// over which cos / d^2 changes by less than 1e-5.
+/// cone) or E = colour * intensity (directional); seen from the light the
+/// pixel spans 10 mrad, over which cos / d^2 changes by under 2e-4.
 #[test]
 fn punctual_lights_give_the_closed_form_radiance() {
     let identity = [0.0, 0.0, 0.0, 1.0];
@@ -94,6 +94,42 @@ fn punctual_lights_give_the_closed_form_radiance() {
         assert!(
             (l - want).abs().max_element() <= 1e-3 * want.max_element().max(1e-3),
             "{name}: {l} vs {want}"
+        );
+    }
+}
+
+/// Between the cones, the spot's falloff as KHR_lights_punctual gives it,
+/// t = clamp((cos - cos_outer) / (cos_inner - cos_outer)) and t^2, the
+/// spot turned by `b` off the line to the lit point, in all three channels.
+/// The camera is 250 x narrower than `lit_wall`'s: seen from the light the
+/// pixel spans 40 microradians, across which the falloff changes by under
+/// 0.5% (at 0.28 rad, where it is steepest against its value), so the mean
+/// of 16 jittered samples is within 1e-3 of the falloff at the centre.
+#[test]
+fn a_spot_falls_off_between_its_cones_as_gltf_says() {
+    let (inner, outer) = (0.1f32, 0.3f32);
+    for b in [0.12f32, 0.2, 0.28] {
+        let mut doc = document(
+            &[Mesh {
+                triangles: facing_quad(-2.0, 10.0),
+                material: lambert([0.5; 3], [0.0; 3]),
+            }],
+            Some(([0.0, 0.0, 0.0], 0.0002)),
+        );
+        let light = json!({"type": "spot", "color": [1.0, 0.5, 0.25], "intensity": 8.0,
+                           "spot": {"innerConeAngle": inner, "outerConeAngle": outer}});
+        add_punctual_light(
+            &mut doc,
+            light,
+            [0.0, 0.0, -1.0],
+            [0.0, (b / 2.0).sin(), 0.0, (b / 2.0).cos()],
+        );
+        let t = ((b.cos() - outer.cos()) / (inner.cos() - outer.cos())).clamp(0.0, 1.0);
+        let want = Vec3::new(1.0, 0.5, 0.25) * (8.0 * t * t * 0.5 / std::f32::consts::PI);
+        let l = centre(&json_scene(&doc));
+        assert!(
+            (l - want).abs().max_element() <= 1e-3 * want.max_element(),
+            "turned {b}: {l} vs {want}"
         );
     }
 }
