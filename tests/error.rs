@@ -108,8 +108,8 @@ fn share_within(img: &Rgb, reference: &Rgb, target: f64, z: f64) -> f64 {
     ok as f64 / img.data.len() as f64
 }
 
-/// `--target-error 0.05`: the render stops by itself, long before its
-/// iteration limit, and then the error against the reference is within 5%
+/// `--target-error 0.05`: the render stops by itself, at the first
+/// iteration that meets the target, and then the error against the reference is within 5%
 /// for the share of pixels the stop promised (95%), less the 10% the
 /// bound's confidence (0.9) allows to fall outside it.
 #[test]
@@ -138,7 +138,29 @@ fn the_render_stops_at_the_error_target() {
         .and_then(|s| s.split(' ').next())
         .and_then(|s| s.parse().ok())
         .expect("iterations in the summary");
-    assert!(iterations < 100_000);
+    // The stop is the first iteration that meets the target: the same
+    // render (same seed, so the same bits) given one iteration fewer ends
+    // at its limit without meeting it.
+    let fewer = (iterations - 1).to_string();
+    let before = render(
+        &cornell(),
+        &dir.join("before.exr"),
+        &[
+            "--width",
+            "64",
+            "--height",
+            "64",
+            "--iterations",
+            &fewer,
+            "--target-error",
+            "0.05",
+        ],
+    );
+    assert!(
+        !before.contains("stopped at the error target")
+            && before.contains(&format!(", sppm, {fewer} iterations")),
+        "{before}"
+    );
     let reference =
         Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr")).block_average(4);
     let img = Rgb::read(&out);
