@@ -85,6 +85,29 @@ async fn scenes_are_sent_once_and_named_by_hash() {
     assert_eq!((r.x0, r.y0, r.x1, r.y1), (2, 0, 6, 3));
     assert_eq!(r.rgb.len(), 4 * 3 * 3 * 4);
     assert_eq!(r.samples, 4 * 3 * 4);
+    // The furnace's answer, Le / (1 - albedo) = 2, from 1024 paths a pixel:
+    // the tile's mean within 4 standard errors of the 12 pixels' spread,
+    // and those 4 standard errors a small share of the answer.
+    let r = c
+        .render_tile(pb::TileRequest {
+            spp: 1024,
+            ..tile(&hash)
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let rgb = sppm_proto::codec::unpack_non_negative(&r.rgb, "radiance", 12 * 3).unwrap();
+    let px: Vec<f64> = rgb.chunks_exact(3).map(|p| p[1] as f64).collect();
+    let mean = px.iter().sum::<f64>() / 12.0;
+    let se = (px.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 11.0 / 12.0).sqrt();
+    assert!(
+        (mean - 2.0).abs() < 4.0 * se && 4.0 * se < 0.1,
+        "mean {mean}, se {se}"
+    );
+    assert!(
+        rgb.chunks_exact(3).all(|p| p[0] == p[1] && p[1] == p[2]),
+        "grey in, grey out"
+    );
     let mut bad = tile(&hash);
     bad.x1 = 9;
     let e = c.render_tile(bad).await.unwrap_err();
@@ -197,7 +220,9 @@ async fn photon_maps_are_traced_loaded_and_checked() {
         (stored.direct.len() + stored.indirect.len()) / PHOTON_BYTES
     );
     let r = c.render_tile(pm_tile.clone()).await.unwrap().into_inner();
-    assert_eq!(r.rgb.len(), 4 * 3 * 3 * 4);
+    // Its values (the furnace's 2 up to the kernel bias of 2,000 photons,
+    // which the pm unit tests bound) are finite and non-negative.
+    sppm_proto::codec::unpack_non_negative(&r.rgb, "radiance", 12 * 3).unwrap();
 
     // The cache: level 1 before level 0 is refused; a tile needing the
     // whole cache before it is complete, too.
