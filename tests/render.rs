@@ -70,8 +70,13 @@ fn two_workers_give_the_one_worker_image_bit_for_bit() {
 /// The path tracer against Mitsuba 3's reference at 256 x 256: two
 /// independent renders of 128 spp (seeds 1 and 2) measure our own noise.
 ///
-/// - Per-channel means within 1% (our mean's standard error is about
-///   0.1%, the reference's 0.01%).
+/// - Per-channel means within 4 standard errors of their difference: ours
+///   measured from the two renders (per pixel, the variance of the mean of
+///   two is (a - b)^2 / 4; the image mean's is their sum over N^2), the
+///   reference's from its README (2.43e-5 for the mean of all channels,
+///   used for each). Those 4 standard errors must be under 0.5% of the
+///   mean, so the test can fail; the 1% it asked before was about ten of
+///   them.
 /// - RMSE of 8 x 8 block averages below 1.25 x the RMSE that the two
 ///   images' noise alone would give: sqrt(ours^2 + reference^2), ours
 ///   measured as RMSE(A, B) / 2 of the block averages, the reference's
@@ -98,20 +103,33 @@ fn cornell_box_matches_the_mitsuba_reference() {
     let ours = a.average(&b);
     let reference = Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr"));
     let (m, r) = (ours.channel_means(), reference.channel_means());
+    let n = a.data.len() as f64;
     for c in 0..3 {
+        let var_sum: f64 = a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(p, q)| (p[c] as f64 - q[c] as f64).powi(2) / 4.0)
+            .sum();
+        let se = (var_sum.sqrt() / n).hypot(2.43e-5);
         let rel = (m[c] - r[c]) / r[c];
         eprintln!(
-            "channel {c}: ours {:.6}, reference {:.6}, relative {:+.4}%",
+            "channel {c}: ours {:.6}, reference {:.6}, relative {:+.4}% (se {:.4}%)",
+            m[c],
+            r[c],
+            rel * 100.0,
+            se / r[c] * 100.0
+        );
+        assert!(
+            (m[c] - r[c]).abs() < 4.0 * se,
+            "channel {c} mean {} vs reference {} ({:+.3}%, se {se})",
             m[c],
             r[c],
             rel * 100.0
         );
         assert!(
-            rel.abs() < 0.01,
-            "channel {c} mean {} vs reference {} ({:+.3}%)",
-            m[c],
-            r[c],
-            rel * 100.0
+            4.0 * se < 0.005 * r[c],
+            "channel {c}: too noisy to test: se {se}"
         );
     }
     let own_block_noise = rmse(&a.block_average(8), &b.block_average(8)) / 2.0;
