@@ -1,0 +1,125 @@
+//! TLS between the coordinator and its workers, both ways, and what it
+//! refuses: plain HTTP/2, a certificate of another CA, another name.
+
+use sppm_tests::fault::{finish, reference, start};
+use sppm_tests::procs::{self, Worker};
+
+/// TLS both ways: workers served over TLS (certificate for "localhost"),
+/// the coordinator checking them with `--tls-ca`; its `--listen` service
+/// over TLS too, which a worker joins with `--tls-ca`. A coordinator
+/// without the CA cannot talk to a TLS worker. Same image as in the clear.
+#[test]
+fn tls_between_coordinator_and_workers() {
+    let dir = procs::scratch("fault-tls");
+    let ck = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
+    let (cert, key) = (dir.join("cert.pem"), dir.join("key.pem"));
+    std::fs::write(&cert, ck.cert.pem()).unwrap();
+    std::fs::write(&key, ck.signing_key.serialize_pem()).unwrap();
+    let (c, k) = (cert.to_str().unwrap(), key.to_str().unwrap());
+    let expected = reference(&dir);
+    let w = Worker::start(&["--token", "t", "--tls-cert", c, "--tls-key", k]);
+    let out = dir.join("tls.exr");
+    let tls = ["--token", "t", "--tls-ca", c, "--tls-domain", "localhost"];
+    finish(start(
+        &out,
+        &[&["--connect", w.addr.as_str()][..], &tls].concat(),
+    ));
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image over TLS differs"
+    );
+    // Without the CA the coordinator speaks plain HTTP/2 to a TLS server: refused, named.
+    let o = start(
+        &dir.join("plain.exr"),
+        &["--connect", &w.addr, "--token", "t"],
+    )
+    .wait_with_output()
+    .unwrap();
+    assert!(
+        !o.status.success() && procs::stderr(&o).contains(&w.addr),
+        "{}",
+        procs::stderr(&o)
+    );
+    // A client that skipped verification would pass with a certificate of
+    // another CA or for another name: both are refused, as certificates.
+    let other = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
+    let other_ca = dir.join("other-ca.pem");
+    std::fs::write(&other_ca, other.cert.pem()).unwrap();
+    for (ca, domain, why) in [
+        // Signed by a key the CA does not hold (rcgen names both alike).
+        (other_ca.to_str().unwrap(), "localhost", "BadSignature"),
+        (c, "otherhost", "not valid for name"),
+    ] {
+        let o = start(
+            &dir.join("refused.exr"),
+            &[
+                "--connect",
+                &w.addr,
+                "--token",
+                "t",
+                "--tls-ca",
+                ca,
+                "--tls-domain",
+                domain,
+            ],
+        )
+        .wait_with_output()
+        .unwrap();
+        let err = procs::stderr(&o);
+        assert!(
+            !o.status.success() && err.contains("invalid peer certificate") && err.contains(why),
+            "CA {ca}, domain {domain}: {err}"
+        );
+    }
+    // A worker joins a coordinator that listens over TLS.
+    use std::io::BufRead;
+    let joined_out = dir.join("joined.exr");
+    let mut coord = start(
+        &joined_out,
+        &[
+            &[
+                "--workers",
+                "0",
+                "--listen",
+                "127.0.0.1:0",
+                "--tls-cert",
+                c,
+                "--tls-key",
+                k,
+            ][..],
+            &tls,
+        ]
+        .concat(),
+    );
+    let stderr = coord.stderr.take().unwrap();
+    let mut lines = std::io::BufReader::new(stderr).lines();
+    let addr = loop {
+        let line = lines.next().expect("coordinator output").unwrap();
+        if let Some(a) = line.strip_prefix("sppm: listening for workers on ") {
+            break a.trim().to_string();
+        }
+    };
+    let _j = Worker::start(&[
+        "--token",
+        "t",
+        "--tls-cert",
+        c,
+        "--tls-key",
+        k,
+        "--join",
+        &addr,
+        "--tls-ca",
+        c,
+        "--tls-domain",
+        "localhost",
+    ]);
+    std::thread::spawn(move || lines.for_each(drop));
+    let o = coord.wait_with_output().unwrap();
+    assert!(o.status.success(), "the TLS join render failed");
+    assert_eq!(
+        std::fs::read(&joined_out).unwrap(),
+        expected,
+        "the joined TLS image differs"
+    );
+}
