@@ -99,15 +99,23 @@ impl PhotonMap {
         if found.is_empty() {
             return Vec3::ZERO;
         }
-        let r2 = if found.len() == k.get() {
-            found[found.len() - 1].distance.max(f32::MIN_POSITIVE)
+        // With k found, the disk is the k-th photon's distance and that
+        // photon sits on its edge: given r_k the other k - 1 are spread
+        // over the disk, so (k - 1) / (pi r_k^2) is the density's unbiased
+        // estimate where k / (pi r_k^2) (Jensen 1996, eq. 7) is k / (k - 1)
+        // too high, 1% at k = 100. The k-th photon is left out of the sum.
+        let (r2, inside) = if found.len() == k.get() {
+            (
+                found[found.len() - 1].distance.max(f32::MIN_POSITIVE),
+                &found[..found.len() - 1],
+            )
         } else {
-            max_r2
+            (max_r2, &found[..])
         };
         let frame = Frame::new(q.n);
         let wo = frame.to_local(q.wo);
         let mut sum = DVec3::ZERO;
-        for r in &found {
+        for r in inside {
             let ph = &self.photons[r.item as usize];
             let wi = frame.to_local(ph.wi);
             if wi.z <= 0.0 {
@@ -165,5 +173,50 @@ mod tests {
         let empty = PhotonMap::build(Vec::new(), 0).unwrap();
         assert_eq!(empty.radiance(&q, 10, 1.0), Vec3::ZERO);
         assert_eq!(map.radiance(&q, 0, 1.0), Vec3::ZERO);
+    }
+
+    /// The k-nearest estimate is unbiased for uniform photons even at a
+    /// small k: the mean of 4,000 estimates with k = 5 at points spread
+    /// over the square's middle is E / pi within 4 of their standard
+    /// errors (the spread of the estimates, measured here; about 1%),
+    /// where k / (pi r_k^2) would be 5/4 of it.
+    #[test]
+    fn the_nearest_neighbour_estimate_is_unbiased_at_small_k() {
+        let n = 200_000u64;
+        let mut rng = Stream::new(2, Purpose::PmPhoton, 0, 0);
+        let photons: Vec<Photon> = (0..n)
+            .map(|_| Photon {
+                p: Vec3::new(rng.next_f32(), rng.next_f32(), 0.0),
+                wi: Vec3::Z,
+                power: Vec3::splat(2.0),
+            })
+            .collect();
+        let map = PhotonMap::build(photons, n).unwrap();
+        let bsdf = Bsdf::Lambert(Lambert { albedo: Vec3::ONE });
+        let expect = 2.0 / std::f64::consts::PI;
+        let mut q_rng = Stream::new(2, Purpose::PmPhoton, 1, 0);
+        let estimates: Vec<f64> = (0..4000)
+            .map(|_| {
+                let q = Query {
+                    p: Vec3::new(
+                        0.2 + 0.6 * q_rng.next_f32(),
+                        0.2 + 0.6 * q_rng.next_f32(),
+                        0.0,
+                    ),
+                    n: Vec3::Z,
+                    wo: Vec3::Z,
+                    bsdf: &bsdf,
+                };
+                map.radiance(&q, 5, 0.01).x as f64
+            })
+            .collect();
+        let m = estimates.iter().sum::<f64>() / estimates.len() as f64;
+        let var =
+            estimates.iter().map(|e| (e - m).powi(2)).sum::<f64>() / (estimates.len() - 1) as f64;
+        let se = (var / estimates.len() as f64).sqrt();
+        assert!(
+            (m - expect).abs() < 4.0 * se && 4.0 * se < 0.05 * expect,
+            "mean {m} vs {expect} (se {se})"
+        );
     }
 }
