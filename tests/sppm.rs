@@ -1,7 +1,7 @@
 //! SPPM and PPM end to end: real coordinator, real workers.
 
 use sppm_tests::gltf::{furnace, write};
-use sppm_tests::image::{Rgb, rmse};
+use sppm_tests::image::{Rgb, mae, rmse};
 use sppm_tests::procs;
 use std::path::{Path, PathBuf};
 
@@ -22,17 +22,32 @@ fn spread(img: &Rgb) -> (f64, f64, f64) {
     (mean, lo, hi)
 }
 
-/// The white furnace, Le = 1: SPPM's and PPM's image means within 1% of
+/// The white furnace, Le = 1: SPPM's and PPM's image means against
 /// Le / (1 - a) in every channel. The camera at the box's centre sees only
 /// the back wall (|x|, |y| < 0.69), so a radius of 0.1 never reaches an
 /// edge of the box, where a disk would take in the next wall's photons; the
 /// radiance field is uniform, so the density estimate has no kernel bias
-/// and what is left is noise: about 3% per pixel at this budget (measured),
-/// 0.2% for the mean of 256 pixels, so a 1% error is a real one.
+/// and what is left is noise.
+///
+/// Measured on main at 3373de5 with seeds 1 to 8 (6 and 14 for the first
+/// case), one render's mean varies between seeds by:
+/// - albedo 0.8, 48 iterations of 65,536 photons: 0.33% (sppm), 0.31%
+///   (ppm). Neither 4 x the photons nor 2 x the iterations brings it under
+///   0.26%. Two seeds are averaged: 4 standard errors are 0.9%.
+/// - albedo 0.99, 96 iterations of 4,096 photons: 0.14% (sppm), 0.19%
+///   (ppm): 4 standard errors are 0.75%.
+///
+/// Pixels: one render's pixels spread by 3.0-3.3% and 1.2-1.4%, over
+/// [-8.6%, +15.7%] and [-5.4%, +4.7%] of the answer at the extremes of
+/// 12 and 16 renders (the upper tail is the longer: a pixel's direct light
+/// is one light sample an iteration). Asked: within 20% and 10%.
 #[test]
 fn white_furnace_sppm_and_ppm() {
     let dir = procs::scratch("sppm-furnace");
-    for (albedo, photons, iterations) in [(0.8f32, "65536", "48"), (0.99, "4096", "24")] {
+    for (albedo, photons, iterations, seeds, mean_tol, pixel_tol) in [
+        (0.8f32, "65536", "48", &["21", "22"][..], 0.009, 0.2),
+        (0.99, "4096", "96", &["21"][..], 0.0075, 0.1),
+    ] {
         let scene = write(
             &dir,
             &format!("furnace-{albedo}.gltf"),
@@ -40,41 +55,50 @@ fn white_furnace_sppm_and_ppm() {
         );
         let expected = 1.0 / (1.0 - albedo as f64);
         for integrator in ["sppm", "ppm"] {
-            let out = dir.join(format!("{integrator}-{albedo}.exr"));
-            render(
-                &scene,
-                &out,
-                &[
-                    "--integrator",
-                    integrator,
-                    "--width",
-                    "16",
-                    "--height",
-                    "16",
-                    "--iterations",
-                    iterations,
-                    "--photons-per-iteration",
-                    photons,
-                    "--initial-radius",
-                    "0.1",
-                ],
-            );
-            let img = Rgb::read(&out);
-            let (_, lo, hi) = spread(&img);
-            for (c, mean) in img.channel_means().into_iter().enumerate() {
-                eprintln!(
-                    "{integrator} albedo {albedo} channel {c}: mean {mean:.4}, pixels in [{lo:.4}, {hi:.4}], expected {expected:.4}"
+            let mut means = [0f64; 3];
+            for seed in seeds {
+                let out = dir.join(format!("{integrator}-{albedo}-{seed}.exr"));
+                render(
+                    &scene,
+                    &out,
+                    &[
+                        "--integrator",
+                        integrator,
+                        "--width",
+                        "16",
+                        "--height",
+                        "16",
+                        "--iterations",
+                        iterations,
+                        "--photons-per-iteration",
+                        photons,
+                        "--initial-radius",
+                        "0.1",
+                        "--seed",
+                        seed,
+                    ],
                 );
+                let img = Rgb::read(&out);
+                let (_, lo, hi) = spread(&img);
+                eprintln!(
+                    "{integrator} albedo {albedo} seed {seed}: means {:?}, pixels in [{lo:.4}, {hi:.4}], expected {expected:.4}",
+                    img.channel_means()
+                );
+                // Every pixel is a sound estimate: no NaN, nothing wildly off.
                 assert!(
-                    (mean - expected).abs() < 0.01 * expected,
+                    lo > (1.0 - pixel_tol) * expected && hi < (1.0 + pixel_tol) * expected,
+                    "{integrator} albedo {albedo}: pixels in [{lo}, {hi}]"
+                );
+                for (m, c) in means.iter_mut().zip(img.channel_means()) {
+                    *m += c / seeds.len() as f64;
+                }
+            }
+            for (c, mean) in means.into_iter().enumerate() {
+                assert!(
+                    (mean - expected).abs() < mean_tol * expected,
                     "{integrator} albedo {albedo} channel {c}: mean {mean}, expected {expected}"
                 );
             }
-            // Every pixel is a sound estimate: no NaN, nothing wildly off.
-            assert!(
-                lo > 0.8 * expected && hi < 1.2 * expected,
-                "pixels in [{lo}, {hi}]"
-            );
         }
     }
 }
@@ -185,17 +209,31 @@ fn one_and_two_workers_give_the_same_bits() {
     }
 }
 
-/// cornell-box against the Mitsuba reference: SPPM's channel means within
-/// 1.5% after 32 iterations, and the 8 x 8 block error falling from 2 to 8
-/// to 32 iterations.
+/// cornell-box against the Mitsuba reference at 256 x 256, 32 iterations,
+/// with seeds 21 and 22 (the figures below were measured with seeds 11 to
+/// 18 on main at 3373de5).
+///
+/// - Per-channel means: one render's mean varies by 0.070, 0.094, 0.080%
+///   between seeds (standard deviation of 8) and the mean of the 8 is off
+///   the reference by -0.090, -0.077, -0.055% (SPPM's bias at 32
+///   iterations, about 3 of its standard errors). The mean of two renders
+///   must be within 4 standard errors of that measured bias (standard
+///   errors: its own, the bias estimate's and the reference's, 2.43e-5):
+///   about 0.2% either side of it, where the test asked 1.5% before.
+/// - The mean absolute error of 8 x 8 block averages of the mean of two
+///   renders: 0.00137 on average over 8 pairs of those seeds, standard
+///   deviation 0.00006 (its RMSE varies 0.0037 to 0.0058 between pairs,
+///   ruled by a few firefly blocks, which is why the test does not use
+///   it). Asked under 0.00137 + 4 x 0.00006: a 5% error on a wall that
+///   fills an eighth of the image adds about 0.0006.
+/// - The block error falls from 2 to 8 to 32 iterations (seed 21).
 #[test]
 fn cornell_box_converges_to_the_reference() {
     let dir = procs::scratch("sppm-cornell");
     let reference = Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr"));
     let ref_block = reference.block_average(8);
-    let mut errors = Vec::new();
-    for iterations in ["2", "8", "32"] {
-        let out = dir.join(format!("it{iterations}.exr"));
+    let run = |iterations: &str, seed: &str| {
+        let out = dir.join(format!("it{iterations}-s{seed}.exr"));
         render(
             &cornell(),
             &out,
@@ -206,34 +244,59 @@ fn cornell_box_converges_to_the_reference() {
                 "256",
                 "--iterations",
                 iterations,
+                "--seed",
+                seed,
                 "--snapshot-every",
                 "0",
             ],
         );
-        let img = Rgb::read(&out);
-        let e = rmse(&img.block_average(8), &ref_block);
-        eprintln!(
-            "{iterations} iterations: 8x8 block RMSE {e:.5}, means {:?}",
-            img.channel_means()
-        );
+        Rgb::read(&out)
+    };
+    let (mut errors, mut last) = (Vec::new(), None);
+    for iterations in ["2", "8", "32"] {
+        let img = run(iterations, "21");
+        let e = mae(&img.block_average(8), &ref_block);
+        eprintln!("{iterations} iterations: 8x8 block mean absolute error {e:.6}");
         errors.push(e);
-        if iterations == "32" {
-            let (m, r) = (img.channel_means(), reference.channel_means());
-            for c in 0..3 {
-                let rel = (m[c] - r[c]) / r[c];
-                assert!(
-                    rel.abs() < 0.015,
-                    "channel {c}: mean {} vs reference {} ({:+.2}%)",
-                    m[c],
-                    r[c],
-                    rel * 100.0
-                );
-            }
-        }
+        last = Some(img);
     }
     assert!(
         errors[0] > errors[1] && errors[1] > errors[2],
         "block errors do not fall: {errors:?}"
+    );
+    let pair = last.unwrap().average(&run("32", "22"));
+    let (m, r) = (pair.channel_means(), reference.channel_means());
+    let (sd, bias, bias_se) = (
+        [0.00070, 0.00094, 0.00080],
+        [-0.00090, -0.00077, -0.00055],
+        [0.00025, 0.00033, 0.00028],
+    );
+    for c in 0..3 {
+        let rel = (m[c] - r[c]) / r[c];
+        let se = (sd[c] * sd[c] / 2.0 + bias_se[c] * bias_se[c] + (2.43e-5 / r[c]).powi(2)).sqrt();
+        eprintln!(
+            "channel {c}: mean {:.6} vs reference {:.6} ({:+.3}%, measured bias {:+.3}% +- {:.3}%)",
+            m[c],
+            r[c],
+            rel * 100.0,
+            bias[c] * 100.0,
+            4.0 * se * 100.0
+        );
+        assert!(
+            (rel - bias[c]).abs() < 4.0 * se,
+            "channel {c}: mean {} vs reference {} ({:+.3}%, measured bias {:+.3}%, se {:.3}%)",
+            m[c],
+            r[c],
+            rel * 100.0,
+            bias[c] * 100.0,
+            se * 100.0
+        );
+    }
+    let block = mae(&pair.block_average(8), &ref_block);
+    eprintln!("two seeds, 32 iterations: 8x8 block mean absolute error {block:.6}");
+    assert!(
+        block < 0.00137 + 4.0 * 0.00006,
+        "8x8 block mean absolute error {block}, expected 0.00137 (sd 0.00006)"
     );
 }
 

@@ -104,3 +104,21 @@ pub fn rmse(a: &Rgb, b: &Rgb) -> f64 {
     }
     (s / (3 * a.data.len()) as f64).sqrt()
 }
+
+/// Mean absolute difference over all pixels and channels: unlike the RMSE
+/// it is not ruled by a few firefly blocks, so its spread between seeds is
+/// small and a local bias shows in it linearly.
+pub fn mae(a: &Rgb, b: &Rgb) -> f64 {
+    assert_eq!(
+        (a.width, a.height),
+        (b.width, b.height),
+        "image sizes differ"
+    );
+    let mut s = 0f64;
+    for (p, q) in a.data.iter().zip(&b.data) {
+        for c in 0..3 {
+            s += (p[c] as f64 - q[c] as f64).abs();
+        }
+    }
+    s / (3 * a.data.len()) as f64
+}
