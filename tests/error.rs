@@ -2,7 +2,7 @@
 //! the reference, the automatic stop, and the bias and noise estimates each
 //! against what they estimate.
 
-use sppm_tests::gltf::{document, lambert, quad, write};
+use sppm_tests::gltf::write;
 use sppm_tests::image::Rgb;
 use sppm_tests::procs;
 use std::path::{Path, PathBuf};
@@ -31,14 +31,14 @@ fn reference_noise_64() -> [f64; 3] {
 }
 
 /// The share of pixel channels whose error against the reference lies
-/// within the bound: the bound widened by the reference's own noise at the
-/// same confidence (in quadrature: for Gaussian errors the difference of
-/// two noisy images has the two variances added).
-fn coverage(img: &Rgb, bound: &Rgb, reference: &Rgb, z: f64) -> f64 {
-    let s = reference_noise_64();
+/// within the bound: the bound widened by the reference's own noise `sd`
+/// (per pixel, per channel) at the same confidence (in quadrature: for
+/// Gaussian errors the difference of two noisy images has the two
+/// variances added).
+fn coverage(img: &Rgb, bound: &Rgb, reference: &Rgb, sd: &[[f64; 3]], z: f64) -> f64 {
     let (mut inside, mut n) = (0, 0);
-    for i in 0..img.data.len() {
-        for (c, sc) in s.iter().enumerate() {
+    for (i, sds) in sd.iter().enumerate() {
+        for (c, sc) in sds.iter().enumerate() {
             let e = (img.data[i][c] as f64 - reference.data[i][c] as f64).abs();
             let b = bound.data[i][c] as f64;
             if (b * b + (z * sc).powi(2)).sqrt() >= e {
@@ -50,42 +50,117 @@ fn coverage(img: &Rgb, bound: &Rgb, reference: &Rgb, z: f64) -> f64 {
     inside as f64 / n as f64
 }
 
+/// Renders `scene` at 64 x 64 with `iterations` at each confidence of
+/// `windows` (confidence, z, lowest, highest coverage) and asserts each
+/// coverage is inside its window; the truth is the reference and its
+/// noise per pixel and channel.
+fn check_coverage(
+    dir: &Path,
+    scene: &Path,
+    name: &str,
+    iterations: &str,
+    seed: &str,
+    (reference, sd): (&Rgb, &[[f64; 3]]),
+    windows: &[(&str, f64, f64, f64)],
+) {
+    for &(confidence, z, lo, hi) in windows {
+        let out = dir.join(format!("{name}{iterations}-{confidence}.exr"));
+        render(
+            scene,
+            &out,
+            &[
+                "--width",
+                "64",
+                "--height",
+                "64",
+                "--iterations",
+                iterations,
+                "--confidence",
+                confidence,
+                "--seed",
+                seed,
+            ],
+        );
+        let img = Rgb::read(&out);
+        let bound = Rgb::read(&beside(&out, "error.exr"));
+        let cov = coverage(&img, &bound, reference, sd, z);
+        eprintln!("{name}, {iterations} iterations, confidence {confidence}: coverage {cov:.4}");
+        assert!(
+            (lo..=hi).contains(&cov),
+            "{name}, {iterations} iterations, confidence {confidence}: coverage {cov:.4} outside [{lo}, {hi}]"
+        );
+    }
+}
+
 /// cornell-box at 64 x 64 (the reference averaged 4 x 4, so its noise is
-/// small beside ours): at 16, 64 and 256 iterations the bound at
-/// confidence 0.9 holds for 85 to 95% of pixel channels, and at confidence
-/// 0.5 for 45 to 55%.
+/// small beside ours), at 16, 64 and 256 iterations. Measured on main at
+/// 3373de5 (seed 0), the bound at confidence 0.5, 0.9, 0.95 and 0.99
+/// covered 0.514-0.535, 0.884-0.896, 0.930-0.940 and 0.973-0.978 of the
+/// 12,288 pixel channels. At 0.95 and 0.99 it falls short of its
+/// confidence by 1-2 points: the error's tail (fireflies, light edges) is
+/// heavier than the t quantile assumes. The windows are the measured
+/// range with about 1.5 points either side, so a bound that lost its bias
+/// term or its t quantile (0.9 would cover some 0.80) fails.
 #[test]
 fn the_bound_covers_the_true_error_at_its_confidence() {
     let dir = procs::scratch("error-coverage");
     let full = Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr"));
     let reference = full.block_average(4);
+    let sd = vec![reference_noise_64(); reference.data.len()];
     for iterations in ["16", "64", "256"] {
-        for (confidence, z, lo, hi) in [("0.9", 1.6449, 0.85, 0.95), ("0.5", 0.6745, 0.45, 0.55)] {
-            let out = dir.join(format!("c{iterations}-{confidence}.exr"));
-            render(
-                &cornell(),
-                &out,
-                &[
-                    "--width",
-                    "64",
-                    "--height",
-                    "64",
-                    "--iterations",
-                    iterations,
-                    "--confidence",
-                    confidence,
-                ],
-            );
-            let img = Rgb::read(&out);
-            let bound = Rgb::read(&beside(&out, "error.exr"));
-            let cov = coverage(&img, &bound, &reference, z);
-            eprintln!("{iterations} iterations, confidence {confidence}: coverage {cov:.3}");
-            assert!(
-                (lo..=hi).contains(&cov),
-                "{iterations} iterations, confidence {confidence}: coverage {cov:.3} outside [{lo}, {hi}]"
-            );
-        }
+        check_coverage(
+            &dir,
+            &cornell(),
+            "cornell",
+            iterations,
+            "0",
+            (&reference, &sd),
+            &[
+                ("0.5", 0.6745, 0.45, 0.55),
+                ("0.9", 1.6449, 0.85, 0.95),
+                ("0.95", 1.9600, 0.915, 0.965),
+                ("0.99", 2.5758, 0.96, 0.995),
+            ],
+        );
     }
+}
+
+/// The same on the caustic scene, against its reference (our own path
+/// tracer at 131,072 spp; its per-pixel variance from
+/// `reference.variance.exr`, averaged over the 4 x 4 pixels): at 64
+/// iterations with seed 31 the bound covered 0.487, 0.865, 0.918 and 0.968
+/// at 0.5, 0.9, 0.95 and 0.99 (at 256 iterations 0.475, 0.850, 0.904,
+/// 0.952: the sharp caustic's bias outgrows its estimate as the radius
+/// shrinks). Checked at 64 iterations with seed 32, windows of about 2
+/// points beyond the measured values.
+#[test]
+fn the_bound_covers_the_caustic_scene_error() {
+    let dir = procs::scratch("error-coverage-caustic");
+    let scene = procs::repo().join("scenes/caustic/scene.gltf");
+    let full = Rgb::read(&procs::repo().join("scenes/caustic/reference.exr"));
+    let reference = full.block_average(4);
+    // The variance of a 4 x 4 block's mean is the mean of its pixels'
+    // variances over 16 (the reference's pixels are independent).
+    let sd: Vec<[f64; 3]> = Rgb::read(&procs::repo().join("scenes/caustic/reference.variance.exr"))
+        .block_average(4)
+        .data
+        .iter()
+        .map(|v| v.map(|x| (x as f64 / 16.0).sqrt()))
+        .collect();
+    check_coverage(
+        &dir,
+        &scene,
+        "caustic",
+        "64",
+        "32",
+        (&reference, &sd),
+        &[
+            ("0.5", 0.6745, 0.44, 0.56),
+            ("0.9", 1.6449, 0.84, 0.95),
+            ("0.95", 1.9600, 0.895, 0.97),
+            ("0.99", 2.5758, 0.945, 0.995),
+        ],
+    );
 }
 
 /// The share of pixels whose error against the reference, relative as the
@@ -174,7 +249,11 @@ fn the_render_stops_at_the_error_target() {
 /// the eight images, against the estimated standard error (the noise
 /// image over its t quantile), compared on their means over the image.
 /// Eight samples give a standard deviation to within about 25%; over 3072
-/// pixel channels the means agree far closer: asked within 15%.
+/// pixel channels the means agree far closer. Measured on main at 3373de5
+/// with seeds 0-7, 8-15, 16-23 and 24-31: the estimate is 0.965, 0.913,
+/// 0.941 and 0.928 of the spread (mean 0.937, standard deviation 0.022):
+/// it runs 6% low. Asked: between 0.85 and 1.03, the measured mean +- 4
+/// standard deviations.
 #[test]
 fn the_noise_estimate_matches_the_spread_of_independent_renders() {
     let dir = procs::scratch("error-noise");
@@ -219,8 +298,9 @@ fn the_noise_estimate_matches_the_spread_of_independent_renders() {
     let (spread, estimate) = (spread / count / 0.9650, estimate / count);
     eprintln!("noise: spread of 8 seeds {spread:.5}, estimated {estimate:.5}");
     assert!(
-        (estimate / spread - 1.0).abs() < 0.15,
-        "{estimate} vs {spread}"
+        (0.85..=1.03).contains(&(estimate / spread)),
+        "{estimate} vs {spread}: ratio {}",
+        estimate / spread
     );
 }
 
@@ -237,44 +317,11 @@ const I: f64 = 10.0;
 const H: f64 = 3.0;
 
 fn mirror_scene(dir: &Path) -> PathBuf {
-    let mirror = serde_json::json!({
-        "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.0}
-    });
-    let up = quad(
-        [-6.0, -6.0, 0.0],
-        [6.0, -6.0, 0.0],
-        [6.0, 6.0, 0.0],
-        [-6.0, 6.0, 0.0],
-    );
-    let down: Vec<[[f32; 3]; 3]> = quad(
-        [-6.0, -6.0, 2.0],
-        [6.0, -6.0, 2.0],
-        [6.0, 6.0, 2.0],
-        [-6.0, 6.0, 2.0],
+    write(
+        dir,
+        "mirror.gltf",
+        &sppm_tests::gltf::light_under_mirror(A as f32, I as f32),
     )
-    .iter()
-    .map(|&[a, b, c]| [a, c, b])
-    .collect();
-    let mut doc = document(
-        &[
-            sppm_tests::gltf::Mesh {
-                triangles: up.to_vec(),
-                material: lambert([A as f32; 3], [0.0; 3]),
-            },
-            sppm_tests::gltf::Mesh {
-                triangles: down,
-                material: mirror,
-            },
-        ],
-        Some(([0.0, 0.0, 1.5], (2.0f32 * (1.0f32 / 1.5).atan()))),
-    );
-    sppm_tests::gltf::add_punctual_light(
-        &mut doc,
-        serde_json::json!({"type": "point", "color": [1.0, 1.0, 1.0], "intensity": I}),
-        [0.0, 0.0, 1.0],
-        [0.0, 0.0, 0.0, 1.0],
-    );
-    write(dir, "mirror.gltf", &doc)
 }
 
 /// The bias estimate where the radiance's Laplacian is known: with a
@@ -367,18 +414,21 @@ fn the_bias_estimate_matches_a_known_laplacian() {
     eprintln!(
         "bias estimate {est:.5}, second-order bias {want:.5}, exact kernel bias {exact:.5}, actual error {err:.5} (one pixel's standard error {se:.5})"
     );
-    // Measured: the estimate within 3% of the second-order bias, and the
-    // block's actual error within 1% of the exact kernel bias (16.7 M
-    // photons make the block's noise far smaller than one pixel's, which
-    // is mostly the direct light's variation over the pixel). Asked: 15%
-    // and 25%, so that an error of zero (no bias) or of twice it fails.
+    // Measured on main at 3373de5 with seeds 0 to 5: the estimate is
+    // 0.983 of the exact kernel bias, standard deviation 0.021 between
+    // seeds (0.948 of the second-order term, which leaves out the higher
+    // orders); the block's actual error is 0.935 of it, standard deviation
+    // 0.066 (the block's noise: 64 pixels of standard error 0.002, a
+    // little correlated). Asked: within 10% and 27% of the exact bias,
+    // about 4 of those standard deviations, so that an estimate or an
+    // error of zero (no bias) or of twice it fails.
     assert!(want < 0.0 && exact < 0.0);
     assert!(
-        (est - want).abs() < 0.15 * want.abs(),
-        "bias estimate {est} vs {want}"
+        (est - exact).abs() < 0.10 * exact.abs(),
+        "bias estimate {est} vs {exact} (second-order term {want})"
     );
     assert!(
-        (err - exact).abs() < 0.25 * exact.abs(),
+        (err - exact).abs() < 0.27 * exact.abs(),
         "error {err} vs exact bias {exact}"
     );
 }

@@ -174,3 +174,50 @@ pub fn add_punctual_light(
         .unwrap()
         .push(json!(n));
 }
+
+/// A diffuse plane z = 0 (Lambertian `albedo`, 12 x 12 m) under a point
+/// light of `intensity` at height 1, with an ideal mirror (F = 1) at
+/// z = 2 facing it, seen by a camera at height 1.5 looking straight down
+/// at [-1, 1]^2. The light the mirror sends down is that of the light's
+/// image at height 3: one specular bounce, so exactly the caustic paths,
+/// with radiance albedo / pi * I * 3 / (9 + rho^2)^(3/2) on the plane.
+pub fn light_under_mirror(albedo: f32, intensity: f32) -> Value {
+    let mirror = json!({
+        "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.0}
+    });
+    let up = quad(
+        [-6.0, -6.0, 0.0],
+        [6.0, -6.0, 0.0],
+        [6.0, 6.0, 0.0],
+        [-6.0, 6.0, 0.0],
+    );
+    let down: Vec<[[f32; 3]; 3]> = quad(
+        [-6.0, -6.0, 2.0],
+        [6.0, -6.0, 2.0],
+        [6.0, 6.0, 2.0],
+        [-6.0, 6.0, 2.0],
+    )
+    .iter()
+    .map(|&[a, b, c]| [a, c, b])
+    .collect();
+    let mut doc = document(
+        &[
+            Mesh {
+                triangles: up.to_vec(),
+                material: lambert([albedo; 3], [0.0; 3]),
+            },
+            Mesh {
+                triangles: down,
+                material: mirror,
+            },
+        ],
+        Some(([0.0, 0.0, 1.5], (2.0f32 * (1.0f32 / 1.5).atan()))),
+    );
+    add_punctual_light(
+        &mut doc,
+        json!({"type": "point", "color": [1.0, 1.0, 1.0], "intensity": intensity}),
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, 0.0, 1.0],
+    );
+    doc
+}
