@@ -107,22 +107,23 @@ fn reference_at(w: usize) -> Rgb {
     r.block_average(r.width / w)
 }
 
-/// RMSE over the blocks with no reference pixel brighter than 5: the light
-/// and its mirror image (radiance 16 to 17) are left out. They are
-/// emission seen directly or through a mirror, the same for every
-/// integrator here, and at a few samples per pixel the noise of their
-/// edges (a block partly covered by the light varies by +-0.3) would
+/// Mean absolute difference over the blocks with no reference pixel
+/// brighter than 5: the light and its mirror image (radiance 16 to 17) are
+/// left out. They are emission seen directly or through a mirror, the same
+/// for every integrator here, and at a few samples per pixel the noise of
+/// their edges (a block partly covered by the light varies by +-0.3) would
 /// swamp the photon maps' part of the error. The caustic (up to 3) stays.
-fn masked_rmse(a: &Rgb, b: &Rgb, keep: &[bool]) -> f64 {
+/// The mean absolute error, not the RMSE: one render's block RMSE varies
+/// from 0.0035 to 0.019 between seeds (a firefly block rules it).
+fn masked_mae(a: &Rgb, b: &Rgb, keep: &[bool]) -> f64 {
     let (mut sum, mut n) = (0.0, 0usize);
     for i in (0..a.data.len()).filter(|&i| keep[i]) {
         for c in 0..3 {
-            let d = a.data[i][c] as f64 - b.data[i][c] as f64;
-            sum += d * d;
+            sum += (a.data[i][c] as f64 - b.data[i][c] as f64).abs();
             n += 1;
         }
     }
-    (sum / n as f64).sqrt()
+    sum / n as f64
 }
 
 /// Channel means over the blocks kept.
@@ -152,19 +153,23 @@ fn dim_blocks(full: &Rgb, side: usize) -> Vec<bool> {
 }
 
 /// cornell-box against the Mitsuba reference at 128 x 128, with final
-/// gathering and with the irradiance cache: channel means within 2% and
-/// the RMSE of 8 x 8 block averages, both with the light's blocks left out
-/// (see `masked_rmse`; the light's edges alone move the whole image's mean
-/// by 1 to 2% at 2 samples per pixel),
-/// within a bound made of what is known:
+/// gathering (2 spp) and with the irradiance cache (4 spp), the mean of
+/// two seeds, with the light's blocks left out (see `masked_mae`; the
+/// light's edges alone move the whole image's mean by 1 to 2% at 2 samples
+/// per pixel). Measured on main with seeds 11 to 18 (the k - 1 estimate
+/// of the photon maps in place):
 ///
-/// - our noise, measured as the block difference of two seeds / sqrt 2;
-/// - the reference's noise (its README: 0.0015 per 4 x 4 block, so about
-///   0.0004 per 16 x 16 block of its pixels);
-/// - the density estimate's bias, which no second seed shows: allowed 2%
-///   of the image mean per block (the tolerance for the means).
-///
-/// The cache may not add more than half the bound to the plain gather's error.
+/// - channel means: one render's varies by 0.42-0.58% between seeds, so
+///   0.30-0.41% for the mean of two; the mean of 8 is off the reference by
+///   (0.00, +0.18, +0.22)% with gathering and (-0.42, -0.03, +0.16)% with
+///   the cache. Asked: within 2%, the largest bias and 4 of those
+///   standard deviations.
+/// - the mean absolute error of 8 x 8 block averages of the mean of two
+///   renders: 0.00158 (standard deviation 0.00020 over 8 pairs) with
+///   gathering, 0.00183 (0.00017) with the cache, whose interpolation
+///   shows as the larger error of the mean of 8 (0.00126 against 0.00087).
+///   Asked: under the mean + 4 standard deviations, 0.0024 and 0.0025. A
+///   2% error everywhere adds about 0.0022.
 #[test]
 fn cornell_box_against_the_reference() {
     let dir = procs::scratch("pm-cornell");
@@ -174,14 +179,12 @@ fn cornell_box_against_the_reference() {
         &Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr")),
         16,
     );
-    let bias = 0.02 * mean(&reference);
-    let ref_noise = 0.0015 / 4.0;
-    let mut errors = Vec::new();
-    for (name, extra) in [
-        ("final gathering", &["--spp", "2"][..]),
+    for (name, extra, bound) in [
+        ("final gathering", &["--spp", "2"][..], 0.0024),
         (
             "irradiance cache",
             &["--spp", "4", "--irradiance-cache"][..],
+            0.0025,
         ),
     ] {
         let mut imgs = Vec::new();
@@ -199,22 +202,19 @@ fn cornell_box_against_the_reference() {
             eprintln!("{name}, seed {seed}: {log}");
             imgs.push(Rgb::read(&out));
         }
-        let img = &imgs[0];
-        let blocks: Vec<Rgb> = imgs.iter().map(|i| i.block_average(8)).collect();
+        let pair = imgs[0].average(&imgs[1]);
+        let blocks = pair.block_average(8);
         let (m, r) = (
-            masked_means(&blocks[0], &keep),
+            masked_means(&blocks, &keep),
             masked_means(&ref_block, &keep),
         );
-        let (mall, rall) = (img.channel_means(), reference.channel_means());
         for c in 0..3 {
             let rel = (m[c] - r[c]) / r[c];
             eprintln!(
-                "{name}: channel {c} mean without the light {:.5} vs {:.5} ({:+.2}%); with it {:.5} vs {:.5}",
+                "{name}: channel {c} mean without the light {:.5} vs {:.5} ({:+.2}%)",
                 m[c],
                 r[c],
-                rel * 100.0,
-                mall[c],
-                rall[c]
+                rel * 100.0
             );
             assert!(
                 rel.abs() < 0.02,
@@ -222,20 +222,16 @@ fn cornell_box_against_the_reference() {
                 rel * 100.0
             );
         }
-        let noise = masked_rmse(&blocks[0], &blocks[1], &keep) / 2f64.sqrt();
-        let bound = (noise * noise + ref_noise * ref_noise + bias * bias).sqrt();
-        let e = masked_rmse(&blocks[0], &ref_block, &keep);
+        let e = masked_mae(&blocks, &ref_block, &keep);
         eprintln!(
-            "{name}: 8x8 block RMSE {e:.5} (all blocks {:.5}), bound {bound:.5} (noise {noise:.5}, bias allowance {bias:.5})",
-            rmse(&blocks[0], &ref_block)
+            "{name}: 8x8 block mean absolute error {e:.5}, bound {bound} (all blocks' RMSE {:.5})",
+            rmse(&blocks, &ref_block)
         );
-        assert!(e < bound, "{name}: block RMSE {e} above {bound}");
-        errors.push((e, bound));
+        assert!(
+            e < bound,
+            "{name}: block mean absolute error {e} above {bound}"
+        );
     }
-    assert!(
-        errors[1].0 < errors[0].0 + 0.5 * errors[0].1,
-        "the cache adds too much error: {errors:?}"
-    );
 }
 
 /// The caustic map's term alone: the glass sphere focuses the light onto
@@ -295,4 +291,64 @@ fn the_caustic_sits_under_the_glass_sphere() {
         (4..8).contains(&bx) && by >= 6,
         "brightest block ({bx}, {by})"
     );
+}
+
+/// The caustic map's flux against a closed form: a point light (I = 10)
+/// at height 1 over a diffuse plane (albedo 0.5) with an ideal mirror at
+/// height 2 above it. The only caustic paths are light, mirror, plane,
+/// whose radiance is that of the light's image at H = 3:
+/// L(rho) = A / pi * I H / (H^2 + rho^2)^(3/2). The caustic term alone
+/// (`--pm-term caustic`) over the view ([-1, 1]^2 of the plane) must
+/// average that within 4 standard deviations of one render's mean: 0.26%,
+/// measured with seeds 3 to 8 (whose mean was 0.06% +- 0.11% under the
+/// closed form). k = 20 photons per estimate, so that the k-nearest
+/// estimate's old bias, k / (k - 1), would be 5.3%; at k = 100, with
+/// k / (pi r_k^2), this render was 0.74% +- 0.17% too bright.
+#[test]
+fn the_caustic_map_carries_the_mirror_caustic_flux() {
+    use sppm_tests::gltf::light_under_mirror;
+    let dir = procs::scratch("pm-caustic-flux");
+    let (a, i, h) = (0.5f64, 10.0f64, 3.0f64);
+    let scene = write(&dir, "mirror.gltf", &light_under_mirror(a as f32, i as f32));
+    let w = 32usize;
+    // The exact image mean: L averaged over each pixel's square (8 x 8
+    // points), then over the pixels.
+    let lc = |rho2: f64| a / std::f64::consts::PI * i * h / (h * h + rho2).powf(1.5);
+    let mut want = 0.0;
+    for y in 0..w * 8 {
+        for x in 0..w * 8 {
+            let (u, v) = (
+                2.0 * (x as f64 + 0.5) / (w * 8) as f64 - 1.0,
+                2.0 * (y as f64 + 0.5) / (w * 8) as f64 - 1.0,
+            );
+            want += lc(u * u + v * v) / (w * w * 64) as f64;
+        }
+    }
+    let out = dir.join("caustic.exr");
+    render(
+        &scene,
+        &out,
+        &[
+            "--width",
+            "32",
+            "--height",
+            "32",
+            "--spp",
+            "1",
+            "--pm-term",
+            "caustic",
+            "--pm-k",
+            "20",
+            "--caustic-photons",
+            "1600000",
+            "--seed",
+            "11",
+        ],
+    );
+    let m = mean(&Rgb::read(&out));
+    eprintln!(
+        "caustic term mean {m:.5}, closed form {want:.5} ({:+.2}%)",
+        (m / want - 1.0) * 100.0
+    );
+    assert!((m - want).abs() < 4.0 * 0.0026 * want, "{m} vs {want}");
 }
