@@ -217,21 +217,31 @@ fn spawned_workers_exit_when_the_coordinator_is_killed() {
     );
 }
 
-/// The caustic scene loads and the path tracer agrees with its reference
-/// on the image mean: three seeds at 32 x 32, their mean within 4 of its
-/// standard errors (from the seeds' spread) of the reference's mean.
+/// A regression check, not an independent one: the caustic scene's
+/// reference is our own path tracer (131,072 spp, seeds 1 to 8; see its
+/// README), so this shows that the path tracer still renders what it did,
+/// within noise. Two fresh seeds (101, 102) at 32 x 32 and 4096 spp,
+/// their mean against the reference averaged over 8 x 8 pixels. Measured
+/// on main at 944e092 with seeds 201 to 208:
+///
+/// - one render's image mean varies by 0.87% between seeds (the caustic,
+///   found only through the sphere); the 8 renders' mean was 0.10% under
+///   the reference's. Asked: the mean of two within 4 of its standard
+///   errors (0.62% each), 2.5%.
+/// - the mean absolute error per pixel and channel of two renders' mean:
+///   0.0102 on average over 8 pairs, standard deviation 0.0003. Asked:
+///   under 0.0102 + 4 x 0.0003. A caustic 10% too dim (some 5% of the
+///   pixels at about 1) would add about 0.005.
 #[test]
-fn the_caustic_scene_renders_to_its_reference_mean() {
-    let dir = procs::scratch("caustic-mean");
+fn the_caustic_scene_still_renders_its_reference() {
+    let dir = procs::scratch("caustic-regression");
     let scene = procs::repo().join("scenes/caustic/scene.gltf");
-    let reference =
-        sppm_tests::image::Rgb::read(&procs::repo().join("scenes/caustic/reference.exr"));
-    let mean = |img: &sppm_tests::image::Rgb| img.channel_means().iter().sum::<f64>() / 3.0;
-    let want = mean(&reference);
-    let got: Vec<f64> = (1..=3)
+    let full = Rgb::read(&procs::repo().join("scenes/caustic/reference.exr"));
+    let reference = full.block_average(8);
+    let imgs: Vec<Rgb> = ["101", "102"]
+        .iter()
         .map(|seed| {
             let out = dir.join(format!("c{seed}.exr"));
-            let s = seed.to_string();
             procs::render(
                 &scene,
                 &out,
@@ -243,20 +253,30 @@ fn the_caustic_scene_renders_to_its_reference_mean() {
                     "--height",
                     "32",
                     "--spp",
-                    "1024",
+                    "4096",
+                    "--tile-size",
+                    "8",
                     "--seed",
-                    &s,
+                    seed,
                 ],
             );
-            mean(&sppm_tests::image::Rgb::read(&out))
+            Rgb::read(&out)
         })
         .collect();
-    let m = got.iter().sum::<f64>() / 3.0;
-    let sd = (got.iter().map(|g| (g - m).powi(2)).sum::<f64>() / 2.0).sqrt();
-    let se = sd / 3f64.sqrt();
-    eprintln!("caustic scene: means {got:?}, reference {want:.5}, se {se:.5}");
+    let pair = imgs[0].average(&imgs[1]);
+    let mean = |img: &Rgb| img.channel_means().iter().sum::<f64>() / 3.0;
+    let (m, want) = (mean(&pair), mean(&reference));
+    let e = sppm_tests::image::mae(&pair, &reference);
+    eprintln!(
+        "caustic scene: mean {m:.5} vs reference {want:.5} ({:+.2}%), mean absolute error {e:.5}",
+        (m / want - 1.0) * 100.0
+    );
     assert!(
-        (m - want).abs() < 4.0 * se.max(1e-4),
-        "{m} vs {want} (se {se})"
+        (m - want).abs() < 4.0 * 0.0062 * want,
+        "mean {m} vs reference {want}"
+    );
+    assert!(
+        e < 0.0102 + 4.0 * 0.0003,
+        "mean absolute error {e}, expected 0.0102 (sd 0.0003)"
     );
 }
