@@ -5,3 +5,4 @@ pub mod fault;
 pub mod gltf;
 pub mod image;
 pub mod procs;
+pub mod texture;
