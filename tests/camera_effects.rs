@@ -17,8 +17,13 @@ fn beyond(t: f64) -> f64 {
 /// over a disk of radius A (1 - F / z) on the focal plane, here 0.1 m, which
 /// is 6.27 pixels at 64 x 64 with yfov 0.5. The row-averaged edge profile
 /// must follow that disk's blur of a step (box-filtered over each pixel)
-/// within 0.03, for the path tracer and for SPPM, with the lens given in the
-/// camera's extras and on the command line; the pinhole image stays sharp.
+/// within 0.03 in every column, for the path tracer and for SPPM, with the
+/// lens given in the camera's extras and on the command line; the pinhole
+/// image stays sharp. The radius that fits the profile best must be the
+/// circle of confusion's within 1.3%: measured with seeds 4 to 8 on main at
+/// 944e092, it was 6.264-6.277 pixels for pt and 6.238-6.282 for SPPM
+/// (standard deviation 0.005 and 0.02 against 6.266), and 1.3% is 4 of
+/// SPPM's. (The column bound alone would let a radius 9% off pass.)
 #[test]
 fn depth_of_field_blurs_an_edge_by_the_circle_of_confusion() {
     let dir = procs::scratch("dof");
@@ -37,7 +42,7 @@ fn depth_of_field_blurs_an_edge_by_the_circle_of_confusion() {
     doc["cameras"][0]["extras"] = json!({"aperture_radius": 0.2, "focus_distance": 2.0});
     let lens = write(&dir, "lens.gltf", &doc);
     let r = 0.2 * (1.0 - 2.0 / 4.0) / 2.0 * 64.0 / (2.0 * 0.25f64.tan());
-    let expected = |col: usize| {
+    let blurred = |col: usize, r: f64| {
         (0..16)
             .map(|s| {
                 let x = col as f64 + (s as f64 + 0.5) / 16.0;
@@ -45,6 +50,21 @@ fn depth_of_field_blurs_an_edge_by_the_circle_of_confusion() {
             })
             .sum::<f64>()
             / 16.0
+    };
+    let expected = |col: usize| blurred(col, r);
+    // The blur radius that fits a profile best (least squares, to 0.001
+    // pixel over 3 to 10 pixels).
+    let fit = |p: &[f64]| -> f64 {
+        let cost = |r: f64| {
+            p.iter()
+                .enumerate()
+                .map(|(x, v)| (v - blurred(x, r)).powi(2))
+                .sum::<f64>()
+        };
+        (3000..10000)
+            .map(|i| i as f64 / 1000.0)
+            .min_by(|a, b| cost(*a).total_cmp(&cost(*b)))
+            .unwrap()
     };
     let profile = |img: &Rgb| -> Vec<f64> {
         (0..64)
@@ -92,6 +112,12 @@ fn depth_of_field_blurs_an_edge_by_the_circle_of_confusion() {
             .unwrap();
         assert!(o.status.success(), "{name}: {}", procs::stderr(&o));
         let p = profile(&Rgb::read(&out));
+        let r_fit = fit(&p);
+        eprintln!("{name}: blur radius {r_fit:.3} pixels, expected {r:.3}");
+        assert!(
+            (r_fit / r - 1.0).abs() < 0.013,
+            "{name}: the edge is blurred over {r_fit:.3} pixels, the circle of confusion is {r:.3}"
+        );
         for (x, v) in p.iter().enumerate() {
             assert!(
                 (v - expected(x)).abs() < 0.03,
