@@ -169,8 +169,21 @@ fn energy_is_conserved_and_weights_match_eval() {
             // so a bright, smooth dielectric reflects more than it receives
             // at grazing incidence (measured: 1.053 at cos 0.15 and 1.12 at
             // 0.05 for base 0.8, roughness 0.3). That is the specified model,
-            // kept as the conventions ask; everywhere else it conserves energy.
-            let allowed = if cos_o >= 0.3 { 1.0 + 1e-3 } else { 1.13 };
+            // kept as the conventions ask; that one case is allowed 1.13 at
+            // cos_o < 0.3, every other material and angle conserves energy,
+            // and Lambert's albedo is its base colour exactly.
+            if name == "lambert" {
+                let want = Vec3::new(0.9, 0.5, 0.1).as_dvec3();
+                assert!(
+                    (quad - want).abs().max_element() < 1e-3,
+                    "lambert cos_o {cos_o}: albedo {quad:?}, not its colour"
+                );
+            }
+            let allowed = if name == "pbr plastic glossy" && cos_o < 0.3 {
+                1.13
+            } else {
+                1.0 + 1e-3
+            };
             assert!(
                 quad.max_element() <= allowed,
                 "{name} cos_o {cos_o}: albedo {quad:?}"
