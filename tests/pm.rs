@@ -352,3 +352,42 @@ fn the_caustic_map_carries_the_mirror_caustic_flux() {
     );
     assert!((m - want).abs() < 4.0 * 0.0026 * want, "{m} vs {want}");
 }
+
+/// Punctual lights in classic photon mapping: the grey corner lit by a
+/// point, a spot or a directional light, pm's image mean (direct light by
+/// next-event estimation, the bounced half from the photon maps) against
+/// the path tracer's at 512 spp. Measured on main at 944e092, one render's
+/// mean varies between seeds by 0.23%, 0.09% and 0.55% for pm (seeds 1-5)
+/// and 0.06%, 0.11% and 0.08% for pt (seeds 2-5); pm's mean of 5 was
+/// 0.13%, 0.28% and 0.28% under pt's. Asked: within that bias plus 4
+/// standard deviations of the difference: 1.1%, 0.85% and 2.5%.
+#[test]
+fn punctual_lights_match_the_path_tracer() {
+    let dir = procs::scratch("pm-punctual");
+    let tolerance = [("point", 0.011), ("spot", 0.0085), ("directional", 0.025)];
+    for ((name, doc), (tname, tol)) in sppm_tests::gltf::punctual_corners()
+        .into_iter()
+        .zip(tolerance)
+    {
+        assert_eq!(name, tname);
+        let scene = write(&dir, &format!("{name}.gltf"), &doc);
+        let (pt, pm) = (
+            dir.join(format!("{name}-pt.exr")),
+            dir.join(format!("{name}-pm.exr")),
+        );
+        let size = ["--width", "32", "--height", "32"];
+        procs::render(
+            &scene,
+            &pt,
+            &[&size[..], &["--integrator", "pt", "--spp", "512"]].concat(),
+        );
+        render(&scene, &pm, &[&size[..], &["--seed", "11"]].concat());
+        let (a, b) = (mean(&Rgb::read(&pt)), mean(&Rgb::read(&pm)));
+        eprintln!(
+            "{name}: pt {a:.5}, pm {b:.5} ({:+.2}%)",
+            (b / a - 1.0) * 100.0
+        );
+        assert!(a > 0.01, "{name}: the corner is dark");
+        assert!(((b - a) / a).abs() < tol, "{name}: pm {b} vs pt {a}");
+    }
+}

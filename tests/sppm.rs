@@ -379,55 +379,8 @@ fn scene_scale_does_not_change_the_image() {
 /// at 0.08 by 0.2-0.3%.
 #[test]
 fn punctual_light_photons_match_the_path_tracer() {
-    use serde_json::json;
-    use sppm_tests::gltf::{Mesh, add_punctual_light, document, lambert, quad};
     let dir = procs::scratch("sppm-punctual");
-    let grey = lambert([0.7; 3], [0.0; 3]);
-    let mut tris = Vec::new();
-    tris.extend(quad(
-        [-1.0, -1.0, -4.0],
-        [-1.0, -1.0, -2.0],
-        [1.0, -1.0, -2.0],
-        [1.0, -1.0, -4.0],
-    )); // floor, +y
-    tris.extend(quad(
-        [-1.0, -1.0, -4.0],
-        [1.0, -1.0, -4.0],
-        [1.0, 1.0, -4.0],
-        [-1.0, 1.0, -4.0],
-    )); // back, +z
-    tris.extend(quad(
-        [-1.0, -1.0, -4.0],
-        [-1.0, 1.0, -4.0],
-        [-1.0, 1.0, -2.0],
-        [-1.0, -1.0, -2.0],
-    )); // left, +x
-    let lights = [
-        (
-            "point",
-            json!({"type": "point", "intensity": 3.0}),
-            [0.0, 0.0, 0.0, 1.0],
-        ),
-        (
-            "spot",
-            json!({"type": "spot", "intensity": 6.0, "spot": {"innerConeAngle": 0.5, "outerConeAngle": 0.9}}),
-            [-0.3826834, 0.0, 0.0, 0.9238795],
-        ),
-        (
-            "directional",
-            json!({"type": "directional", "intensity": 1.5}),
-            [-0.2705981, -0.2705981, -0.0729307, 0.9203438],
-        ),
-    ];
-    for (name, light, rotation) in lights {
-        let mut doc = document(
-            &[Mesh {
-                triangles: tris.clone(),
-                material: grey.clone(),
-            }],
-            Some(([0.0, 0.0, 0.0], 0.9)),
-        );
-        add_punctual_light(&mut doc, light, [0.3, 0.6, -2.6], rotation);
+    for (name, doc) in sppm_tests::gltf::punctual_corners() {
         let scene = write(&dir, &format!("{name}.gltf"), &doc);
         let (pt, sppm) = (
             dir.join(format!("{name}-pt.exr")),

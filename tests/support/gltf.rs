@@ -221,3 +221,62 @@ pub fn light_under_mirror(albedo: f32, intensity: f32) -> Value {
     );
     doc
 }
+
+/// A grey corner (floor, back and left wall, Lambertian 0.7, 2 m wide, 2 to
+/// 4 m in front of the camera at the origin, yfov 0.9) lit by one
+/// punctual light at (0.3, 0.6, -2.6): a point (3 W/sr), a spot (6 W/sr,
+/// cones 0.5 and 0.9 rad, turned towards the left wall) and a directional
+/// light (irradiance 1.5, slanting down and left), by name.
+pub fn punctual_corners() -> Vec<(&'static str, Value)> {
+    let grey = lambert([0.7; 3], [0.0; 3]);
+    let mut tris = Vec::new();
+    tris.extend(quad(
+        [-1.0, -1.0, -4.0],
+        [-1.0, -1.0, -2.0],
+        [1.0, -1.0, -2.0],
+        [1.0, -1.0, -4.0],
+    )); // floor, +y
+    tris.extend(quad(
+        [-1.0, -1.0, -4.0],
+        [1.0, -1.0, -4.0],
+        [1.0, 1.0, -4.0],
+        [-1.0, 1.0, -4.0],
+    )); // back, +z
+    tris.extend(quad(
+        [-1.0, -1.0, -4.0],
+        [-1.0, 1.0, -4.0],
+        [-1.0, 1.0, -2.0],
+        [-1.0, -1.0, -2.0],
+    )); // left, +x
+    let lights = [
+        (
+            "point",
+            json!({"type": "point", "intensity": 3.0}),
+            [0.0, 0.0, 0.0, 1.0],
+        ),
+        (
+            "spot",
+            json!({"type": "spot", "intensity": 6.0, "spot": {"innerConeAngle": 0.5, "outerConeAngle": 0.9}}),
+            [-0.3826834, 0.0, 0.0, 0.9238795],
+        ),
+        (
+            "directional",
+            json!({"type": "directional", "intensity": 1.5}),
+            [-0.2705981, -0.2705981, -0.0729307, 0.9203438],
+        ),
+    ];
+    lights
+        .into_iter()
+        .map(|(name, light, rotation)| {
+            let mut doc = document(
+                &[Mesh {
+                    triangles: tris.clone(),
+                    material: grey.clone(),
+                }],
+                Some(([0.0, 0.0, 0.0], 0.9)),
+            );
+            add_punctual_light(&mut doc, light, [0.3, 0.6, -2.6], rotation);
+            (name, doc)
+        })
+        .collect()
+}
