@@ -64,8 +64,23 @@ fn a_stored_checkpoint_keeps_loading() {
     );
 }
 
-/// Another format version, a truncated file and another render's size are
-/// refused, each naming what is wrong; nothing is written.
+/// The byte offset of the first region's (N, R^2, tau) in a checkpoint of
+/// 256 pixels: bincode's standard encoding writes a vector's length 256 as
+/// the varint 0xFB 0x00 0x01, then each region as five little-endian f64
+/// (40 bytes), and right after them the direct light's vector, of the same
+/// length: the one place where two such lengths lie 3 + 256 x 40 bytes apart.
+fn first_region(bytes: &[u8]) -> usize {
+    let len = [0xFB, 0x00, 0x01];
+    let gap = 3 + 256 * 40;
+    (0..bytes.len() - gap - 3)
+        .find(|&i| bytes[i..i + 3] == len && bytes[i + gap..i + gap + 3] == len)
+        .expect("the regions in the stored checkpoint")
+        + 3
+}
+
+/// Another format version, a truncated file, another render's size, and
+/// a region whose radius is NaN or whose flux is negative are refused,
+/// each naming what is wrong; nothing is written.
 #[test]
 fn damaged_checkpoints_are_refused_by_name() {
     let dir = procs::scratch("checkpoint-damaged");
@@ -73,7 +88,12 @@ fn damaged_checkpoints_are_refused_by_name() {
     // After the 8-byte magic, the version (bincode varint: one byte).
     let mut other_version = bytes.clone();
     other_version[8] = 9;
-    let cases: [(&str, Vec<u8>, &[&str], &str); 3] = [
+    let region = first_region(&bytes);
+    let mut nan_radius = bytes.clone();
+    nan_radius[region + 8..region + 16].copy_from_slice(&f64::NAN.to_le_bytes());
+    let mut negative_flux = bytes.clone();
+    negative_flux[region + 16..region + 24].copy_from_slice(&(-1.0f64).to_le_bytes());
+    let cases: [(&str, Vec<u8>, &[&str], &str); 5] = [
         (
             "version",
             other_version,
@@ -87,6 +107,18 @@ fn damaged_checkpoints_are_refused_by_name() {
             "cannot read the checkpoint",
         ),
         ("size", bytes.clone(), &["--width", "17"], "--width"),
+        (
+            "nan radius",
+            nan_radius,
+            &["--width", "16"],
+            "non-finite or negative statistics",
+        ),
+        (
+            "negative flux",
+            negative_flux,
+            &["--width", "16"],
+            "non-finite or negative statistics",
+        ),
     ];
     for (name, content, extra, want) in cases {
         let ck = dir.join(format!("{name}.ckpt"));
@@ -101,4 +133,83 @@ fn damaged_checkpoints_are_refused_by_name() {
         );
         assert!(!out.exists(), "{name}: an image was written");
     }
+}
+
+/// PPM resumes too: every iteration, resumed or not, traces the visible
+/// points of iteration 0, and the statistics it picks up carry on from
+/// there. Checkpointed after 2 of 4 iterations (two
+/// workers) and resumed to 4 (one worker), the image and its error bound
+/// are the uninterrupted render's, byte for byte.
+#[test]
+fn ppm_resumes_to_the_uninterrupted_image() {
+    let dir = procs::scratch("checkpoint-ppm");
+    let common = [
+        "--integrator",
+        "ppm",
+        "--width",
+        "24",
+        "--height",
+        "24",
+        "--seed",
+        "5",
+        "--photon-batch",
+        "300",
+    ];
+    let fresh = dir.join("fresh.exr");
+    procs::render(
+        &procs::cornell(),
+        &fresh,
+        &[&common[..], &["--iterations", "4", "--workers", "2"]].concat(),
+    );
+    let ck = dir.join("ppm.ckpt");
+    let ck_arg = ck.to_string_lossy().to_string();
+    procs::render(
+        &procs::cornell(),
+        &dir.join("half.exr"),
+        &[
+            &common[..],
+            &[
+                "--iterations",
+                "2",
+                "--workers",
+                "2",
+                "--checkpoint",
+                &ck_arg,
+                "--checkpoint-every",
+                "1",
+            ],
+        ]
+        .concat(),
+    );
+    let out = dir.join("resumed.exr");
+    let o = procs::sppm()
+        .arg("render")
+        .arg(procs::cornell())
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .args(common)
+        .args(["--iterations", "4", "--workers", "1", "--resume", &ck_arg])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    // A run that ignored --resume would make the same image: it must say
+    // where it picked up.
+    assert!(
+        o.status.success() && err.contains("at iteration 2 of 4"),
+        "{err}"
+    );
+    let bytes = |p: &Path| std::fs::read(p).unwrap();
+    assert_eq!(bytes(&out), bytes(&fresh), "ppm resumed to another image");
+    let error = |p: &Path| {
+        p.with_file_name(format!(
+            "{}.error.exr",
+            p.file_stem().unwrap().to_string_lossy()
+        ))
+    };
+    assert_eq!(
+        bytes(&error(&out)),
+        bytes(&error(&fresh)),
+        "ppm's error bound differs after the resume"
+    );
 }
