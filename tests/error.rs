@@ -99,8 +99,11 @@ fn check_coverage(
 /// 12,288 pixel channels. At 0.95 and 0.99 it falls short of its
 /// confidence by 1-2 points: the error's tail (fireflies, light edges) is
 /// heavier than the t quantile assumes. The windows are the measured
-/// range with about 1.5 points either side, so a bound that lost its bias
-/// term or its t quantile (0.9 would cover some 0.80) fails.
+/// range with about 1.5 points either side. Broken on purpose, a noise
+/// term 20% too small fails at once (0.434 at 0.5, 16 iterations); a bound
+/// without its bias term does not (0.875 at 0.9 and 256 iterations): here
+/// the bias adds about a point of coverage, and the bias estimate is
+/// checked on its own against a known Laplacian below.
 #[test]
 fn the_bound_covers_the_true_error_at_its_confidence() {
     let dir = procs::scratch("error-coverage");
