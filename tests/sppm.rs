@@ -32,10 +32,11 @@ fn spread(img: &Rgb) -> (f64, f64, f64) {
 /// Measured on main at 3373de5 with seeds 1 to 8 (6 and 14 for the first
 /// case), one render's mean varies between seeds by:
 /// - albedo 0.8, 48 iterations of 65,536 photons: 0.33% (sppm), 0.31%
-///   (ppm). Neither 4 x the photons nor 2 x the iterations brings it under
+///   (ppm), 0.34% (sppm with the disk kernel, seeds 1 to 6). Neither 4 x the photons nor 2 x the iterations brings it under
 ///   0.26%. Two seeds are averaged: 4 standard errors are 0.9%.
 /// - albedo 0.99, 96 iterations of 4,096 photons: 0.14% (sppm), 0.19%
-///   (ppm): 4 standard errors are 0.75%.
+///   (ppm): 4 standard errors are 0.75% (the disk kernel, not measured
+///   apart here, is held to the same).
 ///
 /// Pixels: one render's pixels spread by 3.0-3.3% and 1.2-1.4%, over
 /// [-8.6%, +15.7%] and [-5.4%, +4.7%] of the answer at the extremes of
@@ -54,16 +55,18 @@ fn white_furnace_sppm_and_ppm() {
             &furnace(albedo, 1.0),
         );
         let expected = 1.0 / (1.0 - albedo as f64);
-        for integrator in ["sppm", "ppm"] {
+        for (integrator, kernel) in [("sppm", "smooth"), ("ppm", "smooth"), ("sppm", "disk")] {
             let mut means = [0f64; 3];
             for seed in seeds {
-                let out = dir.join(format!("{integrator}-{albedo}-{seed}.exr"));
+                let out = dir.join(format!("{integrator}-{kernel}-{albedo}-{seed}.exr"));
                 render(
                     &scene,
                     &out,
                     &[
                         "--integrator",
                         integrator,
+                        "--kernel",
+                        kernel,
                         "--width",
                         "16",
                         "--height",
@@ -81,7 +84,7 @@ fn white_furnace_sppm_and_ppm() {
                 let img = Rgb::read(&out);
                 let (_, lo, hi) = spread(&img);
                 eprintln!(
-                    "{integrator} albedo {albedo} seed {seed}: means {:?}, pixels in [{lo:.4}, {hi:.4}], expected {expected:.4}",
+                    "{integrator} ({kernel}) albedo {albedo} seed {seed}: means {:?}, pixels in [{lo:.4}, {hi:.4}], expected {expected:.4}",
                     img.channel_means()
                 );
                 // Every pixel is a sound estimate: no NaN, nothing wildly off.
