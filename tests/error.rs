@@ -186,10 +186,12 @@ fn share_within(img: &Rgb, reference: &Rgb, target: f64, z: f64) -> f64 {
     ok as f64 / img.data.len() as f64
 }
 
-/// `--target-error 0.05`: the render stops by itself, at the first
-/// iteration that meets the target, and then the error against the reference is within 5%
+/// `--target-error 0.1`: the render stops by itself, at the first
+/// iteration that meets the target, and then the error against the reference is within 10%
 /// for the share of pixels the stop promised (95%), less the 10% the
-/// bound's confidence (0.9) allows to fall outside it.
+/// bound's confidence (0.9) allows to fall outside it. (A target of 5%
+/// took 2517 iterations, 76 s for the two renders; 10% takes 302, 10 s,
+/// and 0.943 of the pixels were within it.)
 #[test]
 fn the_render_stops_at_the_error_target() {
     let dir = procs::scratch("error-stop");
@@ -205,7 +207,7 @@ fn the_render_stops_at_the_error_target() {
             "--iterations",
             "100000",
             "--target-error",
-            "0.05",
+            "0.1",
         ],
     );
     eprintln!("{log}");
@@ -231,7 +233,7 @@ fn the_render_stops_at_the_error_target() {
             "--iterations",
             &fewer,
             "--target-error",
-            "0.05",
+            "0.1",
         ],
     );
     assert!(
@@ -242,8 +244,8 @@ fn the_render_stops_at_the_error_target() {
     let reference =
         Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr")).block_average(4);
     let img = Rgb::read(&out);
-    let share = share_within(&img, &reference, 0.05, 1.6449);
-    eprintln!("after {iterations} iterations: {share:.3} of pixels within 5% of the reference");
+    let share = share_within(&img, &reference, 0.1, 1.6449);
+    eprintln!("after {iterations} iterations: {share:.3} of pixels within 10% of the reference");
     assert!(share >= 0.95 * 0.9, "{share}");
 }
 
