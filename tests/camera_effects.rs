@@ -2,7 +2,7 @@
 //! image, against the geometry of the effect.
 
 use serde_json::json;
-use sppm_tests::gltf::{Mesh, document, facing_quad, write};
+use sppm_tests::gltf::{Mesh, add_buffer, document, facing_quad, write};
 use sppm_tests::image::Rgb;
 use sppm_tests::procs;
 
@@ -155,7 +155,6 @@ fn depth_of_field_blurs_an_edge_by_the_circle_of_confusion() {
 /// time-0 place. The image's total is the square's area either way.
 #[test]
 fn motion_blur_smears_a_moving_object_over_its_path() {
-    use base64::Engine;
     let dir = procs::scratch("motion");
     let mut doc = document(
         &[Mesh {
@@ -172,18 +171,11 @@ fn motion_blur_smears_a_moving_object_over_its_path() {
     for x in [-0.5f32, 0.0, 0.0, 0.5, 0.0, 0.0] {
         anim.extend_from_slice(&x.to_le_bytes());
     }
-    let uri = format!(
-        "data:application/octet-stream;base64,{}",
-        base64::engine::general_purpose::STANDARD.encode(&anim)
-    );
-    doc["buffers"]
-        .as_array_mut()
-        .unwrap()
-        .push(json!({"byteLength": anim.len(), "uri": uri}));
+    let buffer = add_buffer(&mut doc, &anim);
     let views = doc["bufferViews"].as_array().unwrap().len();
     doc["bufferViews"].as_array_mut().unwrap().extend([
-        json!({"buffer": 1, "byteOffset": 0, "byteLength": 8}),
-        json!({"buffer": 1, "byteOffset": 8, "byteLength": 24}),
+        json!({"buffer": buffer, "byteOffset": 0, "byteLength": 8}),
+        json!({"buffer": buffer, "byteOffset": 8, "byteLength": 24}),
     ]);
     let accs = doc["accessors"].as_array().unwrap().len();
     doc["accessors"].as_array_mut().unwrap().extend([

@@ -2,9 +2,10 @@
 //! photon integrators' photons take part: a room corner lit by a point
 //! light, a white panel in front of the back wall casting a shadow.
 
-use base64::Engine;
 use serde_json::{Value, json};
-use sppm_tests::gltf::{Mesh, add_punctual_light, document, facing_quad, lambert, quad, write};
+use sppm_tests::gltf::{
+    Mesh, add_buffer, add_punctual_light, document, facing_quad, lambert, quad, write,
+};
 use sppm_tests::image::{Rgb, mae};
 use sppm_tests::procs;
 use std::path::Path;
@@ -70,15 +71,7 @@ fn moving_room() -> Value {
     for v in [p0, 0.0, 0.0, p1, 0.0, 0.0, 0.0, c0, 0.0, 0.0, c1, 0.0] {
         bytes.extend_from_slice(&(v as f32).to_le_bytes());
     }
-    let uri = format!(
-        "data:application/octet-stream;base64,{}",
-        base64::engine::general_purpose::STANDARD.encode(&bytes)
-    );
-    doc["buffers"]
-        .as_array_mut()
-        .unwrap()
-        .push(json!({"byteLength": bytes.len(), "uri": uri}));
-    let buffer = doc["buffers"].as_array().unwrap().len() - 1;
+    let buffer = add_buffer(&mut doc, &bytes);
     let views = doc["bufferViews"].as_array().unwrap().len();
     doc["bufferViews"].as_array_mut().unwrap().extend([
         json!({"buffer": buffer, "byteOffset": 0, "byteLength": 8}),

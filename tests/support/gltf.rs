@@ -280,3 +280,14 @@ pub fn punctual_corners() -> Vec<(&'static str, Value)> {
         })
         .collect()
 }
+
+/// Appends `bytes` as a new data-URI buffer and returns its index.
+pub fn add_buffer(doc: &mut Value, bytes: &[u8]) -> usize {
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(bytes)
+    );
+    let buffers = doc["buffers"].as_array_mut().unwrap();
+    buffers.push(json!({"byteLength": bytes.len(), "uri": uri}));
+    buffers.len() - 1
+}

@@ -63,11 +63,7 @@ pub fn add_texture(doc: &mut Value, png: &[u8], nearest: bool) -> usize {
 /// their own.
 pub fn add_uvs(doc: &mut Value, mesh: usize, uvs: &[[f32; 2]]) {
     let bytes: Vec<u8> = uvs.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
-    let buffers = doc["buffers"].as_array_mut().unwrap();
-    buffers.push(
-        json!({"byteLength": bytes.len(), "uri": data_uri("application/octet-stream", &bytes)}),
-    );
-    let buffer = buffers.len() - 1;
+    let buffer = crate::gltf::add_buffer(doc, &bytes);
     let views = doc["bufferViews"].as_array_mut().unwrap();
     views.push(json!({"buffer": buffer, "byteOffset": 0, "byteLength": bytes.len()}));
     let view = views.len() - 1;
