@@ -8,7 +8,10 @@
 //! - the first valid result of a job wins and later ones are dropped, so
 //!   nothing is merged twice and nothing is lost;
 //! - results come back in job order, so whatever merges them never depends
-//!   on who answered first.
+//!   on who answered first;
+//! - each worker has [`CALLS_PER_WORKER`] calls out at once, so that it
+//!   traces the next job while the last one's answer crosses the wire and
+//!   is decoded.
 
 use super::connect::{Client, WorkerConn};
 use super::policy::{ClusterError, Deadline, Done, Fault, WorkerStats};
@@ -19,6 +22,13 @@ use std::future::Future;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// Calls out at once to each worker. With one, a worker idles while its
+/// answer is encoded, sent and decoded (measured at 512 x 512: a worker's
+/// own time was some 55% of the wall time); a second call keeps it
+/// tracing. The slots of a worker share its connection, its stats and its
+/// health: one failed call retires them all.
+pub const CALLS_PER_WORKER: usize = 2;
 
 /// How a worker ended a run of jobs.
 #[derive(Clone, Debug)]
@@ -95,14 +105,21 @@ where
     let mut running = vec![0u32; total];
     let mut outputs: Vec<Option<O>> = (0..total).map(|_| None).collect();
     let mut done = 0usize;
-    let mut state = vec![State::Idle; workers.len()];
+    // Slot k belongs to worker k / CALLS_PER_WORKER.
+    let slots = workers.len() * CALLS_PER_WORKER;
+    let owner = |k: usize| k / CALLS_PER_WORKER;
+    let mut state = vec![State::Idle; slots];
     let mut health = vec![Mark::Good; workers.len()];
     let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
     let mut slowest: Option<Duration> = policy.slowest;
     let mut durations: Vec<Duration> = Vec::new();
     let mut last_fault: Option<Fault> = None;
     let mut calls = FuturesUnordered::new();
+    // Per worker: the flag of its late call, raised when that call ends.
     let mut finished: Vec<Arc<AtomicBool>> = (0..workers.len())
+        .map(|_| Arc::new(AtomicBool::new(true)))
+        .collect();
+    let mut flags: Vec<Arc<AtomicBool>> = (0..slots)
         .map(|_| Arc::new(AtomicBool::new(true)))
         .collect();
 
@@ -111,8 +128,13 @@ where
         // straggler: the longest-running job with one copy out, once it has
         // run 1.5 x the median time of the jobs done so far.
         let straggling = median(&durations).map(|m| m.mul_f64(1.5));
-        for w in 0..workers.len() {
-            if !matches!(state[w], State::Idle) {
+        // Slots in the order first of every worker, then second ones, so
+        // that jobs spread over the workers before any has two.
+        for k in (0..CALLS_PER_WORKER)
+            .flat_map(|c| (0..workers.len()).map(move |w| w * CALLS_PER_WORKER + c))
+        {
+            let w = owner(k);
+            if !matches!(state[k], State::Idle) || health[w] != Mark::Good {
                 continue;
             }
             let job = match queue.pop_front() {
@@ -120,9 +142,12 @@ where
                 None => straggling.and_then(|limit| {
                     state
                         .iter()
-                        .filter_map(|s| match *s {
+                        .enumerate()
+                        .filter_map(|(other, s)| match *s {
+                            // Not a copy of a job this worker runs itself.
                             State::Busy { job, since, .. }
-                                if outputs[job].is_none()
+                                if owner(other) != w
+                                    && outputs[job].is_none()
                                     && running[job] == 1
                                     && since.elapsed() > limit =>
                             {
@@ -137,7 +162,7 @@ where
             };
             let Some(j) = job else { break };
             running[j] += 1;
-            state[w] = State::Busy {
+            state[k] = State::Busy {
                 job: j,
                 since: Instant::now(),
                 late: false,
@@ -147,11 +172,11 @@ where
             // A task of its own: a late call runs on when we stop waiting for
             // it, and its result is dropped.
             let flag = Arc::new(AtomicBool::new(false));
-            finished[w] = flag.clone();
+            flags[k] = flag.clone();
             calls.push(tokio::spawn(async move {
                 let r = call(client, input).await;
                 flag.store(true, Ordering::SeqCst);
-                (w, j, started.elapsed(), r)
+                (k, j, started.elapsed(), r)
             }));
         }
         if calls.is_empty() {
@@ -166,16 +191,22 @@ where
         let limit = policy.deadline.limit(slowest);
         tokio::select! {
             Some(joined) = calls.next() => {
-                let Ok((w, j, queued, result)) = joined else { continue };
+                let Ok((k, j, queued, result)) = joined else { continue };
+                let w = owner(k);
                 running[j] -= 1;
-                let took = match state[w] {
+                let took = match state[k] {
                     State::Busy { since, .. } => since.elapsed(),
                     _ => queued,
                 };
                 match result {
                     Ok((out, samples, seconds)) => {
-                        state[w] = State::Idle;
-                        if health[w] == Mark::Late {
+                        if !matches!(state[k], State::Retired) {
+                            state[k] = State::Idle;
+                        }
+                        // Back from probation once no call of it is late.
+                        let still_late = (0..CALLS_PER_WORKER)
+                            .any(|c| matches!(state[w * CALLS_PER_WORKER + c], State::Busy { late: true, .. }));
+                        if health[w] == Mark::Late && !still_late {
                             health[w] = Mark::Good;
                         }
                         if outputs[j].is_none() {
@@ -192,9 +223,27 @@ where
                         }
                     }
                     Err(fault) => {
-                        state[w] = State::Retired;
+                        // Every slot of the worker. Its other calls still
+                        // out end on their own (a valid answer among them
+                        // still counts), but their jobs go back to the
+                        // queue now: such a call may never end.
+                        for c in 0..CALLS_PER_WORKER {
+                            let other = w * CALLS_PER_WORKER + c;
+                            if let State::Busy { job, .. } = state[other]
+                                && other != k
+                                && outputs[job].is_none()
+                                && !queue.contains(&job)
+                            {
+                                queue.push_back(job);
+                            }
+                            state[other] = State::Retired;
+                        }
+                        // Counted once a worker: its other call failing
+                        // with it is the same fault.
+                        if health[w] != Mark::Failed {
+                            stats[w].failures += 1;
+                        }
                         health[w] = Mark::Failed;
-                        stats[w].failures += 1;
                         tracing::warn!(worker = %workers[w].addr, message = %fault.message, "worker failed; its job goes to another");
                         if outputs[j].is_none() && running[j] == 0 && !queue.contains(&j) {
                             queue.push_front(j);
@@ -204,12 +253,16 @@ where
                 }
             }
             _ = tokio::time::sleep(Duration::from_millis(20)) => {
-                for w in 0..workers.len() {
-                    if let State::Busy { job, since, late: false } = state[w]
+                for k in 0..slots {
+                    let w = owner(k);
+                    if let State::Busy { job, since, late: false } = state[k]
                         && since.elapsed() > limit
                     {
-                        state[w] = State::Busy { job, since, late: true };
-                        health[w] = Mark::Late;
+                        state[k] = State::Busy { job, since, late: true };
+                        if health[w] != Mark::Failed {
+                            health[w] = Mark::Late;
+                        }
+                        finished[w] = flags[k].clone();
                         stats[w].late += 1;
                         tracing::warn!(worker = %workers[w].addr, seconds = limit.as_secs_f64(), "worker missed its deadline; its job goes to another");
                         if outputs[job].is_none() && !queue.contains(&job) {
