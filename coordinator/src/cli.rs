@@ -327,7 +327,7 @@ pub struct ClusterArgs {
     /// Listen here for workers that join the render (`sppm-worker --join`); needs --token.
     #[arg(long)]
     pub listen: Option<std::net::SocketAddr>,
-    /// Local worker processes to spawn [default: one per core].
+    /// Local worker processes to spawn, sharing the cores [default: one, with every core].
     /// (0 with --listen: only workers that join.)
     #[arg(long, conflicts_with = "connect", value_parser = clap::value_parser!(u32).range(0..=1024))]
     pub workers: Option<u32>,

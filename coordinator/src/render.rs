@@ -132,8 +132,13 @@ async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<S
         }
     };
     let local = args.cluster.connect.is_empty().then(|| {
+        // One worker with every core by default: it traces the camera pass
+        // once, where one worker per core would each trace all of it, and
+        // with two calls out it stays busy (measured: 0.207-0.223 M
+        // photons/s at 512 x 512 on 2 cores, against 0.199-0.214 for two
+        // one-thread workers).
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
-        let n = args.cluster.workers.unwrap_or(cores);
+        let n = args.cluster.workers.unwrap_or(1);
         let threads = (cores / n.max(1)).max(1);
         let secret = args.cluster.token.clone().unwrap_or_else(Token::random);
         (n, threads, secret)
