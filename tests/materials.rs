@@ -87,7 +87,8 @@ fn an_emissive_texture_is_seen_where_its_coordinates_put_it() {
 /// gathered off a textured surface) within 4 standard deviations of their
 /// measured noise: pt's from its own pixels (independent), SPPM's 0.33% a
 /// render as measured on the untextured furnace (tests/sppm.rs), pm's
-/// 2% as its furnace test asks.
+/// 0.79% a render as measured on this scene (seeds 1 to 6; their mean was
+/// 0.34% +- 0.32% under the answer).
 #[test]
 fn a_textured_furnace_is_le_over_one_minus_the_decoded_albedo() {
     let dir = procs::scratch("texture-furnace");
@@ -149,7 +150,7 @@ fn a_textured_furnace_is_le_over_one_minus_the_decoded_albedo() {
                 4.0 * (var / v.len() as f64).sqrt()
             }
             "sppm" => 4.0 * 0.0033 * want,
-            _ => 0.02 * want,
+            _ => 4.0 * 0.0079 * want,
         };
         for (c, m) in img.channel_means().into_iter().enumerate() {
             eprintln!("{name} channel {c}: mean {m:.4}, expected {want:.4} +- {tol:.4}");

@@ -18,9 +18,12 @@ fn mean(img: &Rgb) -> f64 {
 }
 
 /// The white furnace (Le = 1, albedo 0.8) through real processes: 5.0
-/// within 2% with final gathering and with the irradiance cache. (The
+/// within 3% with final gathering and with the irradiance cache. (The
 /// camera sees only the back wall; the worker's unit tests also look into
-/// the box's edges.)
+/// the box's edges.) Measured on main at fea0e15 with seeds 1 to 6, one
+/// render's mean varies by 0.76% (gathering) and 0.69% (cache), and the
+/// mean of 6 was 0.32% and 0.34% under 5.0 (about 1 standard error): 3%
+/// is 4 standard deviations. (The 2% asked before was 2.6 of them.)
 #[test]
 fn white_furnace_with_final_gathering_and_the_cache() {
     let dir = procs::scratch("pm-furnace");
@@ -44,7 +47,7 @@ fn white_furnace_with_final_gathering_and_the_cache() {
         render(&scene, &out, &args);
         let m = mean(&Rgb::read(&out));
         eprintln!("furnace {extra:?}: mean {m:.4}");
-        assert!((m / 5.0 - 1.0).abs() < 0.02, "{extra:?}: mean {m}");
+        assert!((m / 5.0 - 1.0).abs() < 0.03, "{extra:?}: mean {m}");
     }
 }
 

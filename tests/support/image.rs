@@ -88,37 +88,28 @@ impl Rgb {
     }
 }
 
-/// Root-mean-square difference over all pixels and channels.
-pub fn rmse(a: &Rgb, b: &Rgb) -> f64 {
+/// The differences of two images of one size, pixel by pixel and channel
+/// by channel.
+fn differences<'a>(a: &'a Rgb, b: &'a Rgb) -> impl Iterator<Item = f64> + 'a {
     assert_eq!(
         (a.width, a.height),
         (b.width, b.height),
         "image sizes differ"
     );
-    let mut s = 0f64;
-    for (p, q) in a.data.iter().zip(&b.data) {
-        for c in 0..3 {
-            let d = p[c] as f64 - q[c] as f64;
-            s += d * d;
-        }
-    }
-    (s / (3 * a.data.len()) as f64).sqrt()
+    a.data
+        .iter()
+        .zip(&b.data)
+        .flat_map(|(p, q)| (0..3).map(move |c| p[c] as f64 - q[c] as f64))
+}
+
+/// Root-mean-square difference over all pixels and channels.
+pub fn rmse(a: &Rgb, b: &Rgb) -> f64 {
+    (differences(a, b).map(|d| d * d).sum::<f64>() / (3 * a.data.len()) as f64).sqrt()
 }
 
 /// Mean absolute difference over all pixels and channels: unlike the RMSE
 /// it is not ruled by a few firefly blocks, so its spread between seeds is
 /// small and a local bias shows in it linearly.
 pub fn mae(a: &Rgb, b: &Rgb) -> f64 {
-    assert_eq!(
-        (a.width, a.height),
-        (b.width, b.height),
-        "image sizes differ"
-    );
-    let mut s = 0f64;
-    for (p, q) in a.data.iter().zip(&b.data) {
-        for c in 0..3 {
-            s += (p[c] as f64 - q[c] as f64).abs();
-        }
-    }
-    s / (3 * a.data.len()) as f64
+    differences(a, b).map(f64::abs).sum::<f64>() / (3 * a.data.len()) as f64
 }
