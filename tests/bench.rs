@@ -83,7 +83,15 @@ fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
     );
     // The radii: 2304 f32 per worker and iteration, before compression.
     assert!(s1 > 1000.0 && s2 > 1.6 * s1, "sent {s1} and {s2}");
-    assert!((r2 / r1 - 1.0).abs() < 0.25, "received {r1} and {r2}");
+    // One partial per worker and iteration, whatever the batches: at most
+    // 56 bytes per region (before compression) and the Ld of 2304 pixels,
+    // plus the calls; two workers send two partials of half the photons
+    // each, which touch fewer regions.
+    assert!(
+        r1 < 1.1 * (56.0 + 12.0) * 2304.0 + 10_000.0,
+        "received {r1}"
+    );
+    assert!(r2 > r1 && r2 < 2.2 * r1, "received {r1} and {r2}");
     for m in &measured {
         let (cam, idle) = (num(m, "camera_share"), num(m, "idle_share"));
         assert!(

@@ -78,7 +78,7 @@ fn first_region(bytes: &[u8]) -> usize {
         + 3
 }
 
-/// Another format version, a truncated file, another render's size, and
+/// Another format version (an old file, or a damaged version number), a truncated file, another render's size, and
 /// a region whose radius is NaN or whose flux is negative are refused,
 /// each naming what is wrong; nothing is written.
 #[test]
@@ -93,7 +93,12 @@ fn damaged_checkpoints_are_refused_by_name() {
     nan_radius[region + 8..region + 16].copy_from_slice(&f64::NAN.to_le_bytes());
     let mut negative_flux = bytes.clone();
     negative_flux[region + 16..region + 24].copy_from_slice(&(-1.0f64).to_le_bytes());
-    let cases: [(&str, Vec<u8>, &[&str], &str); 5] = [
+    // The file version 2 wrote (f32 batch sums merged in batch order, the
+    // batch size in the identity): its body no longer decodes, and the
+    // refusal names the version.
+    let v2 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v2.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 6] = [
+        ("version 2", v2, &["--width", "16"], "format version 2"),
         (
             "version",
             other_version,

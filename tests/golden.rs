@@ -83,6 +83,21 @@ fn renders() -> Vec<Render> {
             with(&sppm, &["--workers", "2"]),
             both,
         ),
+        // The photon sums are exact integers: 4 and 16 workers with other
+        // batch sizes (11 and 28 jobs an iteration, so every worker traces
+        // some) make sppm-1's bytes.
+        (
+            "sppm-4",
+            cornell.clone(),
+            with(&sppm, &["--workers", "4", "--photon-batch", "100"]),
+            both,
+        ),
+        (
+            "sppm-16",
+            cornell.clone(),
+            with(&sppm, &["--workers", "16", "--photon-batch", "37"]),
+            both,
+        ),
         (
             "ppm-1",
             cornell.clone(),
@@ -144,21 +159,25 @@ fn renders() -> Vec<Render> {
     ]
 }
 
-/// The pinned hashes, by render name and file; 1 and 2 workers agree.
+/// The pinned hashes, by render name and file; 1, 2, 4 and 16 workers agree.
 const EXPECTED: &[(&str, &str, &str)] = &[
-    ("sppm-1", "exr", "c8cf02103a5ae7ee"),
-    ("sppm-1", "error.exr", "b49fe5ee3858d59e"),
-    ("sppm-2", "exr", "c8cf02103a5ae7ee"),
-    ("sppm-2", "error.exr", "b49fe5ee3858d59e"),
-    ("ppm-1", "exr", "a6fcf7e82113e0b3"),
-    ("ppm-1", "error.exr", "2406f21ea19b6f34"),
-    ("sppm-caustic-disk-2", "exr", "003c16c8b59cb772"),
+    ("sppm-1", "exr", "4583d06ee3696946"),
+    ("sppm-1", "error.exr", "fac316d4f327f48a"),
+    ("sppm-2", "exr", "4583d06ee3696946"),
+    ("sppm-2", "error.exr", "fac316d4f327f48a"),
+    ("sppm-4", "exr", "4583d06ee3696946"),
+    ("sppm-4", "error.exr", "fac316d4f327f48a"),
+    ("sppm-16", "exr", "4583d06ee3696946"),
+    ("sppm-16", "error.exr", "fac316d4f327f48a"),
+    ("ppm-1", "exr", "885e2655fa4f7cfc"),
+    ("ppm-1", "error.exr", "2fcccff24c3aeafd"),
+    ("sppm-caustic-disk-2", "exr", "3676e83adf39a386"),
     ("pm-1", "exr", "cffbb3b03dfe6882"),
     ("pm-2", "exr", "cffbb3b03dfe6882"),
     ("pt-1", "exr", "164e8dfe6c39cdb6"),
     ("pt-2", "exr", "164e8dfe6c39cdb6"),
-    ("resume", "exr", "c8cf02103a5ae7ee"),
-    ("resume", "error.exr", "b49fe5ee3858d59e"),
+    ("resume", "exr", "4583d06ee3696946"),
+    ("resume", "error.exr", "fac316d4f327f48a"),
 ];
 
 #[test]
@@ -178,7 +197,7 @@ fn fixed_renders_keep_their_bytes() {
         }
     }
     // A resumed render: 2 iterations checkpointed, then resumed to 4 on
-    // two workers, is the uninterrupted sppm-1.
+    // two workers with another batch size, is the uninterrupted sppm-1.
     let ck = dir.join("resume.ckpt");
     let ck_s = ck.to_str().unwrap();
     let out = dir.join("resume.exr");
@@ -206,7 +225,16 @@ fn fixed_renders_keep_their_bytes() {
         &out,
         &[
             &base[..],
-            &["--iterations", "4", "--workers", "2", "--resume", ck_s],
+            &[
+                "--iterations",
+                "4",
+                "--workers",
+                "2",
+                "--resume",
+                ck_s,
+                "--photon-batch",
+                "300",
+            ],
         ]
         .concat(),
     );

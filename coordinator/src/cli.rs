@@ -175,7 +175,7 @@ pub struct RenderArgs {
     pub out: PathBuf,
     #[arg(long, value_enum, default_value_t = Integrator::Sppm)]
     pub integrator: Integrator,
-    /// Photons per batch handed to a worker (fixed: the image does not depend on it being split differently).
+    /// Photons per job handed to a worker: only the grain of the scheduling (photon sums are exact integers, so the image does not depend on it).
     #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
     pub photon_batch: u32,
     #[command(flatten)]

@@ -35,8 +35,8 @@ pub struct ProgressiveSettings {
     pub seed: u64,
     pub iterations: u64,
     pub photons_per_iteration: u64,
-    /// Photons per batch: fixed, so the sums (and the image) do not depend
-    /// on how many workers there are.
+    /// Photons per job handed to a worker: the grain of the scheduling,
+    /// not part of the image (the sums are exact integers).
     pub batch: u32,
     pub time_limit: Option<Duration>,
     pub alpha: f64,
@@ -49,6 +49,8 @@ pub struct ProgressiveSettings {
     pub shutter: Option<(f64, f64)>,
     /// The disk kernel instead of the smooth one (no bias estimate).
     pub disk_kernel: bool,
+    /// The fixed-point unit of the photon sums, from the lights' power.
+    pub flux: sppm_proto::codec::FluxUnit,
 }
 
 /// The path tracer's tile request.
@@ -138,6 +140,7 @@ pub fn progressive(
         focus_distance: args.camera.focus_distance.map(|v| v as f32),
         shutter: shutter_interval(&args.camera.shutter)?,
         disk_kernel: args.progressive.kernel == KernelArg::Disk,
+        flux: sppm_proto::codec::FluxUnit::for_power(info.light_power),
     })
 }
 

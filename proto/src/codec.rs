@@ -7,7 +7,7 @@
 //! | radii | `IterationRequest.radii` | one f32 per region (pixel), row-major, finite and >= 0 |
 //! | direct light | `IterationReply.ld` | RGB f32 per pixel of the rows asked, finite and >= 0 |
 //! | radiance | `TileResult.rgb` | RGB f32 per pixel of the tile, finite and >= 0 |
-//! | deltas | `PhotonDeltas` | regions u32 (strictly increasing), flux RGB f32 (>= 0), count u32 (> 0), bias RGB f32 (finite) |
+//! | partial | `PhotonPartial` | regions u32 (strictly increasing), flux RGB i64 (>= 0), count u32 (> 0), bias RGB i64, in the [`FluxUnit`] of the iteration |
 //! | photons | `StoredPhotons`, `PhotonMaps` | [`PHOTON_BYTES`] each: position f32 x3, power f32 x3, direction octahedral u16 x2 |
 //! | irradiance records | `RecordBatch`, `RecordLevel` | [`RECORD_BYTES`] each: 28 f32 |
 
@@ -65,10 +65,6 @@ fn u32s(b: &[u8]) -> impl Iterator<Item = u32> + '_ {
         .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
 }
 
-fn rgb(v: &[f32]) -> Vec<[f32; 3]> {
-    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
-}
-
 /// f32 values, packed.
 pub fn pack_f32(v: &[f32]) -> bytes::Bytes {
     let mut out = Vec::with_capacity(v.len() * 4);
@@ -103,25 +99,67 @@ pub fn unpack_non_negative(
     Ok(v)
 }
 
-/// One photon batch's per-region sums, as they travel.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct DeltaArrays {
-    /// Region (pixel) indices, strictly increasing.
-    pub regions: Vec<u32>,
-    /// Flux per region (RGB, >= 0).
-    pub phi: Vec<[f32; 3]>,
-    /// Photons per region (> 0).
-    pub m: Vec<u32>,
-    /// Bias-weighted flux per region (RGB, any sign).
-    pub bias: Vec<[f32; 3]>,
+/// The fixed-point unit of the photon pass's sums: a deposit of flux x
+/// counts `round(x / 2^exponent)` as an i64 (the worker's
+/// `integrators::sppm::partial`), so sums are exact integers
+/// and any grouping of the same photons (batches, threads, workers, relays)
+/// gives the same bits. The unit is a power of two, so scaling is exact.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FluxUnit {
+    pub exponent: i32,
 }
 
-impl DeltaArrays {
-    /// The message answering batch `(iteration, first, count)`.
-    pub fn encode(&self, iteration: u64, first: u64, count: u32) -> pb::PhotonDeltas {
+/// Exponents a request may carry: 2^e and 2^-e are normal f64 far inside
+/// their range.
+pub const FLUX_EXPONENTS: std::ops::RangeInclusive<i32> = -300..=300;
+
+/// Fraction bits below one photon's flux: with the unit at 2^-32 of the
+/// lights' power, a region's i64 holds some 2^31 photons of full power per
+/// partial (the smooth kernel weighs a photon at most 3.5) before it would
+/// overflow, which is detected, never wrapped.
+pub const FLUX_FRACTION_BITS: i32 = 32;
+
+impl FluxUnit {
+    /// The unit for lights of total power `light_power`: 2^-32 of the power
+    /// rounded up to a power of two (2^-32 if there is no light).
+    pub fn for_power(light_power: f64) -> FluxUnit {
+        let e = if light_power.is_finite() && light_power > 0.0 {
+            light_power.log2().ceil() as i32 - FLUX_FRACTION_BITS
+        } else {
+            -FLUX_FRACTION_BITS
+        };
+        FluxUnit {
+            exponent: e.clamp(*FLUX_EXPONENTS.start(), *FLUX_EXPONENTS.end()),
+        }
+    }
+
+    /// A sum of units as a number (rounded to f64 once, the same way
+    /// whatever the order of the sum).
+    #[inline]
+    pub fn value(self, q: i128) -> f64 {
+        q as f64 * f64::powi(2.0, self.exponent)
+    }
+}
+
+/// Per-region sums of the photon ranges of a partial, as they travel.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PartialArrays {
+    /// Region (pixel) indices, strictly increasing.
+    pub regions: Vec<u32>,
+    /// Flux per region in units (RGB, >= 0).
+    pub phi: Vec<[i64; 3]>,
+    /// Photons per region (> 0).
+    pub m: Vec<u32>,
+    /// Bias-weighted flux per region in units (RGB, any sign).
+    pub bias: Vec<[i64; 3]>,
+}
+
+impl PartialArrays {
+    /// The message of iteration `iteration` covering `ranges` (first, count).
+    pub fn encode(&self, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
         let n = self.regions.len();
         let (mut regions, mut m) = (Vec::with_capacity(n * 4), Vec::with_capacity(n * 4));
-        let (mut phi, mut bias) = (Vec::with_capacity(n * 12), Vec::with_capacity(n * 12));
+        let (mut phi, mut bias) = (Vec::with_capacity(n * 24), Vec::with_capacity(n * 24));
         for i in 0..n {
             regions.extend_from_slice(&self.regions[i].to_le_bytes());
             m.extend_from_slice(&self.m[i].to_le_bytes());
@@ -130,26 +168,28 @@ impl DeltaArrays {
                 bias.extend_from_slice(&self.bias[i][c].to_le_bytes());
             }
         }
-        pb::PhotonDeltas {
+        pb::PhotonPartial {
             iteration,
-            first,
-            count,
+            ranges: ranges
+                .iter()
+                .map(|&(first, count)| pb::PhotonRange { first, count })
+                .collect(),
             regions: regions.into(),
             phi: phi.into(),
             m: m.into(),
-            seconds: 0.0,
             bias: bias.into(),
+            seconds: 0.0,
         }
     }
 
     /// The arrays of `msg`, checked against an image of `regions` regions.
-    pub fn decode(msg: &pb::PhotonDeltas, regions: usize) -> Result<DeltaArrays, CodecError> {
-        const WHAT: &str = "photon deltas";
+    pub fn decode(msg: &pb::PhotonPartial, regions: usize) -> Result<PartialArrays, CodecError> {
+        const WHAT: &str = "photon partial";
         let n = msg.regions.len() / 4;
         if msg.regions.len() != n * 4
-            || msg.phi.len() != n * 12
+            || msg.phi.len() != n * 24
             || msg.m.len() != n * 4
-            || msg.bias.len() != n * 12
+            || msg.bias.len() != n * 24
         {
             return Err(CodecError::Entry {
                 what: WHAT,
@@ -189,24 +229,26 @@ impl DeltaArrays {
         if let Some(k) = m.iter().position(|&v| v == 0) {
             return Err(entry(k, format!("region {} has photon count 0", ids[k])));
         }
-        let phi: Vec<f32> = f32s(&msg.phi).collect();
-        if let Some(k) = phi.iter().position(|v| !v.is_finite() || *v < 0.0) {
-            return Err(entry(
-                k / 3,
-                format!("flux {} is not finite and non-negative", phi[k]),
-            ));
+        let phi: Vec<i64> = i64s(&msg.phi).collect();
+        if let Some(k) = phi.iter().position(|v| *v < 0) {
+            return Err(entry(k / 3, format!("flux {} is negative", phi[k])));
         }
-        let bias: Vec<f32> = f32s(&msg.bias).collect();
-        if let Some(k) = bias.iter().position(|v| !v.is_finite()) {
-            return Err(entry(k / 3, format!("bias {} is not finite", bias[k])));
-        }
-        Ok(DeltaArrays {
+        Ok(PartialArrays {
             regions: ids,
-            phi: rgb(&phi),
+            phi: rgb_i64(&phi),
             m,
-            bias: rgb(&bias),
+            bias: rgb_i64(&i64s(&msg.bias).collect::<Vec<_>>()),
         })
     }
+}
+
+fn i64s(b: &[u8]) -> impl Iterator<Item = i64> + '_ {
+    b.chunks_exact(8)
+        .map(|c| i64::from_le_bytes(c.try_into().expect("8 bytes")))
+}
+
+fn rgb_i64(v: &[i64]) -> Vec<[i64; 3]> {
+    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
 /// A photon as it travels: position, power (RGB) and the unit direction

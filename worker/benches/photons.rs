@@ -9,7 +9,9 @@
 
 use glam::Vec3;
 use sppm_worker::geometry::offset_origin;
-use sppm_worker::integrators::sppm::{IterationPoints, SppmSettings, camera_pass, trace_batch};
+use sppm_worker::integrators::sppm::{
+    FixedPoint, IterationPoints, Partial, SppmSettings, camera_pass, trace_batch,
+};
 use sppm_worker::sampling::{Frame, Purpose, Stream, cosine_hemisphere, uniform_triangle};
 use sppm_worker::scene::Scene;
 use std::time::Instant;
@@ -67,7 +69,9 @@ fn main() {
     let pts = IterationPoints::new(std::sync::Arc::new(points), &radii);
     let photons = 262_144u32;
     let start = Instant::now();
-    let d = trace_batch(&scene, &pts, &s, 0, 0, photons);
+    let partial = Partial::new(256 * 256, FixedPoint { exponent: -32 });
+    partial.add_all(&trace_batch(&scene, &pts, &s, 0, 0, photons));
+    let d = partial.take().expect("no overflow");
     let secs = start.elapsed().as_secs_f64();
     let per_core = photons as f64 / secs;
     let deposits: u64 = d.m.iter().map(|&m| m as u64).sum();

@@ -9,7 +9,9 @@ use std::io::Write;
 use std::path::Path;
 
 const MAGIC: [u8; 8] = *b"SPPMCKPT";
-const VERSION: u32 = 2;
+/// 3: the photon sums became exact integers (the batch size left the
+/// identity; a version-2 render would not resume to the same bits).
+const VERSION: u32 = 3;
 
 /// Everything that must match for a resumed render to be the same render.
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
@@ -20,7 +22,6 @@ pub struct Identity {
     pub height: u32,
     pub seed: u64,
     pub photons_per_iteration: u64,
-    pub batch: u32,
     pub alpha: u64,
     pub initial_radius: u64,
     pub max_depth: u32,
@@ -39,7 +40,6 @@ impl Identity {
             height: s.height,
             seed: s.seed,
             photons_per_iteration: s.photons_per_iteration,
-            batch: s.batch,
             // Bit patterns: "the same" means the same bits.
             alpha: s.alpha.to_bits(),
             initial_radius: s.initial_radius.to_bits(),
@@ -72,7 +72,6 @@ impl Identity {
         field!(height, "--height");
         field!(seed, "--seed");
         field!(photons_per_iteration, "--photons-per-iteration");
-        field!(batch, "--photon-batch");
         if self.alpha != other.alpha {
             d.push(format!(
                 "--alpha ({} in the checkpoint, {} now)",
@@ -160,6 +159,18 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
         message,
     };
     let bytes = std::fs::read(path).map_err(|e| read(e.to_string()))?;
+    // The magic and version first: another version's body may not decode.
+    let ((magic, version), _): (([u8; 8], u32), usize) =
+        bincode::decode_from_slice(&bytes, bincode::config::standard())
+            .map_err(|e| read(format!("not a checkpoint of this program ({e})")))?;
+    if magic != MAGIC {
+        return Err(read("not a checkpoint of this program".into()));
+    }
+    if version != VERSION {
+        return Err(read(format!(
+            "format version {version} (this program reads {VERSION})"
+        )));
+    }
     let (snap, _): (Snapshot, usize) =
         bincode::decode_from_slice(&bytes, bincode::config::standard())
             .map_err(|e| read(format!("not a checkpoint of this program ({e})")))?;

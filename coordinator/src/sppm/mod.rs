@@ -1,13 +1,14 @@
 //! The SPPM region statistics (docs/design.md, step 4): per pixel the photon count
 //! N, squared radius R2, flux tau and direct light Ld, all f64, merged once
-//! per iteration from the workers' per-region deltas in batch order.
+//! per iteration from the exact integer sums of the workers' partials.
 
 pub mod checkpoint;
-mod deltas;
 pub mod error;
+pub mod partial;
 pub mod run;
 
-pub use deltas::Deltas;
+pub use partial::{IterationSums, Partial};
+use sppm_proto::codec::FluxUnit;
 
 use crate::output::Image;
 
@@ -72,12 +73,8 @@ pub struct Regions {
     pub photons: u64,
     /// Per region, what the error estimate needs (see `error`).
     pub err: Vec<error::ErrorStats>,
-    // Scratch for one iteration's sums (kept to avoid reallocating).
-    sum_phi: Vec<[f64; 3]>,
-    sum_bias: Vec<[f64; 3]>,
-    sum_m: Vec<u64>,
+    /// This iteration's direct light, for the error estimate.
     ld_iter: Vec<[f64; 3]>,
-    touched: Vec<u32>,
 }
 
 impl Regions {
@@ -99,11 +96,7 @@ impl Regions {
             iterations: 0,
             photons: 0,
             err: vec![Default::default(); n],
-            sum_phi: vec![[0.0; 3]; n],
-            sum_bias: vec![[0.0; 3]; n],
-            sum_m: vec![0; n],
             ld_iter: vec![[0.0; 3]; n],
-            touched: Vec::new(),
         }
     }
 
@@ -145,46 +138,21 @@ impl Regions {
         }
     }
 
-    /// Merges one iteration: the batches' deltas in batch order, whatever
-    /// order they come in (so the sums are the same bits), then the
-    /// radius reduction of every region that received photons.
-    pub fn merge_iteration(&mut self, batches: &[Deltas], photons: u64) {
-        let mut order: Vec<&Deltas> = batches.iter().collect();
-        order.sort_by_key(|d| d.first);
-        for d in order {
-            for (k, &j) in d.regions.iter().enumerate() {
-                let j = j as usize;
-                if self.sum_m[j] == 0 {
-                    self.touched.push(j as u32);
-                }
-                self.sum_m[j] += d.m[k] as u64;
-                for c in 0..3 {
-                    self.sum_phi[j][c] += d.phi[k][c] as f64;
-                    self.sum_bias[j][c] += d.bias[k][c] as f64;
-                }
-            }
-        }
-        // This iteration's own estimate of every region, at the radius it
-        // was traced with, for the error estimate.
+    /// Merges one iteration from its photon sums (in units of `unit`,
+    /// converted to f64 once, so the same bits whatever their grouping):
+    /// the error statistics, then the radius reduction of every region
+    /// that received photons.
+    pub fn merge_iteration(&mut self, sums: &IterationSums, unit: FluxUnit, photons: u64) {
         for j in 0..self.regions.len() {
+            let phi = sums.phi[j].map(|q| unit.value(q));
+            let bias = sums.bias[j].map(|q| unit.value(q));
+            // This iteration's own estimate of the region, at the radius it
+            // was traced with, for the error estimate.
             let area = std::f64::consts::PI * self.regions[j].r2;
-            self.err[j].add_iteration(
-                self.ld_iter[j],
-                self.sum_phi[j],
-                self.sum_bias[j],
-                area,
-                photons,
-            );
+            self.err[j].add_iteration(self.ld_iter[j], phi, bias, area, photons);
             self.ld_iter[j] = [0.0; 3];
+            self.regions[j] = merge(self.regions[j], phi, sums.m[j], self.alpha);
         }
-        for &j in &self.touched {
-            let j = j as usize;
-            self.regions[j] = merge(self.regions[j], self.sum_phi[j], self.sum_m[j], self.alpha);
-            self.sum_phi[j] = [0.0; 3];
-            self.sum_bias[j] = [0.0; 3];
-            self.sum_m[j] = 0;
-        }
-        self.touched.clear();
         self.photons += photons;
         self.iterations += 1;
     }

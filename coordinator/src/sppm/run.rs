@@ -1,8 +1,10 @@
 //! The SPPM / PPM iteration loop on the coordinator: broadcast the radii,
 //! let every worker make its visible points, hand out the seeded photon
-//! batches, merge their deltas, write snapshots.
+//! batches, take every worker's partial (until the photons are covered
+//! exactly once), merge, write snapshots.
 
-use super::{Deltas, Regions};
+use super::Regions;
+use super::partial::{Coverage, Partial, sum_partials};
 use crate::cluster::{Client, Cluster, ClusterError, Share};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
@@ -59,6 +61,7 @@ async fn camera_pass(
             focus_distance: s.focus_distance,
             shutter_open: s.shutter.map(|t| t.0),
             shutter_close: s.shutter.map(|t| t.1),
+            flux_exponent: s.flux.exponent,
         }
     };
     let width = s.width;
@@ -72,34 +75,99 @@ async fn camera_pass(
     cluster.broadcast("camera pass", request, true, call).await
 }
 
-/// Step 3: the seeded batches of `iteration`, to whichever worker is free;
-/// the deltas come back in batch order, with the workers' own seconds.
+/// What the photon pass gives the merge.
+struct PhotonPass {
+    partials: Vec<Partial>,
+    /// The workers' own seconds: tracing, and summing their partials.
+    busy: f64,
+    jobs: usize,
+    /// Partials refused because a photon range in them was already covered
+    /// (a backup's copy that both workers finished).
+    overlapping: usize,
+}
+
+/// Step 3: the seeded photons of `iteration` in jobs of `s.batch`, to
+/// whichever worker is free; each worker adds its jobs to its own partial.
+/// Then every live worker's partial is taken, and accepted if none of its
+/// photons is covered yet. Photons not covered (a worker lost with its
+/// partial, a partial refused) are traced again, until every photon of the
+/// iteration is covered exactly once.
 async fn photon_pass(
     cluster: &mut Cluster,
     s: &ProgressiveSettings,
     iteration: u64,
-) -> Result<(Vec<Deltas>, f64), ClusterError> {
+) -> Result<PhotonPass, ClusterError> {
     let pixels = s.width as usize * s.height as usize;
+    let total = s.photons_per_iteration;
     let batch = s.batch as u64;
-    let jobs: Vec<(u64, u32)> = (0..s.photons_per_iteration)
-        .step_by(batch as usize)
-        .map(|first| (first, batch.min(s.photons_per_iteration - first) as u32))
-        .collect();
     let scene_hash = cluster.scene_hash();
-    let call = move |mut client: Client, (first, count): (u64, u32)| async move {
-        let req = pb::PhotonBatch {
-            scene_hash: scene_hash.to_vec().into(),
-            iteration,
-            first,
-            count,
+    let mut coverage = Coverage::default();
+    let mut partials: Vec<Partial> = Vec::new();
+    let (mut busy, mut jobs_run, mut overlapping) = (0.0, 0, 0);
+    loop {
+        let missing = coverage.missing(total);
+        if missing.is_empty() {
+            break;
+        }
+        let jobs: Vec<(u64, u32)> = missing
+            .iter()
+            .flat_map(|&(start, end)| {
+                (start..end)
+                    .step_by(batch as usize)
+                    .map(move |first| (first, batch.min(end - first) as u32))
+            })
+            .collect();
+        jobs_run += jobs.len();
+        let call = move |mut client: Client, (first, count): (u64, u32)| async move {
+            let req = pb::PhotonBatch {
+                scene_hash: scene_hash.to_vec().into(),
+                iteration,
+                first,
+                count,
+            };
+            let r = client.trace_photons(req).await?.into_inner();
+            if (r.iteration, r.first, r.count) != (iteration, first, count) {
+                return Err(crate::cluster::Fault::data_loss(format!(
+                    "answered batch ({}, {}, {}) for ({iteration}, {first}, {count})",
+                    r.iteration, r.first, r.count
+                )));
+            }
+            Ok(((), count as u64, r.seconds))
         };
-        let r = client.trace_photons(req).await?.into_inner();
-        let d = Deltas::check(&r, iteration, first, count, pixels)?;
-        Ok((d, count as u64, r.seconds))
-    };
-    cluster
-        .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
-        .await
+        let (_, traced) = cluster
+            .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
+            .await?;
+        let take = move |mut client: Client, ()| async move {
+            let req = pb::PartialRequest {
+                scene_hash: scene_hash.to_vec().into(),
+                iteration,
+            };
+            let r = client.take_partial(req).await?.into_inner();
+            let p = Partial::check(&r, iteration, total, pixels)?;
+            Ok((p, 0, r.seconds))
+        };
+        let (got, summing) = cluster
+            .broadcast("photon partial", |_| (), false, take)
+            .await?;
+        busy += traced + summing;
+        for p in got {
+            if coverage.accept(&p.ranges) {
+                partials.push(p);
+            } else {
+                overlapping += 1;
+                tracing::warn!(
+                    iteration,
+                    "a partial repeats photons already merged (a backup's copy): refused, its photons traced again"
+                );
+            }
+        }
+    }
+    Ok(PhotonPass {
+        partials,
+        busy,
+        jobs: jobs_run,
+        overlapping,
+    })
 }
 
 /// What one iteration cost, measured on the coordinator: the scaling
@@ -108,7 +176,11 @@ async fn photon_pass(
 pub struct IterationCost {
     /// Workers at the start of the iteration.
     pub workers: usize,
+    /// Photon jobs handed out (more than the iteration's batches when some
+    /// were traced again).
     pub batches: usize,
+    /// Partials refused for repeating photons already merged.
+    pub overlapping: usize,
     /// The workers' own seconds, summed over workers: camera pass, batches.
     pub camera_busy: f64,
     pub photon_busy: f64,
@@ -158,7 +230,7 @@ pub async fn run(
         // One attempt at the iteration; if every worker is lost on the
         // way, a listening coordinator waits for one to join and starts the
         // iteration again (nothing of the failed attempt is kept).
-        let (ld, batches, mut cost) = loop {
+        let (ld, partials, mut cost) = loop {
             cluster.refresh().await;
             if cluster.live() == 0 && cluster.listening() {
                 eprintln!(
@@ -178,22 +250,23 @@ pub async fn run(
             let bytes_before = cluster.traffic();
             let attempt = async {
                 let (ld, camera_busy) = camera_pass(cluster, s, &regions, iteration).await?;
-                let (batches, photon_busy) = photon_pass(cluster, s, iteration).await?;
-                Ok::<_, ClusterError>((ld, batches, camera_busy, photon_busy))
+                let pass = photon_pass(cluster, s, iteration).await?;
+                Ok::<_, ClusterError>((ld, pass, camera_busy))
             };
             match attempt.await {
-                Ok((ld, batches, camera_busy, photon_busy)) => {
+                Ok((ld, pass, camera_busy)) => {
                     let after = cluster.traffic();
                     let cost = IterationCost {
                         workers: live,
-                        batches: batches.len(),
+                        batches: pass.jobs,
+                        overlapping: pass.overlapping,
                         camera_busy,
-                        photon_busy,
+                        photon_busy: pass.busy,
                         merge: 0.0,
                         sent: after.0 - bytes_before.0,
                         received: after.1 - bytes_before.1,
                     };
-                    break (ld, batches, cost);
+                    break (ld, pass.partials, cost);
                 }
                 Err(ClusterError::NoWorkers(m)) if cluster.listening() => {
                     tracing::warn!(message = %m, "iteration lost its workers; retrying it");
@@ -205,9 +278,12 @@ pub async fn run(
             regions.add_ld(*first, rows);
         }
 
-        // Step 4: merge, in batch order.
+        // Step 4: merge.
         let t2 = Instant::now();
-        regions.merge_iteration(&batches, s.photons_per_iteration);
+        let pixels = regions.regions.len();
+        let sums = sum_partials(pixels, partials.iter().map(|p| &p.arrays));
+        drop(partials);
+        regions.merge_iteration(&sums, s.flux, s.photons_per_iteration);
         cost.merge = t2.elapsed().as_secs_f64();
         let elapsed = start.elapsed();
         let reached = on_iteration(&regions, elapsed, cluster.live(), &cost);

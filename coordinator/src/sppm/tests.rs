@@ -1,4 +1,5 @@
-//! The merge: properties of the radius reduction, and order independence.
+//! The merge: properties of the radius reduction and of the radiance
+//! estimate (the order independence of the sums is `partial`'s test).
 
 use super::*;
 use proptest::prelude::*;
@@ -70,69 +71,18 @@ fn many_reductions_never_underflow() {
     assert_eq!(out.tau, [2.0; 3]);
 }
 
-fn batch(first: u64, regions: &[u32], seed: u32) -> Deltas {
-    Deltas {
-        first,
-        regions: regions.to_vec(),
-        phi: regions
-            .iter()
-            .map(|&j| {
-                let v = 0.1 + ((j * 2_654_435_761u32.wrapping_add(seed)) % 1000) as f32 * 1.37e-3;
-                [v, v * 0.3, v * 1e-7]
-            })
-            .collect(),
-        m: regions.iter().map(|&j| 1 + j % 3).collect(),
-        bias: regions
-            .iter()
-            .map(|&j| [j as f32 * 1e-3 - 0.004; 3])
-            .collect(),
-    }
-}
-
-/// The same batches merged in any order give the same bits.
-#[test]
-fn merge_order_does_not_matter() {
-    let batches: Vec<Deltas> = (0..8)
-        .map(|b| batch(b * 100, &[0, 3, 5, 6, 9], b as u32))
-        .collect();
-    let mut reference = Regions::new(4, 3, 0.1, 0.7);
-    for it in 0..5 {
-        reference.merge_iteration(&batches, 800);
-        let _ = it;
-    }
-    for rotation in 1..8 {
-        let mut shuffled = batches.clone();
-        shuffled.rotate_left(rotation);
-        shuffled.swap(0, 5);
-        let mut r = Regions::new(4, 3, 0.1, 0.7);
-        for _ in 0..5 {
-            r.merge_iteration(&shuffled, 800);
-        }
-        assert_eq!(r, reference);
-        let (a, b) = (r.image(), reference.image());
-        assert!(
-            a.rgb
-                .iter()
-                .zip(&b.rgb)
-                .all(|(x, y)| x.to_bits() == y.to_bits())
-        );
-    }
-}
-
 #[test]
 fn radiance_is_ld_per_iteration_plus_density() {
     let mut r = Regions::new(1, 1, 1.0, 0.5);
     r.add_ld(0, &[2.0, 4.0, 6.0]);
-    r.merge_iteration(
-        &[Deltas {
-            first: 0,
-            regions: vec![0],
-            phi: vec![[std::f32::consts::PI; 3]],
-            m: vec![2],
-            bias: vec![[0.0; 3]],
-        }],
-        10,
-    );
+    // pi in units of 2^-40.
+    let q = (std::f64::consts::PI * 2f64.powi(40)).round() as i128;
+    let sums = IterationSums {
+        phi: vec![[q; 3]],
+        bias: vec![[0; 3]],
+        m: vec![2],
+    };
+    r.merge_iteration(&sums, FluxUnit { exponent: -40 }, 10);
     // N' = 1, R2' = 0.5, tau' = pi * 0.5; L = Ld + tau / (10 pi 0.5) = Ld + 0.1.
     let img = r.image();
     assert!(

@@ -21,33 +21,34 @@ fn f32_arrays_round_trip_and_bad_ones_are_named() {
     assert!(matches!(e, CodecError::Negative { index: 0, .. }));
 }
 
-fn deltas() -> DeltaArrays {
-    DeltaArrays {
+fn partial() -> PartialArrays {
+    PartialArrays {
         regions: vec![1, 5, 9],
-        phi: vec![[1.0, 2.0, 3.0], [0.0, 0.0, 0.5], [4.0, 0.0, 1e-30]],
+        phi: vec![[1, 2, 3], [0, 0, 5], [4, 0, i64::MAX]],
         m: vec![2, 1, 7],
-        bias: vec![[-1.0, 0.0, 2.0], [0.0; 3], [1e3, -1e-3, 0.0]],
+        bias: vec![[-1, 0, 2], [0; 3], [1000, i64::MIN, 0]],
     }
 }
 
 #[test]
-fn deltas_round_trip_with_their_batch() {
-    let d = deltas();
-    let msg = d.encode(3, 100, 50);
-    assert_eq!((msg.iteration, msg.first, msg.count), (3, 100, 50));
-    assert_eq!(DeltaArrays::decode(&msg, 10).unwrap(), d);
+fn partials_round_trip_with_their_ranges() {
+    let d = partial();
+    let msg = d.encode(3, &[(0, 50), (100, 50)]);
+    assert_eq!(msg.iteration, 3);
+    assert_eq!((msg.ranges[1].first, msg.ranges[1].count), (100, 50));
+    assert_eq!(PartialArrays::decode(&msg, 10).unwrap(), d);
     assert_eq!(
-        DeltaArrays::decode(&DeltaArrays::default().encode(0, 0, 1), 1).unwrap(),
-        DeltaArrays::default()
+        PartialArrays::decode(&PartialArrays::default().encode(0, &[]), 1).unwrap(),
+        PartialArrays::default()
     );
 }
 
 #[test]
-fn every_fault_in_deltas_is_named() {
-    let bad = |f: &dyn Fn(&mut DeltaArrays), regions: usize| {
-        let mut d = deltas();
+fn every_fault_in_a_partial_is_named() {
+    let bad = |f: &dyn Fn(&mut PartialArrays), regions: usize| {
+        let mut d = partial();
         f(&mut d);
-        DeltaArrays::decode(&d.encode(0, 0, 1), regions)
+        PartialArrays::decode(&d.encode(0, &[(0, 1)]), regions)
             .unwrap_err()
             .to_string()
     };
@@ -55,13 +56,24 @@ fn every_fault_in_deltas_is_named() {
     assert!(bad(&|d| d.regions.swap(0, 1), 10).contains("strictly increasing"));
     assert!(bad(&|d| d.regions[1] = 1, 10).contains("strictly increasing"));
     assert!(bad(&|d| d.m[2] = 0, 10).contains("count 0"));
-    assert!(bad(&|d| d.phi[1][0] = f32::INFINITY, 10).contains("not finite"));
-    assert!(bad(&|d| d.phi[1][0] = -1.0, 10).contains("non-negative"));
-    assert!(bad(&|d| d.bias[0][2] = f32::NAN, 10).contains("bias NaN"));
-    let mut msg = deltas().encode(0, 0, 1);
+    assert!(bad(&|d| d.phi[1][0] = -1, 10).contains("flux -1 is negative"));
+    let mut msg = partial().encode(0, &[(0, 1)]);
     msg.phi = msg.phi.slice(..8);
-    let e = DeltaArrays::decode(&msg, 10).unwrap_err().to_string();
+    let e = PartialArrays::decode(&msg, 10).unwrap_err().to_string();
     assert!(e.contains("inconsistent"), "{e}");
+}
+
+#[test]
+fn the_flux_unit_is_a_power_of_two_below_the_light_power() {
+    // 2^-32 of the power rounded up to a power of two.
+    assert_eq!(FluxUnit::for_power(1.0).exponent, -32);
+    assert_eq!(FluxUnit::for_power(100.0).exponent, 7 - 32);
+    assert_eq!(FluxUnit::for_power(0.0).exponent, -32);
+    assert_eq!(FluxUnit::for_power(f64::NAN).exponent, -32);
+    assert_eq!(FluxUnit::for_power(1e300).exponent, 300);
+    let u = FluxUnit { exponent: -32 };
+    assert_eq!(u.value(1 << 32), 1.0);
+    assert_eq!(u.value(-(3 << 30)), -0.75);
 }
 
 #[test]

@@ -106,6 +106,11 @@ impl Distribution1D {
         self.cdf.len()
     }
 
+    /// The sum of the (positive, finite) weights.
+    pub fn total(&self) -> f64 {
+        self.total
+    }
+
     pub fn is_empty(&self) -> bool {
         self.cdf.is_empty()
     }

@@ -120,6 +120,12 @@ impl Lights {
         self.choice.is_none()
     }
 
+    /// Total power of the lights (W, luminance-weighted, as the choice
+    /// table weighs them): the scale of one photon's flux.
+    pub fn power(&self) -> f64 {
+        self.choice.as_ref().map_or(0.0, |c| c.total())
+    }
+
     /// Builds the choice table. `scene_radius` sizes the disk a directional
     /// light shines on, for its power.
     pub fn build(

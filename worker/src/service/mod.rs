@@ -47,6 +47,7 @@ fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
         punctual_lights: s.lights.punctual.len() as u32,
         warnings: s.warnings.clone(),
         scene_diameter: (s.bounds.1 - s.bounds.0).length() as f64,
+        light_power: s.lights.power(),
     }
 }
 
@@ -198,18 +199,30 @@ impl pb::worker_server::Worker for WorkerService {
     async fn trace_photons(
         &self,
         req: Request<pb::PhotonBatch>,
-    ) -> Result<Response<pb::PhotonDeltas>, Status> {
+    ) -> Result<Response<pb::PhotonsTraced>, Status> {
         let (hash, iteration, first, count) = sppm::photon_batch(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        let mut deltas = self.sppm.trace(hash, iteration, first, count).await?;
+        Ok(Response::new(
+            self.sppm.trace(hash, iteration, first, count).await?,
+        ))
+    }
+
+    async fn take_partial(
+        &self,
+        req: Request<pb::PartialRequest>,
+    ) -> Result<Response<pb::PhotonPartial>, Status> {
+        let r = req.into_inner();
+        let hash = convert::scene_hash(&r.scene_hash)
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let mut partial = self.sppm.take(hash, r.iteration).await?;
         if self.corrupt_deltas {
-            let mut regions = deltas.regions.to_vec();
+            let mut regions = partial.regions.to_vec();
             if regions.len() >= 4 {
                 regions[..4].copy_from_slice(&u32::MAX.to_le_bytes());
             }
-            deltas.regions = regions.into();
+            partial.regions = regions.into();
         }
-        Ok(Response::new(deltas))
+        Ok(Response::new(partial))
     }
 }
 

@@ -2,11 +2,12 @@
 //! between them (the current iteration's visible points and their grid).
 
 use super::convert::{MAX_SIDE, RequestError, lens, scene_hash};
-use crate::integrators::sppm::{self, IterationPoints, SppmSettings};
+use crate::integrators::sppm::{self, FixedPoint, IterationPoints, Partial, SppmSettings};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
 use sppm_proto::{codec, pb};
-use std::sync::{Arc, Mutex};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
 use tonic::Status;
 
 /// Largest photon batch accepted.
@@ -23,6 +24,8 @@ pub struct IterationJob {
     pub ld_rows: std::ops::Range<u32>,
     /// Animation-time interval of the shutter.
     pub shutter: Option<(f64, f64)>,
+    /// The fixed-point unit of the iteration's sums.
+    pub unit: FixedPoint,
 }
 
 /// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
@@ -36,12 +39,16 @@ pub enum SppmRequestError {
     Rows(u32, u32, u32),
     #[error("photon count {0} is not within 1..={MAX_BATCH}")]
     Count(u32),
+    #[error("photons [{0}, {0} + {1}) run past the last photon index")]
+    PhotonRange(u64, u32),
     #[error("camera iteration {0} is later than iteration {1}")]
     CameraIteration(u64, u64),
     #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
     Shutter(Option<f64>, Option<f64>),
     #[error("kernel {0} is unknown")]
     Kernel(i32),
+    #[error("flux exponent {0} is not within {lo}..={hi}", lo = codec::FLUX_EXPONENTS.start(), hi = codec::FLUX_EXPONENTS.end())]
+    FluxExponent(i32),
 }
 
 impl TryFrom<&pb::IterationRequest> for IterationJob {
@@ -71,7 +78,13 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
             (Some(a), Some(b)) if a.is_finite() && b.is_finite() && a <= b => Some((a, b)),
             (a, b) => return Err(SppmRequestError::Shutter(a, b)),
         };
+        if !codec::FLUX_EXPONENTS.contains(&r.flux_exponent) {
+            return Err(SppmRequestError::FluxExponent(r.flux_exponent));
+        }
         Ok(IterationJob {
+            unit: FixedPoint {
+                exponent: r.flux_exponent,
+            },
             shutter,
             scene_hash,
             settings: crate::integrators::sppm::SppmSettings {
@@ -100,23 +113,35 @@ pub fn photon_batch(r: &pb::PhotonBatch) -> Result<([u8; 32], u64, u64, u32), Sp
     if !(1..=MAX_BATCH).contains(&r.count) {
         return Err(SppmRequestError::Count(r.count));
     }
+    if r.first.checked_add(r.count as u64).is_none() {
+        return Err(SppmRequestError::PhotonRange(r.first, r.count));
+    }
     Ok((hash, r.iteration, r.first, r.count))
 }
 
-/// A batch's deltas on the wire.
-pub fn deltas_message(
-    d: crate::integrators::sppm::Deltas,
-    iteration: u64,
-    first: u64,
-    count: u32,
-) -> pb::PhotonDeltas {
-    let arrays = codec::DeltaArrays {
-        regions: d.regions,
-        phi: d.phi,
-        m: d.m,
-        bias: d.bias,
-    };
-    arrays.encode(iteration, first, count)
+/// Which photon ranges of the current iteration are being traced here and
+/// which are in the partial.
+#[derive(Default)]
+struct Book {
+    in_flight: Vec<(u64, u32)>,
+    done: Vec<(u64, u32)>,
+}
+
+fn overlaps(a: (u64, u32), b: (u64, u32)) -> bool {
+    a.0 < b.0 + b.1 as u64 && b.0 < a.0 + a.1 as u64
+}
+
+/// Raises its flag when dropped armed: the call that owns it was cancelled
+/// (the coordinator took another copy's answer), so its photons must not be
+/// added.
+struct Cancelled(Arc<AtomicBool>, bool);
+
+impl Drop for Cancelled {
+    fn drop(&mut self) {
+        if self.1 {
+            self.0.store(true, Ordering::SeqCst);
+        }
+    }
 }
 
 struct Current {
@@ -125,6 +150,10 @@ struct Current {
     settings: SppmSettings,
     scene: Arc<Scene>,
     points: IterationPoints,
+    partial: Partial,
+    book: Mutex<Book>,
+    /// Signalled when a batch leaves `book.in_flight`.
+    settled: Condvar,
 }
 
 #[derive(Clone, Default)]
@@ -165,6 +194,9 @@ impl SppmState {
                 settings: s,
                 scene,
                 points: IterationPoints::new(Arc::new(points), &job.radii),
+                partial: Partial::new(job.radii.len(), job.unit),
+                book: Mutex::default(),
+                settled: Condvar::new(),
             };
             *this.current.lock().unwrap() = Some(Arc::new(current));
             pb::IterationReply {
@@ -179,16 +211,8 @@ impl SppmState {
         Ok(reply)
     }
 
-    pub async fn trace(
-        &self,
-        hash: [u8; 32],
-        iteration: u64,
-        first: u64,
-        count: u32,
-    ) -> Result<pb::PhotonDeltas, Status> {
-        let start = std::time::Instant::now();
-        let current = self
-            .current
+    fn current(&self, hash: [u8; 32], iteration: u64) -> Result<Arc<Current>, Status> {
+        self.current
             .lock()
             .unwrap()
             .clone()
@@ -197,20 +221,105 @@ impl SppmState {
                 Status::failed_precondition(format!(
                     "iteration {iteration} of that scene is not current here"
                 ))
-            })?;
+            })
+    }
+
+    /// Traces photons `[first, first + count)` and adds them to the
+    /// iteration's partial, unless the call is cancelled first.
+    pub async fn trace(
+        &self,
+        hash: [u8; 32],
+        iteration: u64,
+        first: u64,
+        count: u32,
+    ) -> Result<pb::PhotonsTraced, Status> {
+        let start = std::time::Instant::now();
+        let current = self.current(hash, iteration)?;
+        let range = (first, count);
+        {
+            let mut book = current.book.lock().unwrap();
+            if let Some(o) = book
+                .in_flight
+                .iter()
+                .chain(&book.done)
+                .find(|&&o| overlaps(o, range))
+            {
+                return Err(Status::failed_precondition(format!(
+                    "photons [{first}, {}) of iteration {iteration} overlap [{}, {}), already traced here",
+                    first + count as u64,
+                    o.0,
+                    o.0 + o.1 as u64
+                )));
+            }
+            book.in_flight.push(range);
+        }
+        let mut guard = Cancelled(Arc::new(AtomicBool::new(false)), true);
+        let cancelled = guard.0.clone();
+        let traced = tokio::task::spawn_blocking(move || {
+            // Caught, so that the batch leaves `in_flight` whatever happens
+            // and a take never waits for it forever.
+            let d = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                sppm::trace_batch(
+                    &current.scene,
+                    &current.points,
+                    &current.settings,
+                    iteration,
+                    first,
+                    count,
+                )
+            }));
+            let mut book = current.book.lock().unwrap();
+            book.in_flight.retain(|&r| r != range);
+            let ok = d.is_ok();
+            if let Ok(d) = d
+                && !cancelled.load(Ordering::SeqCst)
+            {
+                current.partial.add_all(&d);
+                book.done.push(range);
+            }
+            current.settled.notify_all();
+            ok
+        })
+        .await;
+        if !matches!(traced, Ok(true)) {
+            return Err(Status::internal(
+                "photon pass failed (a panic while tracing)",
+            ));
+        }
+        guard.1 = false;
+        Ok(pb::PhotonsTraced {
+            iteration,
+            first,
+            count,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The partial of the batches added since the last take, once no batch
+    /// is being traced; the partial starts again empty.
+    pub async fn take(&self, hash: [u8; 32], iteration: u64) -> Result<pb::PhotonPartial, Status> {
+        let start = std::time::Instant::now();
+        let current = self.current(hash, iteration)?;
         let mut msg = tokio::task::spawn_blocking(move || {
-            let d = sppm::trace_batch(
-                &current.scene,
-                &current.points,
-                &current.settings,
-                iteration,
-                first,
-                count,
-            );
-            deltas_message(d, iteration, first, count)
+            let book = current.book.lock().unwrap();
+            let mut book = current
+                .settled
+                .wait_while(book, |b| !b.in_flight.is_empty())
+                .unwrap();
+            let mut ranges = std::mem::take(&mut book.done);
+            ranges.sort_unstable();
+            let sums = current.partial.take()?;
+            let arrays = codec::PartialArrays {
+                regions: sums.regions,
+                phi: sums.phi,
+                m: sums.m,
+                bias: sums.bias,
+            };
+            Ok::<_, sppm::partial::Overflow>(arrays.encode(iteration, &ranges))
         })
         .await
-        .map_err(|e| Status::internal(format!("photon pass failed: {e}")))?;
+        .map_err(|e| Status::internal(format!("photon partial failed: {e}")))?
+        .map_err(|e| Status::out_of_range(e.to_string()))?;
         msg.seconds = start.elapsed().as_secs_f64();
         Ok(msg)
     }

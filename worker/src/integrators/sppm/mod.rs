@@ -7,6 +7,7 @@
 mod camera;
 mod grid;
 pub mod kernel;
+pub mod partial;
 mod photon;
 
 #[cfg(test)]
@@ -16,7 +17,8 @@ pub use crate::integrators::visible::VisiblePoint;
 pub use camera::camera_pass;
 pub use grid::Grid;
 pub use kernel::Kernel;
-pub use photon::{Deltas, trace_batch};
+pub use partial::{FixedPoint, Partial, Sums};
+pub use photon::trace_batch;
 
 /// What a worker needs to know of an iteration, with defaults.
 #[derive(Clone, Copy, Debug)]

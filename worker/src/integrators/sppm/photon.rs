@@ -9,23 +9,13 @@ use super::{IterationPoints, SppmSettings};
 use crate::integrators::photon::walk;
 use crate::sampling::{Frame, Purpose, Stream};
 use crate::scene::Scene;
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use rayon::prelude::*;
 
-/// Per-region sums of a batch, sorted by region, each region once.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Deltas {
-    pub regions: Vec<u32>,
-    /// Kernel-weighted flux.
-    pub phi: Vec<[f32; 3]>,
-    /// Photon count within the radius.
-    pub m: Vec<u32>,
-    /// Bias-weighted flux (see `kernel`).
-    pub bias: Vec<[f32; 3]>,
-}
+use super::partial::{Deposit, Deposits};
 
-/// Photons traced in sequence by one task. Fixed, so that the order of
-/// every floating-point sum is fixed whatever the number of threads.
+/// Photons traced in sequence by one task (the sums are exact integers,
+/// so this is only the grain of the parallel work).
 const CHUNK: u64 = 256;
 
 /// Traces one photon and calls `deposit(region, flux, t)` for each
@@ -58,10 +48,9 @@ fn trace(
     });
 }
 
-/// Traces photons `[first, first + count)` of `iteration` and sums their
-/// deposits per region in a fixed order (chunks in order, photons in order
-/// within a chunk), so the result is the same bits on any machine and any
-/// number of threads.
+/// Traces photons `[first, first + count)` of `iteration` and returns their
+/// deposits, weighted by the kernel, in the chunks that traced them: what a
+/// [`super::Partial`] adds in any order.
 pub fn trace_batch(
     scene: &Scene,
     pts: &IterationPoints,
@@ -69,13 +58,13 @@ pub fn trace_batch(
     iteration: u64,
     first: u64,
     count: u32,
-) -> Deltas {
+) -> Deposits {
     let end = first + count as u64;
     let chunks: Vec<u64> = (first..end).step_by(CHUNK as usize).collect();
-    let per_chunk: Vec<Vec<(u32, Vec3, Vec3)>> = chunks
+    chunks
         .par_iter()
         .map(|&c| {
-            let mut out = Vec::new();
+            let mut out: Vec<Deposit> = Vec::new();
             for k in c..(c + CHUNK).min(end) {
                 let mut rng = Stream::new(s.seed, Purpose::Photon, iteration, k);
                 trace(scene, pts, s, &mut rng, &mut |j, phi, t| {
@@ -87,25 +76,5 @@ pub fn trace_batch(
             }
             out
         })
-        .collect();
-    let mut all: Vec<(u32, Vec3, Vec3)> = per_chunk.into_iter().flatten().collect();
-    all.sort_by_key(|&(j, _, _)| j); // stable: equal regions keep photon order
-    let mut d = Deltas::default();
-    let mut i = 0;
-    while i < all.len() {
-        let j = all[i].0;
-        let (mut sum, mut bias) = (DVec3::ZERO, DVec3::ZERO);
-        let mut m = 0u32;
-        while i < all.len() && all[i].0 == j {
-            sum += all[i].1.as_dvec3();
-            bias += all[i].2.as_dvec3();
-            m += 1;
-            i += 1;
-        }
-        d.regions.push(j);
-        d.phi.push(sum.as_vec3().to_array());
-        d.m.push(m);
-        d.bias.push(bias.as_vec3().to_array());
-    }
-    d
+        .collect()
 }

@@ -42,7 +42,10 @@ fn furnace_photon_pass() {
         let radius = 0.04f32;
         let pts = IterationPoints::new(std::sync::Arc::new(points), &[radius; 256]);
         let photons = 1_000_000u32;
-        let d = trace_batch(&scene, &pts, &s, 0, 0, photons);
+        let unit = FixedPoint { exponent: -32 };
+        let partial = Partial::new(256, unit);
+        partial.add_all(&trace_batch(&scene, &pts, &s, 0, 0, photons));
+        let d = partial.take().unwrap();
 
         // Direct light: emission and next-event estimation.
         let ld: Vec<f64> = ld.chunks_exact(3).map(|c| c[0] as f64).collect();
@@ -56,7 +59,7 @@ fn furnace_photon_pass() {
         // Photons: flux over N_e pi R^2, every pixel (zero where none fell).
         let mut phi = vec![DVec3::ZERO; 256];
         for (k, &j) in d.regions.iter().enumerate() {
-            phi[j as usize] = DVec3::from(d.phi[k].map(|v| v as f64));
+            phi[j as usize] = DVec3::from(d.phi[k].map(|v| v as f64 * 2f64.powi(unit.exponent)));
         }
         let area = std::f64::consts::PI * (radius as f64).powi(2);
         let l: Vec<f64> = phi.iter().map(|p| p.x / (photons as f64 * area)).collect();
@@ -75,8 +78,54 @@ fn furnace_photon_pass() {
         for p in &phi {
             assert!((p.x - p.y).abs() <= 1e-4 * p.x && (p.x - p.z).abs() <= 1e-4 * p.x);
         }
-        // The deltas are what the wire carries: sorted regions, counts > 0.
+        // The sums are what the wire carries: sorted regions, counts > 0.
         assert!(d.regions.windows(2).all(|w| w[0] < w[1]));
         assert!(d.m.iter().all(|&m| m > 0));
     }
+}
+
+/// The photon pass's sums are exact integers: the photons of an iteration
+/// traced as one batch, or as uneven batches out of order into three
+/// partials summed afterwards (three workers), give the same bits.
+#[test]
+fn any_split_of_the_photons_gives_the_same_sums() {
+    let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.7, 1.0));
+    let s = SppmSettings {
+        width: 8,
+        height: 8,
+        seed: 5,
+        ..Default::default()
+    };
+    let (points, _) = camera_pass(&scene, &s, 3, 3, 0..s.height);
+    let pts = IterationPoints::new(std::sync::Arc::new(points), &[0.3; 64]);
+    let unit = FixedPoint { exponent: -36 };
+    let whole = Partial::new(64, unit);
+    whole.add_all(&trace_batch(&scene, &pts, &s, 3, 0, 20_000));
+    let whole = whole.take().unwrap();
+    assert_eq!(whole.regions.len(), 64);
+
+    let parts: Vec<Partial> = (0..3).map(|_| Partial::new(64, unit)).collect();
+    let cuts = [0u64, 7_001, 7_300, 12_345, 12_346, 20_000];
+    for (i, w) in cuts.windows(2).enumerate().rev() {
+        let d = trace_batch(&scene, &pts, &s, 3, w[0], (w[1] - w[0]) as u32);
+        parts[i % 3].add_all(&d);
+    }
+    let mut sum = Sums {
+        regions: (0..64).collect(),
+        phi: vec![[0; 3]; 64],
+        m: vec![0; 64],
+        bias: vec![[0; 3]; 64],
+    };
+    for p in &parts {
+        let t = p.take().unwrap();
+        for (k, &j) in t.regions.iter().enumerate() {
+            let j = j as usize;
+            sum.m[j] += t.m[k];
+            for c in 0..3 {
+                sum.phi[j][c] += t.phi[k][c];
+                sum.bias[j][c] += t.bias[k][c];
+            }
+        }
+    }
+    assert_eq!(sum, whole);
 }

@@ -1,0 +1,233 @@
+//! Workers' partials of an iteration's photon pass: checked from the wire
+//! (nothing unchecked reaches the statistics), their photon ranges held to
+//! exactly once ([`Coverage`]), and summed ([`sum_partials`]). The sums are
+//! exact integers in the iteration's [`FluxUnit`], so the result is the
+//! same bits for any split of the photons into batches, workers and
+//! partials and any order they arrive in.
+
+use crate::cluster::Fault;
+use sppm_proto::codec::PartialArrays;
+use sppm_proto::pb;
+
+/// One worker's checked partial.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Partial {
+    /// Photon ranges (first, count) it covers: disjoint, increasing.
+    pub ranges: Vec<(u64, u32)>,
+    pub arrays: PartialArrays,
+}
+
+impl Partial {
+    /// Checks a worker's partial of `iteration` (of `photons` photons) for
+    /// an image of `regions` pixels; `Err` says what was wrong.
+    pub fn check(
+        msg: &pb::PhotonPartial,
+        iteration: u64,
+        photons: u64,
+        regions: usize,
+    ) -> Result<Partial, Fault> {
+        if msg.iteration != iteration {
+            return Err(Fault::data_loss(format!(
+                "answered with a partial of iteration {} for {iteration}",
+                msg.iteration
+            )));
+        }
+        let mut end = 0u64;
+        let mut ranges = Vec::with_capacity(msg.ranges.len());
+        for r in &msg.ranges {
+            let last = r.first.checked_add(r.count as u64);
+            if r.count == 0 || r.first < end || last.is_none_or(|l| l > photons) {
+                return Err(Fault::data_loss(format!(
+                    "partial range [{}, +{}) is empty, out of order or past photon {photons}",
+                    r.first, r.count
+                )));
+            }
+            end = last.unwrap_or(photons);
+            ranges.push((r.first, r.count));
+        }
+        let arrays = PartialArrays::decode(msg, regions)?;
+        if ranges.is_empty() && !arrays.regions.is_empty() {
+            return Err(Fault::data_loss("a partial of no photons has sums"));
+        }
+        Ok(Partial { ranges, arrays })
+    }
+}
+
+/// Which photons of an iteration the accepted partials cover: each photon
+/// at most once, and the iteration is merged only once all are.
+#[derive(Clone, Debug, Default)]
+pub struct Coverage {
+    /// Disjoint [start, end), sorted.
+    covered: Vec<(u64, u64)>,
+}
+
+impl Coverage {
+    /// Whether none of `ranges` is covered yet.
+    pub fn disjoint(&self, ranges: &[(u64, u32)]) -> bool {
+        ranges.iter().all(|&(f, c)| {
+            let e = f + c as u64;
+            let i = self.covered.partition_point(|&(_, end)| end <= f);
+            self.covered.get(i).is_none_or(|&(s, _)| s >= e)
+        })
+    }
+
+    /// Covers `ranges` if none is covered yet; false (nothing changed) if
+    /// any is.
+    pub fn accept(&mut self, ranges: &[(u64, u32)]) -> bool {
+        if !self.disjoint(ranges) {
+            return false;
+        }
+        for &(f, c) in ranges {
+            let i = self.covered.partition_point(|&(s, _)| s < f);
+            self.covered.insert(i, (f, f + c as u64));
+        }
+        // Join neighbours, so the list stays short.
+        let mut joined: Vec<(u64, u64)> = Vec::with_capacity(self.covered.len());
+        for &(s, e) in &self.covered {
+            match joined.last_mut() {
+                Some(last) if last.1 == s => last.1 = e,
+                _ => joined.push((s, e)),
+            }
+        }
+        self.covered = joined;
+        true
+    }
+
+    /// The photons of [0, total) not covered, as [start, end).
+    pub fn missing(&self, total: u64) -> Vec<(u64, u64)> {
+        let mut out = Vec::new();
+        let mut at = 0;
+        for &(s, e) in &self.covered {
+            if s > at {
+                out.push((at, s));
+            }
+            at = e;
+        }
+        if at < total {
+            out.push((at, total));
+        }
+        out
+    }
+}
+
+/// One iteration's photon sums per region, dense, in units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IterationSums {
+    pub phi: Vec<[i128; 3]>,
+    pub bias: Vec<[i128; 3]>,
+    pub m: Vec<u64>,
+}
+
+/// The merge of partials: their per-region sums added, in i128 (no number
+/// of i64 partials below 2^64 can overflow it). Integer addition, so the
+/// same bits for any order and grouping of the partials.
+pub fn sum_partials<'a>(
+    regions: usize,
+    partials: impl IntoIterator<Item = &'a PartialArrays>,
+) -> IterationSums {
+    let mut s = IterationSums {
+        phi: vec![[0; 3]; regions],
+        bias: vec![[0; 3]; regions],
+        m: vec![0; regions],
+    };
+    for p in partials {
+        for (k, &j) in p.regions.iter().enumerate() {
+            let j = j as usize;
+            s.m[j] += p.m[k] as u64;
+            for c in 0..3 {
+                s.phi[j][c] += p.phi[k][c] as i128;
+                s.bias[j][c] += p.bias[k][c] as i128;
+            }
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Per-region values split into partials by `owner`, as workers would.
+    fn split(values: &[(u32, i64, i64)], owner: &[usize], parts: usize) -> Vec<PartialArrays> {
+        let mut dense =
+            vec![std::collections::BTreeMap::<u32, ([i64; 3], u32, [i64; 3])>::new(); parts];
+        for (i, &(j, phi, bias)) in values.iter().enumerate() {
+            let e = dense[owner[i] % parts]
+                .entry(j)
+                .or_insert(([0; 3], 0, [0; 3]));
+            e.0 = e.0.map(|v| v + phi);
+            e.1 += 1;
+            e.2 = e.2.map(|v| v + bias);
+        }
+        dense
+            .into_iter()
+            .map(|d| PartialArrays {
+                regions: d.keys().copied().collect(),
+                phi: d.values().map(|v| v.0).collect(),
+                m: d.values().map(|v| v.1).collect(),
+                bias: d.values().map(|v| v.2).collect(),
+            })
+            .collect()
+    }
+
+    proptest! {
+        /// Any split of the same deposits into partials, merged in any
+        /// order, gives the same sums as one partial of them all.
+        #[test]
+        fn any_split_and_order_of_partials_gives_the_same_sums(
+            values in prop::collection::vec((0u32..50, 0i64..1 << 40, -(1i64 << 40)..1 << 40), 1..400),
+            owner_seed in prop::collection::vec(0usize..1000, 400),
+            parts in 1usize..9,
+            rotate in 0usize..9,
+        ) {
+            let whole = sum_partials(50, &split(&values, &vec![0; values.len()], 1));
+            let mut partials = split(&values, &owner_seed[..values.len()], parts);
+            partials.rotate_left(rotate % parts);
+            partials.reverse();
+            prop_assert_eq!(sum_partials(50, &partials), whole);
+        }
+    }
+
+    #[test]
+    fn coverage_holds_each_photon_once() {
+        let mut c = Coverage::default();
+        assert_eq!(c.missing(100), vec![(0, 100)]);
+        assert!(c.accept(&[(10, 10), (50, 25)]));
+        assert!(!c.accept(&[(0, 5), (19, 2)]), "overlaps [10, 20)");
+        assert_eq!(c.missing(100), vec![(0, 10), (20, 50), (75, 100)]);
+        assert!(c.accept(&[(0, 10), (20, 30)]));
+        assert!(!c.disjoint(&[(74, 1)]));
+        assert!(c.disjoint(&[(75, 25)]));
+        assert_eq!(c.missing(100), vec![(75, 100)]);
+        assert!(c.accept(&[(75, 25)]));
+        assert_eq!(c.missing(100), vec![]);
+        assert_eq!(c.covered, vec![(0, 100)]);
+    }
+
+    #[test]
+    fn a_partial_of_another_iteration_or_with_bad_ranges_is_refused() {
+        let a = PartialArrays {
+            regions: vec![1, 5],
+            phi: vec![[1, 2, 3], [0, 0, 5]],
+            m: vec![2, 1],
+            bias: vec![[0; 3]; 2],
+        };
+        let ok = a.encode(3, &[(0, 50), (100, 50)]);
+        let p = Partial::check(&ok, 3, 150, 10).unwrap();
+        assert_eq!((p.ranges, p.arrays), (vec![(0, 50), (100, 50)], a.clone()));
+        let e = |msg: pb::PhotonPartial| Partial::check(&msg, 3, 150, 10).unwrap_err().message;
+        assert!(e(a.encode(4, &[(0, 1)])).contains("iteration 4"));
+        assert!(e(a.encode(3, &[(100, 51)])).contains("past photon 150"));
+        assert!(e(a.encode(3, &[(10, 5), (12, 5)])).contains("out of order"));
+        assert!(e(a.encode(3, &[(10, 0)])).contains("empty"));
+        assert!(e(a.encode(3, &[(u64::MAX, 2)])).contains("past photon"));
+        assert!(e(a.encode(3, &[])).contains("no photons"));
+        assert!(
+            Partial::check(&a.encode(3, &[(0, 1)]), 3, 150, 5)
+                .unwrap_err()
+                .message
+                .contains("outside")
+        );
+    }
+}
