@@ -5,8 +5,11 @@
 //!   the queue for another worker; a worker whose call failed is retired;
 //! - when the queue is empty, idle workers take backup copies of jobs still
 //!   running elsewhere (stragglers);
-//! - the first valid result of a job wins and later ones are dropped, so
-//!   nothing is merged twice and nothing is lost;
+//! - the first valid result of a job wins: other copies still out on
+//!   workers in good standing are cancelled at once (so a worker spends no
+//!   more time on them, and a photon batch is not added to its partial),
+//!   and any later answer is dropped, so nothing is merged twice and
+//!   nothing is lost;
 //! - results come back in job order, so whatever merges them never depends
 //!   on who answered first;
 //! - each worker has [`CALLS_PER_WORKER`] calls out at once, so that it
@@ -122,6 +125,7 @@ where
     let mut flags: Vec<Arc<AtomicBool>> = (0..slots)
         .map(|_| Arc::new(AtomicBool::new(true)))
         .collect();
+    let mut aborts: Vec<Option<tokio::task::AbortHandle>> = (0..slots).map(|_| None).collect();
 
     while done < total {
         // Give every idle worker a queued job, or else a backup copy of a
@@ -173,11 +177,13 @@ where
             // it, and its result is dropped.
             let flag = Arc::new(AtomicBool::new(false));
             flags[k] = flag.clone();
-            calls.push(tokio::spawn(async move {
+            let task = tokio::spawn(async move {
                 let r = call(client, input).await;
                 flag.store(true, Ordering::SeqCst);
                 (k, j, started.elapsed(), r)
-            }));
+            });
+            aborts[k] = Some(task.abort_handle());
+            calls.push(task);
         }
         if calls.is_empty() {
             return Err(match last_fault {
@@ -193,6 +199,16 @@ where
             Some(joined) = calls.next() => {
                 let Ok((k, j, queued, result)) = joined else { continue };
                 let w = owner(k);
+                // A copy cancelled after it had already ended: its slot was
+                // freed then (and may run another job now).
+                let current = match state[k] {
+                    State::Busy { job, .. } => job == j,
+                    State::Retired => true,
+                    State::Idle => false,
+                };
+                if !current {
+                    continue;
+                }
                 running[j] -= 1;
                 let took = match state[k] {
                     State::Busy { since, .. } => since.elapsed(),
@@ -212,6 +228,21 @@ where
                         if outputs[j].is_none() {
                             outputs[j] = Some(out);
                             done += 1;
+                            // Cancel the other copies out on workers in good
+                            // standing. A late copy runs on: its end is what
+                            // brings its worker back from probation.
+                            for other in 0..slots {
+                                if let State::Busy { job, late: false, .. } = state[other]
+                                    && job == j
+                                    && other != k
+                                    && let Some(a) = aborts[other].take()
+                                {
+                                    a.abort();
+                                    running[j] -= 1;
+                                    state[other] = State::Idle;
+                                    stats[owner(other)].dropped += 1;
+                                }
+                            }
                             stats[w].jobs += 1;
                             stats[w].samples += samples;
                             stats[w].seconds += seconds;

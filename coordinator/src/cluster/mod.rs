@@ -24,7 +24,8 @@
 //!   repeated with the workers that are left, so every share is counted
 //!   exactly once.
 //! - **Backup**: when the queue is empty, idle workers take copies of jobs
-//!   that have run 1.5 x the median job; the first valid result wins.
+//!   that have run 1.5 x the median job; the first valid result wins and
+//!   the other copies out on workers in good standing are cancelled.
 //! - **Joining**: workers that joined are given the scene and taken in by
 //!   [`Cluster::refresh`], between iterations.
 

@@ -9,6 +9,9 @@ use crate::cluster::Fault;
 use sppm_proto::codec::PartialArrays;
 use sppm_proto::pb;
 
+/// Photon ranges (first, count).
+pub type Ranges = Vec<(u64, u32)>;
+
 /// One worker's checked partial.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Partial {
@@ -71,6 +74,32 @@ impl Coverage {
         })
     }
 
+    /// `ranges` split into what is not covered yet and what is (both as
+    /// (first, count), in order).
+    pub fn split(&self, ranges: &[(u64, u32)]) -> (Ranges, Ranges) {
+        let (mut fresh, mut dup) = (Vec::new(), Vec::new());
+        let push = |v: &mut Vec<(u64, u32)>, a: u64, b: u64| {
+            if b > a {
+                v.push((a, (b - a) as u32));
+            }
+        };
+        for &(f, c) in ranges {
+            let e = f + c as u64;
+            let mut at = f;
+            let i = self.covered.partition_point(|&(_, end)| end <= f);
+            for &(s, end) in &self.covered[i..] {
+                if s >= e {
+                    break;
+                }
+                push(&mut fresh, at, s.max(at));
+                push(&mut dup, s.max(at), end.min(e));
+                at = end.min(e);
+            }
+            push(&mut fresh, at, e);
+        }
+        (fresh, dup)
+    }
+
     /// Covers `ranges` if none is covered yet; false (nothing changed) if
     /// any is.
     pub fn accept(&mut self, ranges: &[(u64, u32)]) -> bool {
@@ -118,27 +147,35 @@ pub struct IterationSums {
     pub m: Vec<u64>,
 }
 
-/// The merge of partials: their per-region sums added, in i128 (no number
-/// of i64 partials below 2^64 can overflow it). Integer addition, so the
-/// same bits for any order and grouping of the partials.
+/// The merge of partials: their per-region sums added, less those of
+/// `minus` (photons a partial brought twice, traced again apart), in i128
+/// (no number of i64 partials below 2^64 can overflow it). Integer
+/// arithmetic, so the same bits for any order and grouping of the partials.
 pub fn sum_partials<'a>(
     regions: usize,
     partials: impl IntoIterator<Item = &'a PartialArrays>,
+    minus: impl IntoIterator<Item = &'a PartialArrays>,
 ) -> IterationSums {
     let mut s = IterationSums {
         phi: vec![[0; 3]; regions],
         bias: vec![[0; 3]; regions],
         m: vec![0; regions],
     };
-    for p in partials {
+    let mut add = |p: &PartialArrays, sign: i128| {
         for (k, &j) in p.regions.iter().enumerate() {
             let j = j as usize;
-            s.m[j] += p.m[k] as u64;
+            s.m[j] = (s.m[j] as i128 + sign * p.m[k] as i128) as u64;
             for c in 0..3 {
-                s.phi[j][c] += p.phi[k][c] as i128;
-                s.bias[j][c] += p.bias[k][c] as i128;
+                s.phi[j][c] += sign * p.phi[k][c] as i128;
+                s.bias[j][c] += sign * p.bias[k][c] as i128;
             }
         }
+    };
+    for p in partials {
+        add(p, 1);
+    }
+    for p in minus {
+        add(p, -1);
     }
     s
 }
@@ -181,12 +218,25 @@ mod tests {
             parts in 1usize..9,
             rotate in 0usize..9,
         ) {
-            let whole = sum_partials(50, &split(&values, &vec![0; values.len()], 1));
+            let whole = sum_partials(50, &split(&values, &vec![0; values.len()], 1), &[]);
             let mut partials = split(&values, &owner_seed[..values.len()], parts);
             partials.rotate_left(rotate % parts);
             partials.reverse();
-            prop_assert_eq!(sum_partials(50, &partials), whole);
+            prop_assert_eq!(sum_partials(50, &partials, &[]), whole.clone());
+            // A partial brought twice and taken out again changes nothing.
+            let twice: Vec<PartialArrays> = partials.iter().chain(&partials[..1]).cloned().collect();
+            prop_assert_eq!(sum_partials(50, &twice, &partials[..1]), whole);
         }
+    }
+
+    #[test]
+    fn ranges_split_into_fresh_and_covered() {
+        let mut c = Coverage::default();
+        assert!(c.accept(&[(10, 10), (30, 10)]));
+        let (fresh, dup) = c.split(&[(0, 15), (20, 5), (25, 20), (50, 5)]);
+        assert_eq!(fresh, vec![(0, 10), (20, 5), (25, 5), (40, 5), (50, 5)]);
+        assert_eq!(dup, vec![(10, 5), (30, 10)]);
+        assert_eq!(c.split(&[(12, 3)]), (vec![], vec![(12, 3)]));
     }
 
     #[test]

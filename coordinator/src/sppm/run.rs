@@ -78,12 +78,47 @@ async fn camera_pass(
 /// What the photon pass gives the merge.
 struct PhotonPass {
     partials: Vec<Partial>,
+    /// Sums to take out of `partials` (photons two of them brought).
+    minus: Vec<Partial>,
     /// The workers' own seconds: tracing, and summing their partials.
     busy: f64,
     jobs: usize,
-    /// Partials refused because a photon range in them was already covered
-    /// (a backup's copy that both workers finished).
+    /// Photon ranges partials brought a second time, taken out again.
     overlapping: usize,
+}
+
+/// Photons `ranges` of `iteration` traced again, each batch's sums in its
+/// answer (not added to any partial).
+async fn trace_apart(
+    cluster: &mut Cluster,
+    iteration: u64,
+    scene_hash: [u8; 32],
+    total: u64,
+    pixels: usize,
+    ranges: Vec<(u64, u32)>,
+) -> Result<(Vec<Partial>, f64), ClusterError> {
+    let call = move |mut client: Client, (first, count): (u64, u32)| async move {
+        let req = pb::PhotonBatch {
+            scene_hash: scene_hash.to_vec().into(),
+            iteration,
+            first,
+            count,
+            reply_sums: true,
+        };
+        let r = client.trace_photons(req).await?.into_inner();
+        let sums = r.sums.unwrap_or_default();
+        let p = Partial::check(&sums, iteration, total, pixels)?;
+        if p.ranges != [(first, count)] {
+            return Err(crate::cluster::Fault::data_loss(format!(
+                "answered photons {:?} for [{first}, +{count})",
+                p.ranges
+            )));
+        }
+        Ok((p, count as u64, r.seconds))
+    };
+    cluster
+        .run_jobs("photon batch", ranges, call, Arc::new(|_| {}))
+        .await
 }
 
 /// Step 3: the seeded photons of `iteration` in jobs of `s.batch`, to
@@ -103,6 +138,7 @@ async fn photon_pass(
     let scene_hash = cluster.scene_hash();
     let mut coverage = Coverage::default();
     let mut partials: Vec<Partial> = Vec::new();
+    let mut minus: Vec<Partial> = Vec::new();
     let (mut busy, mut jobs_run, mut overlapping) = (0.0, 0, 0);
     loop {
         let missing = coverage.missing(total);
@@ -124,6 +160,7 @@ async fn photon_pass(
                 iteration,
                 first,
                 count,
+                reply_sums: false,
             };
             let r = client.trace_photons(req).await?.into_inner();
             if (r.iteration, r.first, r.count) != (iteration, first, count) {
@@ -151,19 +188,33 @@ async fn photon_pass(
             .await?;
         busy += traced + summing;
         for p in got {
-            if coverage.accept(&p.ranges) {
-                partials.push(p);
-            } else {
-                overlapping += 1;
-                tracing::warn!(
-                    iteration,
-                    "a partial repeats photons already merged (a backup's copy): refused, its photons traced again"
-                );
+            let (fresh, dup) = coverage.split(&p.ranges);
+            if fresh.is_empty() {
+                continue;
             }
+            if !dup.is_empty() {
+                // Photons this partial brought a second time (a straggler's
+                // copy that both workers finished): traced again apart and
+                // taken out, exactly, since the sums are integers.
+                overlapping += dup.len();
+                tracing::info!(
+                    iteration,
+                    ranges = dup.len(),
+                    "a partial repeats photons already merged: they are traced apart and taken out"
+                );
+                let (apart, seconds) =
+                    trace_apart(cluster, iteration, scene_hash, total, pixels, dup).await?;
+                busy += seconds;
+                minus.extend(apart);
+            }
+            let accepted = coverage.accept(&fresh);
+            debug_assert!(accepted, "fresh ranges are not covered");
+            partials.push(p);
         }
     }
     Ok(PhotonPass {
         partials,
+        minus,
         busy,
         jobs: jobs_run,
         overlapping,
@@ -179,7 +230,7 @@ pub struct IterationCost {
     /// Photon jobs handed out (more than the iteration's batches when some
     /// were traced again).
     pub batches: usize,
-    /// Partials refused for repeating photons already merged.
+    /// Photon ranges partials brought a second time (taken out again).
     pub overlapping: usize,
     /// The workers' own seconds, summed over workers: camera pass, batches.
     pub camera_busy: f64,
@@ -230,7 +281,7 @@ pub async fn run(
         // One attempt at the iteration; if every worker is lost on the
         // way, a listening coordinator waits for one to join and starts the
         // iteration again (nothing of the failed attempt is kept).
-        let (ld, partials, mut cost) = loop {
+        let (ld, (partials, minus), mut cost) = loop {
             cluster.refresh().await;
             if cluster.live() == 0 && cluster.listening() {
                 eprintln!(
@@ -266,7 +317,7 @@ pub async fn run(
                         sent: after.0 - bytes_before.0,
                         received: after.1 - bytes_before.1,
                     };
-                    break (ld, pass.partials, cost);
+                    break (ld, (pass.partials, pass.minus), cost);
                 }
                 Err(ClusterError::NoWorkers(m)) if cluster.listening() => {
                     tracing::warn!(message = %m, "iteration lost its workers; retrying it");
@@ -281,8 +332,12 @@ pub async fn run(
         // Step 4: merge.
         let t2 = Instant::now();
         let pixels = regions.regions.len();
-        let sums = sum_partials(pixels, partials.iter().map(|p| &p.arrays));
-        drop(partials);
+        let sums = sum_partials(
+            pixels,
+            partials.iter().map(|p| &p.arrays),
+            minus.iter().map(|p| &p.arrays),
+        );
+        drop((partials, minus));
         regions.merge_iteration(&sums, s.flux, s.photons_per_iteration);
         cost.merge = t2.elapsed().as_secs_f64();
         let elapsed = start.elapsed();

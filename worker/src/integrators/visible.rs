@@ -29,14 +29,16 @@ pub struct VisiblePoint {
 /// Follows a camera ray from `o` along `d` through delta and glossy
 /// vertices to the first diffuse one (or a glossy one where `max_depth`
 /// ends the path); returns the direct light gathered on the way and the
-/// visible point. `rng` scatters the path, `light_rng` samples the lights.
+/// visible point. `rng` scatters the path, `light_rng` samples the lights;
+/// without it no direct light is gathered (zero), and the visible point is
+/// the same, since the path never draws from `light_rng`.
 pub fn follow_to_diffuse(
     scene: &Scene,
     o: Vec3,
     d: Vec3,
     max_depth: u32,
     rng: &mut Stream,
-    light_rng: &mut Stream,
+    mut light_rng: Option<&mut Stream>,
     pixel: u32,
 ) -> (Vec3, Option<VisiblePoint>) {
     let mut ld = Vec3::ZERO;
@@ -47,7 +49,9 @@ pub fn follow_to_diffuse(
         let wo_world = -path.d;
 
         // Emission seen along the path, MIS-weighted like the path tracer.
-        ld += path.emitted(scene, &sp);
+        if light_rng.is_some() {
+            ld += path.emitted(scene, &sp);
+        }
         let bsdf = mat.bsdf(&scene.textures, sp.uv);
         let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
             break;
@@ -60,7 +64,9 @@ pub fn follow_to_diffuse(
         // becomes the visible point; its direct light is NEE alone, since
         // the path stops and cannot hit the light by BSDF sampling.
         if !bsdf.is_delta() && (!bsdf.is_glossy() || last) {
-            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, light_rng, false);
+            if let Some(l) = light_rng.as_deref_mut() {
+                ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, l, false);
+            }
             let vp = VisiblePoint {
                 p: sp.p,
                 n,
@@ -73,8 +79,10 @@ pub fn follow_to_diffuse(
             };
             return (ld, Some(vp));
         }
-        if !bsdf.is_delta() {
-            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, light_rng, true);
+        if !bsdf.is_delta()
+            && let Some(l) = light_rng.as_deref_mut()
+        {
+            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, l, true);
         }
         if last || !path.scatter(&bsdf, &frame, wo, &sp, rng) {
             break;

@@ -202,9 +202,12 @@ impl pb::worker_server::Worker for WorkerService {
     ) -> Result<Response<pb::PhotonsTraced>, Status> {
         let (hash, iteration, first, count) = sppm::photon_batch(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        Ok(Response::new(
-            self.sppm.trace(hash, iteration, first, count).await?,
-        ))
+        let traced = if req.get_ref().reply_sums {
+            self.sppm.trace_apart(hash, iteration, first, count).await?
+        } else {
+            self.sppm.trace(hash, iteration, first, count).await?
+        };
+        Ok(Response::new(traced))
     }
 
     async fn take_partial(

@@ -107,7 +107,7 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
     }
 }
 
-/// A checked `TracePhotons`.
+/// A checked `TracePhotons`: scene, iteration, first, count.
 pub fn photon_batch(r: &pb::PhotonBatch) -> Result<([u8; 32], u64, u64, u32), SppmRequestError> {
     let hash = scene_hash(&r.scene_hash)?;
     if !(1..=MAX_BATCH).contains(&r.count) {
@@ -151,6 +151,8 @@ struct Current {
     scene: Arc<Scene>,
     points: IterationPoints,
     partial: Partial,
+    /// Regions (pixels) of the image.
+    regions: usize,
     book: Mutex<Book>,
     /// Signalled when a batch leaves `book.in_flight`.
     settled: Condvar,
@@ -195,6 +197,7 @@ impl SppmState {
                 scene,
                 points: IterationPoints::new(Arc::new(points), &job.radii),
                 partial: Partial::new(job.radii.len(), job.unit),
+                regions: job.radii.len(),
                 book: Mutex::default(),
                 settled: Condvar::new(),
             };
@@ -222,6 +225,49 @@ impl SppmState {
                     "iteration {iteration} of that scene is not current here"
                 ))
             })
+    }
+
+    /// Traces photons `[first, first + count)` and returns their sums,
+    /// leaving the iteration's partial alone.
+    pub async fn trace_apart(
+        &self,
+        hash: [u8; 32],
+        iteration: u64,
+        first: u64,
+        count: u32,
+    ) -> Result<pb::PhotonsTraced, Status> {
+        let start = std::time::Instant::now();
+        let current = self.current(hash, iteration)?;
+        let sums = tokio::task::spawn_blocking(move || {
+            let d = sppm::trace_batch(
+                &current.scene,
+                &current.points,
+                &current.settings,
+                iteration,
+                first,
+                count,
+            );
+            let apart = Partial::new(current.regions, current.partial.unit());
+            apart.add_all(&d);
+            let s = apart.take()?;
+            let arrays = codec::PartialArrays {
+                regions: s.regions,
+                phi: s.phi,
+                m: s.m,
+                bias: s.bias,
+            };
+            Ok::<_, sppm::partial::Overflow>(arrays.encode(iteration, &[(first, count)]))
+        })
+        .await
+        .map_err(|e| Status::internal(format!("photon pass failed: {e}")))?
+        .map_err(|e| Status::out_of_range(e.to_string()))?;
+        Ok(pb::PhotonsTraced {
+            iteration,
+            first,
+            count,
+            seconds: start.elapsed().as_secs_f64(),
+            sums: Some(sums),
+        })
     }
 
     /// Traces photons `[first, first + count)` and adds them to the
@@ -292,6 +338,7 @@ impl SppmState {
             first,
             count,
             seconds: start.elapsed().as_secs_f64(),
+            sums: None,
         })
     }
 

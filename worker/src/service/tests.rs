@@ -1,6 +1,7 @@
 //! The service against a real gRPC server on 127.0.0.1:0.
 
 use super::*;
+use sppm_proto::codec;
 use sppm_proto::pb::worker_client::WorkerClient;
 
 async fn serve() -> (
@@ -262,4 +263,88 @@ async fn photon_maps_are_traced_loaded_and_checked() {
     maps.maps_id = vec![1u8; 3].into();
     let e = c.load_photon_maps(maps).await.unwrap_err();
     assert_eq!(e.code(), tonic::Code::InvalidArgument);
+}
+
+/// The SPPM photon pass over the wire: batches go to the worker's partial
+/// and come back once, with their ranges, when taken; a batch that
+/// overlaps one already traced is refused; a batch traced apart answers
+/// with its sums and leaves the partial alone, and its sums are exactly
+/// what the same batch adds to a partial.
+#[tokio::test]
+async fn photon_batches_add_to_one_partial_taken_once() {
+    let (mut c, _stop) = serve().await;
+    let b = bundle();
+    let hash = b.content_hash();
+    c.load_scene(pb::LoadSceneRequest {
+        scene_hash: hash.to_vec().into(),
+        bundle: Some(b),
+    })
+    .await
+    .unwrap();
+    let (w, h) = (8u32, 8u32);
+    let iteration = pb::IterationRequest {
+        scene_hash: hash.to_vec().into(),
+        width: w,
+        height: h,
+        seed: 2,
+        iteration: 1,
+        camera_iteration: 1,
+        radii: codec::pack_f32(&[0.2; 64]),
+        ld_rows: h,
+        flux_exponent: -32,
+        ..Default::default()
+    };
+    let e = c
+        .begin_iteration(pb::IterationRequest {
+            flux_exponent: 301,
+            ..iteration.clone()
+        })
+        .await
+        .unwrap_err();
+    assert!(e.message().contains("flux exponent 301"), "{}", e.message());
+    c.begin_iteration(iteration).await.unwrap();
+    let batch = |first, count, reply_sums| pb::PhotonBatch {
+        scene_hash: hash.to_vec().into(),
+        iteration: 1,
+        first,
+        count,
+        reply_sums,
+    };
+    let take = pb::PartialRequest {
+        scene_hash: hash.to_vec().into(),
+        iteration: 1,
+    };
+    c.trace_photons(batch(500, 500, false)).await.unwrap();
+    c.trace_photons(batch(0, 500, false)).await.unwrap();
+    let e = c.trace_photons(batch(900, 200, false)).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{}", e.message());
+    let apart = c
+        .trace_photons(batch(0, 1000, true))
+        .await
+        .unwrap()
+        .into_inner()
+        .sums
+        .unwrap();
+    let partial = c.take_partial(take.clone()).await.unwrap().into_inner();
+    let ranges: Vec<(u64, u32)> = partial.ranges.iter().map(|r| (r.first, r.count)).collect();
+    assert_eq!(ranges, [(0, 500), (500, 500)]);
+    assert_eq!(apart.ranges.len(), 1);
+    let (got, want) = (
+        codec::PartialArrays::decode(&partial, 64).unwrap(),
+        codec::PartialArrays::decode(&apart, 64).unwrap(),
+    );
+    assert!(!got.regions.is_empty());
+    assert_eq!(got, want, "two batches of 500 are the batch of 1000");
+    // Taken once: the next take is empty.
+    let again = c.take_partial(take).await.unwrap().into_inner();
+    assert!(again.ranges.is_empty() && again.regions.is_empty());
+    // Another iteration's batches are refused.
+    let e = c
+        .trace_photons(pb::PhotonBatch {
+            iteration: 2,
+            ..batch(0, 10, false)
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition);
 }

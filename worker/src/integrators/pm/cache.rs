@@ -304,7 +304,16 @@ fn candidate_point(scene: &Scene, s: &PmSettings, x: u32, y: u32) -> Option<Visi
         s.camera.height,
         lens,
     );
-    follow_to_diffuse(scene, o, d, s.camera.max_depth, &mut rng, &mut light, pixel).1
+    follow_to_diffuse(
+        scene,
+        o,
+        d,
+        s.camera.max_depth,
+        &mut rng,
+        Some(&mut light),
+        pixel,
+    )
+    .1
 }
 
 /// The records that `level`'s candidates in `tile` add to `done` (the

@@ -79,7 +79,15 @@ pub fn pixel_sample(
         (px, py),
         &mut rng,
     );
-    let (ld, vp) = follow_to_diffuse(scene, o, d, s.camera.max_depth, &mut rng, &mut light, pixel);
+    let (ld, vp) = follow_to_diffuse(
+        scene,
+        o,
+        d,
+        s.camera.max_depth,
+        &mut rng,
+        Some(&mut light),
+        pixel,
+    );
     let Some(vp) = vp else {
         return if matches!(s.term, Term::All | Term::Direct) {
             ld

@@ -14,23 +14,28 @@ use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Traces the camera path of `pixel`; returns its Ld and visible point.
+/// Traces the camera path of `pixel`; returns its visible point and, if
+/// `want_ld`, its Ld (else zero: next-event estimation is skipped, the
+/// visible point is the same).
 pub fn camera_path(
     scene: &Scene,
     s: &SppmSettings,
     camera_iteration: u64,
     iteration: u64,
     pixel: u32,
+    want_ld: bool,
 ) -> (Vec3, Option<VisiblePoint>) {
     let mut rng = Stream::new(s.seed, Purpose::SppmCamera, camera_iteration, pixel as u64);
     let mut light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
     let (px, py) = (pixel % s.width, pixel / s.width);
     let (o, d) = camera_ray(scene, &s.lens, (s.width, s.height), (px, py), &mut rng);
-    follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, &mut light_rng, pixel)
+    let light = want_ld.then_some(&mut light_rng);
+    follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, light, pixel)
 }
 
 /// The camera pass over every pixel: visible points in pixel order, and
-/// Ld (RGB) for the rows `ld_rows` only.
+/// Ld (RGB) for the rows `ld_rows` only (next-event estimation runs for
+/// those rows alone: each worker of a render owns its share of them).
 pub fn camera_pass(
     scene: &Scene,
     s: &SppmSettings,
@@ -45,7 +50,8 @@ pub fn camera_pass(
             let want_ld = ld_rows.contains(&y);
             let mut ld = Vec::with_capacity(if want_ld { s.width as usize * 3 } else { 0 });
             for x in 0..s.width {
-                let (l, vp) = camera_path(scene, s, camera_iteration, iteration, y * s.width + x);
+                let pixel = y * s.width + x;
+                let (l, vp) = camera_path(scene, s, camera_iteration, iteration, pixel, want_ld);
                 if want_ld {
                     let l = if l.is_finite() { l } else { Vec3::ZERO };
                     ld.extend_from_slice(&l.to_array());
