@@ -69,7 +69,7 @@ fn main() {
     let pts = IterationPoints::new(std::sync::Arc::new(points), &radii);
     let photons = 262_144u32;
     let start = Instant::now();
-    let partial = Partial::new(256 * 256, FixedPoint { exponent: -32 });
+    let mut partial = Partial::new(256 * 256, FixedPoint { exponent: -32 });
     partial.add_all(&trace_batch(&scene, &pts, &s, 0, 0, photons));
     let d = partial.take().expect("no overflow");
     let secs = start.elapsed().as_secs_f64();

@@ -79,7 +79,7 @@ pub async fn scaling_command(
         a.threads
     ));
     say(format!(
-        "{:>8} {:>8} {:>12} {:>6} {:>11} {:>11} {:>9} {:>7} {:>6}",
+        "{:>8} {:>8} {:>12} {:>6} {:>11} {:>11} {:>9} {:>7} {:>8} {:>7}",
         "workers",
         "s/iter",
         "photons/s",
@@ -87,8 +87,9 @@ pub async fn scaling_command(
         "sent B/it",
         "recv B/it",
         "merge ms",
-        "camera",
-        "idle"
+        "cam ms",
+        "trace ms",
+        "take ms"
     ));
     let mut measured: Vec<scaling::Measured> = Vec::new();
     for &n in &a.workers {
@@ -99,7 +100,7 @@ pub async fn scaling_command(
             .find(|m| m.workers == 1)
             .map(|o| o.photons_per_second());
         say(format!(
-            "{:>8} {:>8.4} {:>12.0} {:>6} {:>11.0} {:>11.0} {:>9.2} {:>6.1}% {:>5.1}%{}",
+            "{:>8} {:>8.4} {:>12.0} {:>6} {:>11.0} {:>11.0} {:>9.2} {:>7.1} {:>8.1} {:>7.1}{}",
             n,
             m.seconds,
             m.photons_per_second(),
@@ -110,8 +111,9 @@ pub async fn scaling_command(
             m.sent,
             m.received,
             m.merge * 1e3,
-            m.camera_share() * 100.0,
-            m.idle_share() * 100.0,
+            m.camera_wall * 1e3,
+            m.trace_wall * 1e3,
+            m.take_wall * 1e3,
             if n * a.threads > cores {
                 "  (oversubscribed)"
             } else {

@@ -33,6 +33,11 @@ pub struct Measured {
     pub camera_busy: f64,
     pub photon_busy: f64,
     pub merge: f64,
+    /// Coordinator wall seconds of the camera pass, the photon batches and
+    /// taking the partials.
+    pub camera_wall: f64,
+    pub trace_wall: f64,
+    pub take_wall: f64,
     pub sent: f64,
     pub received: f64,
 }
@@ -70,6 +75,9 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
         camera_busy: mean(&|c, _| c.camera_busy),
         photon_busy: mean(&|c, _| c.photon_busy),
         merge: mean(&|c, _| c.merge),
+        camera_wall: mean(&|c, _| c.camera_wall),
+        trace_wall: mean(&|c, _| c.trace_wall),
+        take_wall: mean(&|c, _| c.take_wall),
         sent: mean(&|c, _| c.sent as f64),
         received: mean(&|c, _| c.received as f64),
     }
@@ -208,7 +216,7 @@ pub fn model(measured: &[Measured], counts: &[u32], link_gbits: f64) -> Vec<Mode
 /// The table, as printed and as `scaling.csv`.
 pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
     let mut s = String::from(
-        "kind,workers,threads,iterations,seconds_per_iteration,photons_per_second,efficiency,bytes_sent_per_iteration,bytes_received_per_iteration,merge_seconds_per_iteration,camera_share,idle_share,limit\n",
+        "kind,workers,threads,iterations,seconds_per_iteration,photons_per_second,efficiency,bytes_sent_per_iteration,bytes_received_per_iteration,merge_seconds_per_iteration,camera_share,idle_share,camera_wall,trace_wall,take_wall,limit\n",
     );
     let one = measured
         .iter()
@@ -219,7 +227,7 @@ pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
             format!("{:.3}", m.photons_per_second() / (m.workers as f64 * p1))
         });
         s += &format!(
-            "measured,{},{},{},{:.5},{:.0},{eff},{:.0},{:.0},{:.6},{:.3},{:.3},\n",
+            "measured,{},{},{},{:.5},{:.0},{eff},{:.0},{:.0},{:.6},{:.3},{:.3},{:.5},{:.5},{:.5},\n",
             m.workers,
             m.threads,
             m.iterations,
@@ -229,12 +237,15 @@ pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
             m.received,
             m.merge,
             m.camera_share(),
-            m.idle_share()
+            m.idle_share(),
+            m.camera_wall,
+            m.trace_wall,
+            m.take_wall
         );
     }
     for m in modelled {
         s += &format!(
-            "model,{},,,{:.5},{:.0},{:.3},{:.0},{:.0},,,,{}\n",
+            "model,{},,,{:.5},{:.0},{:.3},{:.0},{:.0},,,,,,,{}\n",
             m.workers, m.seconds, m.photons_per_second, m.efficiency, m.sent, m.received, m.limit
         );
     }
@@ -256,6 +267,9 @@ mod tests {
             camera_busy: 0.1,
             photon_busy: 0.8,
             merge: 0.05,
+            camera_wall: 0.1,
+            trace_wall: 0.8,
+            take_wall: 0.02,
             sent: 1000.0,
             received: 100_000.0,
         }

@@ -85,6 +85,8 @@ struct PhotonPass {
     jobs: usize,
     /// Photon ranges partials brought a second time, taken out again.
     overlapping: usize,
+    trace_wall: f64,
+    take_wall: f64,
 }
 
 /// Photons `ranges` of `iteration` traced again, each batch's sums in its
@@ -140,6 +142,7 @@ async fn photon_pass(
     let mut partials: Vec<Partial> = Vec::new();
     let mut minus: Vec<Partial> = Vec::new();
     let (mut busy, mut jobs_run, mut overlapping) = (0.0, 0, 0);
+    let (mut trace_wall, mut take_wall) = (0.0, 0.0);
     loop {
         let missing = coverage.missing(total);
         if missing.is_empty() {
@@ -171,9 +174,11 @@ async fn photon_pass(
             }
             Ok(((), count as u64, r.seconds))
         };
+        let t0 = Instant::now();
         let (_, traced) = cluster
             .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
             .await?;
+        trace_wall += t0.elapsed().as_secs_f64();
         let take = move |mut client: Client, ()| async move {
             let req = pb::PartialRequest {
                 scene_hash: scene_hash.to_vec().into(),
@@ -183,9 +188,11 @@ async fn photon_pass(
             let p = Partial::check(&r, iteration, total, pixels)?;
             Ok((p, 0, r.seconds))
         };
+        let t0 = Instant::now();
         let (got, summing) = cluster
             .broadcast("photon partial", |_| (), false, take)
             .await?;
+        take_wall += t0.elapsed().as_secs_f64();
         busy += traced + summing;
         for p in got {
             let (fresh, dup) = coverage.split(&p.ranges);
@@ -218,6 +225,8 @@ async fn photon_pass(
         busy,
         jobs: jobs_run,
         overlapping,
+        trace_wall,
+        take_wall,
     })
 }
 
@@ -235,8 +244,14 @@ pub struct IterationCost {
     /// The workers' own seconds, summed over workers: camera pass, batches.
     pub camera_busy: f64,
     pub photon_busy: f64,
-    /// The coordinator's merge: deltas, radius reduction, error statistics.
+    /// The coordinator's merge: the partials' sums, radius reduction, error
+    /// statistics.
     pub merge: f64,
+    /// Wall seconds on the coordinator of each stage: the camera pass, the
+    /// photon batches (all rounds), taking the partials (all rounds).
+    pub camera_wall: f64,
+    pub trace_wall: f64,
+    pub take_wall: f64,
     /// Bytes on the worker sockets during the iteration (to / from workers).
     pub sent: u64,
     pub received: u64,
@@ -300,12 +315,14 @@ pub async fn run(
             let live = cluster.live();
             let bytes_before = cluster.traffic();
             let attempt = async {
+                let t0 = Instant::now();
                 let (ld, camera_busy) = camera_pass(cluster, s, &regions, iteration).await?;
+                let camera_wall = t0.elapsed().as_secs_f64();
                 let pass = photon_pass(cluster, s, iteration).await?;
-                Ok::<_, ClusterError>((ld, pass, camera_busy))
+                Ok::<_, ClusterError>((ld, pass, camera_busy, camera_wall))
             };
             match attempt.await {
-                Ok((ld, pass, camera_busy)) => {
+                Ok((ld, pass, camera_busy, camera_wall)) => {
                     let after = cluster.traffic();
                     let cost = IterationCost {
                         workers: live,
@@ -314,6 +331,9 @@ pub async fn run(
                         camera_busy,
                         photon_busy: pass.busy,
                         merge: 0.0,
+                        camera_wall,
+                        trace_wall: pass.trace_wall,
+                        take_wall: pass.take_wall,
                         sent: after.0 - bytes_before.0,
                         received: after.1 - bytes_before.1,
                     };

@@ -120,11 +120,11 @@ pub fn photon_batch(r: &pb::PhotonBatch) -> Result<([u8; 32], u64, u64, u32), Sp
 }
 
 /// Which photon ranges of the current iteration are being traced here and
-/// which are in the partial.
-#[derive(Default)]
+/// which are in the partial, and the partial.
 struct Book {
     in_flight: Vec<(u64, u32)>,
     done: Vec<(u64, u32)>,
+    partial: Partial,
 }
 
 fn overlaps(a: (u64, u32), b: (u64, u32)) -> bool {
@@ -150,7 +150,7 @@ struct Current {
     settings: SppmSettings,
     scene: Arc<Scene>,
     points: IterationPoints,
-    partial: Partial,
+    unit: FixedPoint,
     /// Regions (pixels) of the image.
     regions: usize,
     book: Mutex<Book>,
@@ -196,9 +196,13 @@ impl SppmState {
                 settings: s,
                 scene,
                 points: IterationPoints::new(Arc::new(points), &job.radii),
-                partial: Partial::new(job.radii.len(), job.unit),
+                unit: job.unit,
                 regions: job.radii.len(),
-                book: Mutex::default(),
+                book: Mutex::new(Book {
+                    in_flight: Vec::new(),
+                    done: Vec::new(),
+                    partial: Partial::new(job.radii.len(), job.unit),
+                }),
                 settled: Condvar::new(),
             };
             *this.current.lock().unwrap() = Some(Arc::new(current));
@@ -247,7 +251,7 @@ impl SppmState {
                 first,
                 count,
             );
-            let apart = Partial::new(current.regions, current.partial.unit());
+            let mut apart = Partial::new(current.regions, current.unit);
             apart.add_all(&d);
             let s = apart.take()?;
             let arrays = codec::PartialArrays {
@@ -320,7 +324,7 @@ impl SppmState {
             if let Ok(d) = d
                 && !cancelled.load(Ordering::SeqCst)
             {
-                current.partial.add_all(&d);
+                book.partial.add_all(&d);
                 book.done.push(range);
             }
             current.settled.notify_all();
@@ -355,7 +359,7 @@ impl SppmState {
                 .unwrap();
             let mut ranges = std::mem::take(&mut book.done);
             ranges.sort_unstable();
-            let sums = current.partial.take()?;
+            let sums = book.partial.take()?;
             let arrays = codec::PartialArrays {
                 regions: sums.regions,
                 phi: sums.phi,

@@ -9,8 +9,6 @@
 //! overflowed is refused when taken.
 
 use glam::Vec3;
-use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU32, Ordering::Relaxed};
 
 /// One deposit: region, kernel-weighted flux, bias-weighted flux.
 pub type Deposit = (u32, Vec3, Vec3);
@@ -25,13 +23,28 @@ pub struct FixedPoint {
 }
 
 impl FixedPoint {
+    /// 2^-exponent: units per watt.
+    #[inline]
+    pub fn scale(self) -> f64 {
+        f64::powi(2.0, -self.exponent)
+    }
+
     /// `x` in units, or `None` if not finite or |x| reaches 2^62 units
     /// (room for two such to add without overflow).
     #[inline]
     pub fn quantize(self, x: f32) -> Option<i64> {
-        let v = (x as f64 * f64::powi(2.0, -self.exponent)).round();
-        (v.abs() < 4.611_686_018_427_388e18).then_some(v as i64)
+        quantize_scaled(x, self.scale())
     }
+}
+
+/// `x * scale` rounded half away from zero, or `None` if not finite or
+/// its magnitude reaches 2^62. (Truncating `v + 0.5 sign(v)` is one
+/// instruction where `f64::round` is a library call; products of an f32 and
+/// a power of two are exact in f64, so the two agree.)
+#[inline]
+fn quantize_scaled(x: f32, scale: f64) -> Option<i64> {
+    let v = x as f64 * scale;
+    (v.abs() < 4.611_686_018_427_388e18).then(|| (v + 0.5f64.copysign(v)) as i64)
 }
 
 /// Region sums taken out of a partial, sparse: only regions that received a
@@ -54,29 +67,27 @@ pub struct Overflow {
     pub exponent: i32,
 }
 
-/// Dense per-region accumulators, added to from any thread at once.
+/// Dense per-region accumulators. Plain integers, not atomics: a worker
+/// adds a finished batch to its partial in one go, under the lock that
+/// also orders it with a take (atomic adds from the tracing threads cost
+/// some 7 locked instructions a deposit and would add a batch that is
+/// cancelled half-way).
 pub struct Partial {
     unit: FixedPoint,
-    phi: Vec<[AtomicI64; 3]>,
-    bias: Vec<[AtomicI64; 3]>,
-    m: Vec<AtomicU32>,
-    overflow: AtomicBool,
-}
-
-#[inline]
-fn add_i64(a: &AtomicI64, v: i64) -> bool {
-    a.fetch_add(v, Relaxed).checked_add(v).is_some()
+    phi: Vec<[i64; 3]>,
+    bias: Vec<[i64; 3]>,
+    m: Vec<u32>,
+    overflow: bool,
 }
 
 impl Partial {
     pub fn new(regions: usize, unit: FixedPoint) -> Partial {
-        let zero3 = || [AtomicI64::new(0), AtomicI64::new(0), AtomicI64::new(0)];
         Partial {
             unit,
-            phi: (0..regions).map(|_| zero3()).collect(),
-            bias: (0..regions).map(|_| zero3()).collect(),
-            m: (0..regions).map(|_| AtomicU32::new(0)).collect(),
-            overflow: AtomicBool::new(false),
+            phi: vec![[0; 3]; regions],
+            bias: vec![[0; 3]; regions],
+            m: vec![0; regions],
+            overflow: false,
         }
     }
 
@@ -86,47 +97,62 @@ impl Partial {
 
     /// Adds one deposit; `false` (and the partial poisoned) if it did not fit.
     #[inline]
-    pub fn add(&self, (j, phi, bias): Deposit) -> bool {
+    pub fn add(&mut self, d: Deposit) -> bool {
+        self.add_scaled(d, self.unit.scale())
+    }
+
+    #[inline]
+    fn add_scaled(&mut self, (j, phi, bias): Deposit, scale: f64) -> bool {
         let j = j as usize;
-        let mut ok = self.m[j].fetch_add(1, Relaxed) != u32::MAX;
+        let (m, sum, sum_b) = (&mut self.m[j], &mut self.phi[j], &mut self.bias[j]);
+        let mut ok = match m.checked_add(1) {
+            Some(v) => {
+                *m = v;
+                true
+            }
+            None => false,
+        };
         for c in 0..3 {
-            ok &= match (self.unit.quantize(phi[c]), self.unit.quantize(bias[c])) {
-                (Some(p), Some(b)) => add_i64(&self.phi[j][c], p) & add_i64(&self.bias[j][c], b),
-                _ => false,
-            };
+            let q = quantize_scaled(phi[c], scale)
+                .zip(quantize_scaled(bias[c], scale))
+                .and_then(|(p, b)| Some((sum[c].checked_add(p)?, sum_b[c].checked_add(b)?)));
+            match q {
+                Some((p, b)) => (sum[c], sum_b[c]) = (p, b),
+                None => ok = false,
+            }
         }
-        if !ok {
-            self.overflow.store(true, Relaxed);
-        }
+        self.overflow |= !ok;
         ok
     }
 
-    /// Adds every deposit of a batch, its chunks in parallel.
-    pub fn add_all(&self, deposits: &Deposits) {
-        deposits.par_iter().for_each(|chunk| {
+    /// Adds every deposit of a batch, on the calling thread (not the rayon
+    /// pool: called from outside it while another batch traces there, its
+    /// tasks would wait behind that whole batch; measured: a worker of one
+    /// thread lost 30% of its photons/s that way).
+    pub fn add_all(&mut self, deposits: &Deposits) {
+        let scale = self.unit.scale();
+        for chunk in deposits {
             for &d in chunk {
-                self.add(d);
+                self.add_scaled(d, scale);
             }
-        });
+        }
     }
 
     /// The sums so far, leaving the partial empty; `Err` (and empty) if
-    /// anything overflowed. Not to be called while adds are under way.
-    pub fn take(&self) -> Result<Sums, Overflow> {
+    /// anything overflowed.
+    pub fn take(&mut self) -> Result<Sums, Overflow> {
         let mut s = Sums::default();
         for j in 0..self.m.len() {
-            let m = self.m[j].swap(0, Relaxed);
+            let m = std::mem::take(&mut self.m[j]);
             if m == 0 {
                 continue;
             }
             s.regions.push(j as u32);
             s.m.push(m);
-            s.phi
-                .push([0, 1, 2].map(|c| self.phi[j][c].swap(0, Relaxed)));
-            s.bias
-                .push([0, 1, 2].map(|c| self.bias[j][c].swap(0, Relaxed)));
+            s.phi.push(std::mem::take(&mut self.phi[j]));
+            s.bias.push(std::mem::take(&mut self.bias[j]));
         }
-        if self.overflow.swap(false, Relaxed) {
+        if std::mem::take(&mut self.overflow) {
             return Err(Overflow {
                 exponent: self.unit.exponent,
             });
@@ -153,20 +179,20 @@ mod tests {
                 (j, v(&mut rng), v(&mut rng) - Vec3::splat(0.5))
             })
             .collect();
-        let one = Partial::new(37, unit);
+        let mut one = Partial::new(37, unit);
         one.add_all(&vec![deposits.clone()]);
         let whole = one.take().unwrap();
         // In reverse, in uneven chunks, over three partials summed after.
         let mut rev = deposits.clone();
         rev.reverse();
         let chunks: Deposits = rev.chunks(333).map(|c| c.to_vec()).collect();
-        let parts: Vec<Partial> = (0..3).map(|_| Partial::new(37, unit)).collect();
+        let mut parts: Vec<Partial> = (0..3).map(|_| Partial::new(37, unit)).collect();
         for (i, c) in chunks.into_iter().enumerate() {
             parts[i % 3].add_all(&vec![c]);
         }
         let mut phi = [[0i64; 3]; 37];
         let mut m = [0u32; 37];
-        for p in &parts {
+        for p in &mut parts {
             let s = p.take().unwrap();
             for (k, &j) in s.regions.iter().enumerate() {
                 m[j as usize] += s.m[k];
@@ -183,7 +209,7 @@ mod tests {
 
     #[test]
     fn overflow_is_detected_and_the_partial_refused() {
-        let p = Partial::new(2, FixedPoint { exponent: -32 });
+        let mut p = Partial::new(2, FixedPoint { exponent: -32 });
         // 2^29 W in one deposit is 2^61 units: two fit, four do not.
         let big = Vec3::splat(2f32.powi(29));
         assert!(p.add((1, big, Vec3::ZERO)));

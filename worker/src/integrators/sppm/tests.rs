@@ -43,7 +43,7 @@ fn furnace_photon_pass() {
         let pts = IterationPoints::new(std::sync::Arc::new(points), &[radius; 256]);
         let photons = 1_000_000u32;
         let unit = FixedPoint { exponent: -32 };
-        let partial = Partial::new(256, unit);
+        let mut partial = Partial::new(256, unit);
         partial.add_all(&trace_batch(&scene, &pts, &s, 0, 0, photons));
         let d = partial.take().unwrap();
 
@@ -99,12 +99,12 @@ fn any_split_of_the_photons_gives_the_same_sums() {
     let (points, _) = camera_pass(&scene, &s, 3, 3, 0..s.height);
     let pts = IterationPoints::new(std::sync::Arc::new(points), &[0.3; 64]);
     let unit = FixedPoint { exponent: -36 };
-    let whole = Partial::new(64, unit);
+    let mut whole = Partial::new(64, unit);
     whole.add_all(&trace_batch(&scene, &pts, &s, 3, 0, 20_000));
     let whole = whole.take().unwrap();
     assert_eq!(whole.regions.len(), 64);
 
-    let parts: Vec<Partial> = (0..3).map(|_| Partial::new(64, unit)).collect();
+    let mut parts: Vec<Partial> = (0..3).map(|_| Partial::new(64, unit)).collect();
     let cuts = [0u64, 7_001, 7_300, 12_345, 12_346, 20_000];
     for (i, w) in cuts.windows(2).enumerate().rev() {
         let d = trace_batch(&scene, &pts, &s, 3, w[0], (w[1] - w[0]) as u32);
@@ -116,7 +116,7 @@ fn any_split_of_the_photons_gives_the_same_sums() {
         m: vec![0; 64],
         bias: vec![[0; 3]; 64],
     };
-    for p in &parts {
+    for p in &mut parts {
         let t = p.take().unwrap();
         for (k, &j) in t.regions.iter().enumerate() {
             let j = j as usize;
