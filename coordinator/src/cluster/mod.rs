@@ -148,6 +148,11 @@ impl Cluster {
         self.live.len()
     }
 
+    /// The live workers' clients, in the order of their broadcast shares.
+    pub fn live_clients(&self) -> Vec<Client> {
+        self.live.iter().map(|w| w.client.clone()).collect()
+    }
+
     /// Per-worker accounting, in the order the workers came.
     pub fn stats(&self) -> Vec<WorkerStats> {
         self.stats.clone()

@@ -27,6 +27,40 @@ pub fn snapshot_due(iterations_done: u64, every: Option<u64>) -> bool {
     }
 }
 
+/// The `BeginIteration` (or, with empty radii, `PrepareIteration`) of
+/// `iteration` for the worker of `share`.
+fn iteration_request(
+    s: &ProgressiveSettings,
+    scene_hash: [u8; 32],
+    iteration: u64,
+    share: Share,
+    radii: bytes::Bytes,
+) -> pb::IterationRequest {
+    let (first, end) = share.rows(s.height);
+    pb::IterationRequest {
+        scene_hash: scene_hash.to_vec().into(),
+        width: s.width,
+        height: s.height,
+        seed: s.seed,
+        iteration,
+        camera_iteration: if s.ppm { 0 } else { iteration },
+        kernel: if s.disk_kernel {
+            pb::Kernel::Disk as i32
+        } else {
+            pb::Kernel::Smooth as i32
+        },
+        max_depth: s.max_depth,
+        radii,
+        ld_first_row: first,
+        ld_rows: end - first,
+        aperture_radius: s.aperture_radius,
+        focus_distance: s.focus_distance,
+        shutter_open: s.shutter.map(|t| t.0),
+        shutter_close: s.shutter.map(|t| t.1),
+        flux_exponent: s.flux.exponent,
+    }
+}
+
 /// Steps 1-2: every live worker makes the iteration's visible points; each
 /// returns the Ld of its share of the rows. The cluster repeats the
 /// broadcast without a worker that fails, so every row's Ld is counted
@@ -39,31 +73,7 @@ async fn camera_pass(
 ) -> Result<(Vec<(u32, Vec<f32>)>, f64), ClusterError> {
     let radii = codec::pack_f32(&regions.radii_f32());
     let scene_hash = cluster.scene_hash();
-    let request = |share: Share| {
-        let (first, end) = share.rows(s.height);
-        pb::IterationRequest {
-            scene_hash: scene_hash.to_vec().into(),
-            width: s.width,
-            height: s.height,
-            seed: s.seed,
-            iteration,
-            camera_iteration: if s.ppm { 0 } else { iteration },
-            kernel: if s.disk_kernel {
-                pb::Kernel::Disk as i32
-            } else {
-                pb::Kernel::Smooth as i32
-            },
-            max_depth: s.max_depth,
-            radii: radii.clone(),
-            ld_first_row: first,
-            ld_rows: end - first,
-            aperture_radius: s.aperture_radius,
-            focus_distance: s.focus_distance,
-            shutter_open: s.shutter.map(|t| t.0),
-            shutter_close: s.shutter.map(|t| t.1),
-            flux_exponent: s.flux.exponent,
-        }
-    };
+    let request = |share: Share| iteration_request(s, scene_hash, iteration, share, radii.clone());
     let width = s.width;
     let call = move |mut client: Client, req: pb::IterationRequest| async move {
         let (first, rows) = (req.ld_first_row, req.ld_rows);
@@ -73,6 +83,33 @@ async fn camera_pass(
         Ok(((first, ld), 0, r.seconds))
     };
     cluster.broadcast("camera pass", request, true, call).await
+}
+
+/// The pipelined iteration: once `iteration`'s batches are traced, every
+/// live worker traces the camera pass of the next one ahead, while the
+/// partials are taken and merged (the visible points do not depend on the
+/// radii; the grid waits for them). Not waited for and not counted: a
+/// worker whose pass ahead failed or does not match (the workers changed)
+/// traces it in `BeginIteration` as before, to the same points.
+fn prepare_next(cluster: &Cluster, s: &ProgressiveSettings, iteration: u64) {
+    let next = iteration + 1;
+    if next >= s.iterations {
+        return;
+    }
+    let clients = cluster.live_clients();
+    let count = clients.len() as u32;
+    for (index, mut client) in clients.into_iter().enumerate() {
+        let share = Share {
+            index: index as u32,
+            count,
+        };
+        let req = iteration_request(s, cluster.scene_hash(), next, share, Default::default());
+        tokio::spawn(async move {
+            if let Err(e) = client.prepare_iteration(req).await {
+                tracing::debug!(error = %e, "the camera pass ahead failed; BeginIteration traces it");
+            }
+        });
+    }
 }
 
 /// What the photon pass gives the merge.
@@ -143,6 +180,7 @@ async fn photon_pass(
     let mut minus: Vec<Partial> = Vec::new();
     let (mut busy, mut jobs_run, mut overlapping) = (0.0, 0, 0);
     let (mut trace_wall, mut take_wall) = (0.0, 0.0);
+    let mut prepared = false;
     loop {
         let missing = coverage.missing(total);
         if missing.is_empty() {
@@ -179,6 +217,10 @@ async fn photon_pass(
             .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
             .await?;
         trace_wall += t0.elapsed().as_secs_f64();
+        if !prepared {
+            prepare_next(cluster, s, iteration);
+            prepared = true;
+        }
         let take = move |mut client: Client, ()| async move {
             let req = pb::PartialRequest {
                 scene_hash: scene_hash.to_vec().into(),

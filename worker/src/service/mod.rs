@@ -196,6 +196,16 @@ impl pb::worker_server::Worker for WorkerService {
         Ok(Response::new(self.sppm.begin(scene, job).await?))
     }
 
+    async fn prepare_iteration(
+        &self,
+        req: Request<pb::IterationRequest>,
+    ) -> Result<Response<pb::IterationReply>, Status> {
+        let job = IterationJob::prepared(req.get_ref())
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let scene = self.scene(&job.scene_hash)?;
+        Ok(Response::new(self.sppm.prepare(scene, job).await?))
+    }
+
     async fn trace_photons(
         &self,
         req: Request<pb::PhotonBatch>,

@@ -55,12 +55,27 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
     type Error = SppmRequestError;
 
     fn try_from(r: &pb::IterationRequest) -> Result<Self, Self::Error> {
+        IterationJob::parse(r, true)
+    }
+}
+
+impl IterationJob {
+    /// A checked `PrepareIteration`: as `BeginIteration`, with no radii.
+    pub fn prepared(r: &pb::IterationRequest) -> Result<Self, SppmRequestError> {
+        IterationJob::parse(r, false)
+    }
+
+    fn parse(r: &pb::IterationRequest, with_radii: bool) -> Result<Self, SppmRequestError> {
         let scene_hash = scene_hash(&r.scene_hash)?;
         let (w, h) = (r.width, r.height);
         if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
             return Err(RequestError::Size(w, h).into());
         }
-        let radii = codec::unpack_non_negative(&r.radii, "radii", w as usize * h as usize)?;
+        let radii = if with_radii {
+            codec::unpack_non_negative(&r.radii, "radii", w as usize * h as usize)?
+        } else {
+            Vec::new()
+        };
         if r.ld_first_row
             .checked_add(r.ld_rows)
             .is_none_or(|end| end > h)
@@ -105,6 +120,61 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
             ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
         })
     }
+
+    /// What the camera pass depends on: all but the radii and the unit.
+    fn camera_key(&self) -> CameraKey {
+        CameraKey {
+            scene_hash: self.scene_hash,
+            settings: self.settings,
+            iteration: self.iteration,
+            camera_iteration: self.camera_iteration,
+            ld_rows: self.ld_rows.clone(),
+            shutter: self.shutter,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct CameraKey {
+    scene_hash: [u8; 32],
+    settings: SppmSettings,
+    iteration: u64,
+    camera_iteration: u64,
+    ld_rows: std::ops::Range<u32>,
+    shutter: Option<(f64, f64)>,
+}
+
+/// A camera pass traced ahead, kept for the `BeginIteration` of its key.
+struct Prepared {
+    key: CameraKey,
+    scene: Arc<Scene>,
+    points: Vec<sppm::VisiblePoint>,
+    ld: Vec<f32>,
+}
+
+/// The camera pass of `job`: the scene at the iteration's shutter time,
+/// the visible points, and the Ld of the job's rows.
+fn camera(
+    scene: Arc<Scene>,
+    job: &IterationJob,
+) -> (Arc<Scene>, Vec<sppm::VisiblePoint>, Vec<f32>) {
+    let s = &job.settings;
+    // Motion blur: this iteration's one shutter time.
+    let scene = match job.shutter {
+        Some((open, close)) if scene.is_animated() => {
+            let u = Stream::new(s.seed, Purpose::Shutter, job.iteration, 0).next_f32() as f64;
+            scene.at_time((open + (close - open) * u) as f32)
+        }
+        _ => scene,
+    };
+    let (points, ld) = sppm::camera_pass(
+        &scene,
+        s,
+        job.camera_iteration,
+        job.iteration,
+        job.ld_rows.clone(),
+    );
+    (scene, points, ld)
 }
 
 /// A checked `TracePhotons`: scene, iteration, first, count.
@@ -161,9 +231,40 @@ struct Current {
 #[derive(Clone, Default)]
 pub struct SppmState {
     current: Arc<Mutex<Option<Arc<Current>>>>,
+    /// Held while a camera pass is traced ahead, so a `BeginIteration`
+    /// waits for it rather than tracing the same pass again.
+    prepared: Arc<tokio::sync::Mutex<Option<Prepared>>>,
 }
 
 impl SppmState {
+    /// Traces `job`'s camera pass ahead and keeps it; the iteration being
+    /// taken and merged stays current.
+    pub async fn prepare(
+        &self,
+        scene: Arc<Scene>,
+        job: IterationJob,
+    ) -> Result<pb::IterationReply, Status> {
+        let start = std::time::Instant::now();
+        let mut slot = self.prepared.lock().await;
+        let key = job.camera_key();
+        let (scene, points, ld) = tokio::task::spawn_blocking(move || camera(scene, &job))
+            .await
+            .map_err(|e| Status::internal(format!("camera pass failed: {e}")))?;
+        let reply = pb::IterationReply {
+            iteration: key.iteration,
+            ld: sppm_proto::codec::pack_f32(&ld),
+            visible_points: points.len() as u32,
+            seconds: start.elapsed().as_secs_f64(),
+        };
+        *slot = Some(Prepared {
+            key,
+            scene,
+            points,
+            ld,
+        });
+        Ok(reply)
+    }
+
     pub async fn begin(
         &self,
         scene: Arc<Scene>,
@@ -172,23 +273,17 @@ impl SppmState {
         let start = std::time::Instant::now();
         let s = job.settings;
         let this = self.clone();
+        let ahead = self
+            .prepared
+            .lock()
+            .await
+            .take()
+            .filter(|p| p.key == job.camera_key());
         let reply = tokio::task::spawn_blocking(move || {
-            // Motion blur: this iteration's one shutter time.
-            let scene = match job.shutter {
-                Some((open, close)) if scene.is_animated() => {
-                    let u =
-                        Stream::new(s.seed, Purpose::Shutter, job.iteration, 0).next_f32() as f64;
-                    scene.at_time((open + (close - open) * u) as f32)
-                }
-                _ => scene,
+            let (scene, points, ld) = match ahead {
+                Some(p) => (p.scene, p.points, p.ld),
+                None => camera(scene, &job),
             };
-            let (points, ld) = sppm::camera_pass(
-                &scene,
-                &s,
-                job.camera_iteration,
-                job.iteration,
-                job.ld_rows.clone(),
-            );
             let visible_points = points.len() as u32;
             let current = Current {
                 scene_hash: job.scene_hash,

@@ -348,3 +348,63 @@ async fn photon_batches_add_to_one_partial_taken_once() {
         .unwrap_err();
     assert_eq!(e.code(), tonic::Code::FailedPrecondition);
 }
+
+/// A camera pass traced ahead (`PrepareIteration`, no radii) is the one
+/// `BeginIteration` would trace: the same direct light and visible points;
+/// one of another request is not used.
+#[tokio::test]
+async fn a_camera_pass_traced_ahead_is_the_same_pass() {
+    let (mut c, _stop) = serve().await;
+    let b = bundle();
+    let hash = b.content_hash();
+    c.load_scene(pb::LoadSceneRequest {
+        scene_hash: hash.to_vec().into(),
+        bundle: Some(b),
+    })
+    .await
+    .unwrap();
+    let begin = pb::IterationRequest {
+        scene_hash: hash.to_vec().into(),
+        width: 8,
+        height: 8,
+        seed: 4,
+        iteration: 3,
+        camera_iteration: 3,
+        radii: codec::pack_f32(&[0.2; 64]),
+        ld_first_row: 2,
+        ld_rows: 3,
+        flux_exponent: -32,
+        ..Default::default()
+    };
+    let ahead = pb::IterationRequest {
+        radii: Default::default(),
+        ..begin.clone()
+    };
+    let fresh = c.begin_iteration(begin.clone()).await.unwrap().into_inner();
+    // Radii are not needed ahead, and a BeginIteration needs them.
+    let e = c.begin_iteration(ahead.clone()).await.unwrap_err();
+    assert!(e.message().contains("radii"), "{}", e.message());
+    let traced = c
+        .prepare_iteration(ahead.clone())
+        .await
+        .unwrap()
+        .into_inner();
+    let used = c.begin_iteration(begin.clone()).await.unwrap().into_inner();
+    assert_eq!(
+        (traced.ld.clone(), traced.visible_points),
+        (fresh.ld.clone(), fresh.visible_points)
+    );
+    assert_eq!(
+        (used.ld, used.visible_points),
+        (fresh.ld.clone(), fresh.visible_points)
+    );
+    // Ahead for other rows: not used, and the pass is traced again.
+    c.prepare_iteration(pb::IterationRequest {
+        ld_first_row: 0,
+        ..ahead
+    })
+    .await
+    .unwrap();
+    let again = c.begin_iteration(begin).await.unwrap().into_inner();
+    assert_eq!(again.ld, fresh.ld);
+}

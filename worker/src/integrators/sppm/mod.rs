@@ -21,7 +21,7 @@ pub use partial::{FixedPoint, Partial, Sums};
 pub use photon::trace_batch;
 
 /// What a worker needs to know of an iteration, with defaults.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SppmSettings {
     pub width: u32,
     pub height: u32,
