@@ -20,6 +20,24 @@ async fn serve() -> (
     (client, tx)
 }
 
+/// A server with the furnace scene loaded, and the scene's hash.
+async fn serve_with_scene() -> (
+    WorkerClient<tonic::transport::Channel>,
+    tokio::sync::oneshot::Sender<()>,
+    [u8; 32],
+) {
+    let (mut c, stop) = serve().await;
+    let b = bundle();
+    let hash = b.content_hash();
+    c.load_scene(pb::LoadSceneRequest {
+        scene_hash: hash.to_vec().into(),
+        bundle: Some(b),
+    })
+    .await
+    .unwrap();
+    (c, stop, hash)
+}
+
 fn bundle() -> pb::SceneBundle {
     pb::SceneBundle {
         main_name: "furnace.gltf".into(),
@@ -148,15 +166,7 @@ async fn a_broken_scene_is_refused_with_its_name() {
 async fn photon_maps_are_traced_loaded_and_checked() {
     use crate::integrators::pm::cache;
     use sppm_proto::codec::PHOTON_BYTES;
-    let (mut c, _stop) = serve().await;
-    let b = bundle();
-    let hash = b.content_hash();
-    c.load_scene(pb::LoadSceneRequest {
-        scene_hash: hash.to_vec().into(),
-        bundle: Some(b),
-    })
-    .await
-    .unwrap();
+    let (mut c, _stop, hash) = serve_with_scene().await;
     let batch = pb::PhotonMapBatch {
         scene_hash: hash.to_vec().into(),
         seed: 1,
@@ -272,15 +282,7 @@ async fn photon_maps_are_traced_loaded_and_checked() {
 /// what the same batch adds to a partial.
 #[tokio::test]
 async fn photon_batches_add_to_one_partial_taken_once() {
-    let (mut c, _stop) = serve().await;
-    let b = bundle();
-    let hash = b.content_hash();
-    c.load_scene(pb::LoadSceneRequest {
-        scene_hash: hash.to_vec().into(),
-        bundle: Some(b),
-    })
-    .await
-    .unwrap();
+    let (mut c, _stop, hash) = serve_with_scene().await;
     let (w, h) = (8u32, 8u32);
     let iteration = pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
@@ -354,15 +356,7 @@ async fn photon_batches_add_to_one_partial_taken_once() {
 /// one of another request is not used.
 #[tokio::test]
 async fn a_camera_pass_traced_ahead_is_the_same_pass() {
-    let (mut c, _stop) = serve().await;
-    let b = bundle();
-    let hash = b.content_hash();
-    c.load_scene(pb::LoadSceneRequest {
-        scene_hash: hash.to_vec().into(),
-        bundle: Some(b),
-    })
-    .await
-    .unwrap();
+    let (mut c, _stop, hash) = serve_with_scene().await;
     let begin = pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
         width: 8,
