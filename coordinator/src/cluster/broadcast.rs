@@ -92,9 +92,9 @@ impl Cluster {
                         busy += seconds;
                         kept.push(conn);
                     }
-                    Err(f) if f.code == tonic::Code::InvalidArgument => {
-                        // The request itself is wrong: no other worker
-                        // would take it either.
+                    Err(f) if f.refuses_the_request() => {
+                        // The request itself is wrong (or its photons
+                        // overflow): no other worker would take it either.
                         refused.get_or_insert(f.message);
                         kept.push(conn);
                     }

@@ -187,9 +187,7 @@ where
         }
         if calls.is_empty() {
             return Err(match last_fault {
-                Some(f) if f.code == tonic::Code::InvalidArgument => {
-                    ClusterError::Refused(f.message)
-                }
+                Some(f) if f.refuses_the_request() => ClusterError::Refused(f.message),
                 Some(f) => ClusterError::NoWorkers(f.message),
                 None => ClusterError::NoWorkers("no worker was available".into()),
             });

@@ -13,6 +13,16 @@ pub struct Fault {
 }
 
 impl Fault {
+    /// Whether the request itself cannot be served, so that no other
+    /// worker would answer it either: refused as invalid, or a photon sum
+    /// that overflowed its fixed point (the same photons overflow anywhere).
+    pub fn refuses_the_request(&self) -> bool {
+        matches!(
+            self.code,
+            tonic::Code::InvalidArgument | tonic::Code::OutOfRange
+        )
+    }
+
     /// An answer that arrived but is not what was asked for.
     pub fn data_loss(message: impl Into<String>) -> Fault {
         Fault {
@@ -137,6 +147,25 @@ impl Share {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn invalid_requests_and_overflows_refuse_the_request_other_faults_do_not() {
+        let f = |code| Fault {
+            code,
+            message: String::new(),
+        };
+        assert!(f(tonic::Code::InvalidArgument).refuses_the_request());
+        assert!(f(tonic::Code::OutOfRange).refuses_the_request());
+        for code in [
+            tonic::Code::DataLoss,
+            tonic::Code::Internal,
+            tonic::Code::Unavailable,
+            tonic::Code::DeadlineExceeded,
+            tonic::Code::FailedPrecondition,
+        ] {
+            assert!(!f(code).refuses_the_request(), "{code:?}");
+        }
+    }
 
     #[test]
     fn shares_cover_the_rows_once() {
