@@ -11,7 +11,7 @@
 //! - t_batch: one batch's worker seconds; the batches are the only divided work.
 //! - t_merge: the coordinator's merge, serial after the last batch.
 //! - bytes(M): a line fitted through the measured bytes per iteration
-//!   (the radii go to every worker; deltas come back per batch).
+//!   (the radii go to every worker; one partial comes back per worker).
 //! - t_rpc: what the one-worker iteration took beyond those terms (calls,
 //!   (de)serialisation, scheduling), held constant.
 

@@ -37,7 +37,7 @@ struct Args {
     /// Name to check the coordinator's certificate against [default: its host].
     #[arg(long, requires = "tls_ca")]
     tls_domain: Option<String>,
-    /// Fault injection for tests: corrupt every photon batch's answer.
+    /// Fault injection for tests: corrupt every photon partial this worker answers with.
     #[arg(long, hide = true)]
     corrupt_deltas: bool,
     /// Rendering threads (default: all cores).

@@ -1,7 +1,8 @@
 //! Stochastic progressive photon mapping (Hachisuka & Jensen 2009) and
 //! progressive photon mapping (Hachisuka, Ogaki & Jensen 2008), the
 //! worker's half: the camera pass that makes visible points, their hash
-//! grid, and photon batches that return per-region deltas. The statistics
+//! grid, and photon batches whose per-region sums go to the worker's partial
+//! of the iteration (`partial`). The statistics
 //! and the radius reduction live on the coordinator.
 
 mod camera;
