@@ -120,10 +120,25 @@ struct PhotonPass {
     /// The workers' own seconds: tracing, and summing their partials.
     busy: f64,
     jobs: usize,
-    /// Photon ranges partials brought a second time, taken out again.
-    overlapping: usize,
     trace_wall: f64,
     take_wall: f64,
+}
+
+/// The `TracePhotons` of photons `[first, first + count)`; with
+/// `reply_sums` their sums come back in the answer.
+fn batch_request(
+    scene_hash: [u8; 32],
+    iteration: u64,
+    (first, count): (u64, u32),
+    reply_sums: bool,
+) -> pb::PhotonBatch {
+    pb::PhotonBatch {
+        scene_hash: scene_hash.to_vec().into(),
+        iteration,
+        first,
+        count,
+        reply_sums,
+    }
 }
 
 /// Photons `ranges` of `iteration` traced again, each batch's sums in its
@@ -137,13 +152,7 @@ async fn trace_apart(
     ranges: Vec<(u64, u32)>,
 ) -> Result<(Vec<Partial>, f64), ClusterError> {
     let call = move |mut client: Client, (first, count): (u64, u32)| async move {
-        let req = pb::PhotonBatch {
-            scene_hash: scene_hash.to_vec().into(),
-            iteration,
-            first,
-            count,
-            reply_sums: true,
-        };
+        let req = batch_request(scene_hash, iteration, (first, count), true);
         let r = client.trace_photons(req).await?.into_inner();
         let sums = r.sums.unwrap_or_default();
         let p = Partial::check(&sums, iteration, total, pixels)?;
@@ -178,7 +187,7 @@ async fn photon_pass(
     let mut coverage = Coverage::default();
     let mut partials: Vec<Partial> = Vec::new();
     let mut minus: Vec<Partial> = Vec::new();
-    let (mut busy, mut jobs_run, mut overlapping) = (0.0, 0, 0);
+    let (mut busy, mut jobs_run) = (0.0, 0);
     let (mut trace_wall, mut take_wall) = (0.0, 0.0);
     let mut prepared = false;
     loop {
@@ -196,13 +205,7 @@ async fn photon_pass(
             .collect();
         jobs_run += jobs.len();
         let call = move |mut client: Client, (first, count): (u64, u32)| async move {
-            let req = pb::PhotonBatch {
-                scene_hash: scene_hash.to_vec().into(),
-                iteration,
-                first,
-                count,
-                reply_sums: false,
-            };
+            let req = batch_request(scene_hash, iteration, (first, count), false);
             let r = client.trace_photons(req).await?.into_inner();
             if (r.iteration, r.first, r.count) != (iteration, first, count) {
                 return Err(crate::cluster::Fault::data_loss(format!(
@@ -245,7 +248,6 @@ async fn photon_pass(
                 // Photons this partial brought a second time (a straggler's
                 // copy that both workers finished): traced again apart and
                 // taken out, exactly, since the sums are integers.
-                overlapping += dup.len();
                 tracing::info!(
                     iteration,
                     ranges = dup.len(),
@@ -266,7 +268,6 @@ async fn photon_pass(
         minus,
         busy,
         jobs: jobs_run,
-        overlapping,
         trace_wall,
         take_wall,
     })
@@ -281,8 +282,6 @@ pub struct IterationCost {
     /// Photon jobs handed out (more than the iteration's batches when some
     /// were traced again).
     pub batches: usize,
-    /// Photon ranges partials brought a second time (taken out again).
-    pub overlapping: usize,
     /// The workers' own seconds, summed over workers: camera pass, batches.
     pub camera_busy: f64,
     pub photon_busy: f64,
@@ -369,7 +368,6 @@ pub async fn run(
                     let cost = IterationCost {
                         workers: live,
                         batches: pass.jobs,
-                        overlapping: pass.overlapping,
                         camera_busy,
                         photon_busy: pass.busy,
                         merge: 0.0,

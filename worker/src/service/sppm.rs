@@ -197,6 +197,17 @@ struct Book {
     partial: Partial,
 }
 
+/// A partial's sums on the wire.
+fn encode(s: sppm::Sums, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
+    let arrays = codec::PartialArrays {
+        regions: s.regions,
+        phi: s.phi,
+        m: s.m,
+        bias: s.bias,
+    };
+    arrays.encode(iteration, ranges)
+}
+
 fn overlaps(a: (u64, u32), b: (u64, u32)) -> bool {
     a.0 < b.0 + b.1 as u64 && b.0 < a.0 + a.1 as u64
 }
@@ -348,14 +359,7 @@ impl SppmState {
             );
             let mut apart = Partial::new(current.regions, current.unit);
             apart.add_all(&d);
-            let s = apart.take()?;
-            let arrays = codec::PartialArrays {
-                regions: s.regions,
-                phi: s.phi,
-                m: s.m,
-                bias: s.bias,
-            };
-            Ok::<_, sppm::partial::Overflow>(arrays.encode(iteration, &[(first, count)]))
+            Ok::<_, sppm::partial::Overflow>(encode(apart.take()?, iteration, &[(first, count)]))
         })
         .await
         .map_err(|e| Status::internal(format!("photon pass failed: {e}")))?
@@ -454,14 +458,7 @@ impl SppmState {
                 .unwrap();
             let mut ranges = std::mem::take(&mut book.done);
             ranges.sort_unstable();
-            let sums = book.partial.take()?;
-            let arrays = codec::PartialArrays {
-                regions: sums.regions,
-                phi: sums.phi,
-                m: sums.m,
-                bias: sums.bias,
-            };
-            Ok::<_, sppm::partial::Overflow>(arrays.encode(iteration, &ranges))
+            Ok::<_, sppm::partial::Overflow>(encode(book.partial.take()?, iteration, &ranges))
         })
         .await
         .map_err(|e| Status::internal(format!("photon partial failed: {e}")))?

@@ -28,17 +28,11 @@ impl FixedPoint {
     pub fn scale(self) -> f64 {
         f64::powi(2.0, -self.exponent)
     }
-
-    /// `x` in units, or `None` if not finite or |x| reaches 2^62 units
-    /// (room for two such to add without overflow).
-    #[inline]
-    pub fn quantize(self, x: f32) -> Option<i64> {
-        quantize_scaled(x, self.scale())
-    }
 }
 
-/// `x * scale` rounded half away from zero, or `None` if not finite or
-/// its magnitude reaches 2^62. (Truncating `v + 0.5 sign(v)` is one
+/// `x * scale` in units, rounded half away from zero, or `None` if not
+/// finite or its magnitude reaches 2^62 (room for two such to add without
+/// overflow). (Truncating `v + 0.5 sign(v)` is one
 /// instruction where `f64::round` is a library call; products of an f32 and
 /// a power of two are exact in f64, so the two agree.)
 #[inline]
