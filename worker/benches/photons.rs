@@ -91,4 +91,41 @@ fn main() {
         d.regions.len()
     );
     println!("photon paths per bare ray-second: {:.3}", per_core / bare);
+
+    // Thread scaling of the same batch: pools of 1 and of every core,
+    // interleaved, the trace and the partial's add timed apart.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let pools: Vec<_> = [1, cores]
+        .iter()
+        .map(|&n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        })
+        .collect();
+    let mut best = [(f64::INFINITY, f64::INFINITY); 2];
+    for _round in 0..3 {
+        for (k, pool) in pools.iter().enumerate() {
+            let start = Instant::now();
+            let deposits = pool.install(|| trace_batch(&scene, &pts, &s, 1, 0, photons));
+            let trace = start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            partial.add_all(&deposits);
+            let add = start.elapsed().as_secs_f64();
+            best[k] = (best[k].0.min(trace), best[k].1.min(add));
+        }
+    }
+    let _ = partial.take();
+    for (k, n) in [1, cores].iter().enumerate() {
+        println!(
+            "{n} thread(s): trace {:.0} ms, add {:.1} ms (best of 3)",
+            best[k].0 * 1e3,
+            best[k].1 * 1e3
+        );
+    }
+    println!(
+        "trace speed-up with {cores} threads: {:.2}x",
+        best[0].0 / best[1].0
+    );
 }

@@ -5,6 +5,8 @@
 
 use super::VisiblePoint;
 use glam::{IVec3, Vec3};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 pub struct Grid {
     origin: Vec3,
@@ -27,20 +29,23 @@ fn hash(c: IVec3, mask: u32) -> u32 {
 }
 
 impl Grid {
-    /// Builds the grid of `points` with radius `radii[point.pixel]`.
+    /// Builds the grid of `points` with radius `radii[point.pixel]`, on
+    /// the rayon pool. The points of a bucket come in no fixed order: the
+    /// order of a photon's candidates only orders its deposits, whose sums
+    /// are integers (`partial`), so the image does not depend on it.
     pub fn build(points: &[VisiblePoint], radii: &[f32]) -> Grid {
         let r2: Vec<f32> = points
-            .iter()
+            .par_iter()
             .map(|v| {
                 let r = radii.get(v.pixel as usize).copied().unwrap_or(0.0);
                 if r.is_finite() && r > 0.0 { r * r } else { 0.0 }
             })
             .collect();
-        let max_r = r2.iter().fold(0.0f32, |a, &b| a.max(b)).sqrt();
-        let mut lo = Vec3::splat(f32::INFINITY);
-        for v in points {
-            lo = lo.min(v.p);
-        }
+        let max_r = r2.par_iter().copied().reduce(|| 0.0, f32::max).sqrt();
+        let lo = points
+            .par_iter()
+            .map(|v| v.p)
+            .reduce(|| Vec3::splat(f32::INFINITY), Vec3::min);
         let cell = (2.0 * max_r).max(f32::MIN_POSITIVE * 1e6);
         let size = (points.len() * 2).next_power_of_two().max(1);
         let mut g = Grid {
@@ -51,48 +56,50 @@ impl Grid {
             },
             inv_cell: 1.0 / cell,
             mask: size as u32 - 1,
-            starts: vec![0; size + 1],
+            starts: Vec::new(),
             entries: Vec::new(),
             r2,
         };
-        // Two passes over each point's cells: count, then fill.
-        for pass in 0..2 {
-            let mut fill = if pass == 1 {
-                g.starts.clone()
-            } else {
-                Vec::new()
-            };
-            for (i, v) in points.iter().enumerate() {
-                if g.r2[i] == 0.0 {
-                    continue;
-                }
-                let r = g.r2[i].sqrt();
-                let (a, b) = (
-                    g.cell_of(v.p - Vec3::splat(r)),
-                    g.cell_of(v.p + Vec3::splat(r)),
-                );
-                for z in a.z..=b.z {
-                    for y in a.y..=b.y {
-                        for x in a.x..=b.x {
-                            let h = hash(IVec3::new(x, y, z), g.mask) as usize;
-                            if pass == 0 {
-                                g.starts[h + 1] += 1;
-                            } else {
-                                g.entries[fill[h] as usize] = i as u32;
-                                fill[h] += 1;
-                            }
-                        }
+        // Count each point into the buckets of its cells, then fill.
+        let atomics = |n: usize| (0..n).map(|_| AtomicU32::new(0)).collect::<Vec<_>>();
+        let counts = atomics(size + 1);
+        g.each_cell(points, |h, _| {
+            counts[h + 1].fetch_add(1, Relaxed);
+        });
+        let mut starts: Vec<u32> = counts.into_iter().map(AtomicU32::into_inner).collect();
+        for h in 0..size {
+            starts[h + 1] += starts[h];
+        }
+        let fill: Vec<AtomicU32> = starts[..size].iter().map(|&s| AtomicU32::new(s)).collect();
+        let entries = atomics(starts[size] as usize);
+        g.each_cell(points, |h, i| {
+            entries[fill[h].fetch_add(1, Relaxed) as usize].store(i, Relaxed);
+        });
+        g.starts = starts;
+        g.entries = entries.into_iter().map(AtomicU32::into_inner).collect();
+        g
+    }
+
+    /// Calls `f(bucket, point)` for every cell each point's radius box
+    /// overlaps, in parallel.
+    fn each_cell(&self, points: &[VisiblePoint], f: impl Fn(usize, u32) + Sync) {
+        points.par_iter().enumerate().for_each(|(i, v)| {
+            if self.r2[i] == 0.0 {
+                return;
+            }
+            let r = self.r2[i].sqrt();
+            let (a, b) = (
+                self.cell_of(v.p - Vec3::splat(r)),
+                self.cell_of(v.p + Vec3::splat(r)),
+            );
+            for z in a.z..=b.z {
+                for y in a.y..=b.y {
+                    for x in a.x..=b.x {
+                        f(hash(IVec3::new(x, y, z), self.mask) as usize, i as u32);
                     }
                 }
             }
-            if pass == 0 {
-                for h in 0..size {
-                    g.starts[h + 1] += g.starts[h];
-                }
-                g.entries = vec![0; g.starts[size] as usize];
-            }
-        }
-        g
+        });
     }
 
     #[inline(always)]

@@ -13,8 +13,70 @@ use glam::Vec3;
 /// One deposit: region, kernel-weighted flux, bias-weighted flux.
 pub type Deposit = (u32, Vec3, Vec3);
 
+/// Regions per stripe of a partial. A stripe's sums (52 bytes a region,
+/// 0.85 MB) stay in one core's L2 cache while a batch is added, and the
+/// stripes are added on all cores at once (measured at 512 x 512: adding
+/// 6.1 M deposits in trace order took 304 ms on one thread, cache misses
+/// nearly all of it).
+pub const STRIPE: usize = 16384;
+
+/// The deposits of one chunk of photons, grouped by the stripe they land
+/// in (a counting sort, done on the tracing thread).
+#[derive(Clone, Debug, Default)]
+pub struct Chunk {
+    deposits: Vec<Deposit>,
+    /// `deposits[starts[s]..starts[s + 1]]` land in stripe `s`.
+    starts: Vec<u32>,
+}
+
+impl Chunk {
+    /// Groups `deposits` into an image of `regions` regions; every region
+    /// index must be below `regions`.
+    pub fn new(deposits: Vec<Deposit>, regions: usize) -> Chunk {
+        let stripes = regions.div_ceil(STRIPE).max(1);
+        let mut starts = vec![0u32; stripes + 1];
+        if stripes == 1 {
+            starts[1] = deposits.len() as u32;
+            return Chunk { deposits, starts };
+        }
+        for d in &deposits {
+            starts[d.0 as usize / STRIPE + 1] += 1;
+        }
+        for s in 0..stripes {
+            starts[s + 1] += starts[s];
+        }
+        let mut next = starts.clone();
+        let mut sorted = vec![(0, Vec3::ZERO, Vec3::ZERO); deposits.len()];
+        for d in deposits {
+            let s = d.0 as usize / STRIPE;
+            sorted[next[s] as usize] = d;
+            next[s] += 1;
+        }
+        Chunk {
+            deposits: sorted,
+            starts,
+        }
+    }
+
+    /// The deposits landing in stripe `s`.
+    fn stripe(&self, s: usize) -> &[Deposit] {
+        match (self.starts.get(s), self.starts.get(s + 1)) {
+            (Some(&a), Some(&b)) => &self.deposits[a as usize..b as usize],
+            _ => &[],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.deposits.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.deposits.is_empty()
+    }
+}
+
 /// The deposits of one batch, in the chunks that traced them.
-pub type Deposits = Vec<Vec<Deposit>>;
+pub type Deposits = Vec<Chunk>;
 
 /// The fixed-point unit 2^exponent of flux sums.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -74,6 +136,35 @@ pub struct Partial {
     overflow: bool,
 }
 
+type StripeMut<'a> = ((&'a mut [u32], &'a mut [[i64; 3]]), &'a mut [[i64; 3]]);
+
+/// Adds one deposit's count and quantized sums to a region's; `false`, and
+/// the sums that did not fit left alone, on overflow.
+#[inline]
+fn add_one(
+    (m, sum, sum_b): (&mut u32, &mut [i64; 3], &mut [i64; 3]),
+    (phi, bias): (Vec3, Vec3),
+    scale: f64,
+) -> bool {
+    let mut ok = match m.checked_add(1) {
+        Some(v) => {
+            *m = v;
+            true
+        }
+        None => false,
+    };
+    for c in 0..3 {
+        let q = quantize_scaled(phi[c], scale)
+            .zip(quantize_scaled(bias[c], scale))
+            .and_then(|(p, b)| Some((sum[c].checked_add(p)?, sum_b[c].checked_add(b)?)));
+        match q {
+            Some((p, b)) => (sum[c], sum_b[c]) = (p, b),
+            None => ok = false,
+        }
+    }
+    ok
+}
+
 impl Partial {
     pub fn new(regions: usize, unit: FixedPoint) -> Partial {
         Partial {
@@ -85,66 +176,101 @@ impl Partial {
         }
     }
 
+    /// An empty partial for `regions` regions in `unit`, in this one's
+    /// memory if it is the right size: a fresh one's pages are faulted in
+    /// by the first batch's adds (measured: +55 ms for 13.6 MB at 512 x 512).
+    pub fn reuse(mut self, regions: usize, unit: FixedPoint) -> Partial {
+        if self.m.len() != regions {
+            return Partial::new(regions, unit);
+        }
+        self.m.fill(0);
+        self.phi.fill([0; 3]);
+        self.bias.fill([0; 3]);
+        self.overflow = false;
+        self.unit = unit;
+        self
+    }
+
     pub fn unit(&self) -> FixedPoint {
         self.unit
     }
 
     /// Adds one deposit; `false` (and the partial poisoned) if it did not fit.
-    #[inline]
-    pub fn add(&mut self, d: Deposit) -> bool {
-        self.add_scaled(d, self.unit.scale())
-    }
-
-    #[inline]
-    fn add_scaled(&mut self, (j, phi, bias): Deposit, scale: f64) -> bool {
+    pub fn add(&mut self, (j, phi, bias): Deposit) -> bool {
         let j = j as usize;
-        let (m, sum, sum_b) = (&mut self.m[j], &mut self.phi[j], &mut self.bias[j]);
-        let mut ok = match m.checked_add(1) {
-            Some(v) => {
-                *m = v;
-                true
-            }
-            None => false,
-        };
-        for c in 0..3 {
-            let q = quantize_scaled(phi[c], scale)
-                .zip(quantize_scaled(bias[c], scale))
-                .and_then(|(p, b)| Some((sum[c].checked_add(p)?, sum_b[c].checked_add(b)?)));
-            match q {
-                Some((p, b)) => (sum[c], sum_b[c]) = (p, b),
-                None => ok = false,
-            }
-        }
+        let scale = self.unit.scale();
+        let ok = add_one(
+            (&mut self.m[j], &mut self.phi[j], &mut self.bias[j]),
+            (phi, bias),
+            scale,
+        );
         self.overflow |= !ok;
         ok
     }
 
-    /// Adds every deposit of a batch, on the calling thread (not the rayon
-    /// pool: called from outside it while another batch traces there, its
-    /// tasks would wait behind that whole batch; measured: a worker of one
-    /// thread lost 30% of its photons/s that way).
+    /// Adds every deposit of a batch, stripe by stripe on as many threads
+    /// as the rayon pool has (`on_threads`).
     pub fn add_all(&mut self, deposits: &Deposits) {
         let scale = self.unit.scale();
-        for chunk in deposits {
-            for &d in chunk {
-                self.add_scaled(d, scale);
+        let stripes = self
+            .m
+            .chunks_mut(STRIPE)
+            .zip(self.phi.chunks_mut(STRIPE))
+            .zip(self.bias.chunks_mut(STRIPE))
+            .enumerate();
+        let add_stripe = |(s, ((m, phi), bias)): (usize, StripeMut)| {
+            let base = (s * STRIPE) as u32;
+            let mut ok = true;
+            for chunk in deposits {
+                for &(j, p, b) in chunk.stripe(s) {
+                    let k = (j - base) as usize;
+                    ok &= add_one((&mut m[k], &mut phi[k], &mut bias[k]), (p, b), scale);
+                }
             }
-        }
+            ok
+        };
+        let total: usize = deposits.iter().map(Chunk::len).sum();
+        let threads = rayon::current_num_threads().min(total.div_ceil(1 << 16));
+        let ok = on_threads(stripes, threads, add_stripe)
+            .into_iter()
+            .fold(true, |a, b| a & b);
+        self.overflow |= !ok;
     }
 
     /// The sums so far, leaving the partial empty; `Err` (and empty) if
     /// anything overflowed.
     pub fn take(&mut self) -> Result<Sums, Overflow> {
+        let stripes = self
+            .m
+            .chunks_mut(STRIPE)
+            .zip(self.phi.chunks_mut(STRIPE))
+            .zip(self.bias.chunks_mut(STRIPE))
+            .enumerate();
+        let mut pieces = on_threads(
+            stripes,
+            rayon::current_num_threads(),
+            |(k, ((m, phi), bias)): (usize, StripeMut)| {
+                let mut s = Sums::default();
+                for j in 0..m.len() {
+                    let m = std::mem::take(&mut m[j]);
+                    if m == 0 {
+                        continue;
+                    }
+                    s.regions.push((k * STRIPE + j) as u32);
+                    s.m.push(m);
+                    s.phi.push(std::mem::take(&mut phi[j]));
+                    s.bias.push(std::mem::take(&mut bias[j]));
+                }
+                (k, s)
+            },
+        );
+        pieces.sort_unstable_by_key(|p| p.0);
         let mut s = Sums::default();
-        for j in 0..self.m.len() {
-            let m = std::mem::take(&mut self.m[j]);
-            if m == 0 {
-                continue;
-            }
-            s.regions.push(j as u32);
-            s.m.push(m);
-            s.phi.push(std::mem::take(&mut self.phi[j]));
-            s.bias.push(std::mem::take(&mut self.bias[j]));
+        for (_, p) in pieces {
+            s.regions.extend(p.regions);
+            s.m.extend(p.m);
+            s.phi.extend(p.phi);
+            s.bias.extend(p.bias);
         }
         if std::mem::take(&mut self.overflow) {
             return Err(Overflow {
@@ -153,6 +279,43 @@ impl Partial {
         }
         Ok(s)
     }
+}
+
+/// `f` of every item, on up to `threads` scoped threads that take the
+/// items in turn; the results in no particular order. Plain threads, not
+/// the rayon pool: a partial is added to and taken from outside the pool
+/// while the pool traces (its tasks would wait behind the pool's work;
+/// measured: a worker of one thread lost 30% of its photons/s that way).
+fn on_threads<I, R>(items: I, threads: usize, f: impl Fn(I::Item) -> R + Sync) -> Vec<R>
+where
+    I: Iterator + Send,
+    I::Item: Send,
+    R: Send,
+{
+    if threads <= 1 {
+        return items.map(f).collect();
+    }
+    let queue = std::sync::Mutex::new(items);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut out = Vec::new();
+                    loop {
+                        // (Not `while let`: its guard would live through
+                        // the body and serialise the work.)
+                        let next = queue.lock().unwrap().next();
+                        let Some(item) = next else { break out };
+                        out.push(f(item));
+                    }
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("the work of a partial does not panic"))
+            .collect()
+    })
 }
 
 #[cfg(test)]
@@ -174,12 +337,15 @@ mod tests {
             })
             .collect();
         let mut one = Partial::new(37, unit);
-        one.add_all(&vec![deposits.clone()]);
+        one.add_all(&vec![Chunk::new(deposits.clone(), 37)]);
         let whole = one.take().unwrap();
         // In reverse, in uneven chunks, over three partials summed after.
         let mut rev = deposits.clone();
         rev.reverse();
-        let chunks: Deposits = rev.chunks(333).map(|c| c.to_vec()).collect();
+        let chunks: Deposits = rev
+            .chunks(333)
+            .map(|c| Chunk::new(c.to_vec(), 37))
+            .collect();
         let mut parts: Vec<Partial> = (0..3).map(|_| Partial::new(37, unit)).collect();
         for (i, c) in chunks.into_iter().enumerate() {
             parts[i % 3].add_all(&vec![c]);
@@ -199,6 +365,44 @@ mod tests {
         }
         // Taking empties it.
         assert_eq!(one.take().unwrap(), Sums::default());
+    }
+
+    /// Many deposits over several stripes, added stripe by stripe on
+    /// several threads, give what adding them one by one gives; the take
+    /// lists the regions in order across stripes; a reused partial starts
+    /// empty.
+    #[test]
+    fn striped_adds_on_threads_match_adds_one_by_one() {
+        let unit = FixedPoint { exponent: -20 };
+        let regions = 3 * STRIPE + 5;
+        let mut rng = crate::sampling::Stream::new(9, crate::sampling::Purpose::Photon, 0, 0);
+        let deposits: Vec<Deposit> = (0..200_000)
+            .map(|_| {
+                let j = ((rng.next_f32() * regions as f32) as usize).min(regions - 1) as u32;
+                let v = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+                (j, v, v - Vec3::splat(0.5))
+            })
+            .collect();
+        let mut one = Partial::new(regions, unit);
+        for &d in &deposits {
+            assert!(one.add(d));
+        }
+        let chunks: Deposits = deposits
+            .chunks(7000)
+            .map(|c| Chunk::new(c.to_vec(), regions))
+            .collect();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let mut striped = Partial::new(regions, unit);
+        striped.add((5, Vec3::ONE, Vec3::ONE));
+        let mut striped = striped.reuse(regions, unit);
+        pool.install(|| striped.add_all(&chunks));
+        let (a, b) = (one.take().unwrap(), pool.install(|| striped.take().unwrap()));
+        assert!(a.regions.windows(2).all(|w| w[0] < w[1]));
+        assert!(*a.regions.last().unwrap() as usize >= 3 * STRIPE);
+        assert_eq!(a, b);
     }
 
     #[test]

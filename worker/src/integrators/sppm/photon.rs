@@ -12,7 +12,7 @@ use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::partial::{Deposit, Deposits};
+use super::partial::{Chunk, Deposit, Deposits};
 
 /// Photons traced in sequence by one task (the sums are exact integers,
 /// so this is only the grain of the parallel work).
@@ -60,6 +60,7 @@ pub fn trace_batch(
     count: u32,
 ) -> Deposits {
     let end = first + count as u64;
+    let regions = (s.width * s.height) as usize;
     let chunks: Vec<u64> = (first..end).step_by(CHUNK as usize).collect();
     chunks
         .par_iter()
@@ -74,7 +75,7 @@ pub fn trace_batch(
                     }
                 });
             }
-            out
+            Chunk::new(out, regions)
         })
         .collect()
 }
