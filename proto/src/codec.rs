@@ -1,13 +1,14 @@
 //! The byte layout of every packed array on the wire, written once: each
 //! encoder beside its decoder, each decoder checking sizes and values, so
-//! nothing unchecked leaves this module. Everything is little-endian.
+//! nothing unchecked leaves this module. Everything is little-endian; a
+//! partial's integers are varints (their high bytes are mostly zero).
 //!
 //! | array | where | layout |
 //! | --- | --- | --- |
 //! | radii | `IterationRequest.radii` | one f32 per region (pixel), row-major, finite and >= 0 |
 //! | direct light | `IterationReply.ld` | RGB f32 per pixel of the rows asked, finite and >= 0 |
 //! | radiance | `TileResult.rgb` | RGB f32 per pixel of the tile, finite and >= 0 |
-//! | partial | `PhotonPartial` | regions u32 (strictly increasing), flux RGB i64 (>= 0), count u32 (> 0), bias RGB i64, in the [`FluxUnit`] of the iteration |
+//! | partial | `PhotonPartial` | LEB128 varints: regions as gaps (each region minus the last one plus one), count (> 0), flux RGB (>= 0), bias RGB zigzagged, in the [`FluxUnit`] of the iteration |
 //! | photons | `StoredPhotons`, `PhotonMaps` | [`PHOTON_BYTES`] each: position f32 x3, power f32 x3, direction octahedral u16 x2 |
 //! | irradiance records | `RecordBatch`, `RecordLevel` | [`RECORD_BYTES`] each: 28 f32 |
 
@@ -58,11 +59,6 @@ pub enum CodecError {
 fn f32s(b: &[u8]) -> impl Iterator<Item = f32> + '_ {
     b.chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-}
-
-fn u32s(b: &[u8]) -> impl Iterator<Item = u32> + '_ {
-    b.chunks_exact(4)
-        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
 }
 
 /// f32 values, packed.
@@ -158,16 +154,28 @@ impl PartialArrays {
     /// The message of iteration `iteration` covering `ranges` (first, count).
     pub fn encode(&self, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
         let n = self.regions.len();
-        let (mut regions, mut m) = (Vec::with_capacity(n * 4), Vec::with_capacity(n * 4));
-        let (mut phi, mut bias) = (Vec::with_capacity(n * 24), Vec::with_capacity(n * 24));
-        for i in 0..n {
-            regions.extend_from_slice(&self.regions[i].to_le_bytes());
-            m.extend_from_slice(&self.m[i].to_le_bytes());
-            for c in 0..3 {
-                phi.extend_from_slice(&self.phi[i][c].to_le_bytes());
-                bias.extend_from_slice(&self.bias[i][c].to_le_bytes());
+        // The three arrays on three threads (scoped, not rayon: the worker
+        // encodes while its pool traces the next camera pass).
+        let rgb = |v: &[[i64; 3]], f: fn(i64) -> u64| {
+            let mut out = Vec::with_capacity(n * 18);
+            v.iter().flatten().for_each(|&x| put(&mut out, f(x)));
+            out
+        };
+        let (phi, bias, (regions, m)) = std::thread::scope(|scope| {
+            let phi = scope.spawn(|| rgb(&self.phi, |v| v as u64));
+            let bias = scope.spawn(|| rgb(&self.bias, zigzag));
+            let (mut regions, mut m) = (Vec::with_capacity(n * 2), Vec::with_capacity(n * 2));
+            let mut next = 0u32;
+            for i in 0..n {
+                // (Increasing by construction; wrapped, a bad one would come
+                // back outside the image.)
+                put(&mut regions, self.regions[i].wrapping_sub(next) as u64);
+                next = self.regions[i] + 1;
+                put(&mut m, self.m[i] as u64);
             }
-        }
+            let join = |h: std::thread::ScopedJoinHandle<Vec<u8>>| h.join().expect("no panic");
+            (join(phi), join(bias), (regions, m))
+        });
         pb::PhotonPartial {
             iteration,
             ranges: ranges
@@ -185,70 +193,106 @@ impl PartialArrays {
     /// The arrays of `msg`, checked against an image of `regions` regions.
     pub fn decode(msg: &pb::PhotonPartial, regions: usize) -> Result<PartialArrays, CodecError> {
         const WHAT: &str = "photon partial";
-        let n = msg.regions.len() / 4;
-        if msg.regions.len() != n * 4
-            || msg.phi.len() != n * 24
-            || msg.m.len() != n * 4
-            || msg.bias.len() != n * 24
-        {
-            return Err(CodecError::Entry {
-                what: WHAT,
-                noun: "entry",
-                index: 0,
-                message: format!(
-                    "sizes are inconsistent: {} region bytes, {} flux bytes, {} count bytes, {} bias bytes",
-                    msg.regions.len(),
-                    msg.phi.len(),
-                    msg.m.len(),
-                    msg.bias.len()
-                ),
-            });
-        }
         let entry = |index: usize, message: String| CodecError::Entry {
             what: WHAT,
             noun: "entry",
             index,
             message,
         };
-        let ids: Vec<u32> = u32s(&msg.regions).collect();
-        for (k, &j) in ids.iter().enumerate() {
-            if j as usize >= regions {
+        // Regions: gaps, each region past the last one's successor.
+        let mut ids = Vec::with_capacity(msg.regions.len());
+        let mut buf = &msg.regions[..];
+        let mut next = 0u64;
+        while !buf.is_empty() {
+            let k = ids.len();
+            let gap = take(&mut buf).ok_or_else(|| entry(k, "region: torn varint".into()))?;
+            let j = next.saturating_add(gap);
+            if j >= regions as u64 {
                 return Err(entry(
                     k,
                     format!("names region {j}, outside the image's {regions} regions"),
                 ));
             }
-            if k > 0 && ids[k - 1] >= j {
+            ids.push(j as u32);
+            next = j + 1;
+        }
+        let n = ids.len();
+        let field = |bytes: &[u8], per: usize, name: &str| -> Result<Vec<u64>, CodecError> {
+            let mut buf = bytes;
+            let mut out = Vec::with_capacity(n * per);
+            while !buf.is_empty() && out.len() < n * per {
+                let k = out.len() / per;
+                out.push(take(&mut buf).ok_or_else(|| entry(k, format!("{name}: torn varint")))?);
+            }
+            if out.len() != n * per || !buf.is_empty() {
                 return Err(entry(
-                    k,
-                    format!("region {j}: regions are not strictly increasing"),
+                    out.len() / per,
+                    format!(
+                        "{name}: {} values{}, expected {} for {n} regions",
+                        out.len(),
+                        if buf.is_empty() {
+                            ""
+                        } else {
+                            " and bytes left over"
+                        },
+                        n * per
+                    ),
                 ));
             }
+            Ok(out)
+        };
+        let (m64, phi64, bias64) = std::thread::scope(|scope| {
+            let phi = scope.spawn(|| field(&msg.phi, 3, "flux"));
+            let bias = scope.spawn(|| field(&msg.bias, 3, "bias"));
+            let m = field(&msg.m, 1, "photon count");
+            let join = |h: std::thread::ScopedJoinHandle<_>| h.join().expect("no panic");
+            (m, join(phi), join(bias))
+        });
+        let (m64, phi64, bias64) = (m64?, phi64?, bias64?);
+        let mut m = Vec::with_capacity(n);
+        for (k, &v) in m64.iter().enumerate() {
+            match u32::try_from(v) {
+                Ok(v) if v > 0 => m.push(v),
+                _ => return Err(entry(k, format!("region {} has photon count {v}", ids[k]))),
+            }
         }
-        let m: Vec<u32> = u32s(&msg.m).collect();
-        if let Some(k) = m.iter().position(|&v| v == 0) {
-            return Err(entry(k, format!("region {} has photon count 0", ids[k])));
+        if let Some(k) = phi64.iter().position(|&v| v > i64::MAX as u64) {
+            return Err(entry(k / 3, format!("flux {} is out of range", phi64[k])));
         }
-        let phi: Vec<i64> = i64s(&msg.phi).collect();
-        if let Some(k) = phi.iter().position(|v| *v < 0) {
-            return Err(entry(k / 3, format!("flux {} is negative", phi[k])));
-        }
+        let rgb = |v: &[u64], f: fn(u64) -> i64| -> Vec<[i64; 3]> {
+            v.chunks_exact(3)
+                .map(|c| [f(c[0]), f(c[1]), f(c[2])])
+                .collect()
+        };
         Ok(PartialArrays {
             regions: ids,
-            phi: rgb_i64(&phi),
+            phi: rgb(&phi64, |v| v as i64),
             m,
-            bias: rgb_i64(&i64s(&msg.bias).collect::<Vec<_>>()),
+            bias: rgb(&bias64, unzigzag),
         })
     }
 }
 
-fn i64s(b: &[u8]) -> impl Iterator<Item = i64> + '_ {
-    b.chunks_exact(8)
-        .map(|c| i64::from_le_bytes(c.try_into().expect("8 bytes")))
+/// Appends `v` as a LEB128 varint (protobuf's).
+#[inline]
+fn put(out: &mut Vec<u8>, v: u64) {
+    prost::encoding::encode_varint(v, out);
 }
 
-fn rgb_i64(v: &[i64]) -> Vec<[i64; 3]> {
-    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+/// The next varint of `buf`, or `None` if torn or longer than ten bytes.
+#[inline]
+fn take(buf: &mut &[u8]) -> Option<u64> {
+    prost::encoding::decode_varint(buf).ok()
+}
+
+#[inline]
+fn zigzag(v: i64) -> u64 {
+    ((v << 1) ^ (v >> 63)) as u64
+}
+
+#[inline]
+fn unzigzag(v: u64) -> i64 {
+    ((v >> 1) as i64) ^ -((v & 1) as i64)
 }
 
 /// A photon as it travels: position, power (RGB) and the unit direction

@@ -45,22 +45,65 @@ fn partials_round_trip_with_their_ranges() {
 
 #[test]
 fn every_fault_in_a_partial_is_named() {
-    let bad = |f: &dyn Fn(&mut PartialArrays), regions: usize| {
-        let mut d = partial();
-        f(&mut d);
-        PartialArrays::decode(&d.encode(0, &[(0, 1)]), regions)
+    let bad = |f: &dyn Fn(&mut pb::PhotonPartial), regions: usize| {
+        let mut msg = partial().encode(0, &[(0, 1)]);
+        f(&mut msg);
+        PartialArrays::decode(&msg, regions)
             .unwrap_err()
             .to_string()
     };
-    assert!(bad(&|_| {}, 9).contains("outside"));
-    assert!(bad(&|d| d.regions.swap(0, 1), 10).contains("strictly increasing"));
-    assert!(bad(&|d| d.regions[1] = 1, 10).contains("strictly increasing"));
-    assert!(bad(&|d| d.m[2] = 0, 10).contains("count 0"));
-    assert!(bad(&|d| d.phi[1][0] = -1, 10).contains("flux -1 is negative"));
-    let mut msg = partial().encode(0, &[(0, 1)]);
-    msg.phi = msg.phi.slice(..8);
-    let e = PartialArrays::decode(&msg, 10).unwrap_err().to_string();
-    assert!(e.contains("inconsistent"), "{e}");
+    let varints = |v: &[u64]| {
+        let mut out = Vec::new();
+        v.iter().for_each(|&x| put(&mut out, x));
+        bytes::Bytes::from(out)
+    };
+    assert!(bad(&|_| {}, 9).contains("entry 2 names region 9, outside"));
+    // A gap that would wrap past u64 is outside too, not a small region.
+    let e = bad(&|m| m.regions = varints(&[1, u64::MAX, 0]), 10);
+    assert!(
+        e.contains("entry 1 names region 18446744073709551615"),
+        "{e}"
+    );
+    let e = bad(
+        &|m| m.regions = m.regions.slice(..2).into_iter().chain([0x80]).collect(),
+        10,
+    );
+    assert!(e.contains("entry 2 region: torn varint"), "{e}");
+    let e = bad(&|m| m.m = varints(&[2, 0, 7]), 10);
+    assert!(e.contains("entry 1 region 5 has photon count 0"), "{e}");
+    let e = bad(&|m| m.m = varints(&[2, 1 << 32, 7]), 10);
+    assert!(e.contains("photon count 4294967296"), "{e}");
+    let e = bad(&|m| m.phi = varints(&[1, 2, 3, 0, 0, 5, 4, 0, 1 << 63]), 10);
+    assert!(
+        e.contains("entry 2 flux 9223372036854775808 is out of range"),
+        "{e}"
+    );
+    let e = bad(&|m| m.phi = varints(&[1, 2, 3]), 10);
+    assert!(
+        e.contains("flux: 3 values, expected 9 for 3 regions"),
+        "{e}"
+    );
+    let e = bad(&|m| m.bias = varints(&[0; 10]), 10);
+    assert!(e.contains("bias: 9 values and bytes left over"), "{e}");
+}
+
+#[test]
+fn zigzag_maps_every_sign_and_extreme_back() {
+    for v in [
+        0,
+        1,
+        -1,
+        2,
+        -2,
+        i64::MAX,
+        i64::MIN,
+        12345678901234,
+        -98765432109876,
+    ] {
+        assert_eq!(unzigzag(zigzag(v)), v);
+    }
+    // Small magnitudes of either sign stay one byte.
+    assert!(zigzag(-64) < 128 && zigzag(63) < 128);
 }
 
 #[test]

@@ -193,7 +193,7 @@ impl pb::worker_server::Worker for WorkerService {
         let job = IterationJob::try_from(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         let scene = self.scene(&job.scene_hash)?;
-        Ok(Response::new(self.sppm.begin(scene, job).await?))
+        Ok(uncompressed(self.sppm.begin(scene, job).await?))
     }
 
     async fn prepare_iteration(
@@ -217,7 +217,7 @@ impl pb::worker_server::Worker for WorkerService {
         } else {
             self.sppm.trace(hash, iteration, first, count).await?
         };
-        Ok(Response::new(traced))
+        Ok(uncompressed(traced))
     }
 
     async fn take_partial(
@@ -235,7 +235,7 @@ impl pb::worker_server::Worker for WorkerService {
             }
             partial.regions = regions.into();
         }
-        Ok(Response::new(partial))
+        Ok(uncompressed(partial))
     }
 }
 
@@ -382,3 +382,15 @@ pub async fn run(
 
 #[cfg(test)]
 mod tests;
+
+/// A reply of photon sums or direct light, sent without zstd. Measured at
+/// 512 x 512 (`cargo bench -p sppm-worker --bench partial`): a partial's
+/// varints take 8-14 ms to encode and come to 9.0 MB, zstd on top would
+/// save another 11% for 21 ms more; zstd of the former i64 layout took
+/// 155 ms for 14.3 MB to 9.6 MB. Direct light is noisy f32s, which zstd
+/// barely shrinks.
+fn uncompressed<T>(reply: T) -> Response<T> {
+    let mut r = Response::new(reply);
+    r.disable_compression();
+    r
+}

@@ -261,9 +261,11 @@ impl SppmState {
         let (scene, points, ld) = tokio::task::spawn_blocking(move || camera(scene, &job))
             .await
             .map_err(|e| Status::internal(format!("camera pass failed: {e}")))?;
+        // No direct light in this reply: the coordinator takes it from
+        // `BeginIteration`'s, and sending it twice cost a second encode.
         let reply = pb::IterationReply {
             iteration: key.iteration,
-            ld: sppm_proto::codec::pack_f32(&ld),
+            ld: Default::default(),
             visible_points: points.len() as u32,
             seconds: start.elapsed().as_secs_f64(),
         };
@@ -296,6 +298,15 @@ impl SppmState {
                 None => camera(scene, &job),
             };
             let visible_points = points.len() as u32;
+            // The last iteration's partial, emptied, if nothing holds it.
+            let old = this.current.lock().unwrap().take();
+            let partial = old
+                .and_then(Arc::into_inner)
+                .and_then(|c| c.book.into_inner().ok())
+                .map_or_else(
+                    || Partial::new(job.radii.len(), job.unit),
+                    |b| b.partial.reuse(job.radii.len(), job.unit),
+                );
             let current = Current {
                 scene_hash: job.scene_hash,
                 iteration: job.iteration,
@@ -307,7 +318,7 @@ impl SppmState {
                 book: Mutex::new(Book {
                     in_flight: Vec::new(),
                     done: Vec::new(),
-                    partial: Partial::new(job.radii.len(), job.unit),
+                    partial,
                 }),
                 settled: Condvar::new(),
             };

@@ -384,10 +384,12 @@ async fn a_camera_pass_traced_ahead_is_the_same_pass() {
         .unwrap()
         .into_inner();
     let used = c.begin_iteration(begin.clone()).await.unwrap().into_inner();
+    // The pass ahead answers with its visible points only.
     assert_eq!(
-        (traced.ld.clone(), traced.visible_points),
-        (fresh.ld.clone(), fresh.visible_points)
+        (traced.ld.len(), traced.visible_points),
+        (0, fresh.visible_points)
     );
+    assert!(!fresh.ld.is_empty());
     assert_eq!(
         (used.ld, used.visible_points),
         (fresh.ld.clone(), fresh.visible_points)
