@@ -8,6 +8,7 @@ pub mod partial;
 pub mod run;
 
 pub use partial::{IterationSums, Partial};
+use rayon::prelude::*;
 use sppm_proto::codec::FluxUnit;
 
 use crate::output::Image;
@@ -143,16 +144,23 @@ impl Regions {
     /// the error statistics, then the radius reduction of every region
     /// that received photons.
     pub fn merge_iteration(&mut self, sums: &IterationSums, unit: FluxUnit, photons: u64) {
-        for j in 0..self.regions.len() {
-            let phi = sums.phi[j].map(|q| unit.value(q));
-            let bias = sums.bias[j].map(|q| unit.value(q));
-            // This iteration's own estimate of the region, at the radius it
-            // was traced with, for the error estimate.
-            let area = std::f64::consts::PI * self.regions[j].r2;
-            self.err[j].add_iteration(self.ld_iter[j], phi, bias, area, photons);
-            self.ld_iter[j] = [0.0; 3];
-            self.regions[j] = merge(self.regions[j], phi, sums.m[j], self.alpha);
-        }
+        let alpha = self.alpha;
+        // Every region on its own, so on the rayon pool.
+        self.regions
+            .par_iter_mut()
+            .zip(&mut self.err)
+            .zip(&mut self.ld_iter)
+            .enumerate()
+            .for_each(|(j, ((region, err), ld_iter))| {
+                let phi = sums.phi[j].map(|q| unit.value(q));
+                let bias = sums.bias[j].map(|q| unit.value(q));
+                // This iteration's own estimate of the region, at the radius
+                // it was traced with, for the error estimate.
+                let area = std::f64::consts::PI * region.r2;
+                err.add_iteration(*ld_iter, phi, bias, area, photons);
+                *ld_iter = [0.0; 3];
+                *region = merge(*region, phi, sums.m[j], alpha);
+            });
         self.photons += photons;
         self.iterations += 1;
     }

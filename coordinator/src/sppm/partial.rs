@@ -6,6 +6,7 @@
 //! partials and any order they arrive in.
 
 use crate::cluster::Fault;
+use rayon::prelude::*;
 use sppm_proto::codec::PartialArrays;
 use sppm_proto::pb;
 
@@ -156,27 +157,39 @@ pub fn sum_partials<'a>(
     partials: impl IntoIterator<Item = &'a PartialArrays>,
     minus: impl IntoIterator<Item = &'a PartialArrays>,
 ) -> IterationSums {
+    let signed: Vec<(&PartialArrays, i128)> = partials
+        .into_iter()
+        .map(|p| (p, 1))
+        .chain(minus.into_iter().map(|p| (p, -1)))
+        .collect();
     let mut s = IterationSums {
         phi: vec![[0; 3]; regions],
         bias: vec![[0; 3]; regions],
         m: vec![0; regions],
     };
-    let mut add = |p: &PartialArrays, sign: i128| {
-        for (k, &j) in p.regions.iter().enumerate() {
-            let j = j as usize;
-            s.m[j] = (s.m[j] as i128 + sign * p.m[k] as i128) as u64;
-            for c in 0..3 {
-                s.phi[j][c] += sign * p.phi[k][c] as i128;
-                s.bias[j][c] += sign * p.bias[k][c] as i128;
+    // Stripe by stripe on the rayon pool: each partial's regions are
+    // increasing, so a stripe's entries are one slice of it.
+    const STRIPE: usize = 16384;
+    s.phi
+        .par_chunks_mut(STRIPE)
+        .zip(s.bias.par_chunks_mut(STRIPE))
+        .zip(s.m.par_chunks_mut(STRIPE))
+        .enumerate()
+        .for_each(|(k, ((phi, bias), m))| {
+            let (lo, hi) = ((k * STRIPE) as u32, (k * STRIPE + phi.len()) as u32);
+            for &(p, sign) in &signed {
+                let a = p.regions.partition_point(|&j| j < lo);
+                let b = p.regions.partition_point(|&j| j < hi);
+                for i in a..b {
+                    let j = (p.regions[i] - lo) as usize;
+                    m[j] = (m[j] as i128 + sign * p.m[i] as i128) as u64;
+                    for c in 0..3 {
+                        phi[j][c] += sign * p.phi[i][c] as i128;
+                        bias[j][c] += sign * p.bias[i][c] as i128;
+                    }
+                }
             }
-        }
-    };
-    for p in partials {
-        add(p, 1);
-    }
-    for p in minus {
-        add(p, -1);
-    }
+        });
     s
 }
 
