@@ -83,8 +83,8 @@ fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
     );
     // The radii: 2304 f32 per worker and iteration, before compression.
     assert!(s1 > 1000.0 && s2 > 1.6 * s1, "sent {s1} and {s2}");
-    // One partial per worker and iteration, whatever the batches: at most
-    // 56 bytes per region (before compression) and the Ld of 2304 pixels,
+    // One partial per worker and iteration, whatever the batches: varints,
+    // under 56 bytes a region, and the Ld of 2304 pixels,
     // plus the calls; two workers send two partials of half the photons
     // each, which touch fewer regions.
     assert!(
@@ -102,6 +102,52 @@ fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
     }
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("limited by"), "{out}");
+}
+
+/// The coordinator's load test: replay workers (a load generator, one
+/// process) at weak scaling, so an iteration's photons and the partials
+/// received grow with the workers; the table says what it is and how long
+/// the coordinator spent decoding and checking.
+#[test]
+fn scaling_replay_mode_loads_the_coordinator_with_real_partials() {
+    let dir = procs::scratch("bench-replay");
+    let o = procs::sppm()
+        .args(["bench", "scaling", "--replay"])
+        .arg(procs::cornell())
+        .args(["--workers", "1,4", "--width", "48", "--height", "48"])
+        .args(["--iterations", "2", "--photon-batch", "576", "--model", "8"])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", procs::stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("load generator") && out.contains("per worker"),
+        "{out}"
+    );
+    let rows = read_csv(&dir.join("scaling.csv"));
+    let measured: Vec<_> = rows.iter().filter(|r| r["kind"] == "measured").collect();
+    assert_eq!(measured.len(), 2, "{rows:?}");
+    let (r1, r4) = (
+        num(measured[0], "bytes_received_per_iteration"),
+        num(measured[1], "bytes_received_per_iteration"),
+    );
+    // Four recorded partials against one, the same Ld in all.
+    assert!(r4 > 2.5 * r1 && r4 < 4.2 * r1, "received {r1} and {r4}");
+    assert!(measured.iter().all(|m| num(m, "check_seconds") > 0.0));
+    // A replay worker has no threads to choose.
+    let o = procs::sppm()
+        .args(["bench", "scaling", "--replay", "--threads", "2"])
+        .arg(procs::cornell())
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        procs::stderr(&o).contains("--threads"),
+        "{}",
+        procs::stderr(&o)
+    );
 }
 
 /// A constant EXR: the furnace's analytic radiance.

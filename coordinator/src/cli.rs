@@ -121,6 +121,13 @@ pub struct ScalingArgs {
     pub photons_per_iteration: Option<u64>,
     #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
     pub photon_batch: u32,
+    /// Weak scaling: --photons-per-iteration (or the pixel count) per worker, so an iteration's photons grow with the workers.
+    #[arg(long)]
+    pub weak: bool,
+    /// A load test of the coordinator: replay workers (a load generator, one process on loopback; they trace the
+    /// first iteration once and then answer at once with what it gave), weak scaling. The image means nothing.
+    #[arg(long, conflicts_with = "threads")]
+    pub replay: bool,
     /// The coordinator's link for the model, in Gbit/s.
     #[arg(long, default_value_t = 10.0, value_parser = positive_fraction)]
     pub link_gbits: f64,

@@ -144,6 +144,7 @@ async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<S
         (n, threads, secret)
     });
     Ok(Setup {
+        replay: None,
         local,
         connect: args.cluster.connect.clone(),
         remote,

@@ -182,7 +182,7 @@ pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
     let n = a.workers.unwrap_or(cores);
-    let mut session = Session::start(&a.scene, n, (cores / n).max(1)).await?;
+    let mut session = Session::start(&a.scene, n, (cores / n).max(1), None).await?;
     let (w, h) = (scorer.reference.width, scorer.reference.height);
     let budget = Duration::from_secs_f64(a.time_limit);
     let mut rows = Vec::new();

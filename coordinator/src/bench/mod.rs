@@ -48,15 +48,19 @@ pub struct Session {
 }
 
 impl Session {
-    /// Spawns `n` workers of `threads` threads each and gives them the scene.
+    /// Spawns `n` workers of `threads` threads each (or `n` replay
+    /// workers of `replay` photons, a load generator) and gives them the
+    /// scene.
     pub async fn start(
         scene: &std::path::Path,
         n: u32,
         threads: u32,
+        replay: Option<u32>,
     ) -> Result<Session, BenchError> {
         let bundle = pb::SceneBundle::from_path(scene)?;
         let setup = Setup {
             local: Some((n, threads, Token::random())),
+            replay,
             connect: Vec::new(),
             remote: Default::default(),
             joined: None,

@@ -69,18 +69,30 @@ pub async fn scaling_command(
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
     }
+    let per = if a.weak || a.replay {
+        " per worker"
+    } else {
+        ""
+    };
     say(format!(
-        "sppm: {}x{}, {} photons per iteration in batches of {}, {} thread(s) per worker, {cores} cores here",
+        "sppm: {}x{}, {} photons per iteration{per} in batches of {}, {}, {cores} cores here",
         a.width,
         a.height,
         a.photons_per_iteration
             .unwrap_or(a.width as u64 * a.height as u64),
         a.photon_batch,
-        a.threads
+        if a.replay {
+            "replay workers (a load generator: one real iteration replayed; the image means nothing)"
+                .to_string()
+        } else {
+            format!("{} thread(s) per worker", a.threads)
+        }
     ));
     say(format!(
-        "{:>8} {:>8} {:>12} {:>6} {:>11} {:>11} {:>9} {:>7} {:>8} {:>7}",
+        "{:>8} {:>6} {:>6} {:>8} {:>12} {:>6} {:>11} {:>11} {:>9} {:>7} {:>8} {:>7} {:>8} {:>9}",
         "workers",
+        "jobs",
+        "apart",
         "s/iter",
         "photons/s",
         "eff",
@@ -89,7 +101,9 @@ pub async fn scaling_command(
         "merge ms",
         "cam ms",
         "trace ms",
-        "take ms"
+        "take ms",
+        "check ms",
+        "recv MB/s"
     ));
     let mut measured: Vec<scaling::Measured> = Vec::new();
     for &n in &a.workers {
@@ -100,8 +114,10 @@ pub async fn scaling_command(
             .find(|m| m.workers == 1)
             .map(|o| o.photons_per_second());
         say(format!(
-            "{:>8} {:>8.4} {:>12.0} {:>6} {:>11.0} {:>11.0} {:>9.2} {:>7.1} {:>8.1} {:>7.1}{}",
+            "{:>8} {:>6.0} {:>6.1} {:>8.4} {:>12.0} {:>6} {:>11.0} {:>11.0} {:>9.2} {:>7.1} {:>8.1} {:>7.1} {:>8.1} {:>9.1}{}",
             n,
+            m.batches,
+            m.apart,
             m.seconds,
             m.photons_per_second(),
             one.map_or("-".into(), |p| format!(
@@ -114,7 +130,9 @@ pub async fn scaling_command(
             m.camera_wall * 1e3,
             m.trace_wall * 1e3,
             m.take_wall * 1e3,
-            if n * a.threads > cores {
+            m.check * 1e3,
+            m.received_per_second() / 1e6,
+            if !a.replay && n * a.threads > cores {
                 "  (oversubscribed)"
             } else {
                 ""
@@ -122,11 +140,19 @@ pub async fn scaling_command(
         ));
         measured.push(m);
     }
-    let modelled = scaling::model(&measured, &a.model, a.link_gbits);
-    say(format!(
-        "model ({} Gbit/s link at the coordinator):",
-        a.link_gbits
-    ));
+    // Replay workers trace nothing: there is no work to model from them.
+    let modelled = if a.replay {
+        say("no model: replay workers trace nothing (the table is the coordinator's load)".into());
+        Vec::new()
+    } else {
+        scaling::model(&measured, &a.model, a.link_gbits)
+    };
+    if !modelled.is_empty() {
+        say(format!(
+            "model ({} Gbit/s link at the coordinator):",
+            a.link_gbits
+        ));
+    }
     for m in &modelled {
         say(format!(
             "{:>8} {:>8.4} {:>12.0} {:>6.2} {:>11.0} {:>11.0}   limited by {}",

@@ -38,6 +38,10 @@ pub struct Measured {
     pub camera_wall: f64,
     pub trace_wall: f64,
     pub take_wall: f64,
+    /// Coordinator seconds decoding and checking partials (summed).
+    pub check: f64,
+    /// Photon ranges traced again apart (brought twice).
+    pub apart: f64,
     pub sent: f64,
     pub received: f64,
 }
@@ -45,6 +49,10 @@ pub struct Measured {
 impl Measured {
     pub fn photons_per_second(&self) -> f64 {
         self.photons_per_iteration as f64 / self.seconds.max(1e-12)
+    }
+    /// Bytes per second the coordinator received.
+    pub fn received_per_second(&self) -> f64 {
+        self.received / self.seconds.max(1e-12)
     }
     /// Share of the workers' own time spent on the camera pass.
     pub fn camera_share(&self) -> f64 {
@@ -78,6 +86,8 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
         camera_wall: mean(&|c, _| c.camera_wall),
         trace_wall: mean(&|c, _| c.trace_wall),
         take_wall: mean(&|c, _| c.take_wall),
+        check: mean(&|c, _| c.check),
+        apart: mean(&|c, _| c.apart as f64),
         sent: mean(&|c, _| c.sent as f64),
         received: mean(&|c, _| c.received as f64),
     }
@@ -85,16 +95,30 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
 
 /// Measures one worker count: a warm-up iteration, then `iterations`.
 pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchError> {
-    let mut session = Session::start(&a.scene, workers, a.threads).await?;
+    let per = a
+        .photons_per_iteration
+        .unwrap_or(a.width as u64 * a.height as u64);
+    let replay = if a.replay {
+        Some(u32::try_from(per).map_err(|_| {
+            BenchError::Usage(format!(
+                "--replay: {per} photons per worker is more than a replay worker records"
+            ))
+        })?)
+    } else {
+        None
+    };
+    let mut session = Session::start(&a.scene, workers, a.threads, replay).await?;
     let s = ProgressiveSettings {
         ppm: false,
         width: a.width,
         height: a.height,
         seed: 0,
         iterations: a.iterations + 1,
-        photons_per_iteration: a
-            .photons_per_iteration
-            .unwrap_or(a.width as u64 * a.height as u64),
+        photons_per_iteration: if a.weak || a.replay {
+            per * workers as u64
+        } else {
+            per
+        },
         batch: a.photon_batch,
         time_limit: None,
         alpha: 0.7,
@@ -216,7 +240,7 @@ pub fn model(measured: &[Measured], counts: &[u32], link_gbits: f64) -> Vec<Mode
 /// The table, as printed and as `scaling.csv`.
 pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
     let mut s = String::from(
-        "kind,workers,threads,iterations,seconds_per_iteration,photons_per_second,efficiency,bytes_sent_per_iteration,bytes_received_per_iteration,merge_seconds_per_iteration,camera_share,idle_share,camera_wall,trace_wall,take_wall,limit\n",
+        "kind,workers,threads,iterations,seconds_per_iteration,photons_per_second,efficiency,bytes_sent_per_iteration,bytes_received_per_iteration,merge_seconds_per_iteration,camera_share,idle_share,camera_wall,trace_wall,take_wall,check_seconds,limit\n",
     );
     let one = measured
         .iter()
@@ -227,7 +251,7 @@ pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
             format!("{:.3}", m.photons_per_second() / (m.workers as f64 * p1))
         });
         s += &format!(
-            "measured,{},{},{},{:.5},{:.0},{eff},{:.0},{:.0},{:.6},{:.3},{:.3},{:.5},{:.5},{:.5},\n",
+            "measured,{},{},{},{:.5},{:.0},{eff},{:.0},{:.0},{:.6},{:.3},{:.3},{:.5},{:.5},{:.5},{:.5},\n",
             m.workers,
             m.threads,
             m.iterations,
@@ -240,12 +264,13 @@ pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
             m.idle_share(),
             m.camera_wall,
             m.trace_wall,
-            m.take_wall
+            m.take_wall,
+            m.check
         );
     }
     for m in modelled {
         s += &format!(
-            "model,{},,,{:.5},{:.0},{:.3},{:.0},{:.0},,,,,,,{}\n",
+            "model,{},,,{:.5},{:.0},{:.3},{:.0},{:.0},,,,,,,,{}\n",
             m.workers, m.seconds, m.photons_per_second, m.efficiency, m.sent, m.received, m.limit
         );
     }
@@ -270,6 +295,8 @@ mod tests {
             camera_wall: 0.1,
             trace_wall: 0.8,
             take_wall: 0.02,
+            check: 0.01,
+            apart: 0.0,
             sent: 1000.0,
             received: 100_000.0,
         }

@@ -139,26 +139,66 @@ pub async fn spawn_local(
     threads: u32,
     token: &str,
 ) -> Result<(LocalWorkers, Vec<String>), ConnectError> {
-    let bin = worker_binary()?;
     let mut local = LocalWorkers {
         children: Vec::new(),
     };
     let mut addrs = Vec::new();
     for _ in 0..n {
-        let mut child = tokio::process::Command::new(&bin)
-            .args(["--listen", "127.0.0.1:0", "--exit-with-stdin", "--threads"])
-            .arg(threads.to_string())
-            // In the environment, not argv: `ps` shows arguments to everyone.
-            .env("SPPM_TOKEN", token)
-            .stdin(std::process::Stdio::piped())
-            .stdout(std::process::Stdio::piped())
-            .kill_on_drop(true)
-            .spawn()
-            .map_err(|e| ConnectError::Spawn(format!("{}: {e}", bin.display())))?;
-        let stdout = child.stdout.take().expect("piped stdout");
+        let args = ["--threads".to_string(), threads.to_string()];
+        let (child, a) = spawn_worker(&args, token, 1).await?;
         local.children.push(child);
+        addrs.extend(a);
+    }
+    Ok((local, addrs))
+}
+
+/// Starts one process of `n` replay workers, a load generator (the
+/// worker's `--replay`: they trace one iteration of `photons` photons for
+/// real, then answer every iteration with it), and returns it with their
+/// addresses.
+pub async fn spawn_replay(
+    n: u32,
+    photons: u32,
+    token: &str,
+) -> Result<(LocalWorkers, Vec<String>), ConnectError> {
+    let args = [
+        "--replay".to_string(),
+        n.to_string(),
+        "--replay-photons".to_string(),
+        photons.to_string(),
+    ];
+    let (child, addrs) = spawn_worker(&args, token, n).await?;
+    Ok((
+        LocalWorkers {
+            children: vec![child],
+        },
+        addrs,
+    ))
+}
+
+/// Spawns `sppm-worker` with `args` and reads the `lines` addresses it
+/// prints.
+async fn spawn_worker(
+    args: &[String],
+    token: &str,
+    lines: u32,
+) -> Result<(tokio::process::Child, Vec<String>), ConnectError> {
+    let bin = worker_binary()?;
+    let mut child = tokio::process::Command::new(&bin)
+        .args(["--listen", "127.0.0.1:0", "--exit-with-stdin"])
+        .args(args)
+        // In the environment, not argv: `ps` shows arguments to everyone.
+        .env("SPPM_TOKEN", token)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .map_err(|e| ConnectError::Spawn(format!("{}: {e}", bin.display())))?;
+    let stdout = child.stdout.take().expect("piped stdout");
+    let mut reader = tokio::io::BufReader::new(stdout);
+    let mut addrs = Vec::new();
+    for _ in 0..lines {
         let mut line = String::new();
-        let mut reader = tokio::io::BufReader::new(stdout);
         match tokio::time::timeout(SPAWN_TIMEOUT, reader.read_line(&mut line)).await {
             Ok(Ok(n)) if n > 0 => addrs.push(line.trim().to_string()),
             Ok(Ok(_)) => {
@@ -174,7 +214,7 @@ pub async fn spawn_local(
             }
         }
     }
-    Ok((local, addrs))
+    Ok((child, addrs))
 }
 
 /// Connects to a worker and checks that it speaks our protocol.

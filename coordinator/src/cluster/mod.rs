@@ -73,6 +73,9 @@ pub struct Setup {
     /// Spawn this many local workers with this many threads each, with
     /// this token; or else connect to `connect`.
     pub local: Option<(u32, u32, String)>,
+    /// The local workers are replay workers instead, a load generator
+    /// whose partials sum this many photons (`sppm bench scaling --replay`).
+    pub replay: Option<u32>,
     pub connect: Vec<String>,
     /// What remote workers (named or joining) are shown.
     pub remote: Credentials,
@@ -93,7 +96,10 @@ impl Cluster {
         let scene_hash = scene.content_hash();
         let (local, addrs, creds) = match setup.local {
             Some((n, threads, secret)) => {
-                let (local, addrs) = connect::spawn_local(n, threads, &secret).await?;
+                let (local, addrs) = match setup.replay {
+                    Some(photons) => connect::spawn_replay(n, photons, &secret).await?,
+                    None => connect::spawn_local(n, threads, &secret).await?,
+                };
                 let creds = Credentials {
                     token: Token::new(Some(&secret))?,
                     tls: None,

@@ -122,6 +122,8 @@ struct PhotonPass {
     jobs: usize,
     trace_wall: f64,
     take_wall: f64,
+    check_wall: f64,
+    apart_ranges: usize,
 }
 
 /// The `TracePhotons` of photons `[first, first + count)`; with
@@ -188,7 +190,8 @@ async fn photon_pass(
     let mut partials: Vec<Partial> = Vec::new();
     let mut minus: Vec<Partial> = Vec::new();
     let (mut busy, mut jobs_run) = (0.0, 0);
-    let (mut trace_wall, mut take_wall) = (0.0, 0.0);
+    let (mut trace_wall, mut take_wall, mut check_wall) = (0.0, 0.0, 0.0);
+    let mut apart_ranges = 0;
     let mut prepared = false;
     loop {
         let missing = coverage.missing(total);
@@ -230,16 +233,17 @@ async fn photon_pass(
                 iteration,
             };
             let r = client.take_partial(req).await?.into_inner();
+            let t = Instant::now();
             let p = Partial::check(&r, iteration, total, pixels)?;
-            Ok((p, 0, r.seconds))
+            Ok(((p, t.elapsed().as_secs_f64()), 0, r.seconds))
         };
         let t0 = Instant::now();
         let (got, summing) = cluster
             .broadcast("photon partial", |_| (), false, take)
             .await?;
-        take_wall += t0.elapsed().as_secs_f64();
         busy += traced + summing;
-        for p in got {
+        for (p, checked) in got {
+            check_wall += checked;
             let (fresh, dup) = coverage.split(&p.ranges);
             if fresh.is_empty() {
                 continue;
@@ -253,6 +257,7 @@ async fn photon_pass(
                     ranges = dup.len(),
                     "a partial repeats photons already merged: they are traced apart and taken out"
                 );
+                apart_ranges += dup.len();
                 let (apart, seconds) =
                     trace_apart(cluster, iteration, scene_hash, total, pixels, dup).await?;
                 busy += seconds;
@@ -262,6 +267,7 @@ async fn photon_pass(
             debug_assert!(accepted, "fresh ranges are not covered");
             partials.push(p);
         }
+        take_wall += t0.elapsed().as_secs_f64();
     }
     Ok(PhotonPass {
         partials,
@@ -270,6 +276,8 @@ async fn photon_pass(
         jobs: jobs_run,
         trace_wall,
         take_wall,
+        check_wall,
+        apart_ranges,
     })
 }
 
@@ -289,10 +297,16 @@ pub struct IterationCost {
     /// statistics.
     pub merge: f64,
     /// Wall seconds on the coordinator of each stage: the camera pass, the
-    /// photon batches (all rounds), taking the partials (all rounds).
+    /// photon batches (all rounds), taking the partials (all rounds, with
+    /// the photons they brought twice traced apart).
     pub camera_wall: f64,
     pub trace_wall: f64,
     pub take_wall: f64,
+    /// The coordinator's seconds decoding and checking partials, summed
+    /// over partials (within `take_wall`, several at once).
+    pub check: f64,
+    /// Photon ranges partials brought twice, traced again apart.
+    pub apart: usize,
     /// Bytes on the worker sockets during the iteration (to / from workers).
     pub sent: u64,
     pub received: u64,
@@ -374,6 +388,8 @@ pub async fn run(
                         camera_wall,
                         trace_wall: pass.trace_wall,
                         take_wall: pass.take_wall,
+                        check: pass.check_wall,
+                        apart: pass.apart_ranges,
                         sent: after.0 - bytes_before.0,
                         received: after.1 - bytes_before.1,
                     };

@@ -43,6 +43,16 @@ struct Args {
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Serve N replay workers instead, on N ports of --listen's address, one
+    /// address per line: a load generator for the coordinator (`sppm bench
+    /// scaling --replay`). They trace the first iteration once, then answer
+    /// with what it gave; the image they make means nothing.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=4096))]
+    replay: Option<u32>,
+    /// Photons a replay worker's recorded partial sums (what each pretends
+    /// to trace an iteration).
+    #[arg(long, default_value_t = 262_144, requires = "replay", value_parser = clap::value_parser!(u32).range(1..))]
+    replay_photons: u32,
     /// Exit when standard input closes: how a coordinator that spawned this
     /// worker makes sure it never outlives it, even after a kill -9.
     #[arg(long, hide = true)]
@@ -68,16 +78,31 @@ async fn main() {
             .build_global()
             .ok();
     }
-    let listener = match tokio::net::TcpListener::bind(args.listen).await {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!("error: cannot listen on {}: {e}", args.listen);
-            std::process::exit(1);
+    let servers = args.replay.unwrap_or(1);
+    if servers > 1 && args.listen.port() != 0 {
+        eprintln!(
+            "error: --replay {servers} needs --listen with port 0 (one free port each), not {}",
+            args.listen
+        );
+        std::process::exit(2);
+    }
+    let mut listeners = Vec::new();
+    for _ in 0..servers {
+        match tokio::net::TcpListener::bind(args.listen).await {
+            Ok(l) => listeners.push(l),
+            Err(e) => {
+                eprintln!("error: cannot listen on {}: {e}", args.listen);
+                std::process::exit(1);
+            }
         }
-    };
-    let addr = listener.local_addr().expect("bound socket has an address");
-    println!("{addr}");
+    }
+    for l in &listeners {
+        println!("{}", l.local_addr().expect("bound socket has an address"));
+    }
     std::io::stdout().flush().ok();
+    let addr = listeners[0]
+        .local_addr()
+        .expect("bound socket has an address");
 
     if args.exit_with_stdin {
         // The parent is gone (or let go of us): stop at once, in-flight
@@ -132,6 +157,20 @@ async fn main() {
             }
         });
     }
+    if args.replay.is_some() {
+        if args.join.is_some() || args.tls_cert.is_some() {
+            eprintln!("error: replay workers neither --join nor serve TLS");
+            std::process::exit(2);
+        }
+        let r =
+            sppm_worker::service::run_replay(listeners, args.token, args.replay_photons, shutdown);
+        if let Err(e) = r.await {
+            eprintln!("error: replay server failed: {e}");
+            std::process::exit(1);
+        }
+        return;
+    }
+    let listener = listeners.pop().expect("one listener");
     if let Err(e) = sppm_worker::service::run(
         listener,
         sppm_worker::service::ServeOptions {

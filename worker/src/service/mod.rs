@@ -5,6 +5,7 @@
 mod convert;
 mod pm;
 mod pt;
+pub mod replay;
 mod sppm;
 
 pub use convert::RequestError;
@@ -351,14 +352,47 @@ pub async fn run(
         identity,
         corrupt_deltas,
     } = options;
-    let svc = WorkerServer::new(WorkerService {
+    let svc = WorkerService {
         corrupt_deltas,
         ..Default::default()
-    })
-    .max_decoding_message_size(MAX_MESSAGE_BYTES)
-    .max_encoding_message_size(MAX_MESSAGE_BYTES)
-    .accept_compressed(tonic::codec::CompressionEncoding::Zstd)
-    .send_compressed(tonic::codec::CompressionEncoding::Zstd);
+    };
+    serve(svc, listener, token, identity, shutdown).await
+}
+
+/// Serves `photons`' replay workers (`replay`), one on each of `listeners`,
+/// until `shutdown` completes.
+pub async fn run_replay(
+    listeners: Vec<tokio::net::TcpListener>,
+    token: Option<String>,
+    photons: u32,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), tonic::transport::Error> {
+    let shared = replay::Shared::new(photons);
+    let mut servers = tokio::task::JoinSet::new();
+    for l in listeners {
+        let svc = replay::ReplayService::new(shared.clone());
+        servers.spawn(serve(svc, l, token.clone(), None, std::future::pending()));
+    }
+    tokio::select! {
+        _ = shutdown => Ok(()),
+        Some(r) = servers.join_next() => r.expect("a replay server panicked"),
+    }
+}
+
+/// Serves `svc` with the token check, the message bounds and compression
+/// every worker has.
+async fn serve<S: pb::worker_server::Worker>(
+    svc: S,
+    listener: tokio::net::TcpListener,
+    token: Option<String>,
+    identity: Option<tonic::transport::Identity>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), tonic::transport::Error> {
+    let svc = WorkerServer::new(svc)
+        .max_decoding_message_size(MAX_MESSAGE_BYTES)
+        .max_encoding_message_size(MAX_MESSAGE_BYTES)
+        .accept_compressed(tonic::codec::CompressionEncoding::Zstd)
+        .send_compressed(tonic::codec::CompressionEncoding::Zstd);
     let svc =
         tonic::service::interceptor::InterceptedService::new(svc, CheckToken(token.map(Arc::from)));
     // Small RPCs answered at once: without TCP_NODELAY, Nagle's algorithm

@@ -404,3 +404,86 @@ async fn a_camera_pass_traced_ahead_is_the_same_pass() {
     let again = c.begin_iteration(begin).await.unwrap().into_inner();
     assert_eq!(again.ld, fresh.ld);
 }
+
+/// Replay workers (the load generator) answer with the partial a real
+/// worker makes of the same photons, under the ranges each was given, with
+/// each its rows of the real direct light; they serve nothing but SPPM.
+#[tokio::test]
+async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
+    let (mut real, _stop, hash) = serve_with_scene().await;
+    let mut listeners = Vec::new();
+    for _ in 0..2 {
+        listeners.push(tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap());
+    }
+    let addrs: Vec<_> = listeners.iter().map(|l| l.local_addr().unwrap()).collect();
+    let (_tx, rx) = tokio::sync::oneshot::channel::<()>();
+    tokio::spawn(run_replay(listeners, None, 300, async {
+        let _ = rx.await;
+    }));
+    let mut replay = Vec::new();
+    for a in &addrs {
+        let mut c = WorkerClient::connect(format!("http://{a}")).await.unwrap();
+        c.load_scene(pb::LoadSceneRequest {
+            scene_hash: hash.to_vec().into(),
+            bundle: Some(bundle()),
+        })
+        .await
+        .unwrap();
+        replay.push(c);
+    }
+    let begin = |first: u32, rows: u32| pb::IterationRequest {
+        scene_hash: hash.to_vec().into(),
+        width: 8,
+        height: 8,
+        seed: 5,
+        radii: codec::pack_f32(&[0.2; 64]),
+        ld_first_row: first,
+        ld_rows: rows,
+        flux_exponent: -32,
+        ..Default::default()
+    };
+    let batch = |first: u64, count: u32| pb::PhotonBatch {
+        scene_hash: hash.to_vec().into(),
+        iteration: 0,
+        first,
+        count,
+        reply_sums: false,
+    };
+    let take = pb::PartialRequest {
+        scene_hash: hash.to_vec().into(),
+        iteration: 0,
+    };
+    let ld = real
+        .begin_iteration(begin(0, 8))
+        .await
+        .unwrap()
+        .into_inner()
+        .ld;
+    real.trace_photons(batch(0, 300)).await.unwrap();
+    let want = real.take_partial(take.clone()).await.unwrap().into_inner();
+    let want = codec::PartialArrays::decode(&want, 64).unwrap();
+    // Each replay worker: its rows of the real direct light (12 bytes a pixel).
+    for (k, c) in replay.iter_mut().enumerate() {
+        let got = c.begin_iteration(begin(4 * k as u32, 4)).await.unwrap();
+        assert_eq!(got.into_inner().ld, ld.slice(k * 384..(k + 1) * 384));
+    }
+    let (a, b) = replay.split_at_mut(1);
+    a[0].trace_photons(batch(200, 50)).await.unwrap();
+    a[0].trace_photons(batch(0, 100)).await.unwrap();
+    b[0].trace_photons(batch(100, 100)).await.unwrap();
+    let ranges = |p: &pb::PhotonPartial| -> Vec<(u64, u32)> {
+        p.ranges.iter().map(|r| (r.first, r.count)).collect()
+    };
+    let pa = a[0].take_partial(take.clone()).await.unwrap().into_inner();
+    let pb_ = b[0].take_partial(take.clone()).await.unwrap().into_inner();
+    assert_eq!(ranges(&pa), vec![(0, 100), (200, 50)]);
+    assert_eq!(ranges(&pb_), vec![(100, 100)]);
+    for p in [&pa, &pb_] {
+        assert_eq!(codec::PartialArrays::decode(p, 64).unwrap(), want);
+    }
+    // Taken: the next take covers nothing and sums nothing.
+    let again = a[0].take_partial(take).await.unwrap().into_inner();
+    assert!(again.ranges.is_empty() && again.regions.is_empty() && again.phi.is_empty());
+    let e = a[0].render_tile(tile(&hash)).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::Unimplemented);
+}

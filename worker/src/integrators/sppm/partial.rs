@@ -399,7 +399,10 @@ mod tests {
         striped.add((5, Vec3::ONE, Vec3::ONE));
         let mut striped = striped.reuse(regions, unit);
         pool.install(|| striped.add_all(&chunks));
-        let (a, b) = (one.take().unwrap(), pool.install(|| striped.take().unwrap()));
+        let (a, b) = (
+            one.take().unwrap(),
+            pool.install(|| striped.take().unwrap()),
+        );
         assert!(a.regions.windows(2).all(|w| w[0] < w[1]));
         assert!(*a.regions.last().unwrap() as usize >= 3 * STRIPE);
         assert_eq!(a, b);

@@ -1,0 +1,274 @@
+//! Replay workers: a load generator for the coordinator, and labelled as
+//! one (`sppm bench scaling --replay`). They speak the real `Worker`
+//! service, but only the first iteration is traced, for real, once per
+//! process by a real `WorkerService`: every row's direct light and the
+//! partial of `photons` photons. After that every replay server answers
+//! `BeginIteration` with its rows of that light, `TracePhotons` at once,
+//! and `TakePartial` with the recorded sums under the photon ranges it was
+//! given. The image they make means nothing (every partial is the same
+//! sums); the messages, their sizes and what the coordinator does with
+//! each are those of real workers tracing `photons` photons an iteration,
+//! which is what the load test measures.
+
+use super::{WorkerService, sppm::IterationJob, sppm::photon_batch, uncompressed};
+use sppm_proto::{codec, pb};
+use std::sync::{Arc, Mutex};
+use tonic::{Request, Response, Status};
+
+/// What the real worker traced once.
+struct Recording {
+    width: usize,
+    /// Every row's direct light, RGB.
+    ld: Vec<f32>,
+    visible_points: u32,
+    /// The sums of the first `photons` photons of the first iteration.
+    partial: pb::PhotonPartial,
+}
+
+/// What the servers of one process share.
+pub struct Shared {
+    real: WorkerService,
+    photons: u32,
+    recording: tokio::sync::OnceCell<Recording>,
+}
+
+impl Shared {
+    /// `photons`: how many photons of the first iteration the recorded
+    /// partial sums (what each replay worker pretends to trace).
+    pub fn new(photons: u32) -> Arc<Shared> {
+        Arc::new(Shared {
+            real: WorkerService::default(),
+            photons,
+            recording: tokio::sync::OnceCell::new(),
+        })
+    }
+
+    /// The recording, made from `r` (the first `BeginIteration` any server
+    /// received) if there is none yet.
+    async fn recording(&self, r: &pb::IterationRequest) -> Result<&Recording, Status> {
+        use pb::worker_server::Worker;
+        self.recording
+            .get_or_try_init(|| async {
+                let all = pb::IterationRequest {
+                    ld_first_row: 0,
+                    ld_rows: r.height,
+                    ..r.clone()
+                };
+                let begun = self.real.begin_iteration(Request::new(all)).await?;
+                let begun = begun.into_inner();
+                let pixels = r.width as usize * r.height as usize;
+                let ld = codec::unpack_non_negative(&begun.ld, "direct light", pixels * 3)
+                    .map_err(|e| Status::internal(e.to_string()))?;
+                let batch = 1 << 14;
+                for first in (0..self.photons).step_by(batch as usize) {
+                    let count = batch.min(self.photons - first);
+                    let req = pb::PhotonBatch {
+                        scene_hash: r.scene_hash.clone(),
+                        iteration: r.iteration,
+                        first: first as u64,
+                        count,
+                        reply_sums: false,
+                    };
+                    self.real.trace_photons(Request::new(req)).await?;
+                }
+                let take = pb::PartialRequest {
+                    scene_hash: r.scene_hash.clone(),
+                    iteration: r.iteration,
+                };
+                let partial = self.real.take_partial(Request::new(take)).await?;
+                tracing::info!(
+                    photons = self.photons,
+                    "replay: recorded the first iteration's direct light and partial"
+                );
+                Ok(Recording {
+                    width: r.width as usize,
+                    ld,
+                    visible_points: begun.visible_points,
+                    partial: partial.into_inner(),
+                })
+            })
+            .await
+    }
+}
+
+/// A replay server's current iteration and the photon ranges it was given.
+type Book = (u64, Vec<(u64, u32)>);
+
+/// One replay server: the shared recording, and its book.
+#[derive(Clone)]
+pub struct ReplayService {
+    shared: Arc<Shared>,
+    book: Arc<Mutex<Book>>,
+}
+
+impl ReplayService {
+    pub fn new(shared: Arc<Shared>) -> ReplayService {
+        ReplayService {
+            shared,
+            book: Default::default(),
+        }
+    }
+
+    /// The recorded partial, for `iteration`, covering `ranges` (no sums
+    /// for no photons, as a real worker).
+    fn partial(&self, iteration: u64, ranges: &[(u64, u32)]) -> Result<pb::PhotonPartial, Status> {
+        if ranges.is_empty() {
+            return Ok(pb::PhotonPartial {
+                iteration,
+                ..Default::default()
+            });
+        }
+        let rec = self
+            .shared
+            .recording
+            .get()
+            .ok_or_else(|| Status::failed_precondition("no iteration begun here"))?;
+        Ok(pb::PhotonPartial {
+            iteration,
+            ranges: ranges
+                .iter()
+                .map(|&(first, count)| pb::PhotonRange { first, count })
+                .collect(),
+            ..rec.partial.clone()
+        })
+    }
+}
+
+fn only_sppm<T>() -> Result<Response<T>, Status> {
+    Err(Status::unimplemented(
+        "a replay worker (a load generator) serves SPPM iterations only",
+    ))
+}
+
+#[tonic::async_trait]
+impl pb::worker_server::Worker for ReplayService {
+    async fn hello(
+        &self,
+        req: Request<pb::HelloRequest>,
+    ) -> Result<Response<pb::HelloReply>, Status> {
+        self.shared.real.hello(req).await
+    }
+
+    async fn load_scene(
+        &self,
+        req: Request<pb::LoadSceneRequest>,
+    ) -> Result<Response<pb::SceneInfo>, Status> {
+        self.shared.real.load_scene(req).await
+    }
+
+    async fn begin_iteration(
+        &self,
+        req: Request<pb::IterationRequest>,
+    ) -> Result<Response<pb::IterationReply>, Status> {
+        let r = req.into_inner();
+        // Checked as a real worker checks it (the radii included).
+        let job =
+            IterationJob::try_from(&r).map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let rec = self.shared.recording(&r).await?;
+        if r.width as usize != rec.width || rec.ld.len() != rec.width * r.height as usize * 3 {
+            return Err(Status::failed_precondition(
+                "a replay worker replays one image size",
+            ));
+        }
+        let rows =
+            job.ld_rows.start as usize * rec.width * 3..job.ld_rows.end as usize * rec.width * 3;
+        *self.book.lock().unwrap() = (r.iteration, Vec::new());
+        Ok(uncompressed(pb::IterationReply {
+            iteration: r.iteration,
+            ld: codec::pack_f32(&rec.ld[rows]),
+            visible_points: rec.visible_points,
+            seconds: 0.0,
+        }))
+    }
+
+    async fn prepare_iteration(
+        &self,
+        req: Request<pb::IterationRequest>,
+    ) -> Result<Response<pb::IterationReply>, Status> {
+        Ok(Response::new(pb::IterationReply {
+            iteration: req.get_ref().iteration,
+            ..Default::default()
+        }))
+    }
+
+    async fn trace_photons(
+        &self,
+        req: Request<pb::PhotonBatch>,
+    ) -> Result<Response<pb::PhotonsTraced>, Status> {
+        let (_, iteration, first, count) =
+            photon_batch(req.get_ref()).map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let sums = if req.get_ref().reply_sums {
+            Some(self.partial(iteration, &[(first, count)])?)
+        } else {
+            let mut book = self.book.lock().unwrap();
+            if book.0 != iteration {
+                return Err(Status::failed_precondition(format!(
+                    "iteration {iteration} is not current here"
+                )));
+            }
+            book.1.push((first, count));
+            None
+        };
+        Ok(uncompressed(pb::PhotonsTraced {
+            iteration,
+            first,
+            count,
+            seconds: 0.0,
+            sums,
+        }))
+    }
+
+    async fn take_partial(
+        &self,
+        req: Request<pb::PartialRequest>,
+    ) -> Result<Response<pb::PhotonPartial>, Status> {
+        let iteration = req.get_ref().iteration;
+        let ranges = {
+            let mut book = self.book.lock().unwrap();
+            if book.0 != iteration {
+                return Err(Status::failed_precondition(format!(
+                    "iteration {iteration} is not current here"
+                )));
+            }
+            let mut r = std::mem::take(&mut book.1);
+            r.sort_unstable();
+            r
+        };
+        Ok(uncompressed(self.partial(iteration, &ranges)?))
+    }
+
+    async fn render_tile(
+        &self,
+        _: Request<pb::TileRequest>,
+    ) -> Result<Response<pb::TileResult>, Status> {
+        only_sppm()
+    }
+
+    async fn trace_photon_map(
+        &self,
+        _: Request<pb::PhotonMapBatch>,
+    ) -> Result<Response<pb::StoredPhotons>, Status> {
+        only_sppm()
+    }
+
+    async fn load_photon_maps(
+        &self,
+        _: Request<pb::PhotonMaps>,
+    ) -> Result<Response<pb::PhotonMapsInfo>, Status> {
+        only_sppm()
+    }
+
+    async fn irradiance_records(
+        &self,
+        _: Request<pb::TileRequest>,
+    ) -> Result<Response<pb::RecordBatch>, Status> {
+        only_sppm()
+    }
+
+    async fn add_irradiance_records(
+        &self,
+        _: Request<pb::RecordLevel>,
+    ) -> Result<Response<pb::RecordLevelReply>, Status> {
+        only_sppm()
+    }
+}
