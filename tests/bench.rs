@@ -104,6 +104,30 @@ fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
     assert!(out.contains("limited by"), "{out}");
 }
 
+/// Weak scaling: each worker brings the pixel count's photons to an
+/// iteration (photons/s x seconds is the iteration's photons).
+#[test]
+fn scaling_weak_mode_gives_each_worker_its_photons() {
+    let dir = procs::scratch("bench-weak");
+    let o = procs::sppm()
+        .args(["bench", "scaling", "--weak"])
+        .arg(procs::cornell())
+        .args(["--workers", "1,2", "--width", "48", "--height", "48"])
+        .args(["--iterations", "1", "--photon-batch", "576", "--model", "8"])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", procs::stderr(&o));
+    let rows = read_csv(&dir.join("scaling.csv"));
+    let measured: Vec<_> = rows.iter().filter(|r| r["kind"] == "measured").collect();
+    for (m, want) in measured.iter().zip([2304.0, 4608.0]) {
+        let photons = num(m, "photons_per_second") * num(m, "seconds_per_iteration");
+        assert!((photons / want - 1.0).abs() < 0.01, "{photons} for {want}");
+    }
+    assert_eq!(measured.len(), 2);
+}
+
 /// The coordinator's load test: replay workers (a load generator, one
 /// process) at weak scaling, so an iteration's photons and the partials
 /// received grow with the workers; the table says what it is and how long

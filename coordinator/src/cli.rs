@@ -126,8 +126,14 @@ pub struct ScalingArgs {
     pub weak: bool,
     /// A load test of the coordinator: replay workers (a load generator, one process on loopback; they trace the
     /// first iteration once and then answer at once with what it gave), weak scaling. The image means nothing.
-    #[arg(long, conflicts_with = "threads")]
+    #[arg(long, conflicts_with_all = ["threads", "connect"])]
     pub replay: bool,
+    /// Use running workers instead of spawning local ones (host:port,...): each count takes the first N.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    pub connect: Vec<String>,
+    /// The --connect workers' shared secret.
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect")]
+    pub token: Option<String>,
     /// The coordinator's link for the model, in Gbit/s.
     #[arg(long, default_value_t = 10.0, value_parser = positive_fraction)]
     pub link_gbits: f64,

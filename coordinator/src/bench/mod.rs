@@ -70,6 +70,29 @@ impl Session {
         Ok(Session { cluster, info })
     }
 
+    /// Connects to running workers at `addrs` (presenting `token`) and
+    /// gives them the scene.
+    pub async fn connect(
+        scene: &std::path::Path,
+        addrs: &[String],
+        token: Option<&str>,
+    ) -> Result<Session, BenchError> {
+        let bundle = pb::SceneBundle::from_path(scene)?;
+        let setup = Setup {
+            local: None,
+            replay: None,
+            connect: addrs.to_vec(),
+            remote: crate::cluster::Credentials {
+                token: Token::new(token)?,
+                tls: None,
+            },
+            joined: None,
+            deadline: Default::default(),
+        };
+        let (cluster, info) = Cluster::start(setup, bundle, || {}).await?;
+        Ok(Session { cluster, info })
+    }
+
     /// SPPM or PPM on these workers from fresh statistics, with no
     /// checkpoint; `on_iteration` as in [`crate::sppm::run::run`].
     pub async fn progressive(

@@ -84,6 +84,8 @@ pub async fn scaling_command(
         if a.replay {
             "replay workers (a load generator: one real iteration replayed; the image means nothing)"
                 .to_string()
+        } else if !a.connect.is_empty() {
+            format!("running workers at {}", a.connect.join(","))
         } else {
             format!("{} thread(s) per worker", a.threads)
         }
@@ -132,7 +134,7 @@ pub async fn scaling_command(
             m.take_wall * 1e3,
             m.check * 1e3,
             m.received_per_second() / 1e6,
-            if !a.replay && n * a.threads > cores {
+            if !a.replay && a.connect.is_empty() && n * a.threads > cores {
                 "  (oversubscribed)"
             } else {
                 ""

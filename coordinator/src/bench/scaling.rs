@@ -107,7 +107,17 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
     } else {
         None
     };
-    let mut session = Session::start(&a.scene, workers, a.threads, replay).await?;
+    let mut session = if a.connect.is_empty() {
+        Session::start(&a.scene, workers, a.threads, replay).await?
+    } else {
+        let Some(addrs) = a.connect.get(..workers as usize) else {
+            return Err(BenchError::Usage(format!(
+                "--workers {workers}: only {} --connect addresses",
+                a.connect.len()
+            )));
+        };
+        Session::connect(&a.scene, addrs, a.token.as_deref()).await?
+    };
     let s = ProgressiveSettings {
         ppm: false,
         width: a.width,
