@@ -160,6 +160,25 @@ fn scaling_replay_mode_loads_the_coordinator_with_real_partials() {
     // Four recorded partials against one, the same Ld in all.
     assert!(r4 > 2.5 * r1 && r4 < 4.2 * r1, "received {r1} and {r4}");
     assert!(measured.iter().all(|m| num(m, "check_seconds") > 0.0));
+    // With fan-in 2, two of the four relay the other two: the coordinator
+    // takes two partials (each the sum of two, as many regions as one).
+    let tree = procs::scratch("bench-replay-tree");
+    let o = procs::sppm()
+        .args(["bench", "scaling", "--replay", "--fan-in", "2"])
+        .arg(procs::cornell())
+        .args(["--workers", "4", "--width", "48", "--height", "48"])
+        .args(["--iterations", "2", "--photon-batch", "576"])
+        .arg("--out")
+        .arg(&tree)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", procs::stderr(&o));
+    let rows = read_csv(&tree.join("scaling.csv"));
+    let r4_tree = num(&rows[0], "bytes_received_per_iteration");
+    assert!(
+        r4_tree > 1.5 * r1 && r4_tree < 2.6 * r1,
+        "received {r4_tree} through the tree, {r1} from one worker"
+    );
     // A replay worker has no threads to choose.
     let o = procs::sppm()
         .args(["bench", "scaling", "--replay", "--threads", "2"])

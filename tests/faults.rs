@@ -331,3 +331,29 @@ fn garbage_deltas_are_rejected_and_the_render_goes_on() {
         "the image differs from the fault-free one"
     );
 }
+
+/// A relay of the aggregation tree exits once it has taken its child's
+/// partial, before answering: its own photons and its child's are lost
+/// with it, the coordinator has them traced again, and the image is the
+/// fault-free one. (Three workers and fan-in 2: the first relays the
+/// third.)
+#[test]
+fn a_relay_killed_mid_iteration_changes_nothing() {
+    let dir = procs::scratch("fault-relay");
+    let expected = reference(&dir);
+    let relay = Worker::start(&["--threads", "1", "--exit-after-relaying"]);
+    let (b, c) = (
+        Worker::start(&["--threads", "1"]),
+        Worker::start(&["--threads", "1"]),
+    );
+    let out = dir.join("relay.exr");
+    let workers = format!("{},{},{}", relay.addr, b.addr, c.addr);
+    let (_, stdout) = finish(start(&out, &["--connect", &workers, "--fan-in", "2"]));
+    let lost = procs::worker_counts(&stdout, &relay.addr).expect("a summary line for the relay");
+    assert_eq!(lost.failed, 1, "the relay was not retired: {stdout}");
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image differs from the fault-free one"
+    );
+}

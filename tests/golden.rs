@@ -98,6 +98,26 @@ fn renders() -> Vec<Render> {
             with(&sppm, &["--workers", "16", "--photon-batch", "37"]),
             both,
         ),
+        // Partials added up on the way: 16 workers under 4 relays, and 7
+        // in a tree three deep (fan-in 2).
+        (
+            "sppm-16-tree",
+            cornell.clone(),
+            with(
+                &sppm,
+                &["--workers", "16", "--photon-batch", "37", "--fan-in", "4"],
+            ),
+            both,
+        ),
+        (
+            "sppm-7-tree",
+            cornell.clone(),
+            with(
+                &sppm,
+                &["--workers", "7", "--photon-batch", "100", "--fan-in", "2"],
+            ),
+            both,
+        ),
         (
             "ppm-1",
             cornell.clone(),
@@ -159,7 +179,8 @@ fn renders() -> Vec<Render> {
     ]
 }
 
-/// The pinned hashes, by render name and file; 1, 2, 4 and 16 workers agree.
+/// The pinned hashes, by render name and file; 1, 2, 4, 7 and 16 workers
+/// agree, with and without the aggregation tree.
 const EXPECTED: &[(&str, &str, &str)] = &[
     ("sppm-1", "exr", "4583d06ee3696946"),
     ("sppm-1", "error.exr", "fac316d4f327f48a"),
@@ -169,6 +190,10 @@ const EXPECTED: &[(&str, &str, &str)] = &[
     ("sppm-4", "error.exr", "fac316d4f327f48a"),
     ("sppm-16", "exr", "4583d06ee3696946"),
     ("sppm-16", "error.exr", "fac316d4f327f48a"),
+    ("sppm-16-tree", "exr", "4583d06ee3696946"),
+    ("sppm-16-tree", "error.exr", "fac316d4f327f48a"),
+    ("sppm-7-tree", "exr", "4583d06ee3696946"),
+    ("sppm-7-tree", "error.exr", "fac316d4f327f48a"),
     ("ppm-1", "exr", "885e2655fa4f7cfc"),
     ("ppm-1", "error.exr", "2fcccff24c3aeafd"),
     ("sppm-caustic-disk-2", "exr", "3676e83adf39a386"),

@@ -121,6 +121,9 @@ pub struct ScalingArgs {
     pub photons_per_iteration: Option<u64>,
     #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
     pub photon_batch: u32,
+    /// As `sppm render --fan-in`.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=4096))]
+    pub fan_in: u32,
     /// Weak scaling: --photons-per-iteration (or the pixel count) per worker, so an iteration's photons grow with the workers.
     #[arg(long)]
     pub weak: bool,
@@ -191,6 +194,10 @@ pub struct RenderArgs {
     /// Photons per job handed to a worker: only the grain of the scheduling (photon sums are exact integers, so the image does not depend on it).
     #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
     pub photon_batch: u32,
+    /// SPPM/PPM: with more workers than this, partials are added up on the way (an aggregation tree): the
+    /// coordinator takes at most this many an iteration and no worker more (0: never; not over TLS).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=4096))]
+    pub fan_in: u32,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[command(flatten)]

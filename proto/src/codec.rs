@@ -14,6 +14,9 @@
 
 use crate::pb;
 
+mod relay;
+pub use relay::{AddError, union_ranges};
+
 /// Bytes of one photon: position and power as f32 (12 + 12) and the
 /// direction octahedron-encoded in two u16 (4).
 pub const PHOTON_BYTES: usize = 28;

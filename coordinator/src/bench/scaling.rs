@@ -130,6 +130,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
             per
         },
         batch: a.photon_batch,
+        fan_in: a.fan_in,
         time_limit: None,
         alpha: 0.7,
         initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS

@@ -26,6 +26,26 @@ impl Cluster {
         F: Fn(Client, R) -> Fut,
         Fut: Future<Output = Result<Done<O>, Fault>> + Send + 'static,
     {
+        self.broadcast_to(kind, |s| Some(request(s)), divided, call)
+            .await
+    }
+
+    /// [`Cluster::broadcast`] to the live workers whose `request` is
+    /// `Some` (the relays of an aggregation tree); the others are not
+    /// called and stay live.
+    pub async fn broadcast_to<R, O, F, Fut>(
+        &mut self,
+        kind: &'static str,
+        request: impl Fn(Share) -> Option<R>,
+        divided: bool,
+        call: F,
+    ) -> Result<(Vec<O>, f64), ClusterError>
+    where
+        R: Send + 'static,
+        O: Send + 'static,
+        F: Fn(Client, R) -> Fut,
+        Fut: Future<Output = Result<Done<O>, Fault>> + Send + 'static,
+    {
         let mut last = String::from("no worker was available");
         loop {
             if self.live.is_empty() {
@@ -44,6 +64,12 @@ impl Cluster {
                         index: index as u32,
                         count,
                     });
+                    let Some(req) = req else {
+                        // Not called: a flag all the same, to keep the
+                        // lists in worker order.
+                        flags.push(Arc::new(AtomicBool::new(true)));
+                        return futures::future::Either::Left(async { Ok(None) });
+                    };
                     // A task of its own, so a stalled worker's call runs on
                     // (and raises its flag when it ends) after we stop
                     // waiting for it.
@@ -57,7 +83,7 @@ impl Cluster {
                             r
                         }
                     });
-                    async move {
+                    futures::future::Either::Right(async move {
                         match tokio::time::timeout(limit, call).await {
                             Err(_) => Err(Fault {
                                 code: tonic::Code::DeadlineExceeded,
@@ -70,9 +96,9 @@ impl Cluster {
                                 code: tonic::Code::Internal,
                                 message: e.to_string(),
                             }),
-                            Ok(Ok(r)) => r,
+                            Ok(Ok(r)) => r.map(Some),
                         }
-                    }
+                    })
                 })
                 .collect();
             let results = futures::future::join_all(calls).await;
@@ -87,7 +113,8 @@ impl Cluster {
                 .zip(results)
             {
                 match r {
-                    Ok((out, _, seconds)) => {
+                    Ok(None) => kept.push(conn),
+                    Ok(Some((out, _, seconds))) => {
                         outputs.push(out);
                         busy += seconds;
                         kept.push(conn);

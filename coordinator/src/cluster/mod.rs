@@ -35,6 +35,7 @@ pub mod jobs;
 pub mod join;
 mod policy;
 pub mod traffic;
+pub mod tree;
 
 pub use connect::{Client, ConnectError, Credentials, LocalWorkers, Token, WorkerConn};
 pub use policy::{ClusterError, Deadline, Done, Fault, Share, WorkerStats};
@@ -65,6 +66,9 @@ pub struct Cluster {
     slowest: HashMap<&'static str, Duration>,
     /// Every connection's counter, also of workers no longer live.
     wires: Vec<Arc<traffic::Wire>>,
+    /// Whether workers can call each other (relays of an aggregation
+    /// tree): not over TLS, which a relay does not speak as a client.
+    relays: bool,
     _local: Option<LocalWorkers>,
 }
 
@@ -108,6 +112,7 @@ impl Cluster {
             }
             None => (None, setup.connect, setup.remote),
         };
+        let relays = creds.tls.is_none();
         let mut workers = Vec::new();
         for a in &addrs {
             workers.push(connect::connect(a, &creds).await?);
@@ -139,6 +144,7 @@ impl Cluster {
             scene_hash,
             deadline: setup.deadline,
             slowest: HashMap::new(),
+            relays,
             _local: local,
         };
         Ok((cluster, info))
@@ -155,6 +161,13 @@ impl Cluster {
     }
 
     /// The live workers' clients, in the order of their broadcast shares.
+    /// The live workers' addresses in worker order, as each other can
+    /// call them, if they can (not over TLS).
+    pub fn relay_addrs(&self) -> Option<Vec<String>> {
+        self.relays
+            .then(|| self.live.iter().map(|w| w.addr.clone()).collect())
+    }
+
     pub fn live_clients(&self) -> Vec<Client> {
         self.live.iter().map(|w| w.client.clone()).collect()
     }

@@ -5,7 +5,7 @@
 
 use super::Regions;
 use super::partial::{Coverage, Partial, sum_partials};
-use crate::cluster::{Client, Cluster, ClusterError, Share};
+use crate::cluster::{Client, Cluster, ClusterError, Share, tree};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
 use std::sync::Arc;
@@ -227,10 +227,23 @@ async fn photon_pass(
             prepare_next(cluster, s, iteration);
             prepared = true;
         }
-        let take = move |mut client: Client, ()| async move {
+        // Past `fan_in` workers, the partials come up a tree of relays.
+        let addrs = cluster.relay_addrs().unwrap_or_default();
+        let top = tree::tree(addrs.len(), s.fan_in as usize);
+        let request = |share: Share| {
+            let i = share.index as usize;
+            if addrs.is_empty() {
+                return Some(Vec::new());
+            }
+            top.iter()
+                .find(|n| n.index == i)
+                .map(|n| tree::children(n, &addrs))
+        };
+        let take = move |mut client: Client, children: Vec<pb::Relay>| async move {
             let req = pb::PartialRequest {
                 scene_hash: scene_hash.to_vec().into(),
                 iteration,
+                children,
             };
             let r = client.take_partial(req).await?.into_inner();
             let t = Instant::now();
@@ -239,7 +252,7 @@ async fn photon_pass(
         };
         let t0 = Instant::now();
         let (got, summing) = cluster
-            .broadcast("photon partial", |_| (), false, take)
+            .broadcast_to("photon partial", request, false, take)
             .await?;
         busy += traced + summing;
         for (p, checked) in got {

@@ -40,6 +40,10 @@ struct Args {
     /// Fault injection for tests: corrupt every photon partial this worker answers with.
     #[arg(long, hide = true)]
     corrupt_deltas: bool,
+    /// Fault injection for tests: exit when relaying an aggregation tree's
+    /// partials, once the children's are taken.
+    #[arg(long, hide = true)]
+    exit_after_relaying: bool,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -177,6 +181,7 @@ async fn main() {
             token: args.token,
             identity,
             corrupt_deltas: args.corrupt_deltas,
+            exit_after_relaying: args.exit_after_relaying,
         },
         shutdown,
     )

@@ -5,6 +5,7 @@
 mod convert;
 mod pm;
 mod pt;
+mod relay;
 pub mod replay;
 mod sppm;
 
@@ -37,6 +38,13 @@ pub struct WorkerService {
     sppm: sppm::SppmState,
     pm: pm::PmState,
     corrupt_deltas: bool,
+    /// Connections to the children of an aggregation tree, and the token
+    /// to present to them (the render's, which this worker serves with).
+    children: relay::Children,
+    token: Option<Arc<str>>,
+    /// Fault injection for tests: exit once the children's partials are
+    /// taken, before answering (a relay killed mid-iteration).
+    exit_after_relaying: bool,
 }
 
 fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
@@ -228,7 +236,24 @@ impl pb::worker_server::Worker for WorkerService {
         let r = req.into_inner();
         let hash = convert::scene_hash(&r.scene_hash)
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        let mut partial = self.sppm.take(hash, r.iteration).await?;
+        let mut partial = if r.children.is_empty() {
+            self.sppm.take(hash, r.iteration).await?
+        } else {
+            // A relay: the children's partials at once, while ours is taken.
+            let regions = self.sppm.regions(hash, r.iteration)?;
+            let (own, children) = tokio::join!(
+                self.sppm.take(hash, r.iteration),
+                self.children.take(&r, &r.children, self.token.as_deref())
+            );
+            if self.exit_after_relaying {
+                eprintln!("sppm-worker: exiting after relaying (fault injection)");
+                std::process::exit(3);
+            }
+            let own = own?;
+            tokio::task::spawn_blocking(move || relay::add_up(own, children, regions))
+                .await
+                .map_err(|e| Status::internal(format!("adding partials failed: {e}")))??
+        };
         if self.corrupt_deltas {
             let mut regions = partial.regions.to_vec();
             if regions.len() >= 4 {
@@ -339,6 +364,9 @@ pub struct ServeOptions {
     /// Fault injection for tests of the coordinator's checks: every photon
     /// batch answers with a region index outside the image.
     pub corrupt_deltas: bool,
+    /// Fault injection for tests: exit when relaying, once the children's
+    /// partials are taken.
+    pub exit_after_relaying: bool,
 }
 
 /// Serves the `Worker` service on `listener` until `shutdown` completes.
@@ -351,9 +379,12 @@ pub async fn run(
         token,
         identity,
         corrupt_deltas,
+        exit_after_relaying,
     } = options;
     let svc = WorkerService {
         corrupt_deltas,
+        exit_after_relaying,
+        token: token.as_deref().map(Arc::from),
         ..Default::default()
     };
     serve(svc, listener, token, identity, shutdown).await
@@ -367,7 +398,7 @@ pub async fn run_replay(
     photons: u32,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), tonic::transport::Error> {
-    let shared = replay::Shared::new(photons);
+    let shared = replay::Shared::new(photons, token.clone());
     let mut servers = tokio::task::JoinSet::new();
     for l in listeners {
         let svc = replay::ReplayService::new(shared.clone());

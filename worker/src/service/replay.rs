@@ -5,7 +5,8 @@
 //! partial of `photons` photons. After that every replay server answers
 //! `BeginIteration` with its rows of that light, `TracePhotons` at once,
 //! and `TakePartial` with the recorded sums under the photon ranges it was
-//! given. The image they make means nothing (every partial is the same
+//! given, adding up its children's as a relay of the aggregation tree does
+//! (`relay`). The image they make means nothing (every partial is the same
 //! sums); the messages, their sizes and what the coordinator does with
 //! each are those of real workers tracing `photons` photons an iteration,
 //! which is what the load test measures.
@@ -30,16 +31,21 @@ pub struct Shared {
     real: WorkerService,
     photons: u32,
     recording: tokio::sync::OnceCell<Recording>,
+    /// For relaying: connections to other replay servers, and the token.
+    children: super::relay::Children,
+    token: Option<String>,
 }
 
 impl Shared {
     /// `photons`: how many photons of the first iteration the recorded
     /// partial sums (what each replay worker pretends to trace).
-    pub fn new(photons: u32) -> Arc<Shared> {
+    pub fn new(photons: u32, token: Option<String>) -> Arc<Shared> {
         Arc::new(Shared {
             real: WorkerService::default(),
             photons,
             recording: tokio::sync::OnceCell::new(),
+            children: Default::default(),
+            token,
         })
     }
 
@@ -74,6 +80,7 @@ impl Shared {
                 let take = pb::PartialRequest {
                     scene_hash: r.scene_hash.clone(),
                     iteration: r.iteration,
+                    children: Vec::new(),
                 };
                 let partial = self.real.take_partial(Request::new(take)).await?;
                 tracing::info!(
@@ -222,7 +229,8 @@ impl pb::worker_server::Worker for ReplayService {
         &self,
         req: Request<pb::PartialRequest>,
     ) -> Result<Response<pb::PhotonPartial>, Status> {
-        let iteration = req.get_ref().iteration;
+        let r = req.into_inner();
+        let iteration = r.iteration;
         let ranges = {
             let mut book = self.book.lock().unwrap();
             if book.0 != iteration {
@@ -234,7 +242,23 @@ impl pb::worker_server::Worker for ReplayService {
             r.sort_unstable();
             r
         };
-        Ok(uncompressed(self.partial(iteration, &ranges)?))
+        let own = self.partial(iteration, &ranges)?;
+        if r.children.is_empty() {
+            return Ok(uncompressed(own));
+        }
+        // A relay, as a real worker is one: the children's partials (other
+        // replay servers) added to ours.
+        let rec = self.shared.recording.get().expect("a partial was taken");
+        let regions = rec.ld.len() / 3;
+        let children = self
+            .shared
+            .children
+            .take(&r, &r.children, self.shared.token.as_deref());
+        let children = children.await;
+        let sum = tokio::task::spawn_blocking(move || super::relay::add_up(own, children, regions))
+            .await
+            .map_err(|e| Status::internal(format!("adding partials failed: {e}")))??;
+        Ok(uncompressed(sum))
     }
 
     async fn render_tile(

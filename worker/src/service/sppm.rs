@@ -348,6 +348,11 @@ impl SppmState {
             })
     }
 
+    /// Regions (pixels) of the current iteration's image.
+    pub fn regions(&self, hash: [u8; 32], iteration: u64) -> Result<usize, Status> {
+        Ok(self.current(hash, iteration)?.regions)
+    }
+
     /// Traces photons `[first, first + count)` and returns their sums,
     /// leaving the iteration's partial alone.
     pub async fn trace_apart(

@@ -315,6 +315,7 @@ async fn photon_batches_add_to_one_partial_taken_once() {
     let take = pb::PartialRequest {
         scene_hash: hash.to_vec().into(),
         iteration: 1,
+        children: Vec::new(),
     };
     c.trace_photons(batch(500, 500, false)).await.unwrap();
     c.trace_photons(batch(0, 500, false)).await.unwrap();
@@ -452,6 +453,7 @@ async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
     let take = pb::PartialRequest {
         scene_hash: hash.to_vec().into(),
         iteration: 0,
+        children: Vec::new(),
     };
     let ld = real
         .begin_iteration(begin(0, 8))

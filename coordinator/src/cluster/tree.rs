@@ -1,0 +1,99 @@
+//! The aggregation tree of a photon pass's partials: which workers the
+//! coordinator takes partials from, and whose partials each of those takes
+//! and adds up on the way (docs/design.md, "One SPPM iteration"). An
+//! F-ary heap over the live workers: workers 0..F answer the coordinator,
+//! worker i relays workers F + F i .. F + F (i + 1). The coordinator then
+//! receives at most F partials and no worker takes more than F, whatever
+//! the number of workers; the depth is log_F of it.
+
+use sppm_proto::pb;
+
+/// A worker (its index among the live ones) and the subtree it relays.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Node {
+    pub index: usize,
+    pub children: Vec<Node>,
+}
+
+/// The top nodes for `workers` workers; every worker is in exactly one
+/// node. `fan_in` below 2, or no more workers than it: no tree, every
+/// worker answers the coordinator itself.
+pub fn tree(workers: usize, fan_in: usize) -> Vec<Node> {
+    fn node(index: usize, workers: usize, fan_in: usize) -> Node {
+        let first = fan_in + fan_in * index;
+        Node {
+            index,
+            children: (first..(first + fan_in).min(workers))
+                .map(|c| node(c, workers, fan_in))
+                .collect(),
+        }
+    }
+    if fan_in < 2 || workers <= fan_in {
+        return (0..workers)
+            .map(|index| Node {
+                index,
+                children: Vec::new(),
+            })
+            .collect();
+    }
+    (0..fan_in).map(|i| node(i, workers, fan_in)).collect()
+}
+
+/// `node`'s children as a relay's request names them.
+pub fn children(node: &Node, addrs: &[String]) -> Vec<pb::Relay> {
+    node.children
+        .iter()
+        .map(|c| pb::Relay {
+            address: addrs[c.index].clone(),
+            children: children(c, addrs),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn all(nodes: &[Node], out: &mut Vec<usize>) {
+        for n in nodes {
+            out.push(n.index);
+            all(&n.children, out);
+        }
+    }
+
+    #[test]
+    fn every_worker_once_and_at_most_fan_in_partials_anywhere() {
+        for workers in [1, 2, 3, 4, 5, 16, 17, 64, 256, 300] {
+            for fan_in in [2, 3, 4, 16] {
+                let top = tree(workers, fan_in);
+                assert!(top.len() <= fan_in, "{workers} {fan_in}");
+                let mut seen = Vec::new();
+                all(&top, &mut seen);
+                seen.sort_unstable();
+                assert_eq!(seen, (0..workers).collect::<Vec<_>>());
+                fn widest(n: &Node) -> usize {
+                    n.children
+                        .iter()
+                        .map(widest)
+                        .max()
+                        .unwrap_or(0)
+                        .max(n.children.len())
+                }
+                assert!(
+                    top.iter().all(|n| widest(n) <= fan_in),
+                    "{workers} {fan_in}"
+                );
+            }
+        }
+        // No tree when the coordinator can take every partial itself.
+        assert!(tree(16, 16).iter().all(|n| n.children.is_empty()));
+        assert!(tree(5, 0).iter().all(|n| n.children.is_empty()));
+        // Three levels of two: 0 relays 2 and 3, 2 relays 6.
+        let t = tree(7, 2);
+        assert_eq!((t.len(), t[0].index, t[1].index), (2, 0, 1));
+        let addrs: Vec<String> = (0..7).map(|i| format!("w{i}")).collect();
+        let c = children(&t[0], &addrs);
+        assert_eq!((c[0].address.as_str(), c[1].address.as_str()), ("w2", "w3"));
+        assert_eq!(c[0].children[0].address, "w6");
+    }
+}

@@ -1,0 +1,174 @@
+//! A worker as a relay of the aggregation tree (`PartialRequest.children`):
+//! it takes its children's partials while its own is taken, adds them up
+//! (exact integers, `codec::PartialArrays::add`) and answers with one
+//! partial for the whole subtree. A child that fails, or whose partial is
+//! bad or overlaps another, is left out and named in the log: its photons
+//! are then missing from the answer, and the coordinator, which checks
+//! that every photon is covered exactly once, has them traced again.
+
+use sppm_proto::pb::worker_client::WorkerClient;
+use sppm_proto::{MAX_MESSAGE_BYTES, codec, pb};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use tonic::Status;
+use tonic::transport::Channel;
+
+/// Connections to children, kept from one take to the next.
+#[derive(Clone, Default)]
+pub struct Children {
+    channels: Arc<Mutex<HashMap<String, Channel>>>,
+}
+
+impl Children {
+    fn client(&self, addr: &str) -> Result<WorkerClient<Channel>, Status> {
+        let mut c = self.channels.lock().unwrap();
+        let channel = match c.get(addr) {
+            Some(ch) => ch.clone(),
+            None => {
+                let ch = Channel::from_shared(format!("http://{addr}"))
+                    .map_err(|e| Status::invalid_argument(format!("child {addr}: {e}")))?
+                    .tcp_nodelay(true)
+                    .connect_lazy();
+                c.insert(addr.to_string(), ch.clone());
+                ch
+            }
+        };
+        Ok(WorkerClient::new(channel)
+            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+            .max_encoding_message_size(MAX_MESSAGE_BYTES))
+    }
+
+    /// Every child's partial of `req`'s iteration, taken at once, each
+    /// with its own children; `token` is presented to each.
+    pub async fn take(
+        &self,
+        req: &pb::PartialRequest,
+        children: &[pb::Relay],
+        token: Option<&str>,
+    ) -> Vec<(String, Result<pb::PhotonPartial, Status>)> {
+        let mut calls = tokio::task::JoinSet::new();
+        for (k, child) in children.iter().enumerate() {
+            let addr = child.address.clone();
+            let mut r = tonic::Request::new(pb::PartialRequest {
+                scene_hash: req.scene_hash.clone(),
+                iteration: req.iteration,
+                children: child.children.clone(),
+            });
+            if let Some(t) = token {
+                match format!("Bearer {t}").parse() {
+                    Ok(v) => {
+                        r.metadata_mut().insert("authorization", v);
+                    }
+                    Err(_) => {
+                        calls.spawn(async move {
+                            (k, addr, Err(Status::internal("the token is not ASCII")))
+                        });
+                        continue;
+                    }
+                }
+            }
+            let client = self.client(&addr);
+            calls.spawn(async move {
+                let got = match client {
+                    Ok(mut c) => c.take_partial(r).await.map(|p| p.into_inner()),
+                    Err(e) => Err(e),
+                };
+                (k, addr, got)
+            });
+        }
+        let mut out: Vec<_> = calls.join_all().await.into_iter().collect::<Vec<(
+            usize,
+            String,
+            Result<pb::PhotonPartial, Status>,
+        )>>();
+        out.sort_by_key(|o| o.0);
+        out.into_iter().map(|(_, a, r)| (a, r)).collect()
+    }
+}
+
+/// `own` partial plus every good one of `children`, for an image of
+/// `regions` regions; `Err` only if the sums overflow.
+pub fn add_up(
+    own: pb::PhotonPartial,
+    children: Vec<(String, Result<pb::PhotonPartial, Status>)>,
+    regions: usize,
+) -> Result<pb::PhotonPartial, Status> {
+    let iteration = own.iteration;
+    let ranges_of = |p: &pb::PhotonPartial| -> Vec<(u64, u32)> {
+        p.ranges.iter().map(|r| (r.first, r.count)).collect()
+    };
+    let mut ranges = ranges_of(&own);
+    let mut sums = codec::PartialArrays::decode(&own, regions)
+        .map_err(|e| Status::internal(format!("our own partial: {e}")))?;
+    for (addr, got) in children {
+        let checked = got.map_err(|s| s.message().to_string()).and_then(|p| {
+            if p.iteration != iteration {
+                return Err(format!("a partial of iteration {}", p.iteration));
+            }
+            let arrays = codec::PartialArrays::decode(&p, regions).map_err(|e| e.to_string())?;
+            let union = codec::union_ranges(&ranges, &ranges_of(&p)).map_err(|e| e.to_string())?;
+            Ok((arrays, union))
+        });
+        match checked {
+            Ok((arrays, union)) => {
+                sums = sums
+                    .add(&arrays)
+                    .map_err(|e| Status::out_of_range(e.to_string()))?;
+                ranges = union;
+            }
+            Err(message) => tracing::warn!(
+                child = %addr,
+                %message,
+                "a child's partial is left out; its photons will be traced again"
+            ),
+        }
+    }
+    let mut msg = sums.encode(iteration, &ranges);
+    msg.seconds = own.seconds;
+    Ok(msg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn partial(iteration: u64, ranges: &[(u64, u32)], entries: &[(u32, i64)]) -> pb::PhotonPartial {
+        codec::PartialArrays {
+            regions: entries.iter().map(|e| e.0).collect(),
+            phi: entries.iter().map(|e| [e.1; 3]).collect(),
+            m: entries.iter().map(|_| 1).collect(),
+            bias: entries.iter().map(|e| [-e.1; 3]).collect(),
+        }
+        .encode(iteration, ranges)
+    }
+
+    /// Good children are added with their ranges; a failed one, one of
+    /// another iteration, one with regions outside the image and one that
+    /// overlaps are left out; an overflow is refused.
+    #[test]
+    fn good_children_are_added_and_bad_ones_left_out() {
+        let own = partial(2, &[(0, 10)], &[(1, 5), (3, 1)]);
+        let kids = vec![
+            (
+                "a".to_string(),
+                Ok(partial(2, &[(20, 5)], &[(3, 2), (7, 4)])),
+            ),
+            ("b".to_string(), Err(Status::unavailable("gone"))),
+            ("c".to_string(), Ok(partial(1, &[(40, 5)], &[(0, 1)]))),
+            ("d".to_string(), Ok(partial(2, &[(50, 5)], &[(99, 1)]))),
+            ("e".to_string(), Ok(partial(2, &[(8, 4)], &[(0, 1)]))),
+            ("f".to_string(), Ok(partial(2, &[(10, 10)], &[(0, 9)]))),
+        ];
+        let sum = add_up(own, kids, 16).unwrap();
+        let ranges: Vec<_> = sum.ranges.iter().map(|r| (r.first, r.count)).collect();
+        assert_eq!(ranges, vec![(0, 10), (10, 10), (20, 5)]);
+        let got = codec::PartialArrays::decode(&sum, 16).unwrap();
+        assert_eq!(got.regions, vec![0, 1, 3, 7]);
+        assert_eq!(got.phi, vec![[9; 3], [5; 3], [3; 3], [4; 3]]);
+        assert_eq!(got.m, vec![1, 1, 2, 1]);
+        let big = partial(2, &[(30, 1)], &[(1, i64::MAX)]);
+        let own = partial(2, &[(0, 10)], &[(1, 5)]);
+        let e = add_up(own, vec![("g".into(), Ok(big))], 16).unwrap_err();
+        assert_eq!(e.code(), tonic::Code::OutOfRange);
+    }
+}
