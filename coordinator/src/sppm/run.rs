@@ -192,6 +192,7 @@ async fn photon_pass(
     let (mut busy, mut jobs_run) = (0.0, 0);
     let (mut trace_wall, mut take_wall, mut check_wall) = (0.0, 0.0, 0.0);
     let mut apart_ranges = 0;
+    let mut repeated: Vec<(u64, u32)> = Vec::new();
     let mut prepared = false;
     loop {
         let missing = coverage.missing(total);
@@ -271,14 +272,19 @@ async fn photon_pass(
                     "a partial repeats photons already merged: they are traced apart and taken out"
                 );
                 apart_ranges += dup.len();
-                let (apart, seconds) =
-                    trace_apart(cluster, iteration, scene_hash, total, pixels, dup).await?;
-                busy += seconds;
-                minus.extend(apart);
+                repeated.extend(dup);
             }
             let accepted = coverage.accept(&fresh);
             debug_assert!(accepted, "fresh ranges are not covered");
             partials.push(p);
+        }
+        // All of this round's repeats at once, spread over the workers.
+        if !repeated.is_empty() {
+            let ranges = std::mem::take(&mut repeated);
+            let (apart, seconds) =
+                trace_apart(cluster, iteration, scene_hash, total, pixels, ranges).await?;
+            busy += seconds;
+            minus.extend(apart);
         }
         take_wall += t0.elapsed().as_secs_f64();
     }
