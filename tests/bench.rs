@@ -36,11 +36,9 @@ fn num(row: &HashMap<String, String>, col: &str) -> f64 {
 /// received do not).
 #[test]
 fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
-    let dir = procs::scratch("bench-scaling");
-    let o = procs::sppm()
-        .args(["bench", "scaling"])
-        .arg(procs::cornell())
-        .args([
+    let (out, rows) = scaling(
+        "bench-scaling",
+        &[
             "--workers",
             "1,2",
             "--width",
@@ -49,14 +47,12 @@ fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
             "48",
             "--iterations",
             "4",
-        ])
-        .args(["--photon-batch", "576", "--model", "8,64"])
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", procs::stderr(&o));
-    let rows = read_csv(&dir.join("scaling.csv"));
+            "--photon-batch",
+            "576",
+            "--model",
+            "8,64",
+        ],
+    );
     let measured: Vec<_> = rows.iter().filter(|r| r["kind"] == "measured").collect();
     let model: Vec<_> = rows.iter().filter(|r| r["kind"] == "model").collect();
     assert_eq!(measured.len(), 2, "{rows:?}");
@@ -100,26 +96,48 @@ fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
         );
         assert!(num(m, "merge_seconds_per_iteration") > 0.0);
     }
-    let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("limited by"), "{out}");
 }
 
-/// Weak scaling: each worker brings the pixel count's photons to an
-/// iteration (photons/s x seconds is the iteration's photons).
-#[test]
-fn scaling_weak_mode_gives_each_worker_its_photons() {
-    let dir = procs::scratch("bench-weak");
+/// `sppm bench scaling` on the cornell box with `args`, its CSV written
+/// to a fresh `name` folder: standard output and the CSV's rows.
+fn scaling(name: &str, args: &[&str]) -> (String, Vec<HashMap<String, String>>) {
+    let dir = procs::scratch(name);
     let o = procs::sppm()
-        .args(["bench", "scaling", "--weak"])
+        .args(["bench", "scaling"])
         .arg(procs::cornell())
-        .args(["--workers", "1,2", "--width", "48", "--height", "48"])
-        .args(["--iterations", "1", "--photon-batch", "576", "--model", "8"])
+        .args(args)
         .arg("--out")
         .arg(&dir)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", procs::stderr(&o));
     let rows = read_csv(&dir.join("scaling.csv"));
+    (String::from_utf8_lossy(&o.stdout).into_owned(), rows)
+}
+
+/// Weak scaling: each worker brings the pixel count's photons to an
+/// iteration (photons/s x seconds is the iteration's photons).
+#[test]
+fn scaling_weak_mode_gives_each_worker_its_photons() {
+    let (_, rows) = scaling(
+        "bench-weak",
+        &[
+            "--weak",
+            "--workers",
+            "1,2",
+            "--width",
+            "48",
+            "--height",
+            "48",
+            "--iterations",
+            "1",
+            "--photon-batch",
+            "576",
+            "--model",
+            "8",
+        ],
+    );
     let measured: Vec<_> = rows.iter().filter(|r| r["kind"] == "measured").collect();
     for (m, want) in measured.iter().zip([2304.0, 4608.0]) {
         let photons = num(m, "photons_per_second") * num(m, "seconds_per_iteration");
@@ -134,23 +152,28 @@ fn scaling_weak_mode_gives_each_worker_its_photons() {
 /// the coordinator spent decoding and checking.
 #[test]
 fn scaling_replay_mode_loads_the_coordinator_with_real_partials() {
-    let dir = procs::scratch("bench-replay");
-    let o = procs::sppm()
-        .args(["bench", "scaling", "--replay"])
-        .arg(procs::cornell())
-        .args(["--workers", "1,4", "--width", "48", "--height", "48"])
-        .args(["--iterations", "2", "--photon-batch", "576", "--model", "8"])
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", procs::stderr(&o));
-    let out = String::from_utf8_lossy(&o.stdout);
+    let (out, rows) = scaling(
+        "bench-replay",
+        &[
+            "--replay",
+            "--workers",
+            "1,4",
+            "--width",
+            "48",
+            "--height",
+            "48",
+            "--iterations",
+            "2",
+            "--photon-batch",
+            "576",
+            "--model",
+            "8",
+        ],
+    );
     assert!(
         out.contains("load generator") && out.contains("per worker"),
         "{out}"
     );
-    let rows = read_csv(&dir.join("scaling.csv"));
     let measured: Vec<_> = rows.iter().filter(|r| r["kind"] == "measured").collect();
     assert_eq!(measured.len(), 2, "{rows:?}");
     let (r1, r4) = (
@@ -162,18 +185,24 @@ fn scaling_replay_mode_loads_the_coordinator_with_real_partials() {
     assert!(measured.iter().all(|m| num(m, "check_seconds") > 0.0));
     // With fan-in 2, two of the four relay the other two: the coordinator
     // takes two partials (each the sum of two, as many regions as one).
-    let tree = procs::scratch("bench-replay-tree");
-    let o = procs::sppm()
-        .args(["bench", "scaling", "--replay", "--fan-in", "2"])
-        .arg(procs::cornell())
-        .args(["--workers", "4", "--width", "48", "--height", "48"])
-        .args(["--iterations", "2", "--photon-batch", "576"])
-        .arg("--out")
-        .arg(&tree)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", procs::stderr(&o));
-    let rows = read_csv(&tree.join("scaling.csv"));
+    let (_, rows) = scaling(
+        "bench-replay-tree",
+        &[
+            "--replay",
+            "--fan-in",
+            "2",
+            "--workers",
+            "4",
+            "--width",
+            "48",
+            "--height",
+            "48",
+            "--iterations",
+            "2",
+            "--photon-batch",
+            "576",
+        ],
+    );
     let r4_tree = num(&rows[0], "bytes_received_per_iteration");
     assert!(
         r4_tree > 1.5 * r1 && r4_tree < 2.6 * r1,

@@ -130,19 +130,13 @@ fn a_render_across_network_namespaces_is_the_loopback_render() {
         "--photon-batch",
         "100",
     ];
+    let token_flag = ["--token", token.as_str()];
     let render = |out: &str, extra: &[&str]| {
-        let o = procs::sppm()
-            .arg("render")
-            .arg(procs::cornell())
-            .args(flags)
-            .args(extra)
-            .arg("--out")
-            .arg(dir.join(out))
-            .arg("--quiet")
-            .env("SPPM_TOKEN", &token)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", procs::stderr(&o));
+        procs::render(
+            &procs::cornell(),
+            &dir.join(out),
+            &[&flags[..], extra, &token_flag].concat(),
+        );
         std::fs::read(dir.join(out)).unwrap()
     };
     let across = render("across.exr", &["--connect", &addrs.join(",")]);
