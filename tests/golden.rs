@@ -98,14 +98,24 @@ fn renders() -> Vec<Render> {
             with(&sppm, &["--workers", "16", "--photon-batch", "37"]),
             both,
         ),
-        // Partials added up on the way: 16 workers under 4 relays, and 7
-        // in a tree three deep (fan-in 2).
+        // Partials added up on the way: 16 workers under one root (the
+        // coordinator takes one partial; relays of 4, three deep), and 7 in
+        // a tree three deep (fan-in 2).
         (
             "sppm-16-tree",
             cornell.clone(),
             with(
                 &sppm,
-                &["--workers", "16", "--photon-batch", "37", "--fan-in", "4"],
+                &[
+                    "--workers",
+                    "16",
+                    "--photon-batch",
+                    "37",
+                    "--fan-in",
+                    "4",
+                    "--coordinator-fan-in",
+                    "1",
+                ],
             ),
             both,
         ),

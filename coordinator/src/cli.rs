@@ -124,6 +124,9 @@ pub struct ScalingArgs {
     /// As `sppm render --fan-in`.
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=4096))]
     pub fan_in: u32,
+    /// As `sppm render --coordinator-fan-in`.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub coordinator_fan_in: Option<u32>,
     /// Weak scaling: --photons-per-iteration (or the pixel count) per worker, so an iteration's photons grow with the workers.
     #[arg(long)]
     pub weak: bool,
@@ -198,6 +201,10 @@ pub struct RenderArgs {
     /// coordinator takes at most this many an iteration and no worker more (0: never; not over TLS).
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=4096))]
     pub fan_in: u32,
+    /// SPPM/PPM: the partials the coordinator itself takes an iteration, if fewer than --fan-in: the tree starts past
+    /// this many workers (1 keeps the coordinator's work the same for any number; a relay lost loses more photons).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub coordinator_fan_in: Option<u32>,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[command(flatten)]

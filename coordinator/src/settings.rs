@@ -38,9 +38,11 @@ pub struct ProgressiveSettings {
     /// Photons per job handed to a worker: the grain of the scheduling,
     /// not part of the image (the sums are exact integers).
     pub batch: u32,
-    /// Partials added up on the way past this many workers (`cluster::tree`);
-    /// not part of the image either.
+    /// Partials added up on the way (`cluster::tree`): each relay takes at
+    /// most `fan_in`, the coordinator at most `coordinator_fan_in`; not
+    /// part of the image either.
     pub fan_in: u32,
+    pub coordinator_fan_in: u32,
     pub time_limit: Option<Duration>,
     pub alpha: f64,
     pub initial_radius: f64,
@@ -134,6 +136,7 @@ pub fn progressive(
             .unwrap_or(width as u64 * height as u64),
         batch: args.photon_batch,
         fan_in: args.fan_in,
+        coordinator_fan_in: args.coordinator_fan_in.unwrap_or(args.fan_in).max(1),
         time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
         alpha: args.progressive.alpha,
         initial_radius: args.progressive.initial_radius.unwrap_or(

@@ -15,7 +15,7 @@
 use crate::pb;
 
 mod relay;
-pub use relay::{AddError, union_ranges};
+pub use relay::{AddError, merge_ranges};
 
 /// Bytes of one photon: position and power as f32 (12 + 12) and the
 /// direction octahedron-encoded in two u16 (4).
@@ -42,6 +42,12 @@ pub enum CodecError {
         what: &'static str,
         got: usize,
         unit: usize,
+    },
+    #[error("{what}: not a zstd frame of {want} bytes: {message}")]
+    Compressed {
+        what: &'static str,
+        want: usize,
+        message: String,
     },
     #[error("{what}: value {value} at {index} is not finite and non-negative")]
     Negative {
@@ -71,6 +77,33 @@ pub fn pack_f32(v: &[f32]) -> bytes::Bytes {
         out.extend_from_slice(&x.to_le_bytes());
     }
     out.into()
+}
+
+/// f32 values, packed and compressed (zstd, level 1). For what goes to
+/// every worker alike, the radii: compressed once here, where gRPC's own
+/// compression ran once per worker (some 10 ms each at 512²).
+pub fn pack_f32_zstd(v: &[f32]) -> bytes::Bytes {
+    let raw = pack_f32(v);
+    // Compressing a buffer in memory only fails on allocation.
+    zstd::bulk::compress(&raw, 1)
+        .expect("zstd compresses a buffer in memory")
+        .into()
+}
+
+/// As [`unpack_non_negative`], from [`pack_f32_zstd`]'s bytes; never
+/// inflates past the `len` values asked for.
+pub fn unpack_non_negative_zstd(
+    b: &[u8],
+    what: &'static str,
+    len: usize,
+) -> Result<Vec<f32>, CodecError> {
+    let want = len * 4;
+    let raw = zstd::bulk::decompress(b, want).map_err(|e| CodecError::Compressed {
+        what,
+        want,
+        message: e.to_string(),
+    })?;
+    unpack_non_negative(&raw, what, len)
 }
 
 /// Exactly `len` f32 values, each finite and >= 0 (radii, direct light,

@@ -91,7 +91,7 @@ pub async fn scaling_command(
         }
     ));
     say(format!(
-        "{:>8} {:>6} {:>6} {:>8} {:>12} {:>6} {:>11} {:>11} {:>9} {:>7} {:>8} {:>7} {:>8} {:>9}",
+        "{:>8} {:>6} {:>6} {:>8} {:>12} {:>6} {:>11} {:>11} {:>9} {:>7} {:>8} {:>7} {:>8} {:>9} {:>8}",
         "workers",
         "jobs",
         "apart",
@@ -105,7 +105,8 @@ pub async fn scaling_command(
         "trace ms",
         "take ms",
         "check ms",
-        "recv MB/s"
+        "recv MB/s",
+        "cpu ms"
     ));
     let mut measured: Vec<scaling::Measured> = Vec::new();
     for &n in &a.workers {
@@ -116,7 +117,7 @@ pub async fn scaling_command(
             .find(|m| m.workers == 1)
             .map(|o| o.photons_per_second());
         say(format!(
-            "{:>8} {:>6.0} {:>6.1} {:>8.4} {:>12.0} {:>6} {:>11.0} {:>11.0} {:>9.2} {:>7.1} {:>8.1} {:>7.1} {:>8.1} {:>9.1}{}",
+            "{:>8} {:>6.0} {:>6.1} {:>8.4} {:>12.0} {:>6} {:>11.0} {:>11.0} {:>9.2} {:>7.1} {:>8.1} {:>7.1} {:>8.1} {:>9.1} {:>8.1}{}",
             n,
             m.batches,
             m.apart,
@@ -134,6 +135,7 @@ pub async fn scaling_command(
             m.take_wall * 1e3,
             m.check * 1e3,
             m.received_per_second() / 1e6,
+            m.cpu * 1e3,
             if !a.replay && a.connect.is_empty() && n * a.threads > cores {
                 "  (oversubscribed)"
             } else {

@@ -44,6 +44,8 @@ pub struct Measured {
     pub apart: f64,
     pub sent: f64,
     pub received: f64,
+    /// CPU seconds of the coordinator process (all its threads).
+    pub cpu: f64,
 }
 
 impl Measured {
@@ -90,6 +92,7 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
         apart: mean(&|c, _| c.apart as f64),
         sent: mean(&|c, _| c.sent as f64),
         received: mean(&|c, _| c.received as f64),
+        cpu: mean(&|c, _| c.cpu),
     }
 }
 
@@ -131,6 +134,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         },
         batch: a.photon_batch,
         fan_in: a.fan_in,
+        coordinator_fan_in: a.coordinator_fan_in.unwrap_or(a.fan_in).max(1),
         time_limit: None,
         alpha: 0.7,
         initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS
@@ -251,7 +255,7 @@ pub fn model(measured: &[Measured], counts: &[u32], link_gbits: f64) -> Vec<Mode
 /// The table, as printed and as `scaling.csv`.
 pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
     let mut s = String::from(
-        "kind,workers,threads,iterations,seconds_per_iteration,photons_per_second,efficiency,bytes_sent_per_iteration,bytes_received_per_iteration,merge_seconds_per_iteration,camera_share,idle_share,camera_wall,trace_wall,take_wall,check_seconds,limit\n",
+        "kind,workers,threads,iterations,seconds_per_iteration,photons_per_second,efficiency,bytes_sent_per_iteration,bytes_received_per_iteration,merge_seconds_per_iteration,camera_share,idle_share,camera_wall,trace_wall,take_wall,check_seconds,coordinator_cpu_seconds,limit\n",
     );
     let one = measured
         .iter()
@@ -262,7 +266,7 @@ pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
             format!("{:.3}", m.photons_per_second() / (m.workers as f64 * p1))
         });
         s += &format!(
-            "measured,{},{},{},{:.5},{:.0},{eff},{:.0},{:.0},{:.6},{:.3},{:.3},{:.5},{:.5},{:.5},{:.5},\n",
+            "measured,{},{},{},{:.5},{:.0},{eff},{:.0},{:.0},{:.6},{:.3},{:.3},{:.5},{:.5},{:.5},{:.5},{:.5},\n",
             m.workers,
             m.threads,
             m.iterations,
@@ -276,12 +280,13 @@ pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
             m.camera_wall,
             m.trace_wall,
             m.take_wall,
-            m.check
+            m.check,
+            m.cpu
         );
     }
     for m in modelled {
         s += &format!(
-            "model,{},,,{:.5},{:.0},{:.3},{:.0},{:.0},,,,,,,,{}\n",
+            "model,{},,,{:.5},{:.0},{:.3},{:.0},{:.0},,,,,,,,,{}\n",
             m.workers, m.seconds, m.photons_per_second, m.efficiency, m.sent, m.received, m.limit
         );
     }
@@ -310,6 +315,7 @@ mod tests {
             apart: 0.0,
             sent: 1000.0,
             received: 100_000.0,
+            cpu: 0.1,
         }
     }
 

@@ -1,6 +1,15 @@
 //! [`Cluster::broadcast`]: one call to every live worker at once.
 
 use super::{Client, Cluster, ClusterError, Done, Fault, Late, Share};
+
+/// How a broadcast's requests go on the wire.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Requests {
+    /// Compressed by gRPC, once per worker.
+    Compressed,
+    /// As they are: their bytes are compressed already, once for all.
+    Precompressed,
+}
 use std::future::Future;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -9,7 +18,8 @@ use std::time::Instant;
 impl Cluster {
     /// One call to every live worker at once, `request(share)` each, under
     /// the deadline of `kind`. A worker that fails is retired, one that is
-    /// late goes on probation; when `divided` (the requests depend on how
+    /// late goes on probation; `wire` says whether gRPC compresses the
+    /// requests; when `divided` (the requests depend on how
     /// many workers there are), the call is then repeated with the others,
     /// so every share is answered exactly once. Returns the outputs in
     /// worker order and the workers' own seconds.
@@ -18,6 +28,7 @@ impl Cluster {
         kind: &'static str,
         request: impl Fn(Share) -> R,
         divided: bool,
+        wire: Requests,
         call: F,
     ) -> Result<(Vec<O>, f64), ClusterError>
     where
@@ -26,7 +37,7 @@ impl Cluster {
         F: Fn(Client, R) -> Fut,
         Fut: Future<Output = Result<Done<O>, Fault>> + Send + 'static,
     {
-        self.broadcast_to(kind, |s| Some(request(s)), divided, call)
+        self.broadcast_to(kind, |s| Some(request(s)), divided, wire, call)
             .await
     }
 
@@ -38,6 +49,7 @@ impl Cluster {
         kind: &'static str,
         request: impl Fn(Share) -> Option<R>,
         divided: bool,
+        wire: Requests,
         call: F,
     ) -> Result<(Vec<O>, f64), ClusterError>
     where
@@ -76,7 +88,11 @@ impl Cluster {
                     let flag = Arc::new(AtomicBool::new(false));
                     flags.push(flag.clone());
                     let call = tokio::spawn({
-                        let fut = call(conn.client.clone(), req);
+                        let client = match wire {
+                            Requests::Compressed => conn.client.clone(),
+                            Requests::Precompressed => conn.plain.clone(),
+                        };
+                        let fut = call(client, req);
                         async move {
                             let r = fut.await;
                             flag.store(true, Ordering::SeqCst);

@@ -95,7 +95,11 @@ pub enum ConnectError {
 #[derive(Clone, Debug)]
 pub struct WorkerConn {
     pub addr: String,
+    /// Requests compressed by gRPC (zstd), one message at a time.
     pub client: Client,
+    /// The same connection, requests sent as they are: for what is
+    /// compressed once for every worker (the radii).
+    pub plain: Client,
     pub threads: u32,
     /// The bytes this connection has moved, counted on the socket.
     pub wire: std::sync::Arc<traffic::Wire>,
@@ -246,10 +250,12 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
         }))
         .await
         .map_err(|e| err(format!("cannot connect: {}", causes(&e))))?;
-    let mut client = WorkerClient::with_interceptor(channel, creds.token.clone())
+    let plain = WorkerClient::with_interceptor(channel, creds.token.clone())
         .max_decoding_message_size(MAX_MESSAGE_BYTES)
         .max_encoding_message_size(MAX_MESSAGE_BYTES)
-        .accept_compressed(tonic::codec::CompressionEncoding::Zstd)
+        .accept_compressed(tonic::codec::CompressionEncoding::Zstd);
+    let mut client = plain
+        .clone()
         .send_compressed(tonic::codec::CompressionEncoding::Zstd);
     let hello = client
         .hello(pb::HelloRequest {})
@@ -265,6 +271,7 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
     Ok(WorkerConn {
         addr: addr.to_string(),
         client,
+        plain,
         threads: hello.threads,
         wire: counter,
     })

@@ -37,6 +37,7 @@ mod policy;
 pub mod traffic;
 pub mod tree;
 
+pub use broadcast::Requests;
 pub use connect::{Client, ConnectError, Credentials, LocalWorkers, Token, WorkerConn};
 pub use policy::{ClusterError, Deadline, Done, Fault, Share, WorkerStats};
 

@@ -1,10 +1,13 @@
 //! The aggregation tree of a photon pass's partials: which workers the
 //! coordinator takes partials from, and whose partials each of those takes
 //! and adds up on the way (docs/design.md, "One SPPM iteration"). An
-//! F-ary heap over the live workers: workers 0..F answer the coordinator,
-//! worker i relays workers F + F i .. F + F (i + 1). The coordinator then
-//! receives at most F partials and no worker takes more than F, whatever
-//! the number of workers; the depth is log_F of it.
+//! F-ary heap over the live workers with C roots: workers 0..C answer the
+//! coordinator, worker i relays workers C + F i .. C + F (i + 1). The
+//! coordinator then receives at most C partials and no worker takes more
+//! than F, whatever the number of workers; the depth is about log_F of it.
+//! C = F is the plain F-ary heap; a small C keeps the coordinator's own
+//! work flat in the worker count, at the price of one more level and a
+//! larger share of the photons behind each root.
 
 use sppm_proto::pb;
 
@@ -15,20 +18,22 @@ pub struct Node {
     pub children: Vec<Node>,
 }
 
-/// The top nodes for `workers` workers; every worker is in exactly one
-/// node. `fan_in` below 2, or no more workers than it: no tree, every
-/// worker answers the coordinator itself.
-pub fn tree(workers: usize, fan_in: usize) -> Vec<Node> {
-    fn node(index: usize, workers: usize, fan_in: usize) -> Node {
-        let first = fan_in + fan_in * index;
+/// The top nodes for `workers` workers, at most `top` of them, each
+/// relaying at most `fan_in`; every worker is in exactly one node.
+/// `fan_in` below 2, or no more workers than `top`: no tree, every worker
+/// answers the coordinator itself.
+pub fn tree(workers: usize, top: usize, fan_in: usize) -> Vec<Node> {
+    fn node(index: usize, workers: usize, top: usize, fan_in: usize) -> Node {
+        let first = top + fan_in * index;
         Node {
             index,
             children: (first..(first + fan_in).min(workers))
-                .map(|c| node(c, workers, fan_in))
+                .map(|c| node(c, workers, top, fan_in))
                 .collect(),
         }
     }
-    if fan_in < 2 || workers <= fan_in {
+    let top = top.max(1);
+    if fan_in < 2 || workers <= top {
         return (0..workers)
             .map(|index| Node {
                 index,
@@ -36,7 +41,7 @@ pub fn tree(workers: usize, fan_in: usize) -> Vec<Node> {
             })
             .collect();
     }
-    (0..fan_in).map(|i| node(i, workers, fan_in)).collect()
+    (0..top).map(|i| node(i, workers, top, fan_in)).collect()
 }
 
 /// `node`'s children as a relay's request names them.
@@ -64,9 +69,9 @@ mod tests {
     #[test]
     fn every_worker_once_and_at_most_fan_in_partials_anywhere() {
         for workers in [1, 2, 3, 4, 5, 16, 17, 64, 256, 300] {
-            for fan_in in [2, 3, 4, 16] {
-                let top = tree(workers, fan_in);
-                assert!(top.len() <= fan_in, "{workers} {fan_in}");
+            for (c, fan_in) in [(2, 2), (3, 3), (4, 4), (16, 16), (1, 16), (2, 16), (1, 2)] {
+                let top = tree(workers, c, fan_in);
+                assert!(top.len() <= c, "{workers} {c} {fan_in}");
                 let mut seen = Vec::new();
                 all(&top, &mut seen);
                 seen.sort_unstable();
@@ -86,10 +91,17 @@ mod tests {
             }
         }
         // No tree when the coordinator can take every partial itself.
-        assert!(tree(16, 16).iter().all(|n| n.children.is_empty()));
-        assert!(tree(5, 0).iter().all(|n| n.children.is_empty()));
+        assert!(tree(16, 16, 16).iter().all(|n| n.children.is_empty()));
+        assert!(tree(5, 5, 0).iter().all(|n| n.children.is_empty()));
+        assert!(tree(5, 1, 0).iter().all(|n| n.children.is_empty()));
+        // One root: worker 0 relays 1..=16, worker 1 relays 17..=32.
+        let t = tree(40, 1, 16);
+        assert_eq!(t.len(), 1);
+        assert_eq!(t[0].children.len(), 16);
+        assert_eq!(t[0].children[0].children[0].index, 17);
+        assert_eq!(t[0].children[1].children.len(), 7);
         // Three levels of two: 0 relays 2 and 3, 2 relays 6.
-        let t = tree(7, 2);
+        let t = tree(7, 2, 2);
         assert_eq!((t.len(), t[0].index, t[1].index), (2, 0, 1));
         let addrs: Vec<String> = (0..7).map(|i| format!("w{i}")).collect();
         let c = children(&t[0], &addrs);

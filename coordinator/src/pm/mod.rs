@@ -10,7 +10,7 @@
 //! would cost every worker the whole photon pass (BENCHMARKS.md measures
 //! both), and shipping lets the photon pass itself be shared out.
 
-use crate::cluster::{Client, Cluster, ClusterError, Fault};
+use crate::cluster::{Client, Cluster, ClusterError, Fault, Requests};
 use crate::output::Image;
 use crate::tiles::{self, Rect};
 use sppm_proto::codec::{self, CACHE_LEVELS, PHOTON_BYTES, RECORD_BYTES};
@@ -289,6 +289,7 @@ pub async fn render(
             "photon maps",
             |_| maps.clone(),
             false,
+            Requests::Compressed,
             |mut c, m| async move {
                 let r = c.load_photon_maps(m).await?.into_inner();
                 Ok((r, 0, 0.0))
@@ -319,6 +320,7 @@ pub async fn render(
                     "irradiance records",
                     |_| msg.clone(),
                     false,
+                    Requests::Compressed,
                     |mut c, m| async move {
                         c.add_irradiance_records(m).await?;
                         Ok(((), 0, 0.0))

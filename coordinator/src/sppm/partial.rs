@@ -13,10 +13,16 @@ use sppm_proto::pb;
 /// Photon ranges (first, count).
 pub type Ranges = Vec<(u64, u32)>;
 
+/// The most copies of the iteration's photons one partial may hold: each
+/// straggling batch has at most one backup out, so two copies of every
+/// photon is already more than a good subtree brings.
+pub const MAX_COPIES: u64 = 2;
+
 /// One worker's checked partial.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Partial {
-    /// Photon ranges (first, count) it covers: disjoint, increasing.
+    /// Photon ranges (first, count) it covers, in order of `first`; they
+    /// overlap where a relay added two copies of a batch.
     pub ranges: Vec<(u64, u32)>,
     pub arrays: PartialArrays,
 }
@@ -36,17 +42,27 @@ impl Partial {
                 msg.iteration
             )));
         }
-        let mut end = 0u64;
+        // In order of their first photon; they overlap only where a relay
+        // added two copies of a batch. No photon may be in more copies
+        // than there could be workers tracing it at once: a bound on the
+        // work a hostile or broken relay can make us trace apart.
+        let (mut first, mut held) = (0u64, 0u64);
         let mut ranges = Vec::with_capacity(msg.ranges.len());
         for r in &msg.ranges {
             let last = r.first.checked_add(r.count as u64);
-            if r.count == 0 || r.first < end || last.is_none_or(|l| l > photons) {
+            if r.count == 0 || r.first < first || last.is_none_or(|l| l > photons) {
                 return Err(Fault::data_loss(format!(
                     "partial range [{}, +{}) is empty, out of order or past photon {photons}",
                     r.first, r.count
                 )));
             }
-            end = last.unwrap_or(photons);
+            first = r.first;
+            held += r.count as u64;
+            if held > photons.saturating_mul(MAX_COPIES) {
+                return Err(Fault::data_loss(format!(
+                    "a partial holds more than {MAX_COPIES} copies of the iteration's {photons} photons"
+                )));
+            }
             ranges.push((r.first, r.count));
         }
         let arrays = PartialArrays::decode(msg, regions)?;
@@ -97,6 +113,23 @@ impl Coverage {
                 at = end.min(e);
             }
             push(&mut fresh, at, e);
+        }
+        (fresh, dup)
+    }
+
+    /// Admits a partial's `ranges` (in order of `first`, overlapping where
+    /// a relay added two copies): covers every photon not covered yet, and
+    /// returns those and the copies of photons covered already (before, or
+    /// by an earlier range of the same list), which the merge must take
+    /// out. Nothing is covered when nothing is fresh.
+    pub fn admit(&mut self, ranges: &[(u64, u32)]) -> (Ranges, Ranges) {
+        let (mut fresh, mut dup) = (Vec::new(), Vec::new());
+        for r in ranges {
+            let (f, d) = self.split(std::slice::from_ref(r));
+            let accepted = self.accept(&f);
+            debug_assert!(accepted, "fresh ranges are not covered");
+            fresh.extend(f);
+            dup.extend(d);
         }
         (fresh, dup)
     }
@@ -252,6 +285,21 @@ mod tests {
         assert_eq!(c.split(&[(12, 3)]), (vec![], vec![(12, 3)]));
     }
 
+    /// A relay's partial with two copies of a batch: one is fresh, the
+    /// other is taken out, as is a copy of photons merged before.
+    #[test]
+    fn overlapping_ranges_of_one_partial_admit_one_copy() {
+        let mut c = Coverage::default();
+        assert!(c.accept(&[(0, 10)]));
+        let (fresh, dup) = c.admit(&[(5, 10), (10, 5), (10, 10), (30, 5)]);
+        assert_eq!(fresh, vec![(10, 5), (15, 5), (30, 5)]);
+        assert_eq!(dup, vec![(5, 5), (10, 5), (10, 5)]);
+        assert_eq!(c.missing(40), vec![(20, 30), (35, 40)]);
+        // All covered: nothing admitted, nothing changes.
+        assert_eq!(c.admit(&[(0, 5), (0, 5)]), (vec![], vec![(0, 5), (0, 5)]));
+        assert_eq!(c.missing(40), vec![(20, 30), (35, 40)]);
+    }
+
     #[test]
     fn coverage_holds_each_photon_once() {
         let mut c = Coverage::default();
@@ -282,7 +330,12 @@ mod tests {
         let e = |msg: pb::PhotonPartial| Partial::check(&msg, 3, 150, 10).unwrap_err().message;
         assert!(e(a.encode(4, &[(0, 1)])).contains("iteration 4"));
         assert!(e(a.encode(3, &[(100, 51)])).contains("past photon 150"));
-        assert!(e(a.encode(3, &[(10, 5), (12, 5)])).contains("out of order"));
+        assert!(e(a.encode(3, &[(10, 5), (9, 5)])).contains("out of order"));
+        // Overlaps are a relay's two copies of a batch, up to a bound.
+        let twice = Partial::check(&a.encode(3, &[(10, 5), (12, 5)]), 3, 150, 10).unwrap();
+        assert_eq!(twice.ranges, vec![(10, 5), (12, 5)]);
+        let thrice = a.encode(3, &[(0, 150), (0, 150), (0, 1)]);
+        assert!(e(thrice).contains("more than 2 copies"));
         assert!(e(a.encode(3, &[(10, 0)])).contains("empty"));
         assert!(e(a.encode(3, &[(u64::MAX, 2)])).contains("past photon"));
         assert!(e(a.encode(3, &[])).contains("no photons"));

@@ -5,7 +5,7 @@
 
 use super::Regions;
 use super::partial::{Coverage, Partial, sum_partials};
-use crate::cluster::{Client, Cluster, ClusterError, Share, tree};
+use crate::cluster::{Client, Cluster, ClusterError, Requests, Share, tree};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
 use std::sync::Arc;
@@ -71,7 +71,8 @@ async fn camera_pass(
     regions: &Regions,
     iteration: u64,
 ) -> Result<(Vec<(u32, Vec<f32>)>, f64), ClusterError> {
-    let radii = codec::pack_f32(&regions.radii_f32());
+    // Compressed once for every worker, and sent as it is.
+    let radii = codec::pack_f32_zstd(&regions.radii_f32());
     let scene_hash = cluster.scene_hash();
     let request = |share: Share| iteration_request(s, scene_hash, iteration, share, radii.clone());
     let width = s.width;
@@ -82,7 +83,9 @@ async fn camera_pass(
         let ld = codec::unpack_non_negative(&r.ld, "direct light", n)?;
         Ok(((first, ld), 0, r.seconds))
     };
-    cluster.broadcast("camera pass", request, true, call).await
+    cluster
+        .broadcast("camera pass", request, true, Requests::Precompressed, call)
+        .await
 }
 
 /// The pipelined iteration: once `iteration`'s batches are traced, every
@@ -228,9 +231,14 @@ async fn photon_pass(
             prepare_next(cluster, s, iteration);
             prepared = true;
         }
-        // Past `fan_in` workers, the partials come up a tree of relays.
+        // Past `coordinator_fan_in` workers, the partials come up a tree
+        // of relays.
         let addrs = cluster.relay_addrs().unwrap_or_default();
-        let top = tree::tree(addrs.len(), s.fan_in as usize);
+        let top = tree::tree(
+            addrs.len(),
+            s.coordinator_fan_in as usize,
+            s.fan_in as usize,
+        );
         let request = |share: Share| {
             let i = share.index as usize;
             if addrs.is_empty() {
@@ -253,12 +261,12 @@ async fn photon_pass(
         };
         let t0 = Instant::now();
         let (got, summing) = cluster
-            .broadcast_to("photon partial", request, false, take)
+            .broadcast_to("photon partial", request, false, Requests::Compressed, take)
             .await?;
         busy += traced + summing;
         for (p, checked) in got {
             check_wall += checked;
-            let (fresh, dup) = coverage.split(&p.ranges);
+            let (fresh, dup) = coverage.admit(&p.ranges);
             if fresh.is_empty() {
                 continue;
             }
@@ -274,8 +282,6 @@ async fn photon_pass(
                 apart_ranges += dup.len();
                 repeated.extend(dup);
             }
-            let accepted = coverage.accept(&fresh);
-            debug_assert!(accepted, "fresh ranges are not covered");
             partials.push(p);
         }
         // All of this round's repeats at once, spread over the workers.
@@ -329,6 +335,9 @@ pub struct IterationCost {
     /// Bytes on the worker sockets during the iteration (to / from workers).
     pub sent: u64,
     pub received: u64,
+    /// CPU seconds of the coordinator process over the iteration, merge
+    /// included (every thread: calls, decoding, merge).
+    pub cpu: f64,
 }
 
 /// Where and how often to checkpoint, and the flag that asks for a stop.
@@ -388,6 +397,7 @@ pub async fn run(
             }
             let live = cluster.live();
             let bytes_before = cluster.traffic();
+            let cpu_before = crate::cpu::process_seconds();
             let attempt = async {
                 let t0 = Instant::now();
                 let (ld, camera_busy) = camera_pass(cluster, s, &regions, iteration).await?;
@@ -411,6 +421,7 @@ pub async fn run(
                         apart: pass.apart_ranges,
                         sent: after.0 - bytes_before.0,
                         received: after.1 - bytes_before.1,
+                        cpu: -cpu_before.unwrap_or(f64::NAN),
                     };
                     break (ld, (pass.partials, pass.minus), cost);
                 }
@@ -435,6 +446,7 @@ pub async fn run(
         drop((partials, minus));
         regions.merge_iteration(&sums, s.flux, s.photons_per_iteration);
         cost.merge = t2.elapsed().as_secs_f64();
+        cost.cpu += crate::cpu::process_seconds().unwrap_or(f64::NAN);
         let elapsed = start.elapsed();
         let reached = on_iteration(&regions, elapsed, cluster.live(), &cost);
         let stop = persist.stop.load(std::sync::atomic::Ordering::SeqCst);

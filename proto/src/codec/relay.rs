@@ -1,30 +1,26 @@
 //! Adding partials on the way to the coordinator (the aggregation tree):
-//! two checked partials' sums region by region, and their photon ranges,
-//! which must not overlap. Integers, so the sum is the same whichever
-//! worker adds which partial in which order.
+//! two checked partials' sums region by region, and their photon ranges.
+//! Integers, so the sum is the same whichever worker adds which partial in
+//! which order.
 
 use super::PartialArrays;
 
 /// Two partials could not be added; names what was wrong.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum AddError {
-    #[error("photon ranges [{0}, +{1}) and [{2}, +{3}) overlap")]
-    Overlap(u64, u32, u64, u32),
     #[error("region {0}: the sums overflow 64 bits")]
     Overflow(u32),
 }
 
-/// The union of two lists of disjoint, increasing photon ranges, in
-/// order, or the first two that overlap.
-pub fn union_ranges(a: &[(u64, u32)], b: &[(u64, u32)]) -> Result<Vec<(u64, u32)>, AddError> {
+/// The ranges of two partials added together, in order of their first
+/// photon. Ranges that overlap are kept, both: the sum holds those photons
+/// twice (two workers of a subtree finished the same backed-up batch), and
+/// the coordinator, which alone knows what it merged already, takes the
+/// extra copy out. Dropping a child for it would lose all its photons.
+pub fn merge_ranges(a: &[(u64, u32)], b: &[(u64, u32)]) -> Vec<(u64, u32)> {
     let mut all: Vec<(u64, u32)> = a.iter().chain(b).copied().collect();
     all.sort_unstable();
-    for w in all.windows(2) {
-        if w[0].0 + w[0].1 as u64 > w[1].0 {
-            return Err(AddError::Overlap(w[0].0, w[0].1, w[1].0, w[1].1));
-        }
-    }
-    Ok(all)
+    all
 }
 
 impl PartialArrays {
@@ -103,14 +99,12 @@ mod tests {
     }
 
     #[test]
-    fn ranges_join_in_order_and_an_overlap_is_named() {
+    fn ranges_join_in_order_and_overlaps_are_kept() {
         assert_eq!(
-            union_ranges(&[(0, 10), (30, 5)], &[(10, 20), (40, 1)]).unwrap(),
+            merge_ranges(&[(0, 10), (30, 5)], &[(10, 20), (40, 1)]),
             vec![(0, 10), (10, 20), (30, 5), (40, 1)]
         );
-        assert_eq!(
-            union_ranges(&[(0, 10)], &[(9, 2)]),
-            Err(AddError::Overlap(0, 10, 9, 2))
-        );
+        assert_eq!(merge_ranges(&[(0, 10)], &[(9, 2)]), vec![(0, 10), (9, 2)]);
+        assert_eq!(merge_ranges(&[(5, 3)], &[(5, 3)]), vec![(5, 3), (5, 3)]);
     }
 }

@@ -21,6 +21,39 @@ fn f32_arrays_round_trip_and_bad_ones_are_named() {
     assert!(matches!(e, CodecError::Negative { index: 0, .. }));
 }
 
+/// Compressed radii round-trip; garbage, a frame that inflates past what
+/// was asked (a zstd bomb) and a short one are named, never allocated.
+#[test]
+fn compressed_f32_arrays_round_trip_and_never_inflate_past_the_length() {
+    let v: Vec<f32> = (0..1000).map(|i| i as f32 * 0.5).collect();
+    let b = pack_f32_zstd(&v);
+    assert!(b.len() < v.len() * 4);
+    assert_eq!(unpack_non_negative_zstd(&b, "radii", 1000).unwrap(), v);
+    let e = unpack_non_negative_zstd(&b, "radii", 999).unwrap_err();
+    assert!(
+        matches!(e, CodecError::Compressed { want: 3996, .. }),
+        "{e}"
+    );
+    let e = unpack_non_negative_zstd(&b, "radii", 1001).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            CodecError::Length {
+                got: 4000,
+                want: 4004,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let e = unpack_non_negative_zstd(b"not zstd", "radii", 4).unwrap_err();
+    assert!(e.to_string().starts_with("radii: not a zstd frame"), "{e}");
+    let bomb = pack_f32_zstd(&vec![0.0; 1 << 22]);
+    assert!(unpack_non_negative_zstd(&bomb, "radii", 16).is_err());
+    let e = unpack_non_negative_zstd(&pack_f32_zstd(&[1.0, -2.0]), "radii", 2).unwrap_err();
+    assert!(matches!(e, CodecError::Negative { index: 1, .. }));
+}
+
 fn partial() -> PartialArrays {
     PartialArrays {
         regions: vec![1, 5, 9],

@@ -1,10 +1,12 @@
 //! A worker as a relay of the aggregation tree (`PartialRequest.children`):
 //! it takes its children's partials while its own is taken, adds them up
 //! (exact integers, `codec::PartialArrays::add`) and answers with one
-//! partial for the whole subtree. A child that fails, or whose partial is
-//! bad or overlaps another, is left out and named in the log: its photons
-//! are then missing from the answer, and the coordinator, which checks
-//! that every photon is covered exactly once, has them traced again.
+//! partial for the whole subtree. Ranges that overlap (both copies of a
+//! backed-up batch finished in the subtree) are kept with their sums: the
+//! coordinator takes the extra copy out. A child that fails, or whose
+//! partial is bad, is left out and named in the log: its photons are then
+//! missing from the answer, and the coordinator, which checks that every
+//! photon is covered exactly once, has them traced again.
 
 use sppm_proto::pb::worker_client::WorkerClient;
 use sppm_proto::{MAX_MESSAGE_BYTES, codec, pb};
@@ -106,8 +108,7 @@ pub fn add_up(
                 return Err(format!("a partial of iteration {}", p.iteration));
             }
             let arrays = codec::PartialArrays::decode(&p, regions).map_err(|e| e.to_string())?;
-            let union = codec::union_ranges(&ranges, &ranges_of(&p)).map_err(|e| e.to_string())?;
-            Ok((arrays, union))
+            Ok((arrays, codec::merge_ranges(&ranges, &ranges_of(&p))))
         });
         match checked {
             Ok((arrays, union)) => {
@@ -142,9 +143,10 @@ mod tests {
         .encode(iteration, ranges)
     }
 
-    /// Good children are added with their ranges; a failed one, one of
-    /// another iteration, one with regions outside the image and one that
-    /// overlaps are left out; an overflow is refused.
+    /// Good children are added with their ranges, also one whose ranges
+    /// overlap another's (both kept); a failed one, one of another
+    /// iteration and one with regions outside the image are left out; an
+    /// overflow is refused.
     #[test]
     fn good_children_are_added_and_bad_ones_left_out() {
         let own = partial(2, &[(0, 10)], &[(1, 5), (3, 1)]);
@@ -161,11 +163,11 @@ mod tests {
         ];
         let sum = add_up(own, kids, 16).unwrap();
         let ranges: Vec<_> = sum.ranges.iter().map(|r| (r.first, r.count)).collect();
-        assert_eq!(ranges, vec![(0, 10), (10, 10), (20, 5)]);
+        assert_eq!(ranges, vec![(0, 10), (8, 4), (10, 10), (20, 5)]);
         let got = codec::PartialArrays::decode(&sum, 16).unwrap();
         assert_eq!(got.regions, vec![0, 1, 3, 7]);
-        assert_eq!(got.phi, vec![[9; 3], [5; 3], [3; 3], [4; 3]]);
-        assert_eq!(got.m, vec![1, 1, 2, 1]);
+        assert_eq!(got.phi, vec![[10; 3], [5; 3], [3; 3], [4; 3]]);
+        assert_eq!(got.m, vec![2, 1, 2, 1]);
         let big = partial(2, &[(30, 1)], &[(1, i64::MAX)]);
         let own = partial(2, &[(0, 10)], &[(1, 5)]);
         let e = add_up(own, vec![("g".into(), Ok(big))], 16).unwrap_err();

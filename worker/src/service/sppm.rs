@@ -72,7 +72,7 @@ impl IterationJob {
             return Err(RequestError::Size(w, h).into());
         }
         let radii = if with_radii {
-            codec::unpack_non_negative(&r.radii, "radii", w as usize * h as usize)?
+            codec::unpack_non_negative_zstd(&r.radii, "radii", w as usize * h as usize)?
         } else {
             Vec::new()
         };
