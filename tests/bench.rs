@@ -156,6 +156,8 @@ fn scaling_replay_mode_loads_the_coordinator_with_real_partials() {
         "bench-replay",
         &[
             "--replay",
+            "--fan-in",
+            "0",
             "--workers",
             "1,4",
             "--width",

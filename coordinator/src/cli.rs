@@ -119,14 +119,15 @@ pub struct ScalingArgs {
     /// Photons per iteration [default: the pixel count].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 40)))]
     pub photons_per_iteration: Option<u64>,
-    #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
-    pub photon_batch: u32,
+    /// As `sppm render --photon-batch`.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
+    pub photon_batch: Option<u32>,
     /// As `sppm render --fan-in`.
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=4096))]
     pub fan_in: u32,
     /// As `sppm render --coordinator-fan-in`.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096))]
-    pub coordinator_fan_in: Option<u32>,
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub coordinator_fan_in: u32,
     /// Weak scaling: --photons-per-iteration (or the pixel count) per worker, so an iteration's photons grow with the workers.
     #[arg(long)]
     pub weak: bool,
@@ -194,17 +195,18 @@ pub struct RenderArgs {
     pub out: PathBuf,
     #[arg(long, value_enum, default_value_t = Integrator::Sppm)]
     pub integrator: Integrator,
-    /// Photons per job handed to a worker: only the grain of the scheduling (photon sums are exact integers, so the image does not depend on it).
-    #[arg(long, default_value_t = 16384, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
-    pub photon_batch: u32,
-    /// SPPM/PPM: with more workers than this, partials are added up on the way (an aggregation tree): the
-    /// coordinator takes at most this many an iteration and no worker more (0: never; not over TLS).
+    /// Photons per job handed to a worker: only the grain of the scheduling (photon sums are exact integers, so the image
+    /// does not depend on it) [default: pm 16384; SPPM/PPM the iteration's photons over 4 jobs per live worker, at least 16384].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
+    pub photon_batch: Option<u32>,
+    /// SPPM/PPM: partials are added up on the way (an aggregation tree), each relay adding at most this many of
+    /// other workers' (0: no tree; not over TLS).
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=4096))]
     pub fan_in: u32,
-    /// SPPM/PPM: the partials the coordinator itself takes an iteration, if fewer than --fan-in: the tree starts past
-    /// this many workers (1 keeps the coordinator's work the same for any number; a relay lost loses more photons).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096))]
-    pub coordinator_fan_in: Option<u32>,
+    /// SPPM/PPM: the partials the coordinator itself takes an iteration: with more workers the tree starts, with this
+    /// many roots (few keep the coordinator's work the same for any number of workers; a root lost loses more photons).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub coordinator_fan_in: u32,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[command(flatten)]

@@ -36,8 +36,9 @@ pub struct ProgressiveSettings {
     pub iterations: u64,
     pub photons_per_iteration: u64,
     /// Photons per job handed to a worker: the grain of the scheduling,
-    /// not part of the image (the sums are exact integers).
-    pub batch: u32,
+    /// not part of the image (the sums are exact integers); `None`: as
+    /// many as `sppm::run::job_photons` gives for the live workers.
+    pub batch: Option<u32>,
     /// Partials added up on the way (`cluster::tree`): each relay takes at
     /// most `fan_in`, the coordinator at most `coordinator_fan_in`; not
     /// part of the image either.
@@ -112,7 +113,9 @@ pub fn pm_run(
         },
         global_photons: args.pm.global_photons,
         caustic_photons: args.pm.caustic_photons,
-        batch: args.photon_batch,
+        batch: args
+            .photon_batch
+            .unwrap_or(crate::sppm::run::MIN_JOB_PHOTONS as u32),
         tile_size: args.tiled.tile_size,
     }
 }
@@ -136,7 +139,7 @@ pub fn progressive(
             .unwrap_or(width as u64 * height as u64),
         batch: args.photon_batch,
         fan_in: args.fan_in,
-        coordinator_fan_in: args.coordinator_fan_in.unwrap_or(args.fan_in).max(1),
+        coordinator_fan_in: args.coordinator_fan_in,
         time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
         alpha: args.progressive.alpha,
         initial_radius: args.progressive.initial_radius.unwrap_or(

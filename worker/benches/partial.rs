@@ -7,7 +7,7 @@
 //!   to a reused partial, on every core and on one;
 //! - the take, the wire encoding (varints), and zstd of the same message
 //!   for comparison (what tonic's compression would cost), then the
-//!   coordinator's decode.
+//!   coordinator's decode, and a relay's add of a child's partial.
 
 use prost::Message;
 use sppm_proto::codec::PartialArrays;
@@ -120,4 +120,9 @@ fn main() {
     let decoded = PartialArrays::decode(&back, regions).unwrap();
     println!("decode (protobuf, varints, checks)    {}", ms(t));
     assert_eq!(decoded, arrays);
+    // What a relay does with each child's partial (the model's t_add).
+    let t = Instant::now();
+    let sum = arrays.add(&decoded).expect("no overflow");
+    println!("relay add of a child's partial        {}", ms(t));
+    assert_eq!(sum.regions.len(), arrays.regions.len());
 }

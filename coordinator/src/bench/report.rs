@@ -80,7 +80,8 @@ pub async fn scaling_command(
         a.height,
         a.photons_per_iteration
             .unwrap_or(a.width as u64 * a.height as u64),
-        a.photon_batch,
+        a.photon_batch
+            .map_or("4 a worker (at least 16384)".to_string(), |b| b.to_string()),
         if a.replay {
             "replay workers (a load generator: one real iteration replayed; the image means nothing)"
                 .to_string()

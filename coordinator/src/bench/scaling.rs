@@ -134,7 +134,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         },
         batch: a.photon_batch,
         fan_in: a.fan_in,
-        coordinator_fan_in: a.coordinator_fan_in.unwrap_or(a.fan_in).max(1),
+        coordinator_fan_in: a.coordinator_fan_in,
         time_limit: None,
         alpha: 0.7,
         initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS

@@ -5,10 +5,12 @@ use super::{Client, Cluster, ClusterError, Done, Fault, Late, Share};
 /// How a broadcast's requests go on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Requests {
-    /// Compressed by gRPC, once per worker.
+    /// Compressed by gRPC, once per worker: large and the same for all
+    /// (photon maps, irradiance records).
     Compressed,
-    /// As they are: their bytes are compressed already, once for all.
-    Precompressed,
+    /// As they are: small, or compressed already, once for all (the
+    /// radii). zstd sets up a context for every message it compresses.
+    AsTheyAre,
 }
 use std::future::Future;
 use std::sync::Arc;
@@ -90,7 +92,7 @@ impl Cluster {
                     let call = tokio::spawn({
                         let client = match wire {
                             Requests::Compressed => conn.client.clone(),
-                            Requests::Precompressed => conn.plain.clone(),
+                            Requests::AsTheyAre => conn.plain.clone(),
                         };
                         let fut = call(client, req);
                         async move {

@@ -5,7 +5,7 @@
 //!   the queue for another worker; a worker whose call failed is retired;
 //! - when the queue is empty, idle workers take backup copies of jobs still
 //!   running elsewhere (stragglers), timed on the workers' clock (see
-//!   [`straggler_limit`]);
+//!   [`straggler_limit`]), once no answer has come in for as long;
 //! - the first valid result of a job wins: other copies still out on
 //!   workers in good standing are cancelled at once (so a worker spends no
 //!   more time on them, and a photon batch is not added to its partial),
@@ -131,6 +131,7 @@ where
     let mut slowest: Option<Duration> = policy.slowest;
     // Per job done: our wall time, the worker's own seconds.
     let mut durations: Vec<(Duration, f64)> = Vec::new();
+    let mut last_answer = Instant::now();
     let mut last_fault: Option<Fault> = None;
     let mut calls = FuturesUnordered::new();
     // Per worker: the flag of its late call, raised when that call ends.
@@ -146,7 +147,9 @@ where
         // Give every idle worker a queued job, or else a backup copy of a
         // straggler: the longest-running job with one copy out, once it has
         // run past the straggler limit.
-        let straggling = straggler_limit(&durations);
+        // Not while answers are still coming in: an answer waiting in our
+        // own queue looks like a straggler from here.
+        let straggling = straggler_limit(&durations).filter(|limit| last_answer.elapsed() > *limit);
         // Slots in the order first of every worker, then second ones, so
         // that jobs spread over the workers before any has two.
         for k in (0..CALLS_PER_WORKER)
@@ -186,7 +189,9 @@ where
                 since: Instant::now(),
                 late: false,
             };
-            let (call, client, input) = (call.clone(), workers[w].client.clone(), jobs[j].clone());
+            // A job's request is a few dozen bytes: sent as it is (zstd
+            // would set up a context for each, 0.1 ms of our CPU a job).
+            let (call, client, input) = (call.clone(), workers[w].plain.clone(), jobs[j].clone());
             let started = Instant::now();
             // A task of its own: a late call runs on when we stop waiting for
             // it, and its result is dropped.
@@ -211,6 +216,7 @@ where
         tokio::select! {
             Some(joined) = calls.next() => {
                 let Ok((k, j, queued, result)) = joined else { continue };
+                last_answer = Instant::now();
                 let w = owner(k);
                 // A copy cancelled after it had already ended: its slot was
                 // freed then (and may run another job now).

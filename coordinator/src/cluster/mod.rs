@@ -161,7 +161,6 @@ impl Cluster {
         self.live.len()
     }
 
-    /// The live workers' clients, in the order of their broadcast shares.
     /// The live workers' addresses in worker order, as each other can
     /// call them, if they can (not over TLS).
     pub fn relay_addrs(&self) -> Option<Vec<String>> {
@@ -169,8 +168,10 @@ impl Cluster {
             .then(|| self.live.iter().map(|w| w.addr.clone()).collect())
     }
 
+    /// The live workers' clients, in the order of their broadcast shares,
+    /// sending requests as they are (the callers' are small).
     pub fn live_clients(&self) -> Vec<Client> {
-        self.live.iter().map(|w| w.client.clone()).collect()
+        self.live.iter().map(|w| w.plain.clone()).collect()
     }
 
     /// Per-worker accounting, in the order the workers came.

@@ -5,9 +5,9 @@
 //! coordinator, worker i relays workers C + F i .. C + F (i + 1). The
 //! coordinator then receives at most C partials and no worker takes more
 //! than F, whatever the number of workers; the depth is about log_F of it.
-//! C = F is the plain F-ary heap; a small C keeps the coordinator's own
-//! work flat in the worker count, at the price of one more level and a
-//! larger share of the photons behind each root.
+//! C = F is the plain F-ary heap. The default C = 2 keeps the coordinator's
+//! own work flat in the worker count (`BENCHMARKS.md`, the load test), at
+//! the price of about one more level and half the photons behind a root.
 
 use sppm_proto::pb;
 

@@ -84,7 +84,7 @@ async fn camera_pass(
         Ok(((first, ld), 0, r.seconds))
     };
     cluster
-        .broadcast("camera pass", request, true, Requests::Precompressed, call)
+        .broadcast("camera pass", request, true, Requests::AsTheyAre, call)
         .await
 }
 
@@ -174,6 +174,22 @@ async fn trace_apart(
         .await
 }
 
+/// The fewest photons a job gets by default.
+pub const MIN_JOB_PHOTONS: u64 = 16384;
+
+/// Photons per job: `set`, or else 4 jobs per live worker (two calls out
+/// at once on each, `cluster::jobs`), at least [`MIN_JOB_PHOTONS`]. Every
+/// job is a call the coordinator makes and answers (some 80 us of its CPU
+/// in the load test): jobs of a fixed size, as the workers grow, would
+/// make the coordinator the limit (16,384 jobs an iteration for 256
+/// workers of 1,048,576 photons).
+pub fn job_photons(set: Option<u32>, photons: u64, workers: usize) -> u64 {
+    match set {
+        Some(b) => b.max(1) as u64,
+        None => (photons / (4 * workers.max(1) as u64)).clamp(MIN_JOB_PHOTONS, 1 << 24),
+    }
+}
+
 /// Step 3: the seeded photons of `iteration` in jobs of `s.batch`, to
 /// whichever worker is free; each worker adds its jobs to its own partial.
 /// Then every live worker's partial is taken, and accepted if none of its
@@ -187,7 +203,7 @@ async fn photon_pass(
 ) -> Result<PhotonPass, ClusterError> {
     let pixels = s.width as usize * s.height as usize;
     let total = s.photons_per_iteration;
-    let batch = s.batch as u64;
+    let batch = job_photons(s.batch, total, cluster.live());
     let scene_hash = cluster.scene_hash();
     let mut coverage = Coverage::default();
     let mut partials: Vec<Partial> = Vec::new();
@@ -261,7 +277,7 @@ async fn photon_pass(
         };
         let t0 = Instant::now();
         let (got, summing) = cluster
-            .broadcast_to("photon partial", request, false, Requests::Compressed, take)
+            .broadcast_to("photon partial", request, false, Requests::AsTheyAre, take)
             .await?;
         busy += traced + summing;
         for (p, checked) in got {
@@ -345,6 +361,18 @@ pub struct Persistence {
     pub checkpoint: Option<(std::path::PathBuf, u64)>,
     pub identity: crate::sppm::checkpoint::Identity,
     pub stop: Arc<std::sync::atomic::AtomicBool>,
+}
+
+#[cfg(test)]
+#[test]
+fn jobs_are_four_per_worker_past_the_smallest() {
+    assert_eq!(job_photons(Some(37), 1 << 20, 4), 37);
+    assert_eq!(job_photons(None, 262_144, 1), 65_536);
+    assert_eq!(job_photons(None, 262_144, 2), 32_768);
+    assert_eq!(job_photons(None, 262_144, 16), MIN_JOB_PHOTONS);
+    assert_eq!(job_photons(None, 256 << 20, 256), 262_144);
+    assert_eq!(job_photons(None, 1 << 40, 1), 1 << 24);
+    assert_eq!(job_photons(None, 100, 0), MIN_JOB_PHOTONS);
 }
 
 #[derive(Debug, thiserror::Error)]
