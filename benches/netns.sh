@@ -63,6 +63,6 @@ for rate in $RATES; do
   done
   echo "== link rate $rate"
   SPPM_TOKEN=$TOKEN "$BIN/sppm" bench scaling "$S" --connect "$CONNECT" --workers "$COUNTS" \
-    --width 512 --height 512 --iterations "${ITERATIONS:-4}" --model 64 |
+    --width 512 --height 512 --iterations "${ITERATIONS:-4}" |
     sed -n '/workers/,/model/p'
 done

@@ -19,8 +19,8 @@ for round in $(seq 1 ${ROUNDS:-2}); do
   for v in old new; do
     B=$(bin $v)
     echo "== round $round $v scaling 512 default photons"
-    $B bench scaling $S --workers 1,2 --threads 1 --width 512 --height 512 --iterations 6 --model 64 2>&1 | sed -n "/workers   s\/iter/,/model/p"
+    $B bench scaling $S --workers 1,2 --threads 1 --width 512 --height 512 --iterations 6 2>&1 | sed -n "/workers   s\/iter/,/model/p"
     echo "== round $round $v scaling 512 1M photons"
-    $B bench scaling $S --workers 1,2 --threads 1 --width 512 --height 512 --iterations 3 --photons-per-iteration 1048576 --model 64 2>&1 | sed -n "/workers   s\/iter/,/model/p"
+    $B bench scaling $S --workers 1,2 --threads 1 --width 512 --height 512 --iterations 3 --photons-per-iteration 1048576 2>&1 | sed -n "/workers   s\/iter/,/model/p"
   done
 done

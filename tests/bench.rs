@@ -1,5 +1,5 @@
 //! `sppm bench` through real processes, in its short mode: the scaling
-//! benchmark's measured rows and model, and the accuracy benchmark's
+//! benchmark's measured rows, the model built from them, and the accuracy benchmark's
 //! table, slopes and plot against an analytic reference (the white
 //! furnace: Le / (1 - albedo) everywhere).
 
@@ -32,11 +32,11 @@ fn num(row: &HashMap<String, String>, col: &str) -> f64 {
 
 /// The CI's short mode: 1 and 2 workers on a tiny image. Bytes are counted
 /// on the sockets: the radii go to every worker (so the bytes sent grow
-/// with the count), the deltas come back once per batch (so the bytes
-/// received do not).
+/// with the count), one partial comes back per worker (so the bytes
+/// received do not double).
 #[test]
-fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
-    let (out, rows) = scaling(
+fn scaling_short_mode_measures_the_wire() {
+    let (_, rows) = scaling(
         "bench-scaling",
         &[
             "--workers",
@@ -49,26 +49,18 @@ fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
             "4",
             "--photon-batch",
             "576",
-            "--model",
-            "8,64",
         ],
     );
     let measured: Vec<_> = rows.iter().filter(|r| r["kind"] == "measured").collect();
-    let model: Vec<_> = rows.iter().filter(|r| r["kind"] == "model").collect();
     assert_eq!(measured.len(), 2, "{rows:?}");
-    assert_eq!(
-        model
-            .iter()
-            .map(|r| r["workers"].as_str())
-            .collect::<Vec<_>>(),
-        ["8", "64"]
-    );
     assert_eq!(num(measured[0], "efficiency"), 1.0);
-    // 48 x 48 = 2304 photons in batches of 576: 4 batches, so past 4
-    // workers nothing more is divided, and the efficiency falls as 1/M.
-    let (e8, e64) = (num(model[0], "efficiency"), num(model[1], "efficiency"));
-    assert!(e64 <= e8 * 8.0 / 64.0 * 1.01 && e64 > 0.0, "{e8} {e64}");
-    assert!(model.iter().all(|m| !m["limit"].is_empty()), "{model:?}");
+    // 48 x 48 = 2304 photons in batches of 576: 4 jobs an iteration.
+    assert!(measured.iter().all(|m| num(m, "jobs") == 4.0), "{rows:?}");
+    assert!(
+        measured
+            .iter()
+            .all(|m| num(m, "coordinator_cpu_seconds") > 0.0)
+    );
     let (s1, s2) = (
         num(measured[0], "bytes_sent_per_iteration"),
         num(measured[1], "bytes_sent_per_iteration"),
@@ -96,7 +88,6 @@ fn scaling_short_mode_measures_the_wire_and_models_larger_counts() {
         );
         assert!(num(m, "merge_seconds_per_iteration") > 0.0);
     }
-    assert!(out.contains("limited by"), "{out}");
 }
 
 /// `sppm bench scaling` on the cornell box with `args`, its CSV written
@@ -134,8 +125,6 @@ fn scaling_weak_mode_gives_each_worker_its_photons() {
             "1",
             "--photon-batch",
             "576",
-            "--model",
-            "8",
         ],
     );
     let measured: Vec<_> = rows.iter().filter(|r| r["kind"] == "measured").collect();
@@ -168,8 +157,6 @@ fn scaling_replay_mode_loads_the_coordinator_with_real_partials() {
             "2",
             "--photon-batch",
             "576",
-            "--model",
-            "8",
         ],
     );
     assert!(
@@ -219,6 +206,70 @@ fn scaling_replay_mode_loads_the_coordinator_with_real_partials() {
     assert!(!o.status.success());
     assert!(
         procs::stderr(&o).contains("--threads"),
+        "{}",
+        procs::stderr(&o)
+    );
+}
+
+/// `sppm bench model` from a short real run and a short load test: a row
+/// per worker count with the term that limits it, one worker's efficiency
+/// 1 and no count above it; a run that is not there is named.
+#[test]
+fn the_model_is_built_from_a_run_and_a_load_test() {
+    let dir = procs::scratch("bench-model");
+    let small = ["--width", "48", "--height", "48", "--iterations", "2"];
+    let runs: [(&str, &[&str]); 2] = [
+        ("run", &["--workers", "1", "--threads", "1"]),
+        ("replay", &["--replay", "--workers", "1,4"]),
+    ];
+    for (sub, args) in runs {
+        let o = procs::sppm()
+            .args(["bench", "scaling"])
+            .arg(procs::cornell())
+            .args(args)
+            .args(small)
+            .arg("--out")
+            .arg(dir.join(sub))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", procs::stderr(&o));
+    }
+    let model = |run: &str| {
+        procs::sppm()
+            .args(["bench", "model", "--run"])
+            .arg(dir.join(run).join("scaling.csv"))
+            .arg("--replay")
+            .arg(dir.join("replay").join("scaling.csv"))
+            .args([
+                "--add-ms",
+                "6",
+                "--encode-ms",
+                "11",
+                "--workers",
+                "1,16,256",
+            ])
+            .arg("--out")
+            .arg(dir.join("model"))
+            .output()
+            .unwrap()
+    };
+    let o = model("run");
+    assert!(o.status.success(), "{}", procs::stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("(assumed)") && out.contains("terms:"), "{out}");
+    let rows = read_csv(&dir.join("model").join("model.csv"));
+    assert_eq!(rows.len(), 3, "{rows:?}");
+    assert_eq!(num(&rows[0], "efficiency"), 1.0);
+    assert!(
+        rows.iter()
+            .all(|r| num(r, "efficiency") <= 1.0 && !r["limit"].is_empty()),
+        "{rows:?}"
+    );
+    assert!(num(&rows[2], "take") > num(&rows[0], "take"), "{rows:?}");
+    let o = model("nothing");
+    assert!(!o.status.success());
+    assert!(
+        procs::stderr(&o).contains("nothing"),
         "{}",
         procs::stderr(&o)
     );

@@ -58,6 +58,8 @@ pub enum Bench {
     },
     /// SPPM with 1, 2, 4 ... workers: photons/s, efficiency, bytes on the wire, merge, camera pass, idle (scaling.csv).
     Scaling(Box<ScalingArgs>),
+    /// Weak scaling of a cluster larger than this machine, from `bench scaling` runs only (model.csv).
+    Model(Box<ModelArgs>),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -141,13 +143,52 @@ pub struct ScalingArgs {
     /// The --connect workers' shared secret.
     #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect")]
     pub token: Option<String>,
-    /// The coordinator's link for the model, in Gbit/s.
+    /// Folder for scaling.csv [default: only print the table].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `sppm bench model`: weak scaling past this machine, from measured runs only.
+#[derive(Args, Debug)]
+pub struct ModelArgs {
+    /// scaling.csv of `sppm bench scaling --workers 1 --threads T` (real workers): tracing, the camera pass,
+    /// one partial's take, its bytes, the radii's bytes, the merge.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// scaling.csv of `sppm bench scaling --replay` (the load test): the coordinator's CPU per photon job.
+    #[arg(long)]
+    pub replay: PathBuf,
+    /// Milliseconds to add one child's partial into a relay's (`cargo bench -p sppm-worker --bench partial`).
+    #[arg(long, value_parser = positive_fraction)]
+    pub add_ms: f64,
+    /// Milliseconds to encode a relay's sum (the same bench).
+    #[arg(long, value_parser = positive_fraction)]
+    pub encode_ms: f64,
+    /// Every link's rate, in Gbit/s, as shaped in the namespace run (benches/netns.sh).
     #[arg(long, default_value_t = 10.0, value_parser = positive_fraction)]
     pub link_gbits: f64,
-    /// Worker counts to model from the measured costs.
-    #[arg(long, value_delimiter = ',', default_value = "8,16,64,256", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
-    pub model: Vec<u32>,
-    /// Folder for scaling.csv [default: only print the table].
+    /// One-way latency of a link, in ms: assumed (netem, which would measure it, is not in this kernel).
+    #[arg(long, default_value_t = 0.1, value_parser = non_negative_fraction)]
+    pub latency_ms: f64,
+    /// Cores of each modelled worker machine.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub cores: u32,
+    /// Photons each core traces per iteration.
+    #[arg(long, default_value_t = 65536, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 32)))]
+    pub photons_per_core: u64,
+    /// As `sppm render --photon-batch`.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
+    pub photon_batch: Option<u32>,
+    /// As `sppm render --fan-in`.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(2..=4096))]
+    pub fan_in: u32,
+    /// As `sppm render --coordinator-fan-in`.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub coordinator_fan_in: u32,
+    /// Worker counts to model.
+    #[arg(long, value_delimiter = ',', default_value = "1,4,16,64,256", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub workers: Vec<u32>,
+    /// Folder for model.csv [default: only print the table].
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -405,6 +446,13 @@ fn cache_quality(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v > 0.0 && v <= 10.0 => Ok(v),
         _ => Err(format!("{s:?} is not an error bound a in (0, 10]")),
+    }
+}
+
+fn non_negative_fraction(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a finite number >= 0")),
     }
 }
 

@@ -1,10 +1,12 @@
 //! `sppm bench`: how soon each integrator reaches a given error
 //! ([`accuracy`]), and what each added worker buys ([`scaling`]). Both
 //! drive real local worker processes over gRPC, as `sppm render` does;
-//! [`plot`] draws the accuracy figure, [`table`] reads and writes the CSVs,
+//! [`model`] builds larger clusters from what they measured; [`plot`]
+//! draws the accuracy figure, [`table`] reads and writes the CSVs,
 //! [`report`] prints the tables and writes the files.
 
 pub mod accuracy;
+pub mod model;
 pub mod plot;
 pub mod report;
 pub mod scaling;

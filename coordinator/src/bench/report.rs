@@ -1,7 +1,7 @@
-//! The two commands: measure, print the table as it grows, write the files.
+//! The commands: measure (or model), print the table as it grows, write the files.
 
 use super::BenchError;
-use super::{accuracy, plot, scaling, table};
+use super::{accuracy, model, plot, scaling, table};
 use crate::output::FileError;
 
 /// `sppm bench accuracy`: the table as it is measured, then the slopes;
@@ -60,7 +60,7 @@ pub async fn accuracy_command(
     Ok(())
 }
 
-/// `sppm bench scaling`: each count measured, then the model.
+/// `sppm bench scaling`: each count measured.
 pub async fn scaling_command(
     a: &crate::cli::ScalingArgs,
     say: &mut dyn FnMut(String),
@@ -145,30 +145,115 @@ pub async fn scaling_command(
         ));
         measured.push(m);
     }
-    // Replay workers trace nothing: there is no work to model from them.
-    let modelled = if a.replay {
-        say("no model: replay workers trace nothing (the table is the coordinator's load)".into());
-        Vec::new()
-    } else {
-        scaling::model(&measured, &a.model, a.link_gbits)
-    };
-    if !modelled.is_empty() {
-        say(format!(
-            "model ({} Gbit/s link at the coordinator):",
-            a.link_gbits
-        ));
-    }
-    for m in &modelled {
-        say(format!(
-            "{:>8} {:>8.4} {:>12.0} {:>6.2} {:>11.0} {:>11.0}   limited by {}",
-            m.workers, m.seconds, m.photons_per_second, m.efficiency, m.sent, m.received, m.limit
-        ));
-    }
     if let Some(dir) = &a.out {
         let csv = dir.join("scaling.csv");
-        std::fs::write(&csv, scaling::to_csv(&measured, &modelled))
+        std::fs::write(&csv, scaling::to_csv(&measured))
             .map_err(|e| FileError::new(&csv, "cannot write", e))?;
         say(format!("sppm: wrote {}", csv.display()));
+    }
+    Ok(())
+}
+
+/// `sppm bench model`: the terms from the runs named, then a row per
+/// worker count; `model.csv` in `--out`.
+pub fn model_command(
+    a: &crate::cli::ModelArgs,
+    say: &mut dyn FnMut(String),
+) -> Result<(), BenchError> {
+    let read = |p: &std::path::Path| {
+        std::fs::read_to_string(p)
+            .map_err(|e| BenchError::File(FileError::new(p, "cannot read", e)))
+    };
+    let t = model::terms(
+        &read(&a.run)?,
+        &read(&a.replay)?,
+        a.add_ms * 1e-3,
+        a.encode_ms * 1e-3,
+    )
+    .map_err(BenchError::Usage)?;
+    let s = model::Shape {
+        cores: a.cores,
+        photons_per_core: a.photons_per_core,
+        batch: a.photon_batch,
+        link: a.link_gbits * 1e9 / 8.0,
+        latency: a.latency_ms * 1e-3,
+        fan_in: a.fan_in as usize,
+        coordinator_fan_in: a.coordinator_fan_in as usize,
+    };
+    say(format!(
+        "sppm: a model of weak scaling, every term measured here but the latency: workers of {} cores tracing {} photons per core an iteration, links of {} Gbit/s with {} ms one way (assumed), fan-in {}, coordinator fan-in {}",
+        a.cores, a.photons_per_core, a.link_gbits, a.latency_ms, a.fan_in, a.coordinator_fan_in
+    ));
+    say(format!(
+        "terms: photon {:.2} us a core, camera pass {:.0} ms of a core, one take {:.1} ms, partial {:.2} MB, radii {:.0} kB, merge {:.1} ms, decode {:.1} ms, add {:.1} ms, encode {:.1} ms, coordinator {:.0} us a job + {:.0} ms",
+        t.photon * 1e6,
+        t.camera * 1e3,
+        t.take_one * 1e3,
+        t.partial_bytes / 1e6,
+        t.radii_bytes / 1e3,
+        t.merge * 1e3,
+        t.decode * 1e3,
+        t.add * 1e3,
+        t.encode * 1e3,
+        t.cpu_per_job * 1e6,
+        t.cpu_fixed * 1e3
+    ));
+    say(format!(
+        "{:>8} {:>8} {:>6} {:>7} {:>7} {:>8} {:>7} {:>7} {:>7} {:>9} {:>7}  limit",
+        "workers",
+        "s/iter",
+        "eff",
+        "cam ms",
+        "trace",
+        "jobs ms",
+        "radii",
+        "take",
+        "merge",
+        "coord ms",
+        "coord%"
+    ));
+    let counts: Vec<usize> = a.workers.iter().map(|&w| w as usize).collect();
+    let rows = model::model(&t, &s, &counts);
+    let mut csv = String::from(
+        "workers,seconds_per_iteration,efficiency,camera,trace,dispatch,radii,take,merge,coordinator_cpu,coordinator_share,limit\n",
+    );
+    for r in &rows {
+        say(format!(
+            "{:>8} {:>8.3} {:>6.2} {:>7.1} {:>7.1} {:>8.1} {:>7.1} {:>7.1} {:>7.1} {:>9.1} {:>6.1}%  {}",
+            r.workers,
+            r.seconds,
+            r.efficiency,
+            r.camera * 1e3,
+            r.trace * 1e3,
+            r.dispatch * 1e3,
+            r.radii * 1e3,
+            r.take * 1e3,
+            r.merge * 1e3,
+            r.coordinator_cpu * 1e3,
+            r.coordinator_share * 1e2,
+            r.limit
+        ));
+        csv += &format!(
+            "{},{:.5},{:.4},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{}\n",
+            r.workers,
+            r.seconds,
+            r.efficiency,
+            r.camera,
+            r.trace,
+            r.dispatch,
+            r.radii,
+            r.take,
+            r.merge,
+            r.coordinator_cpu,
+            r.coordinator_share,
+            r.limit
+        );
+    }
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
+        let path = dir.join("model.csv");
+        std::fs::write(&path, csv).map_err(|e| FileError::new(&path, "cannot write", e))?;
+        say(format!("sppm: wrote {}", path.display()));
     }
     Ok(())
 }

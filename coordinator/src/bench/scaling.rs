@@ -1,19 +1,8 @@
-//! `sppm bench scaling`: SPPM iterations with 1, 2, 4 ... local workers,
-//! measured at the coordinator ([`IterationCost`]), and a model of larger
-//! counts built from the measured per-iteration costs.
-//!
-//! The model of one iteration with M workers and B batches:
-//!
-//!   T(M) = t_cam + ceil(B / M) t_batch + t_merge + bytes(M) / link + t_rpc
-//!
-//! - t_cam: one worker's camera pass. Every worker makes all visible points
-//!   (docs/design.md: every worker makes every visible point), so it does not shrink with M.
-//! - t_batch: one batch's worker seconds; the batches are the only divided work.
-//! - t_merge: the coordinator's merge, serial after the last batch.
-//! - bytes(M): a line fitted through the measured bytes per iteration
-//!   (the radii go to every worker; one partial comes back per worker).
-//! - t_rpc: what the one-worker iteration took beyond those terms (calls,
-//!   (de)serialisation, scheduling), held constant.
+//! `sppm bench scaling`: SPPM iterations with 1, 2, 4 ... workers (local,
+//! running, or replay workers for the coordinator's load test), measured
+//! at the coordinator ([`IterationCost`]): the table and `scaling.csv`.
+//! What larger clusters would do is `sppm bench model`'s ([`super::model`]),
+//! from these measurements.
 
 use super::BenchError;
 use super::Session;
@@ -27,6 +16,7 @@ pub struct Measured {
     pub workers: u32,
     pub threads: u32,
     pub iterations: u64,
+    pub pixels: u64,
     pub photons_per_iteration: u64,
     pub batches: f64,
     pub seconds: f64,
@@ -79,6 +69,7 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
         workers: costs.first().map_or(0, |c| c.0.workers as u32),
         threads,
         iterations: costs.len() as u64,
+        pixels: s.width as u64 * s.height as u64,
         photons_per_iteration: s.photons_per_iteration,
         batches: mean(&|c, _| c.batches as f64),
         seconds: mean(&|_, t| t),
@@ -162,21 +153,8 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
     Ok(summarise(&costs, &s, a.threads))
 }
 
-/// One modelled worker count.
-#[derive(Clone, Debug)]
-pub struct Modelled {
-    pub workers: u32,
-    pub seconds: f64,
-    pub photons_per_second: f64,
-    pub efficiency: f64,
-    pub sent: f64,
-    pub received: f64,
-    /// The largest term of T(M), named.
-    pub limit: &'static str,
-}
-
 /// A line a + b N through (N, y) by least squares (a constant for one point).
-fn line(points: &[(f64, f64)]) -> (f64, f64) {
+pub(crate) fn line(points: &[(f64, f64)]) -> (f64, f64) {
     let n = points.len() as f64;
     let mx = points.iter().map(|p| p.0).sum::<f64>() / n;
     let my = points.iter().map(|p| p.1).sum::<f64>() / n;
@@ -188,74 +166,10 @@ fn line(points: &[(f64, f64)]) -> (f64, f64) {
     (my - b * mx, b)
 }
 
-/// T(M) for each of `counts`, from the measurement of the fewest workers
-/// (the one least disturbed by sharing cores) and the bytes of all.
-pub fn model(measured: &[Measured], counts: &[u32], link_gbits: f64) -> Vec<Modelled> {
-    let Some(base) = measured.iter().min_by_key(|m| m.workers) else {
-        return Vec::new();
-    };
-    let n0 = base.workers.max(1) as f64;
-    let t_cam = base.camera_busy / n0;
-    let b = base.batches.round().max(1.0);
-    let t_batch = base.photon_busy / b;
-    let bytes_per_s = link_gbits * 1e9 / 8.0;
-    let sent = line(
-        &measured
-            .iter()
-            .map(|m| (m.workers as f64, m.sent))
-            .collect::<Vec<_>>(),
-    );
-    let recv = line(
-        &measured
-            .iter()
-            .map(|m| (m.workers as f64, m.received))
-            .collect::<Vec<_>>(),
-    );
-    let t_net = |m: f64| ((sent.0 + sent.1 * m) + (recv.0 + recv.1 * m)).max(0.0) / bytes_per_s;
-    let work = |m: f64| (b / m).ceil() * t_batch;
-    let t_rpc = (base.seconds - (t_cam + work(n0) + base.merge + t_net(n0))).max(0.0);
-    let total = |m: f64| t_cam + work(m) + base.merge + t_net(m) + t_rpc;
-    let t1 = total(1.0);
-    counts
-        .iter()
-        .map(|&m| {
-            let mf = m as f64;
-            let terms = [
-                (t_cam, "camera pass (duplicated on every worker)"),
-                (
-                    work(mf),
-                    if mf >= b {
-                        "photon batches (fewer batches than workers)"
-                    } else {
-                        "photon batches"
-                    },
-                ),
-                (base.merge, "coordinator merge"),
-                (t_net(mf), "coordinator link"),
-                (t_rpc, "calls and scheduling"),
-            ];
-            let limit = terms
-                .iter()
-                .fold(terms[0], |a, t| if t.0 > a.0 { *t } else { a })
-                .1;
-            let t = total(mf);
-            Modelled {
-                workers: m,
-                seconds: t,
-                photons_per_second: base.photons_per_iteration as f64 / t,
-                efficiency: t1 / (mf * t),
-                sent: sent.0 + sent.1 * mf,
-                received: recv.0 + recv.1 * mf,
-                limit,
-            }
-        })
-        .collect()
-}
-
 /// The table, as printed and as `scaling.csv`.
-pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
+pub fn to_csv(measured: &[Measured]) -> String {
     let mut s = String::from(
-        "kind,workers,threads,iterations,seconds_per_iteration,photons_per_second,efficiency,bytes_sent_per_iteration,bytes_received_per_iteration,merge_seconds_per_iteration,camera_share,idle_share,camera_wall,trace_wall,take_wall,check_seconds,coordinator_cpu_seconds,limit\n",
+        "kind,workers,threads,iterations,pixels,photons_per_iteration,jobs,apart,seconds_per_iteration,photons_per_second,efficiency,bytes_sent_per_iteration,bytes_received_per_iteration,merge_seconds_per_iteration,camera_share,idle_share,camera_wall,trace_wall,take_wall,check_seconds,coordinator_cpu_seconds\n",
     );
     let one = measured
         .iter()
@@ -266,10 +180,14 @@ pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
             format!("{:.3}", m.photons_per_second() / (m.workers as f64 * p1))
         });
         s += &format!(
-            "measured,{},{},{},{:.5},{:.0},{eff},{:.0},{:.0},{:.6},{:.3},{:.3},{:.5},{:.5},{:.5},{:.5},{:.5},\n",
+            "measured,{},{},{},{},{},{:.1},{:.1},{:.5},{:.0},{eff},{:.0},{:.0},{:.6},{:.3},{:.3},{:.5},{:.5},{:.5},{:.5},{:.5}\n",
             m.workers,
             m.threads,
             m.iterations,
+            m.pixels,
+            m.photons_per_iteration,
+            m.batches,
+            m.apart,
             m.seconds,
             m.photons_per_second(),
             m.sent,
@@ -284,12 +202,6 @@ pub fn to_csv(measured: &[Measured], modelled: &[Modelled]) -> String {
             m.cpu
         );
     }
-    for m in modelled {
-        s += &format!(
-            "model,{},,,{:.5},{:.0},{:.3},{:.0},{:.0},,,,,,,,,{}\n",
-            m.workers, m.seconds, m.photons_per_second, m.efficiency, m.sent, m.received, m.limit
-        );
-    }
     s
 }
 
@@ -302,6 +214,7 @@ mod tests {
             workers: 1,
             threads: 1,
             iterations: 4,
+            pixels: 65536,
             photons_per_iteration: 65536,
             batches: 4.0,
             seconds: 1.0,
@@ -317,21 +230,6 @@ mod tests {
             received: 100_000.0,
             cpu: 0.1,
         }
-    }
-
-    #[test]
-    fn the_model_reproduces_its_base_and_saturates_at_the_batch_count() {
-        let base = one_worker();
-        let m = model(std::slice::from_ref(&base), &[1, 2, 4, 8], 10.0);
-        // T(1) is the measured iteration: the RPC term absorbs the rest.
-        assert!((m[0].seconds - 1.0).abs() < 1e-9);
-        assert!((m[0].efficiency - 1.0).abs() < 1e-12);
-        // Two workers: half the batches each; the camera pass and merge stay.
-        assert!((m[0].seconds - m[1].seconds - 0.4).abs() < 1e-9);
-        // Beyond 4 workers (4 batches), nothing more to divide.
-        assert!((m[2].seconds - m[3].seconds).abs() < 1e-12);
-        assert!(m[3].efficiency < 0.5 * m[2].efficiency + 1e-9);
-        assert!(m[3].limit.contains("camera") || m[3].limit.contains("fewer batches"));
     }
 
     #[test]

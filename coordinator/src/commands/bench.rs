@@ -1,4 +1,4 @@
-//! `sppm bench accuracy | scaling | plot`: the tables on standard output,
+//! `sppm bench accuracy | scaling | model | plot`: the tables on standard output,
 //! the files in `--out`.
 
 use super::{exit_code, say};
@@ -10,6 +10,7 @@ pub async fn run(b: &Bench) -> i32 {
     let r = match b {
         Bench::Accuracy(a) => report::accuracy_command(a, &mut print).await,
         Bench::Scaling(a) => report::scaling_command(a, &mut print).await,
+        Bench::Model(a) => report::model_command(a, &mut print),
         Bench::Plot {
             csv,
             out,

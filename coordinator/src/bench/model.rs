@@ -1,0 +1,340 @@
+//! `sppm bench model`: one weak-scaling iteration of a cluster larger than
+//! this machine, built only from terms measured here (each [`Terms`] field
+//! names the run it comes from), with what remains assumed in [`Shape`].
+//!
+//! One iteration with N workers, each of P cores tracing p photons per
+//! core (n = p P photons per worker, the same for every N):
+//!
+//!   T(N) = t_cam / P + max(n t_photon, D(N)) + N B_r / L + t_take(N) + t_merge
+//!
+//! - t_cam / P: the camera pass, every worker all of it, on its P cores.
+//! - n t_photon: tracing, the same on every worker.
+//! - D(N) = N ceil(n / b) c_job: the coordinator's CPU handing out N
+//!   workers' jobs of b photons (by default 4 jobs a worker); hidden
+//!   behind the tracing while shorter.
+//! - N B_r / L: the radii, B_r bytes to each worker over the
+//!   coordinator's link of L bytes/s (not sent down the tree).
+//! - t_take(N): the partials up the aggregation tree (`cluster::tree`
+//!   with the run's fan-ins). A node's time is its slowest child's, then
+//!   its k children's partials of B_p bytes one after another on its link
+//!   (k B_p / L), decoded and added one after another (k (t_dec + t_add),
+//!   as `service::relay::add_up` does), its sum encoded (t_enc), and a
+//!   round trip (2 l). A leaf's is t_take1 - t_dec: its scan and encode.
+//!   The coordinator then takes its C partials the same way, without the
+//!   add and encode.
+//! - t_merge: the coordinator's merge, the same for any N.
+//!
+//! Efficiency is T(1) / T(N): weak scaling, the same work per worker.
+
+use crate::cluster::tree;
+
+/// The measured terms, seconds and bytes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Terms {
+    /// Core-seconds per photon traced: `bench scaling --workers 1` (the
+    /// batches' wall time x threads / photons).
+    pub photon: f64,
+    /// Core-seconds of one camera pass of the image (the same run: the
+    /// camera pass's wall time x threads).
+    pub camera: f64,
+    /// One partial taken from one worker on loopback: the worker's scan
+    /// and encode, the transfer, our decode and check (the same run).
+    pub take_one: f64,
+    /// Bytes of one partial (the same run: bytes received less the
+    /// image's direct light, 12 bytes a pixel).
+    pub partial_bytes: f64,
+    /// Bytes of the radii sent to one worker (the same run: bytes sent).
+    pub radii_bytes: f64,
+    /// The coordinator's merge (the same run).
+    pub merge: f64,
+    /// Decoding and checking one partial: the load test's (`--replay`)
+    /// one-worker row.
+    pub decode: f64,
+    /// Adding one child's partial into a relay's, and encoding the sum:
+    /// `cargo bench -p sppm-worker --bench partial`.
+    pub add: f64,
+    pub encode: f64,
+    /// The coordinator's CPU seconds per photon job, and per iteration
+    /// besides: a line through the load test's rows (cpu over jobs).
+    pub cpu_per_job: f64,
+    pub cpu_fixed: f64,
+}
+
+/// The cluster modelled; `latency` is the one term not measured (netem is
+/// not in this machine kind's kernel).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shape {
+    pub cores: u32,
+    pub photons_per_core: u64,
+    /// Photons per job; `None`: as `sppm render` picks them
+    /// (`sppm::run::job_photons`).
+    pub batch: Option<u32>,
+    /// Bytes per second of every link, as shaped in the namespace run.
+    pub link: f64,
+    /// One-way latency, seconds: assumed.
+    pub latency: f64,
+    pub fan_in: usize,
+    pub coordinator_fan_in: usize,
+}
+
+/// One modelled worker count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub workers: usize,
+    pub seconds: f64,
+    pub efficiency: f64,
+    pub camera: f64,
+    pub trace: f64,
+    pub dispatch: f64,
+    pub radii: f64,
+    pub take: f64,
+    pub merge: f64,
+    /// The coordinator's CPU seconds, and their share of the iteration.
+    pub coordinator_cpu: f64,
+    pub coordinator_share: f64,
+    /// The term that grew most from one worker.
+    pub limit: &'static str,
+}
+
+/// The take's time up the tree under `node`.
+fn node_time(node: &tree::Node, t: &Terms, s: &Shape) -> f64 {
+    let leaf = (t.take_one - t.decode).max(0.0);
+    if node.children.is_empty() {
+        return leaf;
+    }
+    let k = node.children.len() as f64;
+    let slowest = node
+        .children
+        .iter()
+        .map(|c| node_time(c, t, s))
+        .fold(leaf, f64::max);
+    slowest + k * t.partial_bytes / s.link + k * (t.decode + t.add) + t.encode + 2.0 * s.latency
+}
+
+/// The take's time for `workers`: up the tree, then the coordinator's.
+pub fn take_time(workers: usize, t: &Terms, s: &Shape) -> f64 {
+    let top = tree::tree(workers, s.coordinator_fan_in, s.fan_in);
+    let k = top.len() as f64;
+    let slowest = top.iter().map(|n| node_time(n, t, s)).fold(0.0, f64::max);
+    slowest + k * t.partial_bytes / s.link + k * t.decode + 2.0 * s.latency
+}
+
+fn row(workers: usize, t: &Terms, s: &Shape) -> Row {
+    let n = s.photons_per_core * s.cores as u64;
+    let batch = crate::sppm::run::job_photons(s.batch, n * workers as u64, workers);
+    let jobs = (workers as u64 * n.div_ceil(batch)) as f64;
+    let camera = t.camera / s.cores as f64;
+    let trace = s.photons_per_core as f64 * t.photon;
+    let dispatch = jobs * t.cpu_per_job;
+    let radii = workers as f64 * t.radii_bytes / s.link + s.latency;
+    let take = take_time(workers, t, s);
+    let seconds = camera + trace.max(dispatch) + radii + take + t.merge;
+    let coordinator_cpu = t.cpu_fixed + dispatch;
+    Row {
+        workers,
+        seconds,
+        efficiency: 1.0,
+        camera,
+        trace,
+        dispatch,
+        radii,
+        take,
+        merge: t.merge,
+        coordinator_cpu,
+        coordinator_share: coordinator_cpu / seconds,
+        limit: "tracing",
+    }
+}
+
+/// The model's rows for `counts`.
+pub fn model(t: &Terms, s: &Shape, counts: &[usize]) -> Vec<Row> {
+    let one = row(1, t, s);
+    counts
+        .iter()
+        .map(|&m| {
+            let mut r = row(m, t, s);
+            r.efficiency = one.seconds / r.seconds;
+            let grew = [
+                (
+                    (r.trace.max(r.dispatch) - one.trace.max(one.dispatch)),
+                    "the coordinator handing out jobs",
+                ),
+                (r.radii - one.radii, "the radii on the coordinator's link"),
+                (r.take - one.take, "the partials up the tree"),
+            ];
+            let (most, name) = grew
+                .iter()
+                .fold((0.0, "tracing"), |a, g| if g.0 > a.0 { *g } else { a });
+            r.limit = if most > 0.01 * r.seconds {
+                name
+            } else {
+                "tracing"
+            };
+            r
+        })
+        .collect()
+}
+
+/// The `measured` rows of a `scaling.csv`, each as column name -> text.
+fn measured_rows(text: &str) -> Result<Vec<std::collections::HashMap<String, String>>, String> {
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    let header: Vec<String> = lines
+        .next()
+        .ok_or("empty file: no header")?
+        .split(',')
+        .map(|c| c.trim().to_string())
+        .collect();
+    Ok(lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(|v| v.trim().to_string()))
+                .collect()
+        })
+        .filter(|r: &std::collections::HashMap<String, String>| {
+            r.get("kind").is_some_and(|k| k == "measured")
+        })
+        .collect())
+}
+
+/// Column `name` of `row` as a finite number >= 0.
+fn number(row: &std::collections::HashMap<String, String>, name: &str) -> Result<f64, String> {
+    let v = row.get(name).ok_or(format!("no column {name:?}"))?;
+    v.parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite() && *x >= 0.0)
+        .ok_or(format!("{name} {v:?} is not a number >= 0"))
+}
+
+/// The terms from a real run's `scaling.csv` (its one-worker row), a load
+/// test's (a line through its rows' coordinator CPU over jobs), and the
+/// partial bench's add and encode.
+pub fn terms(run: &str, replay: &str, add: f64, encode: f64) -> Result<Terms, String> {
+    let rows = measured_rows(run).map_err(|e| format!("the run: {e}"))?;
+    let one = rows
+        .iter()
+        .find(|r| r.get("workers").is_some_and(|w| w == "1"))
+        .ok_or("the run: no measured row of 1 worker")?;
+    let n = |c: &str| number(one, c).map_err(|e| format!("the run: {e}"));
+    let threads = n("threads")?.max(1.0);
+    let photons = n("photons_per_iteration")?.max(1.0);
+    let pixels = n("pixels")?;
+    let load = measured_rows(replay).map_err(|e| format!("the load test: {e}"))?;
+    let points = load
+        .iter()
+        .map(|r| Ok((number(r, "jobs")?, number(r, "coordinator_cpu_seconds")?)))
+        .collect::<Result<Vec<_>, String>>()
+        .map_err(|e| format!("the load test: {e}"))?;
+    if points.len() < 2 {
+        return Err("the load test: fewer than 2 measured rows to fit a line through".into());
+    }
+    let (cpu_fixed, cpu_per_job) = super::scaling::line(&points);
+    Ok(Terms {
+        photon: n("trace_wall")? * threads / photons,
+        camera: n("camera_wall")? * threads,
+        take_one: n("take_wall")?,
+        // The direct light comes back too: 3 f32 a pixel.
+        partial_bytes: (n("bytes_received_per_iteration")? - 12.0 * pixels).max(0.0),
+        radii_bytes: n("bytes_sent_per_iteration")?,
+        merge: n("merge_seconds_per_iteration")?,
+        decode: n("check_seconds")?,
+        add,
+        encode,
+        cpu_per_job: cpu_per_job.max(0.0),
+        cpu_fixed: cpu_fixed.max(0.0),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn measured() -> Terms {
+        Terms {
+            photon: 4e-6,
+            camera: 0.1,
+            take_one: 0.03,
+            partial_bytes: 8e6,
+            radii_bytes: 6e5,
+            merge: 0.02,
+            decode: 0.015,
+            add: 0.01,
+            encode: 0.01,
+            cpu_per_job: 1e-4,
+            cpu_fixed: 0.05,
+        }
+    }
+
+    fn shape() -> Shape {
+        Shape {
+            cores: 16,
+            photons_per_core: 65536,
+            batch: Some(16384),
+            link: 1.25e9,
+            latency: 1e-4,
+            fan_in: 16,
+            coordinator_fan_in: 16,
+        }
+    }
+
+    /// One worker: every term as measured; no tree up to the fan-in; one
+    /// level of relays past it, whose time is its children's bytes,
+    /// decodes and adds one after another.
+    #[test]
+    fn the_model_adds_its_terms_and_the_tree_s_levels() {
+        let (t, s) = (measured(), shape());
+        let r = &model(&t, &s, &[1])[0];
+        let trace = 65536.0 * 4e-6;
+        let take1 = 0.015 + 8e6 / 1.25e9 + 0.015 + 2e-4;
+        assert!((r.take - take1).abs() < 1e-12, "{}", r.take);
+        let want = 0.1 / 16.0 + trace + 6e5 / 1.25e9 + 1e-4 + take1 + 0.02;
+        assert!((r.seconds - want).abs() < 1e-12);
+        assert_eq!(r.efficiency, 1.0);
+        // 16 workers: the coordinator takes 16 partials itself.
+        let take16 = 0.015 + 16.0 * (8e6 / 1.25e9 + 0.015) + 2e-4;
+        assert!((take_time(16, &t, &s) - take16).abs() < 1e-12);
+        // 17: worker 0 relays worker 16 first.
+        let relay = 0.015 + 8e6 / 1.25e9 + 0.025 + 0.01 + 2e-4;
+        let take17 = relay + 16.0 * (8e6 / 1.25e9 + 0.015) + 2e-4;
+        assert!((take_time(17, &t, &s) - take17).abs() < 1e-12);
+        // More workers never take less time; the efficiency falls.
+        let rows = model(&t, &s, &[1, 4, 16, 64, 256]);
+        assert!(rows.windows(2).all(|w| w[1].seconds >= w[0].seconds));
+        assert!(rows[4].efficiency < rows[1].efficiency);
+    }
+
+    /// Jobs handed out past the tracing time hold the iteration, and the
+    /// limit then names them.
+    #[test]
+    fn a_coordinator_slower_than_the_tracing_is_the_limit() {
+        let (mut t, s) = (measured(), shape());
+        t.cpu_per_job = 1e-3;
+        let r = &model(&t, &s, &[256])[0];
+        assert!(r.dispatch > r.trace);
+        assert_eq!(r.limit, "the coordinator handing out jobs");
+        assert!(r.coordinator_share > 0.5);
+    }
+
+    /// The terms come from the runs' CSVs; a missing row or column is named.
+    #[test]
+    fn terms_are_read_from_the_runs() {
+        let run = "kind,workers,threads,photons_per_iteration,pixels,trace_wall,camera_wall,take_wall,\
+                   bytes_received_per_iteration,bytes_sent_per_iteration,merge_seconds_per_iteration,check_seconds\n\
+                   measured,1,2,1000,10,0.5,0.05,0.03,500,200,0.02,0.01\n";
+        let replay =
+            "kind,workers,jobs,coordinator_cpu_seconds\nmeasured,1,4,0.05\nmeasured,4,16,0.062\n";
+        let t = terms(run, replay, 0.006, 0.011).unwrap();
+        assert!((t.photon - 1e-3).abs() < 1e-12);
+        assert!((t.camera - 0.1).abs() < 1e-12);
+        assert_eq!(t.partial_bytes, 380.0);
+        assert!((t.cpu_per_job - 1e-3).abs() < 1e-9 && (t.cpu_fixed - 0.046).abs() < 1e-9);
+        let e = terms(&run.replace("measured,1,", "measured,2,"), replay, 0.0, 0.0).unwrap_err();
+        assert!(e.contains("no measured row of 1 worker"), "{e}");
+        let e = terms(&run.replace("pixels", "pix"), replay, 0.0, 0.0).unwrap_err();
+        assert!(e.contains("\"pixels\""), "{e}");
+        let bad = "kind,workers,jobs,coordinator_cpu_seconds\nmeasured,1,4,x\nmeasured,1,4,1\n";
+        let e = terms(run, bad, 0.0, 0.0).unwrap_err();
+        assert!(e.starts_with("the load test:"), "{e}");
+    }
+}
