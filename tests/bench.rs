@@ -241,7 +241,7 @@ fn the_model_is_built_from_a_run_and_a_load_test() {
             .arg("--replay")
             .arg(dir.join("replay").join("scaling.csv"))
             .args([
-                "--add-ms",
+                "--relay-ms",
                 "6",
                 "--encode-ms",
                 "11",

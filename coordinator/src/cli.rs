@@ -158,12 +158,15 @@ pub struct ModelArgs {
     /// scaling.csv of `sppm bench scaling --replay` (the load test): the coordinator's CPU per photon job.
     #[arg(long)]
     pub replay: PathBuf,
-    /// Milliseconds to add one child's partial into a relay's (`cargo bench -p sppm-worker --bench partial`).
+    /// Milliseconds of a relay of 16 children (`cargo bench -p sppm-worker --bench partial`: decode and add).
     #[arg(long, value_parser = positive_fraction)]
-    pub add_ms: f64,
-    /// Milliseconds to encode a relay's sum (the same bench).
+    pub relay_ms: f64,
+    /// Milliseconds to encode a relay's sum (the same bench: encode and protobuf).
     #[arg(long, value_parser = positive_fraction)]
     pub encode_ms: f64,
+    /// Cores the partial bench ran on [default: this machine's].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub bench_cores: Option<u32>,
     /// Every link's rate, in Gbit/s, as shaped in the namespace run (benches/netns.sh).
     #[arg(long, default_value_t = 10.0, value_parser = positive_fraction)]
     pub link_gbits: f64,

@@ -125,4 +125,20 @@ fn main() {
     let sum = arrays.add(&decoded).expect("no overflow");
     println!("relay add of a child's partial        {}", ms(t));
     assert_eq!(sum.regions.len(), arrays.regions.len());
+    // A relay of 16 children, as `TakePartial` runs it: every partial
+    // decoded at once on the pool, then added pairwise.
+    let children: Vec<_> = (1..=16u64)
+        .map(|k| {
+            let mut p = back.clone();
+            p.ranges[0].first = k * photons as u64;
+            (format!("child {k}"), Ok(p))
+        })
+        .collect();
+    let t = Instant::now();
+    let relayed = sppm_worker::service::relay::add_up(back.clone(), children, regions).unwrap();
+    println!(
+        "relay of 16 children (decode, add)    {} ({} ranges)",
+        ms(t),
+        relayed.ranges.len()
+    );
 }

@@ -17,11 +17,13 @@
 //! - t_take(N): the partials up the aggregation tree (`cluster::tree`
 //!   with the run's fan-ins). A node's time is its slowest child's, then
 //!   its k children's partials of B_p bytes one after another on its link
-//!   (k B_p / L), decoded and added one after another (k (t_dec + t_add),
-//!   as `service::relay::add_up` does), its sum encoded (t_enc), and a
-//!   round trip (2 l). A leaf's is t_take1 - t_dec: its scan and encode.
-//!   The coordinator then takes its C partials the same way, without the
-//!   add and encode.
+//!   (k B_p / L), decoded and added on its P cores (k c_relay / P, as
+//!   `service::relay::add_up` does them: all at once on the pool; never
+//!   less than one decode, t_dec), its sum encoded (t_enc), and a round
+//!   trip (2 l). A leaf's is t_take1 - t_dec: its scan and encode. The
+//!   coordinator then takes its C partials the same way, decoding them
+//!   one after another on its own cores (this machine's), without the add
+//!   and encode.
 //! - t_merge: the coordinator's merge, the same for any N.
 //!
 //! Efficiency is T(1) / T(N): weak scaling, the same work per worker.
@@ -50,9 +52,11 @@ pub struct Terms {
     /// Decoding and checking one partial: the load test's (`--replay`)
     /// one-worker row.
     pub decode: f64,
-    /// Adding one child's partial into a relay's, and encoding the sum:
-    /// `cargo bench -p sppm-worker --bench partial`.
-    pub add: f64,
+    /// Core-seconds a relay spends on each child's partial (decode and
+    /// add), and the seconds it takes to encode its sum: `cargo bench -p
+    /// sppm-worker --bench partial` (its relay of 16 children, x its
+    /// cores / 16; its encode and protobuf).
+    pub relay_child: f64,
     pub encode: f64,
     /// The coordinator's CPU seconds per photon job, and per iteration
     /// besides: a line through the load test's rows (cpu over jobs).
@@ -108,7 +112,8 @@ fn node_time(node: &tree::Node, t: &Terms, s: &Shape) -> f64 {
         .iter()
         .map(|c| node_time(c, t, s))
         .fold(leaf, f64::max);
-    slowest + k * t.partial_bytes / s.link + k * (t.decode + t.add) + t.encode + 2.0 * s.latency
+    let relay = (k * t.relay_child / s.cores as f64).max(t.decode);
+    slowest + k * t.partial_bytes / s.link + relay + t.encode + 2.0 * s.latency
 }
 
 /// The take's time for `workers`: up the tree, then the coordinator's.
@@ -209,8 +214,8 @@ fn number(row: &std::collections::HashMap<String, String>, name: &str) -> Result
 
 /// The terms from a real run's `scaling.csv` (its one-worker row), a load
 /// test's (a line through its rows' coordinator CPU over jobs), and the
-/// partial bench's add and encode.
-pub fn terms(run: &str, replay: &str, add: f64, encode: f64) -> Result<Terms, String> {
+/// partial bench's relay and encode.
+pub fn terms(run: &str, replay: &str, relay_child: f64, encode: f64) -> Result<Terms, String> {
     let rows = measured_rows(run).map_err(|e| format!("the run: {e}"))?;
     let one = rows
         .iter()
@@ -239,7 +244,7 @@ pub fn terms(run: &str, replay: &str, add: f64, encode: f64) -> Result<Terms, St
         radii_bytes: n("bytes_sent_per_iteration")?,
         merge: n("merge_seconds_per_iteration")?,
         decode: n("check_seconds")?,
-        add,
+        relay_child,
         encode,
         cpu_per_job: cpu_per_job.max(0.0),
         cpu_fixed: cpu_fixed.max(0.0),
@@ -259,7 +264,7 @@ mod tests {
             radii_bytes: 6e5,
             merge: 0.02,
             decode: 0.015,
-            add: 0.01,
+            relay_child: 0.032,
             encode: 0.01,
             cpu_per_job: 1e-4,
             cpu_fixed: 0.05,
@@ -279,8 +284,8 @@ mod tests {
     }
 
     /// One worker: every term as measured; no tree up to the fan-in; one
-    /// level of relays past it, whose time is its children's bytes,
-    /// decodes and adds one after another.
+    /// level of relays past it, whose time is its children's bytes one
+    /// after another and their decodes and adds over its cores.
     #[test]
     fn the_model_adds_its_terms_and_the_tree_s_levels() {
         let (t, s) = (measured(), shape());
@@ -294,10 +299,14 @@ mod tests {
         // 16 workers: the coordinator takes 16 partials itself.
         let take16 = 0.015 + 16.0 * (8e6 / 1.25e9 + 0.015) + 2e-4;
         assert!((take_time(16, &t, &s) - take16).abs() < 1e-12);
-        // 17: worker 0 relays worker 16 first.
-        let relay = 0.015 + 8e6 / 1.25e9 + 0.025 + 0.01 + 2e-4;
+        // 17: worker 0 relays worker 16 first (one child: one decode).
+        let relay = 0.015 + 8e6 / 1.25e9 + 0.015 + 0.01 + 2e-4;
         let take17 = relay + 16.0 * (8e6 / 1.25e9 + 0.015) + 2e-4;
         assert!((take_time(17, &t, &s) - take17).abs() < 1e-12);
+        // 16 roots of 16 children each: 16 x 32 ms of cores over 16.
+        let wide = 0.015 + 16.0 * 8e6 / 1.25e9 + 0.032 + 0.01 + 2e-4;
+        let take272 = wide + 16.0 * (8e6 / 1.25e9 + 0.015) + 2e-4;
+        assert!((take_time(272, &t, &s) - take272).abs() < 1e-12);
         // More workers never take less time; the efficiency falls.
         let rows = model(&t, &s, &[1, 4, 16, 64, 256]);
         assert!(rows.windows(2).all(|w| w[1].seconds >= w[0].seconds));

@@ -164,10 +164,15 @@ pub fn model_command(
         std::fs::read_to_string(p)
             .map_err(|e| BenchError::File(FileError::new(p, "cannot read", e)))
     };
+    let bench_cores = a.bench_cores.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()) as f64,
+        |c| c as f64,
+    );
+    let relay_child = a.relay_ms * 1e-3 * bench_cores / 16.0;
     let t = model::terms(
         &read(&a.run)?,
         &read(&a.replay)?,
-        a.add_ms * 1e-3,
+        relay_child,
         a.encode_ms * 1e-3,
     )
     .map_err(BenchError::Usage)?;
@@ -185,7 +190,7 @@ pub fn model_command(
         a.cores, a.photons_per_core, a.link_gbits, a.latency_ms, a.fan_in, a.coordinator_fan_in
     ));
     say(format!(
-        "terms: photon {:.2} us a core, camera pass {:.0} ms of a core, one take {:.1} ms, partial {:.2} MB, radii {:.0} kB, merge {:.1} ms, decode {:.1} ms, add {:.1} ms, encode {:.1} ms, coordinator {:.0} us a job + {:.0} ms",
+        "terms: photon {:.2} us a core, camera pass {:.0} ms of a core, one take {:.1} ms, partial {:.2} MB, radii {:.0} kB, merge {:.1} ms, decode {:.1} ms, relay {:.1} ms of a core a child, encode {:.1} ms, coordinator {:.0} us a job + {:.0} ms",
         t.photon * 1e6,
         t.camera * 1e3,
         t.take_one * 1e3,
@@ -193,7 +198,7 @@ pub fn model_command(
         t.radii_bytes / 1e3,
         t.merge * 1e3,
         t.decode * 1e3,
-        t.add * 1e3,
+        t.relay_child * 1e3,
         t.encode * 1e3,
         t.cpu_per_job * 1e6,
         t.cpu_fixed * 1e3

@@ -5,7 +5,7 @@
 mod convert;
 mod pm;
 mod pt;
-mod relay;
+pub mod relay;
 pub mod replay;
 mod sppm;
 

@@ -89,33 +89,51 @@ impl Children {
 }
 
 /// `own` partial plus every good one of `children`, for an image of
-/// `regions` regions; `Err` only if the sums overflow.
+/// `regions` regions; `Err` only if the sums overflow. The partials are
+/// decoded at once on the rayon pool and added pairwise (integers: the
+/// same sums in any order), so a relay of F children costs about F
+/// decodes over its cores, not one after another (16 x 24 ms on one core
+/// at 512²).
 pub fn add_up(
     own: pb::PhotonPartial,
     children: Vec<(String, Result<pb::PhotonPartial, Status>)>,
     regions: usize,
 ) -> Result<pb::PhotonPartial, Status> {
+    use rayon::prelude::*;
     let iteration = own.iteration;
     let ranges_of = |p: &pb::PhotonPartial| -> Vec<(u64, u32)> {
         p.ranges.iter().map(|r| (r.first, r.count)).collect()
     };
+    let seconds = own.seconds;
+    let (mine, theirs) = rayon::join(
+        || {
+            codec::PartialArrays::decode(&own, regions)
+                .map_err(|e| Status::internal(format!("our own partial: {e}")))
+        },
+        || {
+            children
+                .into_par_iter()
+                .map(|(addr, got)| {
+                    let checked = got.map_err(|s| s.message().to_string()).and_then(|p| {
+                        if p.iteration != iteration {
+                            return Err(format!("a partial of iteration {}", p.iteration));
+                        }
+                        let arrays =
+                            codec::PartialArrays::decode(&p, regions).map_err(|e| e.to_string())?;
+                        Ok((arrays, ranges_of(&p)))
+                    });
+                    (addr, checked)
+                })
+                .collect::<Vec<_>>()
+        },
+    );
     let mut ranges = ranges_of(&own);
-    let mut sums = codec::PartialArrays::decode(&own, regions)
-        .map_err(|e| Status::internal(format!("our own partial: {e}")))?;
-    for (addr, got) in children {
-        let checked = got.map_err(|s| s.message().to_string()).and_then(|p| {
-            if p.iteration != iteration {
-                return Err(format!("a partial of iteration {}", p.iteration));
-            }
-            let arrays = codec::PartialArrays::decode(&p, regions).map_err(|e| e.to_string())?;
-            Ok((arrays, codec::merge_ranges(&ranges, &ranges_of(&p))))
-        });
+    let mut good = vec![mine?];
+    for (addr, checked) in theirs {
         match checked {
-            Ok((arrays, union)) => {
-                sums = sums
-                    .add(&arrays)
-                    .map_err(|e| Status::out_of_range(e.to_string()))?;
-                ranges = union;
+            Ok((arrays, r)) => {
+                ranges = codec::merge_ranges(&ranges, &r);
+                good.push(arrays);
             }
             Err(message) => tracing::warn!(
                 child = %addr,
@@ -124,8 +142,14 @@ pub fn add_up(
             ),
         }
     }
+    let sums = good
+        .into_par_iter()
+        .map(Ok)
+        .try_reduce_with(|a, b| a.add(&b))
+        .expect("our own partial is there")
+        .map_err(|e| Status::out_of_range(e.to_string()))?;
     let mut msg = sums.encode(iteration, &ranges);
-    msg.seconds = own.seconds;
+    msg.seconds = seconds;
     Ok(msg)
 }
 
