@@ -94,7 +94,7 @@ pub struct AccuracyArgs {
     /// Fit the slope over checkpoints after this many seconds [default: the budget / 30].
     #[arg(long, value_parser = positive_seconds)]
     pub fit_from: Option<f64>,
-    /// Local worker processes [default: one per core].
+    /// Local worker processes, sharing the cores [default: one with every core, as `sppm render`].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub workers: Option<u32>,
     /// Seed of the benchmark's renders (pt and pm passes derive one each; none repeats a reference pass's 1..8).

@@ -304,8 +304,9 @@ async fn progressive(
         crate::sppm::run::run(cluster, s, regions, &persist, |r, elapsed, live, _| {
             progress.set_position(r.iterations);
             let mut msg = format!(
-                "iterations, {:.2} M photons/s, {live} workers",
-                (r.photons - photons_at_start) as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6
+                "iterations, {:.2} M photons/s, {live} worker{}",
+                (r.photons - photons_at_start) as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6,
+                if live == 1 { "" } else { "s" }
             );
             // The error target: the share of pixels under it.
             let mut reached = false;

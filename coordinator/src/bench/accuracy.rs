@@ -181,7 +181,8 @@ pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>
         );
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
-    let n = a.workers.unwrap_or(cores);
+    // As `sppm render`: one worker with every core, unless told.
+    let n = a.workers.unwrap_or(1);
     let mut session = Session::start(&a.scene, n, (cores / n).max(1), None).await?;
     let (w, h) = (scorer.reference.width, scorer.reference.height);
     let budget = Duration::from_secs_f64(a.time_limit);

@@ -40,13 +40,14 @@ pub async fn run(args: &RenderArgs) -> i32 {
         say(format_args!("sppm: {n}"));
     }
     say(format_args!(
-        "sppm: wrote {} ({}x{}, {what}) in {:.2} s: {:.3} M {unit}/s on {} workers{}",
+        "sppm: wrote {} ({}x{}, {what}) in {:.2} s: {:.3} M {unit}/s on {} worker{}{}",
         args.out.display(),
         s.width,
         s.height,
         s.seconds,
         s.samples as f64 / s.seconds / 1e6,
         s.workers.len(),
+        if s.workers.len() == 1 { "" } else { "s" },
         if failures > 0 {
             format!(", {failures} worker failures")
         } else {
