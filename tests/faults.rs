@@ -357,3 +357,38 @@ fn a_relay_killed_mid_iteration_changes_nothing() {
         "the image differs from the fault-free one"
     );
 }
+
+/// A relay's child that stalls on its partial is left out after 3/4 of the
+/// relay's deadline and put on probation: the relay answers in time (it is
+/// not late, and its own photons count), the child's photons are traced
+/// again, and the image is the fault-free one. (Three workers, two roots:
+/// the first relays the third.)
+#[test]
+fn a_stalled_child_is_left_out_and_its_relay_answers_in_time() {
+    let dir = procs::scratch("fault-stalled-child");
+    let expected = reference(&dir);
+    let (a, b) = (
+        Worker::start(&["--threads", "1"]),
+        Worker::start(&["--threads", "1"]),
+    );
+    let c = Worker::start(&["--threads", "1", "--stall-first-partial-ms", "4000"]);
+    let out = dir.join("stalled-child.exr");
+    let workers = format!("{},{},{}", a.addr, b.addr, c.addr);
+    let (_, stdout) = finish(start(&out, &["--connect", &workers, "--deadline", "2"]));
+    let relay = procs::worker_counts(&stdout, &a.addr).expect("a summary line for the relay");
+    assert_eq!(
+        (relay.late, relay.failed),
+        (0, 0),
+        "the relay missed its deadline: {stdout}"
+    );
+    let child = procs::worker_counts(&stdout, &c.addr).expect("a summary line for the child");
+    assert!(
+        child.late >= 1,
+        "the stalled child was not put on probation: {stdout}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image differs from the fault-free one"
+    );
+}

@@ -223,6 +223,7 @@ impl PartialArrays {
             m: m.into(),
             bias: bias.into(),
             seconds: 0.0,
+            left_out: Vec::new(),
         }
     }
 

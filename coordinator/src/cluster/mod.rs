@@ -200,6 +200,34 @@ impl Cluster {
         }
     }
 
+    /// The deadline a call of `kind` gets now.
+    pub fn limit(&self, kind: &str) -> Duration {
+        self.deadline.limit(self.slowest.get(kind).copied())
+    }
+
+    /// Workers a relay left out (their partial was not back within its
+    /// share of the deadline): on probation like a late worker, so that
+    /// their photons, traced again, go to others; back once they answer a
+    /// `Hello`.
+    pub fn put_on_probation(&mut self, addrs: &[String]) {
+        for addr in addrs {
+            let Some(i) = self.live.iter().position(|w| &w.addr == addr) else {
+                continue;
+            };
+            let conn = self.live.remove(i);
+            self.stats_of(addr).late += 1;
+            let ended = Arc::new(AtomicBool::new(false));
+            let (flag, mut client) = (ended.clone(), conn.plain.clone());
+            tokio::spawn(async move {
+                if client.hello(pb::HelloRequest {}).await.is_ok() {
+                    flag.store(true, Ordering::SeqCst);
+                }
+            });
+            tracing::warn!(worker = %addr, "a relay left this worker's partial out; on probation until it answers");
+            self.probation.push(Late { conn, ended });
+        }
+    }
+
     fn stats_of(&mut self, addr: &str) -> &mut WorkerStats {
         if let Some(i) = self.stats.iter().position(|s| s.addr == addr) {
             return &mut self.stats[i];

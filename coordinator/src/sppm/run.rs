@@ -264,23 +264,32 @@ async fn photon_pass(
                 .find(|n| n.index == i)
                 .map(|n| tree::children(n, &addrs))
         };
+        // A relay leaves out a child not back within 3/4 of this, rather
+        // than miss it itself and lose its whole subtree.
+        let deadline_ms = cluster
+            .limit("photon partial")
+            .as_millis()
+            .min(u32::MAX as u128) as u32;
         let take = move |mut client: Client, children: Vec<pb::Relay>| async move {
             let req = pb::PartialRequest {
                 scene_hash: scene_hash.to_vec().into(),
                 iteration,
                 children,
+                deadline_ms,
             };
             let r = client.take_partial(req).await?.into_inner();
             let t = Instant::now();
             let p = Partial::check(&r, iteration, total, pixels)?;
-            Ok(((p, t.elapsed().as_secs_f64()), 0, r.seconds))
+            Ok(((p, t.elapsed().as_secs_f64(), r.left_out), 0, r.seconds))
         };
         let t0 = Instant::now();
         let (got, summing) = cluster
             .broadcast_to("photon partial", request, false, Requests::AsTheyAre, take)
             .await?;
         busy += traced + summing;
-        for (p, checked) in got {
+        let left_out: Vec<String> = got.iter().flat_map(|g| g.2.iter().cloned()).collect();
+        cluster.put_on_probation(&left_out);
+        for (p, checked, _) in got {
             check_wall += checked;
             let (fresh, dup) = coverage.admit(&p.ranges);
             if fresh.is_empty() {

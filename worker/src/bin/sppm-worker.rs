@@ -44,6 +44,9 @@ struct Args {
     /// partials, once the children's are taken.
     #[arg(long, hide = true)]
     exit_after_relaying: bool,
+    /// Fault injection for tests: the first partial taken from this worker waits this many ms.
+    #[arg(long, hide = true)]
+    stall_first_partial_ms: Option<u64>,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -182,6 +185,9 @@ async fn main() {
             identity,
             corrupt_deltas: args.corrupt_deltas,
             exit_after_relaying: args.exit_after_relaying,
+            stall_first_partial: args
+                .stall_first_partial_ms
+                .map(std::time::Duration::from_millis),
         },
         shutdown,
     )

@@ -45,6 +45,9 @@ pub struct WorkerService {
     /// Fault injection for tests: exit once the children's partials are
     /// taken, before answering (a relay killed mid-iteration).
     exit_after_relaying: bool,
+    /// Fault injection for tests: the first partial taken from this worker
+    /// waits this long first (a stalled child of a relay).
+    stall_first_partial: Arc<Mutex<Option<std::time::Duration>>>,
 }
 
 fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
@@ -237,6 +240,14 @@ impl pb::worker_server::Worker for WorkerService {
         let hash = convert::scene_hash(&r.scene_hash)
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         let mut partial = if r.children.is_empty() {
+            let stall = self.stall_first_partial.lock().unwrap().take();
+            if let Some(d) = stall {
+                eprintln!(
+                    "sppm-worker: stalling this partial {} ms (fault injection)",
+                    d.as_millis()
+                );
+                tokio::time::sleep(d).await;
+            }
             self.sppm.take(hash, r.iteration).await?
         } else {
             // A relay: the children's partials at once, while ours is taken.
@@ -367,6 +378,9 @@ pub struct ServeOptions {
     /// Fault injection for tests: exit when relaying, once the children's
     /// partials are taken.
     pub exit_after_relaying: bool,
+    /// Fault injection for tests: stall the first partial taken from this
+    /// worker.
+    pub stall_first_partial: Option<std::time::Duration>,
 }
 
 /// Serves the `Worker` service on `listener` until `shutdown` completes.
@@ -380,10 +394,12 @@ pub async fn run(
         identity,
         corrupt_deltas,
         exit_after_relaying,
+        stall_first_partial,
     } = options;
     let svc = WorkerService {
         corrupt_deltas,
         exit_after_relaying,
+        stall_first_partial: Arc::new(Mutex::new(stall_first_partial)),
         token: token.as_deref().map(Arc::from),
         ..Default::default()
     };

@@ -49,12 +49,15 @@ impl Children {
         token: Option<&str>,
     ) -> Vec<(String, Result<pb::PhotonPartial, Status>)> {
         let mut calls = tokio::task::JoinSet::new();
+        // Our caller's deadline, of which each child gets 3/4.
+        let wait = child_wait(req.deadline_ms);
         for (k, child) in children.iter().enumerate() {
             let addr = child.address.clone();
             let mut r = tonic::Request::new(pb::PartialRequest {
                 scene_hash: req.scene_hash.clone(),
                 iteration: req.iteration,
                 children: child.children.clone(),
+                deadline_ms: wait.map_or(0, |w| w.as_millis() as u32),
             });
             if let Some(t) = token {
                 match format!("Bearer {t}").parse() {
@@ -71,9 +74,20 @@ impl Children {
             }
             let client = self.client(&addr);
             calls.spawn(async move {
-                let got = match client {
-                    Ok(mut c) => c.take_partial(r).await.map(|p| p.into_inner()),
-                    Err(e) => Err(e),
+                let call = async {
+                    match client {
+                        Ok(mut c) => c.take_partial(r).await.map(|p| p.into_inner()),
+                        Err(e) => Err(e),
+                    }
+                };
+                let got = match wait {
+                    None => call.await,
+                    Some(w) => tokio::time::timeout(w, call).await.unwrap_or_else(|_| {
+                        Err(Status::deadline_exceeded(format!(
+                            "no partial within {} ms",
+                            w.as_millis()
+                        )))
+                    }),
                 };
                 (k, addr, got)
             });
@@ -86,6 +100,13 @@ impl Children {
         out.sort_by_key(|o| o.0);
         out.into_iter().map(|(_, a, r)| (a, r)).collect()
     }
+}
+
+/// How long a relay waits for each child, given its caller's deadline:
+/// 3/4 of it, so that the relay still answers in time without a stalled
+/// child; no limit without a deadline.
+pub fn child_wait(deadline_ms: u32) -> Option<std::time::Duration> {
+    (deadline_ms > 0).then(|| std::time::Duration::from_millis(deadline_ms as u64 * 3 / 4))
 }
 
 /// `own` partial plus every good one of `children`, for an image of
@@ -120,7 +141,7 @@ pub fn add_up(
                         }
                         let arrays =
                             codec::PartialArrays::decode(&p, regions).map_err(|e| e.to_string())?;
-                        Ok((arrays, ranges_of(&p)))
+                        Ok((arrays, ranges_of(&p), p.left_out))
                     });
                     (addr, checked)
                 })
@@ -129,17 +150,22 @@ pub fn add_up(
     );
     let mut ranges = ranges_of(&own);
     let mut good = vec![mine?];
+    let mut left_out = Vec::new();
     for (addr, checked) in theirs {
         match checked {
-            Ok((arrays, r)) => {
+            Ok((arrays, r, below)) => {
                 ranges = codec::merge_ranges(&ranges, &r);
                 good.push(arrays);
+                left_out.extend(below);
             }
-            Err(message) => tracing::warn!(
-                child = %addr,
-                %message,
-                "a child's partial is left out; its photons will be traced again"
-            ),
+            Err(message) => {
+                tracing::warn!(
+                    child = %addr,
+                    %message,
+                    "a child's partial is left out; its photons will be traced again"
+                );
+                left_out.push(addr);
+            }
         }
     }
     let sums = good
@@ -150,12 +176,24 @@ pub fn add_up(
         .map_err(|e| Status::out_of_range(e.to_string()))?;
     let mut msg = sums.encode(iteration, &ranges);
     msg.seconds = seconds;
+    msg.left_out = left_out;
     Ok(msg)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_child_gets_three_quarters_of_its_relay_s_deadline() {
+        assert_eq!(child_wait(0), None);
+        assert_eq!(
+            child_wait(1000),
+            Some(std::time::Duration::from_millis(750))
+        );
+        // Two levels down: 3/4 of 3/4.
+        assert_eq!(child_wait(750), Some(std::time::Duration::from_millis(562)));
+    }
 
     fn partial(iteration: u64, ranges: &[(u64, u32)], entries: &[(u32, i64)]) -> pb::PhotonPartial {
         codec::PartialArrays {
@@ -175,10 +213,12 @@ mod tests {
     fn good_children_are_added_and_bad_ones_left_out() {
         let own = partial(2, &[(0, 10)], &[(1, 5), (3, 1)]);
         let kids = vec![
-            (
-                "a".to_string(),
-                Ok(partial(2, &[(20, 5)], &[(3, 2), (7, 4)])),
-            ),
+            ("a".to_string(), {
+                // A relay itself, which left out a child of its own.
+                let mut p = partial(2, &[(20, 5)], &[(3, 2), (7, 4)]);
+                p.left_out = vec!["deep".into()];
+                Ok(p)
+            }),
             ("b".to_string(), Err(Status::unavailable("gone"))),
             ("c".to_string(), Ok(partial(1, &[(40, 5)], &[(0, 1)]))),
             ("d".to_string(), Ok(partial(2, &[(50, 5)], &[(99, 1)]))),
@@ -188,6 +228,8 @@ mod tests {
         let sum = add_up(own, kids, 16).unwrap();
         let ranges: Vec<_> = sum.ranges.iter().map(|r| (r.first, r.count)).collect();
         assert_eq!(ranges, vec![(0, 10), (8, 4), (10, 10), (20, 5)]);
+        // Every child left out is named, also below a child that relays.
+        assert_eq!(sum.left_out, ["deep", "b", "c", "d"]);
         let got = codec::PartialArrays::decode(&sum, 16).unwrap();
         assert_eq!(got.regions, vec![0, 1, 3, 7]);
         assert_eq!(got.phi, vec![[10; 3], [5; 3], [3; 3], [4; 3]]);

@@ -81,6 +81,7 @@ impl Shared {
                     scene_hash: r.scene_hash.clone(),
                     iteration: r.iteration,
                     children: Vec::new(),
+                    deadline_ms: 0,
                 };
                 let partial = self.real.take_partial(Request::new(take)).await?;
                 tracing::info!(

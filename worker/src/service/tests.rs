@@ -316,6 +316,7 @@ async fn photon_batches_add_to_one_partial_taken_once() {
         scene_hash: hash.to_vec().into(),
         iteration: 1,
         children: Vec::new(),
+        deadline_ms: 0,
     };
     c.trace_photons(batch(500, 500, false)).await.unwrap();
     c.trace_photons(batch(0, 500, false)).await.unwrap();
@@ -454,6 +455,7 @@ async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
         scene_hash: hash.to_vec().into(),
         iteration: 0,
         children: Vec::new(),
+        deadline_ms: 0,
     };
     let ld = real
         .begin_iteration(begin(0, 8))
