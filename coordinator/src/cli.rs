@@ -130,6 +130,9 @@ pub struct ScalingArgs {
     /// As `sppm render --coordinator-fan-in`.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub coordinator_fan_in: u32,
+    /// As `sppm render --take-stripes`.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub take_stripes: u32,
     /// Weak scaling: --photons-per-iteration (or the pixel count) per worker, so an iteration's photons grow with the workers.
     #[arg(long)]
     pub weak: bool,
@@ -188,6 +191,9 @@ pub struct ModelArgs {
     /// As `sppm render --coordinator-fan-in`.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub coordinator_fan_in: u32,
+    /// As `sppm render --take-stripes`.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub take_stripes: u32,
     /// Worker counts to model.
     #[arg(long, value_delimiter = ',', default_value = "1,4,16,64,256", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub workers: Vec<u32>,
@@ -251,6 +257,10 @@ pub struct RenderArgs {
     /// many roots (few keep the coordinator's work the same for any number of workers; a root lost loses more photons).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub coordinator_fan_in: u32,
+    /// SPPM/PPM: with a tree, each partial comes up in this many stripes of the image's regions, each stripe up a tree
+    /// of its own with other relays, so that no relay's link carries more than about one partial (1: whole partials).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub take_stripes: u32,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[command(flatten)]

@@ -44,6 +44,9 @@ pub struct ProgressiveSettings {
     /// part of the image either.
     pub fan_in: u32,
     pub coordinator_fan_in: u32,
+    /// With a tree, each partial comes up in this many stripes of regions,
+    /// each up a tree of its own (`cluster::tree::striped`); 1: whole.
+    pub take_stripes: u32,
     pub time_limit: Option<Duration>,
     pub alpha: f64,
     pub initial_radius: f64,
@@ -140,6 +143,7 @@ pub fn progressive(
         batch: args.photon_batch,
         fan_in: args.fan_in,
         coordinator_fan_in: args.coordinator_fan_in,
+        take_stripes: args.take_stripes,
         time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
         alpha: args.progressive.alpha,
         initial_radius: args.progressive.initial_radius.unwrap_or(

@@ -229,6 +229,28 @@ impl PartialArrays {
 
     /// The arrays of `msg`, checked against an image of `regions` regions.
     pub fn decode(msg: &pb::PhotonPartial, regions: usize) -> Result<PartialArrays, CodecError> {
+        Self::decode_stripe(msg, regions, (0, regions.min(u32::MAX as usize) as u32))
+    }
+
+    /// The regions in `[lo, hi)` only (a stripe, [`stripe_bounds`]).
+    pub fn stripe(&self, (lo, hi): (u32, u32)) -> PartialArrays {
+        let a = self.regions.partition_point(|&r| r < lo);
+        let b = self.regions.partition_point(|&r| r < hi);
+        PartialArrays {
+            regions: self.regions[a..b].to_vec(),
+            phi: self.phi[a..b].to_vec(),
+            m: self.m[a..b].to_vec(),
+            bias: self.bias[a..b].to_vec(),
+        }
+    }
+
+    /// [`PartialArrays::decode`] of a stripe's partial: every region must
+    /// also lie in `[lo, hi)`.
+    pub fn decode_stripe(
+        msg: &pb::PhotonPartial,
+        regions: usize,
+        (lo, hi): (u32, u32),
+    ) -> Result<PartialArrays, CodecError> {
         const WHAT: &str = "photon partial";
         let entry = |index: usize, message: String| CodecError::Entry {
             what: WHAT,
@@ -248,6 +270,12 @@ impl PartialArrays {
                 return Err(entry(
                     k,
                     format!("names region {j}, outside the image's {regions} regions"),
+                ));
+            }
+            if j < lo as u64 || j >= hi as u64 {
+                return Err(entry(
+                    k,
+                    format!("names region {j}, outside its stripe [{lo}, {hi})"),
                 ));
             }
             ids.push(j as u32);
@@ -307,6 +335,22 @@ impl PartialArrays {
             m,
             bias: rgb(&bias64, unzigzag),
         })
+    }
+}
+
+/// Regions `[lo, hi)` of stripe `stripe` of `stripes` of an image of
+/// `regions` regions (`PartialRequest.stripe`): stripe s holds
+/// `[R s / S, R (s + 1) / S)`, so every region is in exactly one stripe.
+/// `stripes` 0 or 1: all of them; `None` if `stripe` is not below it.
+pub fn stripe_bounds(regions: usize, stripe: u32, stripes: u32) -> Option<(u32, u32)> {
+    let r = regions as u64;
+    match stripes {
+        0 | 1 => (stripe == 0).then_some((0, regions as u32)),
+        s if stripe < s => {
+            let at = |k: u32| (r * k as u64 / s as u64) as u32;
+            Some((at(stripe), at(stripe + 1)))
+        }
+        _ => None,
     }
 }
 

@@ -135,7 +135,9 @@ fn main() {
         })
         .collect();
     let t = Instant::now();
-    let relayed = sppm_worker::service::relay::add_up(back.clone(), children, regions).unwrap();
+    let relayed =
+        sppm_worker::service::relay::add_up(back.clone(), children, regions, (0, regions as u32))
+            .unwrap();
     println!(
         "relay of 16 children (decode, add)    {} ({} ranges)",
         ms(t),

@@ -14,16 +14,21 @@
 //!   behind the tracing while shorter.
 //! - N B_r / L: the radii, B_r bytes to each worker over the
 //!   coordinator's link of L bytes/s (not sent down the tree).
-//! - t_take(N): the partials up the aggregation tree (`cluster::tree`
-//!   with the run's fan-ins). A node's time is its slowest child's, then
-//!   its k children's partials of B_p bytes one after another on its link
-//!   (k B_p / L), decoded and added on its P cores (k c_relay / P, as
+//! - t_take(N): the partials up the aggregation tree, in S stripes of
+//!   regions, each up a tree of its own (`cluster::tree::striped` with the
+//!   run's fan-ins; S = 1 without a tree). The trees go up at once; a
+//!   worker that relays in several of them carries all their children at
+//!   once. A node's time is its slowest child's, then the bytes of all its
+//!   children over all its trees on its link (k_all B_p / S / L, and never
+//!   less than B_p / L: each child sends its S stripes at once on its own
+//!   link), decoded and added on its P cores (k_all c_relay / S / P, as
 //!   `service::relay::add_up` does them: all at once on the pool; never
-//!   less than one decode, t_dec), its sum encoded (t_enc), and a round
-//!   trip (2 l). A leaf's is t_take1 - t_dec: its scan and encode. The
-//!   coordinator then takes its C partials the same way, decoding them
-//!   one after another on its own cores (this machine's), without the add
-//!   and encode.
+//!   less than one stripe's decode, t_dec / S), its stripes' sums encoded
+//!   (t_enc / S each), and a round trip (2 l). A leaf's is t_take1 -
+//!   t_dec: its scan and encode of the whole partial. The coordinator then
+//!   takes its C roots' stripes, C B_p bytes, decoding them one after
+//!   another on its own cores (this machine's), without the add and
+//!   encode.
 //! - t_merge: the coordinator's merge, the same for any N.
 //!
 //! Efficiency is T(1) / T(N): weak scaling, the same work per worker.
@@ -79,6 +84,8 @@ pub struct Shape {
     pub latency: f64,
     pub fan_in: usize,
     pub coordinator_fan_in: usize,
+    /// Stripes of the take (`sppm render --take-stripes`).
+    pub stripes: usize,
 }
 
 /// One modelled worker count.
@@ -100,28 +107,71 @@ pub struct Row {
     pub limit: &'static str,
 }
 
-/// The take's time up the tree under `node`.
-fn node_time(node: &tree::Node, t: &Terms, s: &Shape) -> f64 {
+/// What each worker relays over all the trees of a striped take: its
+/// children, and the trees it has any in.
+struct Load {
+    children: Vec<usize>,
+    trees: Vec<usize>,
+}
+
+impl Load {
+    fn of(trees: &[Vec<tree::Node>], workers: usize) -> Load {
+        fn walk(n: &tree::Node, l: &mut Load) {
+            if !n.children.is_empty() {
+                l.children[n.index] += n.children.len();
+                l.trees[n.index] += 1;
+            }
+            n.children.iter().for_each(|c| walk(c, l));
+        }
+        let mut l = Load {
+            children: vec![0; workers],
+            trees: vec![0; workers],
+        };
+        trees.iter().flatten().for_each(|n| walk(n, &mut l));
+        l
+    }
+}
+
+/// The take's time up the tree under `node`, of `stripes` stripes.
+fn node_time(node: &tree::Node, t: &Terms, s: &Shape, load: &Load, stripes: f64) -> f64 {
     let leaf = (t.take_one - t.decode).max(0.0);
     if node.children.is_empty() {
         return leaf;
     }
-    let k = node.children.len() as f64;
+    let k = load.children[node.index] as f64 / stripes;
     let slowest = node
         .children
         .iter()
-        .map(|c| node_time(c, t, s))
+        .map(|c| node_time(c, t, s, load, stripes))
         .fold(leaf, f64::max);
-    let relay = (k * t.relay_child / s.cores as f64).max(t.decode);
-    slowest + k * t.partial_bytes / s.link + relay + t.encode + 2.0 * s.latency
+    let link = k.max(1.0) * t.partial_bytes / s.link;
+    let relay = (k * t.relay_child / s.cores as f64).max(t.decode / stripes);
+    let encode = load.trees[node.index] as f64 * t.encode / stripes;
+    slowest + link + relay + encode + 2.0 * s.latency
 }
 
-/// The take's time for `workers`: up the tree, then the coordinator's.
+/// The stripes a take of `workers` uses: as `sppm::photons::photon_pass`,
+/// only with a tree.
+pub fn stripes_for(workers: usize, s: &Shape) -> usize {
+    if workers > s.coordinator_fan_in.max(1) && s.fan_in >= 2 {
+        s.stripes.max(1)
+    } else {
+        1
+    }
+}
+
+/// The take's time for `workers`: up the trees, then the coordinator's.
 pub fn take_time(workers: usize, t: &Terms, s: &Shape) -> f64 {
-    let top = tree::tree(workers, s.coordinator_fan_in, s.fan_in);
-    let k = top.len() as f64;
-    let slowest = top.iter().map(|n| node_time(n, t, s)).fold(0.0, f64::max);
-    slowest + k * t.partial_bytes / s.link + k * t.decode + 2.0 * s.latency
+    let stripes = stripes_for(workers, s);
+    let trees = tree::striped(workers, s.coordinator_fan_in, s.fan_in, stripes);
+    let load = Load::of(&trees, workers);
+    let roots = trees.first().map_or(0, |t| t.len()) as f64;
+    let slowest = trees
+        .iter()
+        .flatten()
+        .map(|n| node_time(n, t, s, &load, stripes as f64))
+        .fold(0.0, f64::max);
+    slowest + roots * t.partial_bytes / s.link + roots * t.decode + 2.0 * s.latency
 }
 
 fn row(workers: usize, t: &Terms, s: &Shape) -> Row {
@@ -280,6 +330,7 @@ mod tests {
             latency: 1e-4,
             fan_in: 16,
             coordinator_fan_in: 16,
+            stripes: 1,
         }
     }
 
@@ -307,6 +358,18 @@ mod tests {
         let wide = 0.015 + 16.0 * 8e6 / 1.25e9 + 0.032 + 0.01 + 2e-4;
         let take272 = wide + 16.0 * (8e6 / 1.25e9 + 0.015) + 2e-4;
         assert!((take_time(272, &t, &s) - take272).abs() < 1e-12);
+        // Striped, 16 stripes of 272: 16 trees, each worker relays in one
+        // of them (16 children of 1/16 of a partial: one partial's bytes,
+        // its cores' decodes over 16, one stripe's encode).
+        let striped = Shape {
+            stripes: 16,
+            ..s.clone()
+        };
+        let wide = 0.015 + 8e6 / 1.25e9 + 0.032 / 16.0 + 0.01 / 16.0 + 2e-4;
+        let take272 = wide + 16.0 * (8e6 / 1.25e9 + 0.015) + 2e-4;
+        assert!((take_time(272, &t, &striped) - take272).abs() < 1e-12);
+        // Without a tree, no stripes: 16 workers as before.
+        assert_eq!(take_time(16, &t, &striped), take16);
         // More workers never take less time; the efficiency falls.
         let rows = model(&t, &s, &[1, 4, 16, 64, 256]);
         assert!(rows.windows(2).all(|w| w[1].seconds >= w[0].seconds));

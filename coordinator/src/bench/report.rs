@@ -184,10 +184,17 @@ pub fn model_command(
         latency: a.latency_ms * 1e-3,
         fan_in: a.fan_in as usize,
         coordinator_fan_in: a.coordinator_fan_in as usize,
+        stripes: a.take_stripes as usize,
     };
     say(format!(
-        "sppm: a model of weak scaling, every term measured here but the latency: workers of {} cores tracing {} photons per core an iteration, links of {} Gbit/s with {} ms one way (assumed), fan-in {}, coordinator fan-in {}",
-        a.cores, a.photons_per_core, a.link_gbits, a.latency_ms, a.fan_in, a.coordinator_fan_in
+        "sppm: a model of weak scaling, every term measured here but the latency: workers of {} cores tracing {} photons per core an iteration, links of {} Gbit/s with {} ms one way (assumed), fan-in {}, coordinator fan-in {}, {} stripes",
+        a.cores,
+        a.photons_per_core,
+        a.link_gbits,
+        a.latency_ms,
+        a.fan_in,
+        a.coordinator_fan_in,
+        a.take_stripes
     ));
     say(format!(
         "terms: photon {:.2} us a core, camera pass {:.0} ms of a core, one take {:.1} ms, partial {:.2} MB, radii {:.0} kB, merge {:.1} ms, decode {:.1} ms, relay {:.1} ms of a core a child, encode {:.1} ms, coordinator {:.0} us a job + {:.0} ms",

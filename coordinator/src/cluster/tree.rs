@@ -44,6 +44,28 @@ pub fn tree(workers: usize, top: usize, fan_in: usize) -> Vec<Node> {
     (0..top).map(|i| node(i, workers, top, fan_in)).collect()
 }
 
+/// One tree per stripe of a striped take (`PartialRequest.stripe`): each
+/// [`tree`], with the workers rotated by `stripes` evenly spaced steps, so
+/// that the relays of different stripes are different workers while there
+/// are enough of them. A relay then adds about F children's stripes in
+/// one or two of the trees, not F whole partials: its link carries about
+/// one partial's bytes in all, whatever F, and the trees go up at once.
+pub fn striped(workers: usize, top: usize, fan_in: usize, stripes: usize) -> Vec<Vec<Node>> {
+    fn rotate(n: &Node, by: usize, workers: usize) -> Node {
+        Node {
+            index: (n.index + by) % workers,
+            children: n.children.iter().map(|c| rotate(c, by, workers)).collect(),
+        }
+    }
+    let base = tree(workers, top, fan_in);
+    (0..stripes.max(1))
+        .map(|k| {
+            let by = k * workers / stripes.max(1);
+            base.iter().map(|n| rotate(n, by, workers.max(1))).collect()
+        })
+        .collect()
+}
+
 /// `node`'s children as a relay's request names them.
 pub fn children(node: &Node, addrs: &[String]) -> Vec<pb::Relay> {
     node.children
@@ -107,5 +129,31 @@ mod tests {
         let c = children(&t[0], &addrs);
         assert_eq!((c[0].address.as_str(), c[1].address.as_str()), ("w2", "w3"));
         assert_eq!(c[0].children[0].address, "w6");
+    }
+
+    /// Every stripe's tree holds every worker once; with 16 stripes of 256
+    /// workers, no worker relays in more than one tree, and 16 children at
+    /// most in all.
+    #[test]
+    fn striped_trees_spread_the_relays() {
+        for (workers, stripes) in [(1, 4), (3, 16), (17, 16), (64, 16), (256, 16), (256, 1)] {
+            let trees = striped(workers, 2, 16, stripes);
+            assert_eq!(trees.len(), stripes);
+            let mut children = vec![0; workers];
+            for t in &trees {
+                let mut seen = Vec::new();
+                all(t, &mut seen);
+                seen.sort_unstable();
+                assert_eq!(seen, (0..workers).collect::<Vec<_>>());
+                fn count(n: &Node, c: &mut [usize]) {
+                    c[n.index] += n.children.len();
+                    n.children.iter().for_each(|k| count(k, c));
+                }
+                t.iter().for_each(|n| count(n, &mut children));
+            }
+            if workers >= 64 && stripes == 16 {
+                assert!(children.iter().all(|&c| c <= 16), "{workers}: {children:?}");
+            }
+        }
     }
 }

@@ -5,6 +5,7 @@
 pub mod checkpoint;
 pub mod error;
 pub mod partial;
+pub mod photons;
 pub mod run;
 
 pub use partial::{IterationSums, Partial};

@@ -36,6 +36,19 @@ impl Partial {
         photons: u64,
         regions: usize,
     ) -> Result<Partial, Fault> {
+        let all = (0, regions.min(u32::MAX as usize) as u32);
+        Self::check_in(msg, iteration, photons, regions, all)
+    }
+
+    /// [`Partial::check`] of a stripe's partial: its regions must all lie
+    /// in `bounds` ([`codec::stripe_bounds`](sppm_proto::codec::stripe_bounds)).
+    pub fn check_in(
+        msg: &pb::PhotonPartial,
+        iteration: u64,
+        photons: u64,
+        regions: usize,
+        bounds: (u32, u32),
+    ) -> Result<Partial, Fault> {
         if msg.iteration != iteration {
             return Err(Fault::data_loss(format!(
                 "answered with a partial of iteration {} for {iteration}",
@@ -65,7 +78,7 @@ impl Partial {
             }
             ranges.push((r.first, r.count));
         }
-        let arrays = PartialArrays::decode(msg, regions)?;
+        let arrays = PartialArrays::decode_stripe(msg, regions, bounds)?;
         if ranges.is_empty() && !arrays.regions.is_empty() {
             return Err(Fault::data_loss("a partial of no photons has sums"));
         }
@@ -173,6 +186,40 @@ impl Coverage {
     }
 }
 
+/// Photons `[start, end)` and the stripes (`PartialRequest.stripe`) that a
+/// record names them in, once per record.
+pub type Piece = ((u64, u64), Vec<usize>);
+
+/// `records` (stripe, start, end) cut where any of them starts or ends:
+/// every photon that some record holds is in exactly one piece, with the
+/// stripes of all records that hold it (in increasing order, a stripe as
+/// often as its records hold the photon); neighbours with the same
+/// stripes are joined. Which stripes lack which photons, or hold which
+/// twice, in as few ranges as there are.
+pub fn pieces(records: &[(usize, u64, u64)]) -> Vec<Piece> {
+    let mut cuts: Vec<u64> = records.iter().flat_map(|&(_, s, e)| [s, e]).collect();
+    cuts.sort_unstable();
+    cuts.dedup();
+    let mut out: Vec<Piece> = Vec::new();
+    for w in cuts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let mut held: Vec<usize> = records
+            .iter()
+            .filter(|&&(_, s, e)| s <= a && b <= e)
+            .map(|r| r.0)
+            .collect();
+        if held.is_empty() {
+            continue;
+        }
+        held.sort_unstable();
+        match out.last_mut() {
+            Some(last) if last.0.1 == a && last.1 == held => last.0.1 = b,
+            _ => out.push(((a, b), held)),
+        }
+    }
+    out
+}
+
 /// One iteration's photon sums per region, dense, in units.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IterationSums {
@@ -273,6 +320,32 @@ mod tests {
             let twice: Vec<PartialArrays> = partials.iter().chain(&partials[..1]).cloned().collect();
             prop_assert_eq!(sum_partials(50, &twice, &partials[..1]), whole);
         }
+    }
+
+    #[test]
+    fn pieces_name_the_stripes_of_every_photon() {
+        assert_eq!(pieces(&[]), Vec::<Piece>::new());
+        // Stripe 0 lacks [0, 100), stripe 1 [50, 100) and [200, 300).
+        let got = pieces(&[(0, 0, 100), (1, 50, 100), (1, 200, 300)]);
+        assert_eq!(
+            got,
+            vec![
+                ((0, 50), vec![0]),
+                ((50, 100), vec![0, 1]),
+                ((200, 300), vec![1])
+            ]
+        );
+        // Records that touch, with the same stripes, are one piece; a
+        // stripe twice where two records hold the photons.
+        let got = pieces(&[(2, 0, 10), (2, 10, 20), (2, 5, 15), (0, 0, 20)]);
+        assert_eq!(
+            got,
+            vec![
+                ((0, 5), vec![0, 2]),
+                ((5, 15), vec![0, 2, 2]),
+                ((15, 20), vec![0, 2])
+            ]
+        );
     }
 
     #[test]

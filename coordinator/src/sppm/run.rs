@@ -4,8 +4,9 @@
 //! exactly once), merge, write snapshots.
 
 use super::Regions;
-use super::partial::{Coverage, Partial, sum_partials};
-use crate::cluster::{Client, Cluster, ClusterError, Requests, Share, tree};
+use super::partial::sum_partials;
+use super::photons::photon_pass;
+use crate::cluster::{Client, Cluster, ClusterError, Requests, Share};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
 use std::sync::Arc;
@@ -94,7 +95,7 @@ async fn camera_pass(
 /// radii; the grid waits for them). Not waited for and not counted: a
 /// worker whose pass ahead failed or does not match (the workers changed)
 /// traces it in `BeginIteration` as before, to the same points.
-fn prepare_next(cluster: &Cluster, s: &ProgressiveSettings, iteration: u64) {
+pub(super) fn prepare_next(cluster: &Cluster, s: &ProgressiveSettings, iteration: u64) {
     let next = iteration + 1;
     if next >= s.iterations {
         return;
@@ -115,65 +116,6 @@ fn prepare_next(cluster: &Cluster, s: &ProgressiveSettings, iteration: u64) {
     }
 }
 
-/// What the photon pass gives the merge.
-struct PhotonPass {
-    partials: Vec<Partial>,
-    /// Sums to take out of `partials` (photons two of them brought).
-    minus: Vec<Partial>,
-    /// The workers' own seconds: tracing, and summing their partials.
-    busy: f64,
-    jobs: usize,
-    trace_wall: f64,
-    take_wall: f64,
-    check_wall: f64,
-    apart_ranges: usize,
-}
-
-/// The `TracePhotons` of photons `[first, first + count)`; with
-/// `reply_sums` their sums come back in the answer.
-fn batch_request(
-    scene_hash: [u8; 32],
-    iteration: u64,
-    (first, count): (u64, u32),
-    reply_sums: bool,
-) -> pb::PhotonBatch {
-    pb::PhotonBatch {
-        scene_hash: scene_hash.to_vec().into(),
-        iteration,
-        first,
-        count,
-        reply_sums,
-    }
-}
-
-/// Photons `ranges` of `iteration` traced again, each batch's sums in its
-/// answer (not added to any partial).
-async fn trace_apart(
-    cluster: &mut Cluster,
-    iteration: u64,
-    scene_hash: [u8; 32],
-    total: u64,
-    pixels: usize,
-    ranges: Vec<(u64, u32)>,
-) -> Result<(Vec<Partial>, f64), ClusterError> {
-    let call = move |mut client: Client, (first, count): (u64, u32)| async move {
-        let req = batch_request(scene_hash, iteration, (first, count), true);
-        let r = client.trace_photons(req).await?.into_inner();
-        let sums = r.sums.unwrap_or_default();
-        let p = Partial::check(&sums, iteration, total, pixels)?;
-        if p.ranges != [(first, count)] {
-            return Err(crate::cluster::Fault::data_loss(format!(
-                "answered photons {:?} for [{first}, +{count})",
-                p.ranges
-            )));
-        }
-        Ok((p, count as u64, r.seconds))
-    };
-    cluster
-        .run_jobs("photon batch", ranges, call, Arc::new(|_| {}))
-        .await
-}
-
 /// The fewest photons a job gets by default.
 pub const MIN_JOB_PHOTONS: u64 = 16384;
 
@@ -188,147 +130,6 @@ pub fn job_photons(set: Option<u32>, photons: u64, workers: usize) -> u64 {
         Some(b) => b.max(1) as u64,
         None => (photons / (4 * workers.max(1) as u64)).clamp(MIN_JOB_PHOTONS, 1 << 24),
     }
-}
-
-/// Step 3: the seeded photons of `iteration` in jobs of `s.batch`, to
-/// whichever worker is free; each worker adds its jobs to its own partial.
-/// Then every live worker's partial is taken, and accepted if none of its
-/// photons is covered yet. Photons not covered (a worker lost with its
-/// partial, a partial refused) are traced again, until every photon of the
-/// iteration is covered exactly once.
-async fn photon_pass(
-    cluster: &mut Cluster,
-    s: &ProgressiveSettings,
-    iteration: u64,
-) -> Result<PhotonPass, ClusterError> {
-    let pixels = s.width as usize * s.height as usize;
-    let total = s.photons_per_iteration;
-    let batch = job_photons(s.batch, total, cluster.live());
-    let scene_hash = cluster.scene_hash();
-    let mut coverage = Coverage::default();
-    let mut partials: Vec<Partial> = Vec::new();
-    let mut minus: Vec<Partial> = Vec::new();
-    let (mut busy, mut jobs_run) = (0.0, 0);
-    let (mut trace_wall, mut take_wall, mut check_wall) = (0.0, 0.0, 0.0);
-    let mut apart_ranges = 0;
-    let mut repeated: Vec<(u64, u32)> = Vec::new();
-    let mut prepared = false;
-    loop {
-        let missing = coverage.missing(total);
-        if missing.is_empty() {
-            break;
-        }
-        let jobs: Vec<(u64, u32)> = missing
-            .iter()
-            .flat_map(|&(start, end)| {
-                (start..end)
-                    .step_by(batch as usize)
-                    .map(move |first| (first, batch.min(end - first) as u32))
-            })
-            .collect();
-        jobs_run += jobs.len();
-        let call = move |mut client: Client, (first, count): (u64, u32)| async move {
-            let req = batch_request(scene_hash, iteration, (first, count), false);
-            let r = client.trace_photons(req).await?.into_inner();
-            if (r.iteration, r.first, r.count) != (iteration, first, count) {
-                return Err(crate::cluster::Fault::data_loss(format!(
-                    "answered batch ({}, {}, {}) for ({iteration}, {first}, {count})",
-                    r.iteration, r.first, r.count
-                )));
-            }
-            Ok(((), count as u64, r.seconds))
-        };
-        let t0 = Instant::now();
-        let (_, traced) = cluster
-            .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
-            .await?;
-        trace_wall += t0.elapsed().as_secs_f64();
-        if !prepared {
-            prepare_next(cluster, s, iteration);
-            prepared = true;
-        }
-        // Past `coordinator_fan_in` workers, the partials come up a tree
-        // of relays.
-        let addrs = cluster.relay_addrs().unwrap_or_default();
-        let top = tree::tree(
-            addrs.len(),
-            s.coordinator_fan_in as usize,
-            s.fan_in as usize,
-        );
-        let request = |share: Share| {
-            let i = share.index as usize;
-            if addrs.is_empty() {
-                return Some(Vec::new());
-            }
-            top.iter()
-                .find(|n| n.index == i)
-                .map(|n| tree::children(n, &addrs))
-        };
-        // A relay leaves out a child not back within 3/4 of this, rather
-        // than miss it itself and lose its whole subtree.
-        let deadline_ms = cluster
-            .limit("photon partial")
-            .as_millis()
-            .min(u32::MAX as u128) as u32;
-        let take = move |mut client: Client, children: Vec<pb::Relay>| async move {
-            let req = pb::PartialRequest {
-                scene_hash: scene_hash.to_vec().into(),
-                iteration,
-                children,
-                deadline_ms,
-            };
-            let r = client.take_partial(req).await?.into_inner();
-            let t = Instant::now();
-            let p = Partial::check(&r, iteration, total, pixels)?;
-            Ok(((p, t.elapsed().as_secs_f64(), r.left_out), 0, r.seconds))
-        };
-        let t0 = Instant::now();
-        let (got, summing) = cluster
-            .broadcast_to("photon partial", request, false, Requests::AsTheyAre, take)
-            .await?;
-        busy += traced + summing;
-        let left_out: Vec<String> = got.iter().flat_map(|g| g.2.iter().cloned()).collect();
-        cluster.put_on_probation(&left_out);
-        for (p, checked, _) in got {
-            check_wall += checked;
-            let (fresh, dup) = coverage.admit(&p.ranges);
-            if fresh.is_empty() {
-                continue;
-            }
-            if !dup.is_empty() {
-                // Photons this partial brought a second time (a straggler's
-                // copy that both workers finished): traced again apart and
-                // taken out, exactly, since the sums are integers.
-                tracing::info!(
-                    iteration,
-                    ranges = dup.len(),
-                    "a partial repeats photons already merged: they are traced apart and taken out"
-                );
-                apart_ranges += dup.len();
-                repeated.extend(dup);
-            }
-            partials.push(p);
-        }
-        // All of this round's repeats at once, spread over the workers.
-        if !repeated.is_empty() {
-            let ranges = std::mem::take(&mut repeated);
-            let (apart, seconds) =
-                trace_apart(cluster, iteration, scene_hash, total, pixels, ranges).await?;
-            busy += seconds;
-            minus.extend(apart);
-        }
-        take_wall += t0.elapsed().as_secs_f64();
-    }
-    Ok(PhotonPass {
-        partials,
-        minus,
-        busy,
-        jobs: jobs_run,
-        trace_wall,
-        take_wall,
-        check_wall,
-        apart_ranges,
-    })
 }
 
 /// What one iteration cost, measured on the coordinator: the scaling

@@ -80,7 +80,10 @@ mod tests {
     fn partial(entries: &[(u32, i64, u32)]) -> PartialArrays {
         PartialArrays {
             regions: entries.iter().map(|e| e.0).collect(),
-            phi: entries.iter().map(|e| [e.1, 2 * e.1, 0]).collect(),
+            phi: entries
+                .iter()
+                .map(|e| [e.1, e.1.saturating_mul(2), 0])
+                .collect(),
             m: entries.iter().map(|e| e.2).collect(),
             bias: entries.iter().map(|e| [-e.1, 0, e.1]).collect(),
         }

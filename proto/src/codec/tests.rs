@@ -237,3 +237,32 @@ fn records_round_trip_and_bad_ones_are_named() {
         ));
     }
 }
+
+#[test]
+fn stripes_cover_every_region_once_and_a_stripe_keeps_to_its_own() {
+    for regions in [0usize, 1, 7, 256, 262_144, 1_000_003] {
+        for stripes in [0u32, 1, 2, 3, 16, 17] {
+            let mut at = 0;
+            for s in 0..stripes.max(1) {
+                let (lo, hi) = stripe_bounds(regions, s, stripes).unwrap();
+                assert_eq!(lo, at, "{regions} {stripes} {s}");
+                assert!(hi >= lo);
+                at = hi;
+            }
+            assert_eq!(at as usize, regions);
+            assert_eq!(stripe_bounds(regions, stripes.max(1), stripes), None);
+        }
+    }
+    let p = partial();
+    let upper = p.stripe((3, 100));
+    assert!(upper.regions.iter().all(|&r| r >= 3));
+    let lower = p.stripe((0, 3));
+    assert_eq!(lower.regions.len() + upper.regions.len(), p.regions.len());
+    let msg = upper.encode(0, &[(0, 1)]);
+    assert_eq!(
+        PartialArrays::decode_stripe(&msg, 100, (3, 100)).unwrap(),
+        upper
+    );
+    let e = PartialArrays::decode_stripe(&p.encode(0, &[(0, 1)]), 100, (3, 100)).unwrap_err();
+    assert!(e.to_string().contains("outside its stripe [3, 100)"), "{e}");
+}

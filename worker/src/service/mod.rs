@@ -239,6 +239,7 @@ impl pb::worker_server::Worker for WorkerService {
         let r = req.into_inner();
         let hash = convert::scene_hash(&r.scene_hash)
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let take = (r.round, r.stripe, r.stripes);
         let mut partial = if r.children.is_empty() {
             let stall = self.stall_first_partial.lock().unwrap().take();
             if let Some(d) = stall {
@@ -248,12 +249,14 @@ impl pb::worker_server::Worker for WorkerService {
                 );
                 tokio::time::sleep(d).await;
             }
-            self.sppm.take(hash, r.iteration).await?
+            self.sppm.take(hash, r.iteration, take).await?
         } else {
             // A relay: the children's partials at once, while ours is taken.
             let regions = self.sppm.regions(hash, r.iteration)?;
+            let bounds = sppm_proto::codec::stripe_bounds(regions, r.stripe, r.stripes)
+                .ok_or_else(|| Status::invalid_argument("no such stripe"))?;
             let (own, children) = tokio::join!(
-                self.sppm.take(hash, r.iteration),
+                self.sppm.take(hash, r.iteration, take),
                 self.children.take(&r, &r.children, self.token.as_deref())
             );
             if self.exit_after_relaying {
@@ -261,7 +264,7 @@ impl pb::worker_server::Worker for WorkerService {
                 std::process::exit(3);
             }
             let own = own?;
-            tokio::task::spawn_blocking(move || relay::add_up(own, children, regions))
+            tokio::task::spawn_blocking(move || relay::add_up(own, children, regions, bounds))
                 .await
                 .map_err(|e| Status::internal(format!("adding partials failed: {e}")))??
         };

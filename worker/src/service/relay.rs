@@ -58,6 +58,9 @@ impl Children {
                 iteration: req.iteration,
                 children: child.children.clone(),
                 deadline_ms: wait.map_or(0, |w| w.as_millis() as u32),
+                round: req.round,
+                stripe: req.stripe,
+                stripes: req.stripes,
             });
             if let Some(t) = token {
                 match format!("Bearer {t}").parse() {
@@ -110,7 +113,8 @@ pub fn child_wait(deadline_ms: u32) -> Option<std::time::Duration> {
 }
 
 /// `own` partial plus every good one of `children`, for an image of
-/// `regions` regions; `Err` only if the sums overflow. The partials are
+/// `regions` regions, all in the stripe `bounds` (a child's regions outside
+/// it leave the child out); `Err` only if the sums overflow. The partials are
 /// decoded at once on the rayon pool and added pairwise (integers: the
 /// same sums in any order), so a relay of F children costs about F
 /// decodes over its cores, not one after another (16 x 24 ms on one core
@@ -119,6 +123,7 @@ pub fn add_up(
     own: pb::PhotonPartial,
     children: Vec<(String, Result<pb::PhotonPartial, Status>)>,
     regions: usize,
+    bounds: (u32, u32),
 ) -> Result<pb::PhotonPartial, Status> {
     use rayon::prelude::*;
     let iteration = own.iteration;
@@ -139,8 +144,8 @@ pub fn add_up(
                         if p.iteration != iteration {
                             return Err(format!("a partial of iteration {}", p.iteration));
                         }
-                        let arrays =
-                            codec::PartialArrays::decode(&p, regions).map_err(|e| e.to_string())?;
+                        let arrays = codec::PartialArrays::decode_stripe(&p, regions, bounds)
+                            .map_err(|e| e.to_string())?;
                         Ok((arrays, ranges_of(&p), p.left_out))
                     });
                     (addr, checked)
@@ -225,7 +230,7 @@ mod tests {
             ("e".to_string(), Ok(partial(2, &[(8, 4)], &[(0, 1)]))),
             ("f".to_string(), Ok(partial(2, &[(10, 10)], &[(0, 9)]))),
         ];
-        let sum = add_up(own, kids, 16).unwrap();
+        let sum = add_up(own, kids, 16, (0, 16)).unwrap();
         let ranges: Vec<_> = sum.ranges.iter().map(|r| (r.first, r.count)).collect();
         assert_eq!(ranges, vec![(0, 10), (8, 4), (10, 10), (20, 5)]);
         // Every child left out is named, also below a child that relays.
@@ -236,7 +241,24 @@ mod tests {
         assert_eq!(got.m, vec![2, 1, 2, 1]);
         let big = partial(2, &[(30, 1)], &[(1, i64::MAX)]);
         let own = partial(2, &[(0, 10)], &[(1, 5)]);
-        let e = add_up(own, vec![("g".into(), Ok(big))], 16).unwrap_err();
+        let e = add_up(own, vec![("g".into(), Ok(big))], 16, (0, 16)).unwrap_err();
         assert_eq!(e.code(), tonic::Code::OutOfRange);
+    }
+
+    /// A relay of one stripe leaves out a child whose sums stray outside it.
+    #[test]
+    fn a_child_outside_the_stripe_is_left_out() {
+        let own = partial(2, &[(0, 10)], &[(8, 5)]);
+        let kids = vec![
+            (
+                "in".to_string(),
+                Ok(partial(2, &[(10, 5)], &[(9, 1), (15, 2)])),
+            ),
+            ("out".to_string(), Ok(partial(2, &[(20, 5)], &[(7, 1)]))),
+        ];
+        let sum = add_up(own, kids, 16, (8, 16)).unwrap();
+        assert_eq!(sum.left_out, ["out"]);
+        let got = codec::PartialArrays::decode_stripe(&sum, 16, (8, 16)).unwrap();
+        assert_eq!(got.regions, vec![8, 9, 15]);
     }
 }

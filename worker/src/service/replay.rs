@@ -24,6 +24,40 @@ struct Recording {
     visible_points: u32,
     /// The sums of the first `photons` photons of the first iteration.
     partial: pb::PhotonPartial,
+    /// Those sums decoded, and as messages cut into stripes (a count of
+    /// stripes and its messages, made at its first take).
+    arrays: codec::PartialArrays,
+    stripes: Mutex<std::collections::HashMap<u32, Arc<Vec<pb::PhotonPartial>>>>,
+}
+
+impl Recording {
+    /// Stripe `stripe` of `stripes` of the recorded partial's message.
+    fn stripe(&self, stripe: u32, stripes: u32) -> Result<pb::PhotonPartial, Status> {
+        let regions = self.ld.len() / 3;
+        if codec::stripe_bounds(regions, stripe, stripes).is_none() {
+            return Err(Status::invalid_argument("no such stripe"));
+        }
+        if stripes <= 1 {
+            return Ok(self.partial.clone());
+        }
+        let cut = self
+            .stripes
+            .lock()
+            .unwrap()
+            .entry(stripes)
+            .or_insert_with(|| {
+                Arc::new(
+                    (0..stripes)
+                        .map(|k| {
+                            let b = codec::stripe_bounds(regions, k, stripes).expect("k < stripes");
+                            self.arrays.stripe(b).encode(self.partial.iteration, &[])
+                        })
+                        .collect(),
+                )
+            })
+            .clone();
+        Ok(cut[stripe as usize].clone())
+    }
 }
 
 /// What the servers of one process share.
@@ -80,10 +114,12 @@ impl Shared {
                 let take = pb::PartialRequest {
                     scene_hash: r.scene_hash.clone(),
                     iteration: r.iteration,
-                    children: Vec::new(),
-                    deadline_ms: 0,
+                    ..Default::default()
                 };
                 let partial = self.real.take_partial(Request::new(take)).await?;
+                let partial = partial.into_inner();
+                let arrays = codec::PartialArrays::decode(&partial, pixels)
+                    .map_err(|e| Status::internal(e.to_string()))?;
                 tracing::info!(
                     photons = self.photons,
                     "replay: recorded the first iteration's direct light and partial"
@@ -92,15 +128,24 @@ impl Shared {
                     width: r.width as usize,
                     ld,
                     visible_points: begun.visible_points,
-                    partial: partial.into_inner(),
+                    partial,
+                    arrays,
+                    stripes: Default::default(),
                 })
             })
             .await
     }
 }
 
-/// A replay server's current iteration and the photon ranges it was given.
-type Book = (u64, Vec<(u64, u32)>);
+/// A replay server's current iteration, the photon ranges it was given
+/// since its last take, and that take's round and ranges (as a real
+/// worker's, every stripe of a round is served from one take).
+#[derive(Default)]
+struct Book {
+    iteration: u64,
+    given: Vec<(u64, u32)>,
+    taken: Option<(u32, Vec<(u64, u32)>)>,
+}
 
 /// One replay server: the shared recording, and its book.
 #[derive(Clone)]
@@ -117,27 +162,33 @@ impl ReplayService {
         }
     }
 
-    /// The recorded partial, for `iteration`, covering `ranges` (no sums
-    /// for no photons, as a real worker).
-    fn partial(&self, iteration: u64, ranges: &[(u64, u32)]) -> Result<pb::PhotonPartial, Status> {
+    /// Stripe `stripe` of `stripes` of the recorded partial, for
+    /// `iteration`, covering `ranges` (no sums for no photons, as a real
+    /// worker).
+    fn partial(
+        &self,
+        iteration: u64,
+        ranges: &[(u64, u32)],
+        (stripe, stripes): (u32, u32),
+    ) -> Result<pb::PhotonPartial, Status> {
+        let rec = self
+            .shared
+            .recording
+            .get()
+            .ok_or_else(|| Status::failed_precondition("no iteration begun here"))?;
         if ranges.is_empty() {
             return Ok(pb::PhotonPartial {
                 iteration,
                 ..Default::default()
             });
         }
-        let rec = self
-            .shared
-            .recording
-            .get()
-            .ok_or_else(|| Status::failed_precondition("no iteration begun here"))?;
         Ok(pb::PhotonPartial {
             iteration,
             ranges: ranges
                 .iter()
                 .map(|&(first, count)| pb::PhotonRange { first, count })
                 .collect(),
-            ..rec.partial.clone()
+            ..rec.stripe(stripe, stripes)?
         })
     }
 }
@@ -180,7 +231,10 @@ impl pb::worker_server::Worker for ReplayService {
         }
         let rows =
             job.ld_rows.start as usize * rec.width * 3..job.ld_rows.end as usize * rec.width * 3;
-        *self.book.lock().unwrap() = (r.iteration, Vec::new());
+        *self.book.lock().unwrap() = Book {
+            iteration: r.iteration,
+            ..Default::default()
+        };
         Ok(uncompressed(pb::IterationReply {
             iteration: r.iteration,
             ld: codec::pack_f32(&rec.ld[rows]),
@@ -206,15 +260,15 @@ impl pb::worker_server::Worker for ReplayService {
         let (_, iteration, first, count) =
             photon_batch(req.get_ref()).map_err(|e| Status::invalid_argument(e.to_string()))?;
         let sums = if req.get_ref().reply_sums {
-            Some(self.partial(iteration, &[(first, count)])?)
+            Some(self.partial(iteration, &[(first, count)], (0, 1))?)
         } else {
             let mut book = self.book.lock().unwrap();
-            if book.0 != iteration {
+            if book.iteration != iteration {
                 return Err(Status::failed_precondition(format!(
                     "iteration {iteration} is not current here"
                 )));
             }
-            book.1.push((first, count));
+            book.given.push((first, count));
             None
         };
         Ok(uncompressed(pb::PhotonsTraced {
@@ -234,31 +288,50 @@ impl pb::worker_server::Worker for ReplayService {
         let iteration = r.iteration;
         let ranges = {
             let mut book = self.book.lock().unwrap();
-            if book.0 != iteration {
+            if book.iteration != iteration {
                 return Err(Status::failed_precondition(format!(
                     "iteration {iteration} is not current here"
                 )));
             }
-            let mut r = std::mem::take(&mut book.1);
-            r.sort_unstable();
-            r
+            match &book.taken {
+                Some((round, ranges)) if *round == r.round => ranges.clone(),
+                Some((round, _)) if *round > r.round => {
+                    return Err(Status::failed_precondition(format!(
+                        "take {} of iteration {iteration} is over",
+                        r.round
+                    )));
+                }
+                _ => {
+                    let mut given = std::mem::take(&mut book.given);
+                    given.sort_unstable();
+                    book.taken = Some((r.round, given.clone()));
+                    given
+                }
+            }
         };
-        let own = self.partial(iteration, &ranges)?;
+        let own = self.partial(iteration, &ranges, (r.stripe, r.stripes))?;
         if r.children.is_empty() {
             return Ok(uncompressed(own));
         }
         // A relay, as a real worker is one: the children's partials (other
         // replay servers) added to ours.
-        let rec = self.shared.recording.get().expect("a partial was taken");
-        let regions = rec.ld.len() / 3;
+        let regions = self
+            .shared
+            .recording
+            .get()
+            .map_or(0, |rec| rec.ld.len() / 3);
+        let bounds = codec::stripe_bounds(regions, r.stripe, r.stripes)
+            .ok_or_else(|| Status::invalid_argument("no such stripe"))?;
         let children = self
             .shared
             .children
             .take(&r, &r.children, self.shared.token.as_deref());
         let children = children.await;
-        let sum = tokio::task::spawn_blocking(move || super::relay::add_up(own, children, regions))
-            .await
-            .map_err(|e| Status::internal(format!("adding partials failed: {e}")))??;
+        let sum = tokio::task::spawn_blocking(move || {
+            super::relay::add_up(own, children, regions, bounds)
+        })
+        .await
+        .map_err(|e| Status::internal(format!("adding partials failed: {e}")))??;
         Ok(uncompressed(sum))
     }
 

@@ -195,17 +195,31 @@ struct Book {
     in_flight: Vec<(u64, u32)>,
     done: Vec<(u64, u32)>,
     partial: Partial,
+    /// The last take, from which every stripe of its round is served.
+    taken: Option<Taken>,
 }
 
-/// A partial's sums on the wire.
-fn encode(s: sppm::Sums, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
-    let arrays = codec::PartialArrays {
+/// A partial taken: its round, the photon ranges it covers, their sums.
+#[derive(Clone)]
+struct Taken {
+    round: u32,
+    ranges: Arc<Vec<(u64, u32)>>,
+    sums: Arc<codec::PartialArrays>,
+}
+
+/// A partial's sums as they travel.
+fn arrays(s: sppm::Sums) -> codec::PartialArrays {
+    codec::PartialArrays {
         regions: s.regions,
         phi: s.phi,
         m: s.m,
         bias: s.bias,
-    };
-    arrays.encode(iteration, ranges)
+    }
+}
+
+/// A partial's sums on the wire.
+fn encode(s: sppm::Sums, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
+    arrays(s).encode(iteration, ranges)
 }
 
 fn overlaps(a: (u64, u32), b: (u64, u32)) -> bool {
@@ -319,6 +333,7 @@ impl SppmState {
                     in_flight: Vec::new(),
                     done: Vec::new(),
                     partial,
+                    taken: None,
                 }),
                 settled: Condvar::new(),
             };
@@ -461,24 +476,64 @@ impl SppmState {
         })
     }
 
-    /// The partial of the batches added since the last take, once no batch
-    /// is being traced; the partial starts again empty.
-    pub async fn take(&self, hash: [u8; 32], iteration: u64) -> Result<pb::PhotonPartial, Status> {
+    /// Stripe `stripe` of `stripes` (`codec::stripe_bounds`) of take
+    /// `round`: at the round's first request, the partial of the batches
+    /// added since the last take, once no batch is being traced (the
+    /// partial starts again empty); the round's other stripes, and a
+    /// request repeated, come from that same take.
+    pub async fn take(
+        &self,
+        hash: [u8; 32],
+        iteration: u64,
+        (round, stripe, stripes): (u32, u32, u32),
+    ) -> Result<pb::PhotonPartial, Status> {
         let start = std::time::Instant::now();
         let current = self.current(hash, iteration)?;
+        let bounds = codec::stripe_bounds(current.regions, stripe, stripes).ok_or_else(|| {
+            Status::invalid_argument(format!("stripe {stripe} of {stripes} does not exist"))
+        })?;
         let mut msg = tokio::task::spawn_blocking(move || {
-            let book = current.book.lock().unwrap();
-            let mut book = current
-                .settled
-                .wait_while(book, |b| !b.in_flight.is_empty())
-                .unwrap();
-            let mut ranges = std::mem::take(&mut book.done);
-            ranges.sort_unstable();
-            Ok::<_, sppm::partial::Overflow>(encode(book.partial.take()?, iteration, &ranges))
+            let taken = {
+                let book = current.book.lock().unwrap();
+                let mut book = current
+                    .settled
+                    .wait_while(book, |b| !b.in_flight.is_empty())
+                    .unwrap();
+                match &book.taken {
+                    Some(t) if t.round == round => t.clone(),
+                    Some(t) if t.round > round => {
+                        return Err(Status::failed_precondition(format!(
+                            "take {round} of iteration {iteration} is over: take {} was made",
+                            t.round
+                        )));
+                    }
+                    _ => {
+                        let mut ranges = std::mem::take(&mut book.done);
+                        ranges.sort_unstable();
+                        let sums = book
+                            .partial
+                            .take()
+                            .map_err(|e| Status::out_of_range(e.to_string()))?;
+                        let t = Taken {
+                            round,
+                            ranges: Arc::new(ranges),
+                            sums: Arc::new(arrays(sums)),
+                        };
+                        book.taken = Some(t.clone());
+                        t
+                    }
+                }
+            };
+            // Encoded outside the lock, so batches of the next round go on.
+            let whole = bounds == (0, current.regions as u32);
+            Ok(if whole {
+                taken.sums.encode(iteration, &taken.ranges)
+            } else {
+                taken.sums.stripe(bounds).encode(iteration, &taken.ranges)
+            })
         })
         .await
-        .map_err(|e| Status::internal(format!("photon partial failed: {e}")))?
-        .map_err(|e| Status::out_of_range(e.to_string()))?;
+        .map_err(|e| Status::internal(format!("photon partial failed: {e}")))??;
         msg.seconds = start.elapsed().as_secs_f64();
         Ok(msg)
     }

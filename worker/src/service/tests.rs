@@ -315,8 +315,7 @@ async fn photon_batches_add_to_one_partial_taken_once() {
     let take = pb::PartialRequest {
         scene_hash: hash.to_vec().into(),
         iteration: 1,
-        children: Vec::new(),
-        deadline_ms: 0,
+        ..Default::default()
     };
     c.trace_photons(batch(500, 500, false)).await.unwrap();
     c.trace_photons(batch(0, 500, false)).await.unwrap();
@@ -339,9 +338,40 @@ async fn photon_batches_add_to_one_partial_taken_once() {
     );
     assert!(!got.regions.is_empty());
     assert_eq!(got, want, "two batches of 500 are the batch of 1000");
-    // Taken once: the next take is empty.
-    let again = c.take_partial(take).await.unwrap().into_inner();
+    // The round's stripes come from that same take, and together are it.
+    let mut halves = codec::PartialArrays::default();
+    for stripe in 0..2 {
+        let half = pb::PartialRequest {
+            stripe,
+            stripes: 2,
+            ..take.clone()
+        };
+        let p = c.take_partial(half).await.unwrap().into_inner();
+        assert_eq!(p.ranges, partial.ranges);
+        let bounds = codec::stripe_bounds(64, stripe, 2).unwrap();
+        let arrays = codec::PartialArrays::decode_stripe(&p, 64, bounds).unwrap();
+        assert!(!arrays.regions.is_empty());
+        halves = halves.add(&arrays).unwrap();
+    }
+    assert_eq!(halves, got);
+    let e = c
+        .take_partial(pb::PartialRequest {
+            stripe: 2,
+            stripes: 2,
+            ..take.clone()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument, "{}", e.message());
+    // The next round's take is empty; the round before is over.
+    let next = pb::PartialRequest {
+        round: 1,
+        ..take.clone()
+    };
+    let again = c.take_partial(next).await.unwrap().into_inner();
     assert!(again.ranges.is_empty() && again.regions.is_empty());
+    let e = c.take_partial(take).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{}", e.message());
     // Another iteration's batches are refused.
     let e = c
         .trace_photons(pb::PhotonBatch {
@@ -454,8 +484,7 @@ async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
     let take = pb::PartialRequest {
         scene_hash: hash.to_vec().into(),
         iteration: 0,
-        children: Vec::new(),
-        deadline_ms: 0,
+        ..Default::default()
     };
     let ld = real
         .begin_iteration(begin(0, 8))
@@ -485,8 +514,21 @@ async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
     for p in [&pa, &pb_] {
         assert_eq!(codec::PartialArrays::decode(p, 64).unwrap(), want);
     }
-    // Taken: the next take covers nothing and sums nothing.
-    let again = a[0].take_partial(take).await.unwrap().into_inner();
+    // A stripe of the same round: the recorded sums' stripe, the same
+    // ranges.
+    let bounds = codec::stripe_bounds(64, 1, 3).unwrap();
+    let third = pb::PartialRequest {
+        stripe: 1,
+        stripes: 3,
+        ..take.clone()
+    };
+    let p = a[0].take_partial(third).await.unwrap().into_inner();
+    assert_eq!(ranges(&p), ranges(&pa));
+    let got = codec::PartialArrays::decode_stripe(&p, 64, bounds).unwrap();
+    assert_eq!(got, want.stripe(bounds));
+    // Taken: the next round's take covers nothing and sums nothing.
+    let next = pb::PartialRequest { round: 1, ..take };
+    let again = a[0].take_partial(next).await.unwrap().into_inner();
     assert!(again.ranges.is_empty() && again.regions.is_empty() && again.phi.is_empty());
     let e = a[0].render_tile(tile(&hash)).await.unwrap_err();
     assert_eq!(e.code(), tonic::Code::Unimplemented);
