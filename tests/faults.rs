@@ -392,3 +392,32 @@ fn a_stalled_child_is_left_out_and_its_relay_answers_in_time() {
         "the image differs from the fault-free one"
     );
 }
+
+/// A relay that never passes the radii on: its child's `BeginIteration`
+/// waits for them a while, answers ABORTED, and gets them from the
+/// coordinator instead, without failing. (Three workers, two roots: the
+/// first relays the third.)
+#[test]
+fn radii_lost_on_the_way_down_come_from_the_coordinator() {
+    let dir = procs::scratch("fault-radii");
+    let expected = reference(&dir);
+    let a = Worker::start(&["--threads", "1", "--keep-radii"]);
+    let (b, c) = (
+        Worker::start(&["--threads", "1"]),
+        Worker::start(&["--threads", "1"]),
+    );
+    let out = dir.join("radii.exr");
+    let workers = format!("{},{},{}", a.addr, b.addr, c.addr);
+    let (_, stdout) = finish(start(&out, &["--connect", &workers, "--deadline", "2"]));
+    let child = procs::worker_counts(&stdout, &c.addr).expect("a summary line for the child");
+    assert_eq!(
+        (child.failed, child.late),
+        (0, 0),
+        "the child did not get the radii: {stdout}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image differs from the fault-free one"
+    );
+}

@@ -70,6 +70,9 @@ pub struct Cluster {
     /// Whether workers can call each other (relays of an aggregation
     /// tree): not over TLS, which a relay does not speak as a client.
     relays: bool,
+    /// Workers that lost radii they were to pass down the tree: they get
+    /// them inline from now on, and pass none on.
+    no_radii: std::collections::HashSet<String>,
     _local: Option<LocalWorkers>,
 }
 
@@ -146,6 +149,7 @@ impl Cluster {
             deadline: setup.deadline,
             slowest: HashMap::new(),
             relays,
+            no_radii: Default::default(),
             _local: local,
         };
         Ok((cluster, info))
@@ -166,6 +170,23 @@ impl Cluster {
     pub fn relay_addrs(&self) -> Option<Vec<String>> {
         self.relays
             .then(|| self.live.iter().map(|w| w.addr.clone()).collect())
+    }
+
+    /// The live workers' addresses, in the order of their broadcast shares.
+    pub fn live_addrs(&self) -> Vec<String> {
+        self.live.iter().map(|w| w.addr.clone()).collect()
+    }
+
+    /// `addr` lost radii it was to pass down: it is passed none to pass on
+    /// again.
+    pub fn pass_it_no_radii(&mut self, addr: &str) {
+        if self.no_radii.insert(addr.to_string()) {
+            tracing::warn!(worker = %addr, "its children's radii did not come: it passes no more on");
+        }
+    }
+
+    pub fn passes_no_radii(&self, addr: &str) -> bool {
+        self.no_radii.contains(addr)
     }
 
     /// The live workers' clients, in the order of their broadcast shares,

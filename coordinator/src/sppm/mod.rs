@@ -2,6 +2,7 @@
 //! N, squared radius R2, flux tau and direct light Ld, all f64, merged once
 //! per iteration from the exact integer sums of the workers' partials.
 
+pub mod camera;
 pub mod checkpoint;
 pub mod error;
 pub mod partial;

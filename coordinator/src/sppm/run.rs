@@ -4,11 +4,12 @@
 //! exactly once), merge, write snapshots.
 
 use super::Regions;
+use super::camera::camera_pass;
 use super::partial::sum_partials;
 use super::photons::photon_pass;
-use crate::cluster::{Client, Cluster, ClusterError, Requests, Share};
+use crate::cluster::{Cluster, ClusterError, Share};
 use crate::settings::ProgressiveSettings;
-use sppm_proto::{codec, pb};
+use sppm_proto::pb;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -30,7 +31,7 @@ pub fn snapshot_due(iterations_done: u64, every: Option<u64>) -> bool {
 
 /// The `BeginIteration` (or, with empty radii, `PrepareIteration`) of
 /// `iteration` for the worker of `share`.
-fn iteration_request(
+pub(super) fn iteration_request(
     s: &ProgressiveSettings,
     scene_hash: [u8; 32],
     iteration: u64,
@@ -59,34 +60,9 @@ fn iteration_request(
         shutter_open: s.shutter.map(|t| t.0),
         shutter_close: s.shutter.map(|t| t.1),
         flux_exponent: s.flux.exponent,
+        radii_hash: Default::default(),
+        radii_wait_ms: 0,
     }
-}
-
-/// Steps 1-2: every live worker makes the iteration's visible points; each
-/// returns the Ld of its share of the rows. The cluster repeats the
-/// broadcast without a worker that fails, so every row's Ld is counted
-/// exactly once.
-async fn camera_pass(
-    cluster: &mut Cluster,
-    s: &ProgressiveSettings,
-    regions: &Regions,
-    iteration: u64,
-) -> Result<(Vec<(u32, Vec<f32>)>, f64), ClusterError> {
-    // Compressed once for every worker, and sent as it is.
-    let radii = codec::pack_f32_zstd(&regions.radii_f32());
-    let scene_hash = cluster.scene_hash();
-    let request = |share: Share| iteration_request(s, scene_hash, iteration, share, radii.clone());
-    let width = s.width;
-    let call = move |mut client: Client, req: pb::IterationRequest| async move {
-        let (first, rows) = (req.ld_first_row, req.ld_rows);
-        let r = client.begin_iteration(req).await?.into_inner();
-        let n = rows as usize * width as usize * 3;
-        let ld = codec::unpack_non_negative(&r.ld, "direct light", n)?;
-        Ok(((first, ld), 0, r.seconds))
-    };
-    cluster
-        .broadcast("camera pass", request, true, Requests::AsTheyAre, call)
-        .await
 }
 
 /// The pipelined iteration: once `iteration`'s batches are traced, every

@@ -47,6 +47,9 @@ struct Args {
     /// Fault injection for tests: the first partial taken from this worker waits this many ms.
     #[arg(long, hide = true)]
     stall_first_partial_ms: Option<u64>,
+    /// Fault injection for tests: never pass the radii on down the tree.
+    #[arg(long, hide = true)]
+    keep_radii: bool,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -188,6 +191,7 @@ async fn main() {
             stall_first_partial: args
                 .stall_first_partial_ms
                 .map(std::time::Duration::from_millis),
+            keep_radii: args.keep_radii,
         },
         shutdown,
     )

@@ -5,6 +5,7 @@
 mod convert;
 mod pm;
 mod pt;
+mod radii;
 pub mod relay;
 pub mod replay;
 mod sppm;
@@ -42,12 +43,17 @@ pub struct WorkerService {
     /// to present to them (the render's, which this worker serves with).
     children: relay::Children,
     token: Option<Arc<str>>,
+    /// The radii passed down the tree to this worker.
+    radii: radii::Radii,
     /// Fault injection for tests: exit once the children's partials are
     /// taken, before answering (a relay killed mid-iteration).
     exit_after_relaying: bool,
     /// Fault injection for tests: the first partial taken from this worker
     /// waits this long first (a stalled child of a relay).
     stall_first_partial: Arc<Mutex<Option<std::time::Duration>>>,
+    /// Fault injection for tests: keep the radii passed down, never pass
+    /// them on (a relay that loses them).
+    keep_radii: bool,
 }
 
 fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
@@ -202,8 +208,10 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::IterationRequest>,
     ) -> Result<Response<pb::IterationReply>, Status> {
-        let job = IterationJob::try_from(req.get_ref())
-            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let mut req = req.into_inner();
+        self.radii.fill(&mut req).await?;
+        let job =
+            IterationJob::try_from(&req).map_err(|e| Status::invalid_argument(e.to_string()))?;
         let scene = self.scene(&job.scene_hash)?;
         Ok(uncompressed(self.sppm.begin(scene, job).await?))
     }
@@ -216,6 +224,20 @@ impl pb::worker_server::Worker for WorkerService {
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         let scene = self.scene(&job.scene_hash)?;
         Ok(Response::new(self.sppm.prepare(scene, job).await?))
+    }
+
+    async fn pass_radii(
+        &self,
+        req: Request<pb::RadiiRequest>,
+    ) -> Result<Response<pb::RadiiReply>, Status> {
+        let r = req.into_inner();
+        let hash = convert::scene_hash(&r.scene_hash)
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        if !self.keep_radii {
+            radii::pass_on(&self.children, &r, self.token.as_deref());
+        }
+        self.radii.put(hash, r.iteration, r.radii);
+        Ok(Response::new(pb::RadiiReply {}))
     }
 
     async fn trace_photons(
@@ -384,6 +406,8 @@ pub struct ServeOptions {
     /// Fault injection for tests: stall the first partial taken from this
     /// worker.
     pub stall_first_partial: Option<std::time::Duration>,
+    /// Fault injection for tests: never pass the radii on down the tree.
+    pub keep_radii: bool,
 }
 
 /// Serves the `Worker` service on `listener` until `shutdown` completes.
@@ -398,11 +422,13 @@ pub async fn run(
         corrupt_deltas,
         exit_after_relaying,
         stall_first_partial,
+        keep_radii,
     } = options;
     let svc = WorkerService {
         corrupt_deltas,
         exit_after_relaying,
         stall_first_partial: Arc::new(Mutex::new(stall_first_partial)),
+        keep_radii,
         token: token.as_deref().map(Arc::from),
         ..Default::default()
     };

@@ -22,7 +22,7 @@ pub struct Children {
 }
 
 impl Children {
-    fn client(&self, addr: &str) -> Result<WorkerClient<Channel>, Status> {
+    pub(super) fn client(&self, addr: &str) -> Result<WorkerClient<Channel>, Status> {
         let mut c = self.channels.lock().unwrap();
         let channel = match c.get(addr) {
             Some(ch) => ch.clone(),
@@ -53,28 +53,25 @@ impl Children {
         let wait = child_wait(req.deadline_ms);
         for (k, child) in children.iter().enumerate() {
             let addr = child.address.clone();
-            let mut r = tonic::Request::new(pb::PartialRequest {
-                scene_hash: req.scene_hash.clone(),
-                iteration: req.iteration,
-                children: child.children.clone(),
-                deadline_ms: wait.map_or(0, |w| w.as_millis() as u32),
-                round: req.round,
-                stripe: req.stripe,
-                stripes: req.stripes,
-            });
-            if let Some(t) = token {
-                match format!("Bearer {t}").parse() {
-                    Ok(v) => {
-                        r.metadata_mut().insert("authorization", v);
-                    }
-                    Err(_) => {
-                        calls.spawn(async move {
-                            (k, addr, Err(Status::internal("the token is not ASCII")))
-                        });
-                        continue;
-                    }
+            let r = with_token(
+                pb::PartialRequest {
+                    scene_hash: req.scene_hash.clone(),
+                    iteration: req.iteration,
+                    children: child.children.clone(),
+                    deadline_ms: wait.map_or(0, |w| w.as_millis() as u32),
+                    round: req.round,
+                    stripe: req.stripe,
+                    stripes: req.stripes,
+                },
+                token,
+            );
+            let r = match r {
+                Ok(r) => r,
+                Err(e) => {
+                    calls.spawn(async move { (k, addr, Err(e)) });
+                    continue;
                 }
-            }
+            };
             let client = self.client(&addr);
             calls.spawn(async move {
                 let call = async {
@@ -103,6 +100,18 @@ impl Children {
         out.sort_by_key(|o| o.0);
         out.into_iter().map(|(_, a, r)| (a, r)).collect()
     }
+}
+
+/// `msg` as a request presenting `token` (the render's), if any.
+pub fn with_token<T>(msg: T, token: Option<&str>) -> Result<tonic::Request<T>, Status> {
+    let mut r = tonic::Request::new(msg);
+    if let Some(t) = token {
+        let v = format!("Bearer {t}")
+            .parse()
+            .map_err(|_| Status::internal("the token is not ASCII"))?;
+        r.metadata_mut().insert("authorization", v);
+    }
+    Ok(r)
 }
 
 /// How long a relay waits for each child, given its caller's deadline:

@@ -152,6 +152,8 @@ struct Book {
 pub struct ReplayService {
     shared: Arc<Shared>,
     book: Arc<Mutex<Book>>,
+    /// The radii passed down the tree to this server, as to a real worker.
+    radii: super::radii::Radii,
 }
 
 impl ReplayService {
@@ -159,6 +161,7 @@ impl ReplayService {
         ReplayService {
             shared,
             book: Default::default(),
+            radii: Default::default(),
         }
     }
 
@@ -219,7 +222,8 @@ impl pb::worker_server::Worker for ReplayService {
         &self,
         req: Request<pb::IterationRequest>,
     ) -> Result<Response<pb::IterationReply>, Status> {
-        let r = req.into_inner();
+        let mut r = req.into_inner();
+        self.radii.fill(&mut r).await?;
         // Checked as a real worker checks it (the radii included).
         let job =
             IterationJob::try_from(&r).map_err(|e| Status::invalid_argument(e.to_string()))?;
@@ -251,6 +255,18 @@ impl pb::worker_server::Worker for ReplayService {
             iteration: req.get_ref().iteration,
             ..Default::default()
         }))
+    }
+
+    async fn pass_radii(
+        &self,
+        req: Request<pb::RadiiRequest>,
+    ) -> Result<Response<pb::RadiiReply>, Status> {
+        let r = req.into_inner();
+        let hash = super::convert::scene_hash(&r.scene_hash)
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        super::radii::pass_on(&self.shared.children, &r, self.shared.token.as_deref());
+        self.radii.put(hash, r.iteration, r.radii);
+        Ok(Response::new(pb::RadiiReply {}))
     }
 
     async fn trace_photons(

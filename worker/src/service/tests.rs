@@ -8,6 +8,16 @@ async fn serve() -> (
     WorkerClient<tonic::transport::Channel>,
     tokio::sync::oneshot::Sender<()>,
 ) {
+    let (client, tx, _) = serve_at().await;
+    (client, tx)
+}
+
+/// A server, and its address.
+async fn serve_at() -> (
+    WorkerClient<tonic::transport::Channel>,
+    tokio::sync::oneshot::Sender<()>,
+    std::net::SocketAddr,
+) {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
@@ -17,16 +27,27 @@ async fn serve() -> (
     let client = WorkerClient::connect(format!("http://{addr}"))
         .await
         .unwrap();
-    (client, tx)
+    (client, tx, addr)
 }
 
 /// A server with the furnace scene loaded, and the scene's hash.
-async fn serve_with_scene() -> (
+pub(super) async fn serve_with_scene() -> (
     WorkerClient<tonic::transport::Channel>,
     tokio::sync::oneshot::Sender<()>,
     [u8; 32],
 ) {
-    let (mut c, stop) = serve().await;
+    let (c, stop, hash, _) = serve_with_scene_at().await;
+    (c, stop, hash)
+}
+
+/// [`serve_with_scene`], and the server's address.
+pub(super) async fn serve_with_scene_at() -> (
+    WorkerClient<tonic::transport::Channel>,
+    tokio::sync::oneshot::Sender<()>,
+    [u8; 32],
+    std::net::SocketAddr,
+) {
+    let (mut c, stop, addr) = serve_at().await;
     let b = bundle();
     let hash = b.content_hash();
     c.load_scene(pb::LoadSceneRequest {
@@ -35,7 +56,7 @@ async fn serve_with_scene() -> (
     })
     .await
     .unwrap();
-    (c, stop, hash)
+    (c, stop, hash, addr)
 }
 
 fn bundle() -> pb::SceneBundle {

@@ -1,0 +1,154 @@
+//! Steps 1-2 of an SPPM / PPM iteration on the coordinator: every live
+//! worker makes the iteration's visible points with the current radii
+//! and returns the direct light of its share of the rows. With a tree,
+//! the radii go down it (`PassRadii`) rather than once per worker over
+//! the coordinator's link.
+
+use super::Regions;
+use super::run::iteration_request;
+use crate::cluster::{Client, Cluster, ClusterError, Requests, Share, tree};
+use crate::settings::ProgressiveSettings;
+use sppm_proto::{codec, pb};
+use std::collections::HashMap;
+
+/// The radii on their way down a tree: their hash, how long a worker
+/// waits for them, and each worker's relay (for those below a root).
+struct Down {
+    hash: [u8; 32],
+    wait_ms: u32,
+    /// Worker address -> the address of the relay that passes it the radii;
+    /// a worker of the tree that is not in it is a root.
+    parent: HashMap<String, String>,
+    /// The workers that get them down the tree (the others inline).
+    members: std::collections::HashSet<String>,
+}
+
+/// Every live worker's camera pass; each returns the Ld of its share of
+/// the rows. The cluster repeats the broadcast without a worker that
+/// fails, so every row's Ld is counted exactly once. A worker whose radii
+/// did not come down the tree gets them inline at once, and its relay is
+/// passed no more radii to pass on.
+pub async fn camera_pass(
+    cluster: &mut Cluster,
+    s: &ProgressiveSettings,
+    regions: &Regions,
+    iteration: u64,
+) -> Result<(Vec<(u32, Vec<f32>)>, f64), ClusterError> {
+    // Compressed once for every worker, and sent as it is.
+    let radii = codec::pack_f32_zstd(&regions.radii_f32());
+    let scene_hash = cluster.scene_hash();
+    let down = pass_radii_down(cluster, s, iteration, &radii);
+    let addrs: Vec<String> = cluster.live_addrs();
+    let request = |share: Share| {
+        // Repeated without a worker that failed, the shares move: those
+        // requests carry the radii inline.
+        let addr =
+            (share.count as usize == addrs.len()).then(|| addrs[share.index as usize].clone());
+        match (&down, addr) {
+            (Some(d), Some(addr)) if d.members.contains(&addr) => {
+                let mut r = iteration_request(s, scene_hash, iteration, share, Default::default());
+                r.radii_hash = d.hash.to_vec().into();
+                r.radii_wait_ms = d.wait_ms;
+                (r, d.parent.get(&addr).cloned())
+            }
+            _ => (
+                iteration_request(s, scene_hash, iteration, share, radii.clone()),
+                None,
+            ),
+        }
+    };
+    let width = s.width;
+    let whole = radii.clone();
+    let call = move |mut client: Client, (req, parent): (pb::IterationRequest, Option<String>)| {
+        let radii = whole.clone();
+        async move {
+            let (first, rows) = (req.ld_first_row, req.ld_rows);
+            let mut lost = None;
+            let r = match client.begin_iteration(req.clone()).await {
+                // The radii did not come down the tree (a relay above is
+                // lost or slow): sent to this worker as they are.
+                Err(e) if e.code() == tonic::Code::Aborted && req.radii.is_empty() => {
+                    tracing::info!(error = %e.message(), "the radii go to a worker directly");
+                    lost = parent;
+                    let again = pb::IterationRequest { radii, ..req };
+                    client.begin_iteration(again).await?
+                }
+                r => r?,
+            };
+            let r = r.into_inner();
+            let n = rows as usize * width as usize * 3;
+            let ld = codec::unpack_non_negative(&r.ld, "direct light", n)?;
+            Ok((((first, ld), lost), 0, r.seconds))
+        }
+    };
+    let (got, busy) = cluster
+        .broadcast("camera pass", request, true, Requests::AsTheyAre, call)
+        .await?;
+    let mut ld = Vec::with_capacity(got.len());
+    for (rows, lost) in got {
+        if let Some(relay) = lost {
+            cluster.pass_it_no_radii(&relay);
+        }
+        ld.push(rows);
+    }
+    Ok((ld, busy))
+}
+
+/// With a tree, the radii go to its roots, which pass them down
+/// (`PassRadii`): the coordinator's link then carries C copies, not one
+/// per worker. The tree holds the live workers but those that lost radii
+/// before (they get them inline). Returns their hash, how long a worker
+/// waits for them (a quarter of the camera pass's deadline) before it
+/// asks us instead, and who passes them to whom; `None`: every worker gets
+/// them from us.
+fn pass_radii_down(
+    cluster: &Cluster,
+    s: &ProgressiveSettings,
+    iteration: u64,
+    radii: &bytes::Bytes,
+) -> Option<Down> {
+    cluster.relay_addrs()?;
+    let (clients, addrs): (Vec<Client>, Vec<String>) = cluster
+        .live_clients()
+        .into_iter()
+        .zip(cluster.live_addrs())
+        .filter(|(_, a)| !cluster.passes_no_radii(a))
+        .unzip();
+    let top = tree::tree(
+        addrs.len(),
+        s.coordinator_fan_in as usize,
+        s.fan_in as usize,
+    );
+    if top.iter().all(|n| n.children.is_empty()) {
+        return None;
+    }
+    let mut parent = HashMap::new();
+    fn walk(n: &tree::Node, addrs: &[String], parent: &mut HashMap<String, String>) {
+        for c in &n.children {
+            parent.insert(addrs[c.index].clone(), addrs[n.index].clone());
+            walk(c, addrs, parent);
+        }
+    }
+    for n in &top {
+        walk(n, &addrs, &mut parent);
+        let req = pb::RadiiRequest {
+            scene_hash: cluster.scene_hash().to_vec().into(),
+            iteration,
+            radii: radii.clone(),
+            children: tree::children(n, &addrs),
+        };
+        let mut client = clients[n.index].clone();
+        tokio::spawn(async move {
+            if let Err(e) = client.pass_radii(req).await {
+                tracing::warn!(error = %e, "passing the radii down failed; the workers ask for them");
+            }
+        });
+    }
+    let wait = cluster.limit("camera pass").as_millis() / 4;
+    Some(Down {
+        hash: codec::radii_hash(radii),
+        wait_ms: wait.clamp(1, u32::MAX as u128) as u32,
+        parent,
+        members: addrs.into_iter().collect(),
+    })
+}
