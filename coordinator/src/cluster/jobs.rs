@@ -149,7 +149,10 @@ where
         // run past the straggler limit.
         // Not while answers are still coming in: an answer waiting in our
         // own queue looks like a straggler from here.
-        let straggling = straggler_limit(&durations).filter(|limit| last_answer.elapsed() > *limit);
+        // Worked out only once the queue is empty: it sorts the jobs done,
+        // and each answer comes back here (some 1,000 times an iteration
+        // at 256 workers).
+        let mut straggling: Option<Option<Duration>> = None;
         // Slots in the order first of every worker, then second ones, so
         // that jobs spread over the workers before any has two.
         for k in (0..CALLS_PER_WORKER)
@@ -161,26 +164,30 @@ where
             }
             let job = match queue.pop_front() {
                 Some(j) => Some(j),
-                None => straggling.and_then(|limit| {
-                    state
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(other, s)| match *s {
-                            // Not a copy of a job this worker runs itself.
-                            State::Busy { job, since, .. }
-                                if owner(other) != w
-                                    && outputs[job].is_none()
-                                    && running[job] == 1
-                                    && since.elapsed() > limit =>
-                            {
-                                Some((since, job))
-                            }
-                            _ => None,
-                        })
-                        .min()
-                        .map(|(_, job)| job)
-                        .inspect(|_| stats[w].backups += 1)
-                }),
+                None => straggling
+                    .get_or_insert_with(|| {
+                        straggler_limit(&durations).filter(|limit| last_answer.elapsed() > *limit)
+                    })
+                    .and_then(|limit| {
+                        state
+                            .iter()
+                            .enumerate()
+                            .filter_map(|(other, s)| match *s {
+                                // Not a copy of a job this worker runs itself.
+                                State::Busy { job, since, .. }
+                                    if owner(other) != w
+                                        && outputs[job].is_none()
+                                        && running[job] == 1
+                                        && since.elapsed() > limit =>
+                                {
+                                    Some((since, job))
+                                }
+                                _ => None,
+                            })
+                            .min()
+                            .map(|(_, job)| job)
+                            .inspect(|_| stats[w].backups += 1)
+                    }),
             };
             let Some(j) = job else { break };
             running[j] += 1;
