@@ -5,15 +5,17 @@
 //! One iteration with N workers, each of P cores tracing p photons per
 //! core (n = p P photons per worker, the same for every N):
 //!
-//!   T(N) = t_cam / P + max(n t_photon, D(N)) + N B_r / L + t_take(N) + t_merge
+//!   T(N) = t_cam / P + max(n t_photon, D(N)) + t_radii(N) + t_take(N) + t_merge
 //!
 //! - t_cam / P: the camera pass, every worker all of it, on its P cores.
 //! - n t_photon: tracing, the same on every worker.
 //! - D(N) = N ceil(n / b) c_job: the coordinator's CPU handing out N
 //!   workers' jobs of b photons (by default 4 jobs a worker); hidden
 //!   behind the tracing while shorter.
-//! - N B_r / L: the radii, B_r bytes to each worker over the
-//!   coordinator's link of L bytes/s (not sent down the tree).
+//! - t_radii(N): the radii down the tree (`PassRadii`): C copies of B_r
+//!   bytes on the coordinator's link of L bytes/s, then at each relay its
+//!   k children's copies at once on its link (k B_r / L), and a one-way
+//!   latency a hop; without a tree, N copies on the coordinator's link.
 //! - t_take(N): the partials up the aggregation tree, in S stripes of
 //!   regions, each up a tree of its own (`cluster::tree::striped` with the
 //!   run's fan-ins; S = 1 without a tree). The trees go up at once; a
@@ -174,6 +176,23 @@ pub fn take_time(workers: usize, t: &Terms, s: &Shape) -> f64 {
     slowest + roots * t.partial_bytes / s.link + roots * t.decode + 2.0 * s.latency
 }
 
+/// The radii's time down the tree to the last worker.
+pub fn radii_time(workers: usize, t: &Terms, s: &Shape) -> f64 {
+    let hop = |k: usize| k as f64 * t.radii_bytes / s.link + s.latency;
+    let top = tree::tree(workers, s.coordinator_fan_in, s.fan_in);
+    if top.iter().all(|n| n.children.is_empty()) {
+        return hop(workers);
+    }
+    fn below(n: &tree::Node, hop: &dyn Fn(usize) -> f64) -> f64 {
+        if n.children.is_empty() {
+            return 0.0;
+        }
+        let deepest = n.children.iter().map(|c| below(c, hop));
+        hop(n.children.len()) + deepest.fold(0.0, f64::max)
+    }
+    hop(top.len()) + top.iter().map(|n| below(n, &hop)).fold(0.0, f64::max)
+}
+
 fn row(workers: usize, t: &Terms, s: &Shape) -> Row {
     let n = s.photons_per_core * s.cores as u64;
     let batch = crate::sppm::run::job_photons(s.batch, n * workers as u64, workers);
@@ -181,7 +200,7 @@ fn row(workers: usize, t: &Terms, s: &Shape) -> Row {
     let camera = t.camera / s.cores as f64;
     let trace = s.photons_per_core as f64 * t.photon;
     let dispatch = jobs * t.cpu_per_job;
-    let radii = workers as f64 * t.radii_bytes / s.link + s.latency;
+    let radii = radii_time(workers, t, s);
     let take = take_time(workers, t, s);
     let seconds = camera + trace.max(dispatch) + radii + take + t.merge;
     let coordinator_cpu = t.cpu_fixed + dispatch;
@@ -214,7 +233,7 @@ pub fn model(t: &Terms, s: &Shape, counts: &[usize]) -> Vec<Row> {
                     (r.trace.max(r.dispatch) - one.trace.max(one.dispatch)),
                     "the coordinator handing out jobs",
                 ),
-                (r.radii - one.radii, "the radii on the coordinator's link"),
+                (r.radii - one.radii, "the radii down the tree"),
                 (r.take - one.take, "the partials up the tree"),
             ];
             let (most, name) = grew
@@ -370,6 +389,12 @@ mod tests {
         assert!((take_time(272, &t, &striped) - take272).abs() < 1e-12);
         // Without a tree, no stripes: 16 workers as before.
         assert_eq!(take_time(16, &t, &striped), take16);
+        // The radii: 16 copies from the coordinator without a tree; with
+        // one (17 workers, 16 roots), 16 copies to the roots, then worker
+        // 0's one child.
+        let hop = |k: f64| k * 6e5 / 1.25e9 + 1e-4;
+        assert!((radii_time(16, &t, &s) - hop(16.0)).abs() < 1e-12);
+        assert!((radii_time(17, &t, &s) - (hop(16.0) + hop(1.0))).abs() < 1e-12);
         // More workers never take less time; the efficiency falls.
         let rows = model(&t, &s, &[1, 4, 16, 64, 256]);
         assert!(rows.windows(2).all(|w| w[1].seconds >= w[0].seconds));
