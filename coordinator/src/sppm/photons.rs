@@ -85,15 +85,51 @@ fn jobs_of(pieces: &[Piece], batch: u64) -> Vec<(u64, u32)> {
         .collect()
 }
 
-/// `p` cut to the regions `bounds` (all of it when `whole`).
-fn cut(p: &Partial, bounds: (u32, u32), whole: bool) -> Partial {
-    Partial {
-        ranges: p.ranges.clone(),
-        arrays: if whole {
-            p.arrays.clone()
-        } else {
-            p.arrays.stripe(bounds)
-        },
+/// What tracing photons apart needs of the iteration.
+struct Apart {
+    iteration: u64,
+    scene_hash: [u8; 32],
+    total: u64,
+    pixels: usize,
+    batch: u64,
+    bounds: Arc<Vec<(u32, u32)>>,
+    /// One stripe: the whole image.
+    whole: bool,
+}
+
+impl Apart {
+    /// `pieces` traced apart in jobs, each job's sums cut to every stripe
+    /// its piece names (as often as it names it), as (stripe, partial).
+    async fn trace(
+        &self,
+        cluster: &mut Cluster,
+        pieces: &[Piece],
+        pass: &mut PhotonPass,
+        what: &str,
+    ) -> Result<Vec<(usize, Partial)>, ClusterError> {
+        let ranges = jobs_of(pieces, self.batch);
+        tracing::info!(iteration = self.iteration, ranges = ranges.len(), "{what}");
+        pass.apart_ranges += ranges.len();
+        let (s, t) = (self.scene_hash, self.total);
+        let (apart, seconds) =
+            trace_apart(cluster, self.iteration, s, t, self.pixels, ranges).await?;
+        pass.busy += seconds;
+        let mut out = Vec::new();
+        for p in apart {
+            let (first, count) = p.ranges[0];
+            let end = first + count as u64;
+            let piece = pieces.iter().find(|q| q.0.0 <= first && end <= q.0.1);
+            for &k in piece.map_or(&[][..], |q| &q.1[..]) {
+                let arrays = if self.whole {
+                    p.arrays.clone()
+                } else {
+                    p.arrays.stripe(self.bounds[k])
+                };
+                let ranges = p.ranges.clone();
+                out.push((k, Partial { ranges, arrays }));
+            }
+        }
+        Ok(out)
     }
 }
 
@@ -140,6 +176,15 @@ pub async fn photon_pass(
         check_wall: 0.0,
         apart_ranges: 0,
     };
+    let apart = Apart {
+        iteration,
+        scene_hash,
+        total,
+        pixels,
+        batch,
+        bounds: bounds.clone(),
+        whole,
+    };
     let mut prepared = false;
     for round in 0u32.. {
         let lacking: Vec<(usize, u64, u64)> = coverage
@@ -157,24 +202,10 @@ pub async fn photon_pass(
         // those stripes alone.
         if !some.is_empty() {
             let t0 = Instant::now();
-            let ranges = jobs_of(&some, batch);
-            tracing::info!(
-                iteration,
-                ranges = ranges.len(),
-                "photons some stripes lack are traced apart and added to those stripes"
-            );
-            pass.apart_ranges += ranges.len();
-            let (apart, seconds) =
-                trace_apart(cluster, iteration, scene_hash, total, pixels, ranges).await?;
-            pass.busy += seconds;
-            for p in apart {
-                let (first, count) = p.ranges[0];
-                let end = first + count as u64;
-                let piece = some.iter().find(|q| q.0.0 <= first && end <= q.0.1);
-                for &k in piece.map_or(&[][..], |q| &q.1[..]) {
-                    if coverage[k].accept(&p.ranges) {
-                        pass.partials.push(cut(&p, bounds[k], whole));
-                    }
+            let what = "photons some stripes lack are traced apart and added to those stripes";
+            for (k, p) in apart.trace(cluster, &some, &mut pass, what).await? {
+                if coverage[k].accept(&p.ranges) {
+                    pass.partials.push(p);
                 }
             }
             pass.take_wall += t0.elapsed().as_secs_f64();
@@ -282,25 +313,12 @@ pub async fn photon_pass(
         // all the stripes that hold them twice, and taken out of each,
         // exactly, since the sums are integers.
         if !twice.is_empty() {
-            let twice = pieces(&twice);
-            let ranges = jobs_of(&twice, batch);
-            tracing::info!(
-                iteration,
-                ranges = ranges.len(),
-                "a partial repeats photons already merged: they are traced apart and taken out"
-            );
-            pass.apart_ranges += ranges.len();
-            let (apart, seconds) =
-                trace_apart(cluster, iteration, scene_hash, total, pixels, ranges).await?;
-            pass.busy += seconds;
-            for p in apart {
-                let (first, count) = p.ranges[0];
-                let end = first + count as u64;
-                let piece = twice.iter().find(|q| q.0.0 <= first && end <= q.0.1);
-                for &k in piece.map_or(&[][..], |q| &q.1[..]) {
-                    pass.minus.push(cut(&p, bounds[k], whole));
-                }
-            }
+            let what =
+                "a partial repeats photons already merged: they are traced apart and taken out";
+            let cut = apart
+                .trace(cluster, &pieces(&twice), &mut pass, what)
+                .await?;
+            pass.minus.extend(cut.into_iter().map(|(_, p)| p));
         }
         pass.take_wall += t0.elapsed().as_secs_f64();
     }
