@@ -8,6 +8,12 @@
 # links have a bandwidth but no added latency.
 #
 #   benches/netns.sh [RATES...]      e.g. benches/netns.sh 1gbit 10gbit none
+#
+# WORKERS (default 2) namespaces; COUNTS the worker counts to run (default
+# 1..WORKERS); EXTRA more flags for `sppm bench scaling` (say
+# "--take-stripes 1"). Each namespace routes through the root one (IP
+# forwarding on for the run), so that relays of the aggregation tree reach
+# their children: a relay's traffic crosses two shaped links.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BIN=$ROOT/target/release
@@ -24,7 +30,9 @@ cleanup() {
     ip link del "sppm-v$i" 2>/dev/null || true
   done
 }
-trap cleanup EXIT
+FORWARD=$(cat /proc/sys/net/ipv4/ip_forward)
+trap 'cleanup; echo "$FORWARD" > /proc/sys/net/ipv4/ip_forward' EXIT
+echo 1 > /proc/sys/net/ipv4/ip_forward
 
 shape() { # dev rate [netns]
   local ns=()
@@ -41,6 +49,7 @@ for i in $(seq 1 "$WORKERS"); do
   ip netns exec "sppm-w$i" ip addr add "10.78.$i.2/24" dev eth0
   ip netns exec "sppm-w$i" ip link set eth0 up
   ip netns exec "sppm-w$i" ip link set lo up
+  ip netns exec "sppm-w$i" ip route add default via "10.78.$i.1"
 done
 
 ADDRS=()
@@ -55,7 +64,7 @@ done
 CONNECT=$(IFS=,; echo "${ADDRS[*]}")
 echo "workers: $CONNECT (one namespace and veth pair each, 1 thread each)"
 
-COUNTS=$(seq -s, 1 "$WORKERS")
+COUNTS=${COUNTS:-$(seq -s, 1 "$WORKERS")}
 for rate in $RATES; do
   for i in $(seq 1 "$WORKERS"); do
     shape "sppm-v$i" "$rate"
@@ -63,6 +72,6 @@ for rate in $RATES; do
   done
   echo "== link rate $rate"
   SPPM_TOKEN=$TOKEN "$BIN/sppm" bench scaling "$S" --connect "$CONNECT" --workers "$COUNTS" \
-    --width 512 --height 512 --iterations "${ITERATIONS:-4}" |
+    --width 512 --height 512 --iterations "${ITERATIONS:-4}" ${EXTRA:-} |
     sed -n '/workers/,/model/p'
 done
