@@ -11,6 +11,9 @@ use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
 use std::collections::HashMap;
 
+/// The longest a worker waits for radii to come down the tree (ms).
+const RADII_WAIT_MAX_MS: u128 = 10_000;
+
 /// The radii on their way down a tree: their hash, how long a worker
 /// waits for them, and each worker's relay (for those below a root).
 struct Down {
@@ -98,8 +101,8 @@ pub async fn camera_pass(
 /// (`PassRadii`): the coordinator's link then carries C copies, not one
 /// per worker. The tree holds the live workers but those that lost radii
 /// before (they get them inline). Returns their hash, how long a worker
-/// waits for them (a quarter of the camera pass's deadline) before it
-/// asks us instead, and who passes them to whom; `None`: every worker gets
+/// waits for them (a quarter of the camera pass's deadline, at most 10 s)
+/// before it asks us instead, and who passes them to whom; `None`: every worker gets
 /// them from us.
 fn pass_radii_down(
     cluster: &Cluster,
@@ -144,10 +147,13 @@ fn pass_radii_down(
             }
         });
     }
-    let wait = cluster.limit("camera pass").as_millis() / 4;
+    // A quarter of the camera pass's deadline, but at most 10 s: before
+    // any camera pass has ended the adaptive deadline is 300 s, and a
+    // relay lost then would hold its children that long.
+    let wait = (cluster.limit("camera pass").as_millis() / 4).clamp(1, RADII_WAIT_MAX_MS);
     Some(Down {
         hash: codec::radii_hash(radii),
-        wait_ms: wait.clamp(1, u32::MAX as u128) as u32,
+        wait_ms: wait as u32,
         parent,
         members: addrs.into_iter().collect(),
     })
