@@ -1,9 +1,13 @@
 //! Workers on hosts of their own: each in a network namespace of this
 //! machine, joined to the test's by a veth pair whose both ends tc's token
 //! bucket (tbf) holds to 200 Mbit/s, so every byte crosses a shaped link
-//! with its own addresses and routes. A render across them must be the
-//! same bytes as on loopback. Needs root and iproute2, as `.ci/run` has on
-//! this machine kind (benches/netns.sh measures the same set-up).
+//! with its own addresses and routes. Each namespace routes through the
+//! test's (IP forwarding on while the test runs), so that the workers reach
+//! each other too: with three workers and two roots, one relays another's
+//! partials (in stripes) and the radii, over two shaped links. A render
+//! across them must be the same bytes as on loopback. Needs root and
+//! iproute2, as `.ci/run` has on this machine kind (benches/netns.sh
+//! measures the same set-up).
 
 use sppm_tests::procs;
 use std::io::BufRead;
@@ -23,14 +27,21 @@ fn run(tool: &str, args: &[&str]) {
     );
 }
 
-/// Namespaces and links made here, removed when dropped.
+/// Namespaces and links made here, removed when dropped, and IP
+/// forwarding as it was before, put back.
 struct Hosts {
     names: Vec<String>,
     links: Vec<String>,
+    forward: Option<String>,
 }
+
+const FORWARD: &str = "/proc/sys/net/ipv4/ip_forward";
 
 impl Drop for Hosts {
     fn drop(&mut self) {
+        if let Some(f) = &self.forward {
+            let _ = std::fs::write(FORWARD, f);
+        }
         for n in &self.names {
             let _ = Command::new("ip").args(["netns", "del", n]).status();
         }
@@ -73,10 +84,12 @@ fn a_render_across_network_namespaces_is_the_loopback_render() {
     let mut hosts = Hosts {
         names: Vec::new(),
         links: Vec::new(),
+        forward: std::fs::read_to_string(FORWARD).ok(),
     };
+    std::fs::write(FORWARD, "1").expect("IP forwarding on (this test needs root)");
     let token = format!("netns-{tag}");
     let mut workers = Vec::new();
-    for i in 1..=2 {
+    for i in 1..=3 {
         let (ns, link) = (format!("sppm-t{tag}-{i}"), format!("st{tag}v{i}"));
         let (here, there) = (format!("10.79.{i}.1"), format!("10.79.{i}.2"));
         run("ip", &["netns", "add", &ns]);
@@ -98,6 +111,7 @@ fn a_render_across_network_namespaces_is_the_loopback_render() {
         inside(&["addr", "add", &format!("{there}/24"), "dev", "eth0"]);
         inside(&["link", "set", "eth0", "up"]);
         inside(&["link", "set", "lo", "up"]);
+        inside(&["route", "add", "default", "via", &here]);
         let tbf = [
             "root", "tbf", "rate", "200mbit", "burst", "256kb", "latency", "50ms",
         ];
@@ -132,15 +146,21 @@ fn a_render_across_network_namespaces_is_the_loopback_render() {
     ];
     let token_flag = ["--token", token.as_str()];
     let render = |out: &str, extra: &[&str]| {
-        procs::render(
+        let stdout = procs::render(
             &procs::cornell(),
             &dir.join(out),
             &[&flags[..], extra, &token_flag].concat(),
         );
-        std::fs::read(dir.join(out)).unwrap()
+        (std::fs::read(dir.join(out)).unwrap(), stdout)
     };
-    let across = render("across.exr", &["--connect", &addrs.join(",")]);
-    let here = render("loopback.exr", &["--workers", "1"]);
+    let (across, stdout) = render("across.exr", &["--connect", &addrs.join(",")]);
+    // Every partial came up the tree: a child its relay could not reach
+    // would be left out, and counted late.
+    for a in &addrs {
+        let w = procs::worker_counts(&stdout, a).expect("a summary line for each worker");
+        assert_eq!((w.failed, w.late), (0, 0), "{a}: {stdout}");
+    }
+    let (here, _) = render("loopback.exr", &["--workers", "1"]);
     assert!(
         across == here,
         "the render across namespaces differs from loopback"
