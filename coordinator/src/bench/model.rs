@@ -155,7 +155,7 @@ fn node_time(node: &tree::Node, t: &Terms, s: &Shape, load: &Load, stripes: f64)
 /// The stripes a take of `workers` uses: as `sppm::photons::photon_pass`,
 /// only with a tree.
 pub fn stripes_for(workers: usize, s: &Shape) -> usize {
-    if workers > s.coordinator_fan_in.max(1) && s.fan_in >= 2 {
+    if tree::has_relays(workers, s.coordinator_fan_in, s.fan_in) {
         s.stripes.max(1)
     } else {
         1

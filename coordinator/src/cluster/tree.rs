@@ -32,8 +32,7 @@ pub fn tree(workers: usize, top: usize, fan_in: usize) -> Vec<Node> {
                 .collect(),
         }
     }
-    let top = top.max(1);
-    if fan_in < 2 || workers <= top {
+    if !has_relays(workers, top, fan_in) {
         return (0..workers)
             .map(|index| Node {
                 index,
@@ -41,6 +40,7 @@ pub fn tree(workers: usize, top: usize, fan_in: usize) -> Vec<Node> {
             })
             .collect();
     }
+    let top = top.max(1);
     (0..top).map(|i| node(i, workers, top, fan_in)).collect()
 }
 
@@ -64,6 +64,12 @@ pub fn striped(workers: usize, top: usize, fan_in: usize, stripes: usize) -> Vec
             base.iter().map(|n| rotate(n, by, workers.max(1))).collect()
         })
         .collect()
+}
+
+/// Whether `workers` workers with `top` roots and `fan_in` make a tree
+/// with relays (else every worker answers the coordinator itself).
+pub fn has_relays(workers: usize, top: usize, fan_in: usize) -> bool {
+    fan_in >= 2 && workers > top.max(1)
 }
 
 /// `node`'s children as a relay's request names them.

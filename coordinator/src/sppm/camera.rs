@@ -117,14 +117,11 @@ fn pass_radii_down(
         .zip(cluster.live_addrs())
         .filter(|(_, a)| !cluster.passes_no_radii(a))
         .unzip();
-    let top = tree::tree(
-        addrs.len(),
-        s.coordinator_fan_in as usize,
-        s.fan_in as usize,
-    );
-    if top.iter().all(|n| n.children.is_empty()) {
+    let (c, f) = (s.coordinator_fan_in as usize, s.fan_in as usize);
+    if !tree::has_relays(addrs.len(), c, f) {
         return None;
     }
+    let top = tree::tree(addrs.len(), c, f);
     let mut parent = HashMap::new();
     fn walk(n: &tree::Node, addrs: &[String], parent: &mut HashMap<String, String>) {
         for c in &n.children {

@@ -156,7 +156,9 @@ pub async fn photon_pass(
     // Stripes only where a tree carries the partials: taken flat, each
     // worker's partial crosses one link whole anyway.
     let stripes = match cluster.relay_addrs() {
-        Some(a) if a.len() > top && s.fan_in >= 2 => s.take_stripes.max(1) as usize,
+        Some(a) if tree::has_relays(a.len(), top, s.fan_in as usize) => {
+            s.take_stripes.max(1) as usize
+        }
         _ => 1,
     };
     let whole = stripes == 1;

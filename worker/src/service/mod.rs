@@ -230,13 +230,9 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::RadiiRequest>,
     ) -> Result<Response<pb::RadiiReply>, Status> {
-        let r = req.into_inner();
-        let hash = convert::scene_hash(&r.scene_hash)
-            .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        if !self.keep_radii {
-            radii::pass_on(&self.children, &r, self.token.as_deref());
-        }
-        self.radii.put(hash, r.iteration, r.radii);
+        let (children, token) = (&self.children, self.token.as_deref());
+        self.radii
+            .receive(req.into_inner(), children, token, self.keep_radii)?;
         Ok(Response::new(pb::RadiiReply {}))
     }
 

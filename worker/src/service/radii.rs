@@ -89,6 +89,26 @@ impl Radii {
     }
 }
 
+impl Radii {
+    /// A `PassRadii`: keeps its radii and, unless `keep` (fault injection),
+    /// passes them on to its children.
+    pub fn receive(
+        &self,
+        r: pb::RadiiRequest,
+        children: &Children,
+        token: Option<&str>,
+        keep: bool,
+    ) -> Result<(), Status> {
+        let hash = super::convert::scene_hash(&r.scene_hash)
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        if !keep {
+            pass_on(children, &r, token);
+        }
+        self.put(hash, r.iteration, r.radii);
+        Ok(())
+    }
+}
+
 /// The hash `req` names its radii by, if they come down the tree (its
 /// `radii` empty and `radii_hash` set).
 pub fn named(req: &pb::IterationRequest) -> Result<Option<[u8; 32]>, Status> {

@@ -261,11 +261,9 @@ impl pb::worker_server::Worker for ReplayService {
         &self,
         req: Request<pb::RadiiRequest>,
     ) -> Result<Response<pb::RadiiReply>, Status> {
-        let r = req.into_inner();
-        let hash = super::convert::scene_hash(&r.scene_hash)
-            .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        super::radii::pass_on(&self.shared.children, &r, self.shared.token.as_deref());
-        self.radii.put(hash, r.iteration, r.radii);
+        let (children, token) = (&self.shared.children, self.shared.token.as_deref());
+        self.radii
+            .receive(req.into_inner(), children, token, false)?;
         Ok(Response::new(pb::RadiiReply {}))
     }
 
