@@ -5,7 +5,7 @@
 //! whatever is lacking and taking out whatever came twice.
 
 use super::partial::{Coverage, Partial, Piece, pieces};
-use super::run::{job_photons, prepare_next};
+use super::run::job_photons;
 use crate::cluster::{Client, Cluster, ClusterError, Fault, Requests, Share, tree};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
@@ -187,7 +187,6 @@ pub async fn photon_pass(
         bounds: bounds.clone(),
         whole,
     };
-    let mut prepared = false;
     for round in 0u32.. {
         let lacking: Vec<(usize, u64, u64)> = coverage
             .iter()
@@ -234,10 +233,6 @@ pub async fn photon_pass(
             .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
             .await?;
         pass.trace_wall += t0.elapsed().as_secs_f64();
-        if !prepared {
-            prepare_next(cluster, s, iteration);
-            prepared = true;
-        }
         // Past `coordinator_fan_in` workers, the partials come up a tree
         // of relays, one tree per stripe.
         let addrs = cluster.relay_addrs().unwrap_or_default();

@@ -29,8 +29,13 @@ pub fn snapshot_due(iterations_done: u64, every: Option<u64>) -> bool {
     }
 }
 
-/// The `BeginIteration` (or, with empty radii, `PrepareIteration`) of
-/// `iteration` for the worker of `share`.
+/// The `BeginIteration` of `iteration` for the worker of `share`. Before
+/// the last iteration it asks the worker to trace the next camera pass
+/// ahead once the photons are traced (the pipelined iteration: the
+/// visible points do not depend on the radii, and are traced while the
+/// partials are taken and merged). A worker whose share changes by then
+/// (the workers changed) traces its pass in `BeginIteration`, to the same
+/// points.
 pub(super) fn iteration_request(
     s: &ProgressiveSettings,
     scene_hash: [u8; 32],
@@ -39,13 +44,14 @@ pub(super) fn iteration_request(
     radii: bytes::Bytes,
 ) -> pb::IterationRequest {
     let (first, end) = share.rows(s.height);
+    let camera = |i: u64| if s.ppm { 0 } else { i };
     pb::IterationRequest {
         scene_hash: scene_hash.to_vec().into(),
         width: s.width,
         height: s.height,
         seed: s.seed,
         iteration,
-        camera_iteration: if s.ppm { 0 } else { iteration },
+        camera_iteration: camera(iteration),
         kernel: if s.disk_kernel {
             pb::Kernel::Disk as i32
         } else {
@@ -62,50 +68,32 @@ pub(super) fn iteration_request(
         flux_exponent: s.flux.exponent,
         radii_hash: Default::default(),
         radii_wait_ms: 0,
-    }
-}
-
-/// The pipelined iteration: once `iteration`'s batches are traced, every
-/// live worker traces the camera pass of the next one ahead, while the
-/// partials are taken and merged (the visible points do not depend on the
-/// radii; the grid waits for them). Not waited for and not counted: a
-/// worker whose pass ahead failed or does not match (the workers changed)
-/// traces it in `BeginIteration` as before, to the same points.
-pub(super) fn prepare_next(cluster: &Cluster, s: &ProgressiveSettings, iteration: u64) {
-    let next = iteration + 1;
-    if next >= s.iterations {
-        return;
-    }
-    let clients = cluster.live_clients();
-    let count = clients.len() as u32;
-    for (index, mut client) in clients.into_iter().enumerate() {
-        let share = Share {
-            index: index as u32,
-            count,
-        };
-        let req = iteration_request(s, cluster.scene_hash(), next, share, Default::default());
-        tokio::spawn(async move {
-            if let Err(e) = client.prepare_iteration(req).await {
-                tracing::debug!(error = %e, "the camera pass ahead failed; BeginIteration traces it");
-            }
-        });
+        ahead_camera_iteration: (iteration + 1 < s.iterations).then(|| camera(iteration + 1)),
     }
 }
 
 /// The fewest photons a job gets by default.
 pub const MIN_JOB_PHOTONS: u64 = 16384;
 
-/// Photons per job: `set`, or else 4 jobs per live worker (two calls out
-/// at once on each, `cluster::jobs`), at least [`MIN_JOB_PHOTONS`]. Every
-/// job is a call the coordinator makes and answers (some 80 us of its CPU
-/// in the load test): jobs of a fixed size, as the workers grow, would
-/// make the coordinator the limit (16,384 jobs an iteration for 256
-/// workers of 1,048,576 photons).
+/// Photons per job: `set`, or else [`default_jobs`] for the live
+/// workers, at least [`MIN_JOB_PHOTONS`].
 pub fn job_photons(set: Option<u32>, photons: u64, workers: usize) -> u64 {
     match set {
         Some(b) => b.max(1) as u64,
-        None => (photons / (4 * workers.max(1) as u64)).clamp(MIN_JOB_PHOTONS, 1 << 24),
+        None => (photons / default_jobs(workers)).clamp(MIN_JOB_PHOTONS, 1 << 24),
     }
+}
+
+/// Jobs an iteration by default: 4 a worker up to 16 workers, tapering to
+/// 2 a worker (one for each call out at once, `cluster::jobs`) from 32 on.
+/// Several jobs a worker let a fast worker take more of them; every job is
+/// a call the coordinator makes and answers, some 40 us of its CPU in the
+/// load test (`BENCHMARKS.md`), which with many workers is the part of its
+/// time that grows. With 64 jobs an iteration or more, a tail of half a
+/// worker's share is fine enough for the backups of stragglers.
+pub fn default_jobs(workers: usize) -> u64 {
+    let n = workers.max(1) as u64;
+    (4 * n).min(64).max(2 * n)
 }
 
 /// What one iteration cost, measured on the coordinator: the scaling
@@ -151,14 +139,16 @@ pub struct Persistence {
 
 #[cfg(test)]
 #[test]
-fn jobs_are_four_per_worker_past_the_smallest() {
+fn jobs_are_four_per_worker_then_two_past_the_smallest() {
     assert_eq!(job_photons(Some(37), 1 << 20, 4), 37);
     assert_eq!(job_photons(None, 262_144, 1), 65_536);
     assert_eq!(job_photons(None, 262_144, 2), 32_768);
     assert_eq!(job_photons(None, 262_144, 16), MIN_JOB_PHOTONS);
-    assert_eq!(job_photons(None, 256 << 20, 256), 262_144);
+    assert_eq!(job_photons(None, 256 << 20, 256), 524_288);
     assert_eq!(job_photons(None, 1 << 40, 1), 1 << 24);
     assert_eq!(job_photons(None, 100, 0), MIN_JOB_PHOTONS);
+    let jobs: Vec<u64> = [1, 4, 16, 20, 32, 64, 256].map(default_jobs).to_vec();
+    assert_eq!(jobs, [4, 16, 64, 64, 64, 128, 512]);
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -216,16 +216,6 @@ impl pb::worker_server::Worker for WorkerService {
         Ok(uncompressed(self.sppm.begin(scene, job).await?))
     }
 
-    async fn prepare_iteration(
-        &self,
-        req: Request<pb::IterationRequest>,
-    ) -> Result<Response<pb::IterationReply>, Status> {
-        let job = IterationJob::prepared(req.get_ref())
-            .map_err(|e| Status::invalid_argument(e.to_string()))?;
-        let scene = self.scene(&job.scene_hash)?;
-        Ok(Response::new(self.sppm.prepare(scene, job).await?))
-    }
-
     async fn pass_radii(
         &self,
         req: Request<pb::RadiiRequest>,

@@ -244,16 +244,7 @@ impl pb::worker_server::Worker for ReplayService {
             ld: codec::pack_f32(&rec.ld[rows]),
             visible_points: rec.visible_points,
             seconds: 0.0,
-        }))
-    }
-
-    async fn prepare_iteration(
-        &self,
-        req: Request<pb::IterationRequest>,
-    ) -> Result<Response<pb::IterationReply>, Status> {
-        Ok(Response::new(pb::IterationReply {
-            iteration: req.get_ref().iteration,
-            ..Default::default()
+            ahead: false,
         }))
     }
 

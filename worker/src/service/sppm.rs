@@ -26,6 +26,9 @@ pub struct IterationJob {
     pub shutter: Option<(f64, f64)>,
     /// The fixed-point unit of the iteration's sums.
     pub unit: FixedPoint,
+    /// Trace the next iteration's camera pass ahead, with this camera
+    /// iteration, once this one's photons are taken.
+    pub ahead: Option<u64>,
 }
 
 /// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
@@ -55,27 +58,24 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
     type Error = SppmRequestError;
 
     fn try_from(r: &pb::IterationRequest) -> Result<Self, Self::Error> {
-        IterationJob::parse(r, true)
+        IterationJob::parse(r)
     }
 }
 
 impl IterationJob {
-    /// A checked `PrepareIteration`: as `BeginIteration`, with no radii.
-    pub fn prepared(r: &pb::IterationRequest) -> Result<Self, SppmRequestError> {
-        IterationJob::parse(r, false)
-    }
-
-    fn parse(r: &pb::IterationRequest, with_radii: bool) -> Result<Self, SppmRequestError> {
+    fn parse(r: &pb::IterationRequest) -> Result<Self, SppmRequestError> {
         let scene_hash = scene_hash(&r.scene_hash)?;
         let (w, h) = (r.width, r.height);
         if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
             return Err(RequestError::Size(w, h).into());
         }
-        let radii = if with_radii {
-            codec::unpack_non_negative_zstd(&r.radii, "radii", w as usize * h as usize)?
-        } else {
-            Vec::new()
-        };
+        let radii = codec::unpack_non_negative_zstd(&r.radii, "radii", w as usize * h as usize)?;
+        let next = r.iteration.checked_add(1);
+        if let Some(c) = r.ahead_camera_iteration
+            && next.is_none_or(|n| c > n)
+        {
+            return Err(SppmRequestError::CameraIteration(c, r.iteration + 1));
+        }
         if r.ld_first_row
             .checked_add(r.ld_rows)
             .is_none_or(|end| end > h)
@@ -116,12 +116,26 @@ impl IterationJob {
             },
             iteration: r.iteration,
             camera_iteration: r.camera_iteration,
+            ahead: r.ahead_camera_iteration,
             radii,
             ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
         })
     }
 
-    /// What the camera pass depends on: all but the radii and the unit.
+    /// The next iteration's job as traced ahead: this one's, with its
+    /// camera iteration and no radii (they are not known yet).
+    fn next(&self) -> Option<IterationJob> {
+        Some(IterationJob {
+            iteration: self.iteration.checked_add(1)?,
+            camera_iteration: self.ahead?,
+            radii: Vec::new(),
+            ahead: None,
+            ..self.clone()
+        })
+    }
+
+    /// What the camera pass depends on: all but the radii, the unit and
+    /// whether a pass is traced ahead.
     fn camera_key(&self) -> CameraKey {
         CameraKey {
             scene_hash: self.scene_hash,
@@ -251,6 +265,9 @@ struct Current {
     book: Mutex<Book>,
     /// Signalled when a batch leaves `book.in_flight`.
     settled: Condvar,
+    /// The next iteration's camera pass, to trace ahead at the first take:
+    /// the scene as loaded (not at this iteration's time) and its job.
+    ahead: Mutex<Option<(Arc<Scene>, IterationJob)>>,
 }
 
 #[derive(Clone, Default)]
@@ -262,34 +279,31 @@ pub struct SppmState {
 }
 
 impl SppmState {
-    /// Traces `job`'s camera pass ahead and keeps it; the iteration being
-    /// taken and merged stays current.
-    pub async fn prepare(
-        &self,
-        scene: Arc<Scene>,
-        job: IterationJob,
-    ) -> Result<pb::IterationReply, Status> {
-        let start = std::time::Instant::now();
-        let mut slot = self.prepared.lock().await;
-        let key = job.camera_key();
-        let (scene, points, ld) = tokio::task::spawn_blocking(move || camera(scene, &job))
-            .await
-            .map_err(|e| Status::internal(format!("camera pass failed: {e}")))?;
-        // No direct light in this reply: the coordinator takes it from
-        // `BeginIteration`'s, and sending it twice cost a second encode.
-        let reply = pb::IterationReply {
-            iteration: key.iteration,
-            ld: Default::default(),
-            visible_points: points.len() as u32,
-            seconds: start.elapsed().as_secs_f64(),
+    /// Traces the next iteration's camera pass ahead, if `current`'s
+    /// `BeginIteration` asked for it and it has not started, and keeps it;
+    /// the iteration being taken and merged stays current. The slot is
+    /// locked before this returns, so a `BeginIteration` that comes first
+    /// waits for the pass rather than tracing it again.
+    async fn trace_ahead(&self, current: &Current) {
+        let Some((scene, job)) = current.ahead.lock().unwrap().take() else {
+            return;
         };
-        *slot = Some(Prepared {
-            key,
-            scene,
-            points,
-            ld,
+        let mut slot = self.prepared.clone().lock_owned().await;
+        tokio::spawn(async move {
+            let key = job.camera_key();
+            match tokio::task::spawn_blocking(move || camera(scene, &job)).await {
+                Ok((scene, points, ld)) => {
+                    *slot = Some(Prepared {
+                        key,
+                        scene,
+                        points,
+                        ld,
+                    })
+                }
+                // `BeginIteration` traces it, and says what went wrong.
+                Err(e) => tracing::warn!(error = %e, "the camera pass ahead failed"),
+            }
         });
-        Ok(reply)
     }
 
     pub async fn begin(
@@ -307,6 +321,8 @@ impl SppmState {
             .take()
             .filter(|p| p.key == job.camera_key());
         let reply = tokio::task::spawn_blocking(move || {
+            let next = job.next().map(|n| (scene.clone(), n));
+            let was_ahead = ahead.is_some();
             let (scene, points, ld) = match ahead {
                 Some(p) => (p.scene, p.points, p.ld),
                 None => camera(scene, &job),
@@ -336,6 +352,7 @@ impl SppmState {
                     taken: None,
                 }),
                 settled: Condvar::new(),
+                ahead: Mutex::new(next),
             };
             *this.current.lock().unwrap() = Some(Arc::new(current));
             pb::IterationReply {
@@ -343,6 +360,7 @@ impl SppmState {
                 ld: sppm_proto::codec::pack_f32(&ld),
                 visible_points,
                 seconds: start.elapsed().as_secs_f64(),
+                ahead: was_ahead,
             }
         })
         .await
@@ -492,6 +510,9 @@ impl SppmState {
         let bounds = codec::stripe_bounds(current.regions, stripe, stripes).ok_or_else(|| {
             Status::invalid_argument(format!("stripe {stripe} of {stripes} does not exist"))
         })?;
+        // The iteration's photons are traced: its next camera pass goes on
+        // while the partials come up and are merged.
+        self.trace_ahead(&current).await;
         let mut msg = tokio::task::spawn_blocking(move || {
             let taken = {
                 let book = current.book.lock().unwrap();

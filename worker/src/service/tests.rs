@@ -404,58 +404,83 @@ async fn photon_batches_add_to_one_partial_taken_once() {
     assert_eq!(e.code(), tonic::Code::FailedPrecondition);
 }
 
-/// A camera pass traced ahead (`PrepareIteration`, no radii) is the one
-/// `BeginIteration` would trace: the same direct light and visible points;
-/// one of another request is not used.
+/// The camera pass a `BeginIteration` asks to be traced ahead
+/// (`ahead_camera_iteration`) starts at the iteration's first take, and is
+/// the one the next `BeginIteration` would trace: the same direct light
+/// and visible points. One of another request (other rows) is not used,
+/// and none is traced ahead of a take.
 #[tokio::test]
 async fn a_camera_pass_traced_ahead_is_the_same_pass() {
     let (mut c, _stop, hash) = serve_with_scene().await;
-    let begin = pb::IterationRequest {
+    let begin = |iteration: u64, ahead: Option<u64>| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
         width: 8,
         height: 8,
         seed: 4,
-        iteration: 3,
-        camera_iteration: 3,
+        iteration,
+        camera_iteration: iteration,
         radii: codec::pack_f32_zstd(&[0.2; 64]),
         ld_first_row: 2,
         ld_rows: 3,
         flux_exponent: -32,
+        ahead_camera_iteration: ahead,
         ..Default::default()
     };
-    let ahead = pb::IterationRequest {
-        radii: Default::default(),
-        ..begin.clone()
+    let take = |iteration: u64| pb::PartialRequest {
+        scene_hash: hash.to_vec().into(),
+        iteration,
+        ..Default::default()
     };
-    let fresh = c.begin_iteration(begin.clone()).await.unwrap().into_inner();
-    // Radii are not needed ahead, and a BeginIteration needs them.
-    let e = c.begin_iteration(ahead.clone()).await.unwrap_err();
-    assert!(e.message().contains("radii"), "{}", e.message());
-    let traced = c
-        .prepare_iteration(ahead.clone())
+    let batch = pb::PhotonBatch {
+        scene_hash: hash.to_vec().into(),
+        iteration: 3,
+        first: 0,
+        count: 100,
+        reply_sums: false,
+    };
+    let fresh = c
+        .begin_iteration(begin(4, None))
         .await
         .unwrap()
         .into_inner();
-    let used = c.begin_iteration(begin.clone()).await.unwrap().into_inner();
-    // The pass ahead answers with its visible points only.
-    assert_eq!(
-        (traced.ld.len(), traced.visible_points),
-        (0, fresh.visible_points)
-    );
-    assert!(!fresh.ld.is_empty());
+    assert!(!fresh.ahead && !fresh.ld.is_empty());
+    // A camera iteration past the next iteration is refused.
+    let e = c.begin_iteration(begin(3, Some(5))).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument, "{}", e.message());
+    // No take, no pass ahead.
+    c.begin_iteration(begin(3, Some(4))).await.unwrap();
+    let used = c
+        .begin_iteration(begin(4, None))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(!used.ahead);
+    // Ahead from the first take on.
+    c.begin_iteration(begin(3, Some(4))).await.unwrap();
+    c.trace_photons(batch.clone()).await.unwrap();
+    c.take_partial(take(3)).await.unwrap();
+    let used = c
+        .begin_iteration(begin(4, None))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(used.ahead);
     assert_eq!(
         (used.ld, used.visible_points),
         (fresh.ld.clone(), fresh.visible_points)
     );
     // Ahead for other rows: not used, and the pass is traced again.
-    c.prepare_iteration(pb::IterationRequest {
+    c.begin_iteration(begin(3, Some(4))).await.unwrap();
+    c.take_partial(take(3)).await.unwrap();
+    let other = pb::IterationRequest {
         ld_first_row: 0,
-        ..ahead
-    })
-    .await
-    .unwrap();
-    let again = c.begin_iteration(begin).await.unwrap().into_inner();
-    assert_eq!(again.ld, fresh.ld);
+        ..begin(4, None)
+    };
+    let again = c.begin_iteration(other.clone()).await.unwrap().into_inner();
+    assert!(!again.ahead);
+    let (mut d, _stop_d, _) = serve_with_scene().await;
+    let other_fresh = d.begin_iteration(other).await.unwrap().into_inner();
+    assert_eq!(again.ld, other_fresh.ld);
 }
 
 /// Replay workers (the load generator) answer with the partial a real
