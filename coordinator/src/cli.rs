@@ -182,9 +182,6 @@ pub struct ModelArgs {
     /// Photons each core traces per iteration.
     #[arg(long, default_value_t = 65536, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 32)))]
     pub photons_per_core: u64,
-    /// As `sppm render --photon-batch`.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
-    pub photon_batch: Option<u32>,
     /// As `sppm render --fan-in`.
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(2..=4096))]
     pub fan_in: u32,
@@ -246,7 +243,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = Integrator::Sppm)]
     pub integrator: Integrator,
     /// Photons per job handed to a worker: only the grain of the scheduling (photon sums are exact integers, so the image
-    /// does not depend on it) [default: pm 16384; SPPM/PPM the iteration's photons over 4 jobs per live worker, at least 16384].
+    /// does not depend on it) [default: pm 16384; SPPM/PPM the iteration's photons over 4 jobs per live worker up to 16 workers, 2 per worker from 32, at least 16384].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
     pub photon_batch: Option<u32>,
     /// SPPM/PPM: partials are added up on the way (an aggregation tree), each relay adding at most this many of

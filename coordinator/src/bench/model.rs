@@ -9,9 +9,9 @@
 //!
 //! - t_cam / P: the camera pass, every worker all of it, on its P cores.
 //! - n t_photon: tracing, the same on every worker.
-//! - D(N) = N ceil(n / b) c_job: the coordinator's CPU handing out N
-//!   workers' jobs of b photons (by default 4 jobs a worker); hidden
-//!   behind the tracing while shorter.
+//! - D(N) = N c_w: the coordinator's CPU calling N workers (each its
+//!   camera pass and its jobs, `sppm::run::default_jobs`: 2 to 4 a
+//!   worker); hidden behind the tracing while shorter.
 //! - t_radii(N): the radii down the tree (`PassRadii`): C copies of B_r
 //!   bytes on the coordinator's link of L bytes/s, then at each relay its
 //!   k children's copies at once on its link (k B_r / L), and a one-way
@@ -65,9 +65,13 @@ pub struct Terms {
     /// cores / 16; its encode and protobuf).
     pub relay_child: f64,
     pub encode: f64,
-    /// The coordinator's CPU seconds per photon job, and per iteration
-    /// besides: a line through the load test's rows (cpu over jobs).
-    pub cpu_per_job: f64,
+    /// The coordinator's CPU seconds per worker and iteration (its calls:
+    /// the camera pass and the worker's jobs, `sppm::run::default_jobs`),
+    /// and per iteration besides: a line through the load test's rows (cpu
+    /// over workers). Per worker, not per job: the jobs a worker gets
+    /// change with the count, and a call costs about the same whatever it
+    /// carries.
+    pub cpu_per_worker: f64,
     pub cpu_fixed: f64,
 }
 
@@ -77,9 +81,6 @@ pub struct Terms {
 pub struct Shape {
     pub cores: u32,
     pub photons_per_core: u64,
-    /// Photons per job; `None`: as `sppm render` picks them
-    /// (`sppm::run::job_photons`).
-    pub batch: Option<u32>,
     /// Bytes per second of every link, as shaped in the namespace run.
     pub link: f64,
     /// One-way latency, seconds: assumed.
@@ -194,12 +195,9 @@ pub fn radii_time(workers: usize, t: &Terms, s: &Shape) -> f64 {
 }
 
 fn row(workers: usize, t: &Terms, s: &Shape) -> Row {
-    let n = s.photons_per_core * s.cores as u64;
-    let batch = crate::sppm::run::job_photons(s.batch, n * workers as u64, workers);
-    let jobs = (workers as u64 * n.div_ceil(batch)) as f64;
     let camera = t.camera / s.cores as f64;
     let trace = s.photons_per_core as f64 * t.photon;
-    let dispatch = jobs * t.cpu_per_job;
+    let dispatch = workers as f64 * t.cpu_per_worker;
     let radii = radii_time(workers, t, s);
     let take = take_time(workers, t, s);
     let seconds = camera + trace.max(dispatch) + radii + take + t.merge;
@@ -231,7 +229,7 @@ pub fn model(t: &Terms, s: &Shape, counts: &[usize]) -> Vec<Row> {
             let grew = [
                 (
                     (r.trace.max(r.dispatch) - one.trace.max(one.dispatch)),
-                    "the coordinator handing out jobs",
+                    "the coordinator calling the workers",
                 ),
                 (r.radii - one.radii, "the radii down the tree"),
                 (r.take - one.take, "the partials up the tree"),
@@ -297,13 +295,13 @@ pub fn terms(run: &str, replay: &str, relay_child: f64, encode: f64) -> Result<T
     let load = measured_rows(replay).map_err(|e| format!("the load test: {e}"))?;
     let points = load
         .iter()
-        .map(|r| Ok((number(r, "jobs")?, number(r, "coordinator_cpu_seconds")?)))
+        .map(|r| Ok((number(r, "workers")?, number(r, "coordinator_cpu_seconds")?)))
         .collect::<Result<Vec<_>, String>>()
         .map_err(|e| format!("the load test: {e}"))?;
     if points.len() < 2 {
         return Err("the load test: fewer than 2 measured rows to fit a line through".into());
     }
-    let (cpu_fixed, cpu_per_job) = super::scaling::line(&points);
+    let (cpu_fixed, cpu_per_worker) = super::scaling::line(&points);
     Ok(Terms {
         photon: n("trace_wall")? * threads / photons,
         camera: n("camera_wall")? * threads,
@@ -315,7 +313,7 @@ pub fn terms(run: &str, replay: &str, relay_child: f64, encode: f64) -> Result<T
         decode: n("check_seconds")?,
         relay_child,
         encode,
-        cpu_per_job: cpu_per_job.max(0.0),
+        cpu_per_worker: cpu_per_worker.max(0.0),
         cpu_fixed: cpu_fixed.max(0.0),
     })
 }
@@ -335,7 +333,7 @@ mod tests {
             decode: 0.015,
             relay_child: 0.032,
             encode: 0.01,
-            cpu_per_job: 1e-4,
+            cpu_per_worker: 4e-4,
             cpu_fixed: 0.05,
         }
     }
@@ -344,7 +342,6 @@ mod tests {
         Shape {
             cores: 16,
             photons_per_core: 65536,
-            batch: Some(16384),
             link: 1.25e9,
             latency: 1e-4,
             fan_in: 16,
@@ -406,10 +403,10 @@ mod tests {
     #[test]
     fn a_coordinator_slower_than_the_tracing_is_the_limit() {
         let (mut t, s) = (measured(), shape());
-        t.cpu_per_job = 1e-3;
+        t.cpu_per_worker = 4e-3;
         let r = &model(&t, &s, &[256])[0];
         assert!(r.dispatch > r.trace);
-        assert_eq!(r.limit, "the coordinator handing out jobs");
+        assert_eq!(r.limit, "the coordinator calling the workers");
         assert!(r.coordinator_share > 0.5);
     }
 
@@ -425,7 +422,7 @@ mod tests {
         assert!((t.photon - 1e-3).abs() < 1e-12);
         assert!((t.camera - 0.1).abs() < 1e-12);
         assert_eq!(t.partial_bytes, 380.0);
-        assert!((t.cpu_per_job - 1e-3).abs() < 1e-9 && (t.cpu_fixed - 0.046).abs() < 1e-9);
+        assert!((t.cpu_per_worker - 4e-3).abs() < 1e-9 && (t.cpu_fixed - 0.046).abs() < 1e-9);
         let e = terms(&run.replace("measured,1,", "measured,2,"), replay, 0.0, 0.0).unwrap_err();
         assert!(e.contains("no measured row of 1 worker"), "{e}");
         let e = terms(&run.replace("pixels", "pix"), replay, 0.0, 0.0).unwrap_err();

@@ -80,8 +80,10 @@ pub async fn scaling_command(
         a.height,
         a.photons_per_iteration
             .unwrap_or(a.width as u64 * a.height as u64),
-        a.photon_batch
-            .map_or("4 a worker (at least 16384)".to_string(), |b| b.to_string()),
+        a.photon_batch.map_or(
+            "4 a worker up to 16 workers, 2 from 32 (at least 16384 photons)".to_string(),
+            |b| b.to_string()
+        ),
         if a.replay {
             "replay workers (a load generator: one real iteration replayed; the image means nothing)"
                 .to_string()
@@ -179,7 +181,6 @@ pub fn model_command(
     let s = model::Shape {
         cores: a.cores,
         photons_per_core: a.photons_per_core,
-        batch: a.photon_batch,
         link: a.link_gbits * 1e9 / 8.0,
         latency: a.latency_ms * 1e-3,
         fan_in: a.fan_in as usize,
@@ -197,7 +198,7 @@ pub fn model_command(
         a.take_stripes
     ));
     say(format!(
-        "terms: photon {:.2} us a core, camera pass {:.0} ms of a core, one take {:.1} ms, partial {:.2} MB, radii {:.0} kB, merge {:.1} ms, decode {:.1} ms, relay {:.1} ms of a core a child, encode {:.1} ms, coordinator {:.0} us a job + {:.0} ms",
+        "terms: photon {:.2} us a core, camera pass {:.0} ms of a core, one take {:.1} ms, partial {:.2} MB, radii {:.0} kB, merge {:.1} ms, decode {:.1} ms, relay {:.1} ms of a core a child, encode {:.1} ms, coordinator {:.0} us a worker + {:.0} ms",
         t.photon * 1e6,
         t.camera * 1e3,
         t.take_one * 1e3,
@@ -207,7 +208,7 @@ pub fn model_command(
         t.decode * 1e3,
         t.relay_child * 1e3,
         t.encode * 1e3,
-        t.cpu_per_job * 1e6,
+        t.cpu_per_worker * 1e6,
         t.cpu_fixed * 1e3
     ));
     say(format!(
@@ -217,7 +218,7 @@ pub fn model_command(
         "eff",
         "cam ms",
         "trace",
-        "jobs ms",
+        "calls ms",
         "radii",
         "take",
         "merge",
