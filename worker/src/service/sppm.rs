@@ -453,6 +453,7 @@ impl SppmState {
         }
         let mut guard = Cancelled(Arc::new(AtomicBool::new(false)), true);
         let cancelled = guard.0.clone();
+        let this = current.clone();
         let traced = tokio::task::spawn_blocking(move || {
             // Caught, so that the batch leaves `in_flight` whatever happens
             // and a take never waits for it forever.
@@ -476,15 +477,22 @@ impl SppmState {
                 book.done.push(range);
             }
             current.settled.notify_all();
-            ok
+            (ok, book.in_flight.is_empty())
         })
         .await;
-        if !matches!(traced, Ok(true)) {
+        let Ok((true, idle)) = traced else {
             return Err(Status::internal(
                 "photon pass failed (a panic while tracing)",
             ));
-        }
+        };
         guard.1 = false;
+        // No batch left here: with two calls out a worker, the coordinator
+        // has no job for us now (its queue is empty), so the next camera
+        // pass goes on in what would be idle time until the take. A backup
+        // copy sent meanwhile shares the cores with it.
+        if idle {
+            self.trace_ahead(&this).await;
+        }
         Ok(pb::PhotonsTraced {
             iteration,
             first,
@@ -511,7 +519,8 @@ impl SppmState {
             Status::invalid_argument(format!("stripe {stripe} of {stripes} does not exist"))
         })?;
         // The iteration's photons are traced: its next camera pass goes on
-        // while the partials come up and are merged.
+        // while the partials come up and are merged (if it has not started
+        // already, when this worker's last batch ended).
         self.trace_ahead(&current).await;
         let mut msg = tokio::task::spawn_blocking(move || {
             let taken = {

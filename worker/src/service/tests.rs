@@ -405,10 +405,11 @@ async fn photon_batches_add_to_one_partial_taken_once() {
 }
 
 /// The camera pass a `BeginIteration` asks to be traced ahead
-/// (`ahead_camera_iteration`) starts at the iteration's first take, and is
-/// the one the next `BeginIteration` would trace: the same direct light
-/// and visible points. One of another request (other rows) is not used,
-/// and none is traced ahead of a take.
+/// (`ahead_camera_iteration`) starts when the worker has no batch left or
+/// at the iteration's first take, and is the one the next `BeginIteration`
+/// would trace: the same direct light and visible points. One of another
+/// request (other rows) is not used, and none is traced before a batch
+/// or a take.
 #[tokio::test]
 async fn a_camera_pass_traced_ahead_is_the_same_pass() {
     let (mut c, _stop, hash) = serve_with_scene().await;
@@ -455,10 +456,19 @@ async fn a_camera_pass_traced_ahead_is_the_same_pass() {
         .unwrap()
         .into_inner();
     assert!(!used.ahead);
-    // Ahead from the first take on.
+    // Ahead from the first take on, with no batch.
+    c.begin_iteration(begin(3, Some(4))).await.unwrap();
+    c.take_partial(take(3)).await.unwrap();
+    let used = c
+        .begin_iteration(begin(4, None))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(used.ahead);
+    assert_eq!(used.ld, fresh.ld);
+    // Ahead once the last batch is traced, with no take.
     c.begin_iteration(begin(3, Some(4))).await.unwrap();
     c.trace_photons(batch.clone()).await.unwrap();
-    c.take_partial(take(3)).await.unwrap();
     let used = c
         .begin_iteration(begin(4, None))
         .await
