@@ -9,6 +9,7 @@ mod radii;
 pub mod relay;
 pub mod replay;
 mod sppm;
+mod take;
 
 pub use convert::RequestError;
 pub use pm::{PmRequestError, PmTileJob};

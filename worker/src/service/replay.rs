@@ -298,21 +298,12 @@ impl pb::worker_server::Worker for ReplayService {
                     "iteration {iteration} is not current here"
                 )));
             }
-            match &book.taken {
-                Some((round, ranges)) if *round == r.round => ranges.clone(),
-                Some((round, _)) if *round > r.round => {
-                    return Err(Status::failed_precondition(format!(
-                        "take {} of iteration {iteration} is over",
-                        r.round
-                    )));
-                }
-                _ => {
-                    let mut given = std::mem::take(&mut book.given);
-                    given.sort_unstable();
-                    book.taken = Some((r.round, given.clone()));
-                    given
-                }
-            }
+            let b = &mut *book;
+            super::take::take_round(&mut b.taken, r.round, iteration, || {
+                let mut given = std::mem::take(&mut b.given);
+                given.sort_unstable();
+                Ok(given)
+            })?
         };
         let own = self.partial(iteration, &ranges, (r.stripe, r.stripes))?;
         if r.children.is_empty() {

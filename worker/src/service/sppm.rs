@@ -210,13 +210,12 @@ struct Book {
     done: Vec<(u64, u32)>,
     partial: Partial,
     /// The last take, from which every stripe of its round is served.
-    taken: Option<Taken>,
+    taken: Option<(u32, Taken)>,
 }
 
-/// A partial taken: its round, the photon ranges it covers, their sums.
+/// A partial taken: the photon ranges it covers, their sums.
 #[derive(Clone)]
 struct Taken {
-    round: u32,
     ranges: Arc<Vec<(u64, u32)>>,
     sums: Arc<codec::PartialArrays>,
 }
@@ -529,34 +528,23 @@ impl SppmState {
                     .settled
                     .wait_while(book, |b| !b.in_flight.is_empty())
                     .unwrap();
-                match &book.taken {
-                    Some(t) if t.round == round => t.clone(),
-                    Some(t) if t.round > round => {
-                        return Err(Status::failed_precondition(format!(
-                            "take {round} of iteration {iteration} is over: take {} was made",
-                            t.round
-                        )));
-                    }
-                    _ => {
-                        let mut ranges = std::mem::take(&mut book.done);
-                        ranges.sort_unstable();
-                        let sums = book
-                            .partial
-                            .take()
-                            .map_err(|e| Status::out_of_range(e.to_string()))?;
-                        let t = Taken {
-                            round,
-                            ranges: Arc::new(ranges),
-                            sums: Arc::new(arrays(sums)),
-                        };
-                        book.taken = Some(t.clone());
-                        t
-                    }
-                }
+                let b = &mut *book;
+                super::take::take_round(&mut b.taken, round, iteration, || {
+                    let mut ranges = std::mem::take(&mut b.done);
+                    ranges.sort_unstable();
+                    let sums = b
+                        .partial
+                        .take()
+                        .map_err(|e| Status::out_of_range(e.to_string()))?;
+                    Ok(Taken {
+                        ranges: Arc::new(ranges),
+                        sums: Arc::new(arrays(sums)),
+                    })
+                })?
             };
             // Encoded outside the lock, so batches of the next round go on.
             let whole = bounds == (0, current.regions as u32);
-            Ok(if whole {
+            Ok::<_, Status>(if whole {
                 taken.sums.encode(iteration, &taken.ranges)
             } else {
                 taken.sums.stripe(bounds).encode(iteration, &taken.ranges)
