@@ -221,7 +221,7 @@ pub fn pieces(records: &[(usize, u64, u64)]) -> Vec<Piece> {
 }
 
 /// One iteration's photon sums per region, dense, in units.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct IterationSums {
     pub phi: Vec<[i128; 3]>,
     pub bias: Vec<[i128; 3]>,
@@ -237,16 +237,28 @@ pub fn sum_partials<'a>(
     partials: impl IntoIterator<Item = &'a PartialArrays>,
     minus: impl IntoIterator<Item = &'a PartialArrays>,
 ) -> IterationSums {
+    let mut s = IterationSums::default();
+    sum_partials_into(&mut s, regions, partials, minus);
+    s
+}
+
+/// [`sum_partials`] into `s`, whatever it held: its memory is used again
+/// (27 MB at 512 x 512, whose pages a fresh allocation faults in every
+/// iteration).
+pub fn sum_partials_into<'a>(
+    s: &mut IterationSums,
+    regions: usize,
+    partials: impl IntoIterator<Item = &'a PartialArrays>,
+    minus: impl IntoIterator<Item = &'a PartialArrays>,
+) {
     let signed: Vec<(&PartialArrays, i128)> = partials
         .into_iter()
         .map(|p| (p, 1))
         .chain(minus.into_iter().map(|p| (p, -1)))
         .collect();
-    let mut s = IterationSums {
-        phi: vec![[0; 3]; regions],
-        bias: vec![[0; 3]; regions],
-        m: vec![0; regions],
-    };
+    s.phi.resize(regions, [0; 3]);
+    s.bias.resize(regions, [0; 3]);
+    s.m.resize(regions, 0);
     // Stripe by stripe on the rayon pool: each partial's regions are
     // increasing, so a stripe's entries are one slice of it.
     const STRIPE: usize = 16384;
@@ -256,6 +268,9 @@ pub fn sum_partials<'a>(
         .zip(s.m.par_chunks_mut(STRIPE))
         .enumerate()
         .for_each(|(k, ((phi, bias), m))| {
+            phi.fill([0; 3]);
+            bias.fill([0; 3]);
+            m.fill(0);
             let (lo, hi) = ((k * STRIPE) as u32, (k * STRIPE + phi.len()) as u32);
             for &(p, sign) in &signed {
                 let a = p.regions.partition_point(|&j| j < lo);
@@ -270,7 +285,6 @@ pub fn sum_partials<'a>(
                 }
             }
         });
-    s
 }
 
 #[cfg(test)]
@@ -318,7 +332,11 @@ mod tests {
             prop_assert_eq!(sum_partials(50, &partials, &[]), whole.clone());
             // A partial brought twice and taken out again changes nothing.
             let twice: Vec<PartialArrays> = partials.iter().chain(&partials[..1]).cloned().collect();
-            prop_assert_eq!(sum_partials(50, &twice, &partials[..1]), whole);
+            prop_assert_eq!(sum_partials(50, &twice, &partials[..1]), whole.clone());
+            // Into a buffer that held another sum, of another size.
+            let mut used = sum_partials(80, &twice, &[]);
+            sum_partials_into(&mut used, 50, &partials, &[]);
+            prop_assert_eq!(used, whole);
         }
     }
 

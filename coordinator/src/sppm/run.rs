@@ -5,7 +5,7 @@
 
 use super::Regions;
 use super::camera::camera_pass;
-use super::partial::sum_partials;
+use super::partial::{IterationSums, sum_partials_into};
 use super::photons::photon_pass;
 use crate::cluster::{Cluster, ClusterError, Share};
 use crate::settings::ProgressiveSettings;
@@ -179,6 +179,8 @@ pub async fn run(
     mut on_iteration: impl FnMut(&Regions, Duration, usize, &IterationCost) -> bool,
 ) -> Result<(Regions, bool), RunError> {
     let start = Instant::now();
+    // The merge's buffer, used again every iteration.
+    let mut sums = IterationSums::default();
     for iteration in regions.iterations..s.iterations {
         // One attempt at the iteration; if every worker is lost on the
         // way, a listening coordinator waits for one to join and starts the
@@ -242,7 +244,8 @@ pub async fn run(
         // Step 4: merge.
         let t2 = Instant::now();
         let pixels = regions.regions.len();
-        let sums = sum_partials(
+        sum_partials_into(
+            &mut sums,
             pixels,
             partials.iter().map(|p| &p.arrays),
             minus.iter().map(|p| &p.arrays),
