@@ -85,7 +85,11 @@ fn jobs_of(pieces: &[Piece], batch: u64) -> Vec<(u64, u32)> {
         .collect()
 }
 
-/// What tracing photons apart needs of the iteration.
+/// A stripe's partial as taken: its stripe, the partial, the seconds its
+/// check took, the children its relay left out, the workers' seconds.
+type Taken = (usize, Partial, f64, Vec<String>, f64);
+
+/// What tracing photons apart, and taking partials, need of the iteration.
 struct Apart {
     iteration: u64,
     scene_hash: [u8; 32],
@@ -98,6 +102,85 @@ struct Apart {
 }
 
 impl Apart {
+    /// Take `round` of every live worker's partial, in `stripes` stripes:
+    /// past `coordinator_fan_in` workers each stripe comes up a tree of
+    /// relays of its own. Each stripe's partial, checked, as (stripe,
+    /// partial, seconds its check took, the children its relay left out,
+    /// the workers' seconds), and the workers' seconds summing them.
+    async fn take(
+        &self,
+        cluster: &mut Cluster,
+        s: &ProgressiveSettings,
+        round: u32,
+        stripes: usize,
+    ) -> Result<(Vec<Taken>, f64), ClusterError> {
+        // Past `coordinator_fan_in` workers, the partials come up a tree
+        // of relays, one tree per stripe.
+        let addrs = cluster.relay_addrs().unwrap_or_default();
+        let trees = tree::striped(
+            addrs.len(),
+            s.coordinator_fan_in as usize,
+            s.fan_in as usize,
+            stripes,
+        );
+        let request = |share: Share| -> Option<Vec<(usize, Vec<pb::Relay>)>> {
+            let i = share.index as usize;
+            if addrs.is_empty() {
+                return Some((0..stripes).map(|k| (k, Vec::new())).collect());
+            }
+            let roots: Vec<_> = trees
+                .iter()
+                .enumerate()
+                .filter_map(|(k, t)| {
+                    let n = t.iter().find(|n| n.index == i)?;
+                    Some((k, tree::children(n, &addrs)))
+                })
+                .collect();
+            (!roots.is_empty()).then_some(roots)
+        };
+        // A relay leaves out a child not back within 3/4 of this, rather
+        // than miss it itself and lose its whole subtree.
+        let deadline_ms = cluster
+            .limit("photon partial")
+            .as_millis()
+            .min(u32::MAX as u128) as u32;
+        let bounds_ = self.bounds.clone();
+        let (scene_hash, iteration) = (self.scene_hash, self.iteration);
+        let (total, pixels) = (self.total, self.pixels);
+        let take = move |client: Client, asks: Vec<(usize, Vec<pb::Relay>)>| {
+            let bounds = bounds_.clone();
+            async move {
+                // A root of several stripes' trees: all of them at once.
+                let calls = asks.into_iter().map(|(k, children)| {
+                    let mut client = client.clone();
+                    let bounds = bounds.clone();
+                    async move {
+                        let req = pb::PartialRequest {
+                            scene_hash: scene_hash.to_vec().into(),
+                            iteration,
+                            children,
+                            deadline_ms,
+                            round,
+                            stripe: k as u32,
+                            stripes: stripes as u32,
+                        };
+                        let r = client.take_partial(req).await?.into_inner();
+                        let t = Instant::now();
+                        let p = Partial::check_in(&r, iteration, total, pixels, bounds[k])?;
+                        Ok::<_, Fault>((k, p, t.elapsed().as_secs_f64(), r.left_out, r.seconds))
+                    }
+                });
+                let got = futures::future::try_join_all(calls).await?;
+                let seconds = got.iter().map(|g| g.4).sum();
+                Ok((got, 0, seconds))
+            }
+        };
+        let (got, summing) = cluster
+            .broadcast_to("photon partial", request, false, Requests::AsTheyAre, take)
+            .await?;
+        Ok((got.into_iter().flatten().collect(), summing))
+    }
+
     /// `pieces` traced apart in jobs, each job's sums cut to every stripe
     /// its piece names (as often as it names it), as (stripe, partial).
     async fn trace(
@@ -233,66 +316,9 @@ pub async fn photon_pass(
             .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
             .await?;
         pass.trace_wall += t0.elapsed().as_secs_f64();
-        // Past `coordinator_fan_in` workers, the partials come up a tree
-        // of relays, one tree per stripe.
-        let addrs = cluster.relay_addrs().unwrap_or_default();
-        let trees = tree::striped(addrs.len(), top, s.fan_in as usize, stripes);
-        let request = |share: Share| -> Option<Vec<(usize, Vec<pb::Relay>)>> {
-            let i = share.index as usize;
-            if addrs.is_empty() {
-                return Some((0..stripes).map(|k| (k, Vec::new())).collect());
-            }
-            let roots: Vec<_> = trees
-                .iter()
-                .enumerate()
-                .filter_map(|(k, t)| {
-                    let n = t.iter().find(|n| n.index == i)?;
-                    Some((k, tree::children(n, &addrs)))
-                })
-                .collect();
-            (!roots.is_empty()).then_some(roots)
-        };
-        // A relay leaves out a child not back within 3/4 of this, rather
-        // than miss it itself and lose its whole subtree.
-        let deadline_ms = cluster
-            .limit("photon partial")
-            .as_millis()
-            .min(u32::MAX as u128) as u32;
-        let bounds_ = bounds.clone();
-        let take = move |client: Client, asks: Vec<(usize, Vec<pb::Relay>)>| {
-            let bounds = bounds_.clone();
-            async move {
-                // A root of several stripes' trees: all of them at once.
-                let calls = asks.into_iter().map(|(k, children)| {
-                    let mut client = client.clone();
-                    let bounds = bounds.clone();
-                    async move {
-                        let req = pb::PartialRequest {
-                            scene_hash: scene_hash.to_vec().into(),
-                            iteration,
-                            children,
-                            deadline_ms,
-                            round,
-                            stripe: k as u32,
-                            stripes: stripes as u32,
-                        };
-                        let r = client.take_partial(req).await?.into_inner();
-                        let t = Instant::now();
-                        let p = Partial::check_in(&r, iteration, total, pixels, bounds[k])?;
-                        Ok::<_, Fault>((k, p, t.elapsed().as_secs_f64(), r.left_out, r.seconds))
-                    }
-                });
-                let got = futures::future::try_join_all(calls).await?;
-                let seconds = got.iter().map(|g| g.4).sum();
-                Ok((got, 0, seconds))
-            }
-        };
         let t0 = Instant::now();
-        let (got, summing) = cluster
-            .broadcast_to("photon partial", request, false, Requests::AsTheyAre, take)
-            .await?;
+        let (got, summing) = apart.take(cluster, s, round, stripes).await?;
         pass.busy += traced + summing;
-        let got: Vec<_> = got.into_iter().flatten().collect();
         let left_out: Vec<String> = got.iter().flat_map(|g| g.3.iter().cloned()).collect();
         cluster.put_on_probation(&left_out);
         let mut twice: Vec<(usize, u64, u64)> = Vec::new();
