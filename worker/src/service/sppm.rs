@@ -46,6 +46,10 @@ pub enum SppmRequestError {
     PhotonRange(u64, u32),
     #[error("camera iteration {0} is later than iteration {1}")]
     CameraIteration(u64, u64),
+    #[error(
+        "camera iteration {0} to trace ahead is later than the iteration after {1}, or there is none"
+    )]
+    AheadCameraIteration(u64, u64),
     #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
     Shutter(Option<f64>, Option<f64>),
     #[error("kernel {0} is unknown")]
@@ -70,11 +74,10 @@ impl IterationJob {
             return Err(RequestError::Size(w, h).into());
         }
         let radii = codec::unpack_non_negative_zstd(&r.radii, "radii", w as usize * h as usize)?;
-        let next = r.iteration.checked_add(1);
         if let Some(c) = r.ahead_camera_iteration
-            && next.is_none_or(|n| c > n)
+            && r.iteration.checked_add(1).is_none_or(|next| c > next)
         {
-            return Err(SppmRequestError::CameraIteration(c, r.iteration + 1));
+            return Err(SppmRequestError::AheadCameraIteration(c, r.iteration));
         }
         if r.ld_first_row
             .checked_add(r.ld_rows)

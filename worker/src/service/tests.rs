@@ -448,6 +448,12 @@ async fn a_camera_pass_traced_ahead_is_the_same_pass() {
     // A camera iteration past the next iteration is refused.
     let e = c.begin_iteration(begin(3, Some(5))).await.unwrap_err();
     assert_eq!(e.code(), tonic::Code::InvalidArgument, "{}", e.message());
+    // And so is any pass ahead of the last iteration there can be.
+    let e = c
+        .begin_iteration(begin(u64::MAX, Some(0)))
+        .await
+        .unwrap_err();
+    assert!(e.message().contains("or there is none"), "{}", e.message());
     // No take, no pass ahead.
     c.begin_iteration(begin(3, Some(4))).await.unwrap();
     let used = c
