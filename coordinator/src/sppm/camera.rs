@@ -2,7 +2,8 @@
 //! worker makes the iteration's visible points with the current radii
 //! and returns the direct light of its share of the rows. With a tree,
 //! the radii go down it (`PassRadii`) rather than once per worker over
-//! the coordinator's link.
+//! the coordinator's link. Each worker's request carries its first photon
+//! job (`first_batch`), which it traces once its own grid is ready.
 
 use super::Regions;
 use super::run::iteration_request;
@@ -26,17 +27,31 @@ struct Down {
     members: std::collections::HashSet<String>,
 }
 
+/// What the camera pass gives the iteration: each worker's rows of direct
+/// light, the workers' own seconds, and the photon jobs handed out with it.
+pub struct CameraPass {
+    pub ld: Vec<(u32, Vec<f32>)>,
+    pub busy: f64,
+    /// Jobs `jobs[..handed]` went out as first batches, one a worker.
+    pub handed: usize,
+}
+
 /// Every live worker's camera pass; each returns the Ld of its share of
 /// the rows. The cluster repeats the broadcast without a worker that
 /// fails, so every row's Ld is counted exactly once. A worker whose radii
 /// did not come down the tree gets them inline at once, and its relay is
-/// passed no more radii to pass on.
+/// passed no more radii to pass on. The worker of share k is handed
+/// `jobs[k]` (if there is one) to trace as its first batch: the jobs of
+/// the last broadcast's shares are the ones handed out (a broadcast
+/// repeated begins the iteration again on every worker, emptying its
+/// partial).
 pub async fn camera_pass(
     cluster: &mut Cluster,
     s: &ProgressiveSettings,
     regions: &Regions,
     iteration: u64,
-) -> Result<(Vec<(u32, Vec<f32>)>, f64), ClusterError> {
+    jobs: &[(u64, u32)],
+) -> Result<CameraPass, ClusterError> {
     // Compressed once for every worker, and sent as it is.
     let radii = codec::pack_f32_zstd(&regions.radii_f32());
     let scene_hash = cluster.scene_hash();
@@ -47,7 +62,10 @@ pub async fn camera_pass(
         // requests carry the radii inline.
         let addr =
             (share.count as usize == addrs.len()).then(|| addrs[share.index as usize].clone());
-        match (&down, addr) {
+        let first_batch = jobs
+            .get(share.index as usize)
+            .map(|&(first, count)| pb::PhotonRange { first, count });
+        let (mut req, parent) = match (&down, addr) {
             (Some(d), Some(addr)) if d.members.contains(&addr) => {
                 let mut r = iteration_request(s, scene_hash, iteration, share, Default::default());
                 r.radii_hash = d.hash.to_vec().into();
@@ -58,7 +76,9 @@ pub async fn camera_pass(
                 iteration_request(s, scene_hash, iteration, share, radii.clone()),
                 None,
             ),
-        }
+        };
+        req.first_batch = first_batch;
+        (req, parent)
     };
     let width = s.width;
     let whole = radii.clone();
@@ -87,6 +107,8 @@ pub async fn camera_pass(
     let (got, busy) = cluster
         .broadcast("camera pass", request, true, Requests::AsTheyAre, call)
         .await?;
+    // Every share of the last broadcast answered (a failure repeats it).
+    let handed = got.len().min(jobs.len());
     let mut ld = Vec::with_capacity(got.len());
     for (rows, lost) in got {
         if let Some(relay) = lost {
@@ -94,7 +116,7 @@ pub async fn camera_pass(
         }
         ld.push(rows);
     }
-    Ok((ld, busy))
+    Ok(CameraPass { ld, busy, handed })
 }
 
 /// With a tree, the radii go to its roots, which pass them down

@@ -5,7 +5,6 @@
 //! whatever is lacking and taking out whatever came twice.
 
 use super::partial::{Coverage, Partial, Piece, pieces};
-use super::run::job_photons;
 use crate::cluster::{Client, Cluster, ClusterError, Fault, Requests, Share, tree};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
@@ -74,7 +73,7 @@ async fn trace_apart(
 }
 
 /// `pieces` as jobs of at most `batch` photons.
-fn jobs_of(pieces: &[Piece], batch: u64) -> Vec<(u64, u32)> {
+pub fn jobs_of(pieces: &[Piece], batch: u64) -> Vec<(u64, u32)> {
     pieces
         .iter()
         .flat_map(|&((start, end), _)| {
@@ -225,15 +224,18 @@ impl Apart {
 /// some stripes lack (a relay of one stripe's tree lost) are traced apart
 /// and added to those stripes; photons a stripe holds twice are traced
 /// apart and taken out of it. Until every stripe holds every photon of
-/// the iteration exactly once.
+/// the iteration exactly once. Jobs of `batch` photons; the camera pass
+/// handed out `handed` (as first batches), so they are not sent again
+/// unless a take lacks them.
 pub async fn photon_pass(
     cluster: &mut Cluster,
     s: &ProgressiveSettings,
     iteration: u64,
+    batch: u64,
+    handed: &[(u64, u32)],
 ) -> Result<PhotonPass, ClusterError> {
     let pixels = s.width as usize * s.height as usize;
     let total = s.photons_per_iteration;
-    let batch = job_photons(s.batch, total, cluster.live());
     let scene_hash = cluster.scene_hash();
     let top = s.coordinator_fan_in as usize;
     // Stripes only where a tree carries the partials: taken flat, each
@@ -297,8 +299,12 @@ pub async fn photon_pass(
         if everywhere.is_empty() {
             continue;
         }
-        // Photons no stripe holds: traced again as jobs.
-        let jobs = jobs_of(&everywhere, batch);
+        // Photons no stripe holds: traced as jobs (again, after round 0,
+        // where those handed out with the camera pass are out already).
+        let mut jobs = jobs_of(&everywhere, batch);
+        if round == 0 {
+            jobs.retain(|j| !handed.contains(j));
+        }
         pass.jobs += jobs.len();
         let call = move |mut client: Client, (first, count): (u64, u32)| async move {
             let req = batch_request(scene_hash, iteration, (first, count), false);

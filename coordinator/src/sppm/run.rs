@@ -6,7 +6,7 @@
 use super::Regions;
 use super::camera::camera_pass;
 use super::partial::{IterationSums, sum_partials_into};
-use super::photons::photon_pass;
+use super::photons::{jobs_of, photon_pass};
 use crate::cluster::{Cluster, ClusterError, Share};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::pb;
@@ -69,6 +69,7 @@ pub(super) fn iteration_request(
         radii_hash: Default::default(),
         radii_wait_ms: 0,
         ahead_camera_iteration: (iteration + 1 < s.iterations).then(|| camera(iteration + 1)),
+        first_batch: None,
     }
 }
 
@@ -206,10 +207,17 @@ pub async fn run(
             let cpu_before = crate::cpu::process_seconds();
             let attempt = async {
                 let t0 = Instant::now();
-                let (ld, camera_busy) = camera_pass(cluster, s, &regions, iteration).await?;
+                // The iteration's photons as jobs; the first of them go
+                // out with the camera pass, one a worker.
+                let total = s.photons_per_iteration;
+                let batch = job_photons(s.batch, total, cluster.live());
+                let jobs = jobs_of(&[((0, total), Vec::new())], batch);
+                let camera = camera_pass(cluster, s, &regions, iteration, &jobs).await?;
                 let camera_wall = t0.elapsed().as_secs_f64();
-                let pass = photon_pass(cluster, s, iteration).await?;
-                Ok::<_, ClusterError>((ld, pass, camera_busy, camera_wall))
+                let handed = &jobs[..camera.handed];
+                let mut pass = photon_pass(cluster, s, iteration, batch, handed).await?;
+                pass.jobs += handed.len();
+                Ok::<_, ClusterError>((camera.ld, pass, camera.busy, camera_wall))
             };
             match attempt.await {
                 Ok((ld, pass, camera_busy, camera_wall)) => {

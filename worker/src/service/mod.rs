@@ -3,6 +3,7 @@
 //! No light transport here: only checking, caching and calling.
 
 mod convert;
+mod job;
 mod pm;
 mod pt;
 mod radii;
@@ -479,6 +480,8 @@ async fn serve<S: pb::worker_server::Worker>(
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_first_batch;
 
 /// A reply of photon sums or direct light, sent without zstd. Measured at
 /// 512 x 512 (`cargo bench -p sppm-worker --bench partial`): a partial's

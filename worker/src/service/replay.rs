@@ -3,7 +3,8 @@
 //! service, but only the first iteration is traced, for real, once per
 //! process by a real `WorkerService`: every row's direct light and the
 //! partial of `photons` photons. After that every replay server answers
-//! `BeginIteration` with its rows of that light, `TracePhotons` at once,
+//! `BeginIteration` with its rows of that light (its first batch counted
+//! as given), `TracePhotons` at once,
 //! and `TakePartial` with the recorded sums under the photon ranges it was
 //! given, adding up its children's as a relay of the aggregation tree does
 //! (`relay`). The image they make means nothing (every partial is the same
@@ -92,6 +93,8 @@ impl Shared {
                 let all = pb::IterationRequest {
                     ld_first_row: 0,
                     ld_rows: r.height,
+                    // Its photons are traced below, all of them.
+                    first_batch: None,
                     ..r.clone()
                 };
                 let begun = self.real.begin_iteration(Request::new(all)).await?;
@@ -237,6 +240,7 @@ impl pb::worker_server::Worker for ReplayService {
             job.ld_rows.start as usize * rec.width * 3..job.ld_rows.end as usize * rec.width * 3;
         *self.book.lock().unwrap() = Book {
             iteration: r.iteration,
+            given: job.first_batch.into_iter().collect(),
             ..Default::default()
         };
         Ok(uncompressed(pb::IterationReply {

@@ -1,7 +1,9 @@
-//! The SPPM/PPM RPCs: their checked requests, and the worker's state
-//! between them (the current iteration's visible points and their grid).
+//! The SPPM/PPM RPCs: the worker's state between them (the current
+//! iteration's visible points and their grid, its photon ranges and
+//! partial). Their requests are checked in `job`.
 
-use super::convert::{MAX_SIDE, RequestError, lens, scene_hash};
+use super::job::CameraKey;
+pub use super::job::{IterationJob, SppmRequestError, photon_batch};
 use crate::integrators::sppm::{self, FixedPoint, IterationPoints, Partial, SppmSettings};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
@@ -9,157 +11,6 @@ use sppm_proto::{codec, pb};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use tonic::Status;
-
-/// Largest photon batch accepted.
-pub const MAX_BATCH: u32 = 1 << 24;
-
-/// A checked `BeginIteration`.
-#[derive(Clone, Debug)]
-pub struct IterationJob {
-    pub scene_hash: [u8; 32],
-    pub settings: crate::integrators::sppm::SppmSettings,
-    pub iteration: u64,
-    pub camera_iteration: u64,
-    pub radii: Vec<f32>,
-    pub ld_rows: std::ops::Range<u32>,
-    /// Animation-time interval of the shutter.
-    pub shutter: Option<(f64, f64)>,
-    /// The fixed-point unit of the iteration's sums.
-    pub unit: FixedPoint,
-    /// Trace the next iteration's camera pass ahead, with this camera
-    /// iteration, once this one's photons are taken.
-    pub ahead: Option<u64>,
-}
-
-/// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum SppmRequestError {
-    #[error(transparent)]
-    Request(#[from] RequestError),
-    #[error(transparent)]
-    Radii(#[from] sppm_proto::codec::CodecError),
-    #[error("direct-light rows [{0}, {0} + {1}) are outside the image's {2} rows")]
-    Rows(u32, u32, u32),
-    #[error("photon count {0} is not within 1..={MAX_BATCH}")]
-    Count(u32),
-    #[error("photons [{0}, {0} + {1}) run past the last photon index")]
-    PhotonRange(u64, u32),
-    #[error("camera iteration {0} is later than iteration {1}")]
-    CameraIteration(u64, u64),
-    #[error(
-        "camera iteration {0} to trace ahead is later than the iteration after {1}, or there is none"
-    )]
-    AheadCameraIteration(u64, u64),
-    #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
-    Shutter(Option<f64>, Option<f64>),
-    #[error("kernel {0} is unknown")]
-    Kernel(i32),
-    #[error("flux exponent {0} is not within {lo}..={hi}", lo = codec::FLUX_EXPONENTS.start(), hi = codec::FLUX_EXPONENTS.end())]
-    FluxExponent(i32),
-}
-
-impl TryFrom<&pb::IterationRequest> for IterationJob {
-    type Error = SppmRequestError;
-
-    fn try_from(r: &pb::IterationRequest) -> Result<Self, Self::Error> {
-        IterationJob::parse(r)
-    }
-}
-
-impl IterationJob {
-    fn parse(r: &pb::IterationRequest) -> Result<Self, SppmRequestError> {
-        let scene_hash = scene_hash(&r.scene_hash)?;
-        let (w, h) = (r.width, r.height);
-        if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
-            return Err(RequestError::Size(w, h).into());
-        }
-        let radii = codec::unpack_non_negative_zstd(&r.radii, "radii", w as usize * h as usize)?;
-        if let Some(c) = r.ahead_camera_iteration
-            && r.iteration.checked_add(1).is_none_or(|next| c > next)
-        {
-            return Err(SppmRequestError::AheadCameraIteration(c, r.iteration));
-        }
-        if r.ld_first_row
-            .checked_add(r.ld_rows)
-            .is_none_or(|end| end > h)
-        {
-            return Err(SppmRequestError::Rows(r.ld_first_row, r.ld_rows, h));
-        }
-        if r.camera_iteration > r.iteration {
-            return Err(SppmRequestError::CameraIteration(
-                r.camera_iteration,
-                r.iteration,
-            ));
-        }
-        let shutter = match (r.shutter_open, r.shutter_close) {
-            (None, None) => None,
-            (Some(a), Some(b)) if a.is_finite() && b.is_finite() && a <= b => Some((a, b)),
-            (a, b) => return Err(SppmRequestError::Shutter(a, b)),
-        };
-        if !codec::FLUX_EXPONENTS.contains(&r.flux_exponent) {
-            return Err(SppmRequestError::FluxExponent(r.flux_exponent));
-        }
-        Ok(IterationJob {
-            unit: FixedPoint {
-                exponent: r.flux_exponent,
-            },
-            shutter,
-            scene_hash,
-            settings: crate::integrators::sppm::SppmSettings {
-                width: w,
-                height: h,
-                seed: r.seed,
-                max_depth: r.max_depth,
-                lens: lens(r.aperture_radius, r.focus_distance)?,
-                kernel: match pb::Kernel::try_from(r.kernel) {
-                    Ok(pb::Kernel::Smooth) => crate::integrators::sppm::Kernel::Smooth,
-                    Ok(pb::Kernel::Disk) => crate::integrators::sppm::Kernel::Disk,
-                    Err(_) => return Err(SppmRequestError::Kernel(r.kernel)),
-                },
-            },
-            iteration: r.iteration,
-            camera_iteration: r.camera_iteration,
-            ahead: r.ahead_camera_iteration,
-            radii,
-            ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
-        })
-    }
-
-    /// The next iteration's job as traced ahead: this one's, with its
-    /// camera iteration and no radii (they are not known yet).
-    fn next(&self) -> Option<IterationJob> {
-        Some(IterationJob {
-            iteration: self.iteration.checked_add(1)?,
-            camera_iteration: self.ahead?,
-            radii: Vec::new(),
-            ahead: None,
-            ..self.clone()
-        })
-    }
-
-    /// What the camera pass depends on: all but the radii, the unit and
-    /// whether a pass is traced ahead.
-    fn camera_key(&self) -> CameraKey {
-        CameraKey {
-            scene_hash: self.scene_hash,
-            settings: self.settings,
-            iteration: self.iteration,
-            camera_iteration: self.camera_iteration,
-            ld_rows: self.ld_rows.clone(),
-            shutter: self.shutter,
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq)]
-struct CameraKey {
-    scene_hash: [u8; 32],
-    settings: SppmSettings,
-    iteration: u64,
-    camera_iteration: u64,
-    ld_rows: std::ops::Range<u32>,
-    shutter: Option<(f64, f64)>,
-}
 
 /// A camera pass traced ahead, kept for the `BeginIteration` of its key.
 struct Prepared {
@@ -192,18 +43,6 @@ fn camera(
         job.ld_rows.clone(),
     );
     (scene, points, ld)
-}
-
-/// A checked `TracePhotons`: scene, iteration, first, count.
-pub fn photon_batch(r: &pb::PhotonBatch) -> Result<([u8; 32], u64, u64, u32), SppmRequestError> {
-    let hash = scene_hash(&r.scene_hash)?;
-    if !(1..=MAX_BATCH).contains(&r.count) {
-        return Err(SppmRequestError::Count(r.count));
-    }
-    if r.first.checked_add(r.count as u64).is_none() {
-        return Err(SppmRequestError::PhotonRange(r.first, r.count));
-    }
-    Ok((hash, r.iteration, r.first, r.count))
 }
 
 /// Which photon ranges of the current iteration are being traced here and
@@ -270,6 +109,60 @@ struct Current {
     /// The next iteration's camera pass, to trace ahead at the first take:
     /// the scene as loaded (not at this iteration's time) and its job.
     ahead: Mutex<Option<(Arc<Scene>, IterationJob)>>,
+}
+
+impl Current {
+    /// Photons `range` marked as being traced here, unless they overlap
+    /// photons of the iteration traced or being traced here already.
+    fn enter(&self, range: (u64, u32)) -> Result<(), Status> {
+        let mut book = self.book.lock().unwrap();
+        if let Some(o) = book
+            .in_flight
+            .iter()
+            .chain(&book.done)
+            .find(|&&o| overlaps(o, range))
+        {
+            return Err(Status::failed_precondition(format!(
+                "photons [{}, {}) of iteration {} overlap [{}, {}), already traced here",
+                range.0,
+                range.0 + range.1 as u64,
+                self.iteration,
+                o.0,
+                o.0 + o.1 as u64
+            )));
+        }
+        book.in_flight.push(range);
+        Ok(())
+    }
+
+    /// Traces photons `range` (entered) and adds their sums to the partial
+    /// unless `cancelled` by then. Whether it traced without a panic, and
+    /// whether no batch is left in flight. Blocks.
+    fn trace_entered(&self, range: (u64, u32), cancelled: &AtomicBool) -> (bool, bool) {
+        // Caught, so that the batch leaves `in_flight` whatever happens
+        // and a take never waits for it forever.
+        let d = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            sppm::trace_batch(
+                &self.scene,
+                &self.points,
+                &self.settings,
+                self.iteration,
+                range.0,
+                range.1,
+            )
+        }));
+        let mut book = self.book.lock().unwrap();
+        book.in_flight.retain(|&r| r != range);
+        let ok = d.is_ok();
+        if let Ok(d) = d
+            && !cancelled.load(Ordering::SeqCst)
+        {
+            book.partial.add_all(&d);
+            book.done.push(range);
+        }
+        self.settled.notify_all();
+        (ok, book.in_flight.is_empty())
+    }
 }
 
 #[derive(Clone, Default)]
@@ -356,17 +249,30 @@ impl SppmState {
                 settled: Condvar::new(),
                 ahead: Mutex::new(next),
             };
-            *this.current.lock().unwrap() = Some(Arc::new(current));
-            pb::IterationReply {
+            let current = Arc::new(current);
+            // Entered before the answer, so no take can miss it (the
+            // iteration is fresh: nothing to overlap).
+            let first = job.first_batch.map(|range| {
+                current.book.lock().unwrap().in_flight.push(range);
+                (current.clone(), range)
+            });
+            *this.current.lock().unwrap() = Some(current);
+            let reply = pb::IterationReply {
                 iteration: job.iteration,
                 ld: sppm_proto::codec::pack_f32(&ld),
                 visible_points,
                 seconds: start.elapsed().as_secs_f64(),
                 ahead: was_ahead,
-            }
+            };
+            (reply, first)
         })
         .await
         .map_err(|e| Status::internal(format!("camera pass failed: {e}")))?;
+        let (reply, first) = reply;
+        if let Some((current, range)) = first {
+            let this = self.clone();
+            tokio::spawn(async move { this.trace_first(current, range).await });
+        }
         Ok(reply)
     }
 
@@ -436,52 +342,12 @@ impl SppmState {
         let start = std::time::Instant::now();
         let current = self.current(hash, iteration)?;
         let range = (first, count);
-        {
-            let mut book = current.book.lock().unwrap();
-            if let Some(o) = book
-                .in_flight
-                .iter()
-                .chain(&book.done)
-                .find(|&&o| overlaps(o, range))
-            {
-                return Err(Status::failed_precondition(format!(
-                    "photons [{first}, {}) of iteration {iteration} overlap [{}, {}), already traced here",
-                    first + count as u64,
-                    o.0,
-                    o.0 + o.1 as u64
-                )));
-            }
-            book.in_flight.push(range);
-        }
+        current.enter(range)?;
         let mut guard = Cancelled(Arc::new(AtomicBool::new(false)), true);
         let cancelled = guard.0.clone();
         let this = current.clone();
-        let traced = tokio::task::spawn_blocking(move || {
-            // Caught, so that the batch leaves `in_flight` whatever happens
-            // and a take never waits for it forever.
-            let d = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                sppm::trace_batch(
-                    &current.scene,
-                    &current.points,
-                    &current.settings,
-                    iteration,
-                    first,
-                    count,
-                )
-            }));
-            let mut book = current.book.lock().unwrap();
-            book.in_flight.retain(|&r| r != range);
-            let ok = d.is_ok();
-            if let Ok(d) = d
-                && !cancelled.load(Ordering::SeqCst)
-            {
-                book.partial.add_all(&d);
-                book.done.push(range);
-            }
-            current.settled.notify_all();
-            (ok, book.in_flight.is_empty())
-        })
-        .await;
+        let traced =
+            tokio::task::spawn_blocking(move || current.trace_entered(range, &cancelled)).await;
         let Ok((true, idle)) = traced else {
             return Err(Status::internal(
                 "photon pass failed (a panic while tracing)",
@@ -502,6 +368,27 @@ impl SppmState {
             seconds: start.elapsed().as_secs_f64(),
             sums: None,
         })
+    }
+
+    /// The first batch of `current` (entered in `BeginIteration`), traced
+    /// while the answer goes back; then, with no batch left, the next
+    /// camera pass ahead. A batch that fails is not in the partial's
+    /// ranges, so the coordinator has it traced again.
+    async fn trace_first(&self, current: Arc<Current>, range: (u64, u32)) {
+        let this = current.clone();
+        let never = AtomicBool::new(false);
+        match tokio::task::spawn_blocking(move || current.trace_entered(range, &never)).await {
+            Ok((true, idle)) => {
+                if idle {
+                    self.trace_ahead(&this).await;
+                }
+            }
+            _ => tracing::warn!(
+                first = range.0,
+                count = range.1,
+                "the first batch of the iteration failed (a panic while tracing)"
+            ),
+        }
     }
 
     /// Stripe `stripe` of `stripes` (`codec::stripe_bounds`) of take
