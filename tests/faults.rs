@@ -393,27 +393,33 @@ fn a_stalled_child_is_left_out_and_its_relay_answers_in_time() {
     );
 }
 
-/// A relay that never passes the radii on: its child's `BeginIteration`
-/// waits for them a while, answers ABORTED, and gets them from the
-/// coordinator instead, without failing. (Three workers, two roots: the
-/// first relays the third.)
+/// A relay's child whose `BeginIteration` stalls is left out after 3/4
+/// of the relay's deadline and put on probation: the relay answers in
+/// time, the camera pass is begun again without the child, and the image
+/// is the fault-free one. (Three workers, two roots: the first relays the
+/// third, and the radii come down to it with its `BeginIteration`.)
 #[test]
-fn radii_lost_on_the_way_down_come_from_the_coordinator() {
-    let dir = procs::scratch("fault-radii");
+fn a_child_stalled_in_its_camera_pass_is_left_out_and_the_pass_begun_again() {
+    let dir = procs::scratch("fault-stalled-begin");
     let expected = reference(&dir);
-    let a = Worker::start(&["--threads", "1", "--keep-radii"]);
-    let (b, c) = (
+    let (a, b) = (
         Worker::start(&["--threads", "1"]),
         Worker::start(&["--threads", "1"]),
     );
-    let out = dir.join("radii.exr");
+    let c = Worker::start(&["--threads", "1", "--stall-first-begin-ms", "4000"]);
+    let out = dir.join("stalled-begin.exr");
     let workers = format!("{},{},{}", a.addr, b.addr, c.addr);
     let (_, stdout) = finish(start(&out, &["--connect", &workers, "--deadline", "2"]));
-    let child = procs::worker_counts(&stdout, &c.addr).expect("a summary line for the child");
+    let relay = procs::worker_counts(&stdout, &a.addr).expect("a summary line for the relay");
     assert_eq!(
-        (child.failed, child.late),
+        (relay.late, relay.failed),
         (0, 0),
-        "the child did not get the radii: {stdout}"
+        "the relay missed its deadline: {stdout}"
+    );
+    let child = procs::worker_counts(&stdout, &c.addr).expect("a summary line for the child");
+    assert!(
+        child.late >= 1,
+        "the stalled child was not put on probation: {stdout}"
     );
     assert_eq!(
         std::fs::read(&out).unwrap(),

@@ -338,12 +338,6 @@ impl PartialArrays {
     }
 }
 
-/// The hash that names radii passed down the tree
-/// (`IterationRequest.radii_hash`): BLAKE3 of their bytes as they travel.
-pub fn radii_hash(radii: &[u8]) -> [u8; 32] {
-    *blake3::hash(radii).as_bytes()
-}
-
 /// Regions `[lo, hi)` of stripe `stripe` of `stripes` of an image of
 /// `regions` regions (`PartialRequest.stripe`): stripe s holds
 /// `[R s / S, R (s + 1) / S)`, so every region is in exactly one stripe.

@@ -9,10 +9,11 @@
 //!
 //! - t_cam / P: the camera pass, every worker all of it, on its P cores.
 //! - n t_photon: tracing, the same on every worker.
-//! - D(N) = N c_w: the coordinator's CPU calling N workers (each its
-//!   camera pass and its jobs, `sppm::run::default_jobs`: 2 to 4 a
-//!   worker); hidden behind the tracing while shorter.
-//! - t_radii(N): the radii down the tree (`PassRadii`): C copies of B_r
+//! - D(N) = N c_w: the coordinator's CPU calling N workers (their jobs,
+//!   `sppm::run::default_jobs`: 2 to 4 a worker, the first of them with
+//!   the camera pass; and without a tree their camera passes); hidden
+//!   behind the tracing while shorter.
+//! - t_radii(N): the radii down the tree (with `BeginIteration`): C copies of B_r
 //!   bytes on the coordinator's link of L bytes/s, then at each relay its
 //!   k children's copies at once on its link (k B_r / L), and a one-way
 //!   latency a hop; without a tree, N copies on the coordinator's link.

@@ -70,9 +70,6 @@ pub struct Cluster {
     /// Whether workers can call each other (relays of an aggregation
     /// tree): not over TLS, which a relay does not speak as a client.
     relays: bool,
-    /// Workers that lost radii they were to pass down the tree: they get
-    /// them inline from now on, and pass none on.
-    no_radii: std::collections::HashSet<String>,
     _local: Option<LocalWorkers>,
 }
 
@@ -149,7 +146,6 @@ impl Cluster {
             deadline: setup.deadline,
             slowest: HashMap::new(),
             relays,
-            no_radii: Default::default(),
             _local: local,
         };
         Ok((cluster, info))
@@ -175,24 +171,6 @@ impl Cluster {
     /// The live workers' addresses, in the order of their broadcast shares.
     pub fn live_addrs(&self) -> Vec<String> {
         self.live.iter().map(|w| w.addr.clone()).collect()
-    }
-
-    /// `addr` lost radii it was to pass down: it is passed none to pass on
-    /// again.
-    pub fn pass_it_no_radii(&mut self, addr: &str) {
-        if self.no_radii.insert(addr.to_string()) {
-            tracing::warn!(worker = %addr, "its children's radii did not come: it passes no more on");
-        }
-    }
-
-    pub fn passes_no_radii(&self, addr: &str) -> bool {
-        self.no_radii.contains(addr)
-    }
-
-    /// The live workers' clients, in the order of their broadcast shares,
-    /// sending requests as they are (the callers' are small).
-    pub fn live_clients(&self) -> Vec<Client> {
-        self.live.iter().map(|w| w.plain.clone()).collect()
     }
 
     /// Per-worker accounting, in the order the workers came.
@@ -244,7 +222,7 @@ impl Cluster {
                     flag.store(true, Ordering::SeqCst);
                 }
             });
-            tracing::warn!(worker = %addr, "a relay left this worker's partial out; on probation until it answers");
+            tracing::warn!(worker = %addr, "a relay left this worker out; on probation until it answers");
             self.probation.push(Late { conn, ended });
         }
     }

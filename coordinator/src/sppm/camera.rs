@@ -1,31 +1,20 @@
 //! Steps 1-2 of an SPPM / PPM iteration on the coordinator: every live
 //! worker makes the iteration's visible points with the current radii
-//! and returns the direct light of its share of the rows. With a tree,
-//! the radii go down it (`PassRadii`) rather than once per worker over
-//! the coordinator's link. Each worker's request carries its first photon
-//! job (`first_batch`), which it traces once its own grid is ready.
+//! and returns the direct light of its share of the rows. Each worker's
+//! request carries its first photon job (`first_batch`), which it traces
+//! once its own grid is ready. With a tree, `BeginIteration` goes to the
+//! roots only, radii and all, and down it (each relay begins its
+//! children); the answers come back up it: the coordinator makes C calls
+//! an iteration for the camera pass, not one per worker, and its link
+//! carries C copies of the radii.
 
 use super::Regions;
 use super::run::iteration_request;
-use crate::cluster::{Client, Cluster, ClusterError, Requests, Share, tree};
+use crate::cluster::{Client, Cluster, ClusterError, Fault, Requests, Share, tree};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
-use std::collections::HashMap;
-
-/// The longest a worker waits for radii to come down the tree (ms).
-const RADII_WAIT_MAX_MS: u128 = 10_000;
-
-/// The radii on their way down a tree: their hash, how long a worker
-/// waits for them, and each worker's relay (for those below a root).
-struct Down {
-    hash: [u8; 32],
-    wait_ms: u32,
-    /// Worker address -> the address of the relay that passes it the radii;
-    /// a worker of the tree that is not in it is a root.
-    parent: HashMap<String, String>,
-    /// The workers that get them down the tree (the others inline).
-    members: std::collections::HashSet<String>,
-}
+use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
 
 /// What the camera pass gives the iteration: each worker's rows of direct
 /// light, the workers' own seconds, and the photon jobs handed out with it.
@@ -37,14 +26,12 @@ pub struct CameraPass {
 }
 
 /// Every live worker's camera pass; each returns the Ld of its share of
-/// the rows. The cluster repeats the broadcast without a worker that
-/// fails, so every row's Ld is counted exactly once. A worker whose radii
-/// did not come down the tree gets them inline at once, and its relay is
-/// passed no more radii to pass on. The worker of share k is handed
-/// `jobs[k]` (if there is one) to trace as its first batch: the jobs of
-/// the last broadcast's shares are the ones handed out (a broadcast
-/// repeated begins the iteration again on every worker, emptying its
-/// partial).
+/// the rows, and every row's Ld is counted exactly once: a worker that
+/// fails (or that a relay leaves out) is put aside and the pass begun
+/// again on the others. The worker of share k is handed `jobs[k]` (if
+/// there is one) to trace as its first batch: the jobs of the last
+/// attempt's shares are the ones handed out (an attempt repeated begins
+/// the iteration again on every worker, emptying its partial).
 pub async fn camera_pass(
     cluster: &mut Cluster,
     s: &ProgressiveSettings,
@@ -54,126 +41,376 @@ pub async fn camera_pass(
 ) -> Result<CameraPass, ClusterError> {
     // Compressed once for every worker, and sent as it is.
     let radii = codec::pack_f32_zstd(&regions.radii_f32());
-    let scene_hash = cluster.scene_hash();
-    let down = pass_radii_down(cluster, s, iteration, &radii);
-    let addrs: Vec<String> = cluster.live_addrs();
-    let request = |share: Share| {
-        // Repeated without a worker that failed, the shares move: those
-        // requests carry the radii inline.
-        let addr =
-            (share.count as usize == addrs.len()).then(|| addrs[share.index as usize].clone());
-        let first_batch = jobs
-            .get(share.index as usize)
-            .map(|&(first, count)| pb::PhotonRange { first, count });
-        let (mut req, parent) = match (&down, addr) {
-            (Some(d), Some(addr)) if d.members.contains(&addr) => {
-                let mut r = iteration_request(s, scene_hash, iteration, share, Default::default());
-                r.radii_hash = d.hash.to_vec().into();
-                r.radii_wait_ms = d.wait_ms;
-                (r, d.parent.get(&addr).cloned())
+    let (c, f) = (s.coordinator_fan_in as usize, s.fan_in as usize);
+    loop {
+        let pass = match cluster.relay_addrs() {
+            Some(addrs) if tree::has_relays(addrs.len(), c, f) => {
+                down_the_tree(cluster, s, iteration, jobs, &radii, addrs).await?
             }
-            _ => (
-                iteration_request(s, scene_hash, iteration, share, radii.clone()),
-                None,
-            ),
+            _ => Some(flat(cluster, s, iteration, jobs, &radii).await?),
         };
-        req.first_batch = first_batch;
-        (req, parent)
+        if let Some(pass) = pass {
+            return Ok(pass);
+        }
+    }
+}
+
+/// The first batch of the worker of share `index`.
+fn first_batch(jobs: &[(u64, u32)], index: usize) -> Option<pb::PhotonRange> {
+    jobs.get(index)
+        .map(|&(first, count)| pb::PhotonRange { first, count })
+}
+
+/// Every live worker called itself (no tree); the broadcast repeats
+/// without a worker that fails.
+async fn flat(
+    cluster: &mut Cluster,
+    s: &ProgressiveSettings,
+    iteration: u64,
+    jobs: &[(u64, u32)],
+    radii: &bytes::Bytes,
+) -> Result<CameraPass, ClusterError> {
+    let scene_hash = cluster.scene_hash();
+    let request = |share: Share| pb::IterationRequest {
+        first_batch: first_batch(jobs, share.index as usize),
+        ..iteration_request(s, scene_hash, iteration, share, radii.clone())
     };
     let width = s.width;
-    let whole = radii.clone();
-    let call = move |mut client: Client, (req, parent): (pb::IterationRequest, Option<String>)| {
-        let radii = whole.clone();
-        async move {
-            let (first, rows) = (req.ld_first_row, req.ld_rows);
-            let mut lost = None;
-            let r = match client.begin_iteration(req.clone()).await {
-                // The radii did not come down the tree (a relay above is
-                // lost or slow): sent to this worker as they are.
-                Err(e) if e.code() == tonic::Code::Aborted && req.radii.is_empty() => {
-                    tracing::info!(error = %e.message(), "the radii go to a worker directly");
-                    lost = parent;
-                    let again = pb::IterationRequest { radii, ..req };
-                    client.begin_iteration(again).await?
-                }
-                r => r?,
-            };
-            let r = r.into_inner();
-            let n = rows as usize * width as usize * 3;
-            let ld = codec::unpack_non_negative(&r.ld, "direct light", n)?;
-            Ok((((first, ld), lost), 0, r.seconds))
-        }
+    let call = move |mut client: Client, req: pb::IterationRequest| async move {
+        let (first, rows) = (req.ld_first_row, req.ld_rows);
+        let r = client.begin_iteration(req).await?.into_inner();
+        let n = rows as usize * width as usize * 3;
+        let ld = codec::unpack_non_negative(&r.ld, "direct light", n)?;
+        Ok(((first, ld), 0, r.seconds))
     };
-    let (got, busy) = cluster
+    let (ld, busy) = cluster
         .broadcast("camera pass", request, true, Requests::AsTheyAre, call)
         .await?;
     // Every share of the last broadcast answered (a failure repeats it).
-    let handed = got.len().min(jobs.len());
-    let mut ld = Vec::with_capacity(got.len());
-    for (rows, lost) in got {
-        if let Some(relay) = lost {
-            cluster.pass_it_no_radii(&relay);
-        }
-        ld.push(rows);
-    }
+    let handed = ld.len().min(jobs.len());
     Ok(CameraPass { ld, busy, handed })
 }
 
-/// With a tree, the radii go to its roots, which pass them down
-/// (`PassRadii`): the coordinator's link then carries C copies, not one
-/// per worker. The tree holds the live workers but those that lost radii
-/// before (they get them inline). Returns their hash, how long a worker
-/// waits for them (a quarter of the camera pass's deadline, at most 10 s)
-/// before it asks us instead, and who passes them to whom; `None`: every worker gets
-/// them from us.
-fn pass_radii_down(
-    cluster: &Cluster,
-    s: &ProgressiveSettings,
+/// What a root's answer must hold: every worker of its subtree with its
+/// rows, each answered once, or left out (it or a relay above it).
+struct Subtree {
+    root: tree::Node,
+    addrs: Arc<Vec<String>>,
+    /// Address -> (index, first row, rows) of every worker in the subtree.
+    rows: HashMap<String, (usize, u32, u32)>,
     iteration: u64,
-    radii: &bytes::Bytes,
-) -> Option<Down> {
-    cluster.relay_addrs()?;
-    let (clients, addrs): (Vec<Client>, Vec<String>) = cluster
-        .live_clients()
-        .into_iter()
-        .zip(cluster.live_addrs())
-        .filter(|(_, a)| !cluster.passes_no_radii(a))
-        .unzip();
-    let (c, f) = (s.coordinator_fan_in as usize, s.fan_in as usize);
-    if !tree::has_relays(addrs.len(), c, f) {
-        return None;
-    }
-    let top = tree::tree(addrs.len(), c, f);
-    let mut parent = HashMap::new();
-    fn walk(n: &tree::Node, addrs: &[String], parent: &mut HashMap<String, String>) {
-        for c in &n.children {
-            parent.insert(addrs[c.index].clone(), addrs[n.index].clone());
-            walk(c, addrs, parent);
+    width: u32,
+}
+
+/// A root's answer, checked: every row's Ld it brought, the workers it
+/// left out, the workers' own seconds.
+struct Answered {
+    ld: Vec<(u32, Vec<f32>)>,
+    left_out: Vec<String>,
+}
+
+impl Subtree {
+    /// `root`'s subtree of the `addrs.len()` workers' shares of an image
+    /// of `(width, height)`.
+    fn new(
+        root: &tree::Node,
+        addrs: &Arc<Vec<String>>,
+        (width, height): (u32, u32),
+        iteration: u64,
+    ) -> Subtree {
+        let count = addrs.len() as u32;
+        let mut rows = HashMap::new();
+        fn walk(
+            n: &tree::Node,
+            addrs: &[String],
+            count: u32,
+            height: u32,
+            out: &mut HashMap<String, (usize, u32, u32)>,
+        ) {
+            let (first, end) = Share {
+                index: n.index as u32,
+                count,
+            }
+            .rows(height);
+            out.insert(addrs[n.index].clone(), (n.index, first, end - first));
+            for c in &n.children {
+                walk(c, addrs, count, height, out);
+            }
+        }
+        walk(root, addrs, count, height, &mut rows);
+        Subtree {
+            root: root.clone(),
+            addrs: addrs.clone(),
+            rows,
+            iteration,
+            width,
         }
     }
-    for n in &top {
-        walk(n, &addrs, &mut parent);
-        let req = pb::RadiiRequest {
-            scene_hash: cluster.scene_hash().to_vec().into(),
-            iteration,
-            radii: radii.clone(),
-            children: tree::children(n, &addrs),
-        };
-        let mut client = clients[n.index].clone();
-        tokio::spawn(async move {
-            if let Err(e) = client.pass_radii(req).await {
-                tracing::warn!(error = %e, "passing the radii down failed; the workers ask for them");
-            }
-        });
+
+    /// `node`'s children as its request names them.
+    fn children(&self, node: &tree::Node, jobs: &[(u64, u32)]) -> Vec<pb::BeginChild> {
+        node.children
+            .iter()
+            .map(|c| {
+                let (_, first, rows) = self.rows[&self.addrs[c.index]];
+                pb::BeginChild {
+                    address: self.addrs[c.index].clone(),
+                    ld_first_row: first,
+                    ld_rows: rows,
+                    first_batch: first_batch(jobs, c.index),
+                    children: self.children(c, jobs),
+                }
+            })
+            .collect()
     }
-    // A quarter of the camera pass's deadline, but at most 10 s: before
-    // any camera pass has ended the adaptive deadline is 300 s, and a
-    // relay lost then would hold its children that long.
-    let wait = (cluster.limit("camera pass").as_millis() / 4).clamp(1, RADII_WAIT_MAX_MS);
-    Some(Down {
-        hash: codec::radii_hash(radii),
-        wait_ms: wait as u32,
-        parent,
-        members: addrs.into_iter().collect(),
-    })
+
+    /// `r`, the root's answer, checked against the subtree.
+    fn check(&self, r: pb::IterationReply) -> Result<(Answered, f64), Fault> {
+        if r.iteration != self.iteration {
+            return Err(Fault::data_loss(format!(
+                "answered iteration {} for {}",
+                r.iteration, self.iteration
+            )));
+        }
+        let root = &self.addrs[self.root.index];
+        let mut seen: HashSet<&str> = HashSet::from([root.as_str()]);
+        let unpack = |ld: &[u8], rows: u32| {
+            let n = rows as usize * self.width as usize * 3;
+            codec::unpack_non_negative(ld, "direct light", n)
+        };
+        let (_, first, rows) = self.rows[root];
+        let mut ld = vec![(first, unpack(&r.ld, rows)?)];
+        let mut seconds = r.seconds;
+        for b in &r.below {
+            let Some(&(_, first, rows)) = self.rows.get(&b.address) else {
+                return Err(Fault::data_loss(format!(
+                    "answered for {}, not below it",
+                    b.address
+                )));
+            };
+            if !seen.insert(b.address.as_str()) || (b.ld_first_row, b.ld_rows) != (first, rows) {
+                return Err(Fault::data_loss(format!(
+                    "answered for {} twice or for rows [{}, +{}), not [{first}, +{rows})",
+                    b.address, b.ld_first_row, b.ld_rows
+                )));
+            }
+            ld.push((first, unpack(&b.ld, rows)?));
+            seconds += b.seconds;
+        }
+        let left: HashSet<&str> = r.left_out.iter().map(String::as_str).collect();
+        if let Some(stray) = left
+            .iter()
+            .find(|a| !self.rows.contains_key(**a) || seen.contains(**a))
+        {
+            return Err(Fault::data_loss(format!(
+                "left out {stray}, which it did not relay or which answered"
+            )));
+        }
+        // Every worker answered, or it or a relay above it was left out.
+        fn covered(
+            n: &tree::Node,
+            addrs: &[String],
+            seen: &HashSet<&str>,
+            left: &HashSet<&str>,
+        ) -> Result<(), String> {
+            let a = addrs[n.index].as_str();
+            if left.contains(a) {
+                return Ok(());
+            }
+            if !seen.contains(a) {
+                return Err(a.to_string());
+            }
+            n.children
+                .iter()
+                .try_for_each(|c| covered(c, addrs, seen, left))
+        }
+        covered(&self.root, &self.addrs, &seen, &left)
+            .map_err(|a| Fault::data_loss(format!("neither answered for {a} nor left it out")))?;
+        Ok((
+            Answered {
+                ld,
+                left_out: r.left_out,
+            },
+            seconds,
+        ))
+    }
+}
+
+/// `BeginIteration` to the tree's roots, each naming its subtree, radii
+/// inline; `None` if the pass must be begun again: a root failed (the
+/// cluster retired it or put it on probation) or left workers out (put on
+/// probation here, like the take's).
+async fn down_the_tree(
+    cluster: &mut Cluster,
+    s: &ProgressiveSettings,
+    iteration: u64,
+    jobs: &[(u64, u32)],
+    radii: &bytes::Bytes,
+    addrs: Vec<String>,
+) -> Result<Option<CameraPass>, ClusterError> {
+    let n = addrs.len();
+    let top = tree::tree(n, s.coordinator_fan_in as usize, s.fan_in as usize);
+    let addrs = Arc::new(addrs);
+    let scene_hash = cluster.scene_hash();
+    // A relay leaves out a child not back within 3/4 of this, rather than
+    // miss it itself and lose its whole subtree.
+    let deadline_ms = cluster
+        .limit("camera pass")
+        .as_millis()
+        .min(u32::MAX as u128) as u32;
+    let request = |share: Share| {
+        let root = top.iter().find(|t| t.index == share.index as usize)?;
+        let sub = Subtree::new(root, &addrs, (s.width, s.height), iteration);
+        let req = pb::IterationRequest {
+            first_batch: first_batch(jobs, root.index),
+            children: sub.children(root, jobs),
+            deadline_ms,
+            ..iteration_request(s, scene_hash, iteration, share, radii.clone())
+        };
+        Some((req, sub))
+    };
+    let call = move |mut client: Client, (req, sub): (pb::IterationRequest, Subtree)| async move {
+        let r = client.begin_iteration(req).await?.into_inner();
+        let (answered, seconds) = sub.check(r)?;
+        Ok((answered, 0, seconds))
+    };
+    let (got, busy) = cluster
+        .broadcast_to("camera pass", request, false, Requests::AsTheyAre, call)
+        .await?;
+    let left_out: Vec<String> = got
+        .iter()
+        .flat_map(|a| a.left_out.iter().cloned())
+        .collect();
+    if got.len() < top.len() || !left_out.is_empty() {
+        tracing::info!(
+            roots = top.len(),
+            answered = got.len(),
+            left_out = left_out.len(),
+            "the camera pass is begun again without the workers lost"
+        );
+        cluster.put_on_probation(&left_out);
+        return Ok(None);
+    }
+    let ld = got.into_iter().flat_map(|a| a.ld).collect();
+    Ok(Some(CameraPass {
+        ld,
+        busy,
+        handed: n.min(jobs.len()),
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Five workers of a 2 x 10 image (two rows each): w0 relays w1 and
+    /// w2, w1 relays w3 and w4.
+    fn subtree() -> Subtree {
+        let leaf = |index| tree::Node {
+            index,
+            children: Vec::new(),
+        };
+        let root = tree::Node {
+            index: 0,
+            children: vec![
+                tree::Node {
+                    index: 1,
+                    children: vec![leaf(3), leaf(4)],
+                },
+                leaf(2),
+            ],
+        };
+        let addrs = Arc::new((0..5).map(|i| format!("w{i}")).collect());
+        Subtree::new(&root, &addrs, (2, 10), 3)
+    }
+
+    fn ld(rows: u32) -> bytes::Bytes {
+        codec::pack_f32(&vec![0.5; rows as usize * 2 * 3])
+    }
+
+    /// w0's answer with `below` answering and `left_out`.
+    fn reply(s: &Subtree, below: &[&str], left_out: &[&str]) -> pb::IterationReply {
+        pb::IterationReply {
+            iteration: 3,
+            ld: ld(2),
+            seconds: 1.0,
+            below: below
+                .iter()
+                .map(|&a| {
+                    let (first, rows) = s.rows.get(a).map_or((0, 2), |r| (r.1, r.2));
+                    pb::Began {
+                        address: a.into(),
+                        ld_first_row: first,
+                        ld_rows: rows,
+                        ld: ld(rows),
+                        seconds: 1.0,
+                        ..Default::default()
+                    }
+                })
+                .collect(),
+            left_out: left_out.iter().map(|a| a.to_string()).collect(),
+            ..Default::default()
+        }
+    }
+
+    /// A root's answer holds every worker of its subtree once with its own
+    /// rows, or leaves it (or a relay above it) out; anything else is the
+    /// root's fault, named.
+    #[test]
+    fn a_root_answers_for_its_whole_subtree_or_is_at_fault() {
+        let s = subtree();
+        let all = ["w1", "w3", "w4", "w2"];
+        let (a, seconds) = s.check(reply(&s, &all, &[])).unwrap();
+        let firsts: Vec<u32> = a.ld.iter().map(|l| l.0).collect();
+        assert_eq!(firsts, [0, 2, 6, 8, 4]);
+        assert!(a.ld.iter().all(|l| l.1.len() == 12) && a.left_out.is_empty());
+        assert_eq!(seconds, 5.0);
+        // w1 left out: w3 and w4, below it, need not answer.
+        let (a, _) = s.check(reply(&s, &["w2"], &["w1"])).unwrap();
+        assert_eq!((a.ld.len(), a.left_out), (2, vec!["w1".to_string()]));
+        let faults: [(&[&str], &[&str], &str); 5] = [
+            (
+                &["w1", "w3", "w2"],
+                &[],
+                "neither answered for w4 nor left it out",
+            ),
+            (
+                &["w1", "w3", "w4", "w2", "w2"],
+                &[],
+                "answered for w2 twice",
+            ),
+            (
+                &["w1", "w3", "w4", "w2", "w9"],
+                &[],
+                "answered for w9, not below it",
+            ),
+            (&all, &["w2"], "left out w2"),
+            (&["w1", "w3", "w4"], &["w7"], "left out w7"),
+        ];
+        for (below, left, says) in faults {
+            let e = s.check(reply(&s, below, left)).err().unwrap();
+            assert_eq!(e.code, tonic::Code::DataLoss);
+            assert!(e.message.contains(says), "{}: {says}", e.message);
+        }
+        let mut r = reply(&s, &all, &[]);
+        r.below[2].ld_first_row = 2;
+        let e = s.check(r).err().unwrap();
+        assert!(
+            e.message
+                .contains("for w4 twice or for rows [2, +2), not [8, +2)"),
+            "{}",
+            e.message
+        );
+        let mut r = reply(&s, &all, &[]);
+        r.below[1].ld = ld(1);
+        assert_eq!(s.check(r).err().unwrap().code, tonic::Code::DataLoss);
+        let mut r = reply(&s, &all, &[]);
+        r.iteration = 2;
+        let e = s.check(r).err().unwrap();
+        assert!(
+            e.message.contains("answered iteration 2 for 3"),
+            "{}",
+            e.message
+        );
+    }
 }

@@ -66,10 +66,10 @@ pub(super) fn iteration_request(
         shutter_open: s.shutter.map(|t| t.0),
         shutter_close: s.shutter.map(|t| t.1),
         flux_exponent: s.flux.exponent,
-        radii_hash: Default::default(),
-        radii_wait_ms: 0,
         ahead_camera_iteration: (iteration + 1 < s.iterations).then(|| camera(iteration + 1)),
         first_batch: None,
+        children: Vec::new(),
+        deadline_ms: 0,
     }
 }
 

@@ -47,9 +47,9 @@ struct Args {
     /// Fault injection for tests: the first partial taken from this worker waits this many ms.
     #[arg(long, hide = true)]
     stall_first_partial_ms: Option<u64>,
-    /// Fault injection for tests: never pass the radii on down the tree.
+    /// Fault injection for tests: the first BeginIteration this worker gets waits this many ms.
     #[arg(long, hide = true)]
-    keep_radii: bool,
+    stall_first_begin_ms: Option<u64>,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -191,7 +191,9 @@ async fn main() {
             stall_first_partial: args
                 .stall_first_partial_ms
                 .map(std::time::Duration::from_millis),
-            keep_radii: args.keep_radii,
+            stall_first_begin: args
+                .stall_first_begin_ms
+                .map(std::time::Duration::from_millis),
         },
         shutdown,
     )

@@ -2,11 +2,11 @@
 //! hash, and tile rendering handed to the integrators on blocking threads.
 //! No light transport here: only checking, caching and calling.
 
+mod begin_relay;
 mod convert;
 mod job;
 mod pm;
 mod pt;
-mod radii;
 pub mod relay;
 pub mod replay;
 mod sppm;
@@ -45,17 +45,15 @@ pub struct WorkerService {
     /// to present to them (the render's, which this worker serves with).
     children: relay::Children,
     token: Option<Arc<str>>,
-    /// The radii passed down the tree to this worker.
-    radii: radii::Radii,
     /// Fault injection for tests: exit once the children's partials are
     /// taken, before answering (a relay killed mid-iteration).
     exit_after_relaying: bool,
     /// Fault injection for tests: the first partial taken from this worker
     /// waits this long first (a stalled child of a relay).
     stall_first_partial: Arc<Mutex<Option<std::time::Duration>>>,
-    /// Fault injection for tests: keep the radii passed down, never pass
-    /// them on (a relay that loses them).
-    keep_radii: bool,
+    /// Fault injection for tests: the first `BeginIteration` this worker
+    /// gets waits this long first (a stalled child of a relay).
+    stall_first_begin: Arc<Mutex<Option<std::time::Duration>>>,
 }
 
 fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
@@ -211,21 +209,27 @@ impl pb::worker_server::Worker for WorkerService {
         req: Request<pb::IterationRequest>,
     ) -> Result<Response<pb::IterationReply>, Status> {
         let mut req = req.into_inner();
-        self.radii.fill(&mut req).await?;
+        let stall = self.stall_first_begin.lock().unwrap().take();
+        if let Some(d) = stall {
+            eprintln!(
+                "sppm-worker: stalling this BeginIteration {} ms (fault injection)",
+                d.as_millis()
+            );
+            tokio::time::sleep(d).await;
+        }
+        let children = std::mem::take(&mut req.children);
         let job =
             IterationJob::try_from(&req).map_err(|e| Status::invalid_argument(e.to_string()))?;
         let scene = self.scene(&job.scene_hash)?;
-        Ok(uncompressed(self.sppm.begin(scene, job).await?))
-    }
-
-    async fn pass_radii(
-        &self,
-        req: Request<pb::RadiiRequest>,
-    ) -> Result<Response<pb::RadiiReply>, Status> {
-        let (children, token) = (&self.children, self.token.as_deref());
-        self.radii
-            .receive(req.into_inner(), children, token, self.keep_radii)?;
-        Ok(Response::new(pb::RadiiReply {}))
+        if children.is_empty() {
+            return Ok(uncompressed(self.sppm.begin(scene, job).await?));
+        }
+        // A relay: the children begin at once, while our own pass is traced.
+        let (own, got) = tokio::join!(
+            self.sppm.begin(scene, job),
+            self.children.begin(&req, &children, self.token.as_deref())
+        );
+        Ok(uncompressed(begin_relay::gather(own?, &children, got)))
     }
 
     async fn trace_photons(
@@ -394,8 +398,9 @@ pub struct ServeOptions {
     /// Fault injection for tests: stall the first partial taken from this
     /// worker.
     pub stall_first_partial: Option<std::time::Duration>,
-    /// Fault injection for tests: never pass the radii on down the tree.
-    pub keep_radii: bool,
+    /// Fault injection for tests: stall the first `BeginIteration` this
+    /// worker gets.
+    pub stall_first_begin: Option<std::time::Duration>,
 }
 
 /// Serves the `Worker` service on `listener` until `shutdown` completes.
@@ -410,13 +415,13 @@ pub async fn run(
         corrupt_deltas,
         exit_after_relaying,
         stall_first_partial,
-        keep_radii,
+        stall_first_begin,
     } = options;
     let svc = WorkerService {
         corrupt_deltas,
         exit_after_relaying,
         stall_first_partial: Arc::new(Mutex::new(stall_first_partial)),
-        keep_radii,
+        stall_first_begin: Arc::new(Mutex::new(stall_first_begin)),
         token: token.as_deref().map(Arc::from),
         ..Default::default()
     };
@@ -481,7 +486,7 @@ async fn serve<S: pb::worker_server::Worker>(
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
-mod tests_first_batch;
+mod tests_iteration;
 
 /// A reply of photon sums or direct light, sent without zstd. Measured at
 /// 512 x 512 (`cargo bench -p sppm-worker --bench partial`): a partial's

@@ -155,8 +155,6 @@ struct Book {
 pub struct ReplayService {
     shared: Arc<Shared>,
     book: Arc<Mutex<Book>>,
-    /// The radii passed down the tree to this server, as to a real worker.
-    radii: super::radii::Radii,
 }
 
 impl ReplayService {
@@ -164,7 +162,6 @@ impl ReplayService {
         ReplayService {
             shared,
             book: Default::default(),
-            radii: Default::default(),
         }
     }
 
@@ -226,40 +223,41 @@ impl pb::worker_server::Worker for ReplayService {
         req: Request<pb::IterationRequest>,
     ) -> Result<Response<pb::IterationReply>, Status> {
         let mut r = req.into_inner();
-        self.radii.fill(&mut r).await?;
+        let children = std::mem::take(&mut r.children);
         // Checked as a real worker checks it (the radii included).
         let job =
             IterationJob::try_from(&r).map_err(|e| Status::invalid_argument(e.to_string()))?;
-        let rec = self.shared.recording(&r).await?;
-        if r.width as usize != rec.width || rec.ld.len() != rec.width * r.height as usize * 3 {
-            return Err(Status::failed_precondition(
-                "a replay worker replays one image size",
-            ));
-        }
-        let rows =
-            job.ld_rows.start as usize * rec.width * 3..job.ld_rows.end as usize * rec.width * 3;
-        *self.book.lock().unwrap() = Book {
-            iteration: r.iteration,
-            given: job.first_batch.into_iter().collect(),
-            ..Default::default()
+        let own = async {
+            let rec = self.shared.recording(&r).await?;
+            if r.width as usize != rec.width || rec.ld.len() != rec.width * r.height as usize * 3 {
+                return Err(Status::failed_precondition(
+                    "a replay worker replays one image size",
+                ));
+            }
+            let rows = job.ld_rows.start as usize * rec.width * 3
+                ..job.ld_rows.end as usize * rec.width * 3;
+            *self.book.lock().unwrap() = Book {
+                iteration: r.iteration,
+                given: job.first_batch.into_iter().collect(),
+                ..Default::default()
+            };
+            Ok(pb::IterationReply {
+                iteration: r.iteration,
+                ld: codec::pack_f32(&rec.ld[rows]),
+                visible_points: rec.visible_points,
+                seconds: 0.0,
+                ..Default::default()
+            })
         };
-        Ok(uncompressed(pb::IterationReply {
-            iteration: r.iteration,
-            ld: codec::pack_f32(&rec.ld[rows]),
-            visible_points: rec.visible_points,
-            seconds: 0.0,
-            ahead: false,
-        }))
-    }
-
-    async fn pass_radii(
-        &self,
-        req: Request<pb::RadiiRequest>,
-    ) -> Result<Response<pb::RadiiReply>, Status> {
-        let (children, token) = (&self.shared.children, self.shared.token.as_deref());
-        self.radii
-            .receive(req.into_inner(), children, token, false)?;
-        Ok(Response::new(pb::RadiiReply {}))
+        if children.is_empty() {
+            return Ok(uncompressed(own.await?));
+        }
+        // A relay of the tree, as a real worker relays.
+        let token = self.shared.token.as_deref();
+        let (own, got) = tokio::join!(own, self.shared.children.begin(&r, &children, token));
+        Ok(uncompressed(super::begin_relay::gather(
+            own?, &children, got,
+        )))
     }
 
     async fn trace_photons(

@@ -263,6 +263,7 @@ impl SppmState {
                 visible_points,
                 seconds: start.elapsed().as_secs_f64(),
                 ahead: was_ahead,
+                ..Default::default()
             };
             (reply, first)
         })

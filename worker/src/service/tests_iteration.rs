@@ -1,8 +1,9 @@
-//! `BeginIteration`'s first batch, against a real gRPC server on
-//! 127.0.0.1:0: the same partial as the same photons sent as
-//! `TracePhotons`, entered before the answer, and checked like one.
+//! `BeginIteration` against real gRPC servers on 127.0.0.1:0: its first
+//! batch (the same partial as the same photons sent as `TracePhotons`,
+//! entered before the answer, checked like one), and a relay beginning
+//! its children.
 
-use super::tests::serve_with_scene;
+use super::tests::{serve_with_scene, serve_with_scene_at};
 use sppm_proto::codec;
 use sppm_proto::pb;
 
@@ -74,4 +75,73 @@ async fn a_first_batch_is_the_batch_a_call_would_trace() {
     );
     assert!(!got.regions.is_empty());
     assert_eq!(got, want);
+}
+
+/// A relay begins its child with the child's rows and first batch (the
+/// same direct light as the child's rows begun directly; the first batch
+/// in the child's partial), answers for it in `below`, and names a child
+/// it cannot reach in `left_out`.
+#[tokio::test]
+async fn a_relay_begins_its_children_and_answers_for_them() {
+    let (mut relay, _stop_r, hash) = serve_with_scene().await;
+    let (mut child, _stop_c, _, child_addr) = serve_with_scene_at().await;
+    let (mut solo, _stop_s, _) = serve_with_scene().await;
+    let begin = |first: u32, rows: u32| pb::IterationRequest {
+        scene_hash: hash.to_vec().into(),
+        width: 8,
+        height: 8,
+        seed: 9,
+        iteration: 1,
+        camera_iteration: 1,
+        radii: codec::pack_f32_zstd(&[0.2; 64]),
+        ld_first_row: first,
+        ld_rows: rows,
+        flux_exponent: -32,
+        ..Default::default()
+    };
+    // Nothing listens on port 1 of loopback.
+    let gone = "127.0.0.1:1".to_string();
+    let kid = |address: String, first: u32| pb::BeginChild {
+        address,
+        ld_first_row: first,
+        ld_rows: 3,
+        first_batch: Some(pb::PhotonRange {
+            first: 0,
+            count: 100,
+        }),
+        children: Vec::new(),
+    };
+    let req = pb::IterationRequest {
+        children: vec![kid(child_addr.to_string(), 2), kid(gone.clone(), 5)],
+        deadline_ms: 20_000,
+        ..begin(0, 2)
+    };
+    let r = relay.begin_iteration(req).await.unwrap().into_inner();
+    assert_eq!(r.left_out, [gone]);
+    assert_eq!(r.below.len(), 1);
+    let b = &r.below[0];
+    assert_eq!(
+        (b.address.as_str(), b.ld_first_row, b.ld_rows),
+        (child_addr.to_string().as_str(), 2, 3)
+    );
+    let own = solo
+        .begin_iteration(begin(0, 2))
+        .await
+        .unwrap()
+        .into_inner();
+    let direct = solo
+        .begin_iteration(begin(2, 3))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(r.ld, own.ld);
+    assert_eq!(b.ld, direct.ld);
+    let take = pb::PartialRequest {
+        scene_hash: hash.to_vec().into(),
+        iteration: 1,
+        ..Default::default()
+    };
+    let p = child.take_partial(take).await.unwrap().into_inner();
+    let ranges: Vec<(u64, u32)> = p.ranges.iter().map(|r| (r.first, r.count)).collect();
+    assert_eq!(ranges, [(0, 100)]);
 }
