@@ -30,15 +30,17 @@ fn num(row: &HashMap<String, String>, col: &str) -> f64 {
         .unwrap_or_else(|_| panic!("{col} = {:?}", row[col]))
 }
 
-/// The CI's short mode: 1 and 2 workers on a tiny image. Bytes are counted
-/// on the sockets: the radii go to every worker (so the bytes sent grow
-/// with the count), one partial comes back per worker (so the bytes
-/// received do not double).
+/// The CI's short mode: 1 and 2 workers on a tiny image, without a tree
+/// (`--fan-in 0`). Bytes are counted on the sockets: the radii go to every
+/// worker (so the bytes sent grow with the count), one partial comes back
+/// per worker (so the bytes received do not double).
 #[test]
 fn scaling_short_mode_measures_the_wire() {
     let (_, rows) = scaling(
         "bench-scaling",
         &[
+            "--fan-in",
+            "0",
             "--workers",
             "1,2",
             "--width",
@@ -172,12 +174,15 @@ fn scaling_replay_mode_loads_the_coordinator_with_real_partials() {
     // Four recorded partials against one, the same Ld in all.
     assert!(r4 > 2.5 * r1 && r4 < 4.2 * r1, "received {r1} and {r4}");
     assert!(measured.iter().all(|m| num(m, "check_seconds") > 0.0));
-    // With fan-in 2, two of the four relay the other two: the coordinator
-    // takes two partials (each the sum of two, as many regions as one).
+    // With fan-in 2 and two roots, two of the four relay the other two:
+    // the coordinator takes two partials (each the sum of two, as many
+    // regions as one).
     let (_, rows) = scaling(
         "bench-replay-tree",
         &[
             "--replay",
+            "--coordinator-fan-in",
+            "2",
             "--fan-in",
             "2",
             "--workers",

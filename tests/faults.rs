@@ -332,11 +332,11 @@ fn garbage_deltas_are_rejected_and_the_render_goes_on() {
     );
 }
 
-/// A relay of the aggregation tree exits once it has taken its child's
-/// partial, before answering: its own photons and its child's are lost
-/// with it, the coordinator has them traced again, and the image is the
-/// fault-free one. (Three workers and fan-in 2: the first relays the
-/// third.)
+/// A relay of the aggregation tree exits once it has taken its children's
+/// partials, before answering: its own photons and theirs are lost with
+/// it, the coordinator has them traced again, and the image is the
+/// fault-free one. (Three workers and fan-in 2: the first, the one root,
+/// relays the other two.)
 #[test]
 fn a_relay_killed_mid_iteration_changes_nothing() {
     let dir = procs::scratch("fault-relay");
@@ -361,8 +361,8 @@ fn a_relay_killed_mid_iteration_changes_nothing() {
 /// A relay's child that stalls on its partial is left out after 3/4 of the
 /// relay's deadline and put on probation: the relay answers in time (it is
 /// not late, and its own photons count), the child's photons are traced
-/// again, and the image is the fault-free one. (Three workers, two roots:
-/// the first relays the third.)
+/// again, and the image is the fault-free one. (Three workers, one root:
+/// the first relays the other two.)
 #[test]
 fn a_stalled_child_is_left_out_and_its_relay_answers_in_time() {
     let dir = procs::scratch("fault-stalled-child");
@@ -396,8 +396,9 @@ fn a_stalled_child_is_left_out_and_its_relay_answers_in_time() {
 /// A relay's child whose `BeginIteration` stalls is left out after 3/4
 /// of the relay's deadline and put on probation: the relay answers in
 /// time, the camera pass is begun again without the child, and the image
-/// is the fault-free one. (Three workers, two roots: the first relays the
-/// third, and the radii come down to it with its `BeginIteration`.)
+/// is the fault-free one. (Three workers, one root: the first relays the
+/// other two, and the radii come down to them with their
+/// `BeginIteration`.)
 #[test]
 fn a_child_stalled_in_its_camera_pass_is_left_out_and_the_pass_begun_again() {
     let dir = procs::scratch("fault-stalled-begin");

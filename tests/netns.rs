@@ -3,9 +3,10 @@
 //! bucket (tbf) holds to 200 Mbit/s, so every byte crosses a shaped link
 //! with its own addresses and routes. Each namespace routes through the
 //! test's (IP forwarding on while the test runs), so that the workers reach
-//! each other too: with three workers and two roots, one relays another's
-//! partials (in stripes) and the radii, over two shaped links. A render
-//! across them must be the same bytes as on loopback. Needs root and
+//! each other too: with three workers and one root, each stripe's root
+//! relays the other two's stripes of their partials, and the first worker
+//! begins the other two's iterations (the radii with them), over shaped
+//! links. A render across them must be the same bytes as on loopback. Needs root and
 //! iproute2, as `.ci/run` has on this machine kind (benches/netns.sh
 //! measures the same set-up).
 

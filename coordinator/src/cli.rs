@@ -128,7 +128,7 @@ pub struct ScalingArgs {
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=4096))]
     pub fan_in: u32,
     /// As `sppm render --coordinator-fan-in`.
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub coordinator_fan_in: u32,
     /// As `sppm render --take-stripes`.
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
@@ -186,7 +186,7 @@ pub struct ModelArgs {
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(2..=4096))]
     pub fan_in: u32,
     /// As `sppm render --coordinator-fan-in`.
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub coordinator_fan_in: u32,
     /// As `sppm render --take-stripes`.
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
@@ -252,7 +252,7 @@ pub struct RenderArgs {
     pub fan_in: u32,
     /// SPPM/PPM: the partials the coordinator itself takes an iteration: with more workers the tree starts, with this
     /// many roots (few keep the coordinator's work the same for any number of workers; a root lost loses more photons).
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub coordinator_fan_in: u32,
     /// SPPM/PPM: with a tree, each partial comes up in this many stripes of the image's regions, each stripe up a tree
     /// of its own with other relays, so that no relay's link carries more than about one partial (1: whole partials).

@@ -5,9 +5,11 @@
 //! coordinator, worker i relays workers C + F i .. C + F (i + 1). The
 //! coordinator then receives at most C partials and no worker takes more
 //! than F, whatever the number of workers; the depth is about log_F of it.
-//! C = F is the plain F-ary heap. The default C = 2 keeps the coordinator's
-//! own work flat in the worker count (`BENCHMARKS.md`, the load test), at
-//! the price of about one more level and half the photons behind a root.
+//! C = F is the plain F-ary heap. The default C = 1 keeps the coordinator's
+//! own work flat in the worker count (`BENCHMARKS.md`, the load test: it
+//! decodes one image's partial an iteration, where C = 2 decodes two),
+//! at the price of every photon behind one root per stripe (the stripes'
+//! trees have different roots, `striped`).
 
 use sppm_proto::pb;
 
@@ -66,10 +68,18 @@ pub fn striped(workers: usize, top: usize, fan_in: usize, stripes: usize) -> Vec
         .collect()
 }
 
+/// The fewest workers that make a tree, whatever `top`: between two
+/// workers a relay costs more than the coordinator saves taking one
+/// partial less (BENCHMARKS.md, "The camera pass down the tree": two
+/// one-thread workers on two cores, 0.62-0.78 of twice one with the one
+/// relaying the other, 0.66-0.87 without).
+pub const TREE_FROM: usize = 3;
+
 /// Whether `workers` workers with `top` roots and `fan_in` make a tree
-/// with relays (else every worker answers the coordinator itself).
+/// with relays (else every worker answers the coordinator itself): more
+/// workers than `top` roots, and at least [`TREE_FROM`].
 pub fn has_relays(workers: usize, top: usize, fan_in: usize) -> bool {
-    fan_in >= 2 && workers > top.max(1)
+    fan_in >= 2 && workers > top.max(1) && workers >= TREE_FROM
 }
 
 /// `node`'s children as a relay's request names them.
@@ -99,7 +109,8 @@ mod tests {
         for workers in [1, 2, 3, 4, 5, 16, 17, 64, 256, 300] {
             for (c, fan_in) in [(2, 2), (3, 3), (4, 4), (16, 16), (1, 16), (2, 16), (1, 2)] {
                 let top = tree(workers, c, fan_in);
-                assert!(top.len() <= c, "{workers} {c} {fan_in}");
+                // Two workers answer the coordinator themselves.
+                assert!(top.len() <= c.max(workers.min(2)), "{workers} {c} {fan_in}");
                 let mut seen = Vec::new();
                 all(&top, &mut seen);
                 seen.sort_unstable();
@@ -118,8 +129,11 @@ mod tests {
                 );
             }
         }
-        // No tree when the coordinator can take every partial itself.
+        // No tree when the coordinator can take every partial itself, or
+        // of two workers.
         assert!(tree(16, 16, 16).iter().all(|n| n.children.is_empty()));
+        assert!(tree(2, 1, 16).iter().all(|n| n.children.is_empty()));
+        assert_eq!(tree(3, 1, 16)[0].children.len(), 2);
         assert!(tree(5, 5, 0).iter().all(|n| n.children.is_empty()));
         assert!(tree(5, 1, 0).iter().all(|n| n.children.is_empty()));
         // One root: worker 0 relays 1..=16, worker 1 relays 17..=32.
