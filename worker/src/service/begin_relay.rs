@@ -9,7 +9,7 @@
 //! direct light is counted exactly once. The coordinator makes C calls an
 //! iteration for the camera pass, whatever the number of workers.
 
-use super::relay::{Children, child_wait, with_token};
+use super::relay::{Children, child_wait, with_token, within};
 use sppm_proto::pb;
 use std::time::Duration;
 use tonic::Status;
@@ -50,16 +50,7 @@ impl Children {
                     let (mut c, r) = (client?, r?);
                     c.begin_iteration(r).await.map(|r| r.into_inner())
                 };
-                let got = match wait {
-                    None => call.await,
-                    Some(w) => tokio::time::timeout(w, call).await.unwrap_or_else(|_| {
-                        Err(Status::deadline_exceeded(format!(
-                            "no answer within {} ms",
-                            w.as_millis()
-                        )))
-                    }),
-                };
-                (k, got)
+                (k, within(wait, "answer", call).await)
             });
         }
         let mut out = calls.join_all().await;

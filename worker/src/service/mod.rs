@@ -209,14 +209,7 @@ impl pb::worker_server::Worker for WorkerService {
         req: Request<pb::IterationRequest>,
     ) -> Result<Response<pb::IterationReply>, Status> {
         let mut req = req.into_inner();
-        let stall = self.stall_first_begin.lock().unwrap().take();
-        if let Some(d) = stall {
-            eprintln!(
-                "sppm-worker: stalling this BeginIteration {} ms (fault injection)",
-                d.as_millis()
-            );
-            tokio::time::sleep(d).await;
-        }
+        stall_once(&self.stall_first_begin, "BeginIteration").await;
         let children = std::mem::take(&mut req.children);
         let job =
             IterationJob::try_from(&req).map_err(|e| Status::invalid_argument(e.to_string()))?;
@@ -255,14 +248,7 @@ impl pb::worker_server::Worker for WorkerService {
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         let take = (r.round, r.stripe, r.stripes);
         let mut partial = if r.children.is_empty() {
-            let stall = self.stall_first_partial.lock().unwrap().take();
-            if let Some(d) = stall {
-                eprintln!(
-                    "sppm-worker: stalling this partial {} ms (fault injection)",
-                    d.as_millis()
-                );
-                tokio::time::sleep(d).await;
-            }
+            stall_once(&self.stall_first_partial, "partial").await;
             self.sppm.take(hash, r.iteration, take).await?
         } else {
             // A relay: the children's partials at once, while ours is taken.
@@ -290,6 +276,19 @@ impl pb::worker_server::Worker for WorkerService {
             partial.regions = regions.into();
         }
         Ok(uncompressed(partial))
+    }
+}
+
+/// Fault injection for tests: waits as long as `slot` says, the first time
+/// only (a stalled call, `what`).
+async fn stall_once(slot: &Mutex<Option<std::time::Duration>>, what: &str) {
+    let stall = slot.lock().unwrap().take();
+    if let Some(d) = stall {
+        eprintln!(
+            "sppm-worker: stalling this {what} {} ms (fault injection)",
+            d.as_millis()
+        );
+        tokio::time::sleep(d).await;
     }
 }
 

@@ -80,16 +80,7 @@ impl Children {
                         Err(e) => Err(e),
                     }
                 };
-                let got = match wait {
-                    None => call.await,
-                    Some(w) => tokio::time::timeout(w, call).await.unwrap_or_else(|_| {
-                        Err(Status::deadline_exceeded(format!(
-                            "no partial within {} ms",
-                            w.as_millis()
-                        )))
-                    }),
-                };
-                (k, addr, got)
+                (k, addr, within(wait, "partial", call).await)
             });
         }
         let mut out: Vec<_> = calls.join_all().await.into_iter().collect::<Vec<(
@@ -112,6 +103,24 @@ pub fn with_token<T>(msg: T, token: Option<&str>) -> Result<tonic::Request<T>, S
         r.metadata_mut().insert("authorization", v);
     }
     Ok(r)
+}
+
+/// `call`, given `wait` at most (none: as long as it takes); past it, a
+/// `DEADLINE_EXCEEDED` that says no `what` came.
+pub async fn within<T>(
+    wait: Option<std::time::Duration>,
+    what: &str,
+    call: impl std::future::Future<Output = Result<T, Status>>,
+) -> Result<T, Status> {
+    match wait {
+        None => call.await,
+        Some(w) => tokio::time::timeout(w, call).await.unwrap_or_else(|_| {
+            Err(Status::deadline_exceeded(format!(
+                "no {what} within {} ms",
+                w.as_millis()
+            )))
+        }),
+    }
 }
 
 /// How long a relay waits for each child, given its caller's deadline:
