@@ -204,6 +204,11 @@ impl Cluster {
         self.deadline.limit(self.slowest.get(kind).copied())
     }
 
+    /// [`Cluster::limit`] in ms, as a request's `deadline_ms` says it.
+    pub fn limit_ms(&self, kind: &str) -> u32 {
+        self.limit(kind).as_millis().min(u32::MAX as u128) as u32
+    }
+
     /// Workers a relay left out (their partial was not back within its
     /// share of the deadline): on probation like a late worker, so that
     /// their photons, traced again, go to others; back once they answer a

@@ -96,14 +96,14 @@ async fn flat(
 struct Subtree {
     root: tree::Node,
     addrs: Arc<Vec<String>>,
-    /// Address -> (index, first row, rows) of every worker in the subtree.
-    rows: HashMap<String, (usize, u32, u32)>,
+    /// Address -> (first row, rows) of every worker in the subtree.
+    rows: HashMap<String, (u32, u32)>,
     iteration: u64,
     width: u32,
 }
 
-/// A root's answer, checked: every row's Ld it brought, the workers it
-/// left out, the workers' own seconds.
+/// A root's answer, checked: every row's Ld it brought (first row, Ld),
+/// and the workers it left out.
 struct Answered {
     ld: Vec<(u32, Vec<f32>)>,
     left_out: Vec<String>,
@@ -125,14 +125,14 @@ impl Subtree {
             addrs: &[String],
             count: u32,
             height: u32,
-            out: &mut HashMap<String, (usize, u32, u32)>,
+            out: &mut HashMap<String, (u32, u32)>,
         ) {
             let (first, end) = Share {
                 index: n.index as u32,
                 count,
             }
             .rows(height);
-            out.insert(addrs[n.index].clone(), (n.index, first, end - first));
+            out.insert(addrs[n.index].clone(), (first, end - first));
             for c in &n.children {
                 walk(c, addrs, count, height, out);
             }
@@ -152,7 +152,7 @@ impl Subtree {
         node.children
             .iter()
             .map(|c| {
-                let (_, first, rows) = self.rows[&self.addrs[c.index]];
+                let (first, rows) = self.rows[&self.addrs[c.index]];
                 pb::BeginChild {
                     address: self.addrs[c.index].clone(),
                     ld_first_row: first,
@@ -178,11 +178,11 @@ impl Subtree {
             let n = rows as usize * self.width as usize * 3;
             codec::unpack_non_negative(ld, "direct light", n)
         };
-        let (_, first, rows) = self.rows[root];
+        let (first, rows) = self.rows[root];
         let mut ld = vec![(first, unpack(&r.ld, rows)?)];
         let mut seconds = r.seconds;
         for b in &r.below {
-            let Some(&(_, first, rows)) = self.rows.get(&b.address) else {
+            let Some(&(first, rows)) = self.rows.get(&b.address) else {
                 return Err(Fault::data_loss(format!(
                     "answered for {}, not below it",
                     b.address
@@ -254,10 +254,7 @@ async fn down_the_tree(
     let scene_hash = cluster.scene_hash();
     // A relay leaves out a child not back within 3/4 of this, rather than
     // miss it itself and lose its whole subtree.
-    let deadline_ms = cluster
-        .limit("camera pass")
-        .as_millis()
-        .min(u32::MAX as u128) as u32;
+    let deadline_ms = cluster.limit_ms("camera pass");
     let request = |share: Share| {
         let root = top.iter().find(|t| t.index == share.index as usize)?;
         let sub = Subtree::new(root, &addrs, (s.width, s.height), iteration);
@@ -337,7 +334,7 @@ mod tests {
             below: below
                 .iter()
                 .map(|&a| {
-                    let (first, rows) = s.rows.get(a).map_or((0, 2), |r| (r.1, r.2));
+                    let (first, rows) = s.rows.get(a).copied().unwrap_or((0, 2));
                     pb::Began {
                         address: a.into(),
                         ld_first_row: first,

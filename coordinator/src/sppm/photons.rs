@@ -139,10 +139,7 @@ impl Apart {
         };
         // A relay leaves out a child not back within 3/4 of this, rather
         // than miss it itself and lose its whole subtree.
-        let deadline_ms = cluster
-            .limit("photon partial")
-            .as_millis()
-            .min(u32::MAX as u128) as u32;
+        let deadline_ms = cluster.limit_ms("photon partial");
         let bounds_ = self.bounds.clone();
         let (scene_hash, iteration) = (self.scene_hash, self.iteration);
         let (total, pixels) = (self.total, self.pixels);
