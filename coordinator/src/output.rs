@@ -57,15 +57,24 @@ pub fn preview_path(exr: &Path) -> PathBuf {
     exr.with_extension("png")
 }
 
-/// Writes `img` as a scanline FLOAT RGB EXR.
+/// Writes `img` as a FLOAT RGB EXR (the exr crate's default encoding: RLE
+/// in 64 x 64 tiles). On one thread: the crate's parallel writer puts the
+/// tiles in the file in the order they finish compressing (line order
+/// "unspecified"), so the same image gave other bytes from run to run
+/// once it had more than a few tiles (seen at 512 x 512 on 2 cores). The
+/// files written at once ([`write_all`]) keep the cores busy instead.
 pub fn write_exr(path: &Path, img: &Image) -> Result<(), WriteError> {
-    exr::prelude::write_rgb_file(path, img.width as usize, img.height as usize, |x, y| {
-        img.pixel(x, y)
-    })
-    .map_err(|e| WriteError {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })
+    use exr::prelude::*;
+    let (w, h) = (img.width as usize, img.height as usize);
+    let channels = SpecificChannels::rgb(|Vec2(x, y)| img.pixel(x, y));
+    Image::from_channels((w, h), channels)
+        .write()
+        .non_parallel()
+        .to_file(path)
+        .map_err(|e| WriteError {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
 }
 
 /// The sRGB encoding curve (IEC 61966-2-1) after clipping to [0, 1].
@@ -85,7 +94,8 @@ pub fn srgb_encode(v: f32) -> u8 {
 
 /// Writes the PNG preview.
 pub fn write_png(path: &Path, img: &Image) -> Result<(), WriteError> {
-    let bytes: Vec<u8> = img.rgb.iter().map(|&v| srgb_encode(v)).collect();
+    use rayon::prelude::*;
+    let bytes: Vec<u8> = img.rgb.par_iter().map(|&v| srgb_encode(v)).collect();
     image::save_buffer(path, &bytes, img.width, img.height, image::ColorType::Rgb8).map_err(|e| {
         WriteError {
             path: path.display().to_string(),
@@ -117,6 +127,72 @@ pub fn write_png_linear(path: &Path, img: &Image) -> Result<(), WriteError> {
     })
 }
 
+/// Writes every file of `files` (path, what to write) at once, each on a
+/// thread of the rayon pool; the first error, if any.
+pub fn write_all(files: Vec<(PathBuf, Written)>) -> Result<(), WriteError> {
+    use rayon::prelude::*;
+    files
+        .into_par_iter()
+        .map(|(path, what)| match what {
+            Written::Exr(img) => write_exr(&path, &img),
+            Written::Png(img) => write_png(&path, &img),
+            Written::PngLinear(img) => write_png_linear(&path, &img),
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .collect()
+}
+
+/// What [`write_all`] writes to a path.
+pub enum Written {
+    Exr(std::sync::Arc<Image>),
+    /// The sRGB-encoded preview.
+    Png(std::sync::Arc<Image>),
+    /// Already display-encoded values (false colour).
+    PngLinear(std::sync::Arc<Image>),
+}
+
+/// An EXR and its PNG preview, as [`write_all`] takes them.
+pub fn image_files(out: &Path, img: Image) -> Vec<(PathBuf, Written)> {
+    let img = std::sync::Arc::new(img);
+    vec![
+        (out.to_path_buf(), Written::Exr(img.clone())),
+        (preview_path(out), Written::Png(img)),
+    ]
+}
+
+/// Snapshots written on a thread of their own while the render goes on:
+/// the workers trace the next iteration meanwhile, where they would wait
+/// for the files (an EXR and a PNG of 512 x 512 take tens of ms, all of it
+/// time a core of the machine would idle). One write at a time, in
+/// order, so two snapshots never write the same file at once.
+#[derive(Default)]
+pub struct Background {
+    writing: Option<std::thread::JoinHandle<Result<(), WriteError>>>,
+}
+
+impl Background {
+    /// Starts writing `files` once the write before has ended; that
+    /// write's error, if it failed.
+    pub fn write(&mut self, files: Vec<(PathBuf, Written)>) -> Result<(), WriteError> {
+        let before = self.finish();
+        self.writing = Some(std::thread::spawn(move || write_all(files)));
+        before
+    }
+
+    /// Waits for the write in progress; its error, if it failed.
+    pub fn finish(&mut self) -> Result<(), WriteError> {
+        match self.writing.take().map(std::thread::JoinHandle::join) {
+            None | Some(Ok(Ok(()))) => Ok(()),
+            Some(Ok(Err(e))) => Err(e),
+            Some(Err(_)) => Err(WriteError {
+                path: "a snapshot".into(),
+                message: "the thread writing it panicked".into(),
+            }),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -128,6 +204,43 @@ mod tests {
         assert_eq!(srgb_encode(2.0), 255);
         // 1.055 * 0.5^(1/2.4) - 0.055 = 0.7354, * 255 = 187.5 + rounding.
         assert_eq!(srgb_encode(0.5), 188);
+    }
+
+    /// The same image gives the same file, however many tiles it has: the
+    /// exr crate's parallel writer put its 256 tiles in the order they
+    /// finished compressing, so two writes of this image differed.
+    #[test]
+    fn an_image_of_many_tiles_is_written_to_the_same_bytes() {
+        let dir = std::env::temp_dir().join(format!("sppm-tiles-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut img = Image::new(1024, 1024);
+        // Noise of varying run lengths, so tiles compress at varying speeds.
+        let mut x = 0x9E37_79B9_u32;
+        for (i, v) in img.rgb.iter_mut().enumerate() {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            *v = if (i / 3) % 1024 < (x % 1024) as usize {
+                0.5
+            } else {
+                x as f32 * 1e-9
+            };
+        }
+        let files: Vec<_> = (0..4)
+            .map(|k| {
+                (
+                    dir.join(format!("t{k}.exr")),
+                    Written::Exr(std::sync::Arc::new(img.clone())),
+                )
+            })
+            .collect();
+        write_all(files).unwrap();
+        let first = std::fs::read(dir.join("t0.exr")).unwrap();
+        for k in 1..4 {
+            let other = std::fs::read(dir.join(format!("t{k}.exr"))).unwrap();
+            assert!(first == other, "t{k}.exr differs from t0.exr");
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

@@ -189,6 +189,8 @@ struct Rendered {
     iterations: u64,
     interrupted: bool,
     notes: Vec<String>,
+    /// Files to write beside the image.
+    beside: Vec<(std::path::PathBuf, output::Written)>,
 }
 
 /// Renders as `args` says and writes the EXR and PNG.
@@ -227,6 +229,7 @@ pub async fn render(
                 iterations: 1,
                 interrupted: false,
                 notes,
+                beside: Vec::new(),
             }
         }
         Integrator::Pt => {
@@ -240,6 +243,7 @@ pub async fn render(
                 iterations: 1,
                 interrupted: false,
                 notes: Vec::new(),
+                beside: Vec::new(),
             }
         }
         Integrator::Sppm | Integrator::Ppm => {
@@ -249,7 +253,10 @@ pub async fn render(
     };
     progress.finish_and_clear();
 
-    write_outputs(&args.out, &r.img)?;
+    // The image and the files beside it (the error estimate's), at once.
+    let mut files = output::image_files(&args.out, r.img);
+    files.extend(r.beside);
+    output::write_all(files)?;
     Ok(Summary {
         width,
         height,
@@ -299,6 +306,7 @@ async fn progressive(
     };
     let photons_at_start = regions.photons;
     let mut write_error = None;
+    let mut snapshots = output::Background::default();
     let mut stopped_at = None;
     let (regions, interrupted) =
         crate::sppm::run::run(cluster, s, regions, &persist, |r, elapsed, live, _| {
@@ -333,14 +341,20 @@ async fn progressive(
                 stopped_at = reached.then_some((share, median));
             }
             progress.set_message(msg);
+            // The last iteration's image is written once, after the loop.
+            let last = reached || r.iterations == s.iterations;
             if snapshot_due(r.iterations, args.progressive.snapshot_every)
-                && let Err(e) = write_outputs(&args.out, &r.image())
+                && !last
+                && let Err(e) = snapshots.write(output::image_files(&args.out, r.image()))
             {
                 write_error.get_or_insert(e);
             }
             reached
         })
         .await?;
+    if let Err(e) = snapshots.finish() {
+        write_error.get_or_insert(e);
+    }
     let mut notes = Vec::new();
     if let Some((share, median)) = stopped_at {
         notes.push(format!(
@@ -352,14 +366,17 @@ async fn progressive(
             args.progressive.confidence
         ));
     }
-    if !s.disk_kernel {
-        write_error_outputs(
+    // Written with the image, all at once.
+    let beside = if s.disk_kernel {
+        Vec::new()
+    } else {
+        error_files(
             &args.out,
             &regions,
             args.progressive.confidence,
             args.progressive.error_floor,
-        )?;
-    }
+        )
+    };
     if let Some(e) = write_error {
         return Err(e.into());
     }
@@ -369,24 +386,24 @@ async fn progressive(
         iterations: regions.iterations,
         interrupted,
         notes,
+        beside,
     })
 }
 
 pub fn write_outputs(out: &std::path::Path, img: &Image) -> Result<(), output::WriteError> {
-    output::write_exr(out, img)?;
-    output::write_png(&output::preview_path(out), img)
+    output::write_all(output::image_files(out, img.clone()))
 }
 
 /// The error estimate beside `out`: `<stem>.error.exr` (the bound, RGB),
 /// `<stem>.bias-noise.exr` (|bias| / noise), `<stem>.bias.exr` (signed),
 /// `<stem>.noise.exr` (t times the standard error), and false-colour PNGs
 /// of the first two.
-pub fn write_error_outputs(
+pub fn error_files(
     out: &std::path::Path,
     r: &crate::sppm::Regions,
     confidence: f64,
     floor: f64,
-) -> Result<(), output::WriteError> {
+) -> Vec<(std::path::PathBuf, output::Written)> {
     let e = error::images(r.width, r.height, &r.err, r.iterations, confidence);
     let beside = |suffix: &str| {
         let stem = out
@@ -395,17 +412,17 @@ pub fn write_error_outputs(
             .unwrap_or_default();
         out.with_file_name(format!("{stem}.{suffix}"))
     };
-    output::write_exr(&beside("error.exr"), &e.bound)?;
-    output::write_exr(&beside("bias-noise.exr"), &e.ratio)?;
-    output::write_exr(&beside("bias.exr"), &e.bias)?;
-    output::write_exr(&beside("noise.exr"), &e.noise)?;
     let img = r.image();
-    output::write_png_linear(
-        &beside("error.png"),
-        &error::false_colour_error(&img, &e.bound, floor),
-    )?;
-    output::write_png_linear(
-        &beside("bias-noise.png"),
-        &error::false_colour_ratio(&e.ratio),
-    )
+    let error_png = error::false_colour_error(&img, &e.bound, floor);
+    let ratio_png = error::false_colour_ratio(&e.ratio);
+    use output::Written::{Exr, PngLinear};
+    use std::sync::Arc;
+    vec![
+        (beside("error.exr"), Exr(Arc::new(e.bound))),
+        (beside("bias-noise.exr"), Exr(Arc::new(e.ratio))),
+        (beside("bias.exr"), Exr(Arc::new(e.bias))),
+        (beside("noise.exr"), Exr(Arc::new(e.noise))),
+        (beside("error.png"), PngLinear(Arc::new(error_png))),
+        (beside("bias-noise.png"), PngLinear(Arc::new(ratio_png))),
+    ]
 }
