@@ -12,6 +12,7 @@
 //! the kernel's Laplacian (the workers' bias-weighted flux).
 
 use crate::output::Image;
+use rayon::prelude::*;
 
 /// One region's sums over iterations, in f64.
 #[derive(Clone, Copy, Debug, Default, PartialEq, bincode::Encode, bincode::Decode)]
@@ -145,22 +146,30 @@ pub fn images(
         noise: Image::new(width, height),
         ratio: Image::new(width, height),
     };
-    for (i, e) in err.iter().enumerate() {
-        let (bias, bias_se, se) = e.estimates();
-        for c in 0..3 {
-            let noise = t * se[c];
-            let b = (bias[c].abs() - t.max(BIAS_Z) * bias_se[c]).max(0.0);
-            let k = i * 3 + c;
-            out.bound.rgb[k] = (b + noise) as f32;
-            out.bias.rgb[k] = bias[c] as f32;
-            out.noise.rgb[k] = noise as f32;
-            out.ratio.rgb[k] = if noise > 0.0 && noise.is_finite() {
-                (b / noise) as f32
-            } else {
-                0.0
-            };
-        }
-    }
+    // Every pixel on its own, so on the rayon pool: with `--target-error`
+    // this runs after every merge, while the workers wait.
+    out.bound
+        .rgb
+        .par_chunks_mut(3)
+        .zip(out.bias.rgb.par_chunks_mut(3))
+        .zip(out.noise.rgb.par_chunks_mut(3))
+        .zip(out.ratio.rgb.par_chunks_mut(3))
+        .zip(err)
+        .for_each(|((((bound, bias_out), noise_out), ratio), e)| {
+            let (bias, bias_se, se) = e.estimates();
+            for c in 0..3 {
+                let noise = t * se[c];
+                let b = (bias[c].abs() - t.max(BIAS_Z) * bias_se[c]).max(0.0);
+                bound[c] = (b + noise) as f32;
+                bias_out[c] = bias[c] as f32;
+                noise_out[c] = noise as f32;
+                ratio[c] = if noise > 0.0 && noise.is_finite() {
+                    (b / noise) as f32
+                } else {
+                    0.0
+                };
+            }
+        });
     out
 }
 
@@ -193,10 +202,14 @@ pub fn coverage(img: &Image, bound: &Image, target: f64, floor: f64) -> (f64, f6
         return (0.0, f64::INFINITY);
     }
     let lo = floor_of(img, floor);
-    let mut rel: Vec<f64> = (0..n).map(|i| relative(img, bound, i, lo)).collect();
+    let mut rel: Vec<f64> = (0..n)
+        .into_par_iter()
+        .map(|i| relative(img, bound, i, lo))
+        .collect();
     let under = rel.iter().filter(|&&r| r <= target).count();
-    rel.sort_by(f64::total_cmp);
-    (under as f64 / n as f64, rel[n / 2])
+    // The element a sort would put at n / 2, without the sort.
+    let (_, median, _) = rel.select_nth_unstable_by(n / 2, f64::total_cmp);
+    (under as f64 / n as f64, *median)
 }
 
 /// A colour ramp: dark blue (0) through cyan, green and yellow to red (1).
@@ -220,10 +233,10 @@ fn ramp(x: f64) -> [f32; 3] {
 pub fn false_colour_error(img: &Image, bound: &Image, floor: f64) -> Image {
     let lo = floor_of(img, floor);
     let mut out = Image::new(img.width, img.height);
-    for i in 0..img.rgb.len() / 3 {
+    out.rgb.par_chunks_mut(3).enumerate().for_each(|(i, px)| {
         let x = (relative(img, bound, i, lo).max(1e-3).log10() + 3.0) / 3.0;
-        out.rgb[i * 3..i * 3 + 3].copy_from_slice(&ramp(x));
-    }
+        px.copy_from_slice(&ramp(x));
+    });
     out
 }
 
@@ -231,13 +244,14 @@ pub fn false_colour_error(img: &Image, bound: &Image, floor: f64) -> Image {
 /// noise dominates, red where bias does (worst channel; r / (1 + r)).
 pub fn false_colour_ratio(ratio: &Image) -> Image {
     let mut out = Image::new(ratio.width, ratio.height);
-    for i in 0..ratio.rgb.len() / 3 {
-        let r = (0..3)
-            .map(|c| ratio.rgb[i * 3 + c] as f64)
-            .fold(0.0, f64::max);
-        let x = (r / (1.0 + r)) as f32;
-        out.rgb[i * 3..i * 3 + 3].copy_from_slice(&[x, 1.0 - x, 0.0]);
-    }
+    out.rgb
+        .par_chunks_mut(3)
+        .zip(ratio.rgb.par_chunks(3))
+        .for_each(|(px, q)| {
+            let r = q.iter().map(|&v| v as f64).fold(0.0, f64::max);
+            let x = (r / (1.0 + r)) as f32;
+            px.copy_from_slice(&[x, 1.0 - x, 0.0]);
+        });
     out
 }
 

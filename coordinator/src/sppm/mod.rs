@@ -98,7 +98,8 @@ impl Regions {
             ld: vec![[0.0; 3]; n],
             iterations: 0,
             photons: 0,
-            err: vec![Default::default(); n],
+            // Some 50 MB at 512 x 512: its pages faulted in on every core.
+            err: (0..n).into_par_iter().map(|_| Default::default()).collect(),
             ld_iter: vec![[0.0; 3]; n],
         }
     }
@@ -175,13 +176,17 @@ impl Regions {
         } else {
             0.0
         };
-        for (i, r) in self.regions.iter().enumerate() {
-            let denom = self.photons as f64 * std::f64::consts::PI * r.r2;
-            for c in 0..3 {
-                let indirect = if denom > 0.0 { r.tau[c] / denom } else { 0.0 };
-                img.rgb[i * 3 + c] = (self.ld[i][c] * ld_scale + indirect) as f32;
-            }
-        }
+        img.rgb
+            .par_chunks_mut(3)
+            .zip(&self.regions)
+            .zip(&self.ld)
+            .for_each(|((px, r), ld)| {
+                let denom = self.photons as f64 * std::f64::consts::PI * r.r2;
+                for c in 0..3 {
+                    let indirect = if denom > 0.0 { r.tau[c] / denom } else { 0.0 };
+                    px[c] = (ld[c] * ld_scale + indirect) as f32;
+                }
+            });
         img
     }
 }
