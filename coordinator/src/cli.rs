@@ -255,7 +255,8 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub coordinator_fan_in: u32,
     /// SPPM/PPM: with a tree, each partial comes up in this many stripes of the image's regions, each stripe up a tree
-    /// of its own with other relays, so that no relay's link carries more than about one partial (1: whole partials).
+    /// of its own with other relays, so that no relay's link carries more than about one partial; taken flat, this
+    /// many stripes a round shared out among the workers, encoded and decoded on several cores at once (1: whole).
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub take_stripes: u32,
     #[command(flatten)]

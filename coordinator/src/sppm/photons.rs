@@ -212,6 +212,12 @@ impl Apart {
     }
 }
 
+/// Stripes of a partial taken flat from each of `workers` workers: the
+/// `take_stripes` of a round shared out, at least one a worker.
+pub fn flat_stripes(take_stripes: u32, workers: usize) -> usize {
+    (take_stripes as usize / workers.max(1)).max(1)
+}
+
 /// The seeded photons of `iteration` in jobs of `s.batch`, to whichever
 /// worker is free; each worker adds its jobs to its own partial. Then
 /// every live worker's partial is taken, in `s.take_stripes` stripes when
@@ -235,13 +241,18 @@ pub async fn photon_pass(
     let total = s.photons_per_iteration;
     let scene_hash = cluster.scene_hash();
     let top = s.coordinator_fan_in as usize;
-    // Stripes only where a tree carries the partials: taken flat, each
-    // worker's partial crosses one link whole anyway.
+    // Up a tree, every partial in `take_stripes` stripes. Taken flat,
+    // each worker's partial crosses one link whole anyway, but in stripes
+    // it is encoded on the worker, and decoded here, on several cores at
+    // once, where whole it was one thread's work while the rest idled
+    // (measured on 2 cores, one worker at 512 x 512: the idle core time of
+    // a render fell by a quarter, BENCHMARKS.md); at most `take_stripes`
+    // calls a round in all.
     let stripes = match cluster.relay_addrs() {
         Some(a) if tree::has_relays(a.len(), top, s.fan_in as usize) => {
             s.take_stripes.max(1) as usize
         }
-        _ => 1,
+        _ => flat_stripes(s.take_stripes, cluster.live()),
     };
     let whole = stripes == 1;
     let bounds: Arc<Vec<(u32, u32)>> = Arc::new(
@@ -349,4 +360,15 @@ pub async fn photon_pass(
         pass.take_wall += t0.elapsed().as_secs_f64();
     }
     Ok(pass)
+}
+
+#[cfg(test)]
+#[test]
+fn flat_takes_share_out_the_stripes_of_a_round() {
+    assert_eq!(flat_stripes(16, 1), 16);
+    assert_eq!(flat_stripes(16, 2), 8);
+    assert_eq!(flat_stripes(16, 5), 3);
+    assert_eq!(flat_stripes(16, 64), 1);
+    assert_eq!(flat_stripes(1, 1), 1);
+    assert_eq!(flat_stripes(16, 0), 16);
 }
