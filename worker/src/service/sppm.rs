@@ -45,12 +45,11 @@ fn camera(
     (scene, points, ld)
 }
 
-/// Which photon ranges of the current iteration are being traced here and
-/// which are in the partial, and the partial.
+/// Which photon ranges of the current iteration are being traced (or
+/// added) here and which are in the partial.
 struct Book {
     in_flight: Vec<(u64, u32)>,
     done: Vec<(u64, u32)>,
-    partial: Partial,
     /// The last take, from which every stripe of its round is served.
     taken: Option<(u32, Taken)>,
 }
@@ -104,6 +103,9 @@ struct Current {
     /// Regions (pixels) of the image.
     regions: usize,
     book: Mutex<Book>,
+    /// The partial, apart from the book: a batch is added to it (some
+    /// 20 ms at 512 x 512) while the next batch is entered.
+    partial: Mutex<Partial>,
     /// Signalled when a batch leaves `book.in_flight`.
     settled: Condvar,
     /// The next iteration's camera pass, to trace ahead at the first take:
@@ -136,9 +138,18 @@ impl Current {
     }
 
     /// Traces photons `range` (entered) and adds their sums to the partial
-    /// unless `cancelled` by then. Whether it traced without a panic, and
-    /// whether no batch is left in flight. Blocks.
-    fn trace_entered(&self, range: (u64, u32), cancelled: &AtomicBool) -> (bool, bool) {
+    /// unless `cancelled` by then; `traced(ok)` is called in between, once
+    /// the photons are traced (ok) or tracing panicked, so the call can be
+    /// answered while the sums are added (the next batch then traces
+    /// meanwhile, where the pool would idle). The batch leaves `in_flight`
+    /// only once added, so a take waits for it. Whether no batch is left
+    /// in flight. Blocks.
+    fn trace_entered(
+        &self,
+        range: (u64, u32),
+        cancelled: &AtomicBool,
+        traced: impl FnOnce(bool),
+    ) -> bool {
         // Caught, so that the batch leaves `in_flight` whatever happens
         // and a take never waits for it forever.
         let d = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -151,17 +162,18 @@ impl Current {
                 range.1,
             )
         }));
+        traced(d.is_ok());
+        let add = d.ok().filter(|_| !cancelled.load(Ordering::SeqCst));
+        if let Some(d) = &add {
+            self.partial.lock().unwrap().add_all(d);
+        }
         let mut book = self.book.lock().unwrap();
         book.in_flight.retain(|&r| r != range);
-        let ok = d.is_ok();
-        if let Ok(d) = d
-            && !cancelled.load(Ordering::SeqCst)
-        {
-            book.partial.add_all(&d);
+        if add.is_some() {
             book.done.push(range);
         }
         self.settled.notify_all();
-        (ok, book.in_flight.is_empty())
+        book.in_flight.is_empty()
     }
 }
 
@@ -227,10 +239,10 @@ impl SppmState {
             let old = this.current.lock().unwrap().take();
             let partial = old
                 .and_then(Arc::into_inner)
-                .and_then(|c| c.book.into_inner().ok())
+                .and_then(|c| c.partial.into_inner().ok())
                 .map_or_else(
                     || Partial::new(job.radii.len(), job.unit),
-                    |b| b.partial.reuse(job.radii.len(), job.unit),
+                    |p| p.reuse(job.radii.len(), job.unit),
                 );
             let current = Current {
                 scene_hash: job.scene_hash,
@@ -243,9 +255,9 @@ impl SppmState {
                 book: Mutex::new(Book {
                     in_flight: Vec::new(),
                     done: Vec::new(),
-                    partial,
                     taken: None,
                 }),
+                partial: Mutex::new(partial),
                 settled: Condvar::new(),
                 ahead: Mutex::new(next),
             };
@@ -347,21 +359,32 @@ impl SppmState {
         let mut guard = Cancelled(Arc::new(AtomicBool::new(false)), true);
         let cancelled = guard.0.clone();
         let this = current.clone();
-        let traced =
-            tokio::task::spawn_blocking(move || current.trace_entered(range, &cancelled)).await;
-        let Ok((true, idle)) = traced else {
+        // Answered once traced; the sums are added after (see
+        // `trace_entered`), on this blocking thread, which then starts the
+        // next camera pass if no batch is left.
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        let adding = tokio::task::spawn_blocking(move || {
+            current.trace_entered(range, &cancelled, |ok| {
+                let _ = tx.send(ok);
+            })
+        });
+        let state = self.clone();
+        tokio::spawn(async move {
+            // No batch left here: with two calls out a worker, the
+            // coordinator has no job for us now (its queue is empty), so
+            // the next camera pass goes on in what would be idle time
+            // until the take. A backup copy sent meanwhile shares the
+            // cores with it.
+            if let Ok(true) = adding.await {
+                state.trace_ahead(&this).await;
+            }
+        });
+        let Ok(true) = rx.await else {
             return Err(Status::internal(
                 "photon pass failed (a panic while tracing)",
             ));
         };
         guard.1 = false;
-        // No batch left here: with two calls out a worker, the coordinator
-        // has no job for us now (its queue is empty), so the next camera
-        // pass goes on in what would be idle time until the take. A backup
-        // copy sent meanwhile shares the cores with it.
-        if idle {
-            self.trace_ahead(&this).await;
-        }
         Ok(pb::PhotonsTraced {
             iteration,
             first,
@@ -378,8 +401,15 @@ impl SppmState {
     async fn trace_first(&self, current: Arc<Current>, range: (u64, u32)) {
         let this = current.clone();
         let never = AtomicBool::new(false);
-        match tokio::task::spawn_blocking(move || current.trace_entered(range, &never)).await {
-            Ok((true, idle)) => {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let idle = tokio::task::spawn_blocking(move || {
+            current.trace_entered(range, &never, |ok| {
+                let _ = tx.send(ok);
+            })
+        })
+        .await;
+        match (rx.try_recv(), idle) {
+            (Ok(true), Ok(idle)) => {
                 if idle {
                     self.trace_ahead(&this).await;
                 }
@@ -423,8 +453,10 @@ impl SppmState {
                 super::take::take_round(&mut b.taken, round, iteration, || {
                     let mut ranges = std::mem::take(&mut b.done);
                     ranges.sort_unstable();
-                    let sums = b
+                    let sums = current
                         .partial
+                        .lock()
+                        .unwrap()
                         .take()
                         .map_err(|e| Status::out_of_range(e.to_string()))?;
                     Ok(Taken {
