@@ -189,29 +189,64 @@ pub struct PartialArrays {
 impl PartialArrays {
     /// The message of iteration `iteration` covering `ranges` (first, count).
     pub fn encode(&self, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
-        let n = self.regions.len();
-        // The three arrays on three threads (scoped, not rayon: the worker
-        // encodes while its pool traces the next camera pass).
+        self.encode_part(0..self.regions.len(), iteration, ranges)
+    }
+
+    /// The message of the regions in `[lo, hi)` only (a stripe), as
+    /// `self.stripe((lo, hi)).encode(..)` gives it, without the copy.
+    pub fn encode_stripe(
+        &self,
+        (lo, hi): (u32, u32),
+        iteration: u64,
+        ranges: &[(u64, u32)],
+    ) -> pb::PhotonPartial {
+        let a = self.regions.partition_point(|&r| r < lo);
+        let b = self.regions.partition_point(|&r| r < hi);
+        self.encode_part(a..b, iteration, ranges)
+    }
+
+    /// The message of entries `part`.
+    fn encode_part(
+        &self,
+        part: std::ops::Range<usize>,
+        iteration: u64,
+        ranges: &[(u64, u32)],
+    ) -> pb::PhotonPartial {
+        let (ids, m) = (&self.regions[part.clone()], &self.m[part.clone()]);
+        let (phi, bias) = (&self.phi[part.clone()], &self.bias[part]);
+        let n = ids.len();
         let rgb = |v: &[[i64; 3]], f: fn(i64) -> u64| {
             let mut out = Vec::with_capacity(n * 18);
             v.iter().flatten().for_each(|&x| put(&mut out, f(x)));
             out
         };
-        let (phi, bias, (regions, m)) = std::thread::scope(|scope| {
-            let phi = scope.spawn(|| rgb(&self.phi, |v| v as u64));
-            let bias = scope.spawn(|| rgb(&self.bias, zigzag));
-            let (mut regions, mut m) = (Vec::with_capacity(n * 2), Vec::with_capacity(n * 2));
+        let regions_and_m = || {
+            let (mut regions, mut out_m) = (Vec::with_capacity(n * 2), Vec::with_capacity(n * 2));
             let mut next = 0u32;
             for i in 0..n {
                 // (Increasing by construction; wrapped, a bad one would come
                 // back outside the image.)
-                put(&mut regions, self.regions[i].wrapping_sub(next) as u64);
-                next = self.regions[i] + 1;
-                put(&mut m, self.m[i] as u64);
+                put(&mut regions, ids[i].wrapping_sub(next) as u64);
+                next = ids[i] + 1;
+                put(&mut out_m, m[i] as u64);
             }
-            let join = |h: std::thread::ScopedJoinHandle<Vec<u8>>| h.join().expect("no panic");
-            (join(phi), join(bias), (regions, m))
-        });
+            (regions, out_m)
+        };
+        // A large part's three arrays on three threads (scoped, not rayon:
+        // the worker encodes while its pool traces the next camera pass); a
+        // stripe's on this one, the stripes being encoded at once.
+        let (phi, bias, (regions, m)) = if n < 1 << 15 {
+            let phi = rgb(phi, |v| v as u64);
+            (phi, rgb(bias, zigzag), regions_and_m())
+        } else {
+            std::thread::scope(|scope| {
+                let phi = scope.spawn(|| rgb(phi, |v| v as u64));
+                let bias = scope.spawn(|| rgb(bias, zigzag));
+                let rm = regions_and_m();
+                let join = |h: std::thread::ScopedJoinHandle<Vec<u8>>| h.join().expect("no panic");
+                (join(phi), join(bias), rm)
+            })
+        };
         pb::PhotonPartial {
             iteration,
             ranges: ranges

@@ -259,6 +259,9 @@ fn stripes_cover_every_region_once_and_a_stripe_keeps_to_its_own() {
     let lower = p.stripe((0, 3));
     assert_eq!(lower.regions.len() + upper.regions.len(), p.regions.len());
     let msg = upper.encode(0, &[(0, 1)]);
+    // Encoded in place, a stripe is the same message as its copy's.
+    assert_eq!(p.encode_stripe((3, 100), 0, &[(0, 1)]), msg);
+    assert_eq!(p.encode_stripe((0, 3), 0, &[]), lower.encode(0, &[]));
     assert_eq!(
         PartialArrays::decode_stripe(&msg, 100, (3, 100)).unwrap(),
         upper

@@ -51,7 +51,7 @@ impl Recording {
                     (0..stripes)
                         .map(|k| {
                             let b = codec::stripe_bounds(regions, k, stripes).expect("k < stripes");
-                            self.arrays.stripe(b).encode(self.partial.iteration, &[])
+                            self.arrays.encode_stripe(b, self.partial.iteration, &[])
                         })
                         .collect(),
                 )

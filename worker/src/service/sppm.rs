@@ -470,7 +470,7 @@ impl SppmState {
             Ok::<_, Status>(if whole {
                 taken.sums.encode(iteration, &taken.ranges)
             } else {
-                taken.sums.stripe(bounds).encode(iteration, &taken.ranges)
+                taken.sums.encode_stripe(bounds, iteration, &taken.ranges)
             })
         })
         .await
