@@ -137,6 +137,17 @@ impl Current {
         Ok(())
     }
 
+    /// Whether no batch but `range` (being added, or added already) is
+    /// in flight.
+    fn alone(&self, range: (u64, u32)) -> bool {
+        self.book
+            .lock()
+            .unwrap()
+            .in_flight
+            .iter()
+            .all(|&r| r == range)
+    }
+
     /// Traces photons `range` (entered) and adds their sums to the partial
     /// unless `cancelled` by then; `traced(ok)` is called in between, once
     /// the photons are traced (ok) or tracing panicked, so the call can be
@@ -360,31 +371,27 @@ impl SppmState {
         let cancelled = guard.0.clone();
         let this = current.clone();
         // Answered once traced; the sums are added after (see
-        // `trace_entered`), on this blocking thread, which then starts the
-        // next camera pass if no batch is left.
+        // `trace_entered`), on the blocking thread, which runs on alone.
         let (tx, rx) = tokio::sync::oneshot::channel();
-        let adding = tokio::task::spawn_blocking(move || {
+        drop(tokio::task::spawn_blocking(move || {
             current.trace_entered(range, &cancelled, |ok| {
                 let _ = tx.send(ok);
             })
-        });
-        let state = self.clone();
-        tokio::spawn(async move {
-            // No batch left here: with two calls out a worker, the
-            // coordinator has no job for us now (its queue is empty), so
-            // the next camera pass goes on in what would be idle time
-            // until the take. A backup copy sent meanwhile shares the
-            // cores with it.
-            if let Ok(true) = adding.await {
-                state.trace_ahead(&this).await;
-            }
-        });
+        }));
         let Ok(true) = rx.await else {
             return Err(Status::internal(
                 "photon pass failed (a panic while tracing)",
             ));
         };
         guard.1 = false;
+        // No other batch here: with two calls out a worker, the
+        // coordinator has no job for us now (its queue is empty), so the
+        // next camera pass goes on in what would be idle time until the
+        // take, beside this batch's adds. A backup copy sent meanwhile
+        // shares the cores with it.
+        if this.alone(range) {
+            self.trace_ahead(&this).await;
+        }
         Ok(pb::PhotonsTraced {
             iteration,
             first,
