@@ -128,7 +128,7 @@ pub fn write_png_linear(path: &Path, img: &Image) -> Result<(), WriteError> {
 }
 
 /// Writes every file of `files` (path, what to write) at once, each on a
-/// thread of the rayon pool; the first error, if any.
+/// thread of the rayon pool; an error, if any file failed.
 pub fn write_all(files: Vec<(PathBuf, Written)>) -> Result<(), WriteError> {
     use rayon::prelude::*;
     files
@@ -138,8 +138,6 @@ pub fn write_all(files: Vec<(PathBuf, Written)>) -> Result<(), WriteError> {
             Written::Png(img) => write_png(&path, &img),
             Written::PngLinear(img) => write_png_linear(&path, &img),
         })
-        .collect::<Vec<_>>()
-        .into_iter()
         .collect()
 }
 

@@ -367,12 +367,14 @@ async fn progressive(
         ));
     }
     // Written with the image, all at once.
+    let img = regions.image();
     let beside = if s.disk_kernel {
         Vec::new()
     } else {
         error_files(
             &args.out,
             &regions,
+            &img,
             args.progressive.confidence,
             args.progressive.error_floor,
         )
@@ -381,7 +383,7 @@ async fn progressive(
         return Err(e.into());
     }
     Ok(Rendered {
-        img: regions.image(),
+        img,
         samples: regions.photons - photons_at_start,
         iterations: regions.iterations,
         interrupted,
@@ -390,17 +392,18 @@ async fn progressive(
     })
 }
 
-pub fn write_outputs(out: &std::path::Path, img: &Image) -> Result<(), output::WriteError> {
-    output::write_all(output::image_files(out, img.clone()))
+pub fn write_outputs(out: &std::path::Path, img: Image) -> Result<(), output::WriteError> {
+    output::write_all(output::image_files(out, img))
 }
 
 /// The error estimate beside `out`: `<stem>.error.exr` (the bound, RGB),
 /// `<stem>.bias-noise.exr` (|bias| / noise), `<stem>.bias.exr` (signed),
 /// `<stem>.noise.exr` (t times the standard error), and false-colour PNGs
-/// of the first two.
+/// of the first two; `img` is `r`'s image.
 pub fn error_files(
     out: &std::path::Path,
     r: &crate::sppm::Regions,
+    img: &Image,
     confidence: f64,
     floor: f64,
 ) -> Vec<(std::path::PathBuf, output::Written)> {
@@ -412,8 +415,7 @@ pub fn error_files(
             .unwrap_or_default();
         out.with_file_name(format!("{stem}.{suffix}"))
     };
-    let img = r.image();
-    let error_png = error::false_colour_error(&img, &e.bound, floor);
+    let error_png = error::false_colour_error(img, &e.bound, floor);
     let ratio_png = error::false_colour_ratio(&e.ratio);
     use output::Written::{Exr, PngLinear};
     use std::sync::Arc;

@@ -16,7 +16,7 @@ pub fn run(images: &[PathBuf], out: &Path) -> i32 {
         if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
         }
-        crate::render::write_outputs(out, &average(&v)?)?;
+        crate::render::write_outputs(out, average(&v)?)?;
         if v.len() >= 2 {
             let variance = out.with_file_name(format!(
                 "{}.variance.exr",

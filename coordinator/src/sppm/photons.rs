@@ -245,9 +245,9 @@ pub async fn photon_pass(
     // each worker's partial crosses one link whole anyway, but in stripes
     // it is encoded on the worker, and decoded here, on several cores at
     // once, where whole it was one thread's work while the rest idled
-    // (measured on 2 cores, one worker at 512 x 512: the idle core time of
-    // a render fell by a quarter, BENCHMARKS.md); at most `take_stripes`
-    // calls a round in all.
+    // (BENCHMARKS.md, "The serial gaps of one machine's iteration": with
+    // the outputs written at once, the idle core time of a default render
+    // fell by a quarter); at most `take_stripes` calls a round in all.
     let stripes = match cluster.relay_addrs() {
         Some(a) if tree::has_relays(a.len(), top, s.fan_in as usize) => {
             s.take_stripes.max(1) as usize

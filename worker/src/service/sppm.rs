@@ -408,15 +408,14 @@ impl SppmState {
     async fn trace_first(&self, current: Arc<Current>, range: (u64, u32)) {
         let this = current.clone();
         let never = AtomicBool::new(false);
-        let (tx, rx) = std::sync::mpsc::channel();
-        let idle = tokio::task::spawn_blocking(move || {
-            current.trace_entered(range, &never, |ok| {
-                let _ = tx.send(ok);
-            })
+        let traced = tokio::task::spawn_blocking(move || {
+            let mut ok = false;
+            let idle = current.trace_entered(range, &never, |t| ok = t);
+            (ok, idle)
         })
         .await;
-        match (rx.try_recv(), idle) {
-            (Ok(true), Ok(idle)) => {
+        match traced {
+            Ok((true, idle)) => {
                 if idle {
                     self.trace_ahead(&this).await;
                 }
