@@ -169,8 +169,39 @@ impl FluxUnit {
     /// whatever the order of the sum).
     #[inline]
     pub fn value(self, q: i128) -> f64 {
-        q as f64 * f64::powi(2.0, self.exponent)
+        // i128 -> f64 is a library call (13% of the coordinator's merge),
+        // i64 -> f64 one instruction; both round to nearest, so a q that
+        // fits an i64 gives the same bits either way.
+        let x = match i64::try_from(q) {
+            Ok(v) => v as f64,
+            Err(_) => wide(q),
+        };
+        x * self.scale()
     }
+
+    /// 2^exponent, exactly (a normal f64 for every exponent a request may
+    /// carry), without `powi`'s library call.
+    #[inline]
+    pub fn scale(self) -> f64 {
+        match self.exponent {
+            e @ -1022..=1023 => f64::from_bits(((1023 + e) as u64) << 52),
+            e => far_scale(e),
+        }
+    }
+}
+
+// Out of line, so the compiler cannot turn the branches above into both
+// ways computed and one kept (it did: the library calls ran every time).
+#[cold]
+#[inline(never)]
+fn wide(q: i128) -> f64 {
+    q as f64
+}
+
+#[cold]
+#[inline(never)]
+fn far_scale(e: i32) -> f64 {
+    f64::powi(2.0, e)
 }
 
 /// Per-region sums of the photon ranges of a partial, as they travel.
@@ -317,58 +348,89 @@ impl PartialArrays {
             next = j + 1;
         }
         let n = ids.len();
-        let field = |bytes: &[u8], per: usize, name: &str| -> Result<Vec<u64>, CodecError> {
+        // `values` of the `per` a region `name` should hold for n regions,
+        // with or without bytes left over.
+        let miscount = |values: usize, per: usize, name: &str, left: bool| {
+            entry(
+                values / per,
+                format!(
+                    "{name}: {values} values{}, expected {} for {n} regions",
+                    if left { " and bytes left over" } else { "" },
+                    n * per
+                ),
+            )
+        };
+        // Varints into `per`-tuples of what `f` makes of each, in one pass.
+        fn field<T: Copy + Default, const PER: usize>(
+            bytes: &[u8],
+            n: usize,
+            f: impl Fn(u64) -> T,
+            torn: impl Fn(usize) -> CodecError,
+            miscount: impl Fn(usize, bool) -> CodecError,
+        ) -> Result<Vec<[T; PER]>, CodecError> {
             let mut buf = bytes;
-            let mut out = Vec::with_capacity(n * per);
-            while !buf.is_empty() && out.len() < n * per {
-                let k = out.len() / per;
-                out.push(take(&mut buf).ok_or_else(|| entry(k, format!("{name}: torn varint")))?);
+            let mut out = Vec::with_capacity(n);
+            while !buf.is_empty() && out.len() < n {
+                let mut v = [T::default(); PER];
+                for (c, x) in v.iter_mut().enumerate() {
+                    if buf.is_empty() {
+                        return Err(miscount(out.len() * PER + c, false));
+                    }
+                    *x = f(take(&mut buf).ok_or_else(|| torn(out.len()))?);
+                }
+                out.push(v);
             }
-            if out.len() != n * per || !buf.is_empty() {
-                return Err(entry(
-                    out.len() / per,
-                    format!(
-                        "{name}: {} values{}, expected {} for {n} regions",
-                        out.len(),
-                        if buf.is_empty() {
-                            ""
-                        } else {
-                            " and bytes left over"
-                        },
-                        n * per
-                    ),
-                ));
+            if out.len() != n || !buf.is_empty() {
+                return Err(miscount(out.len() * PER, !buf.is_empty()));
             }
             Ok(out)
+        }
+        let torn = |name: &'static str| move |k: usize| entry(k, format!("{name}: torn varint"));
+        let phi = || {
+            let mis = |v, left| miscount(v, 3, "flux", left);
+            // As u64 in an i64: a value past i64::MAX comes out negative.
+            field::<i64, 3>(&msg.phi, n, |v| v as i64, torn("flux"), mis)
         };
-        let (m64, phi64, bias64) = std::thread::scope(|scope| {
-            let phi = scope.spawn(|| field(&msg.phi, 3, "flux"));
-            let bias = scope.spawn(|| field(&msg.bias, 3, "bias"));
-            let m = field(&msg.m, 1, "photon count");
-            let join = |h: std::thread::ScopedJoinHandle<_>| h.join().expect("no panic");
-            (m, join(phi), join(bias))
-        });
-        let (m64, phi64, bias64) = (m64?, phi64?, bias64?);
+        let bias = || {
+            let mis = |v, left| miscount(v, 3, "bias", left);
+            field::<i64, 3>(&msg.bias, n, unzigzag, torn("bias"), mis)
+        };
+        let m = || {
+            let mis = |v, left| miscount(v, 1, "photon count", left);
+            field::<u64, 1>(&msg.m, n, |v| v, torn("photon count"), mis)
+        };
+        // As in the encode: a large partial's three arrays on three
+        // threads, a stripe's on this one (the stripes are decoded at once,
+        // and three thread spawns a stripe cost more than they save).
+        let (m64, phi, bias) = if n < 1 << 15 {
+            let (phi, bias) = (phi(), bias());
+            (m(), phi, bias)
+        } else {
+            std::thread::scope(|scope| {
+                let phi = scope.spawn(phi);
+                let bias = scope.spawn(bias);
+                let m = m();
+                let join = |h: std::thread::ScopedJoinHandle<_>| h.join().expect("no panic");
+                (m, join(phi), join(bias))
+            })
+        };
+        let (m64, phi, bias) = (m64?, phi?, bias?);
         let mut m = Vec::with_capacity(n);
-        for (k, &v) in m64.iter().enumerate() {
+        for (k, &[v]) in m64.iter().enumerate() {
             match u32::try_from(v) {
                 Ok(v) if v > 0 => m.push(v),
                 _ => return Err(entry(k, format!("region {} has photon count {v}", ids[k]))),
             }
         }
-        if let Some(k) = phi64.iter().position(|&v| v > i64::MAX as u64) {
-            return Err(entry(k / 3, format!("flux {} is out of range", phi64[k])));
+        if let Some(k) = phi.iter().flatten().position(|&v| v < 0) {
+            let v = phi[k / 3][k % 3] as u64;
+            return Err(entry(k / 3, format!("flux {v} is out of range")));
         }
-        let rgb = |v: &[u64], f: fn(u64) -> i64| -> Vec<[i64; 3]> {
-            v.chunks_exact(3)
-                .map(|c| [f(c[0]), f(c[1]), f(c[2])])
-                .collect()
-        };
         Ok(PartialArrays {
             regions: ids,
-            phi: rgb(&phi64, |v| v as i64),
+            phi,
             m,
-            bias: rgb(&bias64, unzigzag),
+            bias,
         })
     }
 }

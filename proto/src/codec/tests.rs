@@ -152,6 +152,36 @@ fn the_flux_unit_is_a_power_of_two_below_the_light_power() {
     assert_eq!(u.value(-(3 << 30)), -0.75);
 }
 
+/// The value of a sum is `q as f64 * 2^e` to the bit, whether q fits an
+/// i64 (the fast path) or not, and the scale is 2^e for every exponent.
+#[test]
+fn a_sum_s_value_is_the_i128_conversion_to_the_bit() {
+    let mut x = 0x2545_F491_4F6C_DD1Du64;
+    let mut qs: Vec<i128> = vec![0, 1, -1, i64::MAX as i128, i64::MIN as i128];
+    qs.extend([
+        i64::MAX as i128 + 1,
+        i64::MIN as i128 - 1,
+        i128::MAX,
+        i128::MIN,
+    ]);
+    for _ in 0..10_000 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        // Every magnitude, odd low bits (so rounding happens), both signs.
+        let q = (x as i128) << (x % 70) | 1;
+        qs.extend([q, -q, (x >> (x % 64)) as i128]);
+    }
+    for e in [-1074, -1023, -1022, -300, -32, 0, 7, 300, 1023, 1024] {
+        let u = FluxUnit { exponent: e };
+        assert_eq!(u.scale().to_bits(), f64::powi(2.0, e).to_bits(), "2^{e}");
+        for &q in &qs {
+            let want = q as f64 * f64::powi(2.0, e);
+            assert_eq!(u.value(q).to_bits(), want.to_bits(), "{q} at 2^{e}");
+        }
+    }
+}
+
 #[test]
 fn photons_round_trip_within_the_direction_quantum() {
     let mut photons = Vec::new();
