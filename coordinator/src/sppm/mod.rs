@@ -61,6 +61,27 @@ pub fn merge(r: Region, phi: [f64; 3], m: u64, alpha: f64) -> Region {
     }
 }
 
+/// One region's merge of an iteration from its sums (phi, bias, m) in
+/// units: its error statistics, at the radius it was traced with, then the
+/// radius reduction ([`merge`]). This iteration's direct light is used up.
+#[inline]
+fn merge_region(
+    region: &mut Region,
+    err: &mut error::ErrorStats,
+    ld_iter: &mut [f64; 3],
+    (phi, bias, m): ([i128; 3], [i128; 3], u64),
+    (unit, photons, alpha): (FluxUnit, u64, f64),
+) {
+    let phi = phi.map(|q| unit.value(q));
+    let bias = bias.map(|q| unit.value(q));
+    // This iteration's own estimate of the region, at the radius it was
+    // traced with, for the error estimate.
+    let area = std::f64::consts::PI * region.r2;
+    err.add_iteration(*ld_iter, phi, bias, area, photons);
+    *ld_iter = [0.0; 3];
+    *region = merge(*region, phi, m, alpha);
+}
+
 /// Every region of the image, the direct light, and the global counts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Regions {
@@ -127,19 +148,26 @@ impl Regions {
 
     /// The current radius of every region, as the workers receive it.
     pub fn radii_f32(&self) -> Vec<f32> {
-        self.regions.iter().map(|r| r.r2.sqrt() as f32).collect()
+        self.regions
+            .par_iter()
+            .map(|r| r.r2.sqrt() as f32)
+            .collect()
     }
 
     /// Adds one iteration's direct light for rows starting at `first_row`.
     pub fn add_ld(&mut self, first_row: u32, rgb: &[f32]) {
         let start = first_row as usize * self.width as usize;
-        for (i, px) in rgb.chunks_exact(3).enumerate() {
-            let (l, it) = (&mut self.ld[start + i], &mut self.ld_iter[start + i]);
-            for c in 0..3 {
-                l[c] += px[c] as f64;
-                it[c] = px[c] as f64;
-            }
-        }
+        let end = start + rgb.len() / 3;
+        self.ld[start..end]
+            .par_iter_mut()
+            .zip(&mut self.ld_iter[start..end])
+            .zip(rgb.par_chunks_exact(3))
+            .for_each(|((l, it), px)| {
+                for c in 0..3 {
+                    l[c] += px[c] as f64;
+                    it[c] = px[c] as f64;
+                }
+            });
     }
 
     /// Merges one iteration from its photon sums (in units of `unit`,
@@ -155,15 +183,49 @@ impl Regions {
             .zip(&mut self.ld_iter)
             .enumerate()
             .for_each(|(j, ((region, err), ld_iter))| {
-                let phi = sums.phi[j].map(|q| unit.value(q));
-                let bias = sums.bias[j].map(|q| unit.value(q));
-                // This iteration's own estimate of the region, at the radius
-                // it was traced with, for the error estimate.
-                let area = std::f64::consts::PI * region.r2;
-                err.add_iteration(*ld_iter, phi, bias, area, photons);
-                *ld_iter = [0.0; 3];
-                *region = merge(*region, phi, sums.m[j], alpha);
+                let sums = (sums.phi[j], sums.bias[j], sums.m[j]);
+                merge_region(region, err, ld_iter, sums, (unit, photons, alpha));
             });
+        self.photons += photons;
+        self.iterations += 1;
+    }
+
+    /// [`partial::sum_partials`] of `signed` and [`Regions::merge_iteration`]
+    /// of the sums, the same bits, in one pass: each stripe of regions is
+    /// summed into a buffer small enough to stay in cache and merged from
+    /// it at once, where the two apart write 27 MB of sums at 512 x 512 and
+    /// read them back from memory.
+    pub fn merge_partials(&mut self, signed: &[partial::Signed<'_>], unit: FluxUnit, photons: u64) {
+        // 2,048 regions: 208 kB of sums, half a core's L2 on the machine
+        // of BENCHMARKS.md.
+        const STRIPE: usize = 2048;
+        let alpha = self.alpha;
+        self.regions
+            .par_chunks_mut(STRIPE)
+            .zip(self.err.par_chunks_mut(STRIPE))
+            .zip(self.ld_iter.par_chunks_mut(STRIPE))
+            .enumerate()
+            .for_each_init(
+                IterationSums::default,
+                |s, (k, ((region, err), ld_iter))| {
+                    let n = region.len();
+                    s.phi.resize(n, [0; 3]);
+                    s.bias.resize(n, [0; 3]);
+                    s.m.resize(n, 0);
+                    let lo = (k * STRIPE) as u32;
+                    partial::sum_stripe(lo, signed, &mut s.phi, &mut s.bias, &mut s.m);
+                    for j in 0..n {
+                        let sums = (s.phi[j], s.bias[j], s.m[j]);
+                        merge_region(
+                            &mut region[j],
+                            &mut err[j],
+                            &mut ld_iter[j],
+                            sums,
+                            (unit, photons, alpha),
+                        );
+                    }
+                },
+            );
         self.photons += photons;
         self.iterations += 1;
     }

@@ -251,16 +251,11 @@ pub fn sum_partials_into<'a>(
     partials: impl IntoIterator<Item = &'a PartialArrays>,
     minus: impl IntoIterator<Item = &'a PartialArrays>,
 ) {
-    let signed: Vec<(&PartialArrays, i128)> = partials
-        .into_iter()
-        .map(|p| (p, 1))
-        .chain(minus.into_iter().map(|p| (p, -1)))
-        .collect();
+    let signed = signed(partials, minus);
     s.phi.resize(regions, [0; 3]);
     s.bias.resize(regions, [0; 3]);
     s.m.resize(regions, 0);
-    // Stripe by stripe on the rayon pool: each partial's regions are
-    // increasing, so a stripe's entries are one slice of it.
+    // Stripe by stripe on the rayon pool.
     const STRIPE: usize = 16384;
     s.phi
         .par_chunks_mut(STRIPE)
@@ -268,23 +263,52 @@ pub fn sum_partials_into<'a>(
         .zip(s.m.par_chunks_mut(STRIPE))
         .enumerate()
         .for_each(|(k, ((phi, bias), m))| {
-            phi.fill([0; 3]);
-            bias.fill([0; 3]);
-            m.fill(0);
-            let (lo, hi) = ((k * STRIPE) as u32, (k * STRIPE + phi.len()) as u32);
-            for &(p, sign) in &signed {
-                let a = p.regions.partition_point(|&j| j < lo);
-                let b = p.regions.partition_point(|&j| j < hi);
-                for i in a..b {
-                    let j = (p.regions[i] - lo) as usize;
-                    m[j] = (m[j] as i128 + sign * p.m[i] as i128) as u64;
-                    for c in 0..3 {
-                        phi[j][c] += sign * p.phi[i][c] as i128;
-                        bias[j][c] += sign * p.bias[i][c] as i128;
-                    }
-                }
-            }
+            sum_stripe((k * STRIPE) as u32, &signed, phi, bias, m);
         });
+}
+
+/// Each partial with the sign it is summed with: +1, or -1 for `minus`.
+pub type Signed<'a> = (&'a PartialArrays, i128);
+
+/// `partials` and `minus`, signed.
+pub fn signed<'a>(
+    partials: impl IntoIterator<Item = &'a PartialArrays>,
+    minus: impl IntoIterator<Item = &'a PartialArrays>,
+) -> Vec<Signed<'a>> {
+    partials
+        .into_iter()
+        .map(|p| (p, 1))
+        .chain(minus.into_iter().map(|p| (p, -1)))
+        .collect()
+}
+
+/// The sums of regions `[lo, lo + phi.len())` alone, into `phi`, `bias`
+/// and `m` (whatever they held): the one body of every merge of partials.
+/// Each partial's regions are increasing, so the stripe's entries of it
+/// are one slice, found by bisection.
+pub fn sum_stripe(
+    lo: u32,
+    signed: &[Signed<'_>],
+    phi: &mut [[i128; 3]],
+    bias: &mut [[i128; 3]],
+    m: &mut [u64],
+) {
+    phi.fill([0; 3]);
+    bias.fill([0; 3]);
+    m.fill(0);
+    let hi = lo + phi.len() as u32;
+    for &(p, sign) in signed {
+        let a = p.regions.partition_point(|&j| j < lo);
+        let b = p.regions.partition_point(|&j| j < hi);
+        for i in a..b {
+            let j = (p.regions[i] - lo) as usize;
+            m[j] = (m[j] as i128 + sign * p.m[i] as i128) as u64;
+            for c in 0..3 {
+                phi[j][c] += sign * p.phi[i][c] as i128;
+                bias[j][c] += sign * p.bias[i][c] as i128;
+            }
+        }
+    }
 }
 
 #[cfg(test)]

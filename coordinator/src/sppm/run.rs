@@ -5,7 +5,7 @@
 
 use super::Regions;
 use super::camera::camera_pass;
-use super::partial::{IterationSums, sum_partials_into};
+use super::partial::signed;
 use super::photons::{jobs_of, photon_pass};
 use crate::cluster::{Cluster, ClusterError, Share};
 use crate::settings::ProgressiveSettings;
@@ -180,8 +180,6 @@ pub async fn run(
     mut on_iteration: impl FnMut(&Regions, Duration, usize, &IterationCost) -> bool,
 ) -> Result<(Regions, bool), RunError> {
     let start = Instant::now();
-    // The merge's buffer, used again every iteration.
-    let mut sums = IterationSums::default();
     for iteration in regions.iterations..s.iterations {
         // One attempt at the iteration; if every worker is lost on the
         // way, a listening coordinator waits for one to join and starts the
@@ -251,15 +249,13 @@ pub async fn run(
 
         // Step 4: merge.
         let t2 = Instant::now();
-        let pixels = regions.regions.len();
-        sum_partials_into(
-            &mut sums,
-            pixels,
+        let signed = signed(
             partials.iter().map(|p| &p.arrays),
             minus.iter().map(|p| &p.arrays),
         );
+        regions.merge_partials(&signed, s.flux, s.photons_per_iteration);
+        drop(signed);
         drop((partials, minus));
-        regions.merge_iteration(&sums, s.flux, s.photons_per_iteration);
         cost.merge = t2.elapsed().as_secs_f64();
         cost.cpu += crate::cpu::process_seconds().unwrap_or(f64::NAN);
         let elapsed = start.elapsed();

@@ -91,3 +91,55 @@ fn radiance_is_ld_per_iteration_plus_density() {
         img.rgb
     );
 }
+
+/// Partials of random regions over an image of `pixels`, one a seed.
+fn partials(pixels: u32, seeds: &[u64]) -> Vec<sppm_proto::codec::PartialArrays> {
+    seeds
+        .iter()
+        .map(|&seed| {
+            let mut x = seed | 1;
+            let mut next = move || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x
+            };
+            let mut p = sppm_proto::codec::PartialArrays::default();
+            for j in 0..pixels {
+                if next() % 3 == 0 {
+                    p.regions.push(j);
+                    p.m.push(1 + (next() % 9) as u32);
+                    p.phi.push([0; 3].map(|_| (next() >> 20) as i64));
+                    p.bias
+                        .push([0; 3].map(|_| (next() >> 21) as i64 - (1 << 42)));
+                }
+            }
+            p
+        })
+        .collect()
+}
+
+/// The one pass (sums stripe by stripe, merged at once) gives the same
+/// statistics to the bit as the sum of the partials merged after, over
+/// several iterations, with a partial taken out again, on an image that is
+/// no whole number of the pass's stripes.
+#[test]
+fn the_one_pass_merge_is_the_sum_then_the_merge() {
+    let (w, h) = (97, 61);
+    let unit = FluxUnit { exponent: -44 };
+    let mut apart = Regions::new(w, h, 0.05, 0.7);
+    let mut one = apart.clone();
+    for it in 0..4u64 {
+        let ps = partials(w * h, &[it * 3 + 1, it * 3 + 2, it * 3 + 3]);
+        let ld: Vec<f32> = (0..w * h * 3).map(|k| (k % 7) as f32 * 0.25).collect();
+        apart.add_ld(0, &ld);
+        one.add_ld(0, &ld);
+        // The last partial brought twice, and taken out once.
+        let plus = [&ps[0], &ps[1], &ps[2], &ps[2]];
+        let sums = partial::sum_partials((w * h) as usize, plus, [&ps[2]]);
+        apart.merge_iteration(&sums, unit, 1000);
+        one.merge_partials(&partial::signed(plus, [&ps[2]]), unit, 1000);
+        assert!(apart == one, "iteration {it}: the statistics differ");
+    }
+    assert!(apart.regions.iter().any(|r| r.tau[0] > 0.0));
+}
