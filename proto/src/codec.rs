@@ -460,7 +460,21 @@ fn put(out: &mut Vec<u8>, v: u64) {
 /// The next varint of `buf`, or `None` if torn or longer than ten bytes.
 #[inline]
 fn take(buf: &mut &[u8]) -> Option<u64> {
-    prost::encoding::decode_varint(buf).ok()
+    // prost's decoding, inlined (its call was 11% of the coordinator's
+    // decode and merge): at most 10 bytes, the 10th at most 1, none torn.
+    let b = *buf;
+    let mut v = 0u64;
+    for (i, &byte) in b.iter().take(10).enumerate() {
+        v |= ((byte & 0x7f) as u64) << (7 * i);
+        if byte < 0x80 {
+            if i == 9 && byte > 1 {
+                return None;
+            }
+            *buf = &b[i + 1..];
+            return Some(v);
+        }
+    }
+    None
 }
 
 #[inline]

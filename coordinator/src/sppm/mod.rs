@@ -72,8 +72,10 @@ fn merge_region(
     (phi, bias, m): ([i128; 3], [i128; 3], u64),
     (unit, photons, alpha): (FluxUnit, u64, f64),
 ) {
-    let phi = phi.map(|q| unit.value(q));
-    let bias = bias.map(|q| unit.value(q));
+    // Spelled out: `[T; 3]::map` was a call of its own here (6% of the
+    // merge).
+    let value = |q: [i128; 3]| [unit.value(q[0]), unit.value(q[1]), unit.value(q[2])];
+    let (phi, bias) = (value(phi), value(bias));
     // This iteration's own estimate of the region, at the radius it was
     // traced with, for the error estimate.
     let area = std::f64::consts::PI * region.r2;

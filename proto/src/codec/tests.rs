@@ -299,3 +299,39 @@ fn stripes_cover_every_region_once_and_a_stripe_keeps_to_its_own() {
     let e = PartialArrays::decode_stripe(&p.encode(0, &[(0, 1)]), 100, (3, 100)).unwrap_err();
     assert!(e.to_string().contains("outside its stripe [3, 100)"), "{e}");
 }
+
+/// The inlined varint decoding reads what prost's reads, and refuses what
+/// it refuses: torn, longer than ten bytes, past 64 bits.
+#[test]
+fn varints_decode_as_prost_decodes_them() {
+    let mut cases: Vec<Vec<u8>> = vec![
+        vec![],
+        vec![0x80],
+        vec![0x80, 0x00],
+        vec![0xff; 9],
+        [vec![0xff; 9], vec![0x01]].concat(),
+        [vec![0xff; 9], vec![0x02]].concat(),
+        vec![0xff; 11],
+        [vec![0x80; 10], vec![0x00]].concat(),
+    ];
+    let mut x = 0x9E37_79B9_7F4A_7C15u64;
+    for k in 0..2000 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let mut b = Vec::new();
+        prost::encoding::encode_varint(x >> (k % 64), &mut b);
+        b.push((x >> 8) as u8);
+        cases.push(b.clone());
+        b.truncate(b.len() / 2);
+        cases.push(b);
+    }
+    for case in &cases {
+        let (mut ours, mut theirs) = (&case[..], &case[..]);
+        let want = prost::encoding::decode_varint(&mut theirs).ok();
+        assert_eq!(take(&mut ours), want, "{case:02x?}");
+        if want.is_some() {
+            assert_eq!(ours.len(), theirs.len(), "{case:02x?}");
+        }
+    }
+}
