@@ -31,13 +31,15 @@ pub struct CameraPass {
 /// again on the others. The worker of share k is handed `jobs[k]` (if
 /// there is one) to trace as its first batch: the jobs of the last
 /// attempt's shares are the ones handed out (an attempt repeated begins
-/// the iteration again on every worker, emptying its partial).
+/// the iteration again on every worker, emptying its partial). `render`
+/// names the render in every request (`super::run::render_id`).
 pub async fn camera_pass(
     cluster: &mut Cluster,
     s: &ProgressiveSettings,
     regions: &Regions,
     iteration: u64,
     jobs: &[(u64, u32)],
+    render: u64,
 ) -> Result<CameraPass, ClusterError> {
     // Compressed once for every worker, and sent as it is.
     let radii = codec::pack_f32_zstd(&regions.radii_f32());
@@ -45,9 +47,9 @@ pub async fn camera_pass(
     loop {
         let pass = match cluster.relay_addrs() {
             Some(addrs) if tree::has_relays(addrs.len(), c, f) => {
-                down_the_tree(cluster, s, iteration, jobs, &radii, addrs).await?
+                down_the_tree(cluster, s, iteration, jobs, (&radii, render), addrs).await?
             }
-            _ => Some(flat(cluster, s, iteration, jobs, &radii).await?),
+            _ => Some(flat(cluster, s, iteration, jobs, (&radii, render)).await?),
         };
         if let Some(pass) = pass {
             return Ok(pass);
@@ -68,12 +70,12 @@ async fn flat(
     s: &ProgressiveSettings,
     iteration: u64,
     jobs: &[(u64, u32)],
-    radii: &bytes::Bytes,
+    (radii, render): (&bytes::Bytes, u64),
 ) -> Result<CameraPass, ClusterError> {
     let scene_hash = cluster.scene_hash();
     let request = |share: Share| pb::IterationRequest {
         first_batch: first_batch(jobs, share.index as usize),
-        ..iteration_request(s, scene_hash, iteration, share, radii.clone())
+        ..iteration_request(s, scene_hash, iteration, share, radii.clone(), render)
     };
     let width = s.width;
     let call = move |mut client: Client, req: pb::IterationRequest| async move {
@@ -245,7 +247,7 @@ async fn down_the_tree(
     s: &ProgressiveSettings,
     iteration: u64,
     jobs: &[(u64, u32)],
-    radii: &bytes::Bytes,
+    (radii, render): (&bytes::Bytes, u64),
     addrs: Vec<String>,
 ) -> Result<Option<CameraPass>, ClusterError> {
     let n = addrs.len();
@@ -262,7 +264,7 @@ async fn down_the_tree(
             first_batch: first_batch(jobs, root.index),
             children: sub.children(root, jobs),
             deadline_ms,
-            ..iteration_request(s, scene_hash, iteration, share, radii.clone())
+            ..iteration_request(s, scene_hash, iteration, share, radii.clone(), render)
         };
         Some((req, sub))
     };

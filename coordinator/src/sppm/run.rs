@@ -42,6 +42,7 @@ pub(super) fn iteration_request(
     iteration: u64,
     share: Share,
     radii: bytes::Bytes,
+    render: u64,
 ) -> pb::IterationRequest {
     let (first, end) = share.rows(s.height);
     let camera = |i: u64| if s.ppm { 0 } else { i };
@@ -70,7 +71,22 @@ pub(super) fn iteration_request(
         first_batch: None,
         children: Vec::new(),
         deadline_ms: 0,
+        render,
     }
+}
+
+/// A number for this render on the wire (`IterationRequest.render`):
+/// random, never 0, and no part of the image.
+pub fn render_id() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u128(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos()),
+    );
+    h.write_u32(std::process::id());
+    h.finish() | 1
 }
 
 /// The fewest photons a job gets by default.
@@ -180,6 +196,8 @@ pub async fn run(
     mut on_iteration: impl FnMut(&Regions, Duration, usize, &IterationCost) -> bool,
 ) -> Result<(Regions, bool), RunError> {
     let start = Instant::now();
+    // One for the whole render, whatever attempts an iteration takes.
+    let render = render_id();
     for iteration in regions.iterations..s.iterations {
         // One attempt at the iteration; if every worker is lost on the
         // way, a listening coordinator waits for one to join and starts the
@@ -210,7 +228,7 @@ pub async fn run(
                 let total = s.photons_per_iteration;
                 let batch = job_photons(s.batch, total, cluster.live());
                 let jobs = jobs_of(&[((0, total), Vec::new())], batch);
-                let camera = camera_pass(cluster, s, &regions, iteration, &jobs).await?;
+                let camera = camera_pass(cluster, s, &regions, iteration, &jobs, render).await?;
                 let camera_wall = t0.elapsed().as_secs_f64();
                 let handed = &jobs[..camera.handed];
                 let mut pass = photon_pass(cluster, s, iteration, batch, handed).await?;

@@ -27,6 +27,8 @@ pub struct IterationJob {
     pub ahead: Option<u64>,
     /// Photons `[first, first + count)` to trace once the grid is ready.
     pub first_batch: Option<(u64, u32)>,
+    /// The render it belongs to (0: not said).
+    pub render: u64,
 }
 
 /// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
@@ -126,6 +128,7 @@ impl IterationJob {
             ahead: r.ahead_camera_iteration,
             radii,
             ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
+            render: r.render,
         })
     }
 

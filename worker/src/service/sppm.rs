@@ -95,6 +95,8 @@ impl Drop for Cancelled {
 
 struct Current {
     scene_hash: [u8; 32],
+    /// `IterationRequest.render` (0: not said).
+    render: u64,
     iteration: u64,
     settings: SppmSettings,
     scene: Arc<Scene>,
@@ -231,6 +233,10 @@ impl SppmState {
     ) -> Result<pb::IterationReply, Status> {
         let start = std::time::Instant::now();
         let s = job.settings;
+        // A late request of an older iteration of the same render is
+        // refused before it takes anything (the pass traced ahead among
+        // them), and again where it would replace the current iteration.
+        self.refuse_older(&self.current.lock().unwrap(), &job)?;
         let this = self.clone();
         let ahead = self
             .prepared
@@ -247,7 +253,11 @@ impl SppmState {
             };
             let visible_points = points.len() as u32;
             // The last iteration's partial, emptied, if nothing holds it.
-            let old = this.current.lock().unwrap().take();
+            let old = {
+                let mut current = this.current.lock().unwrap();
+                this.refuse_older(&current, &job)?;
+                current.take()
+            };
             let partial = old
                 .and_then(Arc::into_inner)
                 .and_then(|c| c.partial.into_inner().ok())
@@ -257,6 +267,7 @@ impl SppmState {
                 );
             let current = Current {
                 scene_hash: job.scene_hash,
+                render: job.render,
                 iteration: job.iteration,
                 settings: s,
                 scene,
@@ -279,7 +290,11 @@ impl SppmState {
                 current.book.lock().unwrap().in_flight.push(range);
                 (current.clone(), range)
             });
-            *this.current.lock().unwrap() = Some(current);
+            {
+                let mut slot = this.current.lock().unwrap();
+                this.refuse_older(&slot, &job)?;
+                *slot = Some(current);
+            }
             let reply = pb::IterationReply {
                 iteration: job.iteration,
                 ld: sppm_proto::codec::pack_f32(&ld),
@@ -288,16 +303,34 @@ impl SppmState {
                 ahead: was_ahead,
                 ..Default::default()
             };
-            (reply, first)
+            Ok::<_, Status>((reply, first))
         })
         .await
-        .map_err(|e| Status::internal(format!("camera pass failed: {e}")))?;
+        .map_err(|e| Status::internal(format!("camera pass failed: {e}")))??;
         let (reply, first) = reply;
         if let Some((current, range)) = first {
             let this = self.clone();
             tokio::spawn(async move { this.trace_first(current, range).await });
         }
         Ok(reply)
+    }
+
+    /// `Err` if `current` is a newer iteration of `job`'s render: `job`
+    /// came late (it stalled on the way, and the render has moved on).
+    fn refuse_older(
+        &self,
+        current: &Option<Arc<Current>>,
+        job: &IterationJob,
+    ) -> Result<(), Status> {
+        match current {
+            Some(c) if job.render != 0 && c.render == job.render && c.iteration > job.iteration => {
+                Err(Status::failed_precondition(format!(
+                    "iteration {} of this render came after its iteration {}: a late request, refused",
+                    job.iteration, c.iteration
+                )))
+            }
+            _ => Ok(()),
+        }
     }
 
     fn current(&self, hash: [u8; 32], iteration: u64) -> Result<Arc<Current>, Status> {

@@ -145,3 +145,51 @@ async fn a_relay_begins_its_children_and_answers_for_them() {
     let ranges: Vec<(u64, u32)> = p.ranges.iter().map(|r| (r.first, r.count)).collect();
     assert_eq!(ranges, [(0, 100)]);
 }
+
+/// A `BeginIteration` of an older iteration of the render a worker is in
+/// (one that stalled on the way and woke late) is refused, and the
+/// render's iteration stays current; an older iteration of another
+/// render, or of a render not named, begins as before.
+#[tokio::test]
+async fn a_late_begin_of_an_older_iteration_is_refused() {
+    let (mut c, _stop, hash) = serve_with_scene().await;
+    let begin = |render: u64, iteration: u64| pb::IterationRequest {
+        scene_hash: hash.to_vec().into(),
+        width: 8,
+        height: 8,
+        seed: 7,
+        iteration,
+        camera_iteration: iteration,
+        radii: codec::pack_f32_zstd(&[0.2; 64]),
+        ld_rows: 8,
+        flux_exponent: -32,
+        render,
+        ..Default::default()
+    };
+    let batch = |iteration| pb::PhotonBatch {
+        scene_hash: hash.to_vec().into(),
+        iteration,
+        first: 0,
+        count: 50,
+        reply_sums: false,
+    };
+    c.begin_iteration(begin(41, 5)).await.unwrap();
+    let e = c.begin_iteration(begin(41, 4)).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{}", e.message());
+    assert!(
+        e.message()
+            .contains("iteration 4 of this render came after its iteration 5"),
+        "{}",
+        e.message()
+    );
+    // Iteration 5 is still the one photons go to.
+    c.trace_photons(batch(5)).await.unwrap();
+    // The same iteration again (a pass begun again) is no older.
+    c.begin_iteration(begin(41, 5)).await.unwrap();
+    // Another render, or none named, may start where it likes.
+    c.begin_iteration(begin(42, 0)).await.unwrap();
+    c.trace_photons(batch(0)).await.unwrap();
+    c.begin_iteration(begin(42, 3)).await.unwrap();
+    c.begin_iteration(begin(0, 1)).await.unwrap();
+    c.trace_photons(batch(1)).await.unwrap();
+}
