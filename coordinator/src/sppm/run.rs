@@ -272,6 +272,7 @@ pub async fn run(
             minus.iter().map(|p| &p.arrays),
         );
         regions.merge_partials(&signed, s.flux, s.photons_per_iteration);
+        // The partials' memory back before the next iteration's come in.
         drop(signed);
         drop((partials, minus));
         cost.merge = t2.elapsed().as_secs_f64();

@@ -190,6 +190,20 @@ impl Current {
     }
 }
 
+/// `Err` if `current` is a newer iteration of `job`'s render: `job`
+/// came late (it stalled on the way, and the render has moved on).
+fn refuse_older(current: &Option<Arc<Current>>, job: &IterationJob) -> Result<(), Status> {
+    match current {
+        Some(c) if job.render != 0 && c.render == job.render && c.iteration > job.iteration => {
+            Err(Status::failed_precondition(format!(
+                "iteration {} of this render came after its iteration {}: a late request, refused",
+                job.iteration, c.iteration
+            )))
+        }
+        _ => Ok(()),
+    }
+}
+
 #[derive(Clone, Default)]
 pub struct SppmState {
     current: Arc<Mutex<Option<Arc<Current>>>>,
@@ -236,7 +250,7 @@ impl SppmState {
         // A late request of an older iteration of the same render is
         // refused before it takes anything (the pass traced ahead among
         // them), and again where it would replace the current iteration.
-        self.refuse_older(&self.current.lock().unwrap(), &job)?;
+        refuse_older(&self.current.lock().unwrap(), &job)?;
         let this = self.clone();
         let ahead = self
             .prepared
@@ -255,7 +269,7 @@ impl SppmState {
             // The last iteration's partial, emptied, if nothing holds it.
             let old = {
                 let mut current = this.current.lock().unwrap();
-                this.refuse_older(&current, &job)?;
+                refuse_older(&current, &job)?;
                 current.take()
             };
             let partial = old
@@ -292,7 +306,7 @@ impl SppmState {
             });
             {
                 let mut slot = this.current.lock().unwrap();
-                this.refuse_older(&slot, &job)?;
+                refuse_older(&slot, &job)?;
                 *slot = Some(current);
             }
             let reply = pb::IterationReply {
@@ -313,24 +327,6 @@ impl SppmState {
             tokio::spawn(async move { this.trace_first(current, range).await });
         }
         Ok(reply)
-    }
-
-    /// `Err` if `current` is a newer iteration of `job`'s render: `job`
-    /// came late (it stalled on the way, and the render has moved on).
-    fn refuse_older(
-        &self,
-        current: &Option<Arc<Current>>,
-        job: &IterationJob,
-    ) -> Result<(), Status> {
-        match current {
-            Some(c) if job.render != 0 && c.render == job.render && c.iteration > job.iteration => {
-                Err(Status::failed_precondition(format!(
-                    "iteration {} of this render came after its iteration {}: a late request, refused",
-                    job.iteration, c.iteration
-                )))
-            }
-            _ => Ok(()),
-        }
     }
 
     fn current(&self, hash: [u8; 32], iteration: u64) -> Result<Arc<Current>, Status> {
