@@ -224,6 +224,9 @@ fn bad_command_line_values_are_refused() {
         ("--target-coverage", "0"),
         ("--error-floor", "-1"),
         ("--kernel", "box"),
+        ("--ppm-samples", "0"),
+        ("--ppm-samples", "5"),
+        ("--ppm-samples", "81"),
     ] {
         let o = procs::sppm()
             .arg("render")
@@ -263,6 +266,7 @@ fn bad_command_line_values_are_refused() {
             &["--kernel", "disk", "--target-error", "0.1"][..],
             "--target-error",
         ),
+        (&["--ppm-samples", "4"][..], "--ppm-samples"),
     ] {
         let (ok, err) = run(&scene, &dir.join("p.exr"), args);
         assert!(
@@ -270,6 +274,28 @@ fn bad_command_line_values_are_refused() {
             "{args:?}: {err}"
         );
     }
+    // PPM's strata that would make more regions a side than a worker takes
+    // are refused before any worker starts.
+    let o = procs::sppm()
+        .arg("render")
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.join("big.exr"))
+        .args([
+            "--integrator",
+            "ppm",
+            "--ppm-samples",
+            "64",
+            "--width",
+            "9000",
+        ])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("--width 9000 with --ppm-samples 64"),
+        "{err}"
+    );
     // A missing output folder is made; one that cannot be (under a file) is named.
     let (ok, err) = run(&scene, &dir.join("new/folder/x.exr"), &[]);
     assert!(ok && dir.join("new/folder/x.png").exists(), "{err}");

@@ -97,8 +97,12 @@ fn damaged_checkpoints_are_refused_by_name() {
     // batch size in the identity): its body no longer decodes, and the
     // refusal names the version.
     let v2 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v2.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 6] = [
+    // Version 3's (before PPM's strata joined the identity): its body
+    // would decode as another identity, so the version refuses it first.
+    let v3 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v3.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 7] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
+        ("version 3", v3, &["--width", "16"], "format version 3"),
         (
             "version",
             other_version,
@@ -217,4 +221,29 @@ fn ppm_resumes_to_the_uninterrupted_image() {
         bytes(&error(&fresh)),
         "ppm's error bound differs after the resume"
     );
+    // Other strata are another render: refused, by the flag's name.
+    let other = dir.join("other.exr");
+    let o = procs::sppm()
+        .arg("render")
+        .arg(procs::cornell())
+        .arg("--out")
+        .arg(&other)
+        .arg("--quiet")
+        .args(common)
+        .args([
+            "--iterations",
+            "4",
+            "--ppm-samples",
+            "9",
+            "--resume",
+            &ck_arg,
+        ])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("--ppm-samples (4 in the checkpoint, 9 now)"),
+        "{err}"
+    );
+    assert!(!other.exists(), "an image was written");
 }

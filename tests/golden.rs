@@ -31,6 +31,8 @@ fn renders() -> Vec<Render> {
     let cornell = procs::cornell();
     let caustic = procs::repo().join("scenes/caustic/scene.gltf");
     let sppm = ["--integrator", "sppm", "--iterations", "4", "--seed", "3"];
+    // The default 4 strata a pixel: 64 x 64 regions.
+    let ppm = ["--integrator", "ppm", "--iterations", "4", "--seed", "3"];
     let pm = [
         "--integrator",
         "pm",
@@ -131,10 +133,19 @@ fn renders() -> Vec<Render> {
         (
             "ppm-1",
             cornell.clone(),
-            with(
-                &["--integrator", "ppm", "--iterations", "4", "--seed", "3"],
-                &["--workers", "1"],
-            ),
+            with(&ppm, &["--workers", "1"]),
+            both,
+        ),
+        (
+            "ppm-2",
+            cornell.clone(),
+            with(&ppm, &["--workers", "2", "--photon-batch", "1000"]),
+            both,
+        ),
+        (
+            "ppm-1-one-sample",
+            cornell.clone(),
+            with(&ppm, &["--workers", "1", "--ppm-samples", "1"]),
             both,
         ),
         (
@@ -204,8 +215,14 @@ const EXPECTED: &[(&str, &str, &str)] = &[
     ("sppm-16-tree", "error.exr", "fac316d4f327f48a"),
     ("sppm-7-tree", "exr", "4583d06ee3696946"),
     ("sppm-7-tree", "error.exr", "fac316d4f327f48a"),
-    ("ppm-1", "exr", "885e2655fa4f7cfc"),
-    ("ppm-1", "error.exr", "2fcccff24c3aeafd"),
+    // PPM's direct light along new eye rays, and 4 strata a pixel
+    // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
+    ("ppm-1", "exr", "25b0afc8409cdf60"),
+    ("ppm-1", "error.exr", "2908a05f8d994783"),
+    ("ppm-2", "exr", "25b0afc8409cdf60"),
+    ("ppm-2", "error.exr", "2908a05f8d994783"),
+    ("ppm-1-one-sample", "exr", "fa423ce3f6e27a39"),
+    ("ppm-1-one-sample", "error.exr", "b4c9fe86fa61dc8e"),
     ("sppm-caustic-disk-2", "exr", "3676e83adf39a386"),
     ("pm-1", "exr", "cffbb3b03dfe6882"),
     ("pm-2", "exr", "cffbb3b03dfe6882"),

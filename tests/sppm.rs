@@ -38,6 +38,11 @@ fn spread(img: &Rgb) -> (f64, f64, f64) {
 ///   (ppm): 4 standard errors are 0.75% (the disk kernel, not measured
 ///   apart here, is held to the same).
 ///
+/// Measured again at PPM's strata (seeds 1 to 8, both cases): the mean's
+/// spread between seeds 0.32% and 0.19% with `--ppm-samples 1`, 0.12% and
+/// 0.16% with the default 4 (pixels within [-5.1%, +5.6%] and
+/// [-2.6%, +2.9%]); sppm 0.28% and 0.14%: the same tolerances hold.
+///
 /// Pixels: one render's pixels spread by 3.0-3.3% and 1.2-1.4%, over
 /// [-8.6%, +15.7%] and [-5.4%, +4.7%] of the answer at the extremes of
 /// 12 and 16 renders (the upper tail is the longer: a pixel's direct light
@@ -55,42 +60,58 @@ fn white_furnace_sppm_and_ppm() {
             &furnace(albedo, 1.0),
         );
         let expected = 1.0 / (1.0 - albedo as f64);
-        for (integrator, kernel) in [("sppm", "smooth"), ("ppm", "smooth"), ("sppm", "disk")] {
+        for (integrator, kernel, samples) in [
+            ("sppm", "smooth", None),
+            ("ppm", "smooth", Some("1")),
+            ("ppm", "smooth", None),
+            ("sppm", "disk", None),
+        ] {
             let mut means = [0f64; 3];
+            let name = format!("{integrator} ({kernel}, ppm samples {samples:?})");
+            let samples: Vec<&str> = samples
+                .map(|k| vec!["--ppm-samples", k])
+                .unwrap_or_default();
             for seed in seeds {
-                let out = dir.join(format!("{integrator}-{kernel}-{albedo}-{seed}.exr"));
+                let out = dir.join(format!(
+                    "{integrator}-{kernel}-{albedo}-{seed}-{}.exr",
+                    samples.len()
+                ));
                 render(
                     &scene,
                     &out,
                     &[
-                        "--integrator",
-                        integrator,
-                        "--kernel",
-                        kernel,
-                        "--width",
-                        "16",
-                        "--height",
-                        "16",
-                        "--iterations",
-                        iterations,
-                        "--photons-per-iteration",
-                        photons,
-                        "--initial-radius",
-                        "0.1",
-                        "--seed",
-                        seed,
-                    ],
+                        &samples[..],
+                        &[
+                            "--integrator",
+                            integrator,
+                            "--kernel",
+                            kernel,
+                            "--width",
+                            "16",
+                            "--height",
+                            "16",
+                            "--iterations",
+                            iterations,
+                            "--photons-per-iteration",
+                            photons,
+                            "--initial-radius",
+                            "0.1",
+                            "--seed",
+                            seed,
+                        ],
+                    ]
+                    .concat(),
                 );
                 let img = Rgb::read(&out);
                 let (_, lo, hi) = spread(&img);
                 eprintln!(
-                    "{integrator} ({kernel}) albedo {albedo} seed {seed}: means {:?}, pixels in [{lo:.4}, {hi:.4}], expected {expected:.4}",
+                    "{name} albedo {albedo} seed {seed}: means {:?}, pixels in [{lo:.4}, {hi:.4}], expected {expected:.4}",
                     img.channel_means()
                 );
                 // Every pixel is a sound estimate: no NaN, nothing wildly off.
                 assert!(
                     lo > (1.0 - pixel_tol) * expected && hi < (1.0 + pixel_tol) * expected,
-                    "{integrator} albedo {albedo}: pixels in [{lo}, {hi}]"
+                    "{name} albedo {albedo}: pixels in [{lo}, {hi}]"
                 );
                 for (m, c) in means.iter_mut().zip(img.channel_means()) {
                     *m += c / seeds.len() as f64;
@@ -99,7 +120,7 @@ fn white_furnace_sppm_and_ppm() {
             for (c, mean) in means.into_iter().enumerate() {
                 assert!(
                     (mean - expected).abs() < mean_tol * expected,
-                    "{integrator} albedo {albedo} channel {c}: mean {mean}, expected {expected}"
+                    "{name} albedo {albedo} channel {c}: mean {mean}, expected {expected}"
                 );
             }
         }
@@ -300,6 +321,59 @@ fn cornell_box_converges_to_the_reference() {
     assert!(
         block < 0.00137 + 4.0 * 0.00006,
         "8x8 block mean absolute error {block}, expected 0.00137 (sd 0.00006)"
+    );
+}
+
+/// PPM converges: its eye rays stay iteration 0's, 4 strata a pixel
+/// (`--ppm-samples 4`, 128 x 128 pixels, 256 x 256 regions), but its
+/// direct light is traced anew every iteration, so the error against the
+/// reference (8 x 8 blocks of pixels) falls from 2 to 8 to 32
+/// iterations. PPM as it was before (one eye ray a pixel, its direct light
+/// along it) kept its first iteration's error to four digits for 950
+/// iterations (BENCHMARKS.md), so it fails this.
+#[test]
+fn ppm_converges_with_iterations() {
+    let dir = procs::scratch("ppm-converges");
+    let reference = Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr"));
+    let ref_block = reference.block_average(16);
+    let mut errors = Vec::new();
+    for iterations in ["2", "8", "32"] {
+        let out = dir.join(format!("it{iterations}.exr"));
+        render(
+            &cornell(),
+            &out,
+            &[
+                "--integrator",
+                "ppm",
+                "--ppm-samples",
+                "4",
+                "--width",
+                "128",
+                "--height",
+                "128",
+                "--iterations",
+                iterations,
+                "--seed",
+                "21",
+                "--snapshot-every",
+                "0",
+            ],
+        );
+        let img = Rgb::read(&out);
+        assert_eq!(
+            (img.width, img.height),
+            (128, 128),
+            "the image is the pixels'"
+        );
+        let e = mae(&img.block_average(8), &ref_block);
+        eprintln!("ppm, {iterations} iterations: 8x8 block mean absolute error {e:.6}");
+        errors.push(e);
+    }
+    // Measured: 0.00389, 0.00249, 0.00133 (the noise's t^-1/2 would give
+    // 0.5 a step; the radius's bias shrinks more slowly at first).
+    assert!(
+        errors[0] > errors[1] && errors[1] > errors[2] && errors[2] < 0.6 * errors[0],
+        "ppm's block errors do not fall: {errors:?}"
     );
 }
 

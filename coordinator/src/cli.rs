@@ -308,7 +308,7 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM iterations (each: a camera pass and a photon pass).
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..))]
     pub iterations: u64,
-    /// Photons per iteration [default: the pixel count].
+    /// Photons per iteration [default: the region count: the pixel count, times --ppm-samples for ppm].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 40)))]
     pub photons_per_iteration: Option<u64>,
     /// Stop after the iteration that crosses this many seconds.
@@ -332,9 +332,12 @@ pub struct ProgressiveArgs {
     /// SPPM's radius reduction alpha, in (0, 1).
     #[arg(long, default_value_t = 0.7, value_parser = unit_open)]
     pub alpha: f64,
-    /// Initial photon radius in metres [default: 4 x the scene's diagonal / the image's larger side].
+    /// Initial photon radius in metres [default: 4 x the scene's diagonal / the image's larger side, over the strata a side for ppm].
     #[arg(long, value_parser = positive_metres)]
     pub initial_radius: Option<f64>,
+    /// PPM: stratified eye rays a pixel, a square (1, 4, 9 ... 64), each with its own visible point and statistics for the whole render [default: 4].
+    #[arg(long, value_parser = square_samples)]
+    pub ppm_samples: Option<u32>,
     /// Write OUT (EXR and PNG) every K iterations [default: after 1, 2, 4, ... 64, then every 64]; 0 = only at the end.
     #[arg(long)]
     pub snapshot_every: Option<u64>,
@@ -436,6 +439,25 @@ fn positive_metres(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("{s:?} is not a positive length")),
+    }
+}
+
+/// A square number of eye rays a pixel, 1 to 64: the pixel's strata are
+/// a k x k grid.
+fn square_samples(s: &str) -> Result<u32, String> {
+    let k: u32 = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number of samples"))?;
+    let side = (1..=8).find(|&i| i * i >= k);
+    match side {
+        _ if k == 0 => Err("0 samples: give at least 1".into()),
+        Some(i) if i * i == k => Ok(k),
+        Some(i) => Err(format!(
+            "{k} is not a square: the strata are a k x k grid of the pixel (try {} or {})",
+            (i - 1) * (i - 1),
+            i * i
+        )),
+        None => Err(format!("{k} is more than 64 samples a pixel")),
     }
 }
 

@@ -46,6 +46,36 @@ impl Image {
         }
     }
 
+    /// The image of `s` x `s` blocks' means (PPM's strata to pixels); the
+    /// sides must be multiples of `s`. Each mean is summed in f64, in a
+    /// fixed order, so the same image gives the same bits.
+    pub fn mean_of_blocks(self, s: u32) -> Image {
+        if s <= 1 {
+            return self;
+        }
+        use rayon::prelude::*;
+        let (w, h) = (self.width / s, self.height / s);
+        let mut out = Image::new(w, h);
+        let (s, row) = (s as usize, self.width as usize * 3);
+        let scale = 1.0 / (s * s) as f64;
+        out.rgb
+            .par_chunks_mut(w as usize * 3)
+            .enumerate()
+            .for_each(|(y, out_row)| {
+                for (x, px) in out_row.chunks_mut(3).enumerate() {
+                    let mut sum = [0f64; 3];
+                    for dy in 0..s {
+                        let at = (y * s + dy) * row + x * s * 3;
+                        for v in self.rgb[at..at + s * 3].chunks(3) {
+                            (0..3).for_each(|c| sum[c] += v[c] as f64);
+                        }
+                    }
+                    (0..3).for_each(|c| px[c] = (sum[c] * scale) as f32);
+                }
+            });
+        out
+    }
+
     fn pixel(&self, x: usize, y: usize) -> (f32, f32, f32) {
         let i = (y * self.width as usize + x) * 3;
         (self.rgb[i], self.rgb[i + 1], self.rgb[i + 2])
@@ -194,6 +224,25 @@ impl Background {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_block_s_mean_is_its_pixel() {
+        // 4 x 2 regions, 2 x 2 a pixel: pixel 0 holds regions 0, 1, 4, 5.
+        let mut img = Image::new(4, 2);
+        for (i, v) in img.rgb.iter_mut().enumerate() {
+            *v = i as f32;
+        }
+        let out = img.clone().mean_of_blocks(2);
+        assert_eq!((out.width, out.height), (2, 1));
+        let mean = |regions: [usize; 4], c: usize| {
+            regions.iter().map(|&r| (r * 3 + c) as f32).sum::<f32>() / 4.0
+        };
+        for c in 0..3 {
+            assert_eq!(out.rgb[c], mean([0, 1, 4, 5], c));
+            assert_eq!(out.rgb[3 + c], mean([2, 3, 6, 7], c));
+        }
+        assert_eq!(img.clone().mean_of_blocks(1), img);
+    }
 
     #[test]
     fn srgb_encoding_clips_and_follows_the_curve() {

@@ -293,7 +293,8 @@ async fn progressive(
             });
             r
         }
-        None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha),
+        None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha)
+            .with_strata(s.strata),
     };
     let persist = Persistence {
         checkpoint: args
@@ -322,13 +323,7 @@ async fn progressive(
                 && r.iterations >= 2
             {
                 let img = r.image();
-                let e = error::images(
-                    r.width,
-                    r.height,
-                    &r.err,
-                    r.iterations,
-                    args.progressive.confidence,
-                );
+                let e = error::of_regions(r, args.progressive.confidence);
                 let (share, median) =
                     error::coverage(&img, &e.bound, target, args.progressive.error_floor);
                 msg += &format!(
@@ -407,7 +402,7 @@ pub fn error_files(
     confidence: f64,
     floor: f64,
 ) -> Vec<(std::path::PathBuf, output::Written)> {
-    let e = error::images(r.width, r.height, &r.err, r.iterations, confidence);
+    let e = error::of_regions(r, confidence);
     let beside = |suffix: &str| {
         let stem = out
             .file_stem()

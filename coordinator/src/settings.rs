@@ -14,9 +14,15 @@ pub const WIDTH: u32 = 512;
 /// Samples per pixel of the path tracer and of photon mapping.
 pub const PT_SPP: u32 = 64;
 pub const PM_SPP: u32 = 4;
-/// SPPM's initial radius in pixel footprints (the scene's diagonal over
-/// the image's larger side), so a scene at any scale renders alike.
+/// PPM's stratified eye rays a pixel (`--ppm-samples`), chosen by
+/// measurement (BENCHMARKS.md, "PPM that converges").
+pub const PPM_SAMPLES: u32 = 4;
+/// SPPM's initial radius in region footprints (the scene's diagonal over
+/// the regions' larger side: the image's, times PPM's strata), so a scene
+/// at any scale renders alike.
 pub const INITIAL_RADIUS_FOOTPRINTS: f64 = 4.0;
+/// The most regions along a side of the grid: a worker's largest image.
+pub const MAX_REGION_SIDE: u32 = 65536;
 /// Photon mapping's largest estimate radius, as a share of the diagonal.
 pub const PM_MAX_RADIUS_SHARE: f64 = 1.0 / 20.0;
 
@@ -30,8 +36,12 @@ pub struct SettingsError(pub String);
 pub struct ProgressiveSettings {
     /// PPM: the visible points of iteration 0 are kept for every iteration.
     pub ppm: bool,
+    /// The regions' grid: the image's size times `strata`.
     pub width: u32,
     pub height: u32,
+    /// Regions a pixel along each side (PPM's strata: `--ppm-samples` is
+    /// its square; SPPM 1). The image is the mean of a pixel's regions.
+    pub strata: u32,
     pub seed: u64,
     pub iterations: u64,
     pub photons_per_iteration: u64,
@@ -130,24 +140,50 @@ pub fn progressive(
     height: u32,
     info: &pb::SceneInfo,
 ) -> Result<ProgressiveSettings, SettingsError> {
+    let ppm = args.integrator == Integrator::Ppm;
+    let samples = match (ppm, args.progressive.ppm_samples) {
+        (true, k) => k.unwrap_or(PPM_SAMPLES),
+        (false, None) => 1,
+        (false, Some(_)) => {
+            return Err(SettingsError(
+                "--ppm-samples is for --integrator ppm (SPPM traces new eye rays every iteration)"
+                    .into(),
+            ));
+        }
+    };
+    let strata = samples.isqrt().max(1);
+    let side = |v: u32, flag: &str| {
+        v.checked_mul(strata)
+            .filter(|&r| r <= MAX_REGION_SIDE)
+            .ok_or_else(|| {
+                SettingsError(format!(
+                    "{flag} {v} with --ppm-samples {samples}: {v} x {strata} regions a side is more than {MAX_REGION_SIDE}"
+                ))
+            })
+    };
     Ok(ProgressiveSettings {
-        ppm: args.integrator == Integrator::Ppm,
-        width,
-        height,
+        ppm,
+        width: side(width, "--width")?,
+        height: side(height, "--height")?,
+        strata,
         seed: args.camera.seed,
         iterations: args.progressive.iterations,
         photons_per_iteration: args
             .progressive
             .photons_per_iteration
-            .unwrap_or(width as u64 * height as u64),
+            .unwrap_or(width as u64 * height as u64 * samples as u64),
         batch: args.photon_batch,
         fan_in: args.fan_in,
         coordinator_fan_in: args.coordinator_fan_in,
         take_stripes: args.take_stripes,
         time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
         alpha: args.progressive.alpha,
+        // In footprints of a region, not of a pixel: PPM's strata share
+        // a pixel's photons, and a radius of the pixel's would put every
+        // deposit in `samples` times as many disks.
         initial_radius: args.progressive.initial_radius.unwrap_or(
-            INITIAL_RADIUS_FOOTPRINTS * info.scene_diameter.max(1e-30) / width.max(height) as f64,
+            INITIAL_RADIUS_FOOTPRINTS * info.scene_diameter.max(1e-30)
+                / (width.max(height) as f64 * strata as f64),
         ),
         max_depth: args.camera.max_depth,
         aperture_radius: args.camera.aperture.map(|v| v as f32),

@@ -116,6 +116,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         ppm: false,
         width: a.width,
         height: a.height,
+        strata: 1,
         seed: 0,
         iterations: a.iterations + 1,
         photons_per_iteration: if a.weak || a.replay {

@@ -11,15 +11,19 @@ use std::path::Path;
 const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// 3: the photon sums became exact integers (the batch size left the
 /// identity; a version-2 render would not resume to the same bits).
-const VERSION: u32 = 3;
+/// 4: PPM's strata (`--ppm-samples`) joined the identity, and PPM's direct
+/// light comes from new eye rays every iteration.
+const VERSION: u32 = 4;
 
 /// Everything that must match for a resumed render to be the same render.
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
 pub struct Identity {
     pub scene_hash: [u8; 32],
     pub ppm: bool,
+    /// The regions' grid (the image's size times `strata`).
     pub width: u32,
     pub height: u32,
+    pub strata: u32,
     pub seed: u64,
     pub photons_per_iteration: u64,
     pub alpha: u64,
@@ -38,6 +42,7 @@ impl Identity {
             ppm: s.ppm,
             width: s.width,
             height: s.height,
+            strata: s.strata,
             seed: s.seed,
             photons_per_iteration: s.photons_per_iteration,
             // Bit patterns: "the same" means the same bits.
@@ -68,8 +73,15 @@ impl Identity {
             };
         }
         field!(ppm, "the integrator (ppm)");
-        field!(width, "--width");
-        field!(height, "--height");
+        field!(width, "--width (regions a row)");
+        field!(height, "--height (regions a column)");
+        if self.strata != other.strata {
+            d.push(format!(
+                "--ppm-samples ({} in the checkpoint, {} now)",
+                self.strata * self.strata,
+                other.strata * other.strata
+            ));
+        }
         field!(seed, "--seed");
         field!(photons_per_iteration, "--photons-per-iteration");
         if self.alpha != other.alpha {
@@ -234,5 +246,5 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
         snap.photons,
     );
     r.err = snap.err;
-    Ok(r)
+    Ok(r.with_strata(identity.strata))
 }

@@ -173,6 +173,37 @@ pub fn images(
     out
 }
 
+impl ErrorImages {
+    /// The error images of pixels of `s` x `s` regions (PPM's strata): the
+    /// mean bound, bias and noise (the mean of bounds bounds the mean's
+    /// error), and the ratio of the mean shrunk bias to the mean noise.
+    pub fn mean_of_blocks(self, s: u32) -> ErrorImages {
+        if s <= 1 {
+            return self;
+        }
+        let (bound, noise) = (self.bound.mean_of_blocks(s), self.noise.mean_of_blocks(s));
+        let mut ratio = noise.clone();
+        for (r, (&b, &n)) in ratio.rgb.iter_mut().zip(bound.rgb.iter().zip(&noise.rgb)) {
+            *r = if n > 0.0 && n.is_finite() {
+                (b - n).max(0.0) / n
+            } else {
+                0.0
+            };
+        }
+        ErrorImages {
+            bound,
+            bias: self.bias.mean_of_blocks(s),
+            noise,
+            ratio,
+        }
+    }
+}
+
+/// The error images of `r`'s pixels at `confidence`.
+pub fn of_regions(r: &super::Regions, confidence: f64) -> ErrorImages {
+    images(r.width, r.height, &r.err, r.iterations, confidence).mean_of_blocks(r.strata)
+}
+
 /// A pixel's relative bound: its largest channel bound over its largest
 /// channel radiance, floored at `lo` (so a dim channel of a coloured pixel
 /// is held to the pixel's brightness, not its own).

@@ -87,8 +87,11 @@ fn merge_region(
 /// Every region of the image, the direct light, and the global counts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Regions {
+    /// The grid of regions: the image's size times `strata`.
     pub width: u32,
     pub height: u32,
+    /// Regions a pixel along each side (PPM's strata; 1: a region a pixel).
+    pub strata: u32,
     pub alpha: f64,
     pub regions: Vec<Region>,
     /// Sum of the per-iteration direct light (RGB).
@@ -109,6 +112,7 @@ impl Regions {
         Regions {
             width,
             height,
+            strata: 1,
             alpha,
             regions: vec![
                 Region {
@@ -125,6 +129,16 @@ impl Regions {
             err: (0..n).into_par_iter().map(|_| Default::default()).collect(),
             ld_iter: vec![[0.0; 3]; n],
         }
+    }
+
+    /// The same statistics, `strata` x `strata` regions a pixel (the grid's
+    /// sides must be multiples of it).
+    pub fn with_strata(mut self, strata: u32) -> Regions {
+        debug_assert!(
+            strata >= 1 && self.width.is_multiple_of(strata) && self.height.is_multiple_of(strata)
+        );
+        self.strata = strata.max(1);
+        self
     }
 
     /// Statistics read back from a checkpoint.
@@ -232,8 +246,15 @@ impl Regions {
         self.iterations += 1;
     }
 
-    /// Radiance L = Ld / iterations + tau / (N_e pi R2) (docs/design.md, step 5).
+    /// The image: each pixel the mean of its regions' radiance
+    /// ([`Regions::region_image`]).
     pub fn image(&self) -> Image {
+        self.region_image().mean_of_blocks(self.strata)
+    }
+
+    /// Radiance L = Ld / iterations + tau / (N_e pi R2) of every region
+    /// (docs/design.md, step 5).
+    pub fn region_image(&self) -> Image {
         let mut img = Image::new(self.width, self.height);
         let ld_scale = if self.iterations > 0 {
             1.0 / self.iterations as f64

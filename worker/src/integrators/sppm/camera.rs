@@ -2,9 +2,12 @@
 //! `(seed, camera_iteration, pixel)`, followed through delta and glossy
 //! vertices to the first diffuse one, where the visible point is stored.
 //! Direct light (emission along the path, next-event estimation) goes to
-//! Ld; its light samples come from `(seed, iteration, pixel)`, so PPM,
-//! whose camera paths stay those of iteration 0, still refines Ld with
-//! every iteration instead of keeping one light sample per pixel.
+//! Ld, along the path of `(seed, iteration, pixel)` with light samples
+//! from `(seed, iteration, pixel)`. In SPPM that is the same path. PPM
+//! keeps the visible points of iteration 0 (`camera_iteration` 0) but
+//! traces its Ld along a new path every iteration, so the direct light,
+//! and what is seen through glass and mirrors, converges to the pixel's
+//! mean instead of keeping one eye ray's value for the whole render.
 
 use super::SppmSettings;
 use crate::integrators::camera_ray;
@@ -51,7 +54,15 @@ pub fn camera_pass(
             let mut ld = Vec::with_capacity(if want_ld { s.width as usize * 3 } else { 0 });
             for x in 0..s.width {
                 let pixel = y * s.width + x;
-                let (l, vp) = camera_path(scene, s, camera_iteration, iteration, pixel, want_ld);
+                let (l, vp) = if want_ld && camera_iteration != iteration {
+                    // PPM: Ld along this iteration's path, the point from
+                    // the kept one's.
+                    let (l, _) = camera_path(scene, s, iteration, iteration, pixel, true);
+                    let (_, vp) = camera_path(scene, s, camera_iteration, iteration, pixel, false);
+                    (l, vp)
+                } else {
+                    camera_path(scene, s, camera_iteration, iteration, pixel, want_ld)
+                };
                 if want_ld {
                     let l = if l.is_finite() { l } else { Vec3::ZERO };
                     ld.extend_from_slice(&l.to_array());

@@ -129,3 +129,34 @@ fn any_split_of_the_photons_gives_the_same_sums() {
     }
     assert_eq!(sum, whole);
 }
+
+/// PPM's camera pass (camera iteration 0 at iteration 5): the visible
+/// points of iteration 0, and the direct light of a new eye ray, the one
+/// SPPM's pass of iteration 5 traces, to the bit.
+#[test]
+fn ppm_keeps_its_points_and_traces_its_direct_light_anew() {
+    let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.5, 1.0));
+    let s = SppmSettings {
+        width: 8,
+        height: 6,
+        seed: 9,
+        ..Default::default()
+    };
+    let key = |v: &[VisiblePoint]| -> Vec<[u32; 7]> {
+        v.iter()
+            .map(|p| {
+                let [a, b, c] = p.p.to_array().map(f32::to_bits);
+                let [d, e, f] = p.beta.to_array().map(f32::to_bits);
+                [a, b, c, d, e, f, p.pixel]
+            })
+            .collect()
+    };
+    let (kept, ld0) = camera_pass(&scene, &s, 0, 0, 0..s.height);
+    let (new, ld5) = camera_pass(&scene, &s, 5, 5, 0..s.height);
+    let (ppm, ld) = camera_pass(&scene, &s, 0, 5, 2..4);
+    assert_eq!(key(&ppm), key(&kept));
+    assert_ne!(key(&new), key(&kept), "another iteration's eye rays");
+    let rows = |l: &[f32]| l[2 * 8 * 3..4 * 8 * 3].to_vec();
+    assert_eq!(ld, rows(&ld5), "Ld along iteration 5's eye rays");
+    assert_ne!(ld, rows(&ld0));
+}
