@@ -242,7 +242,7 @@ fn ppm_resumes_to_the_uninterrupted_image() {
         .unwrap();
     let err = procs::stderr(&o);
     assert!(
-        !o.status.success() && err.contains("--ppm-samples (4 in the checkpoint, 9 now)"),
+        !o.status.success() && err.contains("--ppm-samples (16 in the checkpoint, 9 now)"),
         "{err}"
     );
     assert!(!other.exists(), "an image was written");

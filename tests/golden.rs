@@ -31,7 +31,7 @@ fn renders() -> Vec<Render> {
     let cornell = procs::cornell();
     let caustic = procs::repo().join("scenes/caustic/scene.gltf");
     let sppm = ["--integrator", "sppm", "--iterations", "4", "--seed", "3"];
-    // The default 4 strata a pixel: 64 x 64 regions.
+    // The default 16 strata a pixel at 32 x 32: 128 x 128 regions.
     let ppm = ["--integrator", "ppm", "--iterations", "4", "--seed", "3"];
     let pm = [
         "--integrator",
@@ -215,12 +215,12 @@ const EXPECTED: &[(&str, &str, &str)] = &[
     ("sppm-16-tree", "error.exr", "fac316d4f327f48a"),
     ("sppm-7-tree", "exr", "4583d06ee3696946"),
     ("sppm-7-tree", "error.exr", "fac316d4f327f48a"),
-    // PPM's direct light along new eye rays, and 4 strata a pixel
+    // PPM's direct light along new eye rays, and 16 strata a pixel
     // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
-    ("ppm-1", "exr", "25b0afc8409cdf60"),
-    ("ppm-1", "error.exr", "2908a05f8d994783"),
-    ("ppm-2", "exr", "25b0afc8409cdf60"),
-    ("ppm-2", "error.exr", "2908a05f8d994783"),
+    ("ppm-1", "exr", "4d0ca2490cd64628"),
+    ("ppm-1", "error.exr", "3f3d2ff18ccf9b0e"),
+    ("ppm-2", "exr", "4d0ca2490cd64628"),
+    ("ppm-2", "error.exr", "3f3d2ff18ccf9b0e"),
     ("ppm-1-one-sample", "exr", "fa423ce3f6e27a39"),
     ("ppm-1-one-sample", "error.exr", "b4c9fe86fa61dc8e"),
     ("sppm-caustic-disk-2", "exr", "3676e83adf39a386"),

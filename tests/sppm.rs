@@ -40,7 +40,7 @@ fn spread(img: &Rgb) -> (f64, f64, f64) {
 ///
 /// Measured again at PPM's strata (seeds 1 to 8, both cases): the mean's
 /// spread between seeds 0.32% and 0.19% with `--ppm-samples 1`, 0.12% and
-/// 0.16% with the default 4 (pixels within [-5.1%, +5.6%] and
+/// 0.16% with 4 (pixels within [-5.1%, +5.6%] and
 /// [-2.6%, +2.9%]); sppm 0.28% and 0.14%: the same tolerances hold.
 ///
 /// Pixels: one render's pixels spread by 3.0-3.3% and 1.2-1.4%, over
@@ -63,7 +63,7 @@ fn white_furnace_sppm_and_ppm() {
         for (integrator, kernel, samples) in [
             ("sppm", "smooth", None),
             ("ppm", "smooth", Some("1")),
-            ("ppm", "smooth", None),
+            ("ppm", "smooth", Some("4")),
             ("sppm", "disk", None),
         ] {
             let mut means = [0f64; 3];

@@ -335,7 +335,7 @@ pub struct ProgressiveArgs {
     /// Initial photon radius in metres [default: 4 x the scene's diagonal / the image's larger side, over the strata a side for ppm].
     #[arg(long, value_parser = positive_metres)]
     pub initial_radius: Option<f64>,
-    /// PPM: stratified eye rays a pixel, a square (1, 4, 9 ... 64), each with its own visible point and statistics for the whole render [default: 4].
+    /// PPM: stratified eye rays a pixel, a square (1, 4, 9 ... 64), each with its own visible point and statistics for the whole render [default: the most of 16, 9, 4, 1 within 2^20 regions: 16 at 256 x 256, 4 at 512 x 512].
     #[arg(long, value_parser = square_samples)]
     pub ppm_samples: Option<u32>,
     /// Write OUT (EXR and PNG) every K iterations [default: after 1, 2, 4, ... 64, then every 64]; 0 = only at the end.

@@ -14,9 +14,21 @@ pub const WIDTH: u32 = 512;
 /// Samples per pixel of the path tracer and of photon mapping.
 pub const PT_SPP: u32 = 64;
 pub const PM_SPP: u32 = 4;
-/// PPM's stratified eye rays a pixel (`--ppm-samples`), chosen by
-/// measurement (BENCHMARKS.md, "PPM that converges").
-pub const PPM_SAMPLES: u32 = 4;
+/// PPM's regions by default (`--ppm-samples` unset): the most of 16, 9, 4
+/// and 1 samples a pixel within this many regions. Measured (BENCHMARKS.md,
+/// "PPM that converges"): at 256 x 256, 16 samples gave the least error at
+/// 60 and 120 s on both scenes, 4 and 1 more; at 512 x 512, 16 samples held
+/// 1.6 GB in the coordinator and 3.9 GB in the worker, 24 s an iteration.
+pub const PPM_DEFAULT_REGIONS: u64 = 1 << 20;
+
+/// PPM's eye rays a pixel when `--ppm-samples` is not given.
+pub fn default_ppm_samples(width: u32, height: u32) -> u32 {
+    let pixels = width as u64 * height as u64;
+    [16, 9, 4]
+        .into_iter()
+        .find(|&k| pixels * k <= PPM_DEFAULT_REGIONS)
+        .unwrap_or(1) as u32
+}
 /// SPPM's initial radius in region footprints (the scene's diagonal over
 /// the regions' larger side: the image's, times PPM's strata), so a scene
 /// at any scale renders alike.
@@ -142,7 +154,7 @@ pub fn progressive(
 ) -> Result<ProgressiveSettings, SettingsError> {
     let ppm = args.integrator == Integrator::Ppm;
     let samples = match (ppm, args.progressive.ppm_samples) {
-        (true, k) => k.unwrap_or(PPM_SAMPLES),
+        (true, k) => k.unwrap_or_else(|| default_ppm_samples(width, height)),
         (false, None) => 1,
         (false, Some(_)) => {
             return Err(SettingsError(
@@ -224,6 +236,15 @@ pub fn resolution(width: Option<u32>, height: Option<u32>, aspect: f32) -> (u32,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ppm_s_default_samples_keep_the_regions_within_the_budget() {
+        assert_eq!(default_ppm_samples(256, 256), 16);
+        assert_eq!(default_ppm_samples(300, 300), 9);
+        assert_eq!(default_ppm_samples(512, 512), 4);
+        assert_eq!(default_ppm_samples(700, 700), 1);
+        assert_eq!(default_ppm_samples(65536, 65536), 1);
+    }
 
     #[test]
     fn default_resolution_follows_the_aspect_ratio() {
