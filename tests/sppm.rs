@@ -68,14 +68,12 @@ fn white_furnace_sppm_and_ppm() {
         ] {
             let mut means = [0f64; 3];
             let name = format!("{integrator} ({kernel}, ppm samples {samples:?})");
+            let tag = samples.unwrap_or("default");
             let samples: Vec<&str> = samples
                 .map(|k| vec!["--ppm-samples", k])
                 .unwrap_or_default();
             for seed in seeds {
-                let out = dir.join(format!(
-                    "{integrator}-{kernel}-{albedo}-{seed}-{}.exr",
-                    samples.len()
-                ));
+                let out = dir.join(format!("{integrator}-{kernel}-{albedo}-{seed}-{tag}.exr"));
                 render(
                     &scene,
                     &out,

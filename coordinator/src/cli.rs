@@ -448,16 +448,16 @@ fn square_samples(s: &str) -> Result<u32, String> {
     let k: u32 = s
         .parse()
         .map_err(|_| format!("{s:?} is not a whole number of samples"))?;
-    let side = (1..=8).find(|&i| i * i >= k);
-    match side {
-        _ if k == 0 => Err("0 samples: give at least 1".into()),
-        Some(i) if i * i == k => Ok(k),
-        Some(i) => Err(format!(
+    let i = k.isqrt();
+    match k {
+        0 => Err("0 samples: give at least 1".into()),
+        65.. => Err(format!("{k} is more than 64 samples a pixel")),
+        _ if i * i == k => Ok(k),
+        _ => Err(format!(
             "{k} is not a square: the strata are a k x k grid of the pixel (try {} or {})",
-            (i - 1) * (i - 1),
-            i * i
+            i * i,
+            (i + 1) * (i + 1)
         )),
-        None => Err(format!("{k} is more than 64 samples a pixel")),
     }
 }
 

@@ -29,6 +29,7 @@ pub fn default_ppm_samples(width: u32, height: u32) -> u32 {
         .find(|&k| pixels * k <= PPM_DEFAULT_REGIONS)
         .unwrap_or(1) as u32
 }
+
 /// SPPM's initial radius in region footprints (the scene's diagonal over
 /// the regions' larger side: the image's, times PPM's strata), so a scene
 /// at any scale renders alike.
