@@ -56,14 +56,15 @@ fn main() {
     println!("grid                                  {}", ms(t));
 
     let photons = 262_144;
-    let t = Instant::now();
-    let d = trace_batch(&scene, &pts, &s, 0, 0, photons);
-    let deposits: usize = d.iter().map(|c| c.len()).sum();
-    println!(
-        "trace {photons} photons              {} ({deposits} deposits)",
-        ms(t)
-    );
     let unit = FixedPoint { exponent: -32 };
+    let t = Instant::now();
+    let d = trace_batch(&scene, &pts, &s, (0, 0, photons), unit);
+    let deposits: usize = d.chunks.iter().map(|c| c.len()).sum();
+    println!(
+        "trace {photons} photons              {} ({deposits} deposits kept as lists, {} dense sums)",
+        ms(t),
+        d.dense.len()
+    );
     let mut partial = Partial::new(regions, unit);
     let t = Instant::now();
     partial.add_all(&d);

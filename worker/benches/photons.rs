@@ -3,14 +3,24 @@
 //!
 //! - bare rays: closest hits of rays leaving random points of random
 //!   triangles in cosine-distributed directions (what photon bounces do);
+//! - rays a path: the photon walks alone, counted (a path's rays depend on
+//!   its random stream only, not on the deposits);
 //! - photon paths: SPPM's photon pass of iteration 0 (65,536 camera paths at
 //!   256 x 256, the default initial radius), one thread;
-//! - the ratio of the photon pass's rays per second to the bare rate.
+//! - a whole render's photon passes: 32 iterations of 65,536 photons, new
+//!   visible points each, the radii shrinking by the coordinator's own
+//!   reduction (alpha 0.7, its default); only the photon passes are timed
+//!   (trace, add, take);
+//! - the ratio of each photon pass's rays per second to the bare rate, the
+//!   whole render's as the line `photon-pass rays/s over bare rays/s: X`;
+//! - the deposits a batch holds, against the regions.
 
 use glam::Vec3;
+use sppm_coordinator::sppm::{Region, merge};
 use sppm_worker::geometry::offset_origin;
+use sppm_worker::integrators::photon::walk;
 use sppm_worker::integrators::sppm::{
-    FixedPoint, IterationPoints, Partial, SppmSettings, camera_pass, trace_batch,
+    FixedPoint, IterationPoints, Partial, SppmSettings, batch_bytes_bound, camera_pass, trace_batch,
 };
 use sppm_worker::sampling::{Frame, Purpose, Stream, cosine_hemisphere, uniform_triangle};
 use sppm_worker::scene::Scene;
@@ -69,8 +79,12 @@ fn main() {
     let pts = IterationPoints::new(std::sync::Arc::new(points), &radii);
     let photons = 262_144u32;
     let start = Instant::now();
-    let mut partial = Partial::new(256 * 256, FixedPoint { exponent: -32 });
-    partial.add_all(&trace_batch(&scene, &pts, &s, 0, 0, photons));
+    let unit = FixedPoint { exponent: -32 };
+    let mut partial = Partial::new(256 * 256, unit);
+    let batch = trace_batch(&scene, &pts, &s, (0, 0, photons), unit);
+    let held = batch.bytes();
+    partial.add_all(&batch);
+    drop(batch);
     let d = partial.take().expect("no overflow");
     let secs = start.elapsed().as_secs_f64();
     let per_core = photons as f64 / secs;
@@ -92,6 +106,84 @@ fn main() {
     );
     println!("photon paths per bare ray-second: {:.3}", per_core / bare);
 
+    // Rays a path: the same photons' walks, no deposits.
+    let start = Instant::now();
+    let rays: u64 = (0..photons as u64)
+        .map(|k| {
+            let mut rng = Stream::new(s.seed, Purpose::Photon, 0, k);
+            walk(&scene, &mut rng, s.max_depth, |_| true) as u64
+        })
+        .sum();
+    let walk_secs = start.elapsed().as_secs_f64();
+    let rays_per_path = rays as f64 / photons as f64;
+    println!(
+        "photon walks alone: {:.2} rays a path, {:.2} M rays/s ({:.3} of bare)",
+        rays_per_path,
+        rays as f64 / walk_secs / 1e6,
+        rays as f64 / walk_secs / bare
+    );
+    println!(
+        "iteration 0's photon pass: rays/s over bare rays/s: {:.3}",
+        per_core * rays_per_path / bare
+    );
+    let bound = |threads| batch_bytes_bound(256 * 256, threads) as f64 / 1e6;
+    println!(
+        "a batch of {photons} photons held {:.1} MB ({:.0} bytes a region of 65,536); \
+         a batch holds at most {:.1} MB on one thread, {:.1} MB on two",
+        held as f64 / 1e6,
+        held as f64 / 65536.0,
+        bound(1),
+        bound(2)
+    );
+
+    // A whole render's photon passes.
+    let (iterations, per_iteration) = (32u64, 65_536u32);
+    let r0 = 4.0 * diag as f64 / 256.0;
+    let mut regions = vec![
+        Region {
+            n: 0.0,
+            r2: r0 * r0,
+            tau: [0.0; 3]
+        };
+        256 * 256
+    ];
+    let mut traced = 0.0;
+    let mut first_last = (0.0, 0.0);
+    for i in 0..iterations {
+        let (points, _) = camera_pass(&scene, &s, i, i, 0..0);
+        let radii: Vec<f32> = regions.iter().map(|r| r.r2.sqrt() as f32).collect();
+        let pts = IterationPoints::new(std::sync::Arc::new(points), &radii);
+        let start = Instant::now();
+        partial.add_all(&trace_batch(&scene, &pts, &s, (i, 0, per_iteration), unit));
+        let d = partial.take().expect("no overflow");
+        let secs = start.elapsed().as_secs_f64();
+        traced += secs;
+        if i == 0 {
+            first_last.0 = secs;
+        }
+        first_last.1 = secs;
+        // Only the radii matter here: the flux is left out of tau.
+        for (k, &j) in d.regions.iter().enumerate() {
+            let r = &mut regions[j as usize];
+            *r = merge(*r, [0.0; 3], d.m[k] as u64, 0.7);
+        }
+    }
+    let whole = (iterations * per_iteration as u64) as f64 / traced;
+    let mean_r = regions.iter().map(|r| r.r2.sqrt()).sum::<f64>() / regions.len() as f64;
+    println!(
+        "a render's photon passes: {:.0} photon paths/s per core over {iterations} iterations of {per_iteration} \
+         (first {:.0} ms, last {:.0} ms; mean radius {:.4} -> {:.4})",
+        whole,
+        first_last.0 * 1e3,
+        first_last.1 * 1e3,
+        r0,
+        mean_r
+    );
+    println!(
+        "photon-pass rays/s over bare rays/s: {:.3}",
+        whole * rays_per_path / bare
+    );
+
     // Thread scaling of the same batch: pools of 1 and of every core,
     // interleaved, the trace and the partial's add timed apart.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -108,7 +200,7 @@ fn main() {
     for _round in 0..3 {
         for (k, pool) in pools.iter().enumerate() {
             let start = Instant::now();
-            let deposits = pool.install(|| trace_batch(&scene, &pts, &s, 1, 0, photons));
+            let deposits = pool.install(|| trace_batch(&scene, &pts, &s, (1, 0, photons), unit));
             let trace = start.elapsed().as_secs_f64();
             let start = Instant::now();
             partial.add_all(&deposits);

@@ -29,21 +29,28 @@ pub struct PhotonHit<'a> {
 /// Traces one photon drawn from `rng`: `at(hit)` sees every surface it
 /// reaches and returns false to end the path there; the back of a
 /// one-sided surface absorbs; `max_depth` (0: unbounded) bounds the
-/// bounces.
+/// bounces. Returns the rays traced (for the throughput benchmark: a
+/// path's rays depend on its stream alone, not on `at`'s work, as long as
+/// `at` returns true).
 pub fn walk(
     scene: &Scene,
     rng: &mut Stream,
     max_depth: u32,
     mut at: impl FnMut(&PhotonHit) -> bool,
-) {
+) -> u32 {
     let Some((mut o, mut d, mut beta, _)) = emit(scene, rng) else {
-        return;
+        return 0;
     };
     if !(beta.max_element() > 0.0) || !beta.is_finite() {
-        return;
+        return 0;
     }
     let mut depth = 0u32;
-    while let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) {
+    let mut rays = 0u32;
+    loop {
+        rays += 1;
+        let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) else {
+            break;
+        };
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let wo = -d;
@@ -70,6 +77,7 @@ pub fn walk(
         };
         (o, d, beta) = next;
     }
+    rays
 }
 
 /// A photon's next direction at `sp` (shading normal `n`): the BSDF

@@ -26,6 +26,22 @@ pub struct VisiblePoint {
     pub pixel: u32,
 }
 
+impl VisiblePoint {
+    /// `beta * f` for a BSDF whose value does not depend on the directions
+    /// (Lambert) and a `wo` above its surface: what a photon arriving from
+    /// above deposits per unit of its flux. `None` for other BSDFs.
+    #[inline]
+    pub fn diffuse_weight(&self) -> Option<Vec3> {
+        match &self.bsdf {
+            Bsdf::Lambert(l) if self.n.dot(self.wo) > 0.0 => {
+                Some(self.beta * (l.albedo * std::f32::consts::FRAC_1_PI))
+            }
+            Bsdf::Lambert(_) => Some(Vec3::ZERO),
+            _ => None,
+        }
+    }
+}
+
 /// Follows a camera ray from `o` along `d` through delta and glossy
 /// vertices to the first diffuse one (or a glossy one where `max_depth`
 /// ends the path); returns the direct light gathered on the way and the

@@ -170,9 +170,8 @@ impl Current {
                 &self.scene,
                 &self.points,
                 &self.settings,
-                self.iteration,
-                range.0,
-                range.1,
+                (self.iteration, range.0, range.1),
+                self.unit,
             )
         }));
         traced(d.is_ok());
@@ -363,9 +362,8 @@ impl SppmState {
                 &current.scene,
                 &current.points,
                 &current.settings,
-                iteration,
-                first,
-                count,
+                (iteration, first, count),
+                current.unit,
             );
             let mut apart = Partial::new(current.regions, current.unit);
             apart.add_all(&d);

@@ -1,12 +1,39 @@
 //! The hashed uniform grid over the visible points (the hot path, written
 //! by hand: flat arrays, no allocation per photon). Cells are twice the
 //! largest radius wide, so a point's radius box overlaps at most 2x2x2
-//! cells and a photon looks in one cell only.
+//! cells and a photon looks in one cell only. A bucket holds its points'
+//! positions and squared radii in its own entries, so a photon's distance
+//! tests read one run of memory, and beside them what a deposit needs of a
+//! Lambertian point (normal, `beta * f`, region), so the visible points
+//! themselves are looked up only for other BSDFs (measured: the loads of
+//! each candidate's position, then of each hit point's normal, from the
+//! 108-byte visible points were half the photon pass).
 
 use super::VisiblePoint;
 use glam::{IVec3, Vec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+
+/// What a photon's deposit needs of a visible point.
+#[derive(Clone, Copy, Debug)]
+pub struct Near {
+    /// The point's shading normal.
+    pub n: Vec3,
+    /// [`VisiblePoint::diffuse_weight`], or NaN where the BSDF must be
+    /// evaluated.
+    pub w: Vec3,
+    pub pixel: u32,
+}
+
+impl Near {
+    /// `beta * f`, if it needs no BSDF evaluation.
+    #[inline(always)]
+    pub fn weight(&self) -> Option<Vec3> {
+        // (NaN is the only value not equal to itself.)
+        #[allow(clippy::eq_op)]
+        (self.w.x == self.w.x).then_some(self.w)
+    }
+}
 
 pub struct Grid {
     origin: Vec3,
@@ -16,6 +43,10 @@ pub struct Grid {
     /// `entries[starts[h]..starts[h + 1]]` are the points in bucket `h`.
     starts: Vec<u32>,
     entries: Vec<u32>,
+    /// `[x, y, z, r2]` of each entry's point, in the entries' order.
+    keys: Vec<[f32; 4]>,
+    /// What a deposit needs of each entry's point, in the entries' order.
+    near: Vec<Near>,
     /// Squared radius of each point.
     pub r2: Vec<f32>,
 }
@@ -58,6 +89,8 @@ impl Grid {
             mask: size as u32 - 1,
             starts: Vec::new(),
             entries: Vec::new(),
+            keys: Vec::new(),
+            near: Vec::new(),
             r2,
         };
         // Count each point into the buckets of its cells, then fill.
@@ -77,6 +110,26 @@ impl Grid {
         });
         g.starts = starts;
         g.entries = entries.into_iter().map(AtomicU32::into_inner).collect();
+        g.keys = g
+            .entries
+            .par_iter()
+            .map(|&i| {
+                let p = points[i as usize].p;
+                [p.x, p.y, p.z, g.r2[i as usize]]
+            })
+            .collect();
+        g.near = g
+            .entries
+            .par_iter()
+            .map(|&i| {
+                let v = &points[i as usize];
+                Near {
+                    n: v.n,
+                    w: v.diffuse_weight().unwrap_or(Vec3::NAN),
+                    pixel: v.pixel,
+                }
+            })
+            .collect();
         g
     }
 
@@ -92,10 +145,23 @@ impl Grid {
                 self.cell_of(v.p - Vec3::splat(r)),
                 self.cell_of(v.p + Vec3::splat(r)),
             );
+            // Two of a point's cells may hash to one bucket: it goes in
+            // once, or a photon there would deposit into it twice.
+            // (Rounding may stretch a box over 3 cells an axis: 27 slots.)
+            let mut seen = [u32::MAX; 27];
+            let mut n = 0;
             for z in a.z..=b.z {
                 for y in a.y..=b.y {
                     for x in a.x..=b.x {
-                        f(hash(IVec3::new(x, y, z), self.mask) as usize, i as u32);
+                        let h = hash(IVec3::new(x, y, z), self.mask);
+                        if n < seen.len() {
+                            if seen[..n].contains(&h) {
+                                continue;
+                            }
+                            seen[n] = h;
+                            n += 1;
+                        }
+                        f(h as usize, i as u32);
                     }
                 }
             }
@@ -107,20 +173,49 @@ impl Grid {
         ((p - self.origin) * self.inv_cell).floor().as_ivec3()
     }
 
-    /// Indices of the points whose radius box may contain `p` (a superset:
-    /// check the distance).
+    /// The points whose radius box may contain `p` (a superset: check the
+    /// distance): their `[x, y, z, r2]` and, in the same order, their
+    /// indices.
     #[inline(always)]
-    pub fn candidates(&self, p: Vec3) -> &[u32] {
+    pub fn candidates(&self, p: Vec3) -> (&[[f32; 4]], &[u32]) {
+        let range = self.bucket(p);
+        (&self.keys[range.clone()], &self.entries[range])
+    }
+
+    /// The entries of `p`'s bucket.
+    #[inline(always)]
+    fn bucket(&self, p: Vec3) -> std::ops::Range<usize> {
         if self.entries.is_empty() {
-            return &[];
+            return 0..0;
         }
         let h = hash(self.cell_of(p), self.mask) as usize;
-        &self.entries[self.starts[h] as usize..self.starts[h + 1] as usize]
+        self.starts[h] as usize..self.starts[h + 1] as usize
+    }
+
+    /// The points within their radius of `p`: index, what a deposit
+    /// needs of it, squared distance and squared radius.
+    #[inline(always)]
+    pub fn within(&self, p: Vec3) -> impl Iterator<Item = (u32, &Near, f32, f32)> + '_ {
+        let range = self.bucket(p);
+        let (keys, ids, near) = (
+            &self.keys[range.clone()],
+            &self.entries[range.clone()],
+            &self.near[range],
+        );
+        keys.iter()
+            .zip(ids)
+            .zip(near)
+            .filter_map(move |((k, &i), near)| {
+                let d2 = (Vec3::new(k[0], k[1], k[2]) - p).length_squared();
+                (d2 <= k[3]).then_some((i, near, d2, k[3]))
+            })
     }
 
     /// Bytes held, for reports.
     pub fn bytes(&self) -> usize {
         (self.starts.len() + self.entries.len() + self.r2.len()) * 4
+            + self.keys.len() * 16
+            + self.near.len() * std::mem::size_of::<Near>()
     }
 }
 
@@ -152,11 +247,19 @@ mod tests {
         let g = Grid::build(&points, &radii);
         for _ in 0..5000 {
             let q = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1) * 10.0;
-            let cand = g.candidates(q);
+            let (keys, cand) = g.candidates(q);
+            let found: Vec<u32> = g.within(q).map(|(i, _, _, _)| i).collect();
             for (i, v) in points.iter().enumerate() {
-                if (v.p - q).length_squared() <= radii[i] * radii[i] {
+                let inside = (v.p - q).length_squared() <= radii[i] * radii[i];
+                if inside {
                     assert!(cand.contains(&(i as u32)), "point {i} missed");
                 }
+                // Each candidate's key is its point's; `within` keeps the
+                // points inside and nothing else.
+                if let Some(k) = cand.iter().position(|&c| c == i as u32) {
+                    assert_eq!(keys[k], [v.p.x, v.p.y, v.p.z, radii[i] * radii[i]]);
+                }
+                assert_eq!(found.contains(&(i as u32)), inside, "point {i}");
             }
         }
     }

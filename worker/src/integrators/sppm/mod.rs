@@ -19,7 +19,7 @@ pub use camera::camera_pass;
 pub use grid::Grid;
 pub use kernel::Kernel;
 pub use partial::{FixedPoint, Partial, Sums};
-pub use photon::trace_batch;
+pub use photon::{batch_bytes_bound, trace_batch};
 
 /// What a worker needs to know of an iteration, with defaults.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -75,8 +75,37 @@ impl Chunk {
     }
 }
 
-/// The deposits of one batch, in the chunks that traced them.
-pub type Deposits = Vec<Chunk>;
+/// The deposits of one batch: lists of deposits in the chunks that traced
+/// them, and, for a batch whose deposits outgrew a bound of the regions
+/// ([`super::photon::trace_batch`]), dense sums of the rest (one per
+/// tracing thread at most). Nothing of it is in a worker's partial until
+/// added ([`Partial::add_all`]), so a cancelled batch is dropped whole.
+#[derive(Default)]
+pub struct Deposits {
+    pub chunks: Vec<Chunk>,
+    pub dense: Vec<Partial>,
+}
+
+impl From<Vec<Chunk>> for Deposits {
+    fn from(chunks: Vec<Chunk>) -> Deposits {
+        Deposits {
+            chunks,
+            dense: Vec::new(),
+        }
+    }
+}
+
+impl Deposits {
+    /// Bytes held by the lists and the dense sums.
+    pub fn bytes(&self) -> usize {
+        let lists: usize = self.chunks.iter().map(|c| c.deposits.capacity()).sum();
+        let dense: usize = self.dense.iter().map(|p| p.m.len()).sum();
+        lists * std::mem::size_of::<Deposit>() + dense * DENSE_BYTES
+    }
+}
+
+/// Bytes a region of a [`Partial`]: two flux sums and a count.
+pub const DENSE_BYTES: usize = 2 * 24 + 4;
 
 /// The fixed-point unit 2^exponent of flux sums.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -165,6 +194,32 @@ fn add_one(
     ok
 }
 
+/// Adds one region's sums of another partial in the same unit; `false`,
+/// and the sums that did not fit left alone, on overflow.
+#[inline]
+fn add_sums(
+    (m, sum, sum_b): (&mut u32, &mut [i64; 3], &mut [i64; 3]),
+    (dm, dsum, dsum_b): (u32, [i64; 3], [i64; 3]),
+) -> bool {
+    let mut ok = match m.checked_add(dm) {
+        Some(v) => {
+            *m = v;
+            true
+        }
+        None => false,
+    };
+    for c in 0..3 {
+        match sum[c]
+            .checked_add(dsum[c])
+            .zip(sum_b[c].checked_add(dsum_b[c]))
+        {
+            Some((p, b)) => (sum[c], sum_b[c]) = (p, b),
+            None => ok = false,
+        }
+    }
+    ok
+}
+
 impl Partial {
     pub fn new(regions: usize, unit: FixedPoint) -> Partial {
         Partial {
@@ -208,9 +263,23 @@ impl Partial {
         ok
     }
 
+    /// Adds `deposits` one by one, in order (for a chunk of a batch too
+    /// large to hold as lists: see [`Deposits`]).
+    pub fn add_each(&mut self, deposits: &[Deposit]) {
+        for &d in deposits {
+            self.add(d);
+        }
+    }
+
     /// Adds every deposit of a batch, stripe by stripe on as many threads
     /// as the rayon pool has (`on_threads`).
     pub fn add_all(&mut self, deposits: &Deposits) {
+        // Dense sums of other regions or another unit cannot be added:
+        // refused as an overflow would be (they never are: a batch is
+        // traced for its iteration's partial).
+        let fits = |p: &Partial| p.m.len() == self.m.len() && p.unit == self.unit;
+        self.overflow |= deposits.dense.iter().any(|p| p.overflow || !fits(p));
+        let dense: Vec<&Partial> = deposits.dense.iter().filter(|p| fits(p)).collect();
         let scale = self.unit.scale();
         let stripes = self
             .m
@@ -221,15 +290,29 @@ impl Partial {
         let add_stripe = |(s, ((m, phi), bias)): (usize, StripeMut)| {
             let base = (s * STRIPE) as u32;
             let mut ok = true;
-            for chunk in deposits {
+            for chunk in &deposits.chunks {
                 for &(j, p, b) in chunk.stripe(s) {
                     let k = (j - base) as usize;
                     ok &= add_one((&mut m[k], &mut phi[k], &mut bias[k]), (p, b), scale);
                 }
             }
+            let at = base as usize..base as usize + m.len();
+            for d in &dense {
+                let (dm, dphi, dbias) = (&d.m[at.clone()], &d.phi[at.clone()], &d.bias[at.clone()]);
+                for k in 0..m.len() {
+                    if dm[k] == 0 {
+                        continue;
+                    }
+                    ok &= add_sums(
+                        (&mut m[k], &mut phi[k], &mut bias[k]),
+                        (dm[k], dphi[k], dbias[k]),
+                    );
+                }
+            }
             ok
         };
-        let total: usize = deposits.iter().map(Chunk::len).sum();
+        let total: usize = deposits.chunks.iter().map(Chunk::len).sum::<usize>()
+            + deposits.dense.iter().map(|p| p.m.len()).sum::<usize>();
         let threads = rayon::current_num_threads().min(total.div_ceil(1 << 16));
         let ok = on_threads(stripes, threads, add_stripe)
             .into_iter()
@@ -337,18 +420,18 @@ mod tests {
             })
             .collect();
         let mut one = Partial::new(37, unit);
-        one.add_all(&vec![Chunk::new(deposits.clone(), 37)]);
+        one.add_all(&vec![Chunk::new(deposits.clone(), 37)].into());
         let whole = one.take().unwrap();
         // In reverse, in uneven chunks, over three partials summed after.
         let mut rev = deposits.clone();
         rev.reverse();
-        let chunks: Deposits = rev
+        let chunks: Vec<Chunk> = rev
             .chunks(333)
             .map(|c| Chunk::new(c.to_vec(), 37))
             .collect();
         let mut parts: Vec<Partial> = (0..3).map(|_| Partial::new(37, unit)).collect();
         for (i, c) in chunks.into_iter().enumerate() {
-            parts[i % 3].add_all(&vec![c]);
+            parts[i % 3].add_all(&vec![c].into());
         }
         let mut phi = [[0i64; 3]; 37];
         let mut m = [0u32; 37];
@@ -390,7 +473,8 @@ mod tests {
         let chunks: Deposits = deposits
             .chunks(7000)
             .map(|c| Chunk::new(c.to_vec(), regions))
-            .collect();
+            .collect::<Vec<_>>()
+            .into();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(3)
             .build()
@@ -406,6 +490,44 @@ mod tests {
         assert!(a.regions.windows(2).all(|w| w[0] < w[1]));
         assert!(*a.regions.last().unwrap() as usize >= 3 * STRIPE);
         assert_eq!(a, b);
+    }
+
+    /// A batch of lists and dense sums adds what its deposits add one by
+    /// one; dense sums that overflowed, or of another unit, poison it.
+    #[test]
+    fn dense_sums_of_a_batch_add_as_their_deposits() {
+        let unit = FixedPoint { exponent: -20 };
+        let regions = 2 * STRIPE + 3;
+        let mut rng = crate::sampling::Stream::new(3, crate::sampling::Purpose::Photon, 0, 0);
+        let deposits: Vec<Deposit> = (0..60_000)
+            .map(|_| {
+                let j = ((rng.next_f32() * regions as f32) as usize).min(regions - 1) as u32;
+                let v = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+                (j, v, v - Vec3::splat(0.25))
+            })
+            .collect();
+        let mut one = Partial::new(regions, unit);
+        deposits.iter().for_each(|&d| assert!(one.add(d)));
+        let mut dense = [Partial::new(regions, unit), Partial::new(regions, unit)];
+        dense[0].add_each(&deposits[20_000..45_000]);
+        dense[1].add_each(&deposits[45_000..]);
+        let batch = Deposits {
+            chunks: vec![Chunk::new(deposits[..20_000].to_vec(), regions)],
+            dense: dense.into(),
+        };
+        assert!(batch.bytes() >= 2 * regions * DENSE_BYTES + 20_000 * 28);
+        let mut mixed = Partial::new(regions, unit);
+        mixed.add_all(&batch);
+        assert_eq!(mixed.take().unwrap(), one.take().unwrap());
+
+        let mut bad = Partial::new(regions, FixedPoint { exponent: -10 });
+        bad.add_each(&deposits[..10]);
+        let mut p = Partial::new(regions, unit);
+        p.add_all(&Deposits {
+            chunks: Vec::new(),
+            dense: vec![bad],
+        });
+        assert!(p.take().is_err());
     }
 
     #[test]

@@ -12,11 +12,37 @@ use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::partial::{Chunk, Deposit, Deposits};
+use super::partial::{Chunk, Deposit, Deposits, FixedPoint, Partial};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
 /// Photons traced in sequence by one task (the sums are exact integers,
 /// so this is only the grain of the parallel work).
 const CHUNK: u64 = 256;
+
+/// Deposits a chunk gathers before it adds them to its thread's dense sums
+/// (0.46 MB), when the batch holds as many deposits as it may.
+const CHUNK_DEPOSITS: usize = 1 << 14;
+
+/// Deposits a batch keeps as lists, at most: 16 a region, or 2^20 (29 MB)
+/// for a small image. A batch's deposits are added to the partial stripe
+/// by stripe, in cache, which is why they are kept; beyond this they go to
+/// dense sums of the thread that traced them. Measured at 256 x 256 on
+/// cornell-box, a default batch (a quarter of the iteration's photons)
+/// holds 6 a region at iteration 0 and never reaches it; a white furnace of
+/// albedo 0.99 (thousands of deposits a photon) would hold 2.3 GB.
+fn kept_deposits(regions: usize) -> usize {
+    (16 * regions).max(1 << 20)
+}
+
+/// Bytes a batch of an image of `regions` regions holds at most, traced on
+/// `threads` threads: its kept deposits, a chunk's deposits and dense sums
+/// for each thread.
+pub fn batch_bytes_bound(regions: usize, threads: usize) -> usize {
+    let d = std::mem::size_of::<Deposit>();
+    (kept_deposits(regions) + threads * CHUNK_DEPOSITS) * d
+        + threads * regions * super::partial::DENSE_BYTES
+}
 
 /// Traces one photon and calls `deposit(region, flux, t)` for each
 /// visible point it lands in, t being the distance over the point's radius.
@@ -32,16 +58,18 @@ fn trace(
         // (a photon from behind is neither flux nor count: Mitsuba 0.6 #145).
         if hit.depth > 0 && !hit.bsdf.is_delta() && !hit.bsdf.is_glossy() {
             let p = hit.sp.p;
-            for &i in pts.grid.candidates(p) {
-                let vp = &pts.points[i as usize];
-                let (d2, r2) = ((vp.p - p).length_squared(), pts.grid.r2[i as usize]);
-                if d2 > r2 || vp.n.dot(hit.wo) <= 0.0 {
+            for (i, near, d2, r2) in pts.grid.within(p) {
+                if near.n.dot(hit.wo) <= 0.0 {
                     continue;
                 }
-                let f = Frame::new(vp.n);
-                let fr = vp.bsdf.eval(f.to_local(vp.wo), f.to_local(hit.wo));
+                // beta f (Lambert: stored with the grid; else evaluated).
+                let w = near.weight().unwrap_or_else(|| {
+                    let vp = &pts.points[i as usize];
+                    let f = Frame::new(vp.n);
+                    vp.beta * vp.bsdf.eval(f.to_local(vp.wo), f.to_local(hit.wo))
+                });
                 let t = if r2 > 0.0 { (d2 / r2).sqrt() } else { 0.0 };
-                deposit(vp.pixel, vp.beta * fr * hit.beta, t);
+                deposit(near.pixel, w * hit.beta, t);
             }
         }
         true
@@ -49,22 +77,46 @@ fn trace(
 }
 
 /// Traces photons `[first, first + count)` of `iteration` and returns their
-/// deposits, weighted by the kernel, in the chunks that traced them: what a
-/// [`super::Partial`] adds in any order.
+/// deposits, weighted by the kernel, in the chunks that traced them, and
+/// past [`kept_deposits`] as dense sums in `unit`: what a [`Partial`] adds
+/// in any order. At most [`batch_bytes_bound`] bytes are held.
 pub fn trace_batch(
     scene: &Scene,
     pts: &IterationPoints,
     s: &SppmSettings,
-    iteration: u64,
-    first: u64,
-    count: u32,
+    photons: (u64, u64, u32),
+    unit: FixedPoint,
+) -> Deposits {
+    let limit = kept_deposits(s.width as usize * s.height as usize);
+    trace_batch_keeping(scene, pts, s, photons, unit, limit)
+}
+
+/// [`trace_batch`], keeping at most `limit` deposits as lists.
+pub(super) fn trace_batch_keeping(
+    scene: &Scene,
+    pts: &IterationPoints,
+    s: &SppmSettings,
+    (iteration, first, count): (u64, u64, u32),
+    unit: FixedPoint,
+    limit: usize,
 ) -> Deposits {
     let end = first + count as u64;
-    let regions = (s.width * s.height) as usize;
+    let regions = s.width as usize * s.height as usize;
     let chunks: Vec<u64> = (first..end).step_by(CHUNK as usize).collect();
-    chunks
+    let kept = AtomicUsize::new(0);
+    let dense: Vec<Mutex<Option<Partial>>> = (0..rayon::current_num_threads())
+        .map(|_| Mutex::new(None))
+        .collect();
+    // Into this thread's dense sums (made when first needed).
+    let add_dense = |out: &[Deposit]| {
+        let slot = rayon::current_thread_index().unwrap_or(0) % dense.len();
+        let mut d = dense[slot].lock().unwrap();
+        d.get_or_insert_with(|| Partial::new(regions, unit))
+            .add_each(out);
+    };
+    let chunks = chunks
         .par_iter()
-        .map(|&c| {
+        .filter_map(|&c| {
             let mut out: Vec<Deposit> = Vec::new();
             for k in c..(c + CHUNK).min(end) {
                 let mut rng = Stream::new(s.seed, Purpose::Photon, iteration, k);
@@ -74,8 +126,24 @@ pub fn trace_batch(
                         out.push((j, phi * w, phi * wb))
                     }
                 });
+                if out.len() >= CHUNK_DEPOSITS {
+                    add_dense(&out);
+                    out.clear();
+                }
             }
-            Chunk::new(out, regions)
+            if kept.fetch_add(out.len(), Relaxed) + out.len() > limit {
+                kept.fetch_sub(out.len(), Relaxed);
+                add_dense(&out);
+                return None;
+            }
+            Some(Chunk::new(out, regions))
         })
-        .collect()
+        .collect();
+    Deposits {
+        chunks,
+        dense: dense
+            .into_iter()
+            .filter_map(|d| d.into_inner().unwrap())
+            .collect(),
+    }
 }

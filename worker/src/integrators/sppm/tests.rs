@@ -44,7 +44,7 @@ fn furnace_photon_pass() {
         let photons = 1_000_000u32;
         let unit = FixedPoint { exponent: -32 };
         let mut partial = Partial::new(256, unit);
-        partial.add_all(&trace_batch(&scene, &pts, &s, 0, 0, photons));
+        partial.add_all(&trace_batch(&scene, &pts, &s, (0, 0, photons), unit));
         let d = partial.take().unwrap();
 
         // Direct light: emission and next-event estimation.
@@ -100,14 +100,30 @@ fn any_split_of_the_photons_gives_the_same_sums() {
     let pts = IterationPoints::new(std::sync::Arc::new(points), &[0.3; 64]);
     let unit = FixedPoint { exponent: -36 };
     let mut whole = Partial::new(64, unit);
-    whole.add_all(&trace_batch(&scene, &pts, &s, 3, 0, 20_000));
+    let d = trace_batch(&scene, &pts, &s, (3, 0, 20_000), unit);
+    assert!(
+        d.dense.is_empty(),
+        "a small batch keeps its deposits as lists"
+    );
+    whole.add_all(&d);
     let whole = whole.take().unwrap();
     assert_eq!(whole.regions.len(), 64);
+
+    // Kept as lists up to a bound, then as dense sums: the same sums.
+    for limit in [0, 5_000] {
+        let d = super::photon::trace_batch_keeping(&scene, &pts, &s, (3, 0, 20_000), unit, limit);
+        assert!(!d.dense.is_empty());
+        let kept: usize = d.chunks.iter().map(|c| c.len()).sum();
+        assert!(kept <= limit, "{kept} deposits kept over {limit}");
+        let mut p = Partial::new(64, unit);
+        p.add_all(&d);
+        assert_eq!(p.take().unwrap(), whole, "keeping {limit}");
+    }
 
     let mut parts: Vec<Partial> = (0..3).map(|_| Partial::new(64, unit)).collect();
     let cuts = [0u64, 7_001, 7_300, 12_345, 12_346, 20_000];
     for (i, w) in cuts.windows(2).enumerate().rev() {
-        let d = trace_batch(&scene, &pts, &s, 3, w[0], (w[1] - w[0]) as u32);
+        let d = trace_batch(&scene, &pts, &s, (3, w[0], (w[1] - w[0]) as u32), unit);
         parts[i % 3].add_all(&d);
     }
     let mut sum = Sums {
