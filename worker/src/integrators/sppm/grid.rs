@@ -1,28 +1,34 @@
 //! The hashed uniform grid over the visible points (the hot path, written
 //! by hand: flat arrays, no allocation per photon). Cells are twice the
 //! largest radius wide, so a point's radius box overlaps at most 2x2x2
-//! cells and a photon looks in one cell only. A bucket holds its points'
-//! positions and squared radii in its own entries, so a photon's distance
-//! tests read one run of memory, and beside them what a deposit needs of a
-//! Lambertian point (normal, `beta * f`, region), so the visible points
-//! themselves are looked up only for other BSDFs (measured: the loads of
-//! each candidate's position, then of each hit point's normal, from the
-//! 108-byte visible points were half the photon pass).
+//! cells and a photon looks in one cell only. A bucket holds copies of what
+//! a photon needs of its points (position, squared radius, normal, and for
+//! a Lambertian point `beta * f` and region) in one run of 48-byte
+//! entries, so the visible points themselves are looked up only for other
+//! BSDFs (measured: the loads of each candidate's position, then of each
+//! hit point's normal, from the 108-byte visible points were half the
+//! photon pass; with the copies in three arrays each array's first load
+//! was a miss of its own).
 
 use super::VisiblePoint;
 use glam::{IVec3, Vec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
-/// What a photon's deposit needs of a visible point.
-#[derive(Clone, Copy, Debug)]
+/// What a photon needs of a visible point, in a bucket.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Near {
+    pub p: Vec3,
+    /// The point's squared radius.
+    pub r2: f32,
     /// The point's shading normal.
     pub n: Vec3,
+    pub pixel: u32,
     /// [`VisiblePoint::diffuse_weight`], or NaN where the BSDF must be
     /// evaluated.
     pub w: Vec3,
-    pub pixel: u32,
+    /// The point's index.
+    pub index: u32,
 }
 
 impl Near {
@@ -42,11 +48,7 @@ pub struct Grid {
     mask: u32,
     /// `entries[starts[h]..starts[h + 1]]` are the points in bucket `h`.
     starts: Vec<u32>,
-    entries: Vec<u32>,
-    /// `[x, y, z, r2]` of each entry's point, in the entries' order.
-    keys: Vec<[f32; 4]>,
-    /// What a deposit needs of each entry's point, in the entries' order.
-    near: Vec<Near>,
+    entries: Vec<Near>,
     /// Squared radius of each point.
     pub r2: Vec<f32>,
 }
@@ -89,8 +91,6 @@ impl Grid {
             mask: size as u32 - 1,
             starts: Vec::new(),
             entries: Vec::new(),
-            keys: Vec::new(),
-            near: Vec::new(),
             r2,
         };
         // Count each point into the buckets of its cells, then fill.
@@ -109,24 +109,18 @@ impl Grid {
             entries[fill[h].fetch_add(1, Relaxed) as usize].store(i, Relaxed);
         });
         g.starts = starts;
-        g.entries = entries.into_iter().map(AtomicU32::into_inner).collect();
-        g.keys = g
-            .entries
-            .par_iter()
-            .map(|&i| {
-                let p = points[i as usize].p;
-                [p.x, p.y, p.z, g.r2[i as usize]]
-            })
-            .collect();
-        g.near = g
-            .entries
-            .par_iter()
-            .map(|&i| {
+        g.entries = entries
+            .into_par_iter()
+            .map(|i| {
+                let i = i.into_inner();
                 let v = &points[i as usize];
                 Near {
+                    p: v.p,
+                    r2: g.r2[i as usize],
                     n: v.n,
-                    w: v.diffuse_weight().unwrap_or(Vec3::NAN),
                     pixel: v.pixel,
+                    w: v.diffuse_weight().unwrap_or(Vec3::NAN),
+                    index: i,
                 }
             })
             .collect();
@@ -174,48 +168,28 @@ impl Grid {
     }
 
     /// The points whose radius box may contain `p` (a superset: check the
-    /// distance): their `[x, y, z, r2]` and, in the same order, their
-    /// indices.
+    /// distance).
     #[inline(always)]
-    pub fn candidates(&self, p: Vec3) -> (&[[f32; 4]], &[u32]) {
-        let range = self.bucket(p);
-        (&self.keys[range.clone()], &self.entries[range])
-    }
-
-    /// The entries of `p`'s bucket.
-    #[inline(always)]
-    fn bucket(&self, p: Vec3) -> std::ops::Range<usize> {
+    pub fn candidates(&self, p: Vec3) -> &[Near] {
         if self.entries.is_empty() {
-            return 0..0;
+            return &[];
         }
         let h = hash(self.cell_of(p), self.mask) as usize;
-        self.starts[h] as usize..self.starts[h + 1] as usize
+        &self.entries[self.starts[h] as usize..self.starts[h + 1] as usize]
     }
 
-    /// The points within their radius of `p`: index, what a deposit
-    /// needs of it, squared distance and squared radius.
+    /// The points within their radius of `p`, with their squared distance.
     #[inline(always)]
-    pub fn within(&self, p: Vec3) -> impl Iterator<Item = (u32, &Near, f32, f32)> + '_ {
-        let range = self.bucket(p);
-        let (keys, ids, near) = (
-            &self.keys[range.clone()],
-            &self.entries[range.clone()],
-            &self.near[range],
-        );
-        keys.iter()
-            .zip(ids)
-            .zip(near)
-            .filter_map(move |((k, &i), near)| {
-                let d2 = (Vec3::new(k[0], k[1], k[2]) - p).length_squared();
-                (d2 <= k[3]).then_some((i, near, d2, k[3]))
-            })
+    pub fn within(&self, p: Vec3) -> impl Iterator<Item = (&Near, f32)> + '_ {
+        self.candidates(p).iter().filter_map(move |e| {
+            let d2 = (e.p - p).length_squared();
+            (d2 <= e.r2).then_some((e, d2))
+        })
     }
 
     /// Bytes held, for reports.
     pub fn bytes(&self) -> usize {
-        (self.starts.len() + self.entries.len() + self.r2.len()) * 4
-            + self.keys.len() * 16
-            + self.near.len() * std::mem::size_of::<Near>()
+        (self.starts.len() + self.r2.len()) * 4 + self.entries.len() * std::mem::size_of::<Near>()
     }
 }
 
@@ -247,18 +221,23 @@ mod tests {
         let g = Grid::build(&points, &radii);
         for _ in 0..5000 {
             let q = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1) * 10.0;
-            let (keys, cand) = g.candidates(q);
-            let found: Vec<u32> = g.within(q).map(|(i, _, _, _)| i).collect();
+            let cand = g.candidates(q);
+            let found: Vec<u32> = g.within(q).map(|(e, _)| e.index).collect();
             for (i, v) in points.iter().enumerate() {
                 let inside = (v.p - q).length_squared() <= radii[i] * radii[i];
+                // In the bucket once at most, as a copy of the point.
+                let copies: Vec<&Near> = cand.iter().filter(|e| e.index == i as u32).collect();
+                assert!(copies.len() <= 1, "point {i} twice");
                 if inside {
-                    assert!(cand.contains(&(i as u32)), "point {i} missed");
+                    assert_eq!(copies.len(), 1, "point {i} missed");
                 }
-                // Each candidate's key is its point's; `within` keeps the
-                // points inside and nothing else.
-                if let Some(k) = cand.iter().position(|&c| c == i as u32) {
-                    assert_eq!(keys[k], [v.p.x, v.p.y, v.p.z, radii[i] * radii[i]]);
+                for e in copies {
+                    let w = Vec3::ONE * std::f32::consts::FRAC_1_PI;
+                    let r2 = radii[i] * radii[i];
+                    let want = (v.p, r2, v.n, v.pixel, w);
+                    assert_eq!((e.p, e.r2, e.n, e.pixel, e.w), want);
                 }
+                // `within` keeps the points inside and nothing else.
                 assert_eq!(found.contains(&(i as u32)), inside, "point {i}");
             }
         }

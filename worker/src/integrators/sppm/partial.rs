@@ -266,9 +266,14 @@ impl Partial {
     /// Adds `deposits` one by one, in order (for a chunk of a batch too
     /// large to hold as lists: see [`Deposits`]).
     pub fn add_each(&mut self, deposits: &[Deposit]) {
-        for &d in deposits {
-            self.add(d);
+        let scale = self.unit.scale();
+        let mut ok = true;
+        for &(j, phi, bias) in deposits {
+            let j = j as usize;
+            let sums = (&mut self.m[j], &mut self.phi[j], &mut self.bias[j]);
+            ok &= add_one(sums, (phi, bias), scale);
         }
+        self.overflow |= !ok;
     }
 
     /// Adds every deposit of a batch, stripe by stripe on as many threads

@@ -58,16 +58,17 @@ fn trace(
         // (a photon from behind is neither flux nor count: Mitsuba 0.6 #145).
         if hit.depth > 0 && !hit.bsdf.is_delta() && !hit.bsdf.is_glossy() {
             let p = hit.sp.p;
-            for (i, near, d2, r2) in pts.grid.within(p) {
+            for (near, d2) in pts.grid.within(p) {
                 if near.n.dot(hit.wo) <= 0.0 {
                     continue;
                 }
                 // beta f (Lambert: stored with the grid; else evaluated).
                 let w = near.weight().unwrap_or_else(|| {
-                    let vp = &pts.points[i as usize];
+                    let vp = &pts.points[near.index as usize];
                     let f = Frame::new(vp.n);
                     vp.beta * vp.bsdf.eval(f.to_local(vp.wo), f.to_local(hit.wo))
                 });
+                let r2 = near.r2;
                 let t = if r2 > 0.0 { (d2 / r2).sqrt() } else { 0.0 };
                 deposit(near.pixel, w * hit.beta, t);
             }
@@ -104,6 +105,9 @@ pub(super) fn trace_batch_keeping(
     let regions = s.width as usize * s.height as usize;
     let chunks: Vec<u64> = (first..end).step_by(CHUNK as usize).collect();
     let kept = AtomicUsize::new(0);
+    // A chunk's deposits as the last chunk's, to reserve (a list grown by
+    // doubling is copied some 12 times: memmove was 1.8% of the profile).
+    let last = AtomicUsize::new(0);
     let dense: Vec<Mutex<Option<Partial>>> = (0..rayon::current_num_threads())
         .map(|_| Mutex::new(None))
         .collect();
@@ -117,7 +121,8 @@ pub(super) fn trace_batch_keeping(
     let chunks = chunks
         .par_iter()
         .filter_map(|&c| {
-            let mut out: Vec<Deposit> = Vec::new();
+            let guess = last.load(Relaxed);
+            let mut out: Vec<Deposit> = Vec::with_capacity((guess + guess / 8).min(CHUNK_DEPOSITS));
             for k in c..(c + CHUNK).min(end) {
                 let mut rng = Stream::new(s.seed, Purpose::Photon, iteration, k);
                 trace(scene, pts, s, &mut rng, &mut |j, phi, t| {
@@ -131,6 +136,7 @@ pub(super) fn trace_batch_keeping(
                     out.clear();
                 }
             }
+            last.store(out.len(), Relaxed);
             if kept.fetch_add(out.len(), Relaxed) + out.len() > limit {
                 kept.fetch_sub(out.len(), Relaxed);
                 add_dense(&out);
