@@ -53,7 +53,12 @@ fn main() {
     let radii = vec![4.0 * diag / w as f32; regions];
     let t = Instant::now();
     let pts = IterationPoints::new(std::sync::Arc::new(points), &radii);
-    println!("grid                                  {}", ms(t));
+    println!(
+        "grid                                  {} ({:.1} MB, {:.0} bytes a visible point)",
+        ms(t),
+        pts.grid.bytes() as f64 / 1e6,
+        pts.grid.bytes() as f64 / pts.points.len().max(1) as f64
+    );
 
     let photons = 262_144;
     let unit = FixedPoint { exponent: -32 };
