@@ -1,7 +1,8 @@
 //! The hashed uniform grid over the visible points (the hot path, written
 //! by hand: flat arrays, no allocation per photon). Cells are twice the
 //! largest radius wide, so a point's radius box overlaps at most 2x2x2
-//! cells and a photon looks in one cell only. A bucket holds copies of what
+//! cells (it is put in those its sphere meets) and a photon looks in one
+//! cell only. A bucket holds copies of what
 //! a photon needs of its points (position, squared radius, normal, and for
 //! a Lambertian point `beta * f` and region) in one run of 48-byte
 //! entries, so the visible points themselves are looked up only for other
@@ -144,9 +145,22 @@ impl Grid {
             // (Rounding may stretch a box over 3 cells an axis: 27 slots.)
             let mut seen = [u32::MAX; 27];
             let mut n = 0;
+            // Only the cells the point's sphere meets (of the 8 its box
+            // overlaps, some 6.9 on average): in cell units, with a margin
+            // for the rounding of the photon's cell and distance, so that
+            // no photon within the radius misses it.
+            let u = (v.p - self.origin) * self.inv_cell;
+            let ru = r * self.inv_cell;
+            let margin = 1e-4 * ru + 8.0 * f32::EPSILON * (u.abs().max_element() + ru + 1.0);
+            let reach2 = (ru + margin) * (ru + margin);
             for z in a.z..=b.z {
                 for y in a.y..=b.y {
                     for x in a.x..=b.x {
+                        let c = IVec3::new(x, y, z).as_vec3();
+                        let d = (c - u).max(u - (c + Vec3::ONE)).max(Vec3::ZERO);
+                        if d.length_squared() > reach2 {
+                            continue;
+                        }
                         let h = hash(IVec3::new(x, y, z), self.mask);
                         if n < seen.len() {
                             if seen[..n].contains(&h) {
@@ -219,8 +233,19 @@ mod tests {
             .map(|i| 0.05 + 0.3 * ((i * 7919) % 100) as f32 / 100.0)
             .collect();
         let g = Grid::build(&points, &radii);
-        for _ in 0..5000 {
-            let q = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1) * 10.0;
+        // Random queries, and queries on the spheres' edges, where a point
+        // is in the fewest cells (those its sphere meets).
+        let edges: Vec<Vec3> = (0..5000)
+            .map(|k| {
+                let (i, u) = (k % points.len(), rng.next_2d());
+                let d = crate::sampling::uniform_sphere(u);
+                points[i].p + d * radii[i] * (1.0 - 1e-6)
+            })
+            .collect();
+        let random: Vec<Vec3> = (0..5000)
+            .map(|_| Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1) * 10.0)
+            .collect();
+        for q in random.into_iter().chain(edges) {
             let cand = g.candidates(q);
             let found: Vec<u32> = g.within(q).map(|(e, _)| e.index).collect();
             for (i, v) in points.iter().enumerate() {
