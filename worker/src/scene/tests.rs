@@ -230,3 +230,24 @@ fn binary_gltf_renders_like_its_json_twin() {
         assert_eq!(pixel_sample(&a, &s, 1, 2, k), pixel_sample(&b, &s, 1, 2, k));
     }
 }
+
+/// Every scene the project ships loads, with its README, its light and the
+/// triangles its README describes.
+#[test]
+fn the_shipped_scenes_load_as_their_readmes_say() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+    // The caustic scenes: the room's 16 triangles, 2 each for the light,
+    // the ceiling hole's cover and the mirror, and a sphere of 1,280 faces
+    // (caustic) or 320 facets (sharp-caustic).
+    for (name, tris) in [
+        ("cornell-box", 2578),
+        ("caustic", 16 + 6 + 1280),
+        ("sharp-caustic", 16 + 6 + 320),
+    ] {
+        let dir = root.join(name);
+        assert!(dir.join("README.md").is_file(), "{name} has no README");
+        let scene = Scene::open(&dir.join("scene.gltf")).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(scene.tris.len(), tris, "{name}");
+        assert!(scene.lights.power() > 0.0, "{name} has no light");
+    }
+}
