@@ -20,17 +20,18 @@ use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 /// so this is only the grain of the parallel work).
 const CHUNK: u64 = 256;
 
-/// Deposits a chunk gathers before it adds them to its thread's dense sums
-/// (0.46 MB), when the batch holds as many deposits as it may.
+/// Deposits a chunk gathers at most (0.46 MB); then it adds them to its
+/// thread's dense sums and goes on.
 const CHUNK_DEPOSITS: usize = 1 << 14;
 
 /// Deposits a batch keeps as lists, at most: 16 a region, or 2^20 (29 MB)
 /// for a small image. A batch's deposits are added to the partial stripe
 /// by stripe, in cache, which is why they are kept; beyond this they go to
-/// dense sums of the thread that traced them. Measured at 256 x 256 on
-/// cornell-box, a default batch (a quarter of the iteration's photons)
-/// holds 6 a region at iteration 0 and never reaches it; a white furnace of
-/// albedo 0.99 (thousands of deposits a photon) would hold 2.3 GB.
+/// dense sums of the thread that traced them. At 256 x 256 on cornell-box
+/// a default batch (a quarter of the iteration's photons, 23 deposits a
+/// photon at iteration 0, measured) holds 6 a region and never reaches it;
+/// a white furnace of albedo 0.99 at 32 x 32 (16,384 photons) peaked at
+/// 1.1 GB in the worker without the bound, 60 MB with it (BENCHMARKS.md).
 fn kept_deposits(regions: usize) -> usize {
     (16 * regions).max(1 << 20)
 }
