@@ -100,9 +100,12 @@ fn damaged_checkpoints_are_refused_by_name() {
     // Version 3's (before PPM's strata joined the identity): its body
     // would decode as another identity, so the version refuses it first.
     let v3 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v3.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 7] = [
+    // Version 4's (before the radii from footprints joined the identity).
+    let v4 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v4.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 8] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
+        ("version 4", v4, &["--width", "16"], "format version 4"),
         (
             "version",
             other_version,

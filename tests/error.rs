@@ -93,11 +93,14 @@ fn check_coverage(
 }
 
 /// cornell-box at 64 x 64 (the reference averaged 4 x 4, so its noise is
-/// small beside ours), at 16, 64 and 256 iterations. Measured on main at
-/// 3373de5 (seed 0), the bound at confidence 0.5, 0.9, 0.95 and 0.99
-/// covered 0.514-0.535, 0.884-0.896, 0.930-0.940 and 0.973-0.978 of the
-/// 12,288 pixel channels. At 0.95 and 0.99 it falls short of its
-/// confidence by 1-2 points: the error's tail (fireflies, light edges) is
+/// small beside ours), at 16, 64 and 256 iterations. Measured with the
+/// initial radius of 4 footprints (seed 0), the bound at confidence 0.5,
+/// 0.9, 0.95 and 0.99 covered 0.521-0.551, 0.891-0.907, 0.936-0.951 and
+/// 0.976-0.983 of the 12,288 pixel channels (with the diagonal's radius
+/// for every pixel, at 3373de5: 0.514-0.535, 0.884-0.896, 0.930-0.940 and
+/// 0.973-0.978; with 2 footprints 0.902 at 0.95 and 16 iterations, too
+/// few photons a disk for the t quantile). At 0.99 it falls short of its
+/// confidence by 1 point: the error's tail (fireflies, light edges) is
 /// heavier than the t quantile assumes. The windows are the measured
 /// range with about 1.5 points either side. Broken on purpose, a noise
 /// term 20% too small fails at once (0.434 at 0.5, 16 iterations); a bound
@@ -119,9 +122,9 @@ fn the_bound_covers_the_true_error_at_its_confidence() {
             "0",
             (&reference, &sd),
             &[
-                ("0.5", 0.6745, 0.45, 0.55),
-                ("0.9", 1.6449, 0.85, 0.95),
-                ("0.95", 1.9600, 0.915, 0.965),
+                ("0.5", 0.6745, 0.505, 0.565),
+                ("0.9", 1.6449, 0.875, 0.92),
+                ("0.95", 1.9600, 0.92, 0.965),
                 ("0.99", 2.5758, 0.96, 0.995),
             ],
         );

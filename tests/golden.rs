@@ -202,34 +202,38 @@ fn renders() -> Vec<Render> {
 
 /// The pinned hashes, by render name and file; 1, 2, 4, 7 and 16 workers
 /// agree, with and without the aggregation tree.
+/// SPPM and PPM since each region's initial radius is 4 of its footprints
+/// (before: 4 x the diagonal over the side for every region, sppm
+/// 4583d06e / fac316d4, ppm 4d0ca249 / 3f3d2ff1, one sample fa423ce3 /
+/// b4c9fe86, caustic disk 3676e83a).
 const EXPECTED: &[(&str, &str, &str)] = &[
-    ("sppm-1", "exr", "4583d06ee3696946"),
-    ("sppm-1", "error.exr", "fac316d4f327f48a"),
-    ("sppm-2", "exr", "4583d06ee3696946"),
-    ("sppm-2", "error.exr", "fac316d4f327f48a"),
-    ("sppm-4", "exr", "4583d06ee3696946"),
-    ("sppm-4", "error.exr", "fac316d4f327f48a"),
-    ("sppm-16", "exr", "4583d06ee3696946"),
-    ("sppm-16", "error.exr", "fac316d4f327f48a"),
-    ("sppm-16-tree", "exr", "4583d06ee3696946"),
-    ("sppm-16-tree", "error.exr", "fac316d4f327f48a"),
-    ("sppm-7-tree", "exr", "4583d06ee3696946"),
-    ("sppm-7-tree", "error.exr", "fac316d4f327f48a"),
+    ("sppm-1", "exr", "1984a73cd8d2078d"),
+    ("sppm-1", "error.exr", "75da13fbe7ccdb9f"),
+    ("sppm-2", "exr", "1984a73cd8d2078d"),
+    ("sppm-2", "error.exr", "75da13fbe7ccdb9f"),
+    ("sppm-4", "exr", "1984a73cd8d2078d"),
+    ("sppm-4", "error.exr", "75da13fbe7ccdb9f"),
+    ("sppm-16", "exr", "1984a73cd8d2078d"),
+    ("sppm-16", "error.exr", "75da13fbe7ccdb9f"),
+    ("sppm-16-tree", "exr", "1984a73cd8d2078d"),
+    ("sppm-16-tree", "error.exr", "75da13fbe7ccdb9f"),
+    ("sppm-7-tree", "exr", "1984a73cd8d2078d"),
+    ("sppm-7-tree", "error.exr", "75da13fbe7ccdb9f"),
     // PPM's direct light along new eye rays, and 16 strata a pixel
     // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
-    ("ppm-1", "exr", "4d0ca2490cd64628"),
-    ("ppm-1", "error.exr", "3f3d2ff18ccf9b0e"),
-    ("ppm-2", "exr", "4d0ca2490cd64628"),
-    ("ppm-2", "error.exr", "3f3d2ff18ccf9b0e"),
-    ("ppm-1-one-sample", "exr", "fa423ce3f6e27a39"),
-    ("ppm-1-one-sample", "error.exr", "b4c9fe86fa61dc8e"),
-    ("sppm-caustic-disk-2", "exr", "3676e83adf39a386"),
+    ("ppm-1", "exr", "541321477127e1d0"),
+    ("ppm-1", "error.exr", "c4f32c921c6a0552"),
+    ("ppm-2", "exr", "541321477127e1d0"),
+    ("ppm-2", "error.exr", "c4f32c921c6a0552"),
+    ("ppm-1-one-sample", "exr", "019a79dbe0ae320c"),
+    ("ppm-1-one-sample", "error.exr", "0656823ebf832b1b"),
+    ("sppm-caustic-disk-2", "exr", "3cf1649ada3548f5"),
     ("pm-1", "exr", "cffbb3b03dfe6882"),
     ("pm-2", "exr", "cffbb3b03dfe6882"),
     ("pt-1", "exr", "164e8dfe6c39cdb6"),
     ("pt-2", "exr", "164e8dfe6c39cdb6"),
-    ("resume", "exr", "4583d06ee3696946"),
-    ("resume", "error.exr", "fac316d4f327f48a"),
+    ("resume", "exr", "1984a73cd8d2078d"),
+    ("resume", "error.exr", "75da13fbe7ccdb9f"),
 ];
 
 #[test]

@@ -232,21 +232,23 @@ fn one_and_two_workers_give_the_same_bits() {
 }
 
 /// cornell-box against the Mitsuba reference at 256 x 256, 32 iterations,
-/// with seeds 21 and 22 (the figures below were measured with seeds 11 to
-/// 18 on main at 3373de5).
+/// with seeds 21 and 22 (the figures below were measured with seeds 31 to
+/// 46, 16 renders, with the initial radius of 4 footprints; with the
+/// radius of the diagonal, seeds 11 to 18 at 3373de5 gave bias -0.090,
+/// -0.077, -0.055% and a block error of 0.00137, sd 0.00006).
 ///
-/// - Per-channel means: one render's mean varies by 0.070, 0.094, 0.080%
-///   between seeds (standard deviation of 8) and the mean of the 8 is off
-///   the reference by -0.090, -0.077, -0.055% (SPPM's bias at 32
-///   iterations, about 3 of its standard errors). The mean of two renders
+/// - Per-channel means: one render's mean varies by 0.063, 0.071, 0.076%
+///   between seeds (standard deviation of 16) and the mean of the 16 is off
+///   the reference by +0.016, +0.046, +0.053% (SPPM's bias at 32
+///   iterations, 1 to 3 of its standard errors). The mean of two renders
 ///   must be within 4 standard errors of that measured bias (standard
 ///   errors: its own, the bias estimate's and the reference's, 2.43e-5):
 ///   about 0.2% either side of it, where the test asked 1.5% before.
 /// - The mean absolute error of 8 x 8 block averages of the mean of two
-///   renders: 0.00137 on average over 8 pairs of those seeds, standard
-///   deviation 0.00006 (its RMSE varies 0.0037 to 0.0058 between pairs,
-///   ruled by a few firefly blocks, which is why the test does not use
-///   it). Asked under 0.00137 + 4 x 0.00006: a 5% error on a wall that
+///   renders: 0.00144 on average over 8 pairs of those seeds, standard
+///   deviation 0.00008 (its RMSE varies between pairs, ruled by a few
+///   firefly blocks, which is why the test does not use it). Asked under
+///   0.00144 + 4 x 0.00008: a 5% error on a wall that
 ///   fills an eighth of the image adds about 0.0006.
 /// - The block error falls from 2 to 8 to 32 iterations (seed 21).
 #[test]
@@ -289,9 +291,9 @@ fn cornell_box_converges_to_the_reference() {
     let pair = last.unwrap().average(&run("32", "22"));
     let (m, r) = (pair.channel_means(), reference.channel_means());
     let (sd, bias, bias_se) = (
-        [0.00070, 0.00094, 0.00080],
-        [-0.00090, -0.00077, -0.00055],
-        [0.00025, 0.00033, 0.00028],
+        [0.00063, 0.00071, 0.00076],
+        [0.00016, 0.00046, 0.00053],
+        [0.00016, 0.00018, 0.00019],
     );
     for c in 0..3 {
         let rel = (m[c] - r[c]) / r[c];
@@ -317,8 +319,8 @@ fn cornell_box_converges_to_the_reference() {
     let block = mae(&pair.block_average(8), &ref_block);
     eprintln!("two seeds, 32 iterations: 8x8 block mean absolute error {block:.6}");
     assert!(
-        block < 0.00137 + 4.0 * 0.00006,
-        "8x8 block mean absolute error {block}, expected 0.00137 (sd 0.00006)"
+        block < 0.00144 + 4.0 * 0.00008,
+        "8x8 block mean absolute error {block}, expected 0.00144 (sd 0.00008)"
     );
 }
 

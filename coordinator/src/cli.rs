@@ -332,9 +332,12 @@ pub struct ProgressiveArgs {
     /// SPPM's radius reduction alpha, in (0, 1).
     #[arg(long, default_value_t = 0.7, value_parser = unit_open)]
     pub alpha: f64,
-    /// Initial photon radius in metres [default: 4 x the scene's diagonal / the image's larger side, over the strata a side for ppm].
+    /// Initial photon radius of every region, in metres [default: --radius-footprints].
     #[arg(long, value_parser = positive_metres)]
     pub initial_radius: Option<f64>,
+    /// Initial photon radius of each region in footprints of its pixel (or PPM stratum) at its first visible point, traced through mirrors and glass; at most, and where the footprint is unknown, 4 x the scene's diagonal / the regions' larger side.
+    #[arg(long, default_value_t = crate::settings::RADIUS_FOOTPRINTS, value_parser = positive_footprints)]
+    pub radius_footprints: f64,
     /// PPM: stratified eye rays a pixel, a square (1, 4, 9 ... 64), each with its own visible point and statistics for the whole render [default: the most of 16, 9, 4, 1 within 2^20 regions: 16 at 256 x 256, 4 at 512 x 512].
     #[arg(long, value_parser = square_samples)]
     pub ppm_samples: Option<u32>,
@@ -439,6 +442,15 @@ fn positive_metres(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("{s:?} is not a positive length")),
+    }
+}
+
+/// A radius in footprints, in (0, 10^4]: past that the largest radius
+/// holds every region anyway.
+fn positive_footprints(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1e4 => Ok(v),
+        _ => Err(format!("{s:?} is not a number of footprints in (0, 10000]")),
     }
 }
 

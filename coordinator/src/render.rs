@@ -293,7 +293,7 @@ async fn progressive(
             });
             r
         }
-        None => crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha)
+        None => crate::sppm::Regions::new(s.width, s.height, s.first_radius(), s.alpha)
             .with_strata(s.strata),
     };
     let persist = Persistence {

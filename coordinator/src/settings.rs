@@ -30,10 +30,17 @@ pub fn default_ppm_samples(width: u32, height: u32) -> u32 {
         .unwrap_or(1) as u32
 }
 
-/// SPPM's initial radius in region footprints (the scene's diagonal over
-/// the regions' larger side: the image's, times PPM's strata), so a scene
-/// at any scale renders alike.
+/// SPPM's largest initial radius in regions of the scene's diagonal (the
+/// diagonal over the regions' larger side: the image's, times PPM's
+/// strata), so a scene at any scale renders alike; the radius of a region
+/// whose footprint is not known. It was the initial radius of every
+/// region before the footprints chose them.
 pub const INITIAL_RADIUS_FOOTPRINTS: f64 = 4.0;
+/// A region's initial radius in footprints (the radius of the disk as
+/// large as its pixel's footprint at the visible point): the default of
+/// `--radius-footprints`, chosen by measurement (BENCHMARKS.md, "The
+/// initial radius from the pixel's footprint").
+pub const RADIUS_FOOTPRINTS: f64 = 4.0;
 /// The most regions along a side of the grid: a worker's largest image.
 pub const MAX_REGION_SIDE: u32 = 65536;
 /// Photon mapping's largest estimate radius, as a share of the diagonal.
@@ -72,7 +79,13 @@ pub struct ProgressiveSettings {
     pub take_stripes: u32,
     pub time_limit: Option<Duration>,
     pub alpha: f64,
+    /// Every region's initial radius (m), or with `footprint_scale` the
+    /// largest, and the radius of a region whose footprint is not known.
     pub initial_radius: f64,
+    /// Each region's initial radius is this many of its footprints (the
+    /// workers measure them at its first visible point); `None`:
+    /// `initial_radius` for every region.
+    pub footprint_scale: Option<f64>,
     pub max_depth: u32,
     /// Lens overrides (aperture radius, focus distance).
     pub aperture_radius: Option<f32>,
@@ -198,6 +211,10 @@ pub fn progressive(
             INITIAL_RADIUS_FOOTPRINTS * info.scene_diameter.max(1e-30)
                 / (width.max(height) as f64 * strata as f64),
         ),
+        footprint_scale: match args.progressive.initial_radius {
+            Some(_) => None,
+            None => Some(args.progressive.radius_footprints),
+        },
         max_depth: args.camera.max_depth,
         aperture_radius: args.camera.aperture.map(|v| v as f32),
         focus_distance: args.camera.focus_distance.map(|v| v as f32),
@@ -205,6 +222,17 @@ pub fn progressive(
         disk_kernel: args.progressive.kernel == KernelArg::Disk,
         flux: sppm_proto::codec::FluxUnit::for_power(info.light_power),
     })
+}
+
+impl ProgressiveSettings {
+    /// The radius every region starts with: `initial_radius`, or 0 (not
+    /// chosen yet) where the footprints choose.
+    pub fn first_radius(&self) -> f64 {
+        match self.footprint_scale {
+            Some(_) => 0.0,
+            None => self.initial_radius,
+        }
+    }
 }
 
 /// `--shutter OPEN,CLOSE`, checked.

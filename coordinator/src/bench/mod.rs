@@ -112,7 +112,7 @@ impl Session {
             identity: crate::sppm::checkpoint::Identity::of(self.cluster.scene_hash(), s),
             stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
         };
-        let regions = crate::sppm::Regions::new(s.width, s.height, s.initial_radius, s.alpha)
+        let regions = crate::sppm::Regions::new(s.width, s.height, s.first_radius(), s.alpha)
             .with_strata(s.strata);
         crate::sppm::run::run(&mut self.cluster, s, regions, &persist, on_iteration).await?;
         Ok(())

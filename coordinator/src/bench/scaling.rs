@@ -133,6 +133,10 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS
             * session.info.scene_diameter.max(1e-30)
             / a.width.max(a.height) as f64,
+        // The load test's replay workers answer with the first
+        // iteration's radii if asked; a fixed one keeps its requests the
+        // same every iteration.
+        footprint_scale: None,
         max_depth: 0,
         aperture_radius: None,
         focus_distance: None,

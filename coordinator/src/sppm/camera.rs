@@ -19,7 +19,7 @@ use std::sync::Arc;
 /// What the camera pass gives the iteration: each worker's rows of direct
 /// light, the workers' own seconds, and the photon jobs handed out with it.
 pub struct CameraPass {
-    pub ld: Vec<(u32, Vec<f32>)>,
+    pub rows: Vec<Rows>,
     pub busy: f64,
     /// Jobs `jobs[..handed]` went out as first batches, one a worker.
     pub handed: usize,
@@ -57,6 +57,49 @@ pub async fn camera_pass(
     }
 }
 
+/// One worker's rows as it answered them: the first row, their direct
+/// light, and the radii their footprints gave (empty: none was chosen).
+#[derive(Debug)]
+pub struct Rows {
+    pub first: u32,
+    pub ld: Vec<f32>,
+    pub radii: Vec<f32>,
+}
+
+impl Rows {
+    /// `rows` rows from `first` of an image `width` wide, checked: the
+    /// direct light, and radii only if the footprints choose them
+    /// (`max`, their largest), each 0 (no visible point) or in (0, max].
+    fn checked(
+        (first, rows, width): (u32, u32, u32),
+        ld: &[u8],
+        radii: &[u8],
+        max: Option<f32>,
+    ) -> Result<Rows, Fault> {
+        let n = rows as usize * width as usize;
+        let ld = codec::unpack_non_negative(ld, "direct light", n * 3)?;
+        let radii = match max {
+            _ if radii.is_empty() => Vec::new(),
+            None => return Err(Fault::data_loss("radii that were not asked for")),
+            Some(max) => {
+                let r = codec::unpack_non_negative(radii, "radii", n)?;
+                if let Some((i, v)) = r.iter().enumerate().find(|(_, v)| **v > max) {
+                    return Err(Fault::data_loss(format!(
+                        "the radius {v} of region {i} of row {first} on is past the largest, {max}"
+                    )));
+                }
+                r
+            }
+        };
+        Ok(Rows { first, ld, radii })
+    }
+}
+
+/// The largest radius a footprint gives, if footprints choose the radii.
+fn footprint_max(s: &ProgressiveSettings) -> Option<f32> {
+    s.footprint_scale.map(|_| s.initial_radius as f32)
+}
+
 /// The first batch of the worker of share `index`.
 fn first_batch(jobs: &[(u64, u32)], index: usize) -> Option<pb::PhotonRange> {
     jobs.get(index)
@@ -77,20 +120,19 @@ async fn flat(
         first_batch: first_batch(jobs, share.index as usize),
         ..iteration_request(s, scene_hash, iteration, share, radii.clone(), render)
     };
-    let width = s.width;
+    let (width, max) = (s.width, footprint_max(s));
     let call = move |mut client: Client, req: pb::IterationRequest| async move {
         let (first, rows) = (req.ld_first_row, req.ld_rows);
         let r = client.begin_iteration(req).await?.into_inner();
-        let n = rows as usize * width as usize * 3;
-        let ld = codec::unpack_non_negative(&r.ld, "direct light", n)?;
-        Ok(((first, ld), 0, r.seconds))
+        let rows = Rows::checked((first, rows, width), &r.ld, &r.radii, max)?;
+        Ok((rows, 0, r.seconds))
     };
-    let (ld, busy) = cluster
+    let (rows, busy) = cluster
         .broadcast("camera pass", request, true, Requests::AsTheyAre, call)
         .await?;
     // Every share of the last broadcast answered (a failure repeats it).
-    let handed = ld.len().min(jobs.len());
-    Ok(CameraPass { ld, busy, handed })
+    let handed = rows.len().min(jobs.len());
+    Ok(CameraPass { rows, busy, handed })
 }
 
 /// What a root's answer must hold: every worker of its subtree with its
@@ -102,12 +144,14 @@ struct Subtree {
     rows: HashMap<String, (u32, u32)>,
     iteration: u64,
     width: u32,
+    /// The largest radius of a footprint, if footprints choose radii.
+    max: Option<f32>,
 }
 
-/// A root's answer, checked: every row's Ld it brought (first row, Ld),
-/// and the workers it left out.
+/// A root's answer, checked: every row's Ld (and radii) it brought, and
+/// the workers it left out.
 struct Answered {
-    ld: Vec<(u32, Vec<f32>)>,
+    rows: Vec<Rows>,
     left_out: Vec<String>,
 }
 
@@ -119,6 +163,7 @@ impl Subtree {
         addrs: &Arc<Vec<String>>,
         (width, height): (u32, u32),
         iteration: u64,
+        max: Option<f32>,
     ) -> Subtree {
         let count = addrs.len() as u32;
         let mut rows = HashMap::new();
@@ -146,6 +191,7 @@ impl Subtree {
             rows,
             iteration,
             width,
+            max,
         }
     }
 
@@ -176,12 +222,10 @@ impl Subtree {
         }
         let root = &self.addrs[self.root.index];
         let mut seen: HashSet<&str> = HashSet::from([root.as_str()]);
-        let unpack = |ld: &[u8], rows: u32| {
-            let n = rows as usize * self.width as usize * 3;
-            codec::unpack_non_negative(ld, "direct light", n)
+        let unpack = |(first, rows): (u32, u32), ld: &[u8], radii: &[u8]| {
+            Rows::checked((first, rows, self.width), ld, radii, self.max)
         };
-        let (first, rows) = self.rows[root];
-        let mut ld = vec![(first, unpack(&r.ld, rows)?)];
+        let mut got = vec![unpack(self.rows[root], &r.ld, &r.radii)?];
         let mut seconds = r.seconds;
         for b in &r.below {
             let Some(&(first, rows)) = self.rows.get(&b.address) else {
@@ -196,7 +240,7 @@ impl Subtree {
                     b.address, b.ld_first_row, b.ld_rows
                 )));
             }
-            ld.push((first, unpack(&b.ld, rows)?));
+            got.push(unpack((first, rows), &b.ld, &b.radii)?);
             seconds += b.seconds;
         }
         let left: HashSet<&str> = r.left_out.iter().map(String::as_str).collect();
@@ -230,7 +274,7 @@ impl Subtree {
             .map_err(|a| Fault::data_loss(format!("neither answered for {a} nor left it out")))?;
         Ok((
             Answered {
-                ld,
+                rows: got,
                 left_out: r.left_out,
             },
             seconds,
@@ -259,7 +303,13 @@ async fn down_the_tree(
     let deadline_ms = cluster.limit_ms("camera pass");
     let request = |share: Share| {
         let root = top.iter().find(|t| t.index == share.index as usize)?;
-        let sub = Subtree::new(root, &addrs, (s.width, s.height), iteration);
+        let sub = Subtree::new(
+            root,
+            &addrs,
+            (s.width, s.height),
+            iteration,
+            footprint_max(s),
+        );
         let req = pb::IterationRequest {
             first_batch: first_batch(jobs, root.index),
             children: sub.children(root, jobs),
@@ -290,9 +340,9 @@ async fn down_the_tree(
         cluster.put_on_probation(&left_out);
         return Ok(None);
     }
-    let ld = got.into_iter().flat_map(|a| a.ld).collect();
+    let rows = got.into_iter().flat_map(|a| a.rows).collect();
     Ok(Some(CameraPass {
-        ld,
+        rows,
         busy,
         handed: n.min(jobs.len()),
     }))
@@ -320,7 +370,7 @@ mod tests {
             ],
         };
         let addrs = Arc::new((0..5).map(|i| format!("w{i}")).collect());
-        Subtree::new(&root, &addrs, (2, 10), 3)
+        Subtree::new(&root, &addrs, (2, 10), 3, Some(1.0))
     }
 
     fn ld(rows: u32) -> bytes::Bytes {
@@ -360,13 +410,13 @@ mod tests {
         let s = subtree();
         let all = ["w1", "w3", "w4", "w2"];
         let (a, seconds) = s.check(reply(&s, &all, &[])).unwrap();
-        let firsts: Vec<u32> = a.ld.iter().map(|l| l.0).collect();
+        let firsts: Vec<u32> = a.rows.iter().map(|l| l.first).collect();
         assert_eq!(firsts, [0, 2, 6, 8, 4]);
-        assert!(a.ld.iter().all(|l| l.1.len() == 12) && a.left_out.is_empty());
+        assert!(a.rows.iter().all(|l| l.ld.len() == 12) && a.left_out.is_empty());
         assert_eq!(seconds, 5.0);
         // w1 left out: w3 and w4, below it, need not answer.
         let (a, _) = s.check(reply(&s, &["w2"], &["w1"])).unwrap();
-        assert_eq!((a.ld.len(), a.left_out), (2, vec!["w1".to_string()]));
+        assert_eq!((a.rows.len(), a.left_out), (2, vec!["w1".to_string()]));
         let faults: [(&[&str], &[&str], &str); 5] = [
             (
                 &["w1", "w3", "w2"],
@@ -403,6 +453,25 @@ mod tests {
         let mut r = reply(&s, &all, &[]);
         r.below[1].ld = ld(1);
         assert_eq!(s.check(r).err().unwrap().code, tonic::Code::DataLoss);
+        // Radii: each 0 or within the largest a footprint gives, and only
+        // if asked for.
+        let mut r = reply(&s, &all, &[]);
+        r.below[0].radii = codec::pack_f32(&[0.5, 1.0, 0.0, 0.1]);
+        let (a, _) = s.check(r.clone()).unwrap();
+        assert_eq!(a.rows[1].radii, [0.5, 1.0, 0.0, 0.1]);
+        assert!(a.rows[0].radii.is_empty());
+        r.below[0].radii = codec::pack_f32(&[0.5, 1.5, 0.0, 0.1]);
+        let e = s.check(r.clone()).err().unwrap();
+        assert!(
+            e.message
+                .contains("the radius 1.5 of region 1 of row 2 on is past the largest, 1"),
+            "{}",
+            e.message
+        );
+        let mut fixed = subtree();
+        fixed.max = None;
+        let e = fixed.check(r).err().unwrap();
+        assert!(e.message.contains("not asked for"), "{}", e.message);
         let mut r = reply(&s, &all, &[]);
         r.iteration = 2;
         let e = s.check(r).err().unwrap();

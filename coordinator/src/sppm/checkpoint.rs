@@ -13,7 +13,9 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// identity; a version-2 render would not resume to the same bits).
 /// 4: PPM's strata (`--ppm-samples`) joined the identity, and PPM's direct
 /// light comes from new eye rays every iteration.
-const VERSION: u32 = 4;
+/// 5: the radii from footprints (`--radius-footprints`) joined it; a
+/// region's radius may be 0, not chosen yet.
+const VERSION: u32 = 5;
 
 /// Everything that must match for a resumed render to be the same render.
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
@@ -28,6 +30,8 @@ pub struct Identity {
     pub photons_per_iteration: u64,
     pub alpha: u64,
     pub initial_radius: u64,
+    /// `--radius-footprints` (bits), or none with `--initial-radius`.
+    pub footprint_scale: Option<u64>,
     pub max_depth: u32,
     pub aperture_radius: Option<u32>,
     pub focus_distance: Option<u32>,
@@ -48,6 +52,7 @@ impl Identity {
             // Bit patterns: "the same" means the same bits.
             alpha: s.alpha.to_bits(),
             initial_radius: s.initial_radius.to_bits(),
+            footprint_scale: s.footprint_scale.map(f64::to_bits),
             max_depth: s.max_depth,
             aperture_radius: s.aperture_radius.map(f32::to_bits),
             focus_distance: s.focus_distance.map(f32::to_bits),
@@ -91,8 +96,10 @@ impl Identity {
                 f64::from_bits(other.alpha)
             ));
         }
-        if self.initial_radius != other.initial_radius {
-            d.push("--initial-radius".to_string());
+        if self.initial_radius != other.initial_radius
+            || self.footprint_scale != other.footprint_scale
+        {
+            d.push("--initial-radius or --radius-footprints".to_string());
         }
         field!(max_depth, "--max-depth");
         field!(aperture_radius, "--aperture");
@@ -209,11 +216,15 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
             snap.regions.len()
         )));
     }
+    // A region whose footprint has not chosen its radius yet (R2 = 0) has
+    // taken no photons.
+    let unchosen_ok = identity.footprint_scale.is_some();
     let bad = snap.regions.iter().any(|(nn, r2, tau)| {
+        let unchosen = unchosen_ok && *r2 == 0.0 && *nn == 0.0 && tau.iter().all(|t| *t == 0.0);
         !(nn.is_finite()
             && *nn >= 0.0
             && r2.is_finite()
-            && *r2 > 0.0
+            && (*r2 > 0.0 || unchosen)
             && tau.iter().all(|t| t.is_finite() && *t >= 0.0))
     });
     let bad_err = snap.err.iter().any(|e| {

@@ -170,6 +170,41 @@ impl Regions {
             .collect()
     }
 
+    /// The radii the footprints chose for rows starting at `first_row`
+    /// (a worker's answer; empty: none): each region without one yet
+    /// (R2 = 0) takes its radius, if it is not 0 (no visible point).
+    pub fn choose_radii(&mut self, first_row: u32, radii: &[f32]) {
+        let start = first_row as usize * self.width as usize;
+        for (r, &chosen) in self.regions[start..start + radii.len()]
+            .iter_mut()
+            .zip(radii)
+        {
+            if r.r2 == 0.0 && chosen > 0.0 {
+                r.r2 = chosen as f64 * chosen as f64;
+            }
+        }
+    }
+
+    /// Of the regions with a radius: how many, their median radius, and
+    /// how many are at `largest` (what to tell a user of the radii chosen).
+    pub fn radii_chosen(&self, largest: f64) -> (usize, f64, usize) {
+        let mut r: Vec<f64> = self
+            .regions
+            .iter()
+            .filter(|r| r.r2 > 0.0)
+            .map(|r| r.r2)
+            .collect();
+        let at_max = r
+            .iter()
+            .filter(|&&r2| r2 >= largest * largest * (1.0 - 1e-6))
+            .count();
+        let median = match r.len() {
+            0 => 0.0,
+            n => *r.select_nth_unstable_by(n / 2, f64::total_cmp).1,
+        };
+        (r.len(), median.sqrt(), at_max)
+    }
+
     /// Adds one iteration's direct light for rows starting at `first_row`.
     pub fn add_ld(&mut self, first_row: u32, rgb: &[f32]) {
         let start = first_row as usize * self.width as usize;

@@ -60,6 +60,10 @@ pub(super) fn iteration_request(
         },
         max_depth: s.max_depth,
         radii,
+        footprint_radius: s.footprint_scale.map(|scale| pb::FootprintRadius {
+            scale: scale as f32,
+            max: s.initial_radius as f32,
+        }),
         ld_first_row: first,
         ld_rows: end - first,
         aperture_radius: s.aperture_radius,
@@ -233,7 +237,7 @@ pub async fn run(
                 let handed = &jobs[..camera.handed];
                 let mut pass = photon_pass(cluster, s, iteration, batch, handed).await?;
                 pass.jobs += handed.len();
-                Ok::<_, ClusterError>((camera.ld, pass, camera.busy, camera_wall))
+                Ok::<_, ClusterError>((camera.rows, pass, camera.busy, camera_wall))
             };
             match attempt.await {
                 Ok((ld, pass, camera_busy, camera_wall)) => {
@@ -261,8 +265,20 @@ pub async fn run(
                 Err(e) => return Err(e.into()),
             }
         };
-        for (first, rows) in &ld {
-            regions.add_ld(*first, rows);
+        let chose = ld.iter().any(|rows| !rows.radii.is_empty());
+        for rows in &ld {
+            regions.add_ld(rows.first, &rows.ld);
+            regions.choose_radii(rows.first, &rows.radii);
+        }
+        if chose && iteration == 0 {
+            let (chosen, median, at_max) = regions.radii_chosen(s.initial_radius);
+            tracing::info!(
+                regions = chosen,
+                median_m = median,
+                at_largest = at_max,
+                largest_m = s.initial_radius,
+                "initial radii from the pixels' footprints"
+            );
         }
 
         // Step 4: merge.

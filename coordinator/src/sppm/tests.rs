@@ -143,3 +143,27 @@ fn the_one_pass_merge_is_the_sum_then_the_merge() {
     }
     assert!(apart.regions.iter().any(|r| r.tau[0] > 0.0));
 }
+
+/// Radii chosen by footprints: a worker's rows set each region still at
+/// R2 = 0 to the square of its radius, a 0 (no visible point) leaves the
+/// region unset, a region already chosen keeps its own; and an unset
+/// region with no photons merges to itself and images to its direct light.
+#[test]
+fn footprints_choose_only_the_regions_without_a_radius() {
+    let mut r = Regions::new(2, 3, 0.0, 0.7);
+    r.regions[3].r2 = 0.25;
+    r.choose_radii(1, &[0.5, 0.0, 2.0, 3.0]);
+    let r2: Vec<f64> = r.regions.iter().map(|g| g.r2).collect();
+    assert_eq!(r2, [0.0, 0.0, 0.25, 0.25, 4.0, 9.0]);
+    assert_eq!(r.radii_chosen(3.0), (4, 2.0, 1));
+    let unset = r.regions[0];
+    assert_eq!(merge(unset, [0.0; 3], 0, 0.7), unset);
+    r.add_ld(0, &[1.0; 18]);
+    let none = IterationSums {
+        phi: vec![[0; 3]; 6],
+        bias: vec![[0; 3]; 6],
+        m: vec![0; 6],
+    };
+    r.merge_iteration(&none, FluxUnit { exponent: 0 }, 10);
+    assert_eq!(r.region_image().rgb[..3], [1.0, 1.0, 1.0]);
+}

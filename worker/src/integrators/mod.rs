@@ -3,6 +3,7 @@
 //! interface, camera rays and paths, next-event estimation below,
 //! [`visible`] points and [`photon`] scattering.
 
+pub mod differential;
 pub mod photon;
 pub mod pm;
 pub mod pt;
@@ -13,6 +14,7 @@ use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;
 use crate::sampling::{Frame, Stream, power_heuristic};
 use crate::scene::{Scene, SurfacePoint};
+use differential::Differential;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
@@ -42,6 +44,38 @@ pub fn camera_ray(
     (px, py): (u32, u32),
     rng: &mut Stream,
 ) -> (Vec3, Vec3) {
+    let (cam, x, y, lens) = camera_sample(scene, lens, (px, py), rng);
+    cam.ray(x, y, width, height, lens)
+}
+
+/// [`camera_ray`]'s ray, from the same numbers, with its differential:
+/// the rays through the same lens point one pixel to the right and one
+/// below.
+pub fn camera_ray_differential(
+    scene: &Scene,
+    lens: &crate::scene::camera::Lens,
+    (width, height): (u32, u32),
+    (px, py): (u32, u32),
+    rng: &mut Stream,
+) -> (Vec3, Vec3, Differential) {
+    let (cam, x, y, lens) = camera_sample(scene, lens, (px, py), rng);
+    let (o, d) = cam.ray(x, y, width, height, lens);
+    let diff = Differential {
+        x: cam.ray(x + 1.0, y, width, height, lens),
+        y: cam.ray(x, y + 1.0, width, height, lens),
+    };
+    (o, d, diff)
+}
+
+/// A camera sample's numbers: the position in the image, then the lens
+/// point (none without an aperture), with the camera they are for.
+#[inline]
+fn camera_sample(
+    scene: &Scene,
+    lens: &crate::scene::camera::Lens,
+    (px, py): (u32, u32),
+    rng: &mut Stream,
+) -> (crate::scene::camera::Camera, f32, f32, glam::Vec2) {
     let j = rng.next_2d();
     let cam = scene.camera.with_lens(lens);
     let lens = if cam.has_aperture() {
@@ -49,7 +83,7 @@ pub fn camera_ray(
     } else {
         glam::Vec2::ZERO
     };
-    cam.ray(px as f32 + j.x, py as f32 + j.y, width, height, lens)
+    (cam, px as f32 + j.x, py as f32 + j.y, lens)
 }
 
 /// Renders a tile with `spp` calls of `sample(px, py, k)` per pixel, rows

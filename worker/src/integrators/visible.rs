@@ -3,6 +3,7 @@
 //! pixel and iteration; classic photon mapping queries its maps there.
 
 use crate::bsdf::Bsdf;
+use crate::integrators::differential::{Differential, footprint_radius};
 use crate::integrators::{CameraPath, next_event, shading_normal};
 use crate::sampling::{Frame, Stream};
 use crate::scene::Scene;
@@ -24,6 +25,9 @@ pub struct VisiblePoint {
     pub beta: Vec3,
     /// The region (pixel) it belongs to.
     pub pixel: u32,
+    /// Radius of the disk as large as the region's footprint here, from
+    /// the camera ray's differential; 0 where it is not known.
+    pub footprint: f32,
 }
 
 impl VisiblePoint {
@@ -47,7 +51,10 @@ impl VisiblePoint {
 /// ends the path); returns the direct light gathered on the way and the
 /// visible point. `rng` scatters the path, `light_rng` samples the lights;
 /// without it no direct light is gathered (zero), and the visible point is
-/// the same, since the path never draws from `light_rng`.
+/// the same, since the path never draws from `light_rng`. `diff`, the
+/// camera ray's differential, follows the path through delta vertices and
+/// gives the visible point its footprint.
+#[allow(clippy::too_many_arguments)]
 pub fn follow_to_diffuse(
     scene: &Scene,
     o: Vec3,
@@ -56,6 +63,7 @@ pub fn follow_to_diffuse(
     rng: &mut Stream,
     mut light_rng: Option<&mut Stream>,
     pixel: u32,
+    mut diff: Option<Differential>,
 ) -> (Vec3, Option<VisiblePoint>) {
     let mut ld = Vec3::ZERO;
     let mut path = CameraPath::new(o, d);
@@ -63,6 +71,7 @@ pub fn follow_to_diffuse(
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let wo_world = -path.d;
+        let edges = diff.as_mut().and_then(|a| a.at_hit(sp.p, sp.ng));
 
         // Emission seen along the path, MIS-weighted like the path tracer.
         if light_rng.is_some() {
@@ -92,6 +101,7 @@ pub fn follow_to_diffuse(
                 offset: sp.offset,
                 beta: path.beta,
                 pixel,
+                footprint: edges.map_or(0.0, |(dx, dy)| footprint_radius(dx, dy)),
             };
             return (ld, Some(vp));
         }
@@ -100,9 +110,17 @@ pub fn follow_to_diffuse(
         {
             ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, l, true);
         }
+        let d_in = path.d;
         if last || !path.scatter(&bsdf, &frame, wo, &sp, rng) {
             break;
         }
+        // The footprint follows delta bounces only.
+        diff = match (edges, diff) {
+            (Some(_), Some(mut a)) if path.specular => {
+                a.scatter(&bsdf, sp.ng, d_in, path.d).map(|()| a)
+            }
+            _ => None,
+        };
     }
     (ld, None)
 }

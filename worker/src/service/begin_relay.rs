@@ -86,6 +86,7 @@ pub fn gather(
                     ld_first_row: child.ld_first_row,
                     ld_rows: child.ld_rows,
                     ld: r.ld,
+                    radii: r.radii,
                     visible_points: r.visible_points,
                     seconds: r.seconds,
                     ahead: r.ahead,

@@ -3,7 +3,7 @@
 //! photon range.
 
 use super::convert::{MAX_SIDE, RequestError, lens, scene_hash};
-use crate::integrators::sppm::{FixedPoint, SppmSettings};
+use crate::integrators::sppm::{FixedPoint, FootprintRadius, SppmSettings};
 use sppm_proto::{codec, pb};
 
 /// Largest photon batch accepted.
@@ -29,6 +29,8 @@ pub struct IterationJob {
     pub first_batch: Option<(u64, u32)>,
     /// The render it belongs to (0: not said).
     pub render: u64,
+    /// How a region whose radius is 0 chooses one.
+    pub footprint: Option<FootprintRadius>,
 }
 
 /// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
@@ -54,6 +56,8 @@ pub enum SppmRequestError {
     Shutter(Option<f64>, Option<f64>),
     #[error("kernel {0} is unknown")]
     Kernel(i32),
+    #[error("footprint radius scale {0} and largest radius {1} must both be finite and positive")]
+    Footprint(f32, f32),
     #[error("flux exponent {0} is not within {lo}..={hi}", lo = codec::FLUX_EXPONENTS.start(), hi = codec::FLUX_EXPONENTS.end())]
     FluxExponent(i32),
 }
@@ -99,6 +103,16 @@ impl IterationJob {
         if !codec::FLUX_EXPONENTS.contains(&r.flux_exponent) {
             return Err(SppmRequestError::FluxExponent(r.flux_exponent));
         }
+        let footprint = match &r.footprint_radius {
+            None => None,
+            Some(f) if [f.scale, f.max].iter().all(|v| v.is_finite() && *v > 0.0) => {
+                Some(FootprintRadius {
+                    scale: f.scale,
+                    max: f.max,
+                })
+            }
+            Some(f) => return Err(SppmRequestError::Footprint(f.scale, f.max)),
+        };
         let first_batch = r
             .first_batch
             .as_ref()
@@ -129,6 +143,7 @@ impl IterationJob {
             radii,
             ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
             render: r.render,
+            footprint,
         })
     }
 

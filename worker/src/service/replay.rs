@@ -22,6 +22,9 @@ struct Recording {
     width: usize,
     /// Every row's direct light, RGB.
     ld: Vec<f32>,
+    /// Every region's radius as traced, if the request chose radii from
+    /// footprints (else empty).
+    radii: Vec<f32>,
     visible_points: u32,
     /// The sums of the first `photons` photons of the first iteration.
     partial: pb::PhotonPartial,
@@ -102,6 +105,15 @@ impl Shared {
                 let pixels = r.width as usize * r.height as usize;
                 let ld = codec::unpack_non_negative(&begun.ld, "direct light", pixels * 3)
                     .map_err(|e| Status::internal(e.to_string()))?;
+                let radii = codec::unpack_non_negative(&begun.radii, "radii", pixels)
+                    .or_else(|e| {
+                        if begun.radii.is_empty() {
+                            Ok(Vec::new())
+                        } else {
+                            Err(e)
+                        }
+                    })
+                    .map_err(|e| Status::internal(e.to_string()))?;
                 let batch = 1 << 14;
                 for first in (0..self.photons).step_by(batch as usize) {
                     let count = batch.min(self.photons - first);
@@ -130,6 +142,7 @@ impl Shared {
                 Ok(Recording {
                     width: r.width as usize,
                     ld,
+                    radii,
                     visible_points: begun.visible_points,
                     partial,
                     arrays,
@@ -241,9 +254,22 @@ impl pb::worker_server::Worker for ReplayService {
                 given: job.first_batch.into_iter().collect(),
                 ..Default::default()
             };
+            let regions =
+                job.ld_rows.start as usize * rec.width..job.ld_rows.end as usize * rec.width;
+            // The radii chosen at the first iteration, while the request
+            // still has regions without one in these rows.
+            let unset = job
+                .radii
+                .get(regions.clone())
+                .is_some_and(|r| r.contains(&0.0));
+            let radii = match rec.radii.get(regions) {
+                Some(r) if unset => codec::pack_f32(r),
+                _ => Default::default(),
+            };
             Ok(pb::IterationReply {
                 iteration: r.iteration,
                 ld: codec::pack_f32(&rec.ld[rows]),
+                radii,
                 visible_points: rec.visible_points,
                 seconds: 0.0,
                 ..Default::default()

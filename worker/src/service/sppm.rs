@@ -258,6 +258,7 @@ impl SppmState {
             .take()
             .filter(|p| p.key == job.camera_key());
         let reply = tokio::task::spawn_blocking(move || {
+            let mut job = job;
             let next = job.next().map(|n| (scene.clone(), n));
             let was_ahead = ahead.is_some();
             let (scene, points, ld) = match ahead {
@@ -265,6 +266,16 @@ impl SppmState {
                 None => camera(scene, &job),
             };
             let visible_points = points.len() as u32;
+            // Regions without a radius yet take their footprint's; the
+            // coordinator learns them from the direct-light rows' owner.
+            let traced_radii = match job.footprint {
+                Some(rule) => {
+                    let w = s.width as usize;
+                    let rows = job.ld_rows.start as usize * w..job.ld_rows.end as usize * w;
+                    sppm::choose_radii(&points, &mut job.radii, rule, rows)
+                }
+                None => Vec::new(),
+            };
             // The last iteration's partial, emptied, if nothing holds it.
             let old = {
                 let mut current = this.current.lock().unwrap();
@@ -311,6 +322,7 @@ impl SppmState {
             let reply = pb::IterationReply {
                 iteration: job.iteration,
                 ld: sppm_proto::codec::pack_f32(&ld),
+                radii: sppm_proto::codec::pack_f32(&traced_radii),
                 visible_points,
                 seconds: start.elapsed().as_secs_f64(),
                 ahead: was_ahead,

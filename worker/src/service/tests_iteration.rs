@@ -193,3 +193,96 @@ async fn a_late_begin_of_an_older_iteration_is_refused() {
     c.begin_iteration(begin(0, 1)).await.unwrap();
     c.trace_photons(batch(1)).await.unwrap();
 }
+
+/// Radii from footprints over gRPC: the regions sent as 0 take their
+/// footprint's radius, the reply returns the direct-light rows' radii as
+/// traced (and nothing once no region of those rows is 0), and the photons
+/// deposit with them: the same partial as a request naming those radii.
+/// A rule that is not finite and positive is refused by name.
+#[tokio::test]
+async fn radii_from_footprints_are_the_radii_traced_and_returned() {
+    let (mut c, _stop, hash) = serve_with_scene().await;
+    let mut radii = vec![0.2f32; 64];
+    radii[..24].fill(0.0);
+    let begin = |radii: &[f32], rows: (u32, u32), rule: Option<(f32, f32)>| pb::IterationRequest {
+        scene_hash: hash.to_vec().into(),
+        width: 8,
+        height: 8,
+        seed: 7,
+        iteration: 1,
+        camera_iteration: 1,
+        radii: codec::pack_f32_zstd(radii),
+        ld_first_row: rows.0,
+        ld_rows: rows.1,
+        flux_exponent: -32,
+        footprint_radius: rule.map(|(scale, max)| pb::FootprintRadius { scale, max }),
+        first_batch: Some(pb::PhotonRange {
+            first: 0,
+            count: 2000,
+        }),
+        ..Default::default()
+    };
+    let take = pb::PartialRequest {
+        scene_hash: hash.to_vec().into(),
+        iteration: 1,
+        ..Default::default()
+    };
+    for bad in [(0.0, 0.5), (1.0, f32::NAN), (f32::INFINITY, 0.5)] {
+        let e = c
+            .begin_iteration(begin(&radii, (0, 8), Some(bad)))
+            .await
+            .unwrap_err();
+        assert_eq!(e.code(), tonic::Code::InvalidArgument);
+        assert!(
+            e.message().contains("footprint radius scale"),
+            "{}",
+            e.message()
+        );
+    }
+    let r = c
+        .begin_iteration(begin(&radii, (0, 8), Some((1.0, 0.5))))
+        .await
+        .unwrap()
+        .into_inner();
+    let traced = codec::unpack_non_negative(&r.radii, "radii", 64).unwrap();
+    assert!(
+        traced[..24].iter().all(|&v| v > 0.0 && v <= 0.5),
+        "{traced:?}"
+    );
+    assert!(
+        traced[..24].iter().any(|&v| v < 0.5),
+        "every footprint at the largest"
+    );
+    assert_eq!(traced[24..], radii[24..]);
+    let by_footprint = c.take_partial(take.clone()).await.unwrap().into_inner();
+    // No region of rows 4 to 7 is 0: they return nothing.
+    let r = c
+        .begin_iteration(begin(&radii, (4, 4), Some((1.0, 0.5))))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(r.radii.is_empty());
+    let r = c
+        .begin_iteration(begin(&radii, (2, 2), Some((1.0, 0.5))))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(
+        codec::unpack_non_negative(&r.radii, "radii", 16).unwrap(),
+        traced[16..32]
+    );
+    // The radii named: the same partial, to the bit.
+    c.begin_iteration(begin(&traced, (0, 8), None))
+        .await
+        .unwrap();
+    let named = c.take_partial(take).await.unwrap().into_inner();
+    let by_footprint = codec::PartialArrays::decode(&by_footprint, 64).unwrap();
+    assert!(
+        by_footprint.regions.iter().any(|&j| j < 24),
+        "no photon in a footprint's disk"
+    );
+    assert_eq!(
+        by_footprint,
+        codec::PartialArrays::decode(&named, 64).unwrap()
+    );
+}

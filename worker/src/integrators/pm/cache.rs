@@ -312,6 +312,7 @@ fn candidate_point(scene: &Scene, s: &PmSettings, x: u32, y: u32) -> Option<Visi
         &mut rng,
         Some(&mut light),
         pixel,
+        None,
     )
     .1
 }

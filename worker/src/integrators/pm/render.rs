@@ -87,6 +87,7 @@ pub fn pixel_sample(
         &mut rng,
         Some(&mut light),
         pixel,
+        None,
     );
     let Some(vp) = vp else {
         return if matches!(s.term, Term::All | Term::Direct) {

@@ -10,7 +10,7 @@
 //! mean instead of keeping one eye ray's value for the whole render.
 
 use super::SppmSettings;
-use crate::integrators::camera_ray;
+use crate::integrators::camera_ray_differential;
 use crate::integrators::visible::{VisiblePoint, follow_to_diffuse};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
@@ -31,9 +31,10 @@ pub fn camera_path(
     let mut rng = Stream::new(s.seed, Purpose::SppmCamera, camera_iteration, pixel as u64);
     let mut light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
     let (px, py) = (pixel % s.width, pixel / s.width);
-    let (o, d) = camera_ray(scene, &s.lens, (s.width, s.height), (px, py), &mut rng);
+    let (o, d, diff) =
+        camera_ray_differential(scene, &s.lens, (s.width, s.height), (px, py), &mut rng);
     let light = want_ld.then_some(&mut light_rng);
-    follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, light, pixel)
+    follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
 }
 
 /// The camera pass over every pixel: visible points in pixel order, and

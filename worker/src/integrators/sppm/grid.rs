@@ -227,6 +227,7 @@ mod tests {
                 offset: 1e-4,
                 beta: Vec3::ONE,
                 pixel: i,
+                footprint: 0.0,
             })
             .collect();
         let radii: Vec<f32> = (0..2000)

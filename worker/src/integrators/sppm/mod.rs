@@ -48,6 +48,55 @@ impl Default for SppmSettings {
     }
 }
 
+/// The initial radius of a region from its visible point's footprint
+/// (docs/design.md, "The initial radius"): `scale` footprints, within
+/// [max / 1024, max]; `max` where the footprint is not known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FootprintRadius {
+    pub scale: f32,
+    pub max: f32,
+}
+
+impl FootprintRadius {
+    /// The radius of a visible point of footprint `footprint` (0: unknown).
+    #[inline]
+    pub fn radius(&self, footprint: f32) -> f32 {
+        let r = self.scale * footprint;
+        if r > 0.0 && r.is_finite() {
+            r.clamp(self.max / 1024.0, self.max)
+        } else {
+            self.max
+        }
+    }
+}
+
+/// Gives every region of `radii` that is 0 (not chosen yet) the radius of
+/// its visible point's footprint. Returns the radii of regions `rows` (a
+/// range of region indices) as traced, or nothing if none of them was 0:
+/// what the coordinator learns the chosen radii from.
+pub fn choose_radii(
+    points: &[VisiblePoint],
+    radii: &mut [f32],
+    rule: FootprintRadius,
+    rows: std::ops::Range<usize>,
+) -> Vec<f32> {
+    let unset_in_rows = radii[rows.clone()].contains(&0.0);
+    if !radii.contains(&0.0) {
+        return Vec::new();
+    }
+    for p in points {
+        let r = &mut radii[p.pixel as usize];
+        if *r == 0.0 {
+            *r = rule.radius(p.footprint);
+        }
+    }
+    if unset_in_rows {
+        radii[rows].to_vec()
+    } else {
+        Vec::new()
+    }
+}
+
 /// The visible points of one camera pass with their grid for given radii.
 pub struct IterationPoints {
     pub points: std::sync::Arc<Vec<VisiblePoint>>,

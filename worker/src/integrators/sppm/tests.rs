@@ -176,3 +176,59 @@ fn ppm_keeps_its_points_and_traces_its_direct_light_anew() {
     assert_eq!(ld, rows(&ld5), "Ld along iteration 5's eye rays");
     assert_ne!(ld, rows(&ld0));
 }
+
+/// The furnace's camera sees the back face square-on at 1 m, so every
+/// pixel's footprint there is a square of side 2 tan(yfov / 2) / 16 (the
+/// pinhole maps the image plane onto that face linearly), and its radius
+/// that of the disk as large: side / sqrt(pi). `choose_radii` gives the
+/// regions without a radius `scale` footprints, at most `max`, leaves the
+/// others alone, and returns the rows' radii only if one of them was 0.
+#[test]
+fn footprints_are_the_pixels_and_choose_the_unset_radii() {
+    let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.5, 1.0));
+    let s = SppmSettings {
+        width: 16,
+        height: 16,
+        seed: 3,
+        ..Default::default()
+    };
+    let (points, _) = camera_pass(&scene, &s, 0, 0, 0..0);
+    assert_eq!(points.len(), 256);
+    let side = 2.0 * 0.6f32.tan() / 16.0;
+    let want = side / std::f32::consts::PI.sqrt();
+    for p in &points {
+        assert!(
+            (p.footprint - want).abs() < 1e-3 * want,
+            "pixel {}: {} vs {want}",
+            p.pixel,
+            p.footprint
+        );
+    }
+    let mut radii = vec![0.0f32; 256];
+    radii[5] = 0.01;
+    let rule = FootprintRadius {
+        scale: 2.0,
+        max: 0.2,
+    };
+    let rows = choose_radii(&points, &mut radii, rule, 0..32);
+    assert_eq!(rows.len(), 32);
+    assert_eq!(radii[5], 0.01, "a radius chosen before stays");
+    assert!(
+        radii
+            .iter()
+            .enumerate()
+            .all(|(i, &r)| i == 5 || (r - 2.0 * want).abs() < 1e-3 * want)
+    );
+    assert_eq!(&rows[..], &radii[..32]);
+    // Nothing left to choose: nothing returned, nothing changed.
+    let before = radii.clone();
+    assert!(choose_radii(&points, &mut radii, rule, 0..32).is_empty());
+    assert_eq!(radii, before);
+    // The largest radius bounds it, and stands in for an unknown footprint.
+    let small = FootprintRadius {
+        scale: 2.0,
+        max: 0.05,
+    };
+    assert_eq!((small.radius(want), small.radius(0.0)), (0.05, 0.05));
+    assert_eq!(small.radius(1e-9), 0.05 / 1024.0);
+}

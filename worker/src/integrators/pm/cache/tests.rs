@@ -133,6 +133,7 @@ fn interpolation_uses_valid_records_and_their_gradients() {
         offset: 1e-4,
         beta: Vec3::ONE,
         pixel: 0,
+        footprint: 0.0,
     };
     let p0 = Vec3::new(0.0, 0.0, 0.0);
     let (h, _) = hemisphere_at(p0, Vec3::Z, rays);
