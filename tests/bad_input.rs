@@ -227,6 +227,7 @@ fn bad_command_line_values_are_refused() {
         ("--target-coverage", "0"),
         ("--error-floor", "-1"),
         ("--kernel", "box"),
+        ("--photon-sampler", "halton"),
         ("--ppm-samples", "0"),
         ("--ppm-samples", "5"),
         ("--ppm-samples", "81"),

@@ -167,12 +167,19 @@ fn ten_thousand_iterations_stay_stable() {
 }
 
 /// SPPM and PPM give the same EXR bytes with one, two and four workers
-/// (small batches, so that they share every iteration's photons).
+/// (small batches, so that they share every iteration's photons), with
+/// independent photons and with Sobol photons.
 #[test]
 fn one_and_two_workers_give_the_same_bits() {
     let dir = procs::scratch("sppm-bits");
-    for integrator in ["sppm", "ppm"] {
+    for (integrator, sampler) in [
+        ("sppm", "independent"),
+        ("ppm", "independent"),
+        ("sppm", "sobol"),
+    ] {
         let common = [
+            "--photon-sampler",
+            sampler,
             "--integrator",
             integrator,
             "--width",
@@ -186,8 +193,8 @@ fn one_and_two_workers_give_the_same_bits() {
             "--seed",
             "3",
         ];
-        let one = dir.join(format!("{integrator}-one.exr"));
-        let two = dir.join(format!("{integrator}-two.exr"));
+        let one = dir.join(format!("{integrator}-{sampler}-one.exr"));
+        let two = dir.join(format!("{integrator}-{sampler}-two.exr"));
         render(
             &cornell(),
             &one,
@@ -216,7 +223,7 @@ fn one_and_two_workers_give_the_same_bits() {
             error(&two),
             "{integrator}: error bounds differ"
         );
-        let four = dir.join(format!("{integrator}-four.exr"));
+        let four = dir.join(format!("{integrator}-{sampler}-four.exr"));
         render(
             &cornell(),
             &four,
@@ -229,6 +236,9 @@ fn one_and_two_workers_give_the_same_bits() {
         );
         assert!(Rgb::read(&one).channel_means()[0] > 0.1);
     }
+    // The flag reaches the photons: the Sobol photons are other photons.
+    let read = |name: &str| std::fs::read(dir.join(name)).unwrap();
+    assert_ne!(read("sppm-independent-one.exr"), read("sppm-sobol-one.exr"));
 }
 
 /// cornell-box against the Mitsuba reference at 256 x 256, 32 iterations,

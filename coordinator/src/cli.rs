@@ -220,6 +220,15 @@ pub enum KernelArg {
     Disk,
 }
 
+/// Where SPPM/PPM photons draw their random numbers.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SamplerArg {
+    /// Each photon its own independent stream.
+    Independent,
+    /// The first 30 numbers of a photon from an Owen-scrambled Sobol sequence, each 2^16 photons of an iteration one scramble.
+    Sobol,
+}
+
 /// Which part of photon mapping's radiance to render (for checks).
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PmTerm {
@@ -317,6 +326,9 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM density-estimation kernel: smooth (its Laplacian gives the bias estimate) or disk.
     #[arg(long, value_enum, default_value_t = KernelArg::Smooth)]
     pub kernel: KernelArg,
+    /// SPPM/PPM photons' random numbers: independent streams, or scrambled Sobol (stratified within each 2^16 photons of an iteration).
+    #[arg(long, value_enum, default_value_t = SamplerArg::Independent)]
+    pub photon_sampler: SamplerArg,
     /// SPPM/PPM: stop when the estimated error bound (a pixel's largest channel bound over its largest channel) is under E for --target-coverage of the pixels.
     #[arg(long, value_parser = positive_fraction)]
     pub target_error: Option<f64>,

@@ -94,6 +94,8 @@ pub struct ProgressiveSettings {
     pub shutter: Option<(f64, f64)>,
     /// The disk kernel instead of the smooth one (no bias estimate).
     pub disk_kernel: bool,
+    /// Photons from the scrambled Sobol sequence, not independent streams.
+    pub sobol_photons: bool,
     /// The fixed-point unit of the photon sums, from the lights' power.
     pub flux: sppm_proto::codec::FluxUnit,
 }
@@ -220,6 +222,7 @@ pub fn progressive(
         focus_distance: args.camera.focus_distance.map(|v| v as f32),
         shutter: shutter_interval(&args.camera.shutter)?,
         disk_kernel: args.progressive.kernel == KernelArg::Disk,
+        sobol_photons: args.progressive.photon_sampler == crate::cli::SamplerArg::Sobol,
         flux: sppm_proto::codec::FluxUnit::for_power(info.light_power),
     })
 }

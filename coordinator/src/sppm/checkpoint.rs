@@ -15,7 +15,8 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// light comes from new eye rays every iteration.
 /// 5: the radii from footprints (`--radius-footprints`) joined it; a
 /// region's radius may be 0, not chosen yet.
-const VERSION: u32 = 5;
+/// 6: the photon sampler (`--photon-sampler`) joined it.
+const VERSION: u32 = 6;
 
 /// Everything that must match for a resumed render to be the same render.
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
@@ -37,6 +38,7 @@ pub struct Identity {
     pub focus_distance: Option<u32>,
     pub shutter: Option<(u64, u64)>,
     pub disk_kernel: bool,
+    pub sobol_photons: bool,
 }
 
 impl Identity {
@@ -58,6 +60,7 @@ impl Identity {
             focus_distance: s.focus_distance.map(f32::to_bits),
             shutter: s.shutter.map(|(a, b)| (a.to_bits(), b.to_bits())),
             disk_kernel: s.disk_kernel,
+            sobol_photons: s.sobol_photons,
         }
     }
 
@@ -106,6 +109,7 @@ impl Identity {
         field!(focus_distance, "--focus-distance");
         field!(shutter, "--shutter");
         field!(disk_kernel, "--kernel (disk)");
+        field!(sobol_photons, "--photon-sampler (sobol)");
         d
     }
 }

@@ -60,6 +60,11 @@ pub(super) fn iteration_request(
         },
         max_depth: s.max_depth,
         radii,
+        photon_sampler: if s.sobol_photons {
+            pb::PhotonSampler::Sobol as i32
+        } else {
+            pb::PhotonSampler::Independent as i32
+        },
         footprint_radius: s.footprint_scale.map(|scale| pb::FootprintRadius {
             scale: scale as f32,
             max: s.initial_radius as f32,

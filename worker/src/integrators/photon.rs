@@ -8,7 +8,7 @@
 use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;
 use crate::integrators::shading_normal;
-use crate::sampling::{Frame, Stream};
+use crate::sampling::{Frame, Sampler};
 use crate::scene::light::emit;
 use crate::scene::{Scene, SurfacePoint};
 use glam::Vec3;
@@ -34,7 +34,7 @@ pub struct PhotonHit<'a> {
 /// `at` returns true).
 pub fn walk(
     scene: &Scene,
-    rng: &mut Stream,
+    rng: &mut impl Sampler,
     max_depth: u32,
     mut at: impl FnMut(&PhotonHit) -> bool,
 ) -> u32 {
@@ -92,7 +92,7 @@ pub fn scatter(
     wo_world: Vec3,
     sp: &SurfacePoint,
     beta: Vec3,
-    rng: &mut Stream,
+    rng: &mut impl Sampler,
 ) -> Option<(Vec3, Vec3, Vec3)> {
     let frame = Frame::new(n);
     let (u_lobe, u_dir, u_rr) = (rng.next_f32(), rng.next_2d(), rng.next_f32());

@@ -5,8 +5,10 @@
 //! no generator is ever shared between pixels, paths or threads, and a sample
 //! can be replayed in any order.
 
+mod qmc;
 mod warp;
 
+pub use qmc::{SOBOL_DIMS, SOBOL_GROUP, Sampler, SobolPhoton};
 pub use warp::*;
 
 /// What a stream of random numbers is for; part of every stream's key so

@@ -6,7 +6,7 @@
 use super::Scene;
 use crate::geometry::offset_origin;
 use crate::sampling::{
-    Distribution1D, Frame, Stream, cosine_hemisphere, uniform_sphere, uniform_triangle,
+    Distribution1D, Frame, Sampler, cosine_hemisphere, uniform_sphere, uniform_triangle,
 };
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
@@ -292,7 +292,7 @@ impl Lights {
 
 /// Samples photon `k`'s origin, direction and flux (the power estimate of
 /// one sample: Le cos / (p_light p_pos p_dir)).
-pub fn emit(scene: &Scene, rng: &mut Stream) -> Option<(Vec3, Vec3, Vec3, Vec3)> {
+pub fn emit(scene: &Scene, rng: &mut impl Sampler) -> Option<(Vec3, Vec3, Vec3, Vec3)> {
     let lights = &scene.lights;
     let choice = lights.choice.as_ref()?;
     let (i, p_choice) = choice.sample(rng.next_f32());

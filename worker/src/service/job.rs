@@ -3,7 +3,7 @@
 //! photon range.
 
 use super::convert::{MAX_SIDE, RequestError, lens, scene_hash};
-use crate::integrators::sppm::{FixedPoint, FootprintRadius, SppmSettings};
+use crate::integrators::sppm::{FixedPoint, FootprintRadius, PhotonSampler, SppmSettings};
 use sppm_proto::{codec, pb};
 
 /// Largest photon batch accepted.
@@ -56,6 +56,8 @@ pub enum SppmRequestError {
     Shutter(Option<f64>, Option<f64>),
     #[error("kernel {0} is unknown")]
     Kernel(i32),
+    #[error("photon sampler {0} is unknown")]
+    Sampler(i32),
     #[error("footprint radius scale {0} and largest radius {1} must both be finite and positive")]
     Footprint(f32, f32),
     #[error("flux exponent {0} is not within {lo}..={hi}", lo = codec::FLUX_EXPONENTS.start(), hi = codec::FLUX_EXPONENTS.end())]
@@ -135,6 +137,11 @@ impl IterationJob {
                     Ok(pb::Kernel::Smooth) => crate::integrators::sppm::Kernel::Smooth,
                     Ok(pb::Kernel::Disk) => crate::integrators::sppm::Kernel::Disk,
                     Err(_) => return Err(SppmRequestError::Kernel(r.kernel)),
+                },
+                sampler: match pb::PhotonSampler::try_from(r.photon_sampler) {
+                    Ok(pb::PhotonSampler::Independent) => PhotonSampler::Independent,
+                    Ok(pb::PhotonSampler::Sobol) => PhotonSampler::Sobol,
+                    Err(_) => return Err(SppmRequestError::Sampler(r.photon_sampler)),
                 },
             },
             iteration: r.iteration,

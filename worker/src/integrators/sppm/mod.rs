@@ -33,6 +33,19 @@ pub struct SppmSettings {
     pub lens: crate::scene::camera::Lens,
     /// The density-estimation kernel.
     pub kernel: Kernel,
+    /// Where the photons' numbers come from.
+    pub sampler: PhotonSampler,
+}
+
+/// Where a photon path draws its random numbers (`sampling::qmc`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PhotonSampler {
+    /// Its own hash stream, independent of every other photon's.
+    #[default]
+    Independent,
+    /// Its first dimensions from an Owen-scrambled Sobol sequence, each
+    /// 2^16 photons of an iteration one scramble.
+    Sobol,
 }
 
 impl Default for SppmSettings {
@@ -44,6 +57,7 @@ impl Default for SppmSettings {
             max_depth: 0,
             lens: Default::default(),
             kernel: Kernel::Smooth,
+            sampler: PhotonSampler::Independent,
         }
     }
 }

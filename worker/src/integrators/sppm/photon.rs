@@ -5,9 +5,9 @@
 //! non-glossy vertex after the first (direct light is Ld's job), into the
 //! visible points they arrive in front of.
 
-use super::{IterationPoints, SppmSettings};
+use super::{IterationPoints, PhotonSampler, SppmSettings};
 use crate::integrators::photon::walk;
-use crate::sampling::{Frame, Purpose, Stream};
+use crate::sampling::{Frame, Purpose, Sampler, SobolPhoton, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -51,7 +51,7 @@ fn trace(
     scene: &Scene,
     pts: &IterationPoints,
     s: &SppmSettings,
-    rng: &mut Stream,
+    rng: &mut impl Sampler,
     deposit: &mut impl FnMut(u32, Vec3, f32),
 ) {
     walk(scene, rng, s.max_depth, |hit| {
@@ -125,13 +125,22 @@ pub(super) fn trace_batch_keeping(
             let guess = last.load(Relaxed);
             let mut out: Vec<Deposit> = Vec::with_capacity((guess + guess / 8).min(CHUNK_DEPOSITS));
             for k in c..(c + CHUNK).min(end) {
-                let mut rng = Stream::new(s.seed, Purpose::Photon, iteration, k);
-                trace(scene, pts, s, &mut rng, &mut |j, phi, t| {
+                let stream = Stream::new(s.seed, Purpose::Photon, iteration, k);
+                let mut deposit = |j, phi: Vec3, t| {
                     if phi.is_finite() && phi.min_element() >= 0.0 {
                         let (w, wb) = s.kernel.weights(t);
                         out.push((j, phi * w, phi * wb))
                     }
-                });
+                };
+                match s.sampler {
+                    PhotonSampler::Independent => {
+                        trace(scene, pts, s, &mut { stream }, &mut deposit)
+                    }
+                    PhotonSampler::Sobol => {
+                        let mut rng = SobolPhoton::new(s.seed, iteration, k, stream);
+                        trace(scene, pts, s, &mut rng, &mut deposit)
+                    }
+                }
                 if out.len() >= CHUNK_DEPOSITS {
                     add_dense(&out);
                     out.clear();

@@ -29,12 +29,18 @@ fn furnace_photon_pass() {
         "furnace.gltf",
         &sppm_tests::gltf::furnace(albedo as f32, 1.0),
     );
-    for kernel in [Kernel::Disk, Kernel::Smooth] {
+    let cases = [
+        (Kernel::Disk, PhotonSampler::Independent),
+        (Kernel::Smooth, PhotonSampler::Independent),
+        (Kernel::Smooth, PhotonSampler::Sobol),
+    ];
+    for (kernel, sampler) in cases {
         let s = SppmSettings {
             width: 16,
             height: 16,
             seed: 11,
             kernel,
+            sampler,
             ..Default::default()
         };
         let (points, ld) = camera_pass(&scene, &s, 0, 0, 0..s.height);
@@ -67,7 +73,7 @@ fn furnace_photon_pass() {
         let want = albedo * albedo / (1.0 - albedo);
         assert!(
             (m - want).abs() < 4.0 * se,
-            "{kernel:?}: photon radiance {m} vs {want} (se {se})"
+            "{kernel:?}, {sampler:?}: photon radiance {m} vs {want} (se {se})"
         );
         // The test can fail: 4 standard errors are a small share of the answer.
         assert!(

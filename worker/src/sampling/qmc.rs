@@ -1,0 +1,141 @@
+//! Where a sampled path draws its numbers ([`Sampler`]): a hash
+//! [`Stream`], or for photons ([`SobolPhoton`]) the first dimensions of an
+//! Owen-scrambled Sobol sequence (Burley 2020, the `sobol_burley` crate)
+//! and the photon's stream after them, as pbrt-v4's SPPM draws its photons
+//! from its sampler indexed by the photon.
+//!
+//! A photon's numbers stay a pure function of `(seed, iteration, index)`:
+//! photon `k` of an iteration is point `k mod 2^16` of the sequence
+//! scrambled by `(seed, iteration, k / 2^16)` (2^16 is the crate's longest
+//! sequence). Each group of 2^16 photons is so an independent randomized
+//! quasi-Monte Carlo estimate: the photons of a group are stratified, the
+//! iterations stay independent of each other, and the error estimate,
+//! which reads the spread of the iterations' estimates, stays valid.
+
+use super::{Stream, mix64};
+use glam::Vec2;
+
+/// A source of uniform numbers in [0, 1), drawn in order.
+pub trait Sampler {
+    fn next_f32(&mut self) -> f32;
+
+    #[inline(always)]
+    fn next_2d(&mut self) -> Vec2 {
+        let x = self.next_f32();
+        Vec2::new(x, self.next_f32())
+    }
+}
+
+impl Sampler for Stream {
+    #[inline(always)]
+    fn next_f32(&mut self) -> f32 {
+        Stream::next_f32(self)
+    }
+}
+
+/// Dimensions of a photon path drawn from the sequence: the emission's 6
+/// (light, position, direction, side) and the first 6 bounces' 4 each
+/// (lobe, direction, roulette). Deeper bounces draw from the stream.
+pub const SOBOL_DIMS: u32 = 6 + 6 * 4;
+/// Photons that share one scramble: the length of the crate's sequence.
+pub const SOBOL_GROUP: u64 = 1 << 16;
+
+/// A photon's numbers: its first [`SOBOL_DIMS`] from the scrambled Sobol
+/// sequence, the rest from its stream.
+#[derive(Clone, Copy, Debug)]
+pub struct SobolPhoton {
+    index: u32,
+    scramble: u32,
+    dim: u32,
+    rest: Stream,
+}
+
+impl SobolPhoton {
+    /// Photon `k` of `iteration`, with `rest` for the dimensions past the
+    /// sequence's.
+    pub fn new(seed: u64, iteration: u64, k: u64, rest: Stream) -> Self {
+        let group = k / SOBOL_GROUP;
+        let scramble = mix64(mix64(mix64(seed ^ 0x005b_0b01) ^ iteration) ^ group) as u32;
+        SobolPhoton {
+            index: (k % SOBOL_GROUP) as u32,
+            scramble,
+            dim: 0,
+            rest,
+        }
+    }
+}
+
+impl Sampler for SobolPhoton {
+    #[inline(always)]
+    fn next_f32(&mut self) -> f32 {
+        if self.dim < SOBOL_DIMS {
+            let u = sobol_burley::sample(self.index, self.dim, self.scramble);
+            self.dim += 1;
+            // [0, 1) as the stream's: never 1 whatever the crate rounds to.
+            u.min(1.0 - f32::EPSILON / 2.0)
+        } else {
+            self.rest.next_f32()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Purpose;
+
+    fn photon(seed: u64, iteration: u64, k: u64) -> SobolPhoton {
+        SobolPhoton::new(
+            seed,
+            iteration,
+            k,
+            Stream::new(seed, Purpose::Photon, iteration, k),
+        )
+    }
+
+    /// Empty cells of a 64 x 64 grid under 4,096 points of dimensions
+    /// `(d0, d1)` drawn by `draw(k)`.
+    fn empty(d0: usize, d1: usize, mut draw: impl FnMut(u64) -> Vec<f32>) -> usize {
+        let mut cells = vec![0u32; 64 * 64];
+        for k in 0..4096 {
+            let u = draw(k);
+            cells[(u[d1] * 64.0) as usize * 64 + (u[d0] * 64.0) as usize] += 1;
+        }
+        cells.iter().filter(|&&c| c == 0).count()
+    }
+
+    /// The emission's and the first bounce's pairs of a group's first 4,096
+    /// photons fill a 64 x 64 grid: under a tenth of the cells that
+    /// independent numbers leave empty (about 1/e of them) stay empty. Two
+    /// iterations, two seeds and two groups are scrambled apart; past the
+    /// sequence's dimensions the numbers are the stream's.
+    #[test]
+    fn a_group_is_stratified_and_groups_and_iterations_are_apart() {
+        for (d0, d1) in [(1, 2), (3, 4), (7, 8)] {
+            let sobol = empty(d0, d1, |k| {
+                let mut p = photon(7, 3, k);
+                (0..=d1).map(|_| p.next_f32()).collect()
+            });
+            let independent = empty(d0, d1, |k| {
+                let mut s = Stream::new(7, Purpose::Photon, 3, k);
+                (0..=d1).map(|_| s.next_f32()).collect()
+            });
+            assert!(independent > 1200, "{independent}");
+            assert!(
+                sobol * 10 < independent,
+                "dimensions {d0}, {d1}: {sobol} empty"
+            );
+        }
+        let first = |seed, iteration, k| photon(seed, iteration, k).next_f32();
+        assert_ne!(first(7, 3, 5), first(7, 4, 5));
+        assert_ne!(first(7, 3, 5), first(8, 3, 5));
+        assert_ne!(first(7, 3, 5), first(7, 3, 5 + SOBOL_GROUP));
+        assert_eq!(first(7, 3, 5), first(7, 3, 5));
+        let mut p = photon(7, 3, 9);
+        let mut s = Stream::new(7, Purpose::Photon, 3, 9);
+        for _ in 0..SOBOL_DIMS {
+            p.next_f32();
+        }
+        assert_eq!(p.next_f32(), s.next_f32());
+    }
+}
