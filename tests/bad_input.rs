@@ -228,6 +228,7 @@ fn bad_command_line_values_are_refused() {
         ("--error-floor", "-1"),
         ("--kernel", "box"),
         ("--photon-sampler", "halton"),
+        ("--camera-sampler", "halton"),
         ("--ppm-samples", "0"),
         ("--ppm-samples", "5"),
         ("--ppm-samples", "81"),

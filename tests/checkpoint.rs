@@ -104,11 +104,14 @@ fn damaged_checkpoints_are_refused_by_name() {
     let v4 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v4.ckpt")).unwrap();
     // Version 5's (before the photon sampler joined the identity).
     let v5 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v5.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 9] = [
+    // Version 6's (before the camera sampler joined the identity).
+    let v6 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v6.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 10] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
         ("version 4", v4, &["--width", "16"], "format version 4"),
         ("version 5", v5, &["--width", "16"], "format version 5"),
+        ("version 6", v6, &["--width", "16"], "format version 6"),
         (
             "version",
             other_version,

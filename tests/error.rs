@@ -58,13 +58,12 @@ fn check_coverage(
     dir: &Path,
     scene: &Path,
     name: &str,
-    iterations: &str,
-    seed: &str,
+    (iterations, seed, camera): (&str, &str, &str),
     (reference, sd): (&Rgb, &[[f64; 3]]),
     windows: &[(&str, f64, f64, f64)],
 ) {
     for &(confidence, z, lo, hi) in windows {
-        let out = dir.join(format!("{name}{iterations}-{confidence}.exr"));
+        let out = dir.join(format!("{name}{iterations}-{camera}-{confidence}.exr"));
         render(
             scene,
             &out,
@@ -79,15 +78,19 @@ fn check_coverage(
                 confidence,
                 "--seed",
                 seed,
+                "--camera-sampler",
+                camera,
             ],
         );
         let img = Rgb::read(&out);
         let bound = Rgb::read(&beside(&out, "error.exr"));
         let cov = coverage(&img, &bound, reference, sd, z);
-        eprintln!("{name}, {iterations} iterations, confidence {confidence}: coverage {cov:.4}");
+        eprintln!(
+            "{name}, {iterations} iterations, {camera} camera, confidence {confidence}: coverage {cov:.4}"
+        );
         assert!(
             (lo..=hi).contains(&cov),
-            "{name}, {iterations} iterations, confidence {confidence}: coverage {cov:.4} outside [{lo}, {hi}]"
+            "{name}, {iterations} iterations, {camera} camera, confidence {confidence}: coverage {cov:.4} outside [{lo}, {hi}]"
         );
     }
 }
@@ -109,7 +112,21 @@ fn check_coverage(
 /// checked on its own against a known Laplacian below.
 #[test]
 fn the_bound_covers_the_true_error_at_its_confidence() {
-    let dir = procs::scratch("error-coverage");
+    cornell_coverage(
+        "independent",
+        &[
+            ("0.5", 0.6745, 0.505, 0.565),
+            ("0.9", 1.6449, 0.875, 0.92),
+            ("0.95", 1.9600, 0.92, 0.965),
+            ("0.99", 2.5758, 0.96, 0.995),
+        ],
+    );
+}
+
+/// cornell-box's coverage at 16, 64 and 256 iterations, seed 0, with
+/// `camera` samples, inside `windows`.
+fn cornell_coverage(camera: &str, windows: &[(&str, f64, f64, f64)]) {
+    let dir = procs::scratch(&format!("error-coverage-{camera}"));
     let full = Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr"));
     let reference = full.block_average(4);
     let sd = vec![reference_noise_64(); reference.data.len()];
@@ -118,17 +135,35 @@ fn the_bound_covers_the_true_error_at_its_confidence() {
             &dir,
             &cornell(),
             "cornell",
-            iterations,
-            "0",
+            (iterations, "0", camera),
             (&reference, &sd),
-            &[
-                ("0.5", 0.6745, 0.505, 0.565),
-                ("0.9", 1.6449, 0.875, 0.92),
-                ("0.95", 1.9600, 0.92, 0.965),
-                ("0.99", 2.5758, 0.96, 0.995),
-            ],
+            windows,
         );
     }
+}
+
+/// With the camera samples from each pixel's Sobol sequences (the
+/// default), a pixel's iterations are no longer independent: stratified,
+/// successive iterations differ more than independent ones would, so the
+/// noise estimate from successive differences overstates the noise of
+/// their mean (1.94x here at 32 iterations, below) and the bound covers
+/// more than its confidence. Measured (seed 0, 16, 64 and 256
+/// iterations): 0.586-0.591 at 0.5, 0.927-0.933 at 0.9, 0.960-0.966 at
+/// 0.95 and 0.986-0.990 at 0.99, at or above the confidence at all four
+/// (with independent samples 0.99 falls a point short). The windows are
+/// the measured range with about 1.5 points either side, none reaching
+/// below the confidence but at 0.99.
+#[test]
+fn the_bound_still_covers_with_stratified_camera_samples() {
+    cornell_coverage(
+        "sobol",
+        &[
+            ("0.5", 0.6745, 0.57, 0.61),
+            ("0.9", 1.6449, 0.912, 0.95),
+            ("0.95", 1.9600, 0.95, 0.98),
+            ("0.99", 2.5758, 0.975, 1.0),
+        ],
+    );
 }
 
 /// The same on the caustic scene, against its reference (our own path
@@ -157,8 +192,7 @@ fn the_bound_covers_the_caustic_scene_error() {
         &dir,
         &scene,
         "caustic",
-        "64",
-        "32",
+        ("64", "32", "independent"),
         (&reference, &sd),
         &[
             ("0.5", 0.6745, 0.44, 0.56),
@@ -261,17 +295,34 @@ fn the_render_stops_at_the_error_target() {
 /// with seeds 0-7, 8-15, 16-23 and 24-31: the estimate is 0.965, 0.913,
 /// 0.941 and 0.928 of the spread (mean 0.937, standard deviation 0.022):
 /// it runs 6% low. Asked: between 0.85 and 1.03, the measured mean +- 4
-/// standard deviations.
+/// standard deviations. These renders take independent camera samples;
+/// with the default Sobol ones (seeds 0-7) the spread is 0.54 of theirs
+/// and the estimate 1.94 of it: it overstates the noise, as it must where
+/// successive iterations are stratified against each other. Asked:
+/// between 1.7 and 2.2 (the same 4 standard deviations, doubled), so
+/// never below the spread.
 #[test]
 fn the_noise_estimate_matches_the_spread_of_independent_renders() {
     let dir = procs::scratch("error-noise");
     let iterations = "32";
     // t(0.95, 31) for the default confidence 0.9.
     let t = 1.6955;
+    for (camera, window) in [("independent", 0.85..=1.03), ("sobol", 1.7..=2.2)] {
+        let ratio = noise_over_spread(&dir, iterations, t, camera);
+        assert!(
+            window.contains(&ratio),
+            "{camera} camera: estimated noise over the spread {ratio} outside {window:?}"
+        );
+    }
+}
+
+/// The mean estimated noise of 8 renders of cornell-box over their spread
+/// (32 x 32, seeds 0 to 7).
+fn noise_over_spread(dir: &Path, iterations: &str, t: f64, camera: &str) -> f64 {
     let mut imgs = Vec::new();
     let mut se = Vec::new();
     for seed in 0..8 {
-        let out = dir.join(format!("n{seed}.exr"));
+        let out = dir.join(format!("n{seed}-{camera}.exr"));
         render(
             &cornell(),
             &out,
@@ -284,6 +335,8 @@ fn the_noise_estimate_matches_the_spread_of_independent_renders() {
                 iterations,
                 "--seed",
                 &seed.to_string(),
+                "--camera-sampler",
+                camera,
             ],
         );
         imgs.push(Rgb::read(&out));
@@ -304,12 +357,11 @@ fn the_noise_estimate_matches_the_spread_of_independent_renders() {
     }
     // E[sd] of 8 normal samples is 0.965 sigma (c4).
     let (spread, estimate) = (spread / count / 0.9650, estimate / count);
-    eprintln!("noise: spread of 8 seeds {spread:.5}, estimated {estimate:.5}");
-    assert!(
-        (0.85..=1.03).contains(&(estimate / spread)),
-        "{estimate} vs {spread}: ratio {}",
+    eprintln!(
+        "noise, {camera} camera: spread of 8 seeds {spread:.5}, estimated {estimate:.5}, ratio {:.4}",
         estimate / spread
     );
+    estimate / spread
 }
 
 /// A diffuse plane z = 0 (albedo `A`) under a point light at height 1 and

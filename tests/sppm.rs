@@ -168,18 +168,24 @@ fn ten_thousand_iterations_stay_stable() {
 
 /// SPPM and PPM give the same EXR bytes with one, two and four workers
 /// (small batches, so that they share every iteration's photons), with
-/// independent photons and with Sobol photons.
+/// independent photons and with Sobol photons, and with the camera samples
+/// from each pixel's Sobol sequence (the default) and independent.
 #[test]
 fn one_and_two_workers_give_the_same_bits() {
     let dir = procs::scratch("sppm-bits");
-    for (integrator, sampler) in [
-        ("sppm", "independent"),
-        ("ppm", "independent"),
-        ("sppm", "sobol"),
+    for (integrator, sampler, camera) in [
+        ("sppm", "independent", "sobol"),
+        ("ppm", "independent", "sobol"),
+        ("sppm", "sobol", "sobol"),
+        ("sppm", "independent", "independent"),
     ] {
+        let sampler = &*format!("{sampler}-{camera}");
+        let (photons, _) = sampler.split_once('-').unwrap();
         let common = [
             "--photon-sampler",
-            sampler,
+            photons,
+            "--camera-sampler",
+            camera,
             "--integrator",
             integrator,
             "--width",
@@ -238,28 +244,38 @@ fn one_and_two_workers_give_the_same_bits() {
     }
     // The flag reaches the photons: the Sobol photons are other photons.
     let read = |name: &str| std::fs::read(dir.join(name)).unwrap();
-    assert_ne!(read("sppm-independent-one.exr"), read("sppm-sobol-one.exr"));
+    assert_ne!(
+        read("sppm-independent-sobol-one.exr"),
+        read("sppm-sobol-sobol-one.exr")
+    );
+    // And the camera's: the Sobol camera samples are other samples.
+    assert_ne!(
+        read("sppm-independent-sobol-one.exr"),
+        read("sppm-independent-independent-one.exr")
+    );
 }
 
 /// cornell-box against the Mitsuba reference at 256 x 256, 32 iterations,
 /// with seeds 21 and 22 (the figures below were measured with seeds 31 to
-/// 46, 16 renders, with the initial radius of 4 footprints; with the
-/// radius of the diagonal, seeds 11 to 18 at 3373de5 gave bias -0.090,
-/// -0.077, -0.055% and a block error of 0.00137, sd 0.00006).
+/// 46, 16 renders, with the initial radius of 4 footprints and the camera
+/// samples from each pixel's Sobol sequences; with independent camera
+/// samples the same seeds gave bias +0.016, +0.046, +0.053%, a spread of
+/// 0.063-0.076% and a block error of 0.00144, sd 0.00008).
 ///
-/// - Per-channel means: one render's mean varies by 0.063, 0.071, 0.076%
+/// - Per-channel means: one render's mean varies by 0.051, 0.055, 0.051%
 ///   between seeds (standard deviation of 16) and the mean of the 16 is off
-///   the reference by +0.016, +0.046, +0.053% (SPPM's bias at 32
-///   iterations, 1 to 3 of its standard errors). The mean of two renders
+///   the reference by -0.027, -0.002, +0.002% (SPPM's bias at 32
+///   iterations, within 2 of its standard errors). The mean of two renders
 ///   must be within 4 standard errors of that measured bias (standard
 ///   errors: its own, the bias estimate's and the reference's, 2.43e-5):
-///   about 0.2% either side of it, where the test asked 1.5% before.
+///   about 0.17% either side of it, where the test asked 1.5% before.
 /// - The mean absolute error of 8 x 8 block averages of the mean of two
-///   renders: 0.00144 on average over 8 pairs of those seeds, standard
-///   deviation 0.00008 (its RMSE varies between pairs, ruled by a few
+///   renders: 0.00109 on average over 8 pairs of those seeds, standard
+///   deviation 0.00004 (its RMSE varies between pairs, ruled by a few
 ///   firefly blocks, which is why the test does not use it). Asked under
-///   0.00144 + 4 x 0.00008: a 5% error on a wall that
-///   fills an eighth of the image adds about 0.0006.
+///   0.00109 + 4 x 0.00004: a 5% error on a wall that
+///   fills an eighth of the image adds about 0.0006. With independent
+///   camera samples (0.00144) it fails.
 /// - The block error falls from 2 to 8 to 32 iterations (seed 21).
 #[test]
 fn cornell_box_converges_to_the_reference() {
@@ -301,9 +317,9 @@ fn cornell_box_converges_to_the_reference() {
     let pair = last.unwrap().average(&run("32", "22"));
     let (m, r) = (pair.channel_means(), reference.channel_means());
     let (sd, bias, bias_se) = (
-        [0.00063, 0.00071, 0.00076],
-        [0.00016, 0.00046, 0.00053],
-        [0.00016, 0.00018, 0.00019],
+        [0.00051, 0.00055, 0.00051],
+        [-0.00027, -0.00002, 0.00002],
+        [0.00013, 0.00014, 0.00013],
     );
     for c in 0..3 {
         let rel = (m[c] - r[c]) / r[c];
@@ -329,8 +345,8 @@ fn cornell_box_converges_to_the_reference() {
     let block = mae(&pair.block_average(8), &ref_block);
     eprintln!("two seeds, 32 iterations: 8x8 block mean absolute error {block:.6}");
     assert!(
-        block < 0.00144 + 4.0 * 0.00008,
-        "8x8 block mean absolute error {block}, expected 0.00144 (sd 0.00008)"
+        block < 0.00109 + 4.0 * 0.00004,
+        "8x8 block mean absolute error {block}, expected 0.00109 (sd 0.00004)"
     );
 }
 

@@ -329,6 +329,9 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM photons' random numbers: independent streams, or scrambled Sobol (stratified within each 2^16 photons of an iteration).
     #[arg(long, value_enum, default_value_t = SamplerArg::Independent)]
     pub photon_sampler: SamplerArg,
+    /// SPPM/PPM camera samples (position in the pixel, lens point) and first light sample: from each pixel's own scrambled Sobol sequence over its iterations (stratified; the error bound then overstates the noise), or independent every iteration.
+    #[arg(long, value_enum, default_value_t = SamplerArg::Sobol)]
+    pub camera_sampler: SamplerArg,
     /// SPPM/PPM: stop when the estimated error bound (a pixel's largest channel bound over its largest channel) is under E for --target-coverage of the pixels.
     #[arg(long, value_parser = positive_fraction)]
     pub target_error: Option<f64>,

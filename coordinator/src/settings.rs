@@ -96,6 +96,9 @@ pub struct ProgressiveSettings {
     pub disk_kernel: bool,
     /// Photons from the scrambled Sobol sequence, not independent streams.
     pub sobol_photons: bool,
+    /// Camera and first light samples from each region's Sobol sequence
+    /// over the iterations.
+    pub sobol_camera: bool,
     /// The fixed-point unit of the photon sums, from the lights' power.
     pub flux: sppm_proto::codec::FluxUnit,
 }
@@ -223,6 +226,7 @@ pub fn progressive(
         shutter: shutter_interval(&args.camera.shutter)?,
         disk_kernel: args.progressive.kernel == KernelArg::Disk,
         sobol_photons: args.progressive.photon_sampler == crate::cli::SamplerArg::Sobol,
+        sobol_camera: args.progressive.camera_sampler == crate::cli::SamplerArg::Sobol,
         flux: sppm_proto::codec::FluxUnit::for_power(info.light_power),
     })
 }

@@ -143,6 +143,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         shutter: None,
         disk_kernel: false,
         sobol_photons: false,
+        sobol_camera: false,
         flux: sppm_proto::codec::FluxUnit::for_power(session.info.light_power),
     };
     let mut costs = Vec::new();

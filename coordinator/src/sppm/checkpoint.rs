@@ -16,7 +16,8 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// 5: the radii from footprints (`--radius-footprints`) joined it; a
 /// region's radius may be 0, not chosen yet.
 /// 6: the photon sampler (`--photon-sampler`) joined it.
-const VERSION: u32 = 6;
+/// 7: the camera sampler (`--camera-sampler`) joined it.
+const VERSION: u32 = 7;
 
 /// Everything that must match for a resumed render to be the same render.
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
@@ -39,6 +40,7 @@ pub struct Identity {
     pub shutter: Option<(u64, u64)>,
     pub disk_kernel: bool,
     pub sobol_photons: bool,
+    pub sobol_camera: bool,
 }
 
 impl Identity {
@@ -61,6 +63,7 @@ impl Identity {
             shutter: s.shutter.map(|(a, b)| (a.to_bits(), b.to_bits())),
             disk_kernel: s.disk_kernel,
             sobol_photons: s.sobol_photons,
+            sobol_camera: s.sobol_camera,
         }
     }
 
@@ -110,6 +113,7 @@ impl Identity {
         field!(shutter, "--shutter");
         field!(disk_kernel, "--kernel (disk)");
         field!(sobol_photons, "--photon-sampler (sobol)");
+        field!(sobol_camera, "--camera-sampler (sobol)");
         d
     }
 }

@@ -65,6 +65,11 @@ pub(super) fn iteration_request(
         } else {
             pb::PhotonSampler::Independent as i32
         },
+        camera_sampler: if s.sobol_camera {
+            pb::PhotonSampler::Sobol as i32
+        } else {
+            pb::PhotonSampler::Independent as i32
+        },
         footprint_radius: s.footprint_scale.map(|scale| pb::FootprintRadius {
             scale: scale as f32,
             max: s.initial_radius as f32,

@@ -12,6 +12,7 @@ pub mod visible;
 
 use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;
+use crate::sampling::Sampler;
 use crate::sampling::{Frame, Stream, power_heuristic};
 use crate::scene::{Scene, SurfacePoint};
 use differential::Differential;
@@ -56,7 +57,7 @@ pub fn camera_ray_differential(
     lens: &crate::scene::camera::Lens,
     (width, height): (u32, u32),
     (px, py): (u32, u32),
-    rng: &mut Stream,
+    rng: &mut impl Sampler,
 ) -> (Vec3, Vec3, Differential) {
     let (cam, x, y, lens) = camera_sample(scene, lens, (px, py), rng);
     let (o, d) = cam.ray(x, y, width, height, lens);
@@ -74,7 +75,7 @@ fn camera_sample(
     scene: &Scene,
     lens: &crate::scene::camera::Lens,
     (px, py): (u32, u32),
-    rng: &mut Stream,
+    rng: &mut impl Sampler,
 ) -> (crate::scene::camera::Camera, f32, f32, glam::Vec2) {
     let j = rng.next_2d();
     let cam = scene.camera.with_lens(lens);
@@ -253,7 +254,7 @@ pub fn next_event(
     frame: &Frame,
     wo: Vec3,
     bsdf: &Bsdf,
-    rng: &mut Stream,
+    rng: &mut impl Sampler,
     mis: bool,
 ) -> Vec3 {
     let u_light = rng.next_f32();

@@ -5,6 +5,7 @@
 use crate::bsdf::Bsdf;
 use crate::integrators::differential::{Differential, footprint_radius};
 use crate::integrators::{CameraPath, next_event, shading_normal};
+use crate::sampling::Sampler;
 use crate::sampling::{Frame, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
@@ -55,13 +56,13 @@ impl VisiblePoint {
 /// camera ray's differential, follows the path through delta vertices and
 /// gives the visible point its footprint.
 #[allow(clippy::too_many_arguments)]
-pub fn follow_to_diffuse(
+pub fn follow_to_diffuse<L: Sampler>(
     scene: &Scene,
     o: Vec3,
     d: Vec3,
     max_depth: u32,
     rng: &mut Stream,
-    mut light_rng: Option<&mut Stream>,
+    mut light_rng: Option<&mut L>,
     pixel: u32,
     mut diff: Option<Differential>,
 ) -> (Vec3, Option<VisiblePoint>) {

@@ -8,7 +8,9 @@
 mod qmc;
 mod warp;
 
-pub use qmc::{SOBOL_DIMS, SOBOL_GROUP, Sampler, SobolPhoton};
+pub use qmc::{
+    CAMERA_DIMS, LIGHT_DIMS, PIXEL_GROUP, SOBOL_DIMS, SOBOL_GROUP, Sampler, SobolPhoton, SobolPixel,
+};
 pub use warp::*;
 
 /// What a stream of random numbers is for; part of every stream's key so

@@ -79,6 +79,67 @@ impl Sampler for SobolPhoton {
     }
 }
 
+/// Where each draw of a pixel's sampler comes from ([`SobolPixel`]): a
+/// (sequence, dimension) pair. Each 2D sample has a sequence of its own,
+/// scrambled and shuffled by its own seed, and takes its dimensions 0 and
+/// 1 (which the Sobol construction makes a (0, 2)-sequence), as Burley
+/// (2020) pads dimensions: the dimensions of one sequence past the first
+/// two are stratified far less well together.
+pub type PixelDims = &'static [(u64, u32)];
+/// The camera sample: the position in the pixel, then the lens point.
+pub const CAMERA_DIMS: PixelDims = &[(0, 0), (0, 1), (1, 0), (1, 1)];
+/// The first light sample: the light's choice, then the point on it (the
+/// point the pair of dimensions 0 and 1).
+pub const LIGHT_DIMS: PixelDims = &[(2, 2), (2, 0), (2, 1)];
+/// Iterations that share one scramble: the length of the crate's sequence.
+pub const PIXEL_GROUP: u64 = 1 << 16;
+
+/// One pixel's (or PPM stratum's) numbers of one iteration, for
+/// `--camera-sampler sobol`: draw k is dimension `dims[k].1` of point
+/// `iteration mod 2^16` of the Owen-scrambled, shuffled Sobol sequence
+/// seeded by `(seed, pixel, iteration / 2^16, dims[k].0)`; past `dims`,
+/// `rest`. A pixel's camera samples over its iterations are so stratified,
+/// as pbrt-v4's samplers stratify a pixel's samples; its own seeds
+/// decorrelate it from its neighbours. The iterations of a pixel are then
+/// not independent: the error estimate, which reads their spread,
+/// overstates the noise of their mean (it stays a bound, a looser one).
+#[derive(Clone, Copy, Debug)]
+pub struct SobolPixel {
+    index: u32,
+    key: u64,
+    dims: PixelDims,
+    next: usize,
+    rest: Stream,
+}
+
+impl SobolPixel {
+    pub fn new(seed: u64, pixel: u64, iteration: u64, dims: PixelDims, rest: Stream) -> Self {
+        let group = iteration / PIXEL_GROUP;
+        SobolPixel {
+            index: (iteration % PIXEL_GROUP) as u32,
+            key: mix64(mix64(mix64(seed ^ 0x00ca_3e1a) ^ pixel) ^ group),
+            dims,
+            next: 0,
+            rest,
+        }
+    }
+}
+
+impl Sampler for SobolPixel {
+    #[inline(always)]
+    fn next_f32(&mut self) -> f32 {
+        match self.dims.get(self.next) {
+            Some(&(sequence, dim)) => {
+                self.next += 1;
+                let scramble = mix64(self.key ^ sequence) as u32;
+                let u = sobol_burley::sample(self.index, dim, scramble);
+                u.min(1.0 - f32::EPSILON / 2.0)
+            }
+            None => self.rest.next_f32(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -134,6 +195,42 @@ mod tests {
         let mut p = photon(7, 3, 9);
         let mut s = Stream::new(7, Purpose::Photon, 3, 9);
         for _ in 0..SOBOL_DIMS {
+            p.next_f32();
+        }
+        assert_eq!(p.next_f32(), s.next_f32());
+    }
+
+    /// A pixel's positions in the pixel over its first 4,096 iterations
+    /// put one point in each cell of a 64 x 64 grid (dimensions 0 and 1
+    /// of a sequence are a (0, 2)-sequence), and so do its lens points and
+    /// its points on the light; the pairs are of sequences apart (the
+    /// position and the lens point together fill the grid as independent
+    /// numbers would); pixels, seeds and groups of 2^16 iterations are
+    /// scrambled apart; past its dimensions a sampler draws its stream.
+    #[test]
+    fn a_pixel_s_iterations_are_stratified() {
+        let pixel = |seed, p, it, dims| {
+            let rest = Stream::new(seed, Purpose::SppmCamera, it, p);
+            SobolPixel::new(seed, p, it, dims, rest)
+        };
+        let draws = |dims| {
+            move |it| {
+                let mut p = pixel(7, 11, it, dims);
+                (0..4).map(|_| p.next_f32()).collect::<Vec<f32>>()
+            }
+        };
+        for (dims, d0, d1) in [(CAMERA_DIMS, 0, 1), (CAMERA_DIMS, 2, 3), (LIGHT_DIMS, 1, 2)] {
+            assert_eq!(empty(d0, d1, draws(dims)), 0, "{dims:?} {d0} {d1}");
+        }
+        let across = empty(1, 2, draws(CAMERA_DIMS));
+        assert!((1300..1700).contains(&across), "{across} empty");
+        let first = |seed, p, it| pixel(seed, p, it, CAMERA_DIMS).next_f32();
+        assert_ne!(first(7, 11, 3), first(7, 12, 3));
+        assert_ne!(first(7, 11, 3), first(8, 11, 3));
+        assert_ne!(first(7, 11, 3), first(7, 11, 3 + PIXEL_GROUP));
+        let mut p = pixel(7, 11, 3, CAMERA_DIMS);
+        let mut s = Stream::new(7, Purpose::SppmCamera, 3, 11);
+        for _ in CAMERA_DIMS {
             p.next_f32();
         }
         assert_eq!(p.next_f32(), s.next_f32());

@@ -58,6 +58,8 @@ pub enum SppmRequestError {
     Kernel(i32),
     #[error("photon sampler {0} is unknown")]
     Sampler(i32),
+    #[error("camera sampler {0} is unknown")]
+    CameraSampler(i32),
     #[error("footprint radius scale {0} and largest radius {1} must both be finite and positive")]
     Footprint(f32, f32),
     #[error("flux exponent {0} is not within {lo}..={hi}", lo = codec::FLUX_EXPONENTS.start(), hi = codec::FLUX_EXPONENTS.end())]
@@ -142,6 +144,11 @@ impl IterationJob {
                     Ok(pb::PhotonSampler::Independent) => PhotonSampler::Independent,
                     Ok(pb::PhotonSampler::Sobol) => PhotonSampler::Sobol,
                     Err(_) => return Err(SppmRequestError::Sampler(r.photon_sampler)),
+                },
+                camera_sobol: match pb::PhotonSampler::try_from(r.camera_sampler) {
+                    Ok(pb::PhotonSampler::Independent) => false,
+                    Ok(pb::PhotonSampler::Sobol) => true,
+                    Err(_) => return Err(SppmRequestError::CameraSampler(r.camera_sampler)),
                 },
             },
             iteration: r.iteration,

@@ -286,3 +286,55 @@ async fn radii_from_footprints_are_the_radii_traced_and_returned() {
         codec::PartialArrays::decode(&named, 64).unwrap()
     );
 }
+
+/// The camera sampler over gRPC: SOBOL's direct light is other numbers
+/// than INDEPENDENT's, the same on a second server (a pure function of the
+/// request), and an unknown sampler is refused by name.
+#[tokio::test]
+async fn the_camera_sampler_is_the_request_s() {
+    let (mut c, _stop, hash) = serve_with_scene().await;
+    let (mut d, _stop_d, _) = serve_with_scene().await;
+    let begin = |iteration: u64, camera_sampler: i32| pb::IterationRequest {
+        scene_hash: hash.to_vec().into(),
+        width: 8,
+        height: 8,
+        seed: 7,
+        iteration,
+        camera_iteration: iteration,
+        radii: codec::pack_f32_zstd(&[0.2; 64]),
+        ld_rows: 8,
+        flux_exponent: -32,
+        camera_sampler,
+        ..Default::default()
+    };
+    let (sobol, independent) = (
+        pb::PhotonSampler::Sobol as i32,
+        pb::PhotonSampler::Independent as i32,
+    );
+    let s = c
+        .begin_iteration(begin(1, sobol))
+        .await
+        .unwrap()
+        .into_inner();
+    let again = d
+        .begin_iteration(begin(1, sobol))
+        .await
+        .unwrap()
+        .into_inner();
+    let i = c
+        .begin_iteration(begin(2, independent))
+        .await
+        .unwrap()
+        .into_inner();
+    let j = d
+        .begin_iteration(begin(2, sobol))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(!s.ld.is_empty());
+    assert_eq!(s.ld, again.ld);
+    assert_ne!(i.ld, j.ld);
+    let e = c.begin_iteration(begin(3, 7)).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    assert!(e.message().contains("camera sampler 7"), "{}", e.message());
+}

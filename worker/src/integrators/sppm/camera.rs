@@ -12,6 +12,7 @@
 use super::SppmSettings;
 use crate::integrators::camera_ray_differential;
 use crate::integrators::visible::{VisiblePoint, follow_to_diffuse};
+use crate::sampling::{CAMERA_DIMS, LIGHT_DIMS, SobolPixel};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
@@ -29,12 +30,22 @@ pub fn camera_path(
     want_ld: bool,
 ) -> (Vec3, Option<VisiblePoint>) {
     let mut rng = Stream::new(s.seed, Purpose::SppmCamera, camera_iteration, pixel as u64);
-    let mut light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
+    let light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
     let (px, py) = (pixel % s.width, pixel / s.width);
-    let (o, d, diff) =
-        camera_ray_differential(scene, &s.lens, (s.width, s.height), (px, py), &mut rng);
-    let light = want_ld.then_some(&mut light_rng);
-    follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
+    let size = (s.width, s.height);
+    if s.camera_sobol {
+        let (seed, p) = (s.seed, pixel as u64);
+        let mut first = SobolPixel::new(seed, p, camera_iteration, CAMERA_DIMS, rng);
+        let mut light_rng = SobolPixel::new(seed, p, iteration, LIGHT_DIMS, light_rng);
+        let (o, d, diff) = camera_ray_differential(scene, &s.lens, size, (px, py), &mut first);
+        let light = want_ld.then_some(&mut light_rng);
+        follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
+    } else {
+        let mut light_rng = light_rng;
+        let (o, d, diff) = camera_ray_differential(scene, &s.lens, size, (px, py), &mut rng);
+        let light = want_ld.then_some(&mut light_rng);
+        follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
+    }
 }
 
 /// The camera pass over every pixel: visible points in pixel order, and

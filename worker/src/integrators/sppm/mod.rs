@@ -35,6 +35,10 @@ pub struct SppmSettings {
     pub kernel: Kernel,
     /// Where the photons' numbers come from.
     pub sampler: PhotonSampler,
+    /// Each pixel's camera sample and first light sample from its own
+    /// scrambled Sobol sequence over the iterations (`qmc::SobolPixel`),
+    /// not from its iteration's streams.
+    pub camera_sobol: bool,
 }
 
 /// Where a photon path draws its random numbers (`sampling::qmc`).
@@ -58,6 +62,7 @@ impl Default for SppmSettings {
             lens: Default::default(),
             kernel: Kernel::Smooth,
             sampler: PhotonSampler::Independent,
+            camera_sobol: false,
         }
     }
 }
