@@ -34,6 +34,8 @@ pub fn camera_path(
     let (px, py) = (pixel % s.width, pixel / s.width);
     let size = (s.width, s.height);
     if s.camera_sobol {
+        // The camera sample draws at most `CAMERA_DIMS.len()` numbers, so
+        // `first` never reaches its copy of `rng`, which scatters the path.
         let (seed, p) = (s.seed, pixel as u64);
         let mut first = SobolPixel::new(seed, p, camera_iteration, CAMERA_DIMS, rng);
         let mut light_rng = SobolPixel::new(seed, p, iteration, LIGHT_DIMS, light_rng);
