@@ -229,6 +229,8 @@ fn bad_command_line_values_are_refused() {
         ("--kernel", "box"),
         ("--photon-sampler", "halton"),
         ("--camera-sampler", "halton"),
+        ("--specular-paths", "0"),
+        ("--specular-paths", "257"),
         ("--ppm-samples", "0"),
         ("--ppm-samples", "5"),
         ("--ppm-samples", "81"),

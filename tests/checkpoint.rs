@@ -106,12 +106,15 @@ fn damaged_checkpoints_are_refused_by_name() {
     let v5 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v5.ckpt")).unwrap();
     // Version 6's (before the camera sampler joined the identity).
     let v6 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v6.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 10] = [
+    // Version 7's (before the specular paths joined the identity).
+    let v7 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v7.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 11] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
         ("version 4", v4, &["--width", "16"], "format version 4"),
         ("version 5", v5, &["--width", "16"], "format version 5"),
         ("version 6", v6, &["--width", "16"], "format version 6"),
+        ("version 7", v7, &["--width", "16"], "format version 7"),
         (
             "version",
             other_version,

@@ -202,40 +202,46 @@ fn renders() -> Vec<Render> {
 
 /// The pinned hashes, by render name and file; 1, 2, 4, 7 and 16 workers
 /// agree, with and without the aggregation tree.
-/// SPPM and PPM since the camera samples come from each pixel's Sobol
+/// SPPM and PPM with one stratum since a pixel that sees a mirror or glass
+/// averages the emission seen along them over 8 eye rays
+/// (`--specular-paths`; before: sppm 951ecea8 / 20267756, one sample
+/// bcbc6f68 / 0ff3c69a; PPM's 16 strata take one ray each, and the
+/// caustic disk render's 3 iterations at 32 x 32 see the small light
+/// along no delta chain, so theirs did not change).
+/// Before that, since the camera samples come from each pixel's Sobol
 /// sequences (before, with independent ones: sppm 1984a73c / 75da13fb,
 /// ppm 54132147 / c4f32c92, one sample 019a79db / 0656823e, caustic disk
 /// 3cf1649a; and before each region's initial radius was 4 of its
 /// footprints: sppm 4583d06e / fac316d4, ppm 4d0ca249 / 3f3d2ff1, one
 /// sample fa423ce3 / b4c9fe86, caustic disk 3676e83a).
 const EXPECTED: &[(&str, &str, &str)] = &[
-    ("sppm-1", "exr", "951ecea8a4e4d1c7"),
-    ("sppm-1", "error.exr", "20267756fe609cb0"),
-    ("sppm-2", "exr", "951ecea8a4e4d1c7"),
-    ("sppm-2", "error.exr", "20267756fe609cb0"),
-    ("sppm-4", "exr", "951ecea8a4e4d1c7"),
-    ("sppm-4", "error.exr", "20267756fe609cb0"),
-    ("sppm-16", "exr", "951ecea8a4e4d1c7"),
-    ("sppm-16", "error.exr", "20267756fe609cb0"),
-    ("sppm-16-tree", "exr", "951ecea8a4e4d1c7"),
-    ("sppm-16-tree", "error.exr", "20267756fe609cb0"),
-    ("sppm-7-tree", "exr", "951ecea8a4e4d1c7"),
-    ("sppm-7-tree", "error.exr", "20267756fe609cb0"),
+    ("sppm-1", "exr", "9246ece5eba8f3f3"),
+    ("sppm-1", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-2", "exr", "9246ece5eba8f3f3"),
+    ("sppm-2", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-4", "exr", "9246ece5eba8f3f3"),
+    ("sppm-4", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-16", "exr", "9246ece5eba8f3f3"),
+    ("sppm-16", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-16-tree", "exr", "9246ece5eba8f3f3"),
+    ("sppm-16-tree", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-7-tree", "exr", "9246ece5eba8f3f3"),
+    ("sppm-7-tree", "error.exr", "dc56c1fe4973d3a6"),
     // PPM's direct light along new eye rays, and 16 strata a pixel
     // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
     ("ppm-1", "exr", "9983ca0257783d66"),
     ("ppm-1", "error.exr", "273b753470cadcff"),
     ("ppm-2", "exr", "9983ca0257783d66"),
     ("ppm-2", "error.exr", "273b753470cadcff"),
-    ("ppm-1-one-sample", "exr", "bcbc6f68ff1d4fbd"),
-    ("ppm-1-one-sample", "error.exr", "0ff3c69a045e729c"),
+    ("ppm-1-one-sample", "exr", "89f983bbe05b6e28"),
+    ("ppm-1-one-sample", "error.exr", "860ad5064566c3aa"),
     ("sppm-caustic-disk-2", "exr", "0e31df9bb49d2008"),
     ("pm-1", "exr", "cffbb3b03dfe6882"),
     ("pm-2", "exr", "cffbb3b03dfe6882"),
     ("pt-1", "exr", "164e8dfe6c39cdb6"),
     ("pt-2", "exr", "164e8dfe6c39cdb6"),
-    ("resume", "exr", "951ecea8a4e4d1c7"),
-    ("resume", "error.exr", "20267756fe609cb0"),
+    ("resume", "exr", "9246ece5eba8f3f3"),
+    ("resume", "error.exr", "dc56c1fe4973d3a6"),
 ];
 
 #[test]

@@ -257,23 +257,26 @@ fn one_and_two_workers_give_the_same_bits() {
 
 /// cornell-box against the Mitsuba reference at 256 x 256, 32 iterations,
 /// with seeds 21 and 22 (the figures below were measured with seeds 31 to
-/// 46, 16 renders, with the initial radius of 4 footprints and the camera
-/// samples from each pixel's Sobol sequences; with independent camera
-/// samples the same seeds gave bias +0.016, +0.046, +0.053%, a spread of
-/// 0.063-0.076% and a block error of 0.00144, sd 0.00008).
+/// 46, 16 renders, with the initial radius of 4 footprints, the camera
+/// samples from each pixel's Sobol sequences and 8 eye rays along the
+/// mirror and glass spheres (`--specular-paths 8`); with one ray there
+/// the same seeds gave bias -0.027, -0.002, +0.002%, a spread of
+/// 0.051-0.055% and a block error of 0.00109, sd 0.00004; with
+/// independent camera samples too, +0.016, +0.046, +0.053%, 0.063-0.076%
+/// and 0.00144, sd 0.00008).
 ///
-/// - Per-channel means: one render's mean varies by 0.051, 0.055, 0.051%
+/// - Per-channel means: one render's mean varies by 0.045, 0.048, 0.044%
 ///   between seeds (standard deviation of 16) and the mean of the 16 is off
-///   the reference by -0.027, -0.002, +0.002% (SPPM's bias at 32
+///   the reference by -0.022, +0.003, +0.007% (SPPM's bias at 32
 ///   iterations, within 2 of its standard errors). The mean of two renders
 ///   must be within 4 standard errors of that measured bias (standard
 ///   errors: its own, the bias estimate's and the reference's, 2.43e-5):
 ///   about 0.17% either side of it, where the test asked 1.5% before.
 /// - The mean absolute error of 8 x 8 block averages of the mean of two
-///   renders: 0.00109 on average over 8 pairs of those seeds, standard
-///   deviation 0.00004 (its RMSE varies between pairs, ruled by a few
+///   renders: 0.00105 on average over 8 pairs of those seeds, standard
+///   deviation 0.000036 (its RMSE varies between pairs, ruled by a few
 ///   firefly blocks, which is why the test does not use it). Asked under
-///   0.00109 + 4 x 0.00004: a 5% error on a wall that
+///   0.00105 + 4 x 0.000036: a 5% error on a wall that
 ///   fills an eighth of the image adds about 0.0006. With independent
 ///   camera samples (0.00144) it fails.
 /// - The block error falls from 2 to 8 to 32 iterations (seed 21).
@@ -317,9 +320,9 @@ fn cornell_box_converges_to_the_reference() {
     let pair = last.unwrap().average(&run("32", "22"));
     let (m, r) = (pair.channel_means(), reference.channel_means());
     let (sd, bias, bias_se) = (
-        [0.00051, 0.00055, 0.00051],
-        [-0.00027, -0.00002, 0.00002],
-        [0.00013, 0.00014, 0.00013],
+        [0.00045, 0.00048, 0.00044],
+        [-0.00022, 0.00003, 0.00007],
+        [0.00011, 0.00012, 0.00011],
     );
     for c in 0..3 {
         let rel = (m[c] - r[c]) / r[c];
@@ -345,8 +348,8 @@ fn cornell_box_converges_to_the_reference() {
     let block = mae(&pair.block_average(8), &ref_block);
     eprintln!("two seeds, 32 iterations: 8x8 block mean absolute error {block:.6}");
     assert!(
-        block < 0.00109 + 4.0 * 0.00004,
-        "8x8 block mean absolute error {block}, expected 0.00109 (sd 0.00004)"
+        block < 0.00105 + 4.0 * 0.000036,
+        "8x8 block mean absolute error {block}, expected 0.00105 (sd 0.000036)"
     );
 }
 

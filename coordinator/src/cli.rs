@@ -25,6 +25,9 @@ pub enum Command {
         /// Leave out pixels within one pixel of a reference value above V.
         #[arg(long, value_name = "V", value_parser = positive_fraction)]
         exclude_above: Option<f64>,
+        /// Also list the N kept pixels that hold the most squared error, and the share they hold.
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        worst: usize,
     },
     /// Average EXRs of the same size (e.g. passes with different seeds) into one; with two or more, OUT-stem.variance.exr is the variance of the mean.
     Average {
@@ -332,6 +335,9 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM camera samples (position in the pixel, lens point) and first light sample: from each pixel's own scrambled Sobol sequence over its iterations (stratified; the error bound then overstates the noise), or independent every iteration.
     #[arg(long, value_enum, default_value_t = SamplerArg::Sobol)]
     pub camera_sampler: SamplerArg,
+    /// SPPM/PPM: in a pixel whose centre sees a mirror or glass, the emission seen along mirrors and glass (a small light through a glass sphere) is averaged over this many camera rays an iteration, the visible point's path and N - 1 more that follow the mirrors and glass alone (1: the path alone; PPM: a pixel's strata share them, each stratum ceil(N / strata)).
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub specular_paths: u32,
     /// SPPM/PPM: stop when the estimated error bound (a pixel's largest channel bound over its largest channel) is under E for --target-coverage of the pixels.
     #[arg(long, value_parser = positive_fraction)]
     pub target_error: Option<f64>,

@@ -206,6 +206,32 @@ pub fn compare_masked(
     })
 }
 
+/// The kept pixels that hold the most squared error (over the three
+/// channels), most first: `(index, squared error)` of at most `n` of them,
+/// and the squared error of all kept pixels. Where an image's error sits:
+/// a few rare bright hits, or everywhere.
+pub fn worst_pixels(
+    img: &Image,
+    reference: &Image,
+    keep: &[bool],
+    n: usize,
+) -> (Vec<(usize, f64)>, f64) {
+    let mut e: Vec<(usize, f64)> = keep
+        .iter()
+        .enumerate()
+        .filter(|(_, k)| **k)
+        .map(|(i, _)| {
+            let d = (0..3)
+                .map(|c| (img.rgb[i * 3 + c] as f64 - reference.rgb[i * 3 + c] as f64).powi(2));
+            (i, d.sum())
+        })
+        .collect();
+    let total = e.iter().map(|x| x.1).sum();
+    e.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    e.truncate(n);
+    (e, total)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -234,6 +260,18 @@ mod tests {
             vec![1.0, 0.0, 0.0]
         );
         assert!(variance_of_mean(&[c]).is_err());
+    }
+
+    #[test]
+    fn the_worst_pixels_come_first_with_the_total() {
+        let r = Image::new(3, 1);
+        let mut img = r.clone();
+        img.rgb = vec![1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 2.0, 0.0];
+        let (w, total) = worst_pixels(&img, &r, &[true; 3], 2);
+        assert_eq!(w, vec![(2, 8.0), (0, 1.0)]);
+        assert_eq!(total, 9.0);
+        let (w, total) = worst_pixels(&img, &r, &[true, true, false], 5);
+        assert_eq!((w, total), (vec![(0, 1.0), (1, 0.0)], 1.0));
     }
 
     #[test]

@@ -99,6 +99,9 @@ pub struct ProgressiveSettings {
     /// Camera and first light samples from each region's Sobol sequence
     /// over the iterations.
     pub sobol_camera: bool,
+    /// Camera rays a region that sees a mirror or glass averages its
+    /// delta-chain emission over (`--specular-paths`, over PPM's strata).
+    pub specular_paths: u32,
     /// The fixed-point unit of the photon sums, from the lights' power.
     pub flux: sppm_proto::codec::FluxUnit,
 }
@@ -227,6 +230,8 @@ pub fn progressive(
         disk_kernel: args.progressive.kernel == KernelArg::Disk,
         sobol_photons: args.progressive.photon_sampler == crate::cli::SamplerArg::Sobol,
         sobol_camera: args.progressive.camera_sampler == crate::cli::SamplerArg::Sobol,
+        // Rays a pixel: PPM's strata each trace their own, so they share them.
+        specular_paths: args.progressive.specular_paths.div_ceil(strata * strata),
         flux: sppm_proto::codec::FluxUnit::for_power(info.light_power),
     })
 }

@@ -18,7 +18,7 @@ pub mod pb {
 }
 
 /// Bumped whenever a message changes meaning.
-pub const PROTOCOL_VERSION: u32 = 13;
+pub const PROTOCOL_VERSION: u32 = 14;
 
 /// The largest message either side sends or accepts: a scene bundle or a
 /// tile of a 16k image fits well within it; anything larger is refused.

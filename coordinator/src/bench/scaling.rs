@@ -144,6 +144,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         disk_kernel: false,
         sobol_photons: false,
         sobol_camera: false,
+        specular_paths: 1,
         flux: sppm_proto::codec::FluxUnit::for_power(session.info.light_power),
     };
     let mut costs = Vec::new();

@@ -24,7 +24,8 @@ fn main() {
                 image,
                 reference,
                 exclude_above,
-            } => commands::compare::run(image, reference, *exclude_above),
+                worst,
+            } => commands::compare::run(image, reference, *exclude_above, *worst),
             Command::Average { images, out } => commands::average::run(images, out),
             Command::Bench(b) => commands::bench::run(b).await,
         }

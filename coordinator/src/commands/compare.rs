@@ -2,10 +2,10 @@
 //! channel means of an image against a reference.
 
 use super::{exit_code, say};
-use crate::compare::{compare_masked, mask_above, read_exr};
+use crate::compare::{compare_masked, mask_above, read_exr, worst_pixels};
 use std::path::Path;
 
-pub fn run(image: &Path, reference: &Path, exclude_above: Option<f64>) -> i32 {
+pub fn run(image: &Path, reference: &Path, exclude_above: Option<f64>, worst: usize) -> i32 {
     let r = (|| {
         let (a, b) = (read_exr(image)?, read_exr(reference)?);
         let keep = match exclude_above {
@@ -26,6 +26,30 @@ pub fn run(image: &Path, reference: &Path, exclude_above: Option<f64>) -> i32 {
             c.reference_means[1],
             c.reference_means[2]
         ));
+        if worst > 0 {
+            let (w, total) = worst_pixels(&a, &b, &keep, worst);
+            let kept = keep.iter().filter(|k| **k).count().max(1) as f64;
+            let mean = c.reference_means.iter().sum::<f64>() / 3.0;
+            let mut held = 0.0;
+            for (k, &(i, e)) in w.iter().enumerate() {
+                held += e;
+                let (x, y) = (i % b.width as usize, i / b.width as usize);
+                let (p, q) = (&a.rgb[i * 3..i * 3 + 3], &b.rgb[i * 3..i * 3 + 3]);
+                say(format_args!(
+                    "worst {:>5}: ({x}, {y}) image {:.4} {:.4} {:.4} reference {:.4} {:.4} {:.4}; the {} worst hold {:.3} of the squared error, relative rmse without them {:.5}",
+                    k + 1,
+                    p[0],
+                    p[1],
+                    p[2],
+                    q[0],
+                    q[1],
+                    q[2],
+                    k + 1,
+                    held / total.max(f64::MIN_POSITIVE),
+                    ((total - held).max(0.0) / (3.0 * kept)).sqrt() / mean
+                ));
+            }
+        }
         Ok::<_, crate::compare::CompareError>(())
     })();
     exit_code(r)

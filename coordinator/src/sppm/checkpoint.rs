@@ -17,7 +17,8 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// region's radius may be 0, not chosen yet.
 /// 6: the photon sampler (`--photon-sampler`) joined it.
 /// 7: the camera sampler (`--camera-sampler`) joined it.
-const VERSION: u32 = 7;
+/// 8: the specular paths (`--specular-paths`) joined it.
+const VERSION: u32 = 8;
 
 /// Everything that must match for a resumed render to be the same render.
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
@@ -41,6 +42,7 @@ pub struct Identity {
     pub disk_kernel: bool,
     pub sobol_photons: bool,
     pub sobol_camera: bool,
+    pub specular_paths: u32,
 }
 
 impl Identity {
@@ -64,6 +66,7 @@ impl Identity {
             disk_kernel: s.disk_kernel,
             sobol_photons: s.sobol_photons,
             sobol_camera: s.sobol_camera,
+            specular_paths: s.specular_paths,
         }
     }
 
@@ -114,6 +117,7 @@ impl Identity {
         field!(disk_kernel, "--kernel (disk)");
         field!(sobol_photons, "--photon-sampler (sobol)");
         field!(sobol_camera, "--camera-sampler (sobol)");
+        field!(specular_paths, "--specular-paths");
         d
     }
 }

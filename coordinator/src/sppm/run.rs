@@ -70,6 +70,7 @@ pub(super) fn iteration_request(
         } else {
             pb::PhotonSampler::Independent as i32
         },
+        specular_paths: s.specular_paths,
         footprint_radius: s.footprint_scale.map(|scale| pb::FootprintRadius {
             scale: scale as f32,
             max: s.initial_radius as f32,

@@ -43,7 +43,7 @@ pub fn camera_ray(
     lens: &crate::scene::camera::Lens,
     (width, height): (u32, u32),
     (px, py): (u32, u32),
-    rng: &mut Stream,
+    rng: &mut impl Sampler,
 ) -> (Vec3, Vec3) {
     let (cam, x, y, lens) = camera_sample(scene, lens, (px, py), rng);
     cam.ray(x, y, width, height, lens)

@@ -62,11 +62,41 @@ pub fn follow_to_diffuse<L: Sampler>(
     d: Vec3,
     max_depth: u32,
     rng: &mut Stream,
+    light_rng: Option<&mut L>,
+    pixel: u32,
+    diff: Option<Differential>,
+) -> (Vec3, Option<VisiblePoint>) {
+    let t = follow_to_diffuse_parts(scene, o, d, max_depth, rng, light_rng, pixel, diff);
+    (t.ld, t.vp)
+}
+
+/// What [`follow_to_diffuse_parts`] found.
+#[derive(Clone, Copy, Debug)]
+pub struct Traced {
+    /// The direct light gathered along the path.
+    pub ld: Vec3,
+    /// The part of `ld` that is emission met before the first non-delta
+    /// vertex (seen straight or through mirrors and glass): what
+    /// [`delta_chain_emission`] estimates.
+    pub chain: Vec3,
+    pub vp: Option<VisiblePoint>,
+}
+
+/// [`follow_to_diffuse`], with its Ld's delta-chain part apart.
+#[allow(clippy::too_many_arguments)]
+pub fn follow_to_diffuse_parts<L: Sampler>(
+    scene: &Scene,
+    o: Vec3,
+    d: Vec3,
+    max_depth: u32,
+    rng: &mut Stream,
     mut light_rng: Option<&mut L>,
     pixel: u32,
     mut diff: Option<Differential>,
-) -> (Vec3, Option<VisiblePoint>) {
+) -> Traced {
     let mut ld = Vec3::ZERO;
+    let mut chain = Vec3::ZERO;
+    let mut in_chain = true;
     let mut path = CameraPath::new(o, d);
     while let Some(hit) = scene.accel.intersect(path.o, path.d, f32::INFINITY) {
         let sp = scene.surface(&hit);
@@ -76,7 +106,11 @@ pub fn follow_to_diffuse<L: Sampler>(
 
         // Emission seen along the path, MIS-weighted like the path tracer.
         if light_rng.is_some() {
-            ld += path.emitted(scene, &sp);
+            let le = path.emitted(scene, &sp);
+            ld += le;
+            if in_chain {
+                chain += le;
+            }
         }
         let bsdf = mat.bsdf(&scene.textures, sp.uv);
         let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
@@ -104,7 +138,11 @@ pub fn follow_to_diffuse<L: Sampler>(
                 pixel,
                 footprint: edges.map_or(0.0, |(dx, dy)| footprint_radius(dx, dy)),
             };
-            return (ld, Some(vp));
+            return Traced {
+                ld,
+                chain,
+                vp: Some(vp),
+            };
         }
         if !bsdf.is_delta()
             && let Some(l) = light_rng.as_deref_mut()
@@ -112,6 +150,7 @@ pub fn follow_to_diffuse<L: Sampler>(
             ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, l, true);
         }
         let d_in = path.d;
+        in_chain &= bsdf.is_delta();
         if last || !path.scatter(&bsdf, &frame, wo, &sp, rng) {
             break;
         }
@@ -123,7 +162,45 @@ pub fn follow_to_diffuse<L: Sampler>(
             _ => None,
         };
     }
-    (ld, None)
+    Traced {
+        ld,
+        chain,
+        vp: None,
+    }
+}
+
+/// The emission a camera ray from `o` along `d` meets before its first
+/// non-delta vertex: [`Traced::chain`] of a path traced the same way, for
+/// the price of the delta chain alone (no visible point, no light
+/// samples). `rng` draws what the full path would (the lobe, direction and
+/// roulette of each delta vertex), so both have one distribution.
+pub fn delta_chain_emission(
+    scene: &Scene,
+    o: Vec3,
+    d: Vec3,
+    max_depth: u32,
+    rng: &mut Stream,
+) -> Vec3 {
+    let mut le = Vec3::ZERO;
+    let mut path = CameraPath::new(o, d);
+    while let Some(hit) = scene.accel.intersect(path.o, path.d, f32::INFINITY) {
+        let sp = scene.surface(&hit);
+        let mat = scene.material_of(hit.tri);
+        le += path.emitted(scene, &sp);
+        let bsdf = mat.bsdf(&scene.textures, sp.uv);
+        let wo_world = -path.d;
+        if !bsdf.is_delta() || max_depth_reached(max_depth, path.depth + 1) {
+            break;
+        }
+        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
+            break;
+        };
+        let frame = Frame::new(n);
+        if !path.scatter(&bsdf, &frame, frame.to_local(wo_world), &sp, rng) {
+            break;
+        }
+    }
+    le
 }
 
 #[inline]

@@ -9,7 +9,8 @@ mod qmc;
 mod warp;
 
 pub use qmc::{
-    CAMERA_DIMS, LIGHT_DIMS, PIXEL_GROUP, SOBOL_DIMS, SOBOL_GROUP, Sampler, SobolPhoton, SobolPixel,
+    CAMERA_DIMS, EXTRA_CAMERA_DIMS, LIGHT_DIMS, PIXEL_GROUP, SOBOL_DIMS, SOBOL_GROUP, Sampler,
+    SobolPhoton, SobolPixel,
 };
 pub use warp::*;
 
@@ -38,6 +39,9 @@ pub enum Purpose {
     PmGather = 9,
     /// An irradiance-cache candidate's camera path and gather: `(pixel, 0 or 1)`.
     PmCache = 10,
+    /// One more camera ray of SPPM/PPM along the mirrors and glass a pixel
+    /// sees: `(iteration, pixel * 256 + ray)`.
+    SppmLdPath = 11,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

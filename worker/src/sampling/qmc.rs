@@ -91,6 +91,11 @@ pub const CAMERA_DIMS: PixelDims = &[(0, 0), (0, 1), (1, 0), (1, 1)];
 /// The first light sample: the light's choice, then the point on it (the
 /// point the pair of dimensions 0 and 1).
 pub const LIGHT_DIMS: PixelDims = &[(2, 2), (2, 0), (2, 1)];
+/// The camera samples of a pixel's further rays along mirrors and glass
+/// (`--specular-paths`): sequences of their own, indexed by `iteration *
+/// (paths - 1) + ray - 1`, so that these rays over the whole render are
+/// one stratified set.
+pub const EXTRA_CAMERA_DIMS: PixelDims = &[(3, 0), (3, 1), (4, 0), (4, 1)];
 /// Iterations that share one scramble: the length of the crate's sequence.
 pub const PIXEL_GROUP: u64 = 1 << 16;
 

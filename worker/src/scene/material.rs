@@ -25,6 +25,13 @@ pub enum MaterialKind {
     },
 }
 
+impl MaterialKind {
+    /// Whether its BSDF is a delta one (a mirror, glass) wherever it is.
+    pub fn is_delta(&self) -> bool {
+        matches!(self, MaterialKind::Dielectric { .. } | MaterialKind::Mirror)
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Material {
     pub kind: MaterialKind,

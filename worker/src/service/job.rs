@@ -60,6 +60,8 @@ pub enum SppmRequestError {
     Sampler(i32),
     #[error("camera sampler {0} is unknown")]
     CameraSampler(i32),
+    #[error("specular paths {0} is not within 0..={max}", max = crate::integrators::sppm::MAX_SPECULAR_PATHS)]
+    SpecularPaths(u32),
     #[error("footprint radius scale {0} and largest radius {1} must both be finite and positive")]
     Footprint(f32, f32),
     #[error("flux exponent {0} is not within {lo}..={hi}", lo = codec::FLUX_EXPONENTS.start(), hi = codec::FLUX_EXPONENTS.end())]
@@ -149,6 +151,12 @@ impl IterationJob {
                     Ok(pb::PhotonSampler::Independent) => false,
                     Ok(pb::PhotonSampler::Sobol) => true,
                     Err(_) => return Err(SppmRequestError::CameraSampler(r.camera_sampler)),
+                },
+                specular_paths: match r.specular_paths {
+                    // Unset (proto3's 0): the path alone.
+                    0 => 1,
+                    n @ 1..=crate::integrators::sppm::MAX_SPECULAR_PATHS => n,
+                    n => return Err(SppmRequestError::SpecularPaths(n)),
                 },
             },
             iteration: r.iteration,

@@ -47,8 +47,19 @@ pub(super) async fn serve_with_scene_at() -> (
     [u8; 32],
     std::net::SocketAddr,
 ) {
+    serve_with_bundle(bundle()).await
+}
+
+/// A server with the scene `b` loaded, its hash and the server's address.
+pub(super) async fn serve_with_bundle(
+    b: pb::SceneBundle,
+) -> (
+    WorkerClient<tonic::transport::Channel>,
+    tokio::sync::oneshot::Sender<()>,
+    [u8; 32],
+    std::net::SocketAddr,
+) {
     let (mut c, stop, addr) = serve_at().await;
-    let b = bundle();
     let hash = b.content_hash();
     c.load_scene(pb::LoadSceneRequest {
         scene_hash: hash.to_vec().into(),

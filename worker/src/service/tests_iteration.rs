@@ -338,3 +338,56 @@ async fn the_camera_sampler_is_the_request_s() {
     assert_eq!(e.code(), tonic::Code::InvalidArgument);
     assert!(e.message().contains("camera sampler 7"), "{}", e.message());
 }
+
+/// A server with cornell-box loaded (its light is seen in a mirror sphere
+/// and through a glass one), and the scene's hash.
+async fn serve_cornell() -> (Client, tokio::sync::oneshot::Sender<()>, [u8; 32]) {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell-box/scene.gltf");
+    let b = pb::SceneBundle::from_path(&path).unwrap();
+    let (c, stop, hash, _) = super::tests::serve_with_bundle(b).await;
+    (c, stop, hash)
+}
+
+type Client = pb::worker_client::WorkerClient<tonic::transport::Channel>;
+
+async fn ld_of(c: &mut Client, r: pb::IterationRequest) -> Vec<u8> {
+    c.begin_iteration(r).await.unwrap().into_inner().ld.to_vec()
+}
+
+/// `specular_paths` over gRPC, on cornell-box: 8 paths give other
+/// direct light than 1, the same on a second server; 0 (unset) is 1; more
+/// than 256 is refused by name.
+#[tokio::test]
+async fn the_specular_paths_are_the_request_s() {
+    let (mut c, _stop, hash) = serve_cornell().await;
+    let (mut d, _stop_d, _) = serve_cornell().await;
+    let begin = |iteration: u64, specular_paths: u32| pb::IterationRequest {
+        scene_hash: hash.to_vec().into(),
+        width: 32,
+        height: 32,
+        seed: 7,
+        iteration,
+        camera_iteration: iteration,
+        radii: codec::pack_f32_zstd(&[0.05; 1024]),
+        ld_rows: 32,
+        flux_exponent: -32,
+        specular_paths,
+        ..Default::default()
+    };
+    let eight = ld_of(&mut c, begin(1, 8)).await;
+    assert!(!eight.is_empty());
+    assert_eq!(eight, ld_of(&mut d, begin(1, 8)).await);
+    assert_ne!(eight, ld_of(&mut d, begin(1, 1)).await);
+    assert_eq!(
+        ld_of(&mut c, begin(2, 0)).await,
+        ld_of(&mut d, begin(2, 1)).await
+    );
+    let e = c.begin_iteration(begin(3, 257)).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    assert!(
+        e.message().contains("specular paths 257"),
+        "{}",
+        e.message()
+    );
+}

@@ -10,12 +10,14 @@
 //! mean instead of keeping one eye ray's value for the whole render.
 
 use super::SppmSettings;
-use crate::integrators::camera_ray_differential;
-use crate::integrators::visible::{VisiblePoint, follow_to_diffuse};
-use crate::sampling::{CAMERA_DIMS, LIGHT_DIMS, SobolPixel};
+use crate::integrators::visible::{
+    Traced, VisiblePoint, delta_chain_emission, follow_to_diffuse_parts,
+};
+use crate::integrators::{camera_ray, camera_ray_differential};
+use crate::sampling::{CAMERA_DIMS, EXTRA_CAMERA_DIMS, LIGHT_DIMS, SobolPixel};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 /// Traces the camera path of `pixel`; returns its visible point and, if
@@ -28,7 +30,7 @@ pub fn camera_path(
     iteration: u64,
     pixel: u32,
     want_ld: bool,
-) -> (Vec3, Option<VisiblePoint>) {
+) -> Traced {
     let mut rng = Stream::new(s.seed, Purpose::SppmCamera, camera_iteration, pixel as u64);
     let light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
     let (px, py) = (pixel % s.width, pixel / s.width);
@@ -41,13 +43,89 @@ pub fn camera_path(
         let mut light_rng = SobolPixel::new(seed, p, iteration, LIGHT_DIMS, light_rng);
         let (o, d, diff) = camera_ray_differential(scene, &s.lens, size, (px, py), &mut first);
         let light = want_ld.then_some(&mut light_rng);
-        follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
+        follow_to_diffuse_parts(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
     } else {
         let mut light_rng = light_rng;
         let (o, d, diff) = camera_ray_differential(scene, &s.lens, size, (px, py), &mut rng);
         let light = want_ld.then_some(&mut light_rng);
-        follow_to_diffuse(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
+        follow_to_diffuse_parts(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
     }
+}
+
+/// Whether the ray through the centre of `pixel` (and of the lens) first
+/// meets a delta surface (mirror, glass). Such a pixel averages its direct
+/// light over `s.specular_paths` paths. The test is a fixed function of
+/// the pixel, not of its iteration's path: choosing by the path itself
+/// would weight the paths that met glass differently from those that did
+/// not, and bias the mean.
+pub fn sees_delta_first(scene: &Scene, s: &SppmSettings, pixel: u32) -> bool {
+    let cam = scene.camera.with_lens(&s.lens);
+    let lens = if cam.has_aperture() {
+        Vec2::splat(0.5)
+    } else {
+        Vec2::ZERO
+    };
+    let (x, y) = (
+        (pixel % s.width) as f32 + 0.5,
+        (pixel / s.width) as f32 + 0.5,
+    );
+    let (o, d) = cam.ray(x, y, s.width, s.height, lens);
+    scene
+        .accel
+        .intersect(o, d, f32::INFINITY)
+        .is_some_and(|hit| {
+            let uv = scene.surface(&hit).uv;
+            scene
+                .material_of(hit.tri)
+                .bsdf(&scene.textures, uv)
+                .is_delta()
+        })
+}
+
+/// The direct light of a pixel that sees a mirror or glass, from its
+/// visible point's path's `t`: that path's Ld with its delta-chain part
+/// (emission seen straight or through mirrors and glass) replaced by the
+/// mean of its own and `s.specular_paths - 1` more camera rays' chains.
+/// Each chain is an unbiased estimate of that part of the pixel, so the
+/// mean is one with `1 / paths` of its variance. What it is for: a small
+/// light seen through glass covers a small part of such a pixel, and one
+/// path an iteration finds it as a rare, bright hit (a Poisson count over
+/// the render); more rays multiply the hits. They follow the delta chain
+/// alone, the cheap part. Their numbers come from `(seed, iteration,
+/// pixel * 256 + ray)` (and, with Sobol camera samples, from the pixel's
+/// own further sequences, indexed by `iteration * (paths - 1) + ray - 1`,
+/// so that they are stratified over the render).
+pub fn specular_ld(
+    scene: &Scene,
+    s: &SppmSettings,
+    iteration: u64,
+    pixel: u32,
+    t: &Traced,
+) -> Vec3 {
+    let (px, py) = (pixel % s.width, pixel / s.width);
+    let size = (s.width, s.height);
+    let extra = s.specular_paths - 1;
+    let mut chains = finite(t.chain);
+    for ray in 1..=extra {
+        let index = (pixel as u64) << 8 | ray as u64;
+        let mut rng = Stream::new(s.seed, Purpose::SppmLdPath, iteration, index);
+        let (o, d) = if s.camera_sobol {
+            let k = iteration * extra as u64 + (ray - 1) as u64;
+            let mut first = SobolPixel::new(s.seed, pixel as u64, k, EXTRA_CAMERA_DIMS, rng);
+            camera_ray(scene, &s.lens, size, (px, py), &mut first)
+        } else {
+            camera_ray(scene, &s.lens, size, (px, py), &mut rng)
+        };
+        chains += finite(delta_chain_emission(scene, o, d, s.max_depth, &mut rng));
+    }
+    finite(t.ld - t.chain) + chains / s.specular_paths as f32
+}
+
+/// A path's Ld, or zero if it is not finite (one bad path must not poison
+/// the pixel).
+#[inline]
+fn finite(l: Vec3) -> Vec3 {
+    if l.is_finite() { l } else { Vec3::ZERO }
 }
 
 /// The camera pass over every pixel: visible points in pixel order, and
@@ -60,6 +138,8 @@ pub fn camera_pass(
     iteration: u64,
     ld_rows: std::ops::Range<u32>,
 ) -> (Vec<VisiblePoint>, Vec<f32>) {
+    // Only a scene with a mirror or glass has pixels to give more rays.
+    let split = s.specular_paths > 1 && scene.materials.iter().any(|m| m.kind.is_delta());
     let rows: Vec<(Vec<VisiblePoint>, Vec<f32>)> = (0..s.height)
         .into_par_iter()
         .map(|y| {
@@ -68,17 +148,22 @@ pub fn camera_pass(
             let mut ld = Vec::with_capacity(if want_ld { s.width as usize * 3 } else { 0 });
             for x in 0..s.width {
                 let pixel = y * s.width + x;
-                let (l, vp) = if want_ld && camera_iteration != iteration {
+                let (t, vp) = if want_ld && camera_iteration != iteration {
                     // PPM: Ld along this iteration's path, the point from
                     // the kept one's.
-                    let (l, _) = camera_path(scene, s, iteration, iteration, pixel, true);
-                    let (_, vp) = camera_path(scene, s, camera_iteration, iteration, pixel, false);
-                    (l, vp)
+                    let t = camera_path(scene, s, iteration, iteration, pixel, true);
+                    let kept = camera_path(scene, s, camera_iteration, iteration, pixel, false);
+                    (t, kept.vp)
                 } else {
-                    camera_path(scene, s, camera_iteration, iteration, pixel, want_ld)
+                    let t = camera_path(scene, s, camera_iteration, iteration, pixel, want_ld);
+                    (t, t.vp)
                 };
                 if want_ld {
-                    let l = if l.is_finite() { l } else { Vec3::ZERO };
+                    let l = if split && sees_delta_first(scene, s, pixel) {
+                        specular_ld(scene, s, iteration, pixel, &t)
+                    } else {
+                        finite(t.ld)
+                    };
                     ld.extend_from_slice(&l.to_array());
                 }
                 vps.extend(vp.filter(|v| v.beta.is_finite() && v.p.is_finite()));

@@ -13,9 +13,11 @@ mod photon;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_specular;
 
 pub use crate::integrators::visible::VisiblePoint;
-pub use camera::camera_pass;
+pub use camera::{camera_pass, sees_delta_first};
 pub use grid::Grid;
 pub use kernel::Kernel;
 pub use partial::{FixedPoint, Partial, Sums};
@@ -39,7 +41,15 @@ pub struct SppmSettings {
     /// scrambled Sobol sequence over the iterations (`qmc::SobolPixel`),
     /// not from its iteration's streams.
     pub camera_sobol: bool,
+    /// Camera paths whose direct light a pixel averages each iteration if
+    /// its centre sees a mirror or glass first (1: the visible point's
+    /// path alone); see `camera::specular_ld`.
+    pub specular_paths: u32,
 }
+
+/// The most camera paths `SppmSettings::specular_paths` may ask for: the
+/// further rays' streams are indexed by `pixel * 256 + ray`.
+pub const MAX_SPECULAR_PATHS: u32 = 1 << 8;
 
 /// Where a photon path draws its random numbers (`sampling::qmc`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -63,6 +73,7 @@ impl Default for SppmSettings {
             kernel: Kernel::Smooth,
             sampler: PhotonSampler::Independent,
             camera_sobol: false,
+            specular_paths: 1,
         }
     }
 }

@@ -1,0 +1,148 @@
+//! `--specular-paths`: the further camera rays of a pixel that sees a
+//! mirror or glass (`camera::specular_ld`), on cornell-box, whose ceiling
+//! light is seen in a mirror sphere and through a glass one.
+
+use super::camera::sees_delta_first;
+use super::*;
+use crate::integrators::camera_ray;
+use crate::integrators::visible::{delta_chain_emission, follow_to_diffuse_parts};
+use crate::sampling::{Purpose, Stream};
+use crate::scene::Scene;
+
+fn cornell() -> Scene {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell-box/scene.gltf");
+    Scene::open(&path).unwrap()
+}
+
+/// The chain alone is the full path's chain: from the same numbers,
+/// `delta_chain_emission` returns, to the bit, the emission that
+/// `follow_to_diffuse_parts` met before its first non-delta vertex. And
+/// the test is not empty: some rays see the light straight, some through
+/// the sphere or the mirror.
+#[test]
+fn the_chain_alone_is_the_full_paths_chain() {
+    let scene = cornell();
+    let s = SppmSettings {
+        width: 64,
+        height: 64,
+        seed: 3,
+        ..Default::default()
+    };
+    let (mut straight, mut through) = (0, 0);
+    for iteration in 0..64 {
+        for pixel in 0..s.width * s.height {
+            let (px, py) = (pixel % s.width, pixel / s.width);
+            let mut rng = Stream::new(s.seed, Purpose::SppmCamera, iteration, pixel as u64);
+            let (o, d) = camera_ray(&scene, &s.lens, (s.width, s.height), (px, py), &mut rng);
+            let mut light = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
+            let mut chain_rng = rng;
+            let t =
+                follow_to_diffuse_parts(&scene, o, d, 0, &mut rng, Some(&mut light), pixel, None);
+            let chain = delta_chain_emission(&scene, o, d, 0, &mut chain_rng);
+            assert_eq!(chain.to_array(), t.chain.to_array(), "pixel {pixel}");
+            if chain != glam::Vec3::ZERO {
+                if sees_delta_first(&scene, &s, pixel) {
+                    through += 1;
+                } else {
+                    straight += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        straight > 100 && through > 5,
+        "straight {straight}, through {through}"
+    );
+}
+
+/// Per pixel and iteration Ld of every pixel of a 32 x 32 camera pass,
+/// channel 0.
+fn ld_passes(scene: &Scene, s: &SppmSettings, iterations: u64) -> Vec<Vec<f64>> {
+    (0..iterations)
+        .map(|it| {
+            let (_, ld) = camera_pass(scene, s, it, it, 0..s.height);
+            ld.chunks_exact(3).map(|c| c[0] as f64).collect()
+        })
+        .collect()
+}
+
+/// More rays keep the mean and cut the noise: over 1,000 iterations the
+/// 109 pixels (of 32 x 32) that see a mirror or glass have the same total
+/// Ld with 1 and 8 paths (within 4 standard errors, from the iterations'
+/// spread), and their summed per-pixel variance falls to 0.131 of one
+/// path's with independent camera samples (1/8 if all of it were the
+/// chains'; asked within 0.09-0.2) and to 0.092 with Sobol ones, whose
+/// further rays are stratified over the render (asked under 0.2: rays
+/// that shared their samples would stay near 1); the other pixels' Ld is
+/// the same to the bit.
+#[test]
+fn more_paths_keep_the_mean_and_cut_the_noise() {
+    let scene = cornell();
+    for (sobol, lo, hi) in [(false, 0.09, 0.2), (true, 0.0, 0.2)] {
+        let one = SppmSettings {
+            width: 32,
+            height: 32,
+            seed: 5,
+            camera_sobol: sobol,
+            ..Default::default()
+        };
+        let ratio = compare_paths(&scene, one, 1000);
+        assert!(
+            lo < ratio && ratio < hi,
+            "Sobol {sobol}: variance ratio {ratio}"
+        );
+    }
+}
+
+/// 1 against 8 paths over `n` iterations (the checks above); returns the
+/// ratio of the flagged pixels' summed variances.
+fn compare_paths(scene: &Scene, one: SppmSettings, n: u64) -> f64 {
+    let eight = SppmSettings {
+        specular_paths: 8,
+        ..one
+    };
+    let (a, b) = (ld_passes(scene, &one, n), ld_passes(scene, &eight, n));
+    let flagged: Vec<usize> = (0..1024)
+        .filter(|&p| sees_delta_first(scene, &one, p as u32))
+        .collect();
+    assert!(
+        flagged.len() > 50,
+        "{} pixels see glass or a mirror",
+        flagged.len()
+    );
+    for p in 0..1024 {
+        if !flagged.contains(&p) {
+            for it in 0..n as usize {
+                assert_eq!(a[it][p].to_bits(), b[it][p].to_bits(), "pixel {p}");
+            }
+        }
+    }
+    let totals = |v: &[Vec<f64>]| -> Vec<f64> {
+        v.iter()
+            .map(|ld| flagged.iter().map(|&p| ld[p]).sum())
+            .collect()
+    };
+    let stats = |x: &[f64]| {
+        let m = x.iter().sum::<f64>() / x.len() as f64;
+        let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() as f64 - 1.0);
+        (m, var)
+    };
+    let ((ma, va), (mb, vb)) = (stats(&totals(&a)), stats(&totals(&b)));
+    let se = ((va + vb) / n as f64).sqrt();
+    let pixel_var = |v: &[Vec<f64>]| -> f64 {
+        flagged
+            .iter()
+            .map(|&p| stats(&v.iter().map(|ld| ld[p]).collect::<Vec<_>>()).1)
+            .sum()
+    };
+    let (pa, pb) = (pixel_var(&a), pixel_var(&b));
+    eprintln!(
+        "Sobol {}, flagged {}: total Ld {ma:.4} (1 path) vs {mb:.4} (8), se {se:.4}; pixel variance {pa:.4} vs {pb:.4} ({:.3})",
+        one.camera_sobol,
+        flagged.len(),
+        pb / pa
+    );
+    assert!((ma - mb).abs() < 4.0 * se, "{ma} vs {mb}, se {se}");
+    pb / pa
+}
