@@ -72,7 +72,7 @@ fn white_furnace() {
     }
 }
 
-fn cornell() -> Scene {
+pub(crate) fn cornell() -> Scene {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell-box/scene.gltf");
     Scene::open(&path).unwrap()

@@ -8,6 +8,8 @@
 //! traces its Ld along a new path every iteration, so the direct light,
 //! and what is seen through glass and mirrors, converges to the pixel's
 //! mean instead of keeping one eye ray's value for the whole render.
+//! A pixel whose centre ray meets a mirror or glass first averages the
+//! emission seen along them over `specular_paths` rays ([`specular_ld`]).
 
 use super::SppmSettings;
 use crate::integrators::visible::{
@@ -21,8 +23,8 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 /// Traces the camera path of `pixel`; returns its visible point and, if
-/// `want_ld`, its Ld (else zero: next-event estimation is skipped, the
-/// visible point is the same).
+/// `want_ld`, its Ld with the Ld's delta-chain part apart (else both zero:
+/// next-event estimation is skipped, the visible point is the same).
 pub fn camera_path(
     scene: &Scene,
     s: &SppmSettings,

@@ -5,15 +5,10 @@
 use super::camera::sees_delta_first;
 use super::*;
 use crate::integrators::camera_ray;
+use crate::integrators::pt::tests::cornell;
 use crate::integrators::visible::{delta_chain_emission, follow_to_diffuse_parts};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
-
-fn cornell() -> Scene {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell-box/scene.gltf");
-    Scene::open(&path).unwrap()
-}
 
 /// The chain alone is the full path's chain: from the same numbers,
 /// `delta_chain_emission` returns, to the bit, the emission that
