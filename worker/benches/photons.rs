@@ -12,7 +12,8 @@
 //!   reduction (alpha 0.7, its default); only the photon passes are timed
 //!   (trace, add, take);
 //! - the ratio of each photon pass's rays per second to the bare rate, the
-//!   whole render's as the line `photon-pass rays/s over bare rays/s: X`;
+//!   whole render's as the line `photon-pass rays/s over bare rays/s: X`,
+//!   against the bare rays cast again in 32 slices, one before each pass;
 //! - the deposits a batch holds, against the regions.
 
 use glam::Vec3;
@@ -46,7 +47,7 @@ fn main() {
     // Bare closest-hit rate.
     let n_rays = 2_000_000u64;
     let mut rng = Stream::new(1, Purpose::Photon, 99, 0);
-    let rays: Vec<(Vec3, Vec3)> = (0..n_rays)
+    let bare_rays: Vec<(Vec3, Vec3)> = (0..n_rays)
         .map(|_| {
             let i = ((rng.next_f32() * scene.tris.len() as f32) as usize).min(scene.tris.len() - 1);
             let t = &scene.tris[i];
@@ -60,12 +61,16 @@ fn main() {
             )
         })
         .collect();
-    let start = Instant::now();
-    let mut hits = 0u64;
-    for (o, d) in &rays {
-        hits += scene.accel.intersect(*o, *d, f32::INFINITY).is_some() as u64;
-    }
-    let bare = n_rays as f64 / start.elapsed().as_secs_f64();
+    let cast = |rays: &[(Vec3, Vec3)]| {
+        let start = Instant::now();
+        let mut hits = 0u64;
+        for (o, d) in rays {
+            hits += scene.accel.intersect(*o, *d, f32::INFINITY).is_some() as u64;
+        }
+        (hits, start.elapsed().as_secs_f64())
+    };
+    let (hits, bare_secs) = cast(&bare_rays);
+    let bare = n_rays as f64 / bare_secs;
 
     // Photon pass.
     let s = SppmSettings {
@@ -149,7 +154,15 @@ fn main() {
     ];
     let mut traced = 0.0;
     let mut first_last = (0.0, 0.0);
+    // The bare rays again, a slice before each photon pass, so that the
+    // ratio's two rates see the same phases of a shared host (measured:
+    // the bare rate alone varied 1.8-2.6 M/s from run to run).
+    let slices: Vec<&[(Vec3, Vec3)]> = bare_rays
+        .chunks(bare_rays.len() / iterations as usize)
+        .collect();
+    let mut bare_between = 0.0;
     for i in 0..iterations {
+        bare_between += cast(slices[i as usize]).1;
         let (points, _) = camera_pass(&scene, &s, i, i, 0..0);
         let radii: Vec<f32> = regions.iter().map(|r| r.r2.sqrt() as f32).collect();
         let pts = IterationPoints::new(std::sync::Arc::new(points), &radii);
@@ -169,6 +182,8 @@ fn main() {
         }
     }
     let whole = (iterations * per_iteration as u64) as f64 / traced;
+    let between: usize = slices[..iterations as usize].iter().map(|s| s.len()).sum();
+    let bare_between = between as f64 / bare_between;
     let mean_r = regions.iter().map(|r| r.r2.sqrt()).sum::<f64>() / regions.len() as f64;
     println!(
         "a render's photon passes: {:.0} photon paths/s per core over {iterations} iterations of {per_iteration} \
@@ -180,8 +195,12 @@ fn main() {
         mean_r
     );
     println!(
+        "bare closest-hit rays between the passes: {:.2} M rays/s",
+        bare_between / 1e6
+    );
+    println!(
         "photon-pass rays/s over bare rays/s: {:.3}",
-        whole * rays_per_path / bare
+        whole * rays_per_path / bare_between
     );
 
     // Thread scaling of the same batch: pools of 1 and of every core,

@@ -54,6 +54,22 @@ pub struct Grid {
     pub r2: Vec<f32>,
 }
 
+/// How many queries ahead [`Grid::within_each`] loads a bucket.
+const AHEAD: usize = 8;
+
+/// Asks the CPU to bring `x`'s cache line in, without waiting for it.
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is a hint that reads nothing; `x` is a valid reference.
+    unsafe {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 #[inline(always)]
 fn hash(c: IVec3, mask: u32) -> u32 {
     ((c.x as u32).wrapping_mul(73_856_093)
@@ -201,6 +217,47 @@ impl Grid {
         })
     }
 
+    /// Calls `f(k, point, d2)` for every point within its radius of
+    /// `ps[k]`, k in order. The buckets' bounds and first entries are
+    /// loaded [`AHEAD`] queries before they are needed: a photon hit's two
+    /// dependent misses (its bucket's start, then its entries) were some
+    /// 30% of the deposit loop, and a lone hit cannot hide them behind
+    /// anything (BENCHMARKS.md).
+    pub fn within_each(&self, ps: &[Vec3], mut f: impl FnMut(usize, &Near, f32)) {
+        if self.entries.is_empty() {
+            return;
+        }
+        let mut ranges = [(0u32, 0u32); 2 * AHEAD];
+        let hash_of = |k: usize| hash(self.cell_of(ps[k]), self.mask) as usize;
+        let n = ps.len();
+        for i in 0..n + 2 * AHEAD {
+            // Stage 1: the bucket's bounds.
+            if i < n {
+                prefetch(&self.starts[hash_of(i)]);
+            }
+            // Stage 2: its first entries (bounds loaded by now).
+            if let Some(k) = i.checked_sub(AHEAD).filter(|&k| k < n) {
+                let h = hash_of(k);
+                let (a, b) = (self.starts[h], self.starts[h + 1]);
+                ranges[k % (2 * AHEAD)] = (a, b);
+                if a < b {
+                    prefetch(&self.entries[a as usize]);
+                }
+            }
+            // Stage 3: the distances.
+            if let Some(k) = i.checked_sub(2 * AHEAD).filter(|&k| k < n) {
+                let (a, b) = ranges[k % (2 * AHEAD)];
+                let p = ps[k];
+                for e in &self.entries[a as usize..b as usize] {
+                    let d2 = (e.p - p).length_squared();
+                    if d2 <= e.r2 {
+                        f(k, e, d2);
+                    }
+                }
+            }
+        }
+    }
+
     /// Bytes held, for reports.
     pub fn bytes(&self) -> usize {
         (self.starts.len() + self.r2.len()) * 4 + self.entries.len() * std::mem::size_of::<Near>()
@@ -249,6 +306,13 @@ mod tests {
         for q in random.into_iter().chain(edges) {
             let cand = g.candidates(q);
             let found: Vec<u32> = g.within(q).map(|(e, _)| e.index).collect();
+            // The pipelined queries give the same points in the same order.
+            let mut each = Vec::new();
+            g.within_each(&[q, q], |k, e, _| each.push((k, e.index)));
+            let want: Vec<(usize, u32)> = (0..2)
+                .flat_map(|k| found.iter().map(move |&i| (k, i)))
+                .collect();
+            assert_eq!(each, want, "within_each against within");
             for (i, v) in points.iter().enumerate() {
                 let inside = (v.p - q).length_squared() <= radii[i] * radii[i];
                 // In the bucket once at most, as a copy of the point.

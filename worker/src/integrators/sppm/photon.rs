@@ -20,8 +20,9 @@ use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 /// so this is only the grain of the parallel work).
 const CHUNK: u64 = 256;
 
-/// Deposits a chunk gathers at most (0.46 MB); then it adds them to its
-/// thread's dense sums and goes on.
+/// Deposits a chunk gathers (0.46 MB), checked after each group of
+/// [`LANDINGS`] landings; then it adds them to its thread's dense sums and
+/// goes on.
 const CHUNK_DEPOSITS: usize = 1 << 14;
 
 /// Deposits a batch keeps as lists, at most: 16 a region, or 2^20 (29 MB)
@@ -38,44 +39,74 @@ fn kept_deposits(regions: usize) -> usize {
 
 /// Bytes a batch of an image of `regions` regions holds at most, traced on
 /// `threads` threads: its kept deposits, a chunk's deposits and dense sums
-/// for each thread.
+/// for each thread (and on each thread the deposits of one group of
+/// [`LANDINGS`] landings more, which are counted after the group).
 pub fn batch_bytes_bound(regions: usize, threads: usize) -> usize {
     let d = std::mem::size_of::<Deposit>();
     (kept_deposits(regions) + threads * CHUNK_DEPOSITS) * d
         + threads * regions * super::partial::DENSE_BYTES
 }
 
-/// Traces one photon and calls `deposit(region, flux, t)` for each
-/// visible point it lands in, t being the distance over the point's radius.
-fn trace(
-    scene: &Scene,
-    pts: &IterationPoints,
-    s: &SppmSettings,
-    rng: &mut impl Sampler,
-    deposit: &mut impl FnMut(u32, Vec3, f32),
-) {
+/// Where a photon may deposit: a non-delta, non-glossy vertex after the
+/// first.
+#[derive(Clone, Copy)]
+struct Landing {
+    p: Vec3,
+    /// Direction back towards where the photon came from.
+    wo: Vec3,
+    /// The photon's flux.
+    beta: Vec3,
+}
+
+/// Landings a chunk gathers before it deposits them, in one pass over the
+/// grid whose loads run ahead of the hits
+/// ([`Grid::within_each`](super::grid::Grid::within_each)).
+const LANDINGS: usize = 64;
+
+/// Traces one photon and pushes each vertex it may deposit at.
+fn trace(scene: &Scene, s: &SppmSettings, rng: &mut impl Sampler, out: &mut Vec<Landing>) {
     walk(scene, rng, s.max_depth, |hit| {
-        // Deposit into the visible points around, from their front side only
-        // (a photon from behind is neither flux nor count: Mitsuba 0.6 #145).
         if hit.depth > 0 && !hit.bsdf.is_delta() && !hit.bsdf.is_glossy() {
-            let p = hit.sp.p;
-            for (near, d2) in pts.grid.within(p) {
-                if near.n.dot(hit.wo) <= 0.0 {
-                    continue;
-                }
-                // beta f (Lambert: stored with the grid; else evaluated).
-                let w = near.weight().unwrap_or_else(|| {
-                    let vp = &pts.points[near.index as usize];
-                    let f = Frame::new(vp.n);
-                    vp.beta * vp.bsdf.eval(f.to_local(vp.wo), f.to_local(hit.wo))
-                });
-                let r2 = near.r2;
-                let t = if r2 > 0.0 { (d2 / r2).sqrt() } else { 0.0 };
-                deposit(near.pixel, w * hit.beta, t);
-            }
+            out.push(Landing {
+                p: hit.sp.p,
+                wo: hit.wo,
+                beta: hit.beta,
+            });
         }
         true
     });
+}
+
+/// Calls `deposit(region, flux, t)` for each visible point a landing is
+/// in, t being the distance over the point's radius.
+fn deposit_all(
+    pts: &IterationPoints,
+    landings: &[Landing],
+    deposit: &mut impl FnMut(u32, Vec3, f32),
+) {
+    let mut ps = [Vec3::ZERO; LANDINGS];
+    for group in landings.chunks(LANDINGS) {
+        for (p, l) in ps.iter_mut().zip(group) {
+            *p = l.p;
+        }
+        pts.grid.within_each(&ps[..group.len()], |k, near, d2| {
+            let hit = &group[k];
+            // From the point's front side only (a photon from behind is
+            // neither flux nor count: Mitsuba 0.6 #145).
+            if near.n.dot(hit.wo) <= 0.0 {
+                return;
+            }
+            // beta f (Lambert: stored with the grid; else evaluated).
+            let w = near.weight().unwrap_or_else(|| {
+                let vp = &pts.points[near.index as usize];
+                let f = Frame::new(vp.n);
+                vp.beta * vp.bsdf.eval(f.to_local(vp.wo), f.to_local(hit.wo))
+            });
+            let r2 = near.r2;
+            let t = if r2 > 0.0 { (d2 / r2).sqrt() } else { 0.0 };
+            deposit(near.pixel, w * hit.beta, t);
+        });
+    }
 }
 
 /// Traces photons `[first, first + count)` of `iteration` and returns their
@@ -124,23 +155,28 @@ pub(super) fn trace_batch_keeping(
         .filter_map(|&c| {
             let guess = last.load(Relaxed);
             let mut out: Vec<Deposit> = Vec::with_capacity((guess + guess / 8).min(CHUNK_DEPOSITS));
-            for k in c..(c + CHUNK).min(end) {
+            let mut landings = Vec::with_capacity(2 * LANDINGS);
+            let last_photon = (c + CHUNK).min(end);
+            for k in c..last_photon {
                 let stream = Stream::new(s.seed, Purpose::Photon, iteration, k);
-                let mut deposit = |j, phi: Vec3, t| {
+                match s.sampler {
+                    PhotonSampler::Independent => trace(scene, s, &mut { stream }, &mut landings),
+                    PhotonSampler::Sobol => {
+                        let mut rng = SobolPhoton::new(s.seed, iteration, k, stream);
+                        trace(scene, s, &mut rng, &mut landings)
+                    }
+                }
+                if landings.len() < LANDINGS && k + 1 < last_photon {
+                    continue;
+                }
+                let mut dep = |j, phi: Vec3, t| {
                     if phi.is_finite() && phi.min_element() >= 0.0 {
                         let (w, wb) = s.kernel.weights(t);
                         out.push((j, phi * w, phi * wb))
                     }
                 };
-                match s.sampler {
-                    PhotonSampler::Independent => {
-                        trace(scene, pts, s, &mut { stream }, &mut deposit)
-                    }
-                    PhotonSampler::Sobol => {
-                        let mut rng = SobolPhoton::new(s.seed, iteration, k, stream);
-                        trace(scene, pts, s, &mut rng, &mut deposit)
-                    }
-                }
+                deposit_all(pts, &landings, &mut dep);
+                landings.clear();
                 if out.len() >= CHUNK_DEPOSITS {
                     add_dense(&out);
                     out.clear();
