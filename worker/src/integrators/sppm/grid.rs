@@ -218,8 +218,9 @@ impl Grid {
     }
 
     /// Calls `f(k, point, d2)` for every point within its radius of
-    /// `ps[k]`, k in order. The buckets' bounds and first entries are
-    /// loaded [`AHEAD`] queries before they are needed: a photon hit's two
+    /// `ps[k]`, k in order. A query's bucket bounds are prefetched 2
+    /// [`AHEAD`] queries before its distance tests, and its first entry
+    /// [`AHEAD`] queries before: a photon hit's two
     /// dependent misses (its bucket's start, then its entries) were some
     /// 30% of the deposit loop, and a lone hit cannot hide them behind
     /// anything (BENCHMARKS.md).
@@ -303,16 +304,22 @@ mod tests {
         let random: Vec<Vec3> = (0..5000)
             .map(|_| Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1) * 10.0)
             .collect();
-        for q in random.into_iter().chain(edges) {
+        let queries: Vec<Vec3> = random.into_iter().chain(edges).collect();
+        // The pipelined queries give the same points in the same order, in
+        // groups shorter and longer than the pipeline.
+        for group in [1, 5, 2 * AHEAD + 3, 64] {
+            for qs in queries.chunks(group) {
+                let mut each = Vec::new();
+                g.within_each(qs, |k, e, _| each.push((k, e.index)));
+                let want: Vec<(usize, u32)> = (qs.iter().enumerate())
+                    .flat_map(|(k, &q)| g.within(q).map(move |(e, _)| (k, e.index)))
+                    .collect();
+                assert_eq!(each, want, "within_each against within, groups of {group}");
+            }
+        }
+        for q in queries {
             let cand = g.candidates(q);
             let found: Vec<u32> = g.within(q).map(|(e, _)| e.index).collect();
-            // The pipelined queries give the same points in the same order.
-            let mut each = Vec::new();
-            g.within_each(&[q, q], |k, e, _| each.push((k, e.index)));
-            let want: Vec<(usize, u32)> = (0..2)
-                .flat_map(|k| found.iter().map(move |&i| (k, i)))
-                .collect();
-            assert_eq!(each, want, "within_each against within");
             for (i, v) in points.iter().enumerate() {
                 let inside = (v.p - q).length_squared() <= radii[i] * radii[i];
                 // In the bucket once at most, as a copy of the point.
