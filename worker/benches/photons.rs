@@ -156,7 +156,7 @@ fn main() {
     let mut first_last = (0.0, 0.0);
     // The bare rays again, a slice before each photon pass, so that the
     // ratio's two rates see the same phases of a shared host (measured:
-    // the bare rate alone varied 1.8-2.6 M/s from run to run).
+    // the bare rate alone varied 1.6-2.6 M/s from run to run).
     let slices: Vec<&[(Vec3, Vec3)]> = bare_rays
         .chunks(bare_rays.len() / iterations as usize)
         .collect();

@@ -228,17 +228,20 @@ impl Grid {
         if self.entries.is_empty() {
             return;
         }
-        let mut ranges = [(0u32, 0u32); 2 * AHEAD];
-        let hash_of = |k: usize| hash(self.cell_of(ps[k]), self.mask) as usize;
+        // Rings of the queries in flight: each stage reads what the one
+        // before wrote AHEAD queries earlier.
+        let (mut buckets, mut ranges) = ([0usize; 2 * AHEAD], [(0u32, 0u32); 2 * AHEAD]);
         let n = ps.len();
         for i in 0..n + 2 * AHEAD {
             // Stage 1: the bucket's bounds.
             if i < n {
-                prefetch(&self.starts[hash_of(i)]);
+                let h = hash(self.cell_of(ps[i]), self.mask) as usize;
+                buckets[i % (2 * AHEAD)] = h;
+                prefetch(&self.starts[h]);
             }
             // Stage 2: its first entries (bounds loaded by now).
             if let Some(k) = i.checked_sub(AHEAD).filter(|&k| k < n) {
-                let h = hash_of(k);
+                let h = buckets[k % (2 * AHEAD)];
                 let (a, b) = (self.starts[h], self.starts[h + 1]);
                 ranges[k % (2 * AHEAD)] = (a, b);
                 if a < b {
