@@ -234,6 +234,14 @@ fn bad_command_line_values_are_refused() {
         ("--ppm-samples", "0"),
         ("--ppm-samples", "5"),
         ("--ppm-samples", "81"),
+        // Finite in f64, but past a Duration (which panicked) or past f32
+        // where the workers trace (inf or 0 there).
+        ("--time-limit", "1e300"),
+        ("--deadline", "1e300"),
+        ("--initial-radius", "1e39"),
+        ("--aperture", "1e39"),
+        ("--focus-distance", "1e-50"),
+        ("--pm-max-radius", "1e39"),
     ] {
         let o = procs::sppm()
             .arg("render")
@@ -281,28 +289,24 @@ fn bad_command_line_values_are_refused() {
             "{args:?}: {err}"
         );
     }
-    // PPM's strata that would make more regions a side than a worker takes
-    // are refused before any worker starts.
-    let o = procs::sppm()
-        .arg("render")
-        .arg(&scene)
-        .arg("--out")
-        .arg(dir.join("big.exr"))
-        .args([
-            "--integrator",
-            "ppm",
-            "--ppm-samples",
-            "64",
-            "--width",
-            "9000",
-        ])
-        .output()
-        .unwrap();
-    let err = procs::stderr(&o);
-    assert!(
-        !o.status.success() && err.contains("--width 9000 with --ppm-samples 64"),
-        "{err}"
-    );
+    // PPM's strata that would make more regions a side than a worker takes,
+    // or more regions than a render may have, are refused.
+    for (size, named) in [
+        (["9000", "1"], "--width 9000 with --ppm-samples 64"),
+        (["1000", "1000"], "with --ppm-samples 64: 64000000 regions"),
+    ] {
+        let o = procs::sppm()
+            .arg("render")
+            .arg(&scene)
+            .arg("--out")
+            .arg(dir.join("big.exr"))
+            .args(["--integrator", "ppm", "--ppm-samples", "64"])
+            .args(["--width", size[0], "--height", size[1]])
+            .output()
+            .unwrap();
+        let err = procs::stderr(&o);
+        assert!(!o.status.success() && err.contains(named), "{err}");
+    }
     // A missing output folder is made; one that cannot be (under a file) is named.
     let (ok, err) = run(&scene, &dir.join("new/folder/x.exr"), &[]);
     assert!(ok && dir.join("new/folder/x.png").exists(), "{err}");
@@ -312,4 +316,118 @@ fn bad_command_line_values_are_refused() {
         !ok && err.contains("cannot create the output folder"),
         "{err}"
     );
+}
+
+/// Budgets and flags that misled: each refused with a line naming the
+/// flags, or doing what the flags say.
+#[test]
+fn budgets_hold_and_flags_mean_what_they_say() {
+    let dir = procs::scratch("budgets");
+    let scene = procs::repo().join("scenes/cornell-box/scene.gltf");
+    let refused = |args: &[&str], named: &[&str]| {
+        let o = procs::sppm().arg("render").args(args).output().unwrap();
+        let err = procs::stderr(&o);
+        assert!(!o.status.success(), "{args:?} was accepted");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        for n in named {
+            assert!(
+                err.contains(n),
+                "{args:?}: the error does not say {n:?}: {err}"
+            );
+        }
+    };
+    let scene_arg = scene.to_str().unwrap();
+    // An output that is not an EXR (its preview would overwrite it).
+    let png = dir.join("x.png");
+    refused(
+        &[scene_arg, "--out", png.to_str().unwrap()],
+        &["--out", ".exr"],
+    );
+    assert!(!png.exists());
+    // An image past the pixel budget, for every integrator: refused before
+    // any allocation (65536 x 65536 aborted on 160 GB).
+    let big = dir.join("big.exr");
+    for integrator in ["sppm", "pt", "pm", "ppm"] {
+        refused(
+            &[
+                scene_arg,
+                "--out",
+                big.to_str().unwrap(),
+                "--integrator",
+                integrator,
+                "--width",
+                "65536",
+                "--height",
+                "65536",
+            ],
+            &["--width 65536 --height 65536", "2^25"],
+        );
+    }
+    // An iteration cut into 2^40 jobs (it aborted on 16 TB).
+    refused(
+        &[
+            scene_arg,
+            "--out",
+            big.to_str().unwrap(),
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--photons-per-iteration",
+            "1099511627776",
+            "--photon-batch",
+            "1",
+        ],
+        &[
+            "--photons-per-iteration 1099511627776",
+            "--photon-batch 1",
+            "2^20",
+        ],
+    );
+    assert!(!big.exists());
+    // `--connect` takes one value: the scene after it is still the scene
+    // (it was swallowed: "the following required arguments were not
+    // provided"), and the error names the address that could not be reached.
+    let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = closed.local_addr().unwrap().to_string();
+    drop(closed);
+    let out = dir.join("c.exr");
+    let o = procs::sppm()
+        .args(["render", "--connect", &addr, scene_arg, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success() && err.contains(&addr), "{err}");
+    assert!(!err.contains("required arguments"), "{err}");
+    // A time limit given alone is what the render runs to, not the default
+    // 64 iterations (at 16 x 16 an iteration takes milliseconds).
+    let o = procs::sppm()
+        .args(["render", scene_arg, "--out"])
+        .arg(dir.join("t.exr"))
+        .args([
+            "--quiet",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--time-limit",
+            "3",
+        ])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{said} {}", procs::stderr(&o));
+    let line = said.lines().find(|l| l.starts_with("sppm: wrote")).unwrap();
+    let iterations: u64 = (line.split(" iterations)").next())
+        .and_then(|a| a.rsplit(", ").next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no iteration count in {line}"));
+    let seconds: f64 = line
+        .split(" in ")
+        .nth(1)
+        .and_then(|r| r.split(" s:").next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no time in {line}"));
+    assert!(iterations > 64 && seconds >= 3.0, "{line}");
 }

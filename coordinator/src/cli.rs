@@ -34,7 +34,8 @@ pub enum Command {
         /// The images, at least one.
         #[arg(required = true)]
         images: Vec<PathBuf>,
-        #[arg(long)]
+        /// The mean's EXR (a path ending in .exr; its PNG preview goes beside it).
+        #[arg(long, value_parser = exr_path)]
         out: PathBuf,
     },
     /// Benchmarks: error against time for each integrator, and scaling with workers.
@@ -144,7 +145,7 @@ pub struct ScalingArgs {
     #[arg(long, conflicts_with_all = ["threads", "connect"])]
     pub replay: bool,
     /// Use running workers instead of spawning local ones (host:port,...): each count takes the first N.
-    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    #[arg(long, value_delimiter = ',')]
     pub connect: Vec<String>,
     /// The --connect workers' shared secret.
     #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect")]
@@ -249,8 +250,8 @@ pub enum PmTerm {
 pub struct RenderArgs {
     /// The scene: a .gltf (with its buffers and images) or a .glb file.
     pub scene: PathBuf,
-    /// Output EXR; the PNG preview goes beside it with the same stem.
-    #[arg(long)]
+    /// Output EXR (a path ending in .exr); the PNG preview goes beside it with the same stem.
+    #[arg(long, value_parser = exr_path)]
     pub out: PathBuf,
     #[arg(long, value_enum, default_value_t = Integrator::Sppm)]
     pub integrator: Integrator,
@@ -317,9 +318,10 @@ pub struct CameraArgs {
 #[derive(Args, Debug, Clone)]
 #[command(next_help_heading = "SPPM and PPM")]
 pub struct ProgressiveArgs {
-    /// SPPM/PPM iterations (each: a camera pass and a photon pass).
-    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..))]
-    pub iterations: u64,
+    /// SPPM/PPM iterations (each: a camera pass and a photon pass) [default: 64; with --time-limit or
+    /// --target-error, as many as those take].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub iterations: Option<u64>,
     /// Photons per iteration [default: the region count: the pixel count, times --ppm-samples for ppm].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=(1u64 << 40)))]
     pub photons_per_iteration: Option<u64>,
@@ -439,8 +441,9 @@ pub struct ClusterArgs {
     /// (0 with --listen: only workers that join.)
     #[arg(long, conflicts_with = "connect", value_parser = clap::value_parser!(u32).range(0..=1024))]
     pub workers: Option<u32>,
-    /// Use running workers instead of spawning local ones: host:port,...
-    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    /// Use running workers instead of spawning local ones: host:port,... (one comma-separated value; the flag may
+    /// be given again).
+    #[arg(long, value_delimiter = ',')]
     pub connect: Vec<String>,
     /// The render's shared secret: workers serve only a coordinator that presents it
     /// [default for spawned workers: a random one].
@@ -452,17 +455,39 @@ pub struct ClusterArgs {
     pub deadline: Option<f64>,
 }
 
+/// The longest time a flag takes, in seconds (some 31.7 years): a
+/// `Duration` holds it, where `1e300` panicked on the conversion.
+pub const MAX_SECONDS: f64 = 1e9;
+
 fn positive_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("{s:?} is not a positive number of seconds")),
+        Ok(v) if v > 0.0 && v <= MAX_SECONDS => Ok(v),
+        _ => Err(format!("{s:?} is not a number of seconds in (0, 1e9]")),
     }
 }
 
+/// Lengths the flags take, in metres: the workers trace in f32 and
+/// square radii, so a length and its square must be normal f32 numbers
+/// (1e39 was inf there, 1e-50 zero).
+const LENGTHS: std::ops::RangeInclusive<f64> = 1e-15..=1e15;
+
 fn positive_metres(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("{s:?} is not a positive length")),
+        Ok(v) if LENGTHS.contains(&v) => Ok(v),
+        _ => Err(format!("{s:?} is not a length in [1e-15, 1e15] metres")),
+    }
+}
+
+/// A path that ends in `.exr`: the PNG preview and the error maps go
+/// beside it with its stem, so `x.png` would have been overwritten by
+/// its own preview.
+fn exr_path(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    match p.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("exr") => Ok(p),
+        _ => Err(format!(
+            "{s:?} is not an EXR path: the output ends in .exr, and its PNG preview is written beside it"
+        )),
     }
 }
 
@@ -503,8 +528,10 @@ fn finite_seconds(s: &str) -> Result<f64, String> {
 
 fn non_negative_metres(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        _ => Err(format!("{s:?} is not a length >= 0")),
+        Ok(v) if v == 0.0 || LENGTHS.contains(&v) => Ok(v),
+        _ => Err(format!(
+            "{s:?} is not 0 or a length in [1e-15, 1e15] metres"
+        )),
     }
 }
 

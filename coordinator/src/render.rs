@@ -159,8 +159,12 @@ async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<S
     })
 }
 
-/// The flags that only some integrators take.
+/// The flags that only some integrators take, and the image's size when
+/// both sides are given (before any worker starts).
 fn check_flags(args: &RenderArgs) -> Result<(), RenderError> {
+    if let (Some(w), Some(h)) = (args.camera.width, args.camera.height) {
+        settings::check_pixels(w, h)?;
+    }
     let tiled = matches!(args.integrator, Integrator::Pt | Integrator::Pm);
     if tiled && (args.progressive.checkpoint.is_some() || args.progressive.resume.is_some()) {
         return Err(RenderError::Usage(
@@ -210,6 +214,7 @@ pub async fn render(
     let (mut cluster, info) = Cluster::start(setup, bundle, waiting).await?;
     let (width, height) =
         settings::resolution(args.camera.width, args.camera.height, info.aspect_ratio);
+    settings::check_pixels(width, height)?;
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
@@ -278,7 +283,11 @@ async fn progressive(
     s: &settings::ProgressiveSettings,
     progress: &indicatif::ProgressBar,
 ) -> Result<Rendered, RenderError> {
-    progress.set_length(s.iterations);
+    match s.iterations {
+        // Until the time limit or the error target: no length to show.
+        u64::MAX => progress.unset_length(),
+        n => progress.set_length(n),
+    }
     let identity = crate::sppm::checkpoint::Identity::of(cluster.scene_hash(), s);
     let regions = match &args.progressive.resume {
         Some(path) => {

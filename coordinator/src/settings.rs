@@ -43,6 +43,19 @@ pub const INITIAL_RADIUS_FOOTPRINTS: f64 = 4.0;
 pub const RADIUS_FOOTPRINTS: f64 = 4.0;
 /// The most regions along a side of the grid: a worker's largest image.
 pub const MAX_REGION_SIDE: u32 = 65536;
+/// The most pixels an image has, and the most regions an SPPM/PPM grid
+/// has: 2^25, 8K UHD (7680 x 4320) and a little more. The coordinator
+/// holds some 380 bytes a region and a worker some 930 (BENCHMARKS.md,
+/// PPM at 512 x 512 with 16 strata), so 2^25 regions are about 13 GB and
+/// 31 GB; 65536 x 65536 aborted on an allocation of 160 GB.
+pub const MAX_PIXELS: u64 = 1 << 25;
+/// The most photon jobs an iteration is cut into (`--photons-per-iteration`
+/// over `--photon-batch`): each is a call and a slot in the job queue, and
+/// 2^40 photons in jobs of 1 aborted on 16 TB.
+pub const MAX_JOBS: u64 = 1 << 20;
+/// SPPM/PPM iterations without `--iterations`, `--time-limit` or
+/// `--target-error`.
+pub const DEFAULT_ITERATIONS: u64 = 64;
 /// Photon mapping's largest estimate radius, as a share of the diagonal.
 pub const PM_MAX_RADIUS_SHARE: f64 = 1.0 / 20.0;
 
@@ -50,6 +63,32 @@ pub const PM_MAX_RADIUS_SHARE: f64 = 1.0 / 20.0;
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct SettingsError(pub String);
+
+/// An image of `width` x `height` pixels, refused past [`MAX_PIXELS`].
+pub fn check_pixels(width: u32, height: u32) -> Result<(), SettingsError> {
+    let pixels = width as u64 * height as u64;
+    if pixels > MAX_PIXELS {
+        return Err(SettingsError(format!(
+            "--width {width} --height {height}: {pixels} pixels is more than the {MAX_PIXELS} (2^25) an image may have"
+        )));
+    }
+    Ok(())
+}
+
+/// The iterations a render runs to: `--iterations`, or else as many as a
+/// time limit or an error target given alone take, or else
+/// [`DEFAULT_ITERATIONS`].
+pub fn iterations(args: &RenderArgs) -> u64 {
+    let p = &args.progressive;
+    match (
+        p.iterations,
+        p.time_limit.is_some() || p.target_error.is_some(),
+    ) {
+        (Some(n), _) => n,
+        (None, true) => u64::MAX,
+        (None, false) => DEFAULT_ITERATIONS,
+    }
+}
 
 /// The settings of a progressive render.
 #[derive(Clone, Debug)]
@@ -195,17 +234,33 @@ pub fn progressive(
                 ))
             })
     };
+    let (region_width, region_height) = (side(width, "--width")?, side(height, "--height")?);
+    let regions = region_width as u64 * region_height as u64;
+    if regions > MAX_PIXELS {
+        return Err(SettingsError(format!(
+            "--width {width} --height {height} with --ppm-samples {samples}: {regions} regions is more than the {MAX_PIXELS} (2^25) a render may have"
+        )));
+    }
+    let photons_per_iteration = args
+        .progressive
+        .photons_per_iteration
+        .unwrap_or(width as u64 * height as u64 * samples as u64);
+    if let Some(batch) = args.photon_batch
+        && photons_per_iteration.div_ceil(batch as u64) > MAX_JOBS
+    {
+        return Err(SettingsError(format!(
+            "--photons-per-iteration {photons_per_iteration} with --photon-batch {batch}: {} jobs an iteration is more than {MAX_JOBS} (2^20); give a larger batch",
+            photons_per_iteration.div_ceil(batch as u64)
+        )));
+    }
     Ok(ProgressiveSettings {
         ppm,
-        width: side(width, "--width")?,
-        height: side(height, "--height")?,
+        width: region_width,
+        height: region_height,
         strata,
         seed: args.camera.seed,
-        iterations: args.progressive.iterations,
-        photons_per_iteration: args
-            .progressive
-            .photons_per_iteration
-            .unwrap_or(width as u64 * height as u64 * samples as u64),
+        iterations: iterations(args),
+        photons_per_iteration,
         batch: args.photon_batch,
         fan_in: args.fan_in,
         coordinator_fan_in: args.coordinator_fan_in,
@@ -285,6 +340,26 @@ mod tests {
         assert_eq!(default_ppm_samples(512, 512), 4);
         assert_eq!(default_ppm_samples(700, 700), 1);
         assert_eq!(default_ppm_samples(65536, 65536), 1);
+    }
+
+    /// A time limit or an error target given alone is what the render runs
+    /// to; `--iterations` bounds it; with none of them, 64 iterations.
+    #[test]
+    fn a_budget_or_a_target_alone_is_what_the_render_runs_to() {
+        use clap::Parser;
+        let iterations = |flags: &[&str]| {
+            let argv = ["sppm", "render", "s.gltf", "--out", "x.exr"];
+            let cli = crate::cli::Cli::try_parse_from(argv.iter().chain(flags)).unwrap();
+            match cli.command {
+                crate::cli::Command::Render(args) => iterations(&args),
+                _ => unreachable!(),
+            }
+        };
+        assert_eq!(iterations(&[]), DEFAULT_ITERATIONS);
+        assert_eq!(iterations(&["--time-limit", "120"]), u64::MAX);
+        assert_eq!(iterations(&["--target-error", "0.05"]), u64::MAX);
+        assert_eq!(iterations(&["--time-limit", "120", "--iterations", "9"]), 9);
+        assert_eq!(iterations(&["--iterations", "3"]), 3);
     }
 
     #[test]
