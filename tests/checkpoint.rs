@@ -78,21 +78,48 @@ fn first_region(bytes: &[u8]) -> usize {
         + 3
 }
 
-/// Another format version (an old file, or a damaged version number), a truncated file, another render's size, and
-/// a region whose radius is NaN or whose flux is negative are refused,
-/// each naming what is wrong; nothing is written.
+/// `bytes` with its checksum made again for what it now holds (as one who
+/// edits a file on purpose would).
+fn resealed(mut bytes: Vec<u8>) -> Vec<u8> {
+    let body = bytes.len() - 32;
+    let sum = blake3::hash(&bytes[..body]);
+    bytes[body..].copy_from_slice(sum.as_bytes());
+    bytes
+}
+
+/// `bytes` with the 3-byte vector length at `at` (256) replaced by 2^58.
+fn huge_length(bytes: &[u8], at: usize) -> Vec<u8> {
+    assert_eq!(bytes[at..at + 3], [0xFB, 0x00, 0x01]);
+    let mut v = bytes[..at].to_vec();
+    v.push(0xFD);
+    v.extend_from_slice(&(1u64 << 58).to_le_bytes());
+    v.extend_from_slice(&bytes[at + 3..]);
+    resealed(v)
+}
+
+/// Another format version (an old file, or a damaged version number), a
+/// truncated or edited file (its checksum), another render's size, a
+/// region whose radius is NaN or whose flux is negative, and vectors whose
+/// length says 2^58 (a panic, or an abort on 44 TB, before the decode had
+/// a limit) are refused, each naming what is wrong; nothing is written.
 #[test]
 fn damaged_checkpoints_are_refused_by_name() {
     let dir = procs::scratch("checkpoint-damaged");
     let bytes = std::fs::read(stored()).unwrap();
     // After the 8-byte magic, the version (bincode varint: one byte).
     let mut other_version = bytes.clone();
-    other_version[8] = 9;
+    other_version[8] = 10;
     let region = first_region(&bytes);
     let mut nan_radius = bytes.clone();
     nan_radius[region + 8..region + 16].copy_from_slice(&f64::NAN.to_le_bytes());
     let mut negative_flux = bytes.clone();
     negative_flux[region + 16..region + 24].copy_from_slice(&(-1.0f64).to_le_bytes());
+    // One flux value edited (halved), the checksum left as it was.
+    let mut edited = bytes.clone();
+    let tau: [u8; 8] = edited[region + 16..region + 24].try_into().unwrap();
+    let half = f64::from_le_bytes(tau) * 0.5;
+    edited[region + 16..region + 24].copy_from_slice(&half.to_le_bytes());
+    assert_ne!(edited, bytes);
     // The file version 2 wrote (f32 batch sums merged in batch order, the
     // batch size in the identity): its body no longer decodes, and the
     // refusal names the version.
@@ -108,35 +135,56 @@ fn damaged_checkpoints_are_refused_by_name() {
     let v6 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v6.ckpt")).unwrap();
     // Version 7's (before the specular paths joined the identity).
     let v7 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v7.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 11] = [
+    // Version 8's (before the checksum).
+    let v8 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v8.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 15] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
         ("version 4", v4, &["--width", "16"], "format version 4"),
         ("version 5", v5, &["--width", "16"], "format version 5"),
         ("version 6", v6, &["--width", "16"], "format version 6"),
         ("version 7", v7, &["--width", "16"], "format version 7"),
+        ("version 8", v8, &["--width", "16"], "format version 8"),
         (
             "version",
             other_version,
             &["--width", "16"],
-            "format version 9",
+            "format version 10",
         ),
         (
             "truncated",
             bytes[..bytes.len() / 2].to_vec(),
             &["--width", "16"],
-            "cannot read the checkpoint",
+            "cannot read the checkpoint: its checksum does not match",
+        ),
+        (
+            "edited",
+            edited,
+            &["--width", "16"],
+            "its checksum does not match",
+        ),
+        (
+            "huge regions",
+            huge_length(&bytes, region - 3),
+            &["--width", "16"],
+            "holds 288230376151711744 regions for 256 pixels",
+        ),
+        (
+            "huge direct light",
+            huge_length(&bytes, region + 256 * 40),
+            &["--width", "16"],
+            "not a checkpoint of this program",
         ),
         ("size", bytes.clone(), &["--width", "17"], "--width"),
         (
             "nan radius",
-            nan_radius,
+            resealed(nan_radius),
             &["--width", "16"],
             "non-finite or negative statistics",
         ),
         (
             "negative flux",
-            negative_flux,
+            resealed(negative_flux),
             &["--width", "16"],
             "non-finite or negative statistics",
         ),

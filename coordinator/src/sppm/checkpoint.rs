@@ -2,6 +2,14 @@
 //! rename), from which a render resumes to the same image, bit for bit, as
 //! one never interrupted. bincode 2 is kept to this file, so the format's
 //! crate can be swapped without touching the rest.
+//!
+//! A file is the bincode of a [`Snapshot`] and then the BLAKE3 hash of
+//! those bytes, so that a file changed by one bit (a flux edited, a disk
+//! error, a copy cut short) is refused, not resumed into another image.
+//! A file is read only if it is a regular file no larger than a checkpoint
+//! of the largest render, and it is decoded with a limit of that size: a
+//! length prefix of 2^58 was a "capacity overflow" panic, or an abort on
+//! 44 TB.
 
 use crate::settings::ProgressiveSettings;
 use crate::sppm::Regions;
@@ -18,7 +26,20 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// 6: the photon sampler (`--photon-sampler`) joined it.
 /// 7: the camera sampler (`--camera-sampler`) joined it.
 /// 8: the specular paths (`--specular-paths`) joined it.
-const VERSION: u32 = 8;
+/// 9: the checksum after the body; the decode has a limit.
+const VERSION: u32 = 9;
+
+/// Bytes of the checksum (BLAKE3) at the end of a file.
+const CHECKSUM: usize = 32;
+
+/// The most bytes a checkpoint's decode may claim: its regions, direct
+/// light and error statistics at the largest render's region count, and
+/// room for the rest.
+const LIMIT: usize = crate::settings::MAX_PIXELS as usize
+    * (std::mem::size_of::<(f64, f64, [f64; 3])>()
+        + std::mem::size_of::<[f64; 3]>()
+        + std::mem::size_of::<crate::sppm::error::ErrorStats>())
+    + (1 << 20);
 
 /// Everything that must match for a resumed render to be the same render.
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
@@ -122,6 +143,19 @@ impl Identity {
     }
 }
 
+/// A snapshot's first fields and the length of its regions' vector
+/// (bincode writes a vector's length before its items), decoded first so
+/// that another render's file is refused before its vectors are read.
+#[derive(bincode::Decode)]
+struct Head {
+    magic: [u8; 8],
+    version: u32,
+    identity: Identity,
+    _iterations: u64,
+    _photons: u64,
+    regions: u64,
+}
+
 #[derive(bincode::Encode, bincode::Decode)]
 struct Snapshot {
     magic: [u8; 8],
@@ -165,8 +199,10 @@ pub fn save(path: &Path, identity: &Identity, r: &Regions) -> Result<(), Checkpo
         ld: r.ld.clone(),
         err: r.err.clone(),
     };
-    let bytes = bincode::encode_to_vec(&snap, bincode::config::standard())
+    let mut bytes = bincode::encode_to_vec(&snap, bincode::config::standard())
         .map_err(|e| err(std::io::Error::other(e.to_string())))?;
+    let sum = blake3::hash(&bytes);
+    bytes.extend_from_slice(sum.as_bytes());
     let tmp = path.with_extension("tmp");
     {
         let mut f = std::fs::File::create(&tmp).map_err(err)?;
@@ -189,6 +225,19 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
         path: name.clone(),
         message,
     };
+    // A regular file of at most a checkpoint's size (a FIFO or a device
+    // would be read without end).
+    let meta = std::fs::metadata(path).map_err(|e| read(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(read("not a regular file".into()));
+    }
+    if meta.len() > (LIMIT + CHECKSUM) as u64 {
+        return Err(read(format!(
+            "{} bytes, more than a checkpoint of the largest render ({} bytes)",
+            meta.len(),
+            LIMIT + CHECKSUM
+        )));
+    }
     let bytes = std::fs::read(path).map_err(|e| read(e.to_string()))?;
     // The magic and version first: another version's body may not decode.
     let ((magic, version), _): (([u8; 8], u32), usize) =
@@ -202,19 +251,25 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
             "format version {version} (this program reads {VERSION})"
         )));
     }
-    let (snap, _): (Snapshot, usize) =
-        bincode::decode_from_slice(&bytes, bincode::config::standard())
-            .map_err(|e| read(format!("not a checkpoint of this program ({e})")))?;
-    if snap.magic != MAGIC {
+    // The checksum over everything before it.
+    let Some(body_len) = bytes.len().checked_sub(CHECKSUM) else {
+        return Err(read("too short to be a checkpoint".into()));
+    };
+    let (body, sum) = bytes.split_at(body_len);
+    if blake3::hash(body).as_bytes() != sum {
+        return Err(read(
+            "its checksum does not match: the file was changed or cut short".into(),
+        ));
+    }
+    let config = bincode::config::standard().with_limit::<LIMIT>();
+    let undecodable =
+        |e: bincode::error::DecodeError| read(format!("not a checkpoint of this program ({e})"));
+    // The identity and the regions' count before any vector is read.
+    let (head, _): (Head, usize) = bincode::decode_from_slice(body, config).map_err(undecodable)?;
+    if head.magic != MAGIC || head.version != VERSION {
         return Err(read("not a checkpoint of this program".into()));
     }
-    if snap.version != VERSION {
-        return Err(read(format!(
-            "format version {} (this program reads {VERSION})",
-            snap.version
-        )));
-    }
-    let diff = snap.identity.differences(identity);
+    let diff = head.identity.differences(identity);
     if !diff.is_empty() {
         return Err(CheckpointError::Mismatch {
             path: name,
@@ -222,6 +277,20 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
         });
     }
     let n = identity.width as usize * identity.height as usize;
+    if head.regions != n as u64 {
+        return Err(read(format!(
+            "holds {} regions for {n} pixels",
+            head.regions
+        )));
+    }
+    let (snap, used): (Snapshot, usize) =
+        bincode::decode_from_slice(body, config).map_err(undecodable)?;
+    if used != body.len() {
+        return Err(read(format!(
+            "{} bytes after the statistics",
+            body.len() - used
+        )));
+    }
     if snap.regions.len() != n || snap.ld.len() != n || snap.err.len() != n {
         return Err(read(format!(
             "holds {} regions for {n} pixels",
