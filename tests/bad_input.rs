@@ -2,74 +2,11 @@
 //! wrong, a non-zero exit and no panic; a scene with no light renders black
 //! with a warning.
 
-use serde_json::{Value, json};
+use serde_json::json;
 use sppm_tests::gltf::{Mesh, document, lambert, write};
 use sppm_tests::image::Rgb;
 use sppm_tests::procs;
-use std::path::Path;
-
-fn triangle_scene() -> Value {
-    document(
-        &[Mesh {
-            triangles: vec![[[-1.0, -1.0, -3.0], [1.0, -1.0, -3.0], [0.0, 1.0, -3.0]]],
-            material: lambert([0.5; 3], [1.0; 3]),
-        }],
-        Some(([0.0, 0.0, 0.0], 0.8)),
-    )
-}
-
-/// Runs `sppm render` on `scene` and returns (exit success, stderr).
-fn run(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
-    let o = procs::sppm()
-        .arg("render")
-        .arg(scene)
-        .arg("--out")
-        .arg(out)
-        .args([
-            "--quiet",
-            "--width",
-            "16",
-            "--height",
-            "16",
-            "--spp",
-            "2",
-            "--workers",
-            "1",
-        ])
-        .args(extra)
-        .output()
-        .unwrap();
-    (o.status.success(), procs::stderr(&o))
-}
-
-fn assert_clear_error(scene: &Path, needle: &str) {
-    let out = scene.with_extension("exr");
-    let (ok, err) = run(scene, &out, &[]);
-    assert!(
-        !ok,
-        "{} rendered, but should have been refused",
-        scene.display()
-    );
-    assert!(
-        !err.contains("panicked"),
-        "panic on {}: {err}",
-        scene.display()
-    );
-    let lines: Vec<&str> = err.lines().collect();
-    assert_eq!(lines.len(), 1, "expected one line, got: {err}");
-    let line = lines[0];
-    assert!(line.starts_with("error: "), "{line}");
-    let name = scene.display().to_string();
-    assert!(
-        line.contains(&name),
-        "the message does not name {name}: {line}"
-    );
-    assert!(
-        line.contains(needle),
-        "the message does not say {needle:?}: {line}"
-    );
-    assert!(!out.exists(), "an image was written for a refused scene");
-}
+use sppm_tests::refusal::{assert_clear_error, run, triangle_scene};
 
 #[test]
 fn missing_file() {

@@ -5,4 +5,5 @@ pub mod fault;
 pub mod gltf;
 pub mod image;
 pub mod procs;
+pub mod refusal;
 pub mod texture;

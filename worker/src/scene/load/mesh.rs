@@ -4,6 +4,33 @@ use super::{Builder, SceneError};
 use glam::{Mat4, Vec2, Vec3};
 use gltf::mesh::Mode;
 
+/// `Err(why)` if reading `acc` would trip the gltf crate or exhaust memory:
+/// a bufferView stride shorter than the element (an assert in the crate),
+/// or a count whose elements exceed what a scene may hold (a sparse
+/// accessor of 4e9 elements and no bufferView is all zeros but for its
+/// overrides, and allocated 48 GB).
+pub(super) fn check_accessor(acc: &gltf::Accessor, what: &str) -> Result<(), String> {
+    let size = acc.size();
+    if let Some(stride) = acc.view().and_then(|v| v.stride())
+        && stride < size
+    {
+        return Err(format!(
+            "{what} accessor {}: its bufferView's byteStride {stride} is shorter than its element ({size} bytes)",
+            acc.index()
+        ));
+    }
+    let bytes = acc.count() as u64 * size as u64;
+    if bytes > sppm_proto::bundle::MAX_SCENE_BYTES {
+        return Err(format!(
+            "{what} accessor {}: {} elements of {size} bytes are more than a scene may hold ({} bytes)",
+            acc.index(),
+            acc.count(),
+            sppm_proto::bundle::MAX_SCENE_BYTES
+        ));
+    }
+    Ok(())
+}
+
 impl Builder<'_> {
     pub(super) fn primitive(
         &mut self,
@@ -40,6 +67,10 @@ impl Builder<'_> {
             || pos_acc.data_type() != gltf::accessor::DataType::F32
         {
             return Err(err("POSITION is not a float VEC3 accessor".into()));
+        }
+        check_accessor(&pos_acc, "POSITION").map_err(err)?;
+        if let Some(acc) = prim.indices() {
+            check_accessor(&acc, "index").map_err(err)?;
         }
         let material = self.material(prim.material())?;
         let buffers = &self.buffers;
@@ -88,6 +119,9 @@ impl Builder<'_> {
 
         let textured = self.materials[material as usize].is_textured();
         let uvs: Option<Vec<Vec2>> = if textured {
+            if let Some(acc) = prim.get(&gltf::Semantic::TexCoords(0)) {
+                check_accessor(&acc, "TEXCOORD_0").map_err(err)?;
+            }
             match reader.read_tex_coords(0) {
                 Some(t) => Some(t.into_f32().map(Vec2::from).collect()),
                 None if prim.get(&gltf::Semantic::TexCoords(0)).is_some() => {

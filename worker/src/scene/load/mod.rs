@@ -5,6 +5,7 @@
 mod animation;
 mod materials;
 mod mesh;
+mod nodes;
 
 use super::light::Punctual;
 use super::material::Material;
@@ -83,6 +84,11 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         .default_scene()
         .or_else(|| gltf.document.scenes().next())
         .ok_or_else(|| b.scene_error("it has no scene"))?;
+    nodes::check_trees(&gltf.document, &scene).map_err(|(node, message)| SceneError::Node {
+        file: b.file.clone(),
+        node,
+        message,
+    })?;
     if gltf.document.animations().next().is_some() {
         b.animated = Some(b.animation(&gltf.document, &scene)?);
     }

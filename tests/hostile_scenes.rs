@@ -1,0 +1,195 @@
+//! Scenes as a hostile author (or a broken exporter) writes them: each is
+//! refused with one line naming the file and what is wrong; nothing is
+//! read outside the scene's folder, nothing panics, nothing hangs.
+
+use serde_json::{Value, json};
+use sppm_tests::gltf::write;
+use sppm_tests::procs;
+use sppm_tests::refusal::{assert_clear_error, triangle_scene};
+use std::path::Path;
+
+/// The triangle scene with its buffer (36 bytes of vertices) in a file
+/// named by `uri`.
+fn buffer_at(dir: &Path, name: &str, uri: &str) -> std::path::PathBuf {
+    let mut doc = triangle_scene();
+    doc["buffers"][0]["uri"] = json!(uri);
+    write(dir, name, &doc)
+}
+
+/// A buffer or image URI that leads out of the scene's folder, by `..`
+/// (plain or percent-encoded), an absolute path, a scheme or a symbolic
+/// link, or to a device or a FIFO, is refused before it is read. A secret
+/// of the right size waits outside, so that a loader that read it would
+/// render.
+#[test]
+fn a_scene_reads_nothing_outside_its_folder() {
+    let root = procs::scratch("hostile-uris");
+    let dir = root.join("scene");
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let secret = root.join("secret.bin");
+    std::fs::write(&secret, [0u8; 36]).unwrap();
+    let absolute = secret.to_str().unwrap().to_string();
+    for (name, uri, says) in [
+        (
+            "up.gltf",
+            "../secret.bin",
+            "climbs out of the scene's folder",
+        ),
+        (
+            "encoded.gltf",
+            "%2e%2e/secret.bin",
+            "climbs out of the scene's folder",
+        ),
+        (
+            "deep.gltf",
+            "sub/../../secret.bin",
+            "climbs out of the scene's folder",
+        ),
+        ("device.gltf", "../../../../../../dev/zero", "climbs out"),
+        ("absolute.gltf", absolute.as_str(), "is not a relative path"),
+        (
+            "scheme.gltf",
+            "file:///etc/hostname",
+            "has the scheme \"file\"",
+        ),
+        ("folder.gltf", "sub", "is not a regular file"),
+    ] {
+        assert_clear_error(&buffer_at(&dir, name, uri), says);
+    }
+    // Symbolic links inside the folder, to the secret and to a device.
+    std::os::unix::fs::symlink(&secret, dir.join("link.bin")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", dir.join("zero.bin")).unwrap();
+    for (name, uri) in [("link.gltf", "link.bin"), ("zero.gltf", "zero.bin")] {
+        assert_clear_error(
+            &buffer_at(&dir, name, uri),
+            "leads out of the scene's folder",
+        );
+    }
+    // A FIFO in the folder: opened, it would wait for a writer for ever.
+    let fifo = dir.join("fifo.bin");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    assert_clear_error(
+        &buffer_at(&dir, "fifo.gltf", "fifo.bin"),
+        "is not a regular file",
+    );
+    // An image's URI is held to the same.
+    let mut doc = triangle_scene();
+    doc["images"] = json!([{"uri": "../secret.bin"}]);
+    assert_clear_error(&write(&dir, "image.gltf", &doc), "image URI");
+}
+
+/// Images the gltf crate's accessors would panic on (before, the
+/// coordinator exited 101 in `image.source()`).
+#[test]
+fn images_without_a_source_are_refused() {
+    let dir = procs::scratch("hostile-images");
+    let cases: [(&str, Value); 3] = [
+        ("empty.gltf", json!([{}])),
+        ("no-mime.gltf", json!([{"bufferView": 0}])),
+        (
+            "no-view.gltf",
+            json!([{"bufferView": 7, "mimeType": "image/png"}]),
+        ),
+    ];
+    for (name, images) in cases {
+        let mut doc = triangle_scene();
+        doc["images"] = images;
+        assert_clear_error(&write(&dir, name, &doc), "images");
+    }
+}
+
+/// Node hierarchies that are not trees: a node its own child (it
+/// overflowed the worker's stack), a DAG of shared children (walked 2^48
+/// times), a node with two parents, a root that is a child, a chain past
+/// the depth the walk takes.
+#[test]
+fn node_hierarchies_that_are_not_trees_are_refused() {
+    let dir = procs::scratch("hostile-nodes");
+    let with_nodes = |name: &str, extra: Vec<Value>, roots: Vec<usize>| {
+        let mut doc = triangle_scene();
+        let nodes = doc["nodes"].as_array_mut().unwrap();
+        nodes.extend(extra);
+        doc["scenes"][0]["nodes"] = json!(roots);
+        write(&dir, name, &doc)
+    };
+    // Nodes 0 (the mesh) and 1 (the camera) exist; more from 2 on.
+    let own_child = with_nodes(
+        "own-child.gltf",
+        vec![json!({"children": [2]})],
+        vec![0, 1, 2],
+    );
+    assert_clear_error(
+        &own_child,
+        "scene 0 lists it as a root, but it is a child of node 2",
+    );
+    let dag: Vec<Value> = (2..50)
+        .map(|i| {
+            if i < 49 {
+                json!({"children": [i + 1, i + 1]})
+            } else {
+                json!({})
+            }
+        })
+        .collect();
+    assert_clear_error(
+        &with_nodes("dag.gltf", dag, vec![0, 1, 2]),
+        "glTF nodes form trees",
+    );
+    let two_parents = vec![
+        json!({"children": [4]}),
+        json!({"children": [4]}),
+        json!({}),
+    ];
+    assert_clear_error(
+        &with_nodes("two-parents.gltf", two_parents, vec![0, 1, 2, 3]),
+        "it is a child of node 2 and of node 3",
+    );
+    let cycle = vec![json!({"children": [3]}), json!({"children": [2]})];
+    assert_clear_error(&with_nodes("cycle.gltf", cycle, vec![0, 1, 2]), "node 2");
+    let twice = with_nodes("twice.gltf", vec![], vec![0, 1, 0]);
+    assert_clear_error(&twice, "scene 0 lists it twice");
+    let chain: Vec<Value> = (2..400)
+        .map(|i| {
+            if i < 399 {
+                json!({"children": [i + 1]})
+            } else {
+                json!({})
+            }
+        })
+        .collect();
+    assert_clear_error(
+        &with_nodes("deep.gltf", chain, vec![0, 1, 2]),
+        "more than 256",
+    );
+}
+
+/// Accessors that tripped an assert in the gltf crate (a byteStride
+/// shorter than the element) or allocated 48 GB and aborted the worker
+/// (a sparse accessor of 4e9 elements without a bufferView).
+#[test]
+fn accessors_that_would_panic_or_exhaust_memory_are_refused() {
+    let dir = procs::scratch("hostile-accessors");
+    let mut doc = triangle_scene();
+    doc["bufferViews"][0]["byteStride"] = json!(4);
+    assert_clear_error(
+        &write(&dir, "stride.gltf", &doc),
+        "byteStride 4 is shorter than its element (12 bytes)",
+    );
+    let mut doc = triangle_scene();
+    let acc = &mut doc["accessors"][0];
+    acc.as_object_mut().unwrap().remove("bufferView");
+    acc["count"] = json!(4_000_000_000u64);
+    acc["sparse"] = json!({
+        "count": 1,
+        "indices": {"bufferView": 0, "componentType": 5125},
+        "values": {"bufferView": 0}
+    });
+    assert_clear_error(
+        &write(&dir, "sparse.gltf", &doc),
+        "4000000000 elements of 12 bytes",
+    );
+}
