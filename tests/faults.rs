@@ -428,3 +428,31 @@ fn a_child_stalled_in_its_camera_pass_is_left_out_and_the_pass_begun_again() {
         "the image differs from the fault-free one"
     );
 }
+
+/// A peer that accepts the connection and never answers (a hung process,
+/// a wrong service behind the port) is named within the Hello deadline
+/// (10 s), not waited for: before, the render hung on it for ever.
+#[test]
+fn a_peer_that_never_answers_is_named_within_its_deadline() {
+    let dir = procs::scratch("fault-silent");
+    // The kernel completes the handshakes of a listening socket's backlog;
+    // nothing here ever reads or writes.
+    let silent = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = silent.local_addr().unwrap().to_string();
+    let started = std::time::Instant::now();
+    let o = procs::sppm()
+        .args(["render", "--quiet", "--connect", &addr, "--out"])
+        .arg(dir.join("x.exr"))
+        .arg(procs::cornell())
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains(&addr) && err.contains("did not answer Hello within 10 s"),
+        "{err}"
+    );
+    // (Not a timing test: it shows the call ended by its deadline.)
+    eprintln!("refused after {:.1} s", started.elapsed().as_secs_f64());
+    drop(silent);
+}

@@ -77,6 +77,13 @@ pub type Client = WorkerClient<InterceptedService<Channel, Token>>;
 /// How long a spawned worker may take to print its address.
 const SPAWN_TIMEOUT: Duration = Duration::from_secs(20);
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a worker may take to answer `Hello`, its first call: a peer
+/// that accepted the connection and never answered hung the render.
+pub const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a worker may take to load a scene: parsing, textures and the
+/// BVH of a scene of millions of triangles take seconds; this is a worker
+/// that is stuck.
+pub const LOAD_TIMEOUT: Duration = Duration::from_secs(300);
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConnectError {
@@ -257,9 +264,14 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
     let mut client = plain
         .clone()
         .send_compressed(tonic::codec::CompressionEncoding::Zstd);
-    let hello = client
-        .hello(pb::HelloRequest {})
+    let hello = tokio::time::timeout(HELLO_TIMEOUT, client.hello(pb::HelloRequest {}))
         .await
+        .map_err(|_| {
+            err(format!(
+                "connected, but did not answer Hello within {} s",
+                HELLO_TIMEOUT.as_secs()
+            ))
+        })?
         .map_err(|s| err(format!("hello failed: {}", s.message())))?
         .into_inner();
     if hello.protocol_version != PROTOCOL_VERSION {
@@ -295,6 +307,21 @@ fn causes(e: &dyn std::error::Error) -> String {
 /// Makes the scene current on a worker, sending its bytes only if the
 /// worker does not have it cached.
 pub async fn load_scene(
+    w: &mut WorkerConn,
+    bundle: &pb::SceneBundle,
+    hash: &[u8; 32],
+) -> Result<pb::SceneInfo, ConnectError> {
+    let addr = w.addr.clone();
+    tokio::time::timeout(LOAD_TIMEOUT, load_scene_now(w, bundle, hash))
+        .await
+        .map_err(|_| ConnectError::Worker {
+            addr,
+            message: format!("did not load the scene within {} s", LOAD_TIMEOUT.as_secs()),
+        })?
+}
+
+/// [`load_scene`] without its deadline.
+async fn load_scene_now(
     w: &mut WorkerConn,
     bundle: &pb::SceneBundle,
     hash: &[u8; 32],

@@ -54,12 +54,19 @@ struct Late {
     ended: Arc<AtomicBool>,
 }
 
+/// How long [`Cluster::refresh`] waits for joined workers to load the
+/// scene before the iteration goes on without them.
+const JOIN_WAIT: Duration = Duration::from_secs(2);
+
 /// The workers of one render and the rules for calling them.
 pub struct Cluster {
     live: Vec<WorkerConn>,
     probation: Vec<Late>,
     stats: Vec<WorkerStats>,
     joined: Option<join::Joined>,
+    /// Joined workers loading the scene, in the background: one that
+    /// stops answering after its Hello stalled the whole render.
+    loading: Vec<tokio::task::JoinHandle<(WorkerConn, Result<pb::SceneInfo, ConnectError>)>>,
     scene: Arc<pb::SceneBundle>,
     scene_hash: [u8; 32],
     deadline: Deadline,
@@ -141,6 +148,7 @@ impl Cluster {
             live: workers,
             probation: Vec::new(),
             joined: setup.joined,
+            loading: Vec::new(),
             scene: Arc::new(scene),
             scene_hash,
             deadline: setup.deadline,
@@ -257,15 +265,28 @@ impl Cluster {
         self.probation = waiting;
         let joined = self.joined.as_ref().map(|j| j.take()).unwrap_or_default();
         for mut w in joined {
-            match connect::load_scene(&mut w, &self.scene, &self.scene_hash).await {
-                Ok(_) => {
+            let (scene, hash) = (self.scene.clone(), self.scene_hash);
+            self.loading.push(tokio::spawn(async move {
+                let loaded = connect::load_scene(&mut w, &scene, &hash).await;
+                (w, loaded)
+            }));
+        }
+        // A joiner that loads at once (the usual case: a small scene, or
+        // one it has cached) takes work this iteration; one that is slow
+        // or stuck costs this wait once and is looked at again next time.
+        let until = tokio::time::Instant::now() + JOIN_WAIT;
+        for mut load in std::mem::take(&mut self.loading) {
+            match tokio::time::timeout_at(until, &mut load).await {
+                Err(_) => self.loading.push(load),
+                Ok(Ok((w, Ok(_)))) => {
                     self.stats_of(&w.addr);
                     self.wires.push(w.wire.clone());
                     self.live.push(w);
                 }
-                Err(e) => {
+                Ok(Ok((w, Err(e)))) => {
                     tracing::warn!(worker = %w.addr, error = %e, "a joining worker could not load the scene")
                 }
+                Ok(Err(e)) => tracing::warn!(error = %e, "loading a joining worker's scene failed"),
             }
         }
     }

@@ -344,9 +344,14 @@ pub async fn join(
             .map_err(|_| JoinError::Token)?;
         req.metadata_mut().insert("authorization", v);
     }
-    client
-        .join(req)
+    // The coordinator calls this worker back (connect, Hello) before it
+    // answers: within 10 + 10 s, or it is stuck.
+    let wait = std::time::Duration::from_secs(30);
+    tokio::time::timeout(wait, client.join(req))
         .await
+        .map_err(|_| {
+            JoinError::Unreachable(coordinator.into(), "no answer to Join within 30 s".into())
+        })?
         .map(|r| r.into_inner().message)
         .map_err(|s| JoinError::Refused(coordinator.into(), s.message().to_string()))
 }
