@@ -123,3 +123,72 @@ fn tls_between_coordinator_and_workers() {
         "the joined TLS image differs"
     );
 }
+
+/// With TLS asked for, an address that says `http://` is refused before
+/// anything is sent (the token would go in clear text: before, it did),
+/// by the coordinator's `--connect` and by a worker's `--join`; an empty
+/// token is refused by both, naming the flag.
+#[test]
+fn nothing_goes_in_clear_text_under_tls_and_no_token_is_empty() {
+    let dir = procs::scratch("tls-downgrade");
+    let ca = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
+    let ca_pem = dir.join("ca.pem");
+    std::fs::write(&ca_pem, ca.cert.pem()).unwrap();
+    let ca_arg = ca_pem.to_str().unwrap();
+    // Something listens where the plain address points, to see that
+    // nothing comes.
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    listener.set_nonblocking(true).unwrap();
+    let plain = format!("http://{}", listener.local_addr().unwrap());
+    let o = procs::sppm()
+        .args([
+            "render",
+            "--quiet",
+            "--connect",
+            &plain,
+            "--token",
+            "t",
+            "--tls-ca",
+            ca_arg,
+        ])
+        .arg(procs::cornell())
+        .arg("--out")
+        .arg(dir.join("x.exr"))
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(
+        !o.status.success() && err.contains(&plain) && err.contains("clear text"),
+        "{err}"
+    );
+    let o = procs::sppm_worker()
+        .args(["--join", &plain, "--tls-ca", ca_arg, "--token", "t"])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success() && err.contains("clear text"), "{err}");
+    assert!(
+        listener.accept().is_err(),
+        "a connection reached the plain address"
+    );
+    // Empty tokens, on both sides.
+    let o = procs::sppm()
+        .args([
+            "render",
+            "--quiet",
+            "--listen",
+            "127.0.0.1:0",
+            "--token",
+            "",
+        ])
+        .arg(procs::cornell())
+        .arg("--out")
+        .arg(dir.join("y.exr"))
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success() && err.contains("--token"), "{err}");
+    let o = procs::sppm_worker().args(["--token", ""]).output().unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success() && err.contains("--token"), "{err}");
+}

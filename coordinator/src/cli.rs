@@ -148,7 +148,7 @@ pub struct ScalingArgs {
     #[arg(long, value_delimiter = ',')]
     pub connect: Vec<String>,
     /// The --connect workers' shared secret.
-    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect")]
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect", value_parser = sppm_proto::token::parse_token)]
     pub token: Option<String>,
     /// Folder for scaling.csv [default: only print the table].
     #[arg(long)]
@@ -447,7 +447,7 @@ pub struct ClusterArgs {
     pub connect: Vec<String>,
     /// The render's shared secret: workers serve only a coordinator that presents it
     /// [default for spawned workers: a random one].
-    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true)]
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, value_parser = sppm_proto::token::parse_token)]
     pub token: Option<String>,
     /// Seconds a worker may take for one call (tile, batch, camera pass) before
     /// its work goes to another worker [default: 10 x the slowest call of the same kind so far, at least 5 s].

@@ -5,11 +5,14 @@
 //!   [`pb::SceneBundle`], and its content hash.
 //! - [`codec`]: the byte layout of every packed array (radii, direct light,
 //!   radiance, deltas, photons, irradiance records), encoder beside decoder.
+//! - [`token`]: the render's shared secret, checked alike on both sides,
+//!   and the scheme an address may have under TLS.
 //!
 //! Neither side's logic lives here: only what both must agree on.
 
 pub mod bundle;
 pub mod codec;
+pub mod token;
 
 /// Generated from `proto/sppm.proto` (package `sppm.v1`).
 pub mod pb {

@@ -234,6 +234,7 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
         addr: addr.to_string(),
         message,
     };
+    sppm_proto::token::check_scheme(addr, creds.tls.is_some()).map_err(err)?;
     let scheme = if creds.tls.is_some() { "https" } else { "http" };
     let uri = if addr.contains("://") {
         addr.to_string()

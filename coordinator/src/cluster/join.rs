@@ -43,7 +43,7 @@ impl pb::coordinator_server::Coordinator for Service {
             .get("authorization")
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.strip_prefix("Bearer "));
-        if presented != Some(&*self.secret) {
+        if !presented.is_some_and(|p| sppm_proto::token::same_token(p, &self.secret)) {
             return Err(Status::unauthenticated("joining needs the render's token"));
         }
         let addr = req.into_inner().addr;

@@ -18,7 +18,7 @@ struct Args {
     listen: std::net::SocketAddr,
     /// The render's shared secret; only a coordinator presenting it is served
     /// [default: none, any coordinator is served].
-    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true)]
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, value_parser = sppm_proto::token::parse_token)]
     token: Option<String>,
     /// Join the render of the coordinator listening at this host:port (`sppm render --listen`).
     #[arg(long)]

@@ -297,6 +297,8 @@ async fn stall_once(slot: &Mutex<Option<std::time::Duration>>, what: &str) {
 pub enum JoinError {
     #[error("{0}: not an address: {1}")]
     Address(String, String),
+    #[error("{0}: {1}")]
+    Plain(String, String),
     #[error("TLS: {0}")]
     Tls(String),
     #[error("cannot reach the coordinator at {0}: {1}")]
@@ -316,6 +318,8 @@ pub async fn join(
     token: Option<&str>,
     tls: Option<tonic::transport::ClientTlsConfig>,
 ) -> Result<String, JoinError> {
+    sppm_proto::token::check_scheme(coordinator, tls.is_some())
+        .map_err(|why| JoinError::Plain(coordinator.into(), why))?;
     let scheme = if tls.is_some() { "https" } else { "http" };
     let uri = if coordinator.contains("://") {
         coordinator.to_string()
@@ -368,16 +372,8 @@ impl tonic::service::Interceptor for CheckToken {
             .get("authorization")
             .and_then(|v| v.to_str().ok());
         match presented.and_then(|p| p.strip_prefix("Bearer ")) {
-            // Compare without an early exit on the first differing byte.
-            Some(p)
-                if p.len() == token.len()
-                    && p.bytes()
-                        .zip(token.bytes())
-                        .fold(0u8, |a, (x, y)| a | (x ^ y))
-                        == 0 =>
-            {
-                Ok(req)
-            }
+            // In a time that tells neither the token nor its length.
+            Some(p) if sppm_proto::token::same_token(p, token) => Ok(req),
             Some(_) => Err(Status::unauthenticated("wrong render token")),
             None => Err(Status::unauthenticated(
                 "this worker needs the render's token",
