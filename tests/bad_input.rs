@@ -6,7 +6,7 @@ use serde_json::json;
 use sppm_tests::gltf::{Mesh, document, lambert, write};
 use sppm_tests::image::Rgb;
 use sppm_tests::procs;
-use sppm_tests::refusal::{assert_clear_error, run, triangle_scene};
+use sppm_tests::refusal::{assert_clear_error, run, small_render, triangle_scene};
 
 #[test]
 fn missing_file() {
@@ -339,18 +339,7 @@ fn budgets_hold_and_flags_mean_what_they_say() {
     assert!(!err.contains("required arguments"), "{err}");
     // A time limit given alone is what the render runs to, not the default
     // 64 iterations (at 16 x 16 an iteration takes milliseconds).
-    let o = procs::sppm()
-        .args(["render", scene_arg, "--out"])
-        .arg(dir.join("t.exr"))
-        .args([
-            "--quiet",
-            "--width",
-            "16",
-            "--height",
-            "16",
-            "--time-limit",
-            "3",
-        ])
+    let o = small_render(&scene, &dir.join("t.exr"), &["--time-limit", "3"])
         .output()
         .unwrap();
     let said = String::from_utf8_lossy(&o.stdout);

@@ -78,6 +78,13 @@ impl SceneBundle {
             .map(|u| ("buffer", u)))
         .chain((json.images.iter().filter_map(|i| i.uri.as_ref())).map(|u| ("image", u)));
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        // The folder as the files' canonical paths must start, once.
+        let root = match base.as_os_str().is_empty() {
+            true => Path::new("."),
+            false => base.as_path(),
+        }
+        .canonicalize()
+        .map_err(read_error)?;
         let mut files: Vec<SceneFile> = Vec::new();
         for (what, uri) in uris {
             if uri.starts_with("data:") || files.iter().any(|f| &f.uri == uri) {
@@ -97,7 +104,7 @@ impl SceneBundle {
                 file: file.display().to_string(),
                 source,
             };
-            inside(&base, &file).map_err(unreadable)?.map_err(refused)?;
+            inside(&root, &file).map_err(unreadable)?.map_err(refused)?;
             let data = read_bounded(&file, &mut budget)
                 .map_err(unreadable)?
                 .ok_or_else(|| BundleError::TooLarge { path: name.clone() })?;
@@ -200,15 +207,10 @@ fn resolve_uri(base: &Path, uri: &str) -> Result<PathBuf, String> {
 }
 
 /// `Ok(Err(why))` unless `file`, with its symbolic links followed, is a
-/// regular file inside `base` (also followed).
-fn inside(base: &Path, file: &Path) -> std::io::Result<Result<(), String>> {
-    let base = if base.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        base
-    };
-    let (base, real) = (base.canonicalize()?, file.canonicalize()?);
-    if !real.starts_with(&base) {
+/// regular file inside the canonical folder `root`.
+fn inside(root: &Path, file: &Path) -> std::io::Result<Result<(), String>> {
+    let real = file.canonicalize()?;
+    if !real.starts_with(root) {
         return Ok(Err(format!(
             "leads out of the scene's folder (to {})",
             real.display()

@@ -19,8 +19,14 @@ pub fn triangle_scene() -> Value {
 
 /// Runs `sppm render` on `scene` and returns (exit success, stderr).
 pub fn run(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
-    let o = procs::sppm()
-        .arg("render")
+    let o = small_render(scene, out, extra).output().unwrap();
+    (o.status.success(), procs::stderr(&o))
+}
+
+/// `sppm render` of `scene` at 16 x 16, quiet, on one worker.
+pub fn small_render(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Command {
+    let mut c = procs::sppm();
+    c.arg("render")
         .arg(scene)
         .arg("--out")
         .arg(out)
@@ -35,10 +41,8 @@ pub fn run(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
             "--workers",
             "1",
         ])
-        .args(extra)
-        .output()
-        .unwrap();
-    (o.status.success(), procs::stderr(&o))
+        .args(extra);
+    c
 }
 
 /// Renders `scene` and checks the refusal: one line starting `error: `,

@@ -148,8 +148,8 @@ impl Identity {
 /// that another render's file is refused before its vectors are read.
 #[derive(bincode::Decode)]
 struct Head {
-    magic: [u8; 8],
-    version: u32,
+    _magic: [u8; 8],
+    _version: u32,
     identity: Identity,
     _iterations: u64,
     _photons: u64,
@@ -265,10 +265,8 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
     let undecodable =
         |e: bincode::error::DecodeError| read(format!("not a checkpoint of this program ({e})"));
     // The identity and the regions' count before any vector is read.
+    // (The magic and the version are the ones checked above.)
     let (head, _): (Head, usize) = bincode::decode_from_slice(body, config).map_err(undecodable)?;
-    if head.magic != MAGIC || head.version != VERSION {
-        return Err(read("not a checkpoint of this program".into()));
-    }
     let diff = head.identity.differences(identity);
     if !diff.is_empty() {
         return Err(CheckpointError::Mismatch {
