@@ -44,11 +44,11 @@ pub const RADIUS_FOOTPRINTS: f64 = 4.0;
 /// The most regions along a side of the grid: a worker's largest image.
 pub const MAX_REGION_SIDE: u32 = 65536;
 /// The most pixels an image has, and the most regions an SPPM/PPM grid
-/// has: 2^25, 8K UHD (7680 x 4320) and a little more. The coordinator
-/// holds some 380 bytes a region and a worker some 930 (BENCHMARKS.md,
-/// PPM at 512 x 512 with 16 strata), so 2^25 regions are about 13 GB and
-/// 31 GB; 65536 x 65536 aborted on an allocation of 160 GB.
-pub const MAX_PIXELS: u64 = 1 << 25;
+/// has (shared with the workers, which refuse larger requests). The
+/// coordinator holds some 380 bytes a region and a worker some 930
+/// (BENCHMARKS.md, PPM at 512 x 512 with 16 strata), so 2^25 regions are
+/// about 13 GB and 31 GB; 65536 x 65536 aborted on an allocation of 160 GB.
+pub use sppm_proto::MAX_PIXELS;
 /// The most photon jobs an iteration is cut into (`--photons-per-iteration`
 /// over `--photon-batch`): each is a call and a slot in the job queue, and
 /// 2^40 photons in jobs of 1 aborted on 16 TB.

@@ -23,6 +23,14 @@ pub mod pb {
 /// Bumped whenever a message changes meaning.
 pub const PROTOCOL_VERSION: u32 = 14;
 
+/// The most pixels an image has, and the most regions an SPPM/PPM grid
+/// has: 2^25, 8K UHD (7680 x 4320) and a little more. The coordinator
+/// refuses larger renders before any worker starts, and a worker refuses
+/// a request for one: a tile of 65536 x 32768 pixels allocated 25.7 GB,
+/// and 65536 x 65536 overflowed a u32 pixel count into an empty image.
+/// 2^25 pixels of RGB f32 (384 MiB) fit within [`MAX_MESSAGE_BYTES`].
+pub const MAX_PIXELS: u64 = 1 << 25;
+
 /// The largest message either side sends or accepts: a scene bundle or a
 /// tile of a 16k image fits well within it; anything larger is refused.
 pub const MAX_MESSAGE_BYTES: usize = 512 * 1024 * 1024;

@@ -6,7 +6,7 @@
 use crate::integrators::Tile;
 use crate::integrators::pt::PtSettings;
 use crate::scene::camera::Lens;
-use sppm_proto::pb;
+use sppm_proto::{MAX_PIXELS, pb};
 
 /// Largest image side accepted.
 pub const MAX_SIDE: u32 = 1 << 16;
@@ -18,7 +18,9 @@ pub const MAX_SPP: u32 = 1 << 20;
 pub enum RequestError {
     #[error("scene_hash must be 32 bytes, got {0}")]
     Hash(usize),
-    #[error("image size {0}x{1} is not within 1..={MAX_SIDE}")]
+    #[error(
+        "image size {0}x{1} is not within 1..={MAX_SIDE} a side and {MAX_PIXELS} (2^25) pixels"
+    )]
     Size(u32, u32),
     #[error("tile [{0}, {1}) x [{2}, {3}) is empty or outside the {4}x{5} image")]
     Tile(u32, u32, u32, u32, u32, u32),
@@ -41,6 +43,16 @@ pub fn lens(aperture: Option<f32>, focus: Option<f32>) -> Result<Lens, RequestEr
         aperture_radius: aperture,
         focus_distance: focus,
     })
+}
+
+/// An image of `w` x `h` pixels: each side within 1..=[`MAX_SIDE`], and
+/// at most [`MAX_PIXELS`] in all.
+pub fn image_size(w: u32, h: u32) -> Result<(), RequestError> {
+    let sides = (1..=MAX_SIDE).contains(&w) && (1..=MAX_SIDE).contains(&h);
+    if !sides || w as u64 * h as u64 > MAX_PIXELS {
+        return Err(RequestError::Size(w, h));
+    }
+    Ok(())
 }
 
 pub fn scene_hash(bytes: &[u8]) -> Result<[u8; 32], RequestError> {
@@ -67,9 +79,7 @@ pub fn camera_settings(r: &pb::TileRequest, lens: Lens) -> PtSettings {
 pub fn tile_frame(r: &pb::TileRequest) -> Result<([u8; 32], Tile, Lens), RequestError> {
     let scene_hash = scene_hash(&r.scene_hash)?;
     let (w, h) = (r.width, r.height);
-    if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
-        return Err(RequestError::Size(w, h));
-    }
+    image_size(w, h)?;
     if r.x0 >= r.x1 || r.y0 >= r.y1 || r.x1 > w || r.y1 > h {
         return Err(RequestError::Tile(r.x0, r.x1, r.y0, r.y1, w, h));
     }

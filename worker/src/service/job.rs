@@ -2,7 +2,7 @@
 //! RPCs): `BeginIteration` as an [`IterationJob`], `TracePhotons` as a
 //! photon range.
 
-use super::convert::{MAX_SIDE, RequestError, lens, scene_hash};
+use super::convert::{RequestError, image_size, lens, scene_hash};
 use crate::integrators::sppm::{FixedPoint, FootprintRadius, PhotonSampler, SppmSettings};
 use sppm_proto::{codec, pb};
 
@@ -80,9 +80,7 @@ impl IterationJob {
     fn parse(r: &pb::IterationRequest) -> Result<Self, SppmRequestError> {
         let scene_hash = scene_hash(&r.scene_hash)?;
         let (w, h) = (r.width, r.height);
-        if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
-            return Err(RequestError::Size(w, h).into());
-        }
+        image_size(w, h)?;
         let radii = codec::unpack_non_negative_zstd(&r.radii, "radii", w as usize * h as usize)?;
         if let Some(c) = r.ahead_camera_iteration
             && r.iteration.checked_add(1).is_none_or(|next| c > next)

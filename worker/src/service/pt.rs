@@ -86,6 +86,20 @@ mod tests {
             TileJob::try_from(&r),
             Err(RequestError::Size(0, 32))
         ));
+        // Sides within bounds whose product is not: a tile of 65536 x
+        // 32768 allocated 25.7 GB, and 65536 x 65536 overflowed a u32
+        // pixel count into an empty image.
+        for (w, h) in [(65536, 32768), (65536, 65536), (1 << 13, (1 << 12) + 1)] {
+            let mut r = request();
+            (r.width, r.height, r.x1, r.y1) = (w, h, w, h);
+            assert_eq!(TileJob::try_from(&r).unwrap_err(), RequestError::Size(w, h));
+        }
+        let mut r = request();
+        (r.width, r.height, r.x1, r.y1) = (1 << 13, 1 << 12, 1 << 13, 1 << 12);
+        assert!(
+            TileJob::try_from(&r).is_ok(),
+            "2^25 pixels is the largest image"
+        );
         let mut r = request();
         r.focus_distance = Some(0.0);
         assert!(matches!(TileJob::try_from(&r), Err(RequestError::Lens(..))));

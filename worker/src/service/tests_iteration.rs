@@ -391,3 +391,48 @@ async fn the_specular_paths_are_the_request_s() {
         e.message()
     );
 }
+
+/// Images whose sides are each within bounds but whose pixels are not are
+/// refused by name before anything is allocated, by the path tracer's
+/// tiles and by SPPM's iterations alike: a tile of 65536 x 32768 pixels
+/// allocated 25.7 GB, and 65536 x 65536 (2^32, a u32 pixel count of 0)
+/// answered OK with an empty image.
+#[tokio::test]
+async fn an_image_past_the_pixel_budget_is_refused_by_name() {
+    let (mut c, _stop, hash) = serve_with_scene().await;
+    for (w, h) in [(65536u32, 32768u32), (65536, 65536)] {
+        let tile = pb::TileRequest {
+            scene_hash: hash.to_vec().into(),
+            integrator: pb::TileIntegrator::Pt as i32,
+            width: w,
+            height: h,
+            x1: w,
+            y1: h,
+            spp: 1,
+            ..Default::default()
+        };
+        let e = c.render_tile(tile).await.unwrap_err();
+        assert_eq!(e.code(), tonic::Code::InvalidArgument, "{}", e.message());
+        assert!(
+            e.message().contains(&format!("image size {w}x{h}")),
+            "{}",
+            e.message()
+        );
+        let begin = pb::IterationRequest {
+            scene_hash: hash.to_vec().into(),
+            width: w,
+            height: h,
+            radii: codec::pack_f32_zstd(&[0.2; 64]),
+            ld_rows: 1,
+            flux_exponent: -32,
+            ..Default::default()
+        };
+        let e = c.begin_iteration(begin).await.unwrap_err();
+        assert_eq!(e.code(), tonic::Code::InvalidArgument, "{}", e.message());
+        assert!(
+            e.message().contains(&format!("image size {w}x{h}")),
+            "{}",
+            e.message()
+        );
+    }
+}
