@@ -1,7 +1,7 @@
 //! Faults survived: a worker killed, a worker stalled past its deadline,
 //! the wrong token. The image stays the fault-free one, bit for bit.
 
-use sppm_tests::fault::{SETTINGS, cornell, finish, reference, signal, start};
+use sppm_tests::fault::{self, SETTINGS, cornell, finish, reference, signal, start};
 use sppm_tests::procs::{self, Worker};
 use std::time::Duration;
 
@@ -237,7 +237,6 @@ fn a_checkpoint_of_another_render_is_refused() {
 /// finishes without it, with the fault-free image.
 #[test]
 fn a_worker_joins_and_leaves_mid_render() {
-    use std::io::BufRead;
     let dir = procs::scratch("fault-join");
     let expected = reference(&dir);
     let out = dir.join("joined.exr");
@@ -252,24 +251,7 @@ fn a_worker_joins_and_leaves_mid_render() {
             "join-me",
         ],
     );
-    let stderr = coord.stderr.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    std::thread::spawn(move || {
-        for line in std::io::BufReader::new(stderr)
-            .lines()
-            .map_while(Result::ok)
-        {
-            let _ = tx.send(line);
-        }
-    });
-    let addr = loop {
-        let line = rx
-            .recv_timeout(Duration::from_secs(30))
-            .expect("the coordinator did not say where it listens");
-        if let Some(a) = line.strip_prefix("sppm: listening for workers on ") {
-            break a.trim().to_string();
-        }
-    };
+    let (addr, _stderr) = fault::listening_addr(&mut coord);
     let mut joiner = Worker::start(&["--threads", "1", "--join", &addr, "--token", "join-me"]);
     // A worker without the render's token is turned away.
     let o = procs::sppm_worker()
@@ -350,7 +332,8 @@ fn a_relay_killed_mid_iteration_changes_nothing() {
     let workers = format!("{},{},{}", relay.addr, b.addr, c.addr);
     let (_, stdout) = finish(start(&out, &["--connect", &workers, "--fan-in", "2"]));
     let lost = procs::worker_counts(&stdout, &relay.addr).expect("a summary line for the relay");
-    assert_eq!(lost.failed, 1, "the relay was not retired: {stdout}");
+    // Resting, then tried again and failing while the render goes on.
+    assert!(lost.failed >= 1, "the relay's fault was not seen: {stdout}");
     assert_eq!(
         std::fs::read(&out).unwrap(),
         expected,

@@ -241,7 +241,14 @@ pub async fn render(
             let template = settings::pt_request(args, &hash, width, height);
             let total = width as u64 * height as u64 * template.spp as u64;
             progress.set_length(total);
-            let img = tiles::render(&mut cluster, template, args.tiled.tile_size, tick).await?;
+            let img = tiles::render(
+                &mut cluster,
+                template,
+                args.tiled.tile_size,
+                tiles::Takers::Newcomers,
+                tick,
+            )
+            .await?;
             Rendered {
                 img,
                 samples: total,

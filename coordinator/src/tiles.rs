@@ -1,8 +1,12 @@
 //! The half of the tiled integrators (pt, and pm's last pass) that is
 //! theirs alike: the image cut into tiles, handed out as jobs, each answer
 //! checked on arrival, the image assembled. A worker that fails loses its
-//! tile to the others (see [`crate::cluster`]).
+//! tile to the others (see [`crate::cluster`]). The path tracer's tiles
+//! need nothing but the scene, so while workers may come in (joiners, or
+//! workers resting after a failure) they go out in waves, and the workers
+//! that came are taken in between.
 
+use crate::cluster::jobs::CALLS_PER_WORKER;
 use crate::cluster::{Client, Cluster, ClusterError, Fault};
 use crate::output::Image;
 use sppm_proto::{codec, pb};
@@ -66,26 +70,65 @@ pub fn check_result(r: &pb::TileResult, asked: &Rect) -> Result<Vec<f32>, Fault>
     codec::unpack_non_negative(&r.rgb, "radiance", asked.pixels() as usize * 3).map_err(Fault::from)
 }
 
+/// Tiles handed out at once per call slot while workers may come in: 8
+/// keeps the wait at a wave's end (its last tiles) near a sixteenth of it.
+const WAVE_PER_SLOT: usize = 8;
+
+/// Who may take the tiles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Takers {
+    /// The workers live when the render starts (photon mapping's last
+    /// pass: a newcomer has not loaded the photon maps).
+    Live,
+    /// Also workers that join or come back from a rest between waves.
+    Newcomers,
+}
+
 /// Renders every tile of `template`'s image on the cluster. `progress` is
 /// called with the samples of each finished tile.
 pub async fn render(
     cluster: &mut Cluster,
     template: pb::TileRequest,
     tile_size: u32,
+    takers: Takers,
     progress: Arc<dyn Fn(u64) + Send + Sync>,
 ) -> Result<Image, ClusterError> {
     let (w, h) = (template.width, template.height);
-    let call = move |mut client: Client, rect: Rect| {
+    let call = Arc::new(move |mut client: Client, rect: Rect| {
         let req = rect.request(&template);
         async move {
             let r = client.render_tile(req).await?.into_inner();
             let rgb = check_result(&r, &rect)?;
             Ok(((rect, rgb), r.samples, r.seconds))
         }
-    };
-    let (done, _) = cluster
-        .run_jobs("tile", tiles(w, h, tile_size), call, progress)
-        .await?;
+    });
+    let all = tiles(w, h, tile_size);
+    let mut done = Vec::with_capacity(all.len());
+    let mut next = 0;
+    while next < all.len() {
+        let growing = takers == Takers::Newcomers && cluster.may_grow();
+        let wave = match growing {
+            true => cluster.live().max(1) * CALLS_PER_WORKER * WAVE_PER_SLOT,
+            false => all.len(),
+        };
+        let jobs = all[next..(next + wave).min(all.len())].to_vec();
+        let call = call.clone();
+        let call = move |c: Client, r: Rect| call(c, r);
+        match cluster.run_jobs("tile", jobs, call, progress.clone()).await {
+            Ok((out, _)) => {
+                next += out.len();
+                done.extend(out);
+            }
+            // Every worker lost: the wave again once one may have come.
+            Err(ClusterError::NoWorkers(m)) if growing => {
+                tracing::warn!(message = %m, "no worker left for the tiles; waiting for one");
+            }
+            Err(e) => return Err(e),
+        }
+        if growing && next < all.len() {
+            cluster.take_newcomers().await;
+        }
+    }
     let mut img = Image::new(w, h);
     for (rect, rgb) in done {
         let tw = (rect.x1 - rect.x0) as usize;

@@ -25,18 +25,49 @@ pub fn cornell() -> std::path::PathBuf {
 }
 
 pub fn start(out: &Path, extra: &[&str]) -> Child {
+    start_with(out, &SETTINGS, extra)
+}
+
+/// `sppm render` of the Cornell box to `out` with `settings` and `extra`,
+/// its standard output and error piped.
+pub fn start_with(out: &Path, settings: &[&str], extra: &[&str]) -> Child {
     procs::sppm()
         .arg("render")
         .arg(cornell())
         .arg("--out")
         .arg(out)
         .arg("--quiet")
-        .args(SETTINGS)
+        .args(settings)
         .args(extra)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap()
+}
+
+/// The address a render started with `--listen` says it listens on; its
+/// standard error is read on from here by a thread of its own, and
+/// handed on through the receiver.
+pub fn listening_addr(coord: &mut Child) -> (String, std::sync::mpsc::Receiver<String>) {
+    use std::io::BufRead;
+    let stderr = coord.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let _ = tx.send(line);
+        }
+    });
+    loop {
+        let line = rx
+            .recv_timeout(std::time::Duration::from_secs(30))
+            .expect("the coordinator did not say where it listens");
+        if let Some(a) = line.strip_prefix("sppm: listening for workers on ") {
+            return (a.trim().to_string(), rx);
+        }
+    }
 }
 
 pub fn finish(child: Child) -> (Output, String) {

@@ -299,7 +299,14 @@ async fn render_pass(
         let hash = session.cluster.scene_hash();
         let mut t = settings::pt_request(args, &hash, w, h);
         (t.spp, t.seed) = (spp, seed);
-        Ok(crate::tiles::render(&mut session.cluster, t, args.tiled.tile_size, none).await?)
+        Ok(crate::tiles::render(
+            &mut session.cluster,
+            t,
+            args.tiled.tile_size,
+            crate::tiles::Takers::Newcomers,
+            none,
+        )
+        .await?)
     } else {
         let hash = session.cluster.scene_hash();
         let mut run = settings::pm_run(args, &hash, w, h, &session.info);

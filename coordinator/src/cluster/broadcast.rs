@@ -124,7 +124,7 @@ impl Cluster {
             let mut busy = 0.0;
             let mut kept = Vec::new();
             let mut failed = false;
-            let mut refused = None;
+            let mut refused = Vec::new();
             for ((conn, flag), r) in std::mem::take(&mut self.live)
                 .into_iter()
                 .zip(flags)
@@ -137,12 +137,7 @@ impl Cluster {
                         busy += seconds;
                         kept.push(conn);
                     }
-                    Err(f) if f.refuses_the_request() => {
-                        // The request itself is wrong (or its photons
-                        // overflow): no other worker would take it either.
-                        refused.get_or_insert(f.message);
-                        kept.push(conn);
-                    }
+                    Err(f) if f.refuses_the_request() => refused.push((conn, f)),
                     Err(f) => {
                         failed = true;
                         last = format!("worker {}: {}", conn.addr, f.message);
@@ -152,14 +147,28 @@ impl Cluster {
                             self.probation.push(Late { conn, ended: flag });
                         } else {
                             self.stats_of(&conn.addr).failures += 1;
+                            self.fail(conn, &f);
                         }
                     }
                 }
             }
-            self.live = kept;
-            if let Some(message) = refused {
-                return Err(ClusterError::Refused(message));
+            // A request refused (as invalid, or its photons overflowing)
+            // by every worker that answered is wrong: no worker would take
+            // it. Refused by some while others took theirs, the refusers
+            // are the faulty ones, and are retired.
+            if outputs.is_empty() && !refused.is_empty() {
+                self.live = kept;
+                self.live.extend(refused.iter().map(|(c, _)| c.clone()));
+                return Err(ClusterError::Refused(refused.swap_remove(0).1.message));
             }
+            for (conn, f) in refused {
+                failed = true;
+                last = format!("worker {}: {}", conn.addr, f.message);
+                tracing::warn!(worker = %conn.addr, message = %f.message, "{kind} refused by this worker alone; retired");
+                self.stats_of(&conn.addr).failures += 1;
+                self.fail(conn, &f);
+            }
+            self.live = kept;
             if failed && divided {
                 continue;
             }

@@ -356,5 +356,41 @@ async fn load_scene_now(
             });
         }
     };
-    Ok(reply.into_inner())
+    let info = reply.into_inner();
+    let named = (info.scene_hash.as_ref() == hash.as_slice())
+        .then_some(())
+        .ok_or_else(|| "the info of another scene".to_string());
+    named
+        .and_then(|_| check_info(&info))
+        .map_err(|message| ConnectError::Worker {
+            addr: w.addr.clone(),
+            message: format!("answered a scene no scene can be: {message}"),
+        })?;
+    Ok(info)
+}
+
+/// What a worker says of the scene, as far as it can be checked here: a
+/// render sized by an infinite scene diameter (whose radii then are
+/// infinite too) was lost to one faulty worker's answer.
+pub fn check_info(i: &pb::SceneInfo) -> Result<(), String> {
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !positive(i.scene_diameter) {
+        return Err(format!("scene_diameter {}", i.scene_diameter));
+    }
+    if !positive(i.aspect_ratio as f64) {
+        return Err(format!("aspect_ratio {}", i.aspect_ratio));
+    }
+    if !(i.light_power.is_finite() && i.light_power >= 0.0) {
+        return Err(format!("light_power {}", i.light_power));
+    }
+    Ok(())
+}
+
+/// Whether two workers' infos describe the same scene (warnings aside).
+pub fn same_scene(a: &pb::SceneInfo, b: &pb::SceneInfo) -> bool {
+    (a.triangles, a.emissive_triangles, a.punctual_lights)
+        == (b.triangles, b.emissive_triangles, b.punctual_lights)
+        && a.scene_diameter.to_bits() == b.scene_diameter.to_bits()
+        && a.aspect_ratio.to_bits() == b.aspect_ratio.to_bits()
+        && a.light_power.to_bits() == b.light_power.to_bits()
 }

@@ -2,7 +2,8 @@
 //! is free, like a well-run task scheduler:
 //!
 //! - a job that fails, or whose worker misses its deadline, goes back to
-//!   the queue for another worker; a worker whose call failed is retired;
+//!   the queue for another worker; a worker whose call failed takes no
+//!   more jobs of the run (the cluster rests or retires it);
 //! - when the queue is empty, idle workers take backup copies of jobs still
 //!   running elsewhere (stragglers), timed on the workers' clock (see
 //!   [`straggler_limit`]), once no answer has come in for as long;
@@ -42,8 +43,8 @@ pub enum Health {
     /// Still had a call out past its deadline when the jobs were done; the
     /// flag is raised when that call ends.
     Late(Arc<AtomicBool>),
-    /// A call failed or returned garbage.
-    Failed,
+    /// A call failed or returned garbage: the first such fault.
+    Failed(Fault),
 }
 
 /// The deadline of a run: the policy, and the slowest job of this kind
@@ -127,6 +128,7 @@ where
     let owner = |k: usize| k / CALLS_PER_WORKER;
     let mut state = vec![State::Idle; slots];
     let mut health = vec![Mark::Good; workers.len()];
+    let mut faults: Vec<Option<Fault>> = vec![None; workers.len()];
     let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
     let mut slowest: Option<Duration> = policy.slowest;
     // Per job done: our wall time, the worker's own seconds.
@@ -299,6 +301,7 @@ where
                         // with it is the same fault.
                         if health[w] != Mark::Failed {
                             stats[w].failures += 1;
+                            faults[w] = Some(fault.clone());
                         }
                         health[w] = Mark::Failed;
                         tracing::warn!(worker = %workers[w].addr, message = %fault.message, "worker failed; its job goes to another");
@@ -340,11 +343,12 @@ where
         .into_iter()
         .zip(health)
         .zip(finished)
-        .map(|((st, h), flag)| {
-            let h = match h {
-                Mark::Good => Health::Good,
-                Mark::Late => Health::Late(flag),
-                Mark::Failed => Health::Failed,
+        .zip(faults)
+        .map(|(((st, h), flag), fault)| {
+            let h = match (h, fault) {
+                (Mark::Failed, Some(f)) => Health::Failed(f),
+                (Mark::Late, _) => Health::Late(flag),
+                _ => Health::Good,
             };
             (st, h)
         })

@@ -18,7 +18,12 @@
 //!   [`Deadline::initial`] before any has ended.
 //! - **Probation**: a worker that misses a deadline is late, not broken: it
 //!   sits out until its outstanding call ends (that answer is dropped),
-//!   then comes back. A worker whose call fails is retired for the render.
+//!   then comes back.
+//! - **Rest**: a worker whose call fails with a fault that may pass (the
+//!   network, a restart) rests 1, 2, 4, 8 s and is then given the scene
+//!   again; after [`rest::STRIKES`] failures in a row, or one fault that
+//!   shows it wrong (a garbage answer, a refusal of what others took, a
+//!   scene info no scene has), it is retired for the render.
 //! - **Retry**: a job whose worker failed or is late goes back to the queue
 //!   for another; a broadcast whose shares depend on the worker count is
 //!   repeated with the workers that are left, so every share is counted
@@ -34,6 +39,7 @@ pub mod connect;
 pub mod jobs;
 pub mod join;
 mod policy;
+mod rest;
 pub mod traffic;
 pub mod tree;
 
@@ -62,6 +68,13 @@ const JOIN_WAIT: Duration = Duration::from_secs(2);
 pub struct Cluster {
     live: Vec<WorkerConn>,
     probation: Vec<Late>,
+    /// Workers whose call failed, resting before they are tried again.
+    resting: Vec<rest::Resting>,
+    /// Per worker, its failures since it last did a job.
+    strikes: HashMap<String, u32>,
+    /// The scene as the workers first described it: a joiner that says
+    /// otherwise is not taken in.
+    info: pb::SceneInfo,
     stats: Vec<WorkerStats>,
     joined: Option<join::Joined>,
     /// Joined workers loading the scene, in the background: one that
@@ -132,21 +145,15 @@ impl Cluster {
             j.wait().await;
             workers = j.take();
         }
-        let mut info = None;
-        for w in &mut workers {
-            let i = connect::load_scene(w, &scene, &scene_hash).await?;
-            info.get_or_insert(i);
-        }
-        let Some(info) = info else {
-            return Err(ClusterError::NoWorkers(
-                "no workers: give --workers N, --connect or --listen".into(),
-            ));
-        };
+        let (workers, info) = load_everywhere(workers, &scene, &scene_hash).await?;
         let cluster = Cluster {
             stats: workers.iter().map(|w| WorkerStats::new(&w.addr)).collect(),
             wires: workers.iter().map(|w| w.wire.clone()).collect(),
             live: workers,
             probation: Vec::new(),
+            resting: Vec::new(),
+            strikes: HashMap::new(),
+            info: info.clone(),
             joined: setup.joined,
             loading: Vec::new(),
             scene: Arc::new(scene),
@@ -263,8 +270,18 @@ impl Cluster {
             }
         }
         self.probation = waiting;
+        let now = tokio::time::Instant::now();
+        let (rested, resting) = std::mem::take(&mut self.resting)
+            .into_iter()
+            .partition(|r| r.until <= now);
+        self.resting = resting;
+        let rested = rested.into_iter().map(|r: rest::Resting| {
+            tracing::info!(worker = %r.conn.addr, "rested; trying it again");
+            r.conn
+        });
         let joined = self.joined.as_ref().map(|j| j.take()).unwrap_or_default();
-        for mut w in joined {
+        let waited = self.loading.len();
+        for mut w in joined.into_iter().chain(rested) {
             let (scene, hash) = (self.scene.clone(), self.scene_hash);
             self.loading.push(tokio::spawn(async move {
                 let loaded = connect::load_scene(&mut w, &scene, &hash).await;
@@ -273,22 +290,92 @@ impl Cluster {
         }
         // A joiner that loads at once (the usual case: a small scene, or
         // one it has cached) takes work this iteration; one that is slow
-        // or stuck costs this wait once and is looked at again next time.
-        let until = tokio::time::Instant::now() + JOIN_WAIT;
-        for mut load in std::mem::take(&mut self.loading) {
+        // or stuck costs this wait once, and is then only looked at.
+        let now = tokio::time::Instant::now();
+        for (i, mut load) in std::mem::take(&mut self.loading).into_iter().enumerate() {
+            let until = if i < waited { now } else { now + JOIN_WAIT };
             match tokio::time::timeout_at(until, &mut load).await {
                 Err(_) => self.loading.push(load),
+                Ok(Ok((w, Ok(info)))) if !connect::same_scene(&info, &self.info) => {
+                    self.stats_of(&w.addr).failures += 1;
+                    tracing::warn!(worker = %w.addr, "its scene info differs from the render's; not taken in");
+                }
                 Ok(Ok((w, Ok(_)))) => {
                     self.stats_of(&w.addr);
-                    self.wires.push(w.wire.clone());
+                    if !self.wires.iter().any(|x| Arc::ptr_eq(x, &w.wire)) {
+                        self.wires.push(w.wire.clone());
+                    }
                     self.live.push(w);
                 }
                 Ok(Ok((w, Err(e)))) => {
-                    tracing::warn!(worker = %w.addr, error = %e, "a joining worker could not load the scene")
+                    tracing::warn!(worker = %w.addr, error = %e, "a worker could not load the scene");
+                    self.stats_of(&w.addr).failures += 1;
+                    let code = match e {
+                        ConnectError::Scene(_) => tonic::Code::InvalidArgument,
+                        _ => tonic::Code::Unavailable,
+                    };
+                    self.fail(
+                        w,
+                        &Fault {
+                            code,
+                            message: e.to_string(),
+                        },
+                    );
                 }
                 Ok(Err(e)) => tracing::warn!(error = %e, "loading a joining worker's scene failed"),
             }
         }
+    }
+
+    /// A worker whose call failed with `fault` (counted by the caller):
+    /// resting, or retired if the fault shows it wrong or it has failed
+    /// [`rest::STRIKES`] times in a row.
+    fn fail(&mut self, conn: WorkerConn, fault: &Fault) {
+        let strike = self.strikes.entry(conn.addr.clone()).or_insert(0);
+        *strike += 1;
+        match rest::backoff(*strike).filter(|_| fault.may_pass()) {
+            Some(rest) => {
+                tracing::warn!(worker = %conn.addr, seconds = rest.as_secs_f64(), message = %fault.message, "worker failed; resting before it is tried again");
+                self.resting.push(rest::Resting {
+                    conn,
+                    until: tokio::time::Instant::now() + rest,
+                });
+            }
+            None => {
+                tracing::warn!(worker = %conn.addr, message = %fault.message, "worker retired for the render");
+                eprintln!("sppm: worker {} retired: {}", conn.addr, fault.message);
+            }
+        }
+    }
+
+    /// Whether more workers may come: joiners, or workers resting or
+    /// loading the scene.
+    pub fn may_grow(&self) -> bool {
+        self.listening() || self.next_rested().is_some()
+    }
+
+    /// [`Cluster::refresh`], and with no worker live, first a wait for
+    /// one: a resting worker's next try, or a joiner.
+    pub async fn take_newcomers(&mut self) {
+        loop {
+            self.refresh().await;
+            if self.live() > 0 {
+                return;
+            }
+            match self.next_rested() {
+                Some(due) => tokio::time::sleep_until(due).await,
+                None if self.listening() => self.joining().await,
+                None => return,
+            }
+        }
+    }
+
+    /// When a worker not live now may be: the first resting worker's
+    /// next try, or a join wait from now while a worker is still loading
+    /// the scene.
+    pub fn next_rested(&self) -> Option<tokio::time::Instant> {
+        let loading = (!self.loading.is_empty()).then(|| tokio::time::Instant::now() + JOIN_WAIT);
+        self.resting.iter().map(|r| r.until).chain(loading).min()
     }
 
     /// Every job of `jobs` done once, on whichever worker is free (see
@@ -331,12 +418,78 @@ impl Cluster {
         {
             self.stats_of(&st.addr).add(&st);
             match health {
-                jobs::Health::Good => alive.push(conn),
+                jobs::Health::Good => {
+                    if st.jobs > 0 {
+                        self.strikes.remove(&conn.addr);
+                    }
+                    alive.push(conn)
+                }
                 jobs::Health::Late(ended) => self.probation.push(Late { conn, ended }),
-                jobs::Health::Failed => {}
+                jobs::Health::Failed(fault) => self.fail(conn, &fault),
             }
         }
         self.live = alive;
         Ok((outcome.outputs, busy))
     }
+}
+
+/// Loads the scene on every worker at the start of a render. A worker
+/// that cannot, or that describes a scene no other worker sees (an
+/// infinite diameter from one faulty worker sized the whole render), is
+/// left out with a warning; the scene refused as invalid, or no worker
+/// left, ends the render. Returns the workers kept and the scene's info as
+/// most of them describe it.
+async fn load_everywhere(
+    workers: Vec<WorkerConn>,
+    scene: &pb::SceneBundle,
+    hash: &[u8; 32],
+) -> Result<(Vec<WorkerConn>, pb::SceneInfo), ClusterError> {
+    let mut loaded = Vec::new();
+    let mut first_error = None;
+    for mut w in workers {
+        match connect::load_scene(&mut w, scene, hash).await {
+            Ok(info) => loaded.push((w, info)),
+            Err(e @ ConnectError::Scene(_)) => return Err(e.into()),
+            Err(e) => {
+                tracing::warn!(worker = %w.addr, error = %e, "left out of the render");
+                eprintln!("sppm: {e}; left out of the render");
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    // The description most workers give; the first of them on a tie.
+    let agree = |i: &pb::SceneInfo| {
+        loaded
+            .iter()
+            .filter(|(_, j)| connect::same_scene(i, j))
+            .count()
+    };
+    let Some(info) = loaded
+        .iter()
+        .map(|(_, i)| i)
+        .rev()
+        .max_by_key(|i| agree(i))
+        .cloned()
+    else {
+        return Err(match first_error {
+            Some(e) => e.into(),
+            None => ClusterError::NoWorkers(
+                "no workers: give --workers N, --connect or --listen".into(),
+            ),
+        });
+    };
+    let agreeing = agree(&info);
+    let mut kept = Vec::new();
+    for (w, i) in loaded {
+        if connect::same_scene(&i, &info) {
+            kept.push(w);
+        } else {
+            tracing::warn!(worker = %w.addr, "its scene info differs from the others'; left out");
+            eprintln!(
+                "sppm: worker {}: describes the scene otherwise than {} other worker(s); left out of the render",
+                w.addr, agreeing
+            );
+        }
+    }
+    Ok((kept, info))
 }

@@ -333,7 +333,14 @@ pub async fn render(
 
     // Pass 2: tiles.
     let start = Instant::now();
-    let img = tiles::render(cluster, template, run.tile_size, progress).await?;
+    let img = tiles::render(
+        cluster,
+        template,
+        run.tile_size,
+        tiles::Takers::Live,
+        progress,
+    )
+    .await?;
     report.render_seconds = start.elapsed().as_secs_f64();
     Ok((img, report, notes))
 }

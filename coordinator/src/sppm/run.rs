@@ -219,6 +219,14 @@ pub async fn run(
         // iteration again (nothing of the failed attempt is kept).
         let (ld, (partials, minus), mut cost) = loop {
             cluster.refresh().await;
+            // Every worker resting after a failure: the iteration waits for
+            // the first to be tried again.
+            if cluster.live() == 0
+                && let Some(due) = cluster.next_rested()
+            {
+                tokio::time::sleep_until(due).await;
+                continue;
+            }
             if cluster.live() == 0 && cluster.listening() {
                 eprintln!(
                     "sppm: no worker left; waiting for one to join (Ctrl-C stops, checkpointed)"
@@ -270,7 +278,9 @@ pub async fn run(
                     };
                     break (ld, (pass.partials, pass.minus), cost);
                 }
-                Err(ClusterError::NoWorkers(m)) if cluster.listening() => {
+                Err(ClusterError::NoWorkers(m))
+                    if cluster.listening() || cluster.next_rested().is_some() =>
+                {
                     tracing::warn!(message = %m, "iteration lost its workers; retrying it");
                 }
                 Err(e) => return Err(e.into()),

@@ -50,6 +50,16 @@ struct Args {
     /// Fault injection for tests: the first BeginIteration this worker gets waits this many ms.
     #[arg(long, hide = true)]
     stall_first_begin_ms: Option<u64>,
+    /// Fault injection for tests: the first N photon batches and tiles
+    /// this worker is given fail as UNAVAILABLE (a transient fault).
+    #[arg(long, hide = true, default_value_t = 0)]
+    fail_first_calls: u32,
+    /// Fault injection for tests: refuse every BeginIteration as invalid.
+    #[arg(long, hide = true)]
+    refuse_begin: bool,
+    /// Fault injection for tests: report an infinite scene diameter.
+    #[arg(long, hide = true)]
+    infinite_diameter: bool,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -194,6 +204,11 @@ async fn main() {
             stall_first_begin: args
                 .stall_first_begin_ms
                 .map(std::time::Duration::from_millis),
+            inject: sppm_worker::service::Inject {
+                fail_first_calls: args.fail_first_calls,
+                refuse_begin: args.refuse_begin,
+                infinite_diameter: args.infinite_diameter,
+            },
         },
         shutdown,
     )

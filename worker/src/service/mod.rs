@@ -54,6 +54,36 @@ pub struct WorkerService {
     /// Fault injection for tests: the first `BeginIteration` this worker
     /// gets waits this long first (a stalled child of a relay).
     stall_first_begin: Arc<Mutex<Option<std::time::Duration>>>,
+    /// Fault injection for tests: what [`Inject`] says, the calls still
+    /// to fail counting down.
+    inject: Inject,
+    calls_to_fail: Arc<std::sync::atomic::AtomicU32>,
+}
+
+/// Faults a worker can be told to show, for tests of the coordinator's
+/// rules (which faults rest a worker, which retire it).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Inject {
+    /// The first this many photon batches and tiles fail as UNAVAILABLE.
+    pub fail_first_calls: u32,
+    /// Every `BeginIteration` is refused as invalid.
+    pub refuse_begin: bool,
+    /// `LoadScene` reports an infinite scene diameter.
+    pub infinite_diameter: bool,
+}
+
+impl WorkerService {
+    /// An injected transient fault, while any are left to show.
+    fn injected_failure(&self) -> Result<(), Status> {
+        use std::sync::atomic::Ordering::SeqCst;
+        let left = self
+            .calls_to_fail
+            .fetch_update(SeqCst, SeqCst, |n| n.checked_sub(1));
+        match left {
+            Ok(_) => Err(Status::unavailable("injected transient fault")),
+            Err(_) => Ok(()),
+        }
+    }
 }
 
 fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
@@ -112,7 +142,11 @@ impl pb::worker_server::Worker for WorkerService {
         let hash = convert::scene_hash(&req.scene_hash)
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         if let Some(s) = self.cached(&hash) {
-            return Ok(Response::new(info(&hash, &s)));
+            let mut reply = info(&hash, &s);
+            if self.inject.infinite_diameter {
+                reply.scene_diameter = f64::INFINITY;
+            }
+            return Ok(Response::new(reply));
         }
         let Some(bundle) = req.bundle else {
             return Err(Status::not_found("scene not cached: send its bundle"));
@@ -128,7 +162,10 @@ impl pb::worker_server::Worker for WorkerService {
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         let scene = Arc::new(scene);
         tracing::info!(scene = %scene.name, triangles = scene.tris.len(), "scene loaded");
-        let reply = info(&hash, &scene);
+        let mut reply = info(&hash, &scene);
+        if self.inject.infinite_diameter {
+            reply.scene_diameter = f64::INFINITY;
+        }
         self.insert(hash, scene);
         Ok(Response::new(reply))
     }
@@ -137,6 +174,7 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::TileRequest>,
     ) -> Result<Response<pb::TileResult>, Status> {
+        self.injected_failure()?;
         let req = req.into_inner();
         let start = std::time::Instant::now();
         let (tile, spp) = ((req.x0, req.y0, req.x1, req.y1), req.spp);
@@ -210,6 +248,9 @@ impl pb::worker_server::Worker for WorkerService {
     ) -> Result<Response<pb::IterationReply>, Status> {
         let mut req = req.into_inner();
         stall_once(&self.stall_first_begin, "BeginIteration").await;
+        if self.inject.refuse_begin {
+            return Err(Status::invalid_argument("injected refusal"));
+        }
         let children = std::mem::take(&mut req.children);
         let job =
             IterationJob::try_from(&req).map_err(|e| Status::invalid_argument(e.to_string()))?;
@@ -231,6 +272,7 @@ impl pb::worker_server::Worker for WorkerService {
     ) -> Result<Response<pb::PhotonsTraced>, Status> {
         let (hash, iteration, first, count) = sppm::photon_batch(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
+        self.injected_failure()?;
         let traced = if req.get_ref().reply_sums {
             self.sppm.trace_apart(hash, iteration, first, count).await?
         } else {
@@ -401,6 +443,8 @@ pub struct ServeOptions {
     /// Fault injection for tests: stall the first `BeginIteration` this
     /// worker gets.
     pub stall_first_begin: Option<std::time::Duration>,
+    /// Fault injection for tests: faults the coordinator should survive.
+    pub inject: Inject,
 }
 
 /// Serves the `Worker` service on `listener` until `shutdown` completes.
@@ -416,12 +460,15 @@ pub async fn run(
         exit_after_relaying,
         stall_first_partial,
         stall_first_begin,
+        inject,
     } = options;
     let svc = WorkerService {
         corrupt_deltas,
         exit_after_relaying,
         stall_first_partial: Arc::new(Mutex::new(stall_first_partial)),
         stall_first_begin: Arc::new(Mutex::new(stall_first_begin)),
+        inject,
+        calls_to_fail: Arc::new(inject.fail_first_calls.into()),
         token: token.as_deref().map(Arc::from),
         ..Default::default()
     };
