@@ -6,7 +6,8 @@ use sppm_tests::procs::{self, Worker};
 use std::time::Duration;
 
 /// kill -9 of a worker in the middle of an iteration: the other finishes
-/// the render, and the image is the fault-free one.
+/// the render, the fault is named with its cause, and the image is the
+/// fault-free one.
 #[test]
 fn a_killed_worker_changes_nothing() {
     let dir = procs::scratch("fault-kill");
@@ -19,10 +20,22 @@ fn a_killed_worker_changes_nothing() {
     let coord = start(&out, &["--connect", &format!("{},{}", a.addr, b.addr)]);
     std::thread::sleep(Duration::from_millis(700));
     b.child.kill().unwrap(); // SIGKILL
-    let (_, stdout) = finish(coord);
+    let (o, stdout) = finish(coord);
     let killed =
         procs::worker_counts(&stdout, &b.addr).expect("a summary line for the killed worker");
     assert!(killed.failed >= 1, "no failure reported: {stdout}");
+    // The fault is named down to its cause, not as a bare "transport error".
+    let err = procs::stderr(&o);
+    let named = err
+        .lines()
+        .filter(|l| l.contains(&b.addr) && l.contains("transport error"));
+    assert!(
+        named.clone().count() > 0
+            && named
+                .clone()
+                .all(|l| !l.trim_end().ends_with("transport error")),
+        "{err}"
+    );
     assert_eq!(
         std::fs::read(&out).unwrap(),
         expected,

@@ -3,6 +3,7 @@
 //! connected (every socket counted, see [`super::traffic`]), greeted and
 //! given the scene.
 
+use super::policy::{causes, status_text};
 use super::traffic;
 
 use sppm_proto::pb::{self, worker_client::WorkerClient};
@@ -273,7 +274,7 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
                 HELLO_TIMEOUT.as_secs()
             ))
         })?
-        .map_err(|s| err(format!("hello failed: {}", s.message())))?
+        .map_err(|s| err(format!("hello failed: {}", status_text(&s))))?
         .into_inner();
     if hello.protocol_version != PROTOCOL_VERSION {
         return Err(err(format!(
@@ -288,21 +289,6 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
         threads: hello.threads,
         wire: counter,
     })
-}
-
-/// An error and every cause under it, so that "transport error" says why
-/// (a refused connection, a certificate of another CA or another name).
-fn causes(e: &dyn std::error::Error) -> String {
-    let mut out = e.to_string();
-    let mut next = e.source();
-    while let Some(c) = next {
-        let text = c.to_string();
-        if !out.ends_with(&text) {
-            out += &format!(": {text}");
-        }
-        next = c.source();
-    }
-    out
 }
 
 /// Makes the scene current on a worker, sending its bytes only if the
@@ -345,14 +331,14 @@ async fn load_scene_now(
                     tonic::Code::InvalidArgument => ConnectError::Scene(s.message().to_string()),
                     _ => ConnectError::Worker {
                         addr: w.addr.clone(),
-                        message: format!("loading the scene failed: {}", s.message()),
+                        message: format!("loading the scene failed: {}", status_text(&s)),
                     },
                 })?
         }
         Err(s) => {
             return Err(ConnectError::Worker {
                 addr: w.addr.clone(),
-                message: format!("loading the scene failed: {}", s.message()),
+                message: format!("loading the scene failed: {}", status_text(&s)),
             });
         }
     };

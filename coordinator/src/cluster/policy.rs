@@ -43,8 +43,44 @@ impl From<tonic::Status> for Fault {
     fn from(s: tonic::Status) -> Self {
         Fault {
             code: s.code(),
-            message: s.message().to_string(),
+            message: status_text(&s),
         }
+    }
+}
+
+/// A status's message and every cause under it: a bare "transport error"
+/// hid whether the port was closed, the worker crashed mid-call or spoke
+/// another protocol.
+pub fn status_text(s: &tonic::Status) -> String {
+    use std::error::Error;
+    let mut chain = Vec::new();
+    if let Some(source) = s.source() {
+        add_causes(&mut chain, source);
+    }
+    // The message is often the last cause's text, said again on top.
+    if chain.iter().any(|p| p.contains(s.message())) {
+        return chain.join(": ");
+    }
+    let mut parts = vec![s.message().to_string()];
+    parts.extend(chain.into_iter().filter(|p| !s.message().contains(p.as_str())));
+    parts.join(": ")
+}
+
+/// An error and every cause under it, each said once.
+pub fn causes(e: &dyn std::error::Error) -> String {
+    let mut parts = Vec::new();
+    add_causes(&mut parts, e);
+    parts.join(": ")
+}
+
+fn add_causes(parts: &mut Vec<String>, e: &dyn std::error::Error) {
+    let mut next = Some(e);
+    while let Some(c) = next {
+        let text = c.to_string();
+        if !text.is_empty() && !parts.iter().any(|p| p.contains(&text)) {
+            parts.push(text);
+        }
+        next = c.source();
     }
 }
 
@@ -165,6 +201,35 @@ mod tests {
         ] {
             assert!(!f(code).refuses_the_request(), "{code:?}");
         }
+    }
+
+    #[test]
+    fn a_status_names_its_causes_each_once() {
+        #[derive(Debug)]
+        struct E(&'static str, Option<Box<E>>);
+        impl std::fmt::Display for E {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.0)
+            }
+        }
+        impl std::error::Error for E {
+            fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+                self.1.as_deref().map(|e| e as _)
+            }
+        }
+        let reset = E(
+            "transport error",
+            Some(Box::new(E("connection reset", None))),
+        );
+        let mut s = tonic::Status::unavailable("transport error");
+        s.set_source(std::sync::Arc::new(reset));
+        assert_eq!(status_text(&s), "transport error: connection reset");
+        assert_eq!(status_text(&tonic::Status::internal("x")), "x");
+        // A message that is the last cause's text is not said first.
+        let refused = E("transport error", Some(Box::new(E("Connection refused", None))));
+        let mut s = tonic::Status::unavailable("Connection refused");
+        s.set_source(std::sync::Arc::new(refused));
+        assert_eq!(status_text(&s), "transport error: Connection refused");
     }
 
     #[test]
