@@ -7,11 +7,14 @@
 //!   radiance, deltas, photons, irradiance records), encoder beside decoder.
 //! - [`token`]: the render's shared secret, checked alike on both sides,
 //!   and the scheme an address may have under TLS.
+//! - [`serve`]: the bounds every server of the project keeps (connections,
+//!   calls a connection, keepalive).
 //!
 //! Neither side's logic lives here: only what both must agree on.
 
 pub mod bundle;
 pub mod codec;
+pub mod serve;
 pub mod token;
 
 /// Generated from `proto/sppm.proto` (package `sppm.v1`).

@@ -29,6 +29,11 @@ impl Joined {
     }
 }
 
+/// Workers joined and not yet taken in, at most: each holds a connection,
+/// and a token holder could otherwise join without bound between two
+/// iterations.
+const MAX_PENDING: usize = 256;
+
 struct Service {
     joined: Joined,
     creds: Credentials,
@@ -47,6 +52,19 @@ impl pb::coordinator_server::Coordinator for Service {
             return Err(Status::unauthenticated("joining needs the render's token"));
         }
         let addr = req.into_inner().addr;
+        {
+            let pending = self.joined.0.lock().unwrap();
+            if pending.iter().any(|w| w.addr == addr) {
+                return Ok(Response::new(pb::JoinReply {
+                    message: "already joining: work starts with the next iteration".into(),
+                }));
+            }
+            if pending.len() >= MAX_PENDING {
+                return Err(Status::resource_exhausted(format!(
+                    "{MAX_PENDING} workers are waiting to be taken in already; join again later"
+                )));
+            }
+        }
         let conn = connect(&addr, &self.creds)
             .await
             .map_err(|e| Status::unavailable(format!("cannot reach you back: {e}")))?;
@@ -74,14 +92,18 @@ pub fn serve(
         creds,
         secret: Arc::from(secret),
     };
-    let mut builder = tonic::transport::Server::builder();
+    use sppm_proto::serve;
+    let mut builder = tonic::transport::Server::builder()
+        .max_concurrent_streams(Some(serve::MAX_STREAMS))
+        .http2_keepalive_interval(Some(serve::KEEPALIVE))
+        .http2_keepalive_timeout(Some(serve::KEEPALIVE_TIMEOUT));
     if let Some(id) = identity {
         builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(id))?;
     }
     tokio::spawn(
         builder
             .add_service(CoordinatorServer::new(svc).max_decoding_message_size(1 << 16))
-            .serve_with_incoming(tokio_stream::wrappers::TcpListenerStream::new(listener)),
+            .serve_with_incoming(serve::incoming(listener, serve::MAX_CONNECTIONS)),
     );
     Ok(joined)
 }

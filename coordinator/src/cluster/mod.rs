@@ -64,6 +64,9 @@ struct Late {
 /// scene before the iteration goes on without them.
 const JOIN_WAIT: Duration = Duration::from_secs(2);
 
+/// A worker loading the scene in a task of its own, and what it answered.
+type Loading = tokio::task::JoinHandle<(WorkerConn, Result<pb::SceneInfo, ConnectError>)>;
+
 /// The workers of one render and the rules for calling them.
 pub struct Cluster {
     live: Vec<WorkerConn>,
@@ -79,7 +82,7 @@ pub struct Cluster {
     joined: Option<join::Joined>,
     /// Joined workers loading the scene, in the background: one that
     /// stops answering after its Hello stalled the whole render.
-    loading: Vec<tokio::task::JoinHandle<(WorkerConn, Result<pb::SceneInfo, ConnectError>)>>,
+    loading: Vec<(String, Loading)>,
     scene: Arc<pb::SceneBundle>,
     scene_hash: [u8; 32],
     deadline: Deadline,
@@ -282,20 +285,30 @@ impl Cluster {
         let joined = self.joined.as_ref().map(|j| j.take()).unwrap_or_default();
         let waited = self.loading.len();
         for mut w in joined.into_iter().chain(rested) {
+            // A worker that joins twice (or joins while it rests) is taken
+            // in once.
+            if self.knows(&w.addr) {
+                tracing::info!(worker = %w.addr, "joined again; already in the render");
+                continue;
+            }
             let (scene, hash) = (self.scene.clone(), self.scene_hash);
-            self.loading.push(tokio::spawn(async move {
-                let loaded = connect::load_scene(&mut w, &scene, &hash).await;
-                (w, loaded)
-            }));
+            let addr = w.addr.clone();
+            self.loading.push((
+                addr,
+                tokio::spawn(async move {
+                    let loaded = connect::load_scene(&mut w, &scene, &hash).await;
+                    (w, loaded)
+                }),
+            ));
         }
         // A joiner that loads at once (the usual case: a small scene, or
         // one it has cached) takes work this iteration; one that is slow
         // or stuck costs this wait once, and is then only looked at.
         let now = tokio::time::Instant::now();
-        for (i, mut load) in std::mem::take(&mut self.loading).into_iter().enumerate() {
+        for (i, (addr, mut load)) in std::mem::take(&mut self.loading).into_iter().enumerate() {
             let until = if i < waited { now } else { now + JOIN_WAIT };
             match tokio::time::timeout_at(until, &mut load).await {
-                Err(_) => self.loading.push(load),
+                Err(_) => self.loading.push((addr, load)),
                 Ok(Ok((w, Ok(info)))) if !connect::same_scene(&info, &self.info) => {
                     self.stats_of(&w.addr).failures += 1;
                     tracing::warn!(worker = %w.addr, "its scene info differs from the render's; not taken in");
@@ -368,6 +381,15 @@ impl Cluster {
                 None => return,
             }
         }
+    }
+
+    /// Whether a worker of this address is in the render: live, late,
+    /// resting or loading the scene.
+    fn knows(&self, addr: &str) -> bool {
+        self.live.iter().any(|w| w.addr == addr)
+            || self.probation.iter().any(|l| l.conn.addr == addr)
+            || self.resting.iter().any(|r| r.conn.addr == addr)
+            || self.loading.iter().any(|(a, _)| a == addr)
     }
 
     /// When a worker not live now may be: the first resting worker's

@@ -62,7 +62,11 @@ pub fn status_text(s: &tonic::Status) -> String {
         return chain.join(": ");
     }
     let mut parts = vec![s.message().to_string()];
-    parts.extend(chain.into_iter().filter(|p| !s.message().contains(p.as_str())));
+    parts.extend(
+        chain
+            .into_iter()
+            .filter(|p| !s.message().contains(p.as_str())),
+    );
     parts.join(": ")
 }
 
@@ -226,7 +230,10 @@ mod tests {
         assert_eq!(status_text(&s), "transport error: connection reset");
         assert_eq!(status_text(&tonic::Status::internal("x")), "x");
         // A message that is the last cause's text is not said first.
-        let refused = E("transport error", Some(Box::new(E("Connection refused", None))));
+        let refused = E(
+            "transport error",
+            Some(Box::new(E("Connection refused", None))),
+        );
         let mut s = tonic::Status::unavailable("Connection refused");
         s.set_source(std::sync::Arc::new(refused));
         assert_eq!(status_text(&s), "transport error: Connection refused");

@@ -15,7 +15,7 @@ mod take;
 pub use convert::RequestError;
 pub use pm::{PmRequestError, PmTileJob};
 pub use pt::TileJob;
-pub use sppm::{IterationJob, SppmRequestError};
+pub use sppm::{IterationJob, SppmRequestError, photon_batch};
 
 use crate::scene::Scene;
 use sppm_proto::pb::{self, worker_server::WorkerServer};
@@ -511,16 +511,12 @@ async fn serve<S: pb::worker_server::Worker>(
         .send_compressed(tonic::codec::CompressionEncoding::Zstd);
     let svc =
         tonic::service::interceptor::InterceptedService::new(svc, CheckToken(token.map(Arc::from)));
-    // Small RPCs answered at once: without TCP_NODELAY, Nagle's algorithm
-    // and delayed ACKs add ~40 ms to every iteration's round trips.
-    use tokio_stream::StreamExt;
-    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener).map(|s| {
-        if let Ok(s) = &s {
-            let _ = s.set_nodelay(true);
-        }
-        s
-    });
-    let mut builder = tonic::transport::Server::builder();
+    use sppm_proto::serve;
+    let incoming = serve::incoming(listener, serve::MAX_CONNECTIONS);
+    let mut builder = tonic::transport::Server::builder()
+        .max_concurrent_streams(Some(serve::MAX_STREAMS))
+        .http2_keepalive_interval(Some(serve::KEEPALIVE))
+        .http2_keepalive_timeout(Some(serve::KEEPALIVE_TIMEOUT));
     if let Some(id) = identity {
         builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(id))?;
     }
