@@ -193,3 +193,31 @@ fn accessors_that_would_panic_or_exhaust_memory_are_refused() {
         "4000000000 elements of 12 bytes",
     );
 }
+
+/// A POSITION attribute naming an accessor that does not exist panicked
+/// inside the gltf crate's own validation (found by the fuzz target
+/// `gltf_loader` in its first 20 s): refused by name before it.
+#[test]
+fn a_position_accessor_that_does_not_exist_is_refused() {
+    let dir = procs::scratch("hostile-position");
+    let mut doc = triangle_scene();
+    doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(7);
+    assert_clear_error(
+        &write(&dir, "position.gltf", &doc),
+        "meshes[0].primitives[0].attributes.POSITION: accessor 7 does not exist",
+    );
+}
+
+/// Accessors of a kind the gltf crate's readers do not expect reach its
+/// `unreachable!()`: an index accessor of float vectors (found by the fuzz
+/// target `gltf_loader` in its first three minutes). Refused by name.
+#[test]
+fn accessors_of_the_wrong_kind_are_refused() {
+    let dir = procs::scratch("hostile-kind");
+    let mut doc = triangle_scene();
+    doc["meshes"][0]["primitives"][0]["indices"] = json!(0);
+    assert_clear_error(
+        &write(&dir, "float-indices.gltf", &doc),
+        "index accessor 0: Vec3 F32 (must be Scalar of [U8, U16, U32])",
+    );
+}

@@ -4,6 +4,27 @@ use super::{Builder, SceneError};
 use glam::{Mat4, Vec2, Vec3};
 use gltf::mesh::Mode;
 
+/// `Err(why)` unless `acc` is an accessor of `dims` whose component type
+/// is one of `types`: the gltf crate's readers reach `unreachable!()` on
+/// any other (an index accessor of floats, found by the fuzz target
+/// `gltf_loader`).
+pub(super) fn check_kind(
+    acc: &gltf::Accessor,
+    what: &str,
+    dims: gltf::accessor::Dimensions,
+    types: &[gltf::accessor::DataType],
+) -> Result<(), String> {
+    if acc.dimensions() != dims || !types.contains(&acc.data_type()) {
+        return Err(format!(
+            "{what} accessor {}: {:?} {:?} (must be {dims:?} of {types:?})",
+            acc.index(),
+            acc.dimensions(),
+            acc.data_type()
+        ));
+    }
+    Ok(())
+}
+
 /// `Err(why)` if reading `acc` would trip the gltf crate or exhaust memory:
 /// a bufferView stride shorter than the element (an assert in the crate),
 /// or a count whose elements exceed what a scene may hold (a sparse
@@ -70,6 +91,8 @@ impl Builder<'_> {
         }
         check_accessor(&pos_acc, "POSITION").map_err(err)?;
         if let Some(acc) = prim.indices() {
+            use gltf::accessor::{DataType::*, Dimensions::Scalar};
+            check_kind(&acc, "index", Scalar, &[U8, U16, U32]).map_err(err)?;
             check_accessor(&acc, "index").map_err(err)?;
         }
         let material = self.material(prim.material())?;
@@ -120,6 +143,8 @@ impl Builder<'_> {
         let textured = self.materials[material as usize].is_textured();
         let uvs: Option<Vec<Vec2>> = if textured {
             if let Some(acc) = prim.get(&gltf::Semantic::TexCoords(0)) {
+                use gltf::accessor::{DataType::*, Dimensions::Vec2};
+                check_kind(&acc, "TEXCOORD_0", Vec2, &[U8, U16, F32]).map_err(err)?;
                 check_accessor(&acc, "TEXCOORD_0").map_err(err)?;
             }
             match reader.read_tex_coords(0) {

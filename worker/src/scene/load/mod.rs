@@ -56,9 +56,9 @@ pub enum SceneError {
 /// Loads a scene from its bundle (the glTF and every file it names).
 pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
     let file = bundle.main_name.clone();
-    let gltf = gltf::Gltf::from_slice(&bundle.main).map_err(|e| SceneError::Gltf {
+    let gltf = parse(&bundle.main).map_err(|message| SceneError::Gltf {
         file: file.clone(),
-        message: e.to_string(),
+        message,
     })?;
     let mut b = Builder {
         file,
@@ -96,6 +96,37 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         b.visit(&node, Mat4::IDENTITY)?;
     }
     b.finish()
+}
+
+/// The glTF or GLB file, validated. The gltf crate's own validation
+/// indexes the accessors by each POSITION attribute before it has checked
+/// that index (a panic, found by the fuzz target `gltf_loader`): those
+/// indices are checked here first.
+fn parse(bytes: &[u8]) -> Result<gltf::Gltf, String> {
+    let raw = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| e.to_string())?;
+    let json = raw.document.into_json();
+    let accessors = json.accessors.len();
+    for (m, mesh) in json.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            for (semantic, index) in &primitive.attributes {
+                if index.value() >= accessors {
+                    return Err(format!(
+                        "meshes[{m}].primitives[{p}].attributes.{}: accessor {} does not exist (the file has {accessors})",
+                        match semantic {
+                            gltf::json::validation::Checked::Valid(s) => s.to_string(),
+                            gltf::json::validation::Checked::Invalid => "?".into(),
+                        },
+                        index.value()
+                    ));
+                }
+            }
+        }
+    }
+    let document = gltf::Document::from_json(json).map_err(|e| e.to_string())?;
+    Ok(gltf::Gltf {
+        document,
+        blob: raw.blob,
+    })
 }
 
 struct Builder<'a> {
