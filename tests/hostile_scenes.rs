@@ -221,3 +221,81 @@ fn accessors_of_the_wrong_kind_are_refused() {
         "index accessor 0: Vec3 F32 (must be Scalar of [U8, U16, U32])",
     );
 }
+
+/// A PNG that is a header alone: 8 bytes of signature, an IHDR chunk of
+/// `width` x `height` 8-bit grey, an IDAT of two bytes, and IEND.
+fn png_header(width: u32, height: u32) -> Vec<u8> {
+    fn crc(bytes: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= b as u32;
+            for _ in 0..8 {
+                c = if c & 1 == 1 {
+                    0xedb8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+    let chunk = |kind: &[u8], data: &[u8]| {
+        let mut body = kind.to_vec();
+        body.extend_from_slice(data);
+        let mut out = (data.len() as u32).to_be_bytes().to_vec();
+        out.extend_from_slice(&body);
+        out.extend_from_slice(&crc(&body).to_be_bytes());
+        out
+    };
+    let mut ihdr = width.to_be_bytes().to_vec();
+    ihdr.extend_from_slice(&height.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    png.extend(chunk(b"IHDR", &ihdr));
+    // The start of a zlib stream: the header is read up to the first IDAT.
+    png.extend(chunk(b"IDAT", &[0x78, 0x9c]));
+    png.extend(chunk(b"IEND", &[]));
+    png
+}
+
+/// The triangle scene whose material takes `png` as its base colour,
+/// metallic-roughness and emissive textures, each from an image of its
+/// own (the same bytes three times).
+fn textured_thrice(png: &[u8]) -> Value {
+    let mut doc = triangle_scene();
+    let t: Vec<usize> = (0..3)
+        .map(|_| sppm_tests::texture::add_texture(&mut doc, png, true))
+        .collect();
+    let m = &mut doc["materials"][0];
+    m["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": t[0]});
+    m["pbrMetallicRoughness"]["metallicRoughnessTexture"] = json!({"index": t[1]});
+    m["emissiveTexture"] = json!({"index": t[2]});
+    doc
+}
+
+/// Images are held to a budget of 2^28 decoded texels a scene, checked
+/// from each image's header before it is decoded; the same bytes named by
+/// several images are decoded once. Before, one 262 KB PNG named by four
+/// images kept 1 GB resident in the worker.
+#[test]
+fn images_are_decoded_once_within_the_texel_budget() {
+    let dir = procs::scratch("hostile-texels");
+    // 20000 x 20000 is past the budget: refused from its header alone.
+    assert_clear_error(
+        &write(
+            &dir,
+            "huge.gltf",
+            &textured_thrice(&png_header(20000, 20000)),
+        ),
+        "20000 x 20000 texels would bring the scene's images to 400000000",
+    );
+    // 16384 x 8192 (2^27 texels) three times over is past the budget
+    // unless decoded once.
+    let grey = image::GrayImage::new(16384, 8192);
+    let mut png = Vec::new();
+    grey.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .unwrap();
+    let scene = write(&dir, "thrice.gltf", &textured_thrice(&png));
+    let (ok, err) = sppm_tests::refusal::run(&scene, &dir.join("thrice.exr"), &[]);
+    assert!(ok, "the scene did not render: {err}");
+}

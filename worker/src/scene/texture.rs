@@ -25,7 +25,8 @@ pub enum Wrap {
 pub struct Texture {
     pub width: u32,
     pub height: u32,
-    pub rgba: Vec<[u8; 4]>,
+    /// Shared by every texture of the same image (only the sampler differs).
+    pub rgba: std::sync::Arc<[[u8; 4]]>,
     pub wrap_s: Wrap,
     pub wrap_t: Wrap,
     pub nearest: bool,
@@ -128,7 +129,8 @@ mod tests {
                 [0, 255, 0, 255],
                 [0, 0, 255, 255],
                 [255, 255, 255, 255],
-            ],
+            ]
+            .into(),
             wrap_s: Wrap::Repeat,
             wrap_t: Wrap::Clamp,
             nearest: false,

@@ -87,7 +87,7 @@ impl Builder<'_> {
         let index = match self.texture_of_gltf.get(&texture.index()) {
             Some(&i) => i,
             None => {
-                let t = self.decode(&texture)?;
+                let t = self.texture(&texture)?;
                 let i = self.textures.len() as u32;
                 self.textures.push(t);
                 self.texture_of_gltf.insert(texture.index(), i);
@@ -100,8 +100,32 @@ impl Builder<'_> {
         }))
     }
 
-    fn decode(&self, texture: &gltf::Texture) -> Result<Texture, SceneError> {
-        let image = texture.source();
+    /// A texture: its image's pixels (decoded once per image) and its sampler.
+    fn texture(&mut self, texture: &gltf::Texture) -> Result<Texture, SceneError> {
+        let (width, height, rgba) = self.decode(&texture.source())?;
+        let sampler = texture.sampler();
+        let wrap = |w: gltf::texture::WrappingMode| match w {
+            gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
+            gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
+            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+        };
+        Ok(Texture {
+            width,
+            height,
+            rgba,
+            wrap_s: wrap(sampler.wrap_s()),
+            wrap_t: wrap(sampler.wrap_t()),
+            nearest: sampler.mag_filter() == Some(gltf::texture::MagFilter::Nearest),
+        })
+    }
+
+    /// An image's pixels, if the scene's texel budget holds them: its size
+    /// is read from its header before anything is decoded, and bytes
+    /// decoded once are not decoded again.
+    fn decode(
+        &mut self,
+        image: &gltf::Image,
+    ) -> Result<super::Pixels, SceneError> {
         let index = image.index();
         let err = |message: String| SceneError::Image {
             file: self.file.clone(),
@@ -122,30 +146,44 @@ impl Builder<'_> {
             }
             gltf::image::Source::Uri { uri, .. } => self.uri_bytes(uri).map_err(err)?,
         };
-        let img = image::load_from_memory(&bytes)
-            .map_err(|e| err(format!("cannot decode: {e}")))?
-            .to_rgba8();
-        let (width, height) = img.dimensions();
+        let key = *blake3::hash(&bytes).as_bytes();
+        if let Some(d) = self.decoded.get(&key) {
+            return Ok(d.clone());
+        }
+        let reader = || {
+            image::ImageReader::new(std::io::Cursor::new(&bytes))
+                .with_guessed_format()
+                .map_err(|e| err(format!("cannot decode: {e}")))
+        };
+        let (width, height) = reader()?
+            .into_dimensions()
+            .map_err(|e| err(format!("cannot decode: {e}")))?;
         if width == 0 || height == 0 {
             return Err(err("is empty".into()));
         }
-        let rgba = img.pixels().map(|p| p.0).collect();
-        let sampler = texture.sampler();
-        let wrap = |w: gltf::texture::WrappingMode| match w {
-            gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
-            gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
-            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
-        };
-        Ok(Texture {
-            width,
-            height,
-            rgba,
-            wrap_s: wrap(sampler.wrap_s()),
-            wrap_t: wrap(sampler.wrap_t()),
-            nearest: sampler.mag_filter() == Some(gltf::texture::MagFilter::Nearest),
-        })
+        let texels = self.texels + width as u64 * height as u64;
+        if texels > MAX_TEXELS {
+            return Err(err(format!(
+                "{width} x {height} texels would bring the scene's images to {texels}, more than the {MAX_TEXELS} (2^28, 1 GiB of RGBA) a scene may hold"
+            )));
+        }
+        self.texels = texels;
+        let img = reader()?
+            .decode()
+            .map_err(|e| err(format!("cannot decode: {e}")))?
+            .into_rgba8();
+        if img.dimensions() != (width, height) {
+            return Err(err("decodes to another size than its header says".into()));
+        }
+        let rgba: std::sync::Arc<[[u8; 4]]> = img.pixels().map(|p| p.0).collect();
+        self.decoded.insert(key, (width, height, rgba.clone()));
+        Ok((width, height, rgba))
     }
 }
+
+/// The most texels a scene's images hold together, decoded (RGBA, a
+/// byte a channel): 2^28, sixteen 4096 x 4096 images.
+pub const MAX_TEXELS: u64 = 1 << 28;
 
 impl Material {
     pub fn is_textured(&self) -> bool {

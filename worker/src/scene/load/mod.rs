@@ -72,6 +72,8 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         material_of_gltf: HashMap::new(),
         textures: Vec::new(),
         texture_of_gltf: HashMap::new(),
+        decoded: HashMap::new(),
+        texels: 0,
         punctual: Vec::new(),
         camera: None,
         degenerate: 0,
@@ -129,6 +131,9 @@ fn parse(bytes: &[u8]) -> Result<gltf::Gltf, String> {
     })
 }
 
+/// An image decoded: width, height and its texels, shared by its textures.
+type Pixels = (u32, u32, std::sync::Arc<[[u8; 4]]>);
+
 struct Builder<'a> {
     file: String,
     bundle: &'a SceneBundle,
@@ -141,6 +146,12 @@ struct Builder<'a> {
     material_of_gltf: HashMap<Option<usize>, u32>,
     textures: Vec<Texture>,
     texture_of_gltf: HashMap<usize, u32>,
+    /// Decoded pixels by the hash of the encoded image: decoded once
+    /// however many images and textures name the same bytes (one 262 KB
+    /// PNG named by four images kept 1 GB).
+    decoded: HashMap<[u8; 32], Pixels>,
+    /// Texels decoded so far, against [`materials::MAX_TEXELS`].
+    texels: u64,
     punctual: Vec<Punctual>,
     camera: Option<Camera>,
     degenerate: usize,
