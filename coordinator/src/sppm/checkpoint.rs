@@ -239,9 +239,33 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
         )));
     }
     let bytes = std::fs::read(path).map_err(|e| read(e.to_string()))?;
+    decode(&bytes, &name, identity, alpha)
+}
+
+/// The identity a checkpoint's bytes say they belong to, if their head
+/// decodes (checksum unchecked): the fuzz target `checkpoint` decodes each
+/// input for its own identity, to reach past the identity check.
+pub fn peek_identity(bytes: &[u8]) -> Option<Identity> {
+    let config = bincode::config::standard().with_limit::<LIMIT>();
+    let (head, _): (Head, usize) = bincode::decode_from_slice(bytes, config).ok()?;
+    Some(head.identity)
+}
+
+/// [`load`] of a checkpoint's bytes, read from `name`: what the fuzz
+/// target `checkpoint` feeds.
+pub fn decode(
+    bytes: &[u8],
+    name: &str,
+    identity: &Identity,
+    alpha: f64,
+) -> Result<Regions, CheckpointError> {
+    let read = |message: String| CheckpointError::Read {
+        path: name.to_string(),
+        message,
+    };
     // The magic and version first: another version's body may not decode.
     let ((magic, version), _): (([u8; 8], u32), usize) =
-        bincode::decode_from_slice(&bytes, bincode::config::standard())
+        bincode::decode_from_slice(bytes, bincode::config::standard())
             .map_err(|e| read(format!("not a checkpoint of this program ({e})")))?;
     if magic != MAGIC {
         return Err(read("not a checkpoint of this program".into()));
@@ -270,7 +294,7 @@ pub fn load(path: &Path, identity: &Identity, alpha: f64) -> Result<Regions, Che
     let diff = head.identity.differences(identity);
     if !diff.is_empty() {
         return Err(CheckpointError::Mismatch {
-            path: name,
+            path: name.to_string(),
             what: diff.join("; "),
         });
     }
