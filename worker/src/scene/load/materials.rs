@@ -122,10 +122,7 @@ impl Builder<'_> {
     /// An image's pixels, if the scene's texel budget holds them: its size
     /// is read from its header before anything is decoded, and bytes
     /// decoded once are not decoded again.
-    fn decode(
-        &mut self,
-        image: &gltf::Image,
-    ) -> Result<super::Pixels, SceneError> {
+    fn decode(&mut self, image: &gltf::Image) -> Result<super::Pixels, SceneError> {
         let index = image.index();
         let err = |message: String| SceneError::Image {
             file: self.file.clone(),
