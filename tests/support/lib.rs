@@ -4,6 +4,7 @@
 pub mod fault;
 pub mod gltf;
 pub mod image;
+pub mod netns;
 pub mod procs;
 pub mod refusal;
 pub mod texture;

@@ -137,10 +137,7 @@ impl Cluster {
             None => (None, setup.connect, setup.remote),
         };
         let relays = creds.tls.is_none();
-        let mut workers = Vec::new();
-        for a in &addrs {
-            workers.push(connect::connect(a, &creds).await?);
-        }
+        let mut workers = connect_all(&addrs, &creds).await?;
         if workers.is_empty()
             && let Some(j) = &setup.joined
         {
@@ -461,15 +458,51 @@ impl Cluster {
 /// left out with a warning; the scene refused as invalid, or no worker
 /// left, ends the render. Returns the workers kept and the scene's info as
 /// most of them describe it.
+/// Connects to every named worker at once (a black-holed address costs
+/// its connect timeout once, not once per address before it). One that
+/// cannot be reached is named and left out: the image does not depend on
+/// how many workers make it. Fails only when none can be reached.
+async fn connect_all(
+    addrs: &[String],
+    creds: &Credentials,
+) -> Result<Vec<WorkerConn>, ClusterError> {
+    let tried = futures::future::join_all(addrs.iter().map(|a| connect::connect(a, creds))).await;
+    let (mut workers, mut errors) = (Vec::new(), Vec::new());
+    for t in tried {
+        match t {
+            Ok(w) => workers.push(w),
+            Err(e) => errors.push(e),
+        }
+    }
+    if workers.is_empty() && !errors.is_empty() {
+        // The first is the render's error; the others are named before it.
+        for e in &errors[1..] {
+            eprintln!("sppm: {e}");
+        }
+        return Err(errors.swap_remove(0).into());
+    }
+    for e in errors {
+        tracing::warn!(error = %e, "left out of the render");
+        eprintln!("sppm: {e}; left out of the render");
+    }
+    Ok(workers)
+}
+
 async fn load_everywhere(
     workers: Vec<WorkerConn>,
     scene: &pb::SceneBundle,
     hash: &[u8; 32],
 ) -> Result<(Vec<WorkerConn>, pb::SceneInfo), ClusterError> {
+    // All at once: one stuck worker costs LOAD_TIMEOUT once.
+    let tried = futures::future::join_all(workers.into_iter().map(|mut w| async move {
+        let r = connect::load_scene(&mut w, scene, hash).await;
+        (w, r)
+    }))
+    .await;
     let mut loaded = Vec::new();
     let mut first_error = None;
-    for mut w in workers {
-        match connect::load_scene(&mut w, scene, hash).await {
+    for (w, r) in tried {
+        match r {
             Ok(info) => loaded.push((w, info)),
             Err(e @ ConnectError::Scene(_)) => return Err(e.into()),
             Err(e) => {
