@@ -192,3 +192,37 @@ fn nothing_goes_in_clear_text_under_tls_and_no_token_is_empty() {
     let err = procs::stderr(&o);
     assert!(!o.status.success() && err.contains("--token"), "{err}");
 }
+
+/// A worker on an address others can reach serves only with a token,
+/// unless `--open` says that anyone may use it: whoever reaches an open
+/// worker can keep it tracing, or have it decode 512 MiB from a few KB.
+#[test]
+fn a_worker_others_can_reach_needs_a_token_or_open() {
+    let o = procs::sppm_worker()
+        .args(["--listen", "0.0.0.0:0"])
+        .env_remove("SPPM_TOKEN")
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("0.0.0.0:0") && err.contains("--open"),
+        "{err}"
+    );
+    for extra in [&["--open"][..], &["--token", "t"]] {
+        use std::io::BufRead;
+        let mut w = procs::sppm_worker()
+            .args(["--listen", "0.0.0.0:0"])
+            .args(extra)
+            .env_remove("SPPM_TOKEN")
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        std::io::BufReader::new(w.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let _ = w.kill();
+        let _ = w.wait();
+        assert!(line.starts_with("0.0.0.0:"), "{extra:?}: {line:?}");
+    }
+}

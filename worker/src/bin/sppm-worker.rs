@@ -20,6 +20,12 @@ struct Args {
     /// [default: none, any coordinator is served].
     #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, value_parser = sppm_proto::token::parse_token)]
     token: Option<String>,
+    /// Serve any coordinator that reaches a non-loopback --listen address,
+    /// without a token. Without this, such a worker is refused: whoever
+    /// reaches it could have it trace for hours, or decode requests as
+    /// large as a scene (512 MiB, from a few KB compressed).
+    #[arg(long, conflicts_with = "token")]
+    open: bool,
     /// Join the render of the coordinator listening at this host:port (`sppm render --listen`).
     #[arg(long)]
     join: Option<String>,
@@ -97,6 +103,14 @@ async fn main() {
             .num_threads(n)
             .build_global()
             .ok();
+    }
+    if args.token.is_none() && !args.open && !args.listen.ip().is_loopback() {
+        eprintln!(
+            "error: --listen {} without --token (or SPPM_TOKEN) would serve anyone who reaches it; \
+             give the render's token, or --open to mean it",
+            args.listen
+        );
+        std::process::exit(2);
     }
     let servers = args.replay.unwrap_or(1);
     if servers > 1 && args.listen.port() != 0 {
