@@ -40,6 +40,20 @@ pub struct Accel {
 }
 
 impl Accel {
+    /// The bytes it holds, about (what a cache of scenes counts).
+    pub fn approx_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        size_of_val(&self.bvh.nodes[..])
+            + size_of_val(&self.bvh.primitive_indices[..])
+            + self
+                .bvh
+                .exact_node_aabbs
+                .as_ref()
+                .map_or(0, |a| size_of_val(&a[..]))
+            + size_of_val(&self.rt[..])
+            + size_of_val(&self.slot_tri[..])
+    }
+
     /// Builds the BVH over world-space triangles `[p0, p1, p2]`.
     pub fn build(tris: &[[Vec3; 3]]) -> Self {
         if tris.is_empty() {

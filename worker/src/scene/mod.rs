@@ -65,6 +65,34 @@ impl Scene {
         load::load(bundle)
     }
 
+    /// The bytes it holds, about: its triangle arrays, BVH and decoded
+    /// images (each once, however many textures share it), what a cache of
+    /// scenes counts against its budget.
+    pub fn approx_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        let mut images: Vec<*const [u8; 4]> = Vec::new();
+        let mut texels = 0;
+        for t in self.textures.iter() {
+            let p = t.rgba.as_ptr();
+            if !images.contains(&p) {
+                images.push(p);
+                texels += size_of_val(&t.rgba[..]);
+            }
+        }
+        let animated = self
+            .animation
+            .as_ref()
+            .map_or(0, |a| size_of_val(&a.local_tris[..]));
+        size_of_val(&self.tris[..])
+            + size_of_val(&self.normals[..])
+            + size_of_val(&self.tri_material[..])
+            + size_of_val(&self.tri_uv[..])
+            + size_of_val(&self.lights.emitter_of_tri[..])
+            + self.accel.approx_bytes()
+            + texels
+            + animated
+    }
+
     /// Reads a glTF file and the files it refers to, then loads it.
     pub fn open(path: &std::path::Path) -> Result<Scene, SceneError> {
         Scene::from_bundle(&sppm_proto::pb::SceneBundle::from_path(path)?)

@@ -3,6 +3,7 @@
 //! No light transport here: only checking, caching and calling.
 
 mod begin_relay;
+mod cache;
 mod convert;
 mod job;
 mod pm;
@@ -20,24 +21,18 @@ pub use sppm::{IterationJob, SppmRequestError, photon_batch};
 use crate::scene::Scene;
 use sppm_proto::pb::{self, worker_server::WorkerServer};
 use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
-use std::collections::HashMap;
 use std::future::Future;
 use std::sync::{Arc, Mutex};
 use tonic::{Request, Response, Status};
 
-/// Scenes kept loaded at once; the least recently loaded goes first.
-const CACHE_SCENES: usize = 4;
-
-#[derive(Default)]
-struct Cache {
-    scenes: HashMap<[u8; 32], Arc<Scene>>,
-    order: Vec<[u8; 32]>,
-}
-
 /// The service state.
 #[derive(Clone, Default)]
 pub struct WorkerService {
-    cache: Arc<Mutex<Cache>>,
+    cache: Arc<Mutex<cache::Cache>>,
+    /// Held while a scene is built: one at a time, so that many requests
+    /// at once cost one scene's memory beside the cache's, and a scene
+    /// asked for twice is built once.
+    loading: Arc<tokio::sync::Mutex<()>>,
     sppm: sppm::SppmState,
     pm: pm::PmState,
     corrupt_deltas: bool,
@@ -100,8 +95,17 @@ fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
 }
 
 impl WorkerService {
+    /// What `LoadScene` answers for `s` (as injected, in tests).
+    fn info(&self, hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
+        let mut reply = info(hash, s);
+        if self.inject.infinite_diameter {
+            reply.scene_diameter = f64::INFINITY;
+        }
+        reply
+    }
+
     fn cached(&self, hash: &[u8; 32]) -> Option<Arc<Scene>> {
-        self.cache.lock().unwrap().scenes.get(hash).cloned()
+        self.cache.lock().unwrap().get(hash)
     }
 
     fn scene(&self, hash: &[u8; 32]) -> Result<Arc<Scene>, Status> {
@@ -111,13 +115,7 @@ impl WorkerService {
 
     fn insert(&self, hash: [u8; 32], scene: Arc<Scene>) {
         let mut c = self.cache.lock().unwrap();
-        if c.scenes.insert(hash, scene).is_none() {
-            c.order.push(hash);
-        }
-        while c.order.len() > CACHE_SCENES {
-            let old = c.order.remove(0);
-            c.scenes.remove(&old);
-        }
+        c.insert(hash, scene, cache::CACHE_SCENES, cache::CACHE_BYTES);
     }
 }
 
@@ -142,11 +140,7 @@ impl pb::worker_server::Worker for WorkerService {
         let hash = convert::scene_hash(&req.scene_hash)
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         if let Some(s) = self.cached(&hash) {
-            let mut reply = info(&hash, &s);
-            if self.inject.infinite_diameter {
-                reply.scene_diameter = f64::INFINITY;
-            }
-            return Ok(Response::new(reply));
+            return Ok(Response::new(self.info(&hash, &s)));
         }
         let Some(bundle) = req.bundle else {
             return Err(Status::not_found("scene not cached: send its bundle"));
@@ -156,16 +150,17 @@ impl pb::worker_server::Worker for WorkerService {
                 "scene_hash does not match the bundle's content",
             ));
         }
+        let _one = self.loading.lock().await;
+        if let Some(s) = self.cached(&hash) {
+            return Ok(Response::new(self.info(&hash, &s)));
+        }
         let scene = tokio::task::spawn_blocking(move || Scene::from_bundle(&bundle))
             .await
             .map_err(|e| Status::internal(format!("scene loading failed: {e}")))?
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         let scene = Arc::new(scene);
         tracing::info!(scene = %scene.name, triangles = scene.tris.len(), "scene loaded");
-        let mut reply = info(&hash, &scene);
-        if self.inject.infinite_diameter {
-            reply.scene_diameter = f64::INFINITY;
-        }
+        let reply = self.info(&hash, &scene);
         self.insert(hash, scene);
         Ok(Response::new(reply))
     }
