@@ -307,3 +307,34 @@ fn ppm_resumes_to_the_uninterrupted_image() {
     );
     assert!(!other.exists(), "an image was written");
 }
+
+/// `--resume` reads only a regular file no larger than the largest
+/// render's checkpoint: a device would be read without end (`/dev/zero`),
+/// and a file past that size is not read at all (a sparse 1 TiB one here,
+/// which takes no disk).
+#[test]
+fn a_checkpoint_that_is_no_regular_file_or_too_large_is_not_read() {
+    let dir = procs::scratch("checkpoint-not-a-file");
+    let huge = dir.join("huge.ckpt");
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len(1 << 40)
+        .unwrap();
+    for (ck, want) in [
+        (Path::new("/dev/zero"), "not a regular file"),
+        (
+            huge.as_path(),
+            "1099511627776 bytes, more than a checkpoint",
+        ),
+    ] {
+        let out = dir.join("x.exr");
+        let o = resume(&out, ck, &["--iterations", "4"]);
+        let err = procs::stderr(&o);
+        assert!(
+            !o.status.success() && err.contains(want) && err.contains(&*ck.to_string_lossy()),
+            "{}: {err}",
+            ck.display()
+        );
+        assert!(!out.exists(), "{}: an image was written", ck.display());
+    }
+}

@@ -209,3 +209,64 @@ fn a_joiner_that_stops_after_joining_does_not_stall_the_render() {
         "the render took {took:.1} s for a 3 s limit"
     );
 }
+
+/// A worker's address joined twice (a second joiner advertising the first
+/// one's address, while the first waits to be taken in or works): the
+/// second Join is answered "already joining", or the render, finding the
+/// address in it already, does not take it again. Taken twice, it would
+/// be given two shares of the work.
+#[test]
+fn an_address_that_joins_twice_is_taken_once() {
+    let dir = procs::scratch("faulty-join-twice");
+    let mut settings = fault::SETTINGS.to_vec();
+    settings.extend([
+        "--workers",
+        "1",
+        "--listen",
+        "127.0.0.1:0",
+        "--token",
+        "twice",
+    ]);
+    let mut coord = procs::sppm()
+        .arg("render")
+        .arg(fault::cornell())
+        .arg("--out")
+        .arg(dir.join("twice.exr"))
+        .arg("--quiet")
+        .args(&settings)
+        .env("RUST_LOG", "sppm_coordinator=info")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (addr, lines) = fault::listening_addr(&mut coord);
+    let first = Worker::start(&["--threads", "1", "--join", &addr, "--token", "twice"]);
+    let joined = format!("sppm: worker {} joined", first.addr);
+    while let Ok(line) = lines.recv_timeout(std::time::Duration::from_secs(30)) {
+        if line == joined {
+            break;
+        }
+    }
+    let mut second = procs::sppm_worker()
+        .args(["--listen", "127.0.0.1:0", "--threads", "1", "--join", &addr])
+        .args(["--advertise", &first.addr, "--token", "twice"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = coord.wait_with_output();
+    let _ = second.kill();
+    let second_said = procs::stderr(&second.wait_with_output().unwrap());
+    assert!(o.unwrap().status.success(), "sppm failed");
+    // Until its standard error closes: what it said after the last read.
+    let coordinator_said: Vec<String> = lines.iter().collect();
+    let again = coordinator_said
+        .iter()
+        .any(|l| l.contains("joined again; already in the render") && l.contains(&first.addr));
+    assert!(
+        second_said.contains("already joining") || again,
+        "the second join of {} was taken: {second_said}\n{}",
+        first.addr,
+        coordinator_said.join("\n")
+    );
+}
