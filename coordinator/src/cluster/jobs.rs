@@ -75,11 +75,18 @@ pub fn straggler_limit(done: &[(Duration, f64)]) -> Option<Duration> {
 }
 
 /// What the run thinks of a worker so far.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug)]
 enum Mark {
     Good,
     Late,
-    Failed,
+    /// With the first fault: its other call failing with it is the same.
+    Failed(Fault),
+}
+
+impl Mark {
+    fn failed(&self) -> bool {
+        matches!(self, Mark::Failed(_))
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -128,7 +135,6 @@ where
     let owner = |k: usize| k / CALLS_PER_WORKER;
     let mut state = vec![State::Idle; slots];
     let mut health = vec![Mark::Good; workers.len()];
-    let mut faults: Vec<Option<Fault>> = vec![None; workers.len()];
     let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
     let mut slowest: Option<Duration> = policy.slowest;
     // Per job done: our wall time, the worker's own seconds.
@@ -161,7 +167,7 @@ where
             .flat_map(|c| (0..workers.len()).map(move |w| w * CALLS_PER_WORKER + c))
         {
             let w = owner(k);
-            if !matches!(state[k], State::Idle) || health[w] != Mark::Good {
+            if !matches!(state[k], State::Idle) || !matches!(health[w], Mark::Good) {
                 continue;
             }
             let job = match queue.pop_front() {
@@ -250,7 +256,7 @@ where
                         // Back from probation once no call of it is late.
                         let still_late = (0..CALLS_PER_WORKER)
                             .any(|c| matches!(state[w * CALLS_PER_WORKER + c], State::Busy { late: true, .. }));
-                        if health[w] == Mark::Late && !still_late {
+                        if matches!(health[w], Mark::Late) && !still_late {
                             health[w] = Mark::Good;
                         }
                         if outputs[j].is_none() {
@@ -299,11 +305,10 @@ where
                         }
                         // Counted once a worker: its other call failing
                         // with it is the same fault.
-                        if health[w] != Mark::Failed {
+                        if !health[w].failed() {
                             stats[w].failures += 1;
-                            faults[w] = Some(fault.clone());
+                            health[w] = Mark::Failed(fault.clone());
                         }
-                        health[w] = Mark::Failed;
                         tracing::warn!(worker = %workers[w].addr, message = %fault.message, "worker failed; its job goes to another");
                         if outputs[j].is_none() && running[j] == 0 && !queue.contains(&j) {
                             queue.push_front(j);
@@ -319,7 +324,7 @@ where
                         && since.elapsed() > limit
                     {
                         state[k] = State::Busy { job, since, late: true };
-                        if health[w] != Mark::Failed {
+                        if !health[w].failed() {
                             health[w] = Mark::Late;
                         }
                         finished[w] = flags[k].clone();
@@ -343,12 +348,11 @@ where
         .into_iter()
         .zip(health)
         .zip(finished)
-        .zip(faults)
-        .map(|(((st, h), flag), fault)| {
-            let h = match (h, fault) {
-                (Mark::Failed, Some(f)) => Health::Failed(f),
-                (Mark::Late, _) => Health::Late(flag),
-                _ => Health::Good,
+        .map(|((st, h), flag)| {
+            let h = match h {
+                Mark::Failed(f) => Health::Failed(f),
+                Mark::Late => Health::Late(flag),
+                Mark::Good => Health::Good,
             };
             (st, h)
         })
