@@ -9,25 +9,58 @@ use sppm_tests::fault::{SETTINGS, finish, reference, start, start_with};
 use sppm_tests::{netns, procs};
 use std::time::{Duration, Instant};
 
+/// Workers on hosts of their own, each with this process's token; the
+/// workers stop before their hosts go (fields drop in order).
+struct OnHosts {
+    addrs: Vec<String>,
+    token: String,
+    hosts: Vec<netns::Host>,
+    _workers: Vec<netns::NsWorker>,
+    _net: netns::Net,
+}
+
+impl OnHosts {
+    /// `n` hosts, their links held to `rate` if given.
+    fn new(n: u8, rate: Option<&str>) -> OnHosts {
+        let mut net = netns::Net::new();
+        let token = format!("chaos-{}", std::process::id());
+        let hosts: Vec<_> = (1..=n).map(|i| net.host(i, rate)).collect();
+        let workers: Vec<_> = hosts.iter().map(|h| h.worker(&token)).collect();
+        OnHosts {
+            addrs: workers.iter().map(|w| w.addr.clone()).collect(),
+            token,
+            hosts,
+            _workers: workers,
+            _net: net,
+        }
+    }
+
+    /// `--connect` every worker, with the token.
+    fn flags(&self) -> [String; 4] {
+        [
+            "--connect".into(),
+            self.addrs.join(","),
+            "--token".into(),
+            self.token.clone(),
+        ]
+    }
+}
+
 /// Three workers whose every packet, in and out, has a 3% chance of being
 /// dropped: TCP's retransmissions cost time, never a byte of the image.
 #[test]
 fn lossy_links_change_nothing_but_time() {
     let dir = procs::scratch("chaos-loss");
     let expected = reference(&dir);
-    let mut net = netns::Net::new();
-    let token = format!("chaos-{}", std::process::id());
-    let hosts: Vec<_> = (1..=3).map(|i| net.host(i, Some("200mbit"))).collect();
-    let workers: Vec<_> = hosts.iter().map(|h| h.worker(&token)).collect();
-    for h in &hosts {
+    let w = OnHosts::new(3, Some("200mbit"));
+    for h in &w.hosts {
         h.lose(3);
     }
-    let addrs: Vec<&str> = workers.iter().map(|w| w.addr.as_str()).collect();
+    let addrs: Vec<&str> = w.addrs.iter().map(String::as_str).collect();
+    let flags = w.flags();
+    let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
     let out = dir.join("lossy.exr");
-    let (_, stdout) = finish(start(
-        &out,
-        &["--connect", &addrs.join(","), "--token", &token],
-    ));
+    let (_, stdout) = finish(start(&out, &flags));
     for a in &addrs {
         let w = procs::worker_counts(&stdout, a).expect("a summary line for each worker");
         assert!(w.jobs > 0, "{a} did no job: {stdout}");
@@ -46,16 +79,15 @@ fn lossy_links_change_nothing_but_time() {
 fn a_worker_cut_off_mid_render_changes_nothing() {
     let dir = procs::scratch("chaos-cut");
     let expected = reference(&dir);
-    let mut net = netns::Net::new();
-    let token = format!("chaos-{}", std::process::id());
-    let hosts: Vec<_> = (1..=3).map(|i| net.host(i, None)).collect();
-    let workers: Vec<_> = hosts.iter().map(|h| h.worker(&token)).collect();
-    let addrs: Vec<&str> = workers.iter().map(|w| w.addr.as_str()).collect();
+    let w = OnHosts::new(3, None);
+    let addrs: Vec<&str> = w.addrs.iter().map(String::as_str).collect();
+    let flags = w.flags();
+    let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
     let out = dir.join("cut.exr");
     let began = Instant::now();
-    let coord = start(&out, &["--connect", &addrs.join(","), "--token", &token]);
+    let coord = start(&out, &flags);
     std::thread::sleep(Duration::from_millis(1500));
-    hosts[1].cut();
+    w.hosts[1].cut();
     let (o, stdout) = finish(coord);
     let took = began.elapsed();
     let cut = procs::worker_counts(&stdout, addrs[1]).expect("a summary line for the cut worker");
@@ -81,21 +113,16 @@ fn a_worker_cut_off_and_healed_comes_back() {
     settings[at + 1] = "150";
     let expected_out = dir.join("reference.exr");
     finish(start_with(&expected_out, &settings, &["--workers", "1"]));
-    let mut net = netns::Net::new();
-    let token = format!("chaos-{}", std::process::id());
-    let hosts: Vec<_> = (1..=2).map(|i| net.host(i, None)).collect();
-    let workers: Vec<_> = hosts.iter().map(|h| h.worker(&token)).collect();
-    let addrs: Vec<&str> = workers.iter().map(|w| w.addr.as_str()).collect();
+    let w = OnHosts::new(2, None);
+    let addrs: Vec<&str> = w.addrs.iter().map(String::as_str).collect();
+    let flags = w.flags();
+    let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
     let out = dir.join("healed.exr");
-    let coord = start_with(
-        &out,
-        &settings,
-        &["--connect", &addrs.join(","), "--token", &token],
-    );
+    let coord = start_with(&out, &settings, &flags);
     std::thread::sleep(Duration::from_millis(1500));
-    hosts[1].cut();
+    w.hosts[1].cut();
     std::thread::sleep(Duration::from_millis(2000));
-    hosts[1].heal();
+    w.hosts[1].heal();
     let (_, stdout) = finish(coord);
     let count = |a| procs::worker_counts(&stdout, a).expect("a summary line for each worker");
     let (good, cut) = (count(addrs[0]), count(addrs[1]));
@@ -123,18 +150,14 @@ fn a_worker_cut_off_and_healed_comes_back() {
 fn an_address_that_swallows_every_packet_is_named_and_left_out() {
     let dir = procs::scratch("chaos-hole");
     let expected = reference(&dir);
-    let mut net = netns::Net::new();
-    let token = format!("chaos-{}", std::process::id());
-    let hosts: Vec<_> = (1..=3).map(|i| net.host(i, None)).collect();
-    let workers: Vec<_> = hosts.iter().map(|h| h.worker(&token)).collect();
-    hosts[2].cut();
-    let addrs: Vec<&str> = workers.iter().map(|w| w.addr.as_str()).collect();
+    let w = OnHosts::new(3, None);
+    w.hosts[2].cut();
+    let addrs: Vec<&str> = w.addrs.iter().map(String::as_str).collect();
+    let flags = w.flags();
+    let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
     let out = dir.join("hole.exr");
     let began = Instant::now();
-    let (o, stdout) = finish(start(
-        &out,
-        &["--connect", &addrs.join(","), "--token", &token],
-    ));
+    let (o, stdout) = finish(start(&out, &flags));
     let took = began.elapsed();
     let err = procs::stderr(&o);
     assert!(
