@@ -291,3 +291,79 @@ pub fn add_buffer(doc: &mut Value, bytes: &[u8]) -> usize {
     buffers.push(json!({"byteLength": bytes.len(), "uri": uri}));
     buffers.len() - 1
 }
+
+/// Three points (or three vectors) a triangle.
+pub type Triangle = [[f32; 3]; 3];
+
+/// A UV sphere of `radius` at `centre`, `segments` around and `rings` from
+/// pole to pole: its triangles and each vertex's exact sphere normal, both
+/// facing out, or in when `inward` (a room inside the sphere).
+pub fn uv_sphere(
+    centre: [f32; 3],
+    radius: f32,
+    segments: u32,
+    rings: u32,
+    inward: bool,
+) -> (Vec<Triangle>, Vec<Triangle>) {
+    use std::f32::consts::PI;
+    let unit = |i: u32, j: u32| -> [f32; 3] {
+        let (theta, phi) = (
+            PI * j as f32 / rings as f32,
+            2.0 * PI * i as f32 / segments as f32,
+        );
+        [
+            theta.sin() * phi.cos(),
+            theta.cos(),
+            -theta.sin() * phi.sin(),
+        ]
+    };
+    let at = |n: [f32; 3]| [0, 1, 2].map(|k| centre[k] + radius * n[k]);
+    let flip = |n: [f32; 3]| if inward { n.map(|v| -v) } else { n };
+    let (mut tris, mut normals) = (Vec::new(), Vec::new());
+    for j in 0..rings {
+        for i in 0..segments {
+            let (a, b, c, d) = (
+                unit(i, j),
+                unit(i, j + 1),
+                unit(i + 1, j + 1),
+                unit(i + 1, j),
+            );
+            // Counter-clockwise seen from outside; the poles' caps are one
+            // triangle per segment.
+            let mut faces = Vec::new();
+            if j > 0 {
+                faces.push([a, b, d]);
+            }
+            if j + 1 < rings {
+                faces.push([b, c, d]);
+            }
+            for [p, q, r] in faces {
+                let (q, r) = if inward { (r, q) } else { (q, r) };
+                tris.push([at(p), at(q), at(r)]);
+                normals.push([flip(p), flip(q), flip(r)]);
+            }
+        }
+    }
+    (tris, normals)
+}
+
+/// Gives mesh `mesh` of a [`document`] the vertex normals `normals` (one
+/// triple per triangle, in the order of its triangles), as a NORMAL
+/// attribute in a buffer of its own.
+pub fn add_normals(doc: &mut Value, mesh: usize, normals: &[[[f32; 3]; 3]]) {
+    let bytes: Vec<u8> = normals
+        .iter()
+        .flatten()
+        .flatten()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let buffer = add_buffer(doc, &bytes);
+    let views = doc["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": buffer, "byteLength": bytes.len()}));
+    let view = views.len() - 1;
+    let accessors = doc["accessors"].as_array_mut().unwrap();
+    accessors.push(json!({"bufferView": view, "componentType": 5126,
+        "count": normals.len() * 3, "type": "VEC3"}));
+    let accessor = accessors.len() - 1;
+    doc["meshes"][mesh]["primitives"][0]["attributes"]["NORMAL"] = json!(accessor);
+}

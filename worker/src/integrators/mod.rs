@@ -10,6 +10,9 @@ pub mod pt;
 pub mod sppm;
 pub mod visible;
 
+#[cfg(test)]
+mod tests_shading;
+
 use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;
 use crate::sampling::Sampler;
@@ -123,17 +126,59 @@ pub fn render_tile_with(
 }
 
 /// The frame in which a material's BSDF sees a path arriving along `-wo`:
-/// the front normal, flipped towards `wo` for double-sided materials, or
-/// `None` on the back of a one-sided opaque surface (a black absorber).
+/// the shading normal `sp.ns` of the front, flipped towards `wo` for
+/// double-sided materials (the dielectric keeps the front as +z), or `None`
+/// on the back of a one-sided opaque surface (a black absorber). The side
+/// is the geometry's. Where `wo` is below the shading normal's horizon
+/// while above the geometric one (a smooth normal bent away from the
+/// viewer, at silhouettes) the geometric normal is the frame: the BSDFs
+/// expect `wo` above their surface, and the sides must agree (the choice
+/// pbrt-v3 makes by testing reflection against `ng`, docs/design.md,
+/// "Shading normals").
 #[inline]
-pub fn shading_normal(bsdf: &Bsdf, ng: Vec3, wo: Vec3, double_sided: bool) -> Option<Vec3> {
-    if bsdf.two_sided_interface() || wo.dot(ng) > 0.0 {
-        Some(ng)
+pub fn shading_normal(
+    bsdf: &Bsdf,
+    sp: &SurfacePoint,
+    wo: Vec3,
+    double_sided: bool,
+) -> Option<Vec3> {
+    let front = wo.dot(sp.ng) > 0.0;
+    let (ng, ns) = if bsdf.two_sided_interface() || front {
+        (sp.ng, sp.ns)
     } else if double_sided {
-        Some(-ng)
+        (-sp.ng, -sp.ns)
     } else {
-        None
+        return None;
+    };
+    if ns == ng || (wo.dot(ns) > 0.0) == (wo.dot(ng) > 0.0) {
+        Some(ns)
+    } else {
+        Some(ng)
     }
+}
+
+/// The geometric normal `ng` turned to the side of the frame's normal `n`.
+#[inline]
+pub fn facing(ng: Vec3, n: Vec3) -> Vec3 {
+    if ng.dot(n) < 0.0 { -ng } else { ng }
+}
+
+/// Whether a direction `wi` sampled in the frame of normal `n` leaves the
+/// surface of geometric normal `ng` on the side the frame meant:
+/// reflection in the frame (`wo` and `wi` on one side of `n`) must be
+/// reflection in the geometry, transmission transmission. With a shading
+/// normal they can disagree; such a path would go through an opaque
+/// surface or reflect off the inside of glass, so it ends (no light leaks
+/// through a surface whose shading normal points the other way). Always
+/// true where `n` is `ng` or `-ng`.
+#[inline]
+pub fn leaves_as_sampled(ng: Vec3, n: Vec3, wo: Vec3, wi: Vec3) -> bool {
+    if n == ng || n == -ng {
+        return true;
+    }
+    let geometric = (wi.dot(ng) > 0.0) == (wo.dot(ng) > 0.0);
+    let shading = (wi.dot(n) > 0.0) == (wo.dot(n) > 0.0);
+    geometric == shading
 }
 
 /// Depth from which Russian roulette may end a camera path.
@@ -211,6 +256,9 @@ impl CameraPath {
             return false;
         };
         let wi = frame.to_world(bs.wi);
+        if !leaves_as_sampled(sp.ng, frame.n, frame.to_world(wo), wi) {
+            return false;
+        }
         self.beta *= bs.weight;
         self.specular = bs.delta;
         self.prev_pdf = bs.pdf;
@@ -264,7 +312,7 @@ pub fn next_event(
     };
     let wi = frame.to_local(ls.wi);
     let f = bsdf.eval(wo, wi) * wi.z.abs();
-    if f == Vec3::ZERO {
+    if f == Vec3::ZERO || !leaves_as_sampled(sp.ng, frame.n, frame.to_world(wo), ls.wi) {
         return Vec3::ZERO;
     }
     let origin = offset_origin(sp.p, sp.ng, ls.wi, sp.offset);

@@ -34,15 +34,45 @@ pub struct VisiblePoint {
 impl VisiblePoint {
     /// `beta * f` for a BSDF whose value does not depend on the directions
     /// (Lambert) and a `wo` above its surface: what a photon arriving from
-    /// above deposits per unit of its flux. `None` for other BSDFs.
+    /// above deposits per unit of its flux. `None` for other BSDFs, and
+    /// where a shading normal is the frame ([`VisiblePoint::photon_weight`]
+    /// then weighs each photon).
     #[inline]
     pub fn diffuse_weight(&self) -> Option<Vec3> {
+        if self.n != self.ng && self.n != -self.ng {
+            return None;
+        }
         match &self.bsdf {
             Bsdf::Lambert(l) if self.n.dot(self.wo) > 0.0 => {
                 Some(self.beta * (l.albedo * std::f32::consts::FRAC_1_PI))
             }
             Bsdf::Lambert(_) => Some(Vec3::ZERO),
             _ => None,
+        }
+    }
+}
+
+impl VisiblePoint {
+    /// What a photon arriving from `wi` (world, towards where it came from)
+    /// deposits per unit of its flux: `beta f(wo, wi)`, times |wi.ns| /
+    /// `cos_g` where the frame is a shading normal, `cos_g` being |wi.ng|
+    /// at the photon's own landing. A photon's flux is per unit of the
+    /// geometric area it landed on, so their density measures the integral
+    /// of Li |wi.ng| there, where the camera's side of the equation (the
+    /// path tracer's) integrates Li |wi.ns|. (The landing's facet, not the
+    /// point's: a disk reaches over facet edges, and the point's own |wi.ng|
+    /// goes to zero where a neighbour facet's does not, a bias of +0.5% in
+    /// a furnace of smooth normals, with a heavy tail.)
+    #[inline]
+    pub fn photon_weight(&self, wi: Vec3, cos_g: f32) -> Vec3 {
+        let f = Frame::new(self.n);
+        let v = self.beta * self.bsdf.eval(f.to_local(self.wo), f.to_local(wi));
+        if self.n == self.ng || self.n == -self.ng {
+            v
+        } else if cos_g > 0.0 {
+            v * (wi.dot(self.n).abs() / cos_g)
+        } else {
+            Vec3::ZERO
         }
     }
 }
@@ -113,7 +143,7 @@ pub fn follow_to_diffuse_parts<L: Sampler>(
             }
         }
         let bsdf = mat.bsdf(&scene.textures, sp.uv);
-        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
+        let Some(n) = shading_normal(&bsdf, &sp, wo_world, mat.double_sided) else {
             break;
         };
         let frame = Frame::new(n);
@@ -157,7 +187,7 @@ pub fn follow_to_diffuse_parts<L: Sampler>(
         // The footprint follows delta bounces only.
         diff = match (edges, diff) {
             (Some(_), Some(mut a)) if path.specular => {
-                a.scatter(&bsdf, sp.ng, d_in, path.d).map(|()| a)
+                a.scatter(&bsdf, sp.ns, d_in, path.d).map(|()| a)
             }
             _ => None,
         };
@@ -192,7 +222,7 @@ pub fn delta_chain_emission(
         if !bsdf.is_delta() || max_depth_reached(max_depth, path.depth + 1) {
             break;
         }
-        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
+        let Some(n) = shading_normal(&bsdf, &sp, wo_world, mat.double_sided) else {
             break;
         };
         let frame = Frame::new(n);

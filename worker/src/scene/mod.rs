@@ -34,6 +34,10 @@ pub struct Scene {
     pub tri_material: Vec<u32>,
     /// TEXCOORD_0 of each triangle's vertices; empty unless some material is textured.
     pub tri_uv: Vec<[Vec2; 3]>,
+    /// Unit shading normals (NORMAL) of each triangle's vertices, in world
+    /// space; empty unless some primitive has them. A triangle without
+    /// them holds zeros, which `shading_normal_at` reads as "use `ng`".
+    pub tri_ns: Vec<[Vec3; 3]>,
     pub materials: Vec<Material>,
     pub textures: std::sync::Arc<Vec<Texture>>,
     pub lights: Lights,
@@ -53,6 +57,9 @@ pub struct SurfacePoint {
     pub p: Vec3,
     /// Geometric normal of the front side.
     pub ng: Vec3,
+    /// Shading normal: the vertex normals interpolated, turned to `ng`'s
+    /// side; `ng` itself (the same bits) on a triangle without them.
+    pub ns: Vec3,
     pub uv: Vec2,
     pub tri: u32,
     /// How far to offset new rays from `p` (see `geometry::offset_scale`).
@@ -87,6 +94,7 @@ impl Scene {
             + size_of_val(&self.normals[..])
             + size_of_val(&self.tri_material[..])
             + size_of_val(&self.tri_uv[..])
+            + size_of_val(&self.tri_ns[..])
             + size_of_val(&self.lights.emitter_of_tri[..])
             + self.accel.approx_bytes()
             + texels
@@ -107,12 +115,33 @@ impl Scene {
         let b0 = 1.0 - hit.b1 - hit.b2;
         let p = t[0] * b0 + t[1] * hit.b1 + t[2] * hit.b2;
         let uv = self.uv_at(hit.tri, hit.b1, hit.b2);
+        let ng = self.normals[i];
         SurfacePoint {
             p,
-            ng: self.normals[i],
+            ng,
+            ns: self.shading_normal_at(hit.tri, hit.b1, hit.b2, ng),
             uv,
             tri: hit.tri,
             offset: crate::geometry::offset_scale(p, t),
+        }
+    }
+
+    /// The vertex normals of a triangle interpolated at barycentrics (b1,
+    /// b2) and normalized, on the side of its geometric normal `ng`; `ng`
+    /// where the triangle has none or they cancel out (a normal that is
+    /// not finite, or zero).
+    #[inline]
+    pub fn shading_normal_at(&self, tri: u32, b1: f32, b2: f32, ng: Vec3) -> Vec3 {
+        let Some(n) = self.tri_ns.get(tri as usize) else {
+            return ng;
+        };
+        let ns = (n[0] * (1.0 - b1 - b2) + n[1] * b1 + n[2] * b2).normalize_or_zero();
+        if ns == Vec3::ZERO || ns == ng {
+            ng
+        } else if ns.dot(ng) < 0.0 {
+            -ns
+        } else {
+            ns
         }
     }
 

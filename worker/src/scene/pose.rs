@@ -113,6 +113,7 @@ impl Scene {
             normals: d.normals,
             tri_material: self.tri_material.clone(),
             tri_uv: self.tri_uv.clone(),
+            tri_ns: self.tri_ns.clone(),
             materials: self.materials.clone(),
             textures: self.textures.clone(),
             lights: d.lights,

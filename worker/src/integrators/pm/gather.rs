@@ -61,6 +61,11 @@ pub fn gather_ray(
     wi: Vec3,
     rng: &mut Stream,
 ) -> (Vec3, f32) {
+    // Below the geometric surface though above the shading normal's
+    // horizon: nothing arrives from there (`leaves_as_sampled`).
+    if !crate::integrators::leaves_as_sampled(vp.ng, vp.n, vp.wo, wi) {
+        return (Vec3::ZERO, f32::INFINITY);
+    }
     let mut o = offset_origin(vp.p, vp.ng, wi, vp.offset);
     let mut d = wi;
     let mut beta = Vec3::ONE;
@@ -75,13 +80,14 @@ pub fn gather_ray(
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let bsdf = mat.bsdf(&scene.textures, sp.uv);
-        let Some(n) = shading_normal(&bsdf, sp.ng, -d, mat.double_sided) else {
+        let Some(n) = shading_normal(&bsdf, &sp, -d, mat.double_sided) else {
             break;
         };
         if !(bsdf.is_delta() || bsdf.is_glossy()) {
             let q = super::map::Query {
                 p: sp.p,
                 n,
+                shaded: !scene.tri_ns.is_empty(),
                 wo: -d,
                 bsdf: &bsdf,
             };
@@ -96,8 +102,11 @@ pub fn gather_ray(
         let Some(bs) = bsdf.sample(frame.to_local(-d), u_dir, u_lobe) else {
             break;
         };
-        beta *= bs.weight;
         let w = frame.to_world(bs.wi);
+        if !crate::integrators::leaves_as_sampled(sp.ng, n, -d, w) {
+            break;
+        }
+        beta *= bs.weight;
         o = offset_origin(sp.p, sp.ng, w, sp.offset);
         d = w;
     }

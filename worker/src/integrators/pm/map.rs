@@ -37,6 +37,11 @@ pub struct Query<'a> {
     pub p: Vec3,
     /// Shading normal on the side the query looks from.
     pub n: Vec3,
+    /// The scene has shading normals: the photons' power is over |wi.ng|
+    /// where each landed, and a query weighs each by |wi.n|, the cosine the
+    /// path tracer's side of the equation integrates (for a flat surface
+    /// the two cancel; `VisiblePoint::photon_weight` says why).
+    pub shaded: bool,
     /// Direction back along the path (world).
     pub wo: Vec3,
     pub bsdf: &'a Bsdf,
@@ -121,7 +126,8 @@ impl PhotonMap {
             if wi.z <= 0.0 {
                 continue; // arrived from behind the surface
             }
-            sum += (q.bsdf.eval(wo, wi) * ph.power).as_dvec3();
+            let shade = if q.shaded { wi.z } else { 1.0 };
+            sum += (q.bsdf.eval(wo, wi) * ph.power * shade).as_dvec3();
         }
         (sum * (self.inv_emitted as f64 / (std::f64::consts::PI * r2 as f64))).as_vec3()
     }
@@ -157,6 +163,7 @@ mod tests {
         let q = Query {
             p: Vec3::new(0.5, 0.5, 0.0),
             n: Vec3::Z,
+            shaded: false,
             wo: Vec3::Z,
             bsdf: &bsdf,
         };
@@ -204,6 +211,7 @@ mod tests {
                         0.0,
                     ),
                     n: Vec3::Z,
+                    shaded: false,
                     wo: Vec3::Z,
                     bsdf: &bsdf,
                 };

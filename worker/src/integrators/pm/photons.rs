@@ -25,7 +25,9 @@ pub struct Photon {
     pub p: Vec3,
     /// Unit direction towards where the photon came from.
     pub wi: Vec3,
-    /// Flux of the photon as emitted alone (divide by the photons emitted).
+    /// Flux of the photon as emitted alone (divide by the photons emitted);
+    /// in a scene with shading normals, over |wi . ng| where it landed
+    /// (`map::Query::shaded`).
     pub power: Vec3,
 }
 
@@ -47,6 +49,7 @@ fn trace(scene: &Scene, seed: u64, max_depth: u32, k: u64, global: bool, out: &m
     let mut rng = Stream::new(seed, Purpose::PmPhoton, 0, k);
     // Every bounce so far was specular (true at emission).
     let mut specular_only = true;
+    let shaded = !scene.tri_ns.is_empty();
     walk(scene, &mut rng, max_depth, |hit| {
         let specular = hit.bsdf.is_delta() || hit.bsdf.is_glossy();
 
@@ -55,7 +58,11 @@ fn trace(scene: &Scene, seed: u64, max_depth: u32, k: u64, global: bool, out: &m
             let photon = Photon {
                 p: hit.sp.p,
                 wi: hit.wo,
-                power: hit.beta,
+                power: if shaded {
+                    hit.beta / hit.wo.dot(hit.sp.ng).abs()
+                } else {
+                    hit.beta
+                },
             };
             match (hit.depth, specular_only) {
                 (0, _) if global => out.direct.push(photon),

@@ -33,7 +33,7 @@ fn indirect(
 ) -> Vec3 {
     if s.direct {
         return match &maps.indirect {
-            Some(m) => m.radiance(&query(vp), s.k as usize, s.max_radius * s.max_radius),
+            Some(m) => m.radiance(&query(scene, vp), s.k as usize, s.max_radius * s.max_radius),
             None => Vec3::ZERO,
         };
     }
@@ -45,10 +45,11 @@ fn indirect(
     final_gather(scene, maps, s, vp, rng)
 }
 
-fn query(vp: &VisiblePoint) -> Query<'_> {
+fn query<'a>(scene: &Scene, vp: &'a VisiblePoint) -> Query<'a> {
     Query {
         p: vp.p,
         n: vp.n,
+        shaded: !scene.tri_ns.is_empty(),
         wo: vp.wo,
         bsdf: &vp.bsdf,
     }
@@ -97,7 +98,7 @@ pub fn pixel_sample(
         };
     };
     let r2 = s.max_radius * s.max_radius;
-    let caustic = || vp.beta * maps.caustic.radiance(&query(&vp), s.k as usize, r2);
+    let caustic = || vp.beta * maps.caustic.radiance(&query(scene, &vp), s.k as usize, r2);
     let mut gather_rng = Stream::new(
         s.camera.seed,
         Purpose::PmGather,

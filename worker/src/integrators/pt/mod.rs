@@ -53,7 +53,7 @@ pub fn radiance(scene: &Scene, o: Vec3, d: Vec3, rng: &mut Stream, max_depth: u3
         }
 
         let bsdf = mat.bsdf(&scene.textures, sp.uv);
-        let Some(n) = shading_normal(&bsdf, sp.ng, wo_world, mat.double_sided) else {
+        let Some(n) = shading_normal(&bsdf, &sp, wo_world, mat.double_sided) else {
             break;
         };
         let frame = Frame::new(n);

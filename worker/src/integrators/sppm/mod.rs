@@ -12,7 +12,7 @@ pub mod partial;
 mod photon;
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 #[cfg(test)]
 mod tests_specular;
 

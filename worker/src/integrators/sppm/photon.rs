@@ -7,7 +7,7 @@
 
 use super::{IterationPoints, PhotonSampler, SppmSettings};
 use crate::integrators::photon::walk;
-use crate::sampling::{Frame, Purpose, Sampler, SobolPhoton, Stream};
+use crate::sampling::{Purpose, Sampler, SobolPhoton, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -56,6 +56,10 @@ struct Landing {
     wo: Vec3,
     /// The photon's flux.
     beta: Vec3,
+    /// |wo . ng| at the landing: what turns the flux into the density of
+    /// the incident radiance's projection on its own facet, for a visible
+    /// point with a shading normal ([`VisiblePoint::photon_weight`]).
+    cos_g: f32,
 }
 
 /// Landings a chunk gathers before it deposits them, in one pass over the
@@ -71,6 +75,7 @@ fn trace(scene: &Scene, s: &SppmSettings, rng: &mut impl Sampler, out: &mut Vec<
                 p: hit.sp.p,
                 wo: hit.wo,
                 beta: hit.beta,
+                cos_g: hit.wo.dot(hit.sp.ng).abs(),
             });
         }
         true
@@ -98,9 +103,7 @@ fn deposit_all(
             }
             // beta f (Lambert: stored with the grid; else evaluated).
             let w = near.weight().unwrap_or_else(|| {
-                let vp = &pts.points[near.index as usize];
-                let f = Frame::new(vp.n);
-                vp.beta * vp.bsdf.eval(f.to_local(vp.wo), f.to_local(hit.wo))
+                pts.points[near.index as usize].photon_weight(hit.wo, hit.cos_g)
             });
             let r2 = near.r2;
             let t = if r2 > 0.0 { (d2 / r2).sqrt() } else { 0.0 };

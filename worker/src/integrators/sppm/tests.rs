@@ -7,7 +7,7 @@ use crate::integrators::pt::tests::scene_from_json;
 use glam::DVec3;
 
 /// Mean and standard error of the mean of `v` (the samples' own spread).
-fn mean_se(v: &[f64]) -> (f64, f64) {
+pub(crate) fn mean_se(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
     let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);

@@ -139,6 +139,9 @@ impl Builder<'_> {
         if triangles.is_empty() {
             return Ok(());
         }
+        let animated = self.animated.is_some();
+        let normals = vertex_normals(prim, &reader, n, world, animated).map_err(err)?;
+        let normals_ignored = animated && prim.get(&gltf::Semantic::Normals).is_some();
 
         let textured = self.materials[material as usize].is_textured();
         let uvs: Option<Vec<Vec2>> = if textured {
@@ -172,9 +175,10 @@ impl Builder<'_> {
                 uv.len()
             )));
         }
-        if prim.get(&gltf::Semantic::Normals).is_some() {
+        if normals_ignored {
             self.warn(
-                "NORMAL attributes are ignored: shading uses the flat geometric normal".into(),
+                "NORMAL attributes are ignored in an animated scene: shading uses the flat geometric normal"
+                    .into(),
             );
         }
         if prim.get(&gltf::Semantic::Colors(0)).is_some() {
@@ -215,12 +219,66 @@ impl Builder<'_> {
                 let uv = |i: u32| uvs.as_ref().map_or(Vec2::ZERO, |u| u[i as usize]);
                 self.tri_uv.push([uv(a), uv(b), uv(c)]);
             }
+            if let Some(ns) = &normals {
+                // The triangles before the first with normals get zeros:
+                // "none" (`Scene::shading_normal_at`).
+                self.tri_ns.resize(self.tris.len() - 1, [Vec3::ZERO; 3]);
+                self.tri_ns
+                    .push([ns[a as usize], ns[b as usize], ns[c as usize]]);
+            }
         }
         if let Some(anim) = self.animated.as_mut() {
             anim.instances.push((node, first_tri..self.tris.len()));
         }
         Ok(())
     }
+}
+
+/// A primitive's NORMAL attribute in world space (the inverse transpose of
+/// `world`, normalized); `None` when it has none, or in an `animated`
+/// scene, which poses its triangles but not their normals (the caller
+/// warns). A normal that is zero or not finite becomes zero, which shades
+/// with the geometric normal.
+fn vertex_normals<'a, 's, F>(
+    prim: &gltf::Primitive,
+    reader: &gltf::mesh::Reader<'a, 's, F>,
+    n: usize,
+    world: Mat4,
+    animated: bool,
+) -> Result<Option<Vec<Vec3>>, String>
+where
+    F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
+{
+    let Some(acc) = prim.get(&gltf::Semantic::Normals) else {
+        return Ok(None);
+    };
+    use gltf::accessor::{DataType::*, Dimensions::Vec3 as V3};
+    check_kind(&acc, "NORMAL", V3, &[F32])?;
+    check_accessor(&acc, "NORMAL")?;
+    if animated {
+        return Ok(None);
+    }
+    let normals: Vec<Vec3> = reader
+        .read_normals()
+        .ok_or("NORMAL reaches past the end of its buffer")?
+        .map(Vec3::from)
+        .collect();
+    if normals.len() != n {
+        return Err(format!(
+            "NORMAL has {} entries for {n} vertices",
+            normals.len()
+        ));
+    }
+    let m = glam::Mat3::from_mat4(world).inverse().transpose();
+    Ok(Some(
+        normals
+            .into_iter()
+            .map(|v| {
+                let w = (m * v).normalize_or_zero();
+                if w.is_finite() { w } else { Vec3::ZERO }
+            })
+            .collect(),
+    ))
 }
 
 /// Vertex triples of a triangle list, strip or fan (glTF 2.0, 3.7.2.1).

@@ -68,6 +68,7 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         tris: Vec::new(),
         tri_material: Vec::new(),
         tri_uv: Vec::new(),
+        tri_ns: Vec::new(),
         materials: Vec::new(),
         material_of_gltf: HashMap::new(),
         textures: Vec::new(),
@@ -142,6 +143,9 @@ struct Builder<'a> {
     tris: Vec<[Vec3; 3]>,
     tri_material: Vec<u32>,
     tri_uv: Vec<[Vec2; 3]>,
+    /// Shading normals, once some primitive has them (then for every
+    /// triangle: the geometric normal where there are none).
+    tri_ns: Vec<[Vec3; 3]>,
     materials: Vec<Material>,
     material_of_gltf: HashMap<Option<usize>, u32>,
     textures: Vec<Texture>,
@@ -418,6 +422,10 @@ impl Builder<'_> {
         if self.tris.is_empty() {
             self.warn("the scene has no triangles".into());
         }
+        if !self.tri_ns.is_empty() {
+            // The triangles after the last with normals have none.
+            self.tri_ns.resize(self.tris.len(), [Vec3::ZERO; 3]);
+        }
         let punctual = std::mem::take(&mut self.punctual);
         let d = super::pose::derive(
             &self.tris,
@@ -457,6 +465,7 @@ impl Builder<'_> {
             tris: self.tris,
             tri_material: self.tri_material,
             tri_uv: self.tri_uv,
+            tri_ns: self.tri_ns,
             materials: self.materials,
             textures: std::sync::Arc::new(self.textures),
             lights,
