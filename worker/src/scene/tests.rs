@@ -251,3 +251,82 @@ fn the_shipped_scenes_load_as_their_readmes_say() {
         assert!(scene.lights.power() > 0.0, "{name} has no light");
     }
 }
+
+/// An emissive one-sided quad (emitting from its front only) facing the
+/// camera, as authored or under a mirroring node: glTF's rule for negative
+/// determinants keeps its front, so both look the same.
+#[test]
+fn a_mirroring_node_keeps_the_front_the_author_meant() {
+    let doc = |scale: [f32; 3]| {
+        let mut doc = document(
+            &[Mesh {
+                triangles: facing_quad(-2.0, 1.0),
+                material: lambert([0.5; 3], [3.0; 3]),
+            }],
+            Some(([0.0, 0.0, 0.0], 0.4)),
+        );
+        doc["nodes"][0]["scale"] = json!(scale);
+        doc
+    };
+    let plain = centre(&json_scene(&doc([1.0, 1.0, 1.0])));
+    assert!((plain - Vec3::splat(3.0)).length() < 1e-4, "{plain}");
+    // x mirrored: the quad's own shape, its winding reversed in world space.
+    assert_eq!(centre(&json_scene(&doc([-1.0, 1.0, 1.0]))), plain);
+    // Two mirrors make a rotation: the winding stays.
+    assert_eq!(centre(&json_scene(&doc([-1.0, -1.0, 1.0]))), plain);
+}
+
+/// A required extension the loader does not read is refused by its name;
+/// an optional one is one warning naming it; a required one it reads loads.
+#[test]
+fn required_extensions_are_refused_by_name_and_optional_ones_warned() {
+    let base = document(
+        &[Mesh {
+            triangles: facing_quad(-2.0, 1.0),
+            material: lambert([0.5; 3], [1.0; 3]),
+        }],
+        Some(([0.0, 0.0, 0.0], 0.4)),
+    );
+    for ext in [
+        "KHR_draco_mesh_compression",
+        "KHR_texture_basisu",
+        "EXT_meshopt_compression",
+        "EXT_texture_webp",
+        "KHR_mesh_quantization",
+        "KHR_materials_pbrSpecularGlossiness",
+        "KHR_materials_unlit",
+        "MSFT_texture_dds",
+    ] {
+        let mut doc = base.clone();
+        doc["extensionsUsed"] = json!(["KHR_materials_specular", ext]);
+        doc["extensionsRequired"] = json!([ext]);
+        let err = Scene::from_bundle(&SceneBundle {
+            main_name: "req.gltf".into(),
+            main: serde_json::to_vec(&doc).unwrap().into(),
+            files: vec![],
+        })
+        .err()
+        .unwrap_or_else(|| panic!("{ext} required and loaded"))
+        .to_string();
+        assert!(
+            err.starts_with("req.gltf: ")
+                && err.contains(&format!("extensionsRequired[0]: {ext} is required"))
+                && err.contains("not supported"),
+            "{err}"
+        );
+        // Optional, it is warned about once, by name.
+        doc.as_object_mut().unwrap().remove("extensionsRequired");
+        let scene = json_scene(&doc);
+        let named: Vec<_> = scene.warnings.iter().filter(|w| w.contains(ext)).collect();
+        assert_eq!(named.len(), 1, "{ext}: {:?}", scene.warnings);
+    }
+    let mut doc = base;
+    doc["extensionsUsed"] = json!(["KHR_materials_specular", "KHR_texture_transform"]);
+    doc["extensionsRequired"] = json!(["KHR_materials_specular", "KHR_texture_transform"]);
+    assert!(
+        json_scene(&doc)
+            .warnings
+            .iter()
+            .all(|w| !w.contains("extension"))
+    );
+}

@@ -135,7 +135,15 @@ impl Builder<'_> {
                 "index {k} is {i}, but there are only {n} vertices"
             )));
         }
-        let triangles = assemble(&indices, mode);
+        let mut triangles = assemble(&indices, mode);
+        // glTF 2.0, 3.7.4: under a world matrix of negative determinant (a
+        // mirror) the front faces are the clockwise ones, so the front
+        // stays the side the author meant (n_g is taken from the winding).
+        if world.determinant() < 0.0 {
+            for t in &mut triangles {
+                t.swap(1, 2);
+            }
+        }
         if triangles.is_empty() {
             return Ok(());
         }

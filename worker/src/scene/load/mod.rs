@@ -53,6 +53,18 @@ pub enum SceneError {
     Bundle(#[from] sppm_proto::bundle::BundleError),
 }
 
+/// The glTF extensions this loader reads (docs/scene-conventions.md,
+/// section 1); a file that requires any other is refused.
+const SUPPORTED_EXTENSIONS: [&str; 7] = [
+    "KHR_materials_transmission",
+    "KHR_materials_ior",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_specular",
+    "KHR_materials_volume",
+    "KHR_lights_punctual",
+    "KHR_texture_transform",
+];
+
 /// Loads a scene from its bundle (the glTF and every file it names).
 pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
     let file = bundle.main_name.clone();
@@ -107,7 +119,21 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
 /// indices are checked here first.
 fn parse(bytes: &[u8]) -> Result<gltf::Gltf, String> {
     let raw = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| e.to_string())?;
-    let json = raw.document.into_json();
+    let mut json = raw.document.into_json();
+    // A required extension changes what the data mean (Draco-compressed
+    // buffers, Basis textures, quantized attributes): rendering without it
+    // would be a wrong image, so the file is refused by the extension's name.
+    for (i, ext) in json.extensions_required.iter().enumerate() {
+        if !SUPPORTED_EXTENSIONS.contains(&ext.as_str()) {
+            return Err(format!(
+                "extensionsRequired[{i}]: {ext} is required by the file but not supported (supported: {})",
+                SUPPORTED_EXTENSIONS.join(", ")
+            ));
+        }
+    }
+    // Checked: the gltf crate's own list omits KHR_materials_specular and
+    // KHR_materials_volume, which it reads, and would refuse them.
+    json.extensions_required.clear();
     let accessors = json.accessors.len();
     for (m, mesh) in json.meshes.iter().enumerate() {
         for (p, primitive) in mesh.primitives.iter().enumerate() {
@@ -219,18 +245,12 @@ impl Builder<'_> {
             .ok_or_else(|| format!("file {uri:?} is missing"))
     }
 
+    /// An optional extension this loader does not read is one warning by
+    /// name: the file renders as if it were absent, which the glTF
+    /// specification allows for an extension that is not required.
     fn warn_unsupported(&mut self, doc: &gltf::Document) {
-        const KNOWN: [&str; 7] = [
-            "KHR_materials_transmission",
-            "KHR_materials_ior",
-            "KHR_materials_emissive_strength",
-            "KHR_materials_specular",
-            "KHR_materials_volume",
-            "KHR_lights_punctual",
-            "KHR_texture_transform",
-        ];
         for ext in doc.extensions_used() {
-            if !KNOWN.contains(&ext) {
+            if !SUPPORTED_EXTENSIONS.contains(&ext) {
                 self.warn(format!("extension {ext} is not supported and is ignored"));
             }
         }
