@@ -351,19 +351,50 @@ pub fn uv_sphere(
 /// triple per triangle, in the order of its triangles), as a NORMAL
 /// attribute in a buffer of its own.
 pub fn add_normals(doc: &mut Value, mesh: usize, normals: &[[[f32; 3]; 3]]) {
-    let bytes: Vec<u8> = normals
-        .iter()
-        .flatten()
-        .flatten()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
+    let floats: Vec<f32> = normals.iter().flatten().flatten().copied().collect();
+    add_attribute(doc, mesh, "NORMAL", "VEC3", &floats, normals.len() * 3);
+}
+
+/// Gives mesh `mesh` of a [`document`] the texture coordinates `uvs` (one
+/// triple per triangle) as TEXCOORD_0.
+pub fn add_uvs(doc: &mut Value, mesh: usize, uvs: &[[[f32; 2]; 3]]) {
+    let floats: Vec<f32> = uvs.iter().flatten().flatten().copied().collect();
+    add_attribute(doc, mesh, "TEXCOORD_0", "VEC2", &floats, uvs.len() * 3);
+}
+
+/// A float attribute `name` of `count` elements of `kind` for mesh `mesh`'s
+/// first primitive, in a buffer of its own.
+fn add_attribute(
+    doc: &mut Value,
+    mesh: usize,
+    name: &str,
+    kind: &str,
+    floats: &[f32],
+    count: usize,
+) {
+    let bytes: Vec<u8> = floats.iter().flat_map(|v| v.to_le_bytes()).collect();
     let buffer = add_buffer(doc, &bytes);
     let views = doc["bufferViews"].as_array_mut().unwrap();
     views.push(json!({"buffer": buffer, "byteLength": bytes.len()}));
     let view = views.len() - 1;
     let accessors = doc["accessors"].as_array_mut().unwrap();
     accessors.push(json!({"bufferView": view, "componentType": 5126,
-        "count": normals.len() * 3, "type": "VEC3"}));
+        "count": count, "type": kind}));
     let accessor = accessors.len() - 1;
-    doc["meshes"][mesh]["primitives"][0]["attributes"]["NORMAL"] = json!(accessor);
+    doc["meshes"][mesh]["primitives"][0]["attributes"][name] = json!(accessor);
+}
+
+/// A `width` x `height` RGBA PNG of `texels` (rows top to bottom) as a
+/// data URI.
+pub fn png_data_uri(width: u32, height: u32, texels: &[[u8; 4]]) -> String {
+    let mut img = image::RgbaImage::new(width, height);
+    for (i, t) in texels.iter().enumerate() {
+        img.put_pixel(i as u32 % width, i as u32 / width, image::Rgba(*t));
+    }
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    format!(
+        "data:image/png;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(png.into_inner())
+    )
 }

@@ -116,14 +116,7 @@ impl Accel {
         {
             return None;
         }
-        let slot = hit.primitive_id as usize;
-        let (b1, b2) = barycentrics(&self.rt[slot], ray.origin, ray.direction);
-        Some(Hit {
-            t: hit.t * self.inv_scale,
-            tri: self.slot_tri[slot],
-            b1,
-            b2,
-        })
+        Some(self.hit_of(&ray, &hit))
     }
 
     /// True when nothing lies on the segment `origin + t dir`, t in (0, tmax).
@@ -135,6 +128,73 @@ impl Accel {
         let ray = make_ray(origin * self.scale, dir, tmax * self.scale);
         self.bvh
             .ray_traverse_miss(ray, |r, id| self.rt[id].intersect(r))
+    }
+
+    /// [`Accel::intersect`] counting only the hits `keep(triangle, b1, b2)`
+    /// accepts (alpha cutouts): the traversal goes on past a refused one.
+    #[inline]
+    pub fn intersect_where(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        tmax: f32,
+        keep: impl Fn(u32, f32, f32) -> bool,
+    ) -> Option<Hit> {
+        if self.rt.is_empty() {
+            return None;
+        }
+        let ray = make_ray(origin * self.scale, dir, tmax * self.scale);
+        let mut hit = RayHit::none();
+        if !self
+            .bvh
+            .ray_traverse(ray, &mut hit, |r, id| self.kept(r, id, &keep))
+        {
+            return None;
+        }
+        Some(self.hit_of(&ray, &hit))
+    }
+
+    /// [`Accel::unoccluded`] where only the hits `keep` accepts block.
+    #[inline]
+    pub fn unoccluded_where(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        tmax: f32,
+        keep: impl Fn(u32, f32, f32) -> bool,
+    ) -> bool {
+        if self.rt.is_empty() {
+            return true;
+        }
+        let ray = make_ray(origin * self.scale, dir, tmax * self.scale);
+        self.bvh
+            .ray_traverse_miss(ray, |r, id| self.kept(r, id, &keep))
+    }
+
+    /// The scene's [`Hit`] for obvhs's closest hit of `ray`.
+    #[inline]
+    fn hit_of(&self, ray: &Ray, hit: &RayHit) -> Hit {
+        let slot = hit.primitive_id as usize;
+        let (b1, b2) = barycentrics(&self.rt[slot], ray.origin, ray.direction);
+        Hit {
+            t: hit.t * self.inv_scale,
+            tri: self.slot_tri[slot],
+            b1,
+            b2,
+        }
+    }
+
+    /// Slot `id`'s hit distance, or infinity (no hit) when `keep` refuses it.
+    #[inline]
+    fn kept(&self, r: &Ray, id: usize, keep: &impl Fn(u32, f32, f32) -> bool) -> f32 {
+        let t = self.rt[id].intersect(r);
+        if t < r.tmax {
+            let (b1, b2) = barycentrics(&self.rt[id], r.origin, r.direction);
+            if !keep(self.slot_tri[id], b1, b2) {
+                return f32::INFINITY;
+            }
+        }
+        t
     }
 }
 

@@ -11,6 +11,8 @@ pub mod sppm;
 pub mod visible;
 
 #[cfg(test)]
+mod tests_alpha;
+#[cfg(test)]
 mod tests_shading;
 
 use crate::bsdf::Bsdf;
@@ -318,7 +320,7 @@ pub fn next_event(
     let origin = offset_origin(sp.p, sp.ng, ls.wi, sp.offset);
     let to = ls.target - origin;
     let dist = to.length();
-    if !(dist > 0.0) || !scene.accel.unoccluded(origin, to / dist, dist) {
+    if !(dist > 0.0) || !scene.unoccluded(origin, to / dist, dist) {
         return Vec3::ZERO;
     }
     let w = if ls.delta || !mis {

@@ -48,7 +48,7 @@ pub fn walk(
     let mut rays = 0u32;
     loop {
         rays += 1;
-        let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) else {
+        let Some(hit) = scene.intersect(o, d, f32::INFINITY) else {
             break;
         };
         let sp = scene.surface(&hit);

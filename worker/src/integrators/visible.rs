@@ -128,7 +128,7 @@ pub fn follow_to_diffuse_parts<L: Sampler>(
     let mut chain = Vec3::ZERO;
     let mut in_chain = true;
     let mut path = CameraPath::new(o, d);
-    while let Some(hit) = scene.accel.intersect(path.o, path.d, f32::INFINITY) {
+    while let Some(hit) = scene.intersect(path.o, path.d, f32::INFINITY) {
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let wo_world = -path.d;
@@ -213,7 +213,7 @@ pub fn delta_chain_emission(
 ) -> Vec3 {
     let mut le = Vec3::ZERO;
     let mut path = CameraPath::new(o, d);
-    while let Some(hit) = scene.accel.intersect(path.o, path.d, f32::INFINITY) {
+    while let Some(hit) = scene.intersect(path.o, path.d, f32::INFINITY) {
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         le += path.emitted(scene, &sp);

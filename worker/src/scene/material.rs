@@ -32,6 +32,19 @@ impl MaterialKind {
     }
 }
 
+/// glTF's `alphaMode`: how the coverage (base colour alpha) cuts a surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Alpha {
+    Opaque,
+    /// There where the coverage is at least `cutoff`, absent elsewhere.
+    Mask {
+        cutoff: f32,
+    },
+    /// Stochastic transparency: a ray meets the surface with probability
+    /// equal to the coverage, and passes through it otherwise.
+    Blend,
+}
+
 #[derive(Clone, Debug)]
 pub struct Material {
     pub kind: MaterialKind,
@@ -44,6 +57,10 @@ pub struct Material {
     pub emission: Vec3,
     pub emissive_tex: Option<TexRef>,
     pub double_sided: bool,
+    pub alpha: Alpha,
+    /// `baseColorFactor`'s alpha, times the base colour texture's alpha
+    /// for the coverage.
+    pub base_alpha: f32,
 }
 
 impl Default for Material {
@@ -62,6 +79,8 @@ impl Default for Material {
             emission: Vec3::ZERO,
             emissive_tex: None,
             double_sided: false,
+            alpha: Alpha::Opaque,
+            base_alpha: 1.0,
         }
     }
 }
@@ -133,6 +152,21 @@ impl Material {
                     f90_dielectric,
                 })
             }
+        }
+    }
+
+    /// The coverage at texture coordinate `uv`: `baseColorFactor`'s alpha
+    /// times the base colour texture's (alpha is linear in glTF).
+    #[inline]
+    pub fn coverage(&self, textures: &[Texture], uv: Vec2) -> f32 {
+        match &self.base_color_tex {
+            Some(t) => {
+                self.base_alpha
+                    * textures[t.texture as usize]
+                        .lookup(t.uv(uv), Encoding::Linear)
+                        .w
+            }
+            None => self.base_alpha,
         }
     }
 

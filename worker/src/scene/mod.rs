@@ -3,6 +3,7 @@
 //! camera. Loading lives in [`load`]; materials in [`material`]; light
 //! sampling in [`light`].
 
+mod alpha;
 pub mod animation;
 pub mod camera;
 pub mod light;
@@ -39,6 +40,9 @@ pub struct Scene {
     /// them holds zeros, which `shading_normal_at` reads as "use `ng`".
     pub tri_ns: Vec<[Vec3; 3]>,
     pub materials: Vec<Material>,
+    /// Whether some material is cut by its alpha (MASK or BLEND): only
+    /// then do rays test coverage ([`Scene::intersect`]).
+    pub cutouts: bool,
     pub textures: std::sync::Arc<Vec<Texture>>,
     pub lights: Lights,
     pub camera: Camera,

@@ -115,6 +115,7 @@ impl Scene {
             tri_uv: self.tri_uv.clone(),
             tri_ns: self.tri_ns.clone(),
             materials: self.materials.clone(),
+            cutouts: self.cutouts,
             textures: self.textures.clone(),
             lights: d.lights,
             camera,

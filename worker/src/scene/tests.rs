@@ -136,17 +136,7 @@ fn a_spot_falls_off_between_its_cones_as_gltf_says() {
 
 /// A 2 x 2 RGBA PNG as a data URI.
 fn png_uri(texels: [[u8; 4]; 4]) -> String {
-    use base64::Engine;
-    let mut img = image::RgbaImage::new(2, 2);
-    for (i, t) in texels.iter().enumerate() {
-        img.put_pixel(i as u32 % 2, i as u32 / 2, image::Rgba(*t));
-    }
-    let mut png = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut png, image::ImageFormat::Png).unwrap();
-    format!(
-        "data:image/png;base64,{}",
-        base64::engine::general_purpose::STANDARD.encode(png.into_inner())
-    )
+    sppm_tests::gltf::png_data_uri(2, 2, &texels)
 }
 
 #[test]
@@ -329,4 +319,73 @@ fn required_extensions_are_refused_by_name_and_optional_ones_warned() {
             .iter()
             .all(|w| !w.contains("extension"))
     );
+}
+
+/// alphaMode: a coverage that cannot cut is opaque, bad factors and
+/// cutoffs are refused by material, an emitter's alpha is warned about.
+#[test]
+fn alpha_modes_are_read_and_bad_ones_refused() {
+    use crate::scene::material::Alpha;
+    let with = |material: Value| {
+        document(
+            &[Mesh {
+                triangles: facing_quad(-2.0, 1.0),
+                material,
+            }],
+            Some(([0.0, 0.0, 0.0], 0.4)),
+        )
+    };
+    let m = |mode: &str, alpha: f32, extra: Value| {
+        let mut m = json!({"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, alpha]}, "alphaMode": mode});
+        for (k, v) in extra.as_object().unwrap() {
+            m[k] = v.clone();
+        }
+        m
+    };
+    let alpha_of = |doc: &Value| {
+        let s = json_scene(doc);
+        (s.materials[0].alpha, s.cutouts, s.warnings.clone())
+    };
+    let (a, cut, _) = alpha_of(&with(m("MASK", 0.3, json!({}))));
+    assert_eq!((a, cut), (Alpha::Mask { cutoff: 0.5 }, true));
+    let (a, cut, _) = alpha_of(&with(m("MASK", 0.7, json!({"alphaCutoff": 0.6}))));
+    assert_eq!(
+        (a, cut),
+        (Alpha::Opaque, false),
+        "a constant above the cutoff"
+    );
+    assert_eq!(alpha_of(&with(m("BLEND", 0.4, json!({})))).0, Alpha::Blend);
+    assert_eq!(alpha_of(&with(m("BLEND", 1.0, json!({})))).0, Alpha::Opaque);
+    let (a, _, warnings) = alpha_of(&with(m(
+        "BLEND",
+        0.4,
+        json!({"emissiveFactor": [1.0, 1.0, 1.0]}),
+    )));
+    assert_eq!(a, Alpha::Opaque);
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("material 0: an emissive material's alpha")),
+        "{warnings:?}"
+    );
+    for (bad, says) in [
+        (
+            m("BLEND", 1.5, json!({})),
+            "material 0: baseColorFactor's alpha 1.5 is not in [0, 1]",
+        ),
+        (
+            m("MASK", 0.2, json!({"alphaCutoff": -1.0})),
+            "material 0: alphaCutoff -1 is not finite",
+        ),
+    ] {
+        let err = Scene::from_bundle(&SceneBundle {
+            main_name: "alpha.gltf".into(),
+            main: serde_json::to_vec(&with(bad)).unwrap().into(),
+            files: vec![],
+        })
+        .err()
+        .expect("refused")
+        .to_string();
+        assert!(err.contains(says), "{err}");
+    }
 }

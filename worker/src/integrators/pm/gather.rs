@@ -71,7 +71,7 @@ pub fn gather_ray(
     let mut beta = Vec3::ONE;
     let mut first = f32::INFINITY;
     for bounce in 0..=MAX_SPECULAR_BOUNCES {
-        let Some(hit) = scene.accel.intersect(o, d, f32::INFINITY) else {
+        let Some(hit) = scene.intersect(o, d, f32::INFINITY) else {
             break;
         };
         if bounce == 0 {

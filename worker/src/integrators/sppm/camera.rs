@@ -72,16 +72,13 @@ pub fn sees_delta_first(scene: &Scene, s: &SppmSettings, pixel: u32) -> bool {
         (pixel / s.width) as f32 + 0.5,
     );
     let (o, d) = cam.ray(x, y, s.width, s.height, lens);
-    scene
-        .accel
-        .intersect(o, d, f32::INFINITY)
-        .is_some_and(|hit| {
-            let uv = scene.surface(&hit).uv;
-            scene
-                .material_of(hit.tri)
-                .bsdf(&scene.textures, uv)
-                .is_delta()
-        })
+    scene.intersect(o, d, f32::INFINITY).is_some_and(|hit| {
+        let uv = scene.surface(&hit).uv;
+        scene
+            .material_of(hit.tri)
+            .bsdf(&scene.textures, uv)
+            .is_delta()
+    })
 }
 
 /// The direct light of a pixel that sees a mirror or glass, from its

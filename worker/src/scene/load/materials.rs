@@ -1,7 +1,7 @@
 //! Section 5 of docs/scene-conventions.md: glTF materials and their textures.
 
 use super::{Builder, SceneError};
-use crate::scene::material::{Material, classify};
+use crate::scene::material::{Alpha, Material, classify};
 use crate::scene::texture::{TexRef, Texture, Wrap, transform_matrix};
 use glam::{Mat3, Vec3};
 
@@ -40,11 +40,15 @@ impl Builder<'_> {
                 message: format!("{label}: colour factors must be finite and non-negative"),
             });
         }
-        if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
-            self.warn(format!(
-                "{label}: alpha modes are ignored (treated as OPAQUE)"
-            ));
+        let base_alpha = pbr.base_color_factor()[3];
+        if !(0.0..=1.0).contains(&base_alpha) {
+            return Err(SceneError::Scene {
+                file: self.file.clone(),
+                message: format!("{label}: baseColorFactor's alpha {base_alpha} is not in [0, 1]"),
+            });
         }
+        let base_color_tex = self.texture_ref(pbr.base_color_texture(), &label)?;
+        let alpha = self.alpha(&m, &label, base_alpha, base_color_tex.is_some(), emission)?;
         if m.normal_texture().is_some() || m.occlusion_texture().is_some() {
             self.warn(format!(
                 "{label}: normal and occlusion textures are ignored"
@@ -53,16 +57,57 @@ impl Builder<'_> {
         let material = Material {
             kind,
             base_color: base,
-            base_color_tex: self.texture_ref(pbr.base_color_texture(), &label)?,
+            base_color_tex,
             metallic_roughness_tex: self.texture_ref(pbr.metallic_roughness_texture(), &label)?,
             emission,
             emissive_tex: self.texture_ref(m.emissive_texture(), &label)?,
             double_sided: m.double_sided(),
+            alpha,
+            base_alpha,
         };
         let i = self.materials.len() as u32;
         self.materials.push(material);
         self.material_of_gltf.insert(m.index(), i);
         Ok(i)
+    }
+
+    /// glTF's alphaMode, made `Opaque` where the coverage cannot cut
+    /// (a constant factor at or above the cutoff; BLEND's factor 1).
+    /// Emitters stay whole: light sampling picks points by area alone.
+    fn alpha(
+        &mut self,
+        m: &gltf::Material,
+        label: &str,
+        base_alpha: f32,
+        textured: bool,
+        emission: Vec3,
+    ) -> Result<Alpha, SceneError> {
+        use gltf::material::AlphaMode;
+        let alpha = match m.alpha_mode() {
+            AlphaMode::Opaque => return Ok(Alpha::Opaque),
+            AlphaMode::Mask => {
+                let cutoff = m.alpha_cutoff().unwrap_or(0.5);
+                if !(cutoff.is_finite() && cutoff >= 0.0) {
+                    return Err(SceneError::Scene {
+                        file: self.file.clone(),
+                        message: format!("{label}: alphaCutoff {cutoff} is not finite and >= 0"),
+                    });
+                }
+                if !textured && base_alpha >= cutoff {
+                    return Ok(Alpha::Opaque);
+                }
+                Alpha::Mask { cutoff }
+            }
+            AlphaMode::Blend if !textured && base_alpha >= 1.0 => return Ok(Alpha::Opaque),
+            AlphaMode::Blend => Alpha::Blend,
+        };
+        if emission.max_element() > 0.0 {
+            self.warn(format!(
+                "{label}: an emissive material's alpha is ignored (it emits and blocks over its whole area)"
+            ));
+            return Ok(Alpha::Opaque);
+        }
+        Ok(alpha)
     }
 
     fn texture_ref(

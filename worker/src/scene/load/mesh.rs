@@ -225,6 +225,8 @@ impl Builder<'_> {
             }
             if textured {
                 let uv = |i: u32| uvs.as_ref().map_or(Vec2::ZERO, |u| u[i as usize]);
+                // Indexed by triangle: the untextured ones before get zeros.
+                self.tri_uv.resize(self.tris.len() - 1, [Vec2::ZERO; 3]);
                 self.tri_uv.push([uv(a), uv(b), uv(c)]);
             }
             if let Some(ns) = &normals {

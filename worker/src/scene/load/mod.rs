@@ -442,6 +442,9 @@ impl Builder<'_> {
         if self.tris.is_empty() {
             self.warn("the scene has no triangles".into());
         }
+        if !self.tri_uv.is_empty() {
+            self.tri_uv.resize(self.tris.len(), [Vec2::ZERO; 3]);
+        }
         if !self.tri_ns.is_empty() {
             // The triangles after the last with normals have none.
             self.tri_ns.resize(self.tris.len(), [Vec3::ZERO; 3]);
@@ -486,6 +489,10 @@ impl Builder<'_> {
             tri_material: self.tri_material,
             tri_uv: self.tri_uv,
             tri_ns: self.tri_ns,
+            cutouts: self
+                .materials
+                .iter()
+                .any(|m| m.alpha != super::material::Alpha::Opaque),
             materials: self.materials,
             textures: std::sync::Arc::new(self.textures),
             lights,
