@@ -14,6 +14,8 @@ pub mod visible;
 mod tests_alpha;
 #[cfg(test)]
 mod tests_shading;
+#[cfg(test)]
+mod tests_volume;
 
 use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;

@@ -51,6 +51,7 @@ pub fn walk(
         let Some(hit) = scene.intersect(o, d, f32::INFINITY) else {
             break;
         };
+        beta *= scene.transmittance(&hit, d);
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let wo = -d;

@@ -5,8 +5,8 @@
 
 use super::pt::tests::scene_from_json;
 use super::pt::{PtSettings, pixel_sample};
-use super::sppm::tests::mean_se;
-use super::sppm::{FixedPoint, IterationPoints, Partial, SppmSettings, camera_pass, trace_batch};
+use super::sppm::SppmSettings;
+use super::sppm::tests::{mean_se, one_iteration};
 use serde_json::{Value, json};
 use sppm_tests::gltf::{
     Mesh, add_punctual_light, add_uvs, document, facing_quad, lambert, png_data_uri, quad,
@@ -239,24 +239,8 @@ fn photons_and_paths(doc: &Value) -> (Vec<f64>, Vec<f64>) {
         seed: 21,
         ..Default::default()
     };
-    let (points, _) = camera_pass(&scene, &s, 0, 0, 0..s.height);
-    let n = points.len();
-    assert_eq!(n, 256, "every pixel sees the wall");
-    let radius = 0.05f32;
-    let pts = IterationPoints::new(std::sync::Arc::new(points), &vec![radius; n]);
-    let photons = 3_200_000u32;
-    let unit = FixedPoint { exponent: -32 };
-    let mut partial = Partial::new(n, unit);
-    partial.add_all(&trace_batch(&scene, &pts, &s, (0, 0, photons), unit));
-    let mut sppm = vec![0f64; n];
-    {
-        let d = partial.take().unwrap();
-        let area = std::f64::consts::PI * (radius as f64).powi(2);
-        for (k, &j) in d.regions.iter().enumerate() {
-            sppm[j as usize] =
-                d.phi[k][0] as f64 * 2f64.powi(unit.exponent) / (photons as f64 * area);
-        }
-    }
+    let (_, l) = one_iteration(&scene, &s, 0.05, 3_200_000);
+    let sppm: Vec<f64> = l.iter().map(|c| c[0]).collect();
     let p = PtSettings {
         width: 16,
         height: 16,

@@ -129,6 +129,7 @@ pub fn follow_to_diffuse_parts<L: Sampler>(
     let mut in_chain = true;
     let mut path = CameraPath::new(o, d);
     while let Some(hit) = scene.intersect(path.o, path.d, f32::INFINITY) {
+        path.beta *= scene.transmittance(&hit, path.d);
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let wo_world = -path.d;
@@ -214,6 +215,7 @@ pub fn delta_chain_emission(
     let mut le = Vec3::ZERO;
     let mut path = CameraPath::new(o, d);
     while let Some(hit) = scene.intersect(path.o, path.d, f32::INFINITY) {
+        path.beta *= scene.transmittance(&hit, path.d);
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         le += path.emitted(scene, &sp);

@@ -1,7 +1,8 @@
-//! Alpha cutouts (glTF `alphaMode` MASK and BLEND): every ray, camera,
-//! shadow or photon, meets a surface only where its coverage says, so a
-//! cut-out card's shadow is the same for the path tracer's shadow rays and
-//! for the photons that pass it.
+//! What a ray meets on its way: alpha cutouts (glTF `alphaMode` MASK and
+//! BLEND), so that every ray, camera, shadow or photon, meets a surface
+//! only where its coverage says (a cut-out card's shadow is the same for
+//! the path tracer's shadow rays and for the photons that pass it); and
+//! the absorption inside solid glass (`KHR_materials_volume`).
 
 use super::Scene;
 use super::material::Alpha;
@@ -28,6 +29,23 @@ impl Scene {
         }
         self.accel
             .unoccluded_where(o, d, tmax, |tri, b1, b2| self.present(tri, b1, b2, o, d))
+    }
+
+    /// Beer–Lambert transmittance exp(-sigma_a t) of the segment that ends
+    /// at `hit` travelling along `d`, when it ends on the back (the inside)
+    /// of a solid dielectric that absorbs; one otherwise. The medium is the
+    /// one of the surface a segment ends on from inside: a closed solid
+    /// with nothing inside it, as glass objects are.
+    #[inline]
+    pub fn transmittance(&self, hit: &Hit, d: Vec3) -> Vec3 {
+        if !self.absorbing {
+            return Vec3::ONE;
+        }
+        let m = self.material_of(hit.tri);
+        if m.absorption == Vec3::ZERO || d.dot(self.normals[hit.tri as usize]) <= 0.0 {
+            return Vec3::ONE;
+        }
+        (-m.absorption * hit.t).exp()
     }
 
     /// Whether the ray (o, d) meets triangle `tri` at barycentrics (b1, b2).

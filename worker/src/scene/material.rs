@@ -58,6 +58,10 @@ pub struct Material {
     pub emissive_tex: Option<TexRef>,
     pub double_sided: bool,
     pub alpha: Alpha,
+    /// Beer–Lambert absorption inside a solid dielectric, per metre:
+    /// -ln(attenuationColor) / attenuationDistance (`KHR_materials_volume`);
+    /// zero for every other material.
+    pub absorption: Vec3,
     /// `baseColorFactor`'s alpha, times the base colour texture's alpha
     /// for the coverage.
     pub base_alpha: f32,
@@ -80,6 +84,7 @@ impl Default for Material {
             emissive_tex: None,
             double_sided: false,
             alpha: Alpha::Opaque,
+            absorption: Vec3::ZERO,
             base_alpha: 1.0,
         }
     }

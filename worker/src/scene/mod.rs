@@ -43,6 +43,8 @@ pub struct Scene {
     /// Whether some material is cut by its alpha (MASK or BLEND): only
     /// then do rays test coverage ([`Scene::intersect`]).
     pub cutouts: bool,
+    /// Whether some solid dielectric absorbs ([`Scene::transmittance`]).
+    pub absorbing: bool,
     pub textures: std::sync::Arc<Vec<Texture>>,
     pub lights: Lights,
     pub camera: Camera,

@@ -116,6 +116,7 @@ impl Scene {
             tri_ns: self.tri_ns.clone(),
             materials: self.materials.clone(),
             cutouts: self.cutouts,
+            absorbing: self.absorbing,
             textures: self.textures.clone(),
             lights: d.lights,
             camera,

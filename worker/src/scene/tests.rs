@@ -389,3 +389,53 @@ fn alpha_modes_are_read_and_bad_ones_refused() {
         assert!(err.contains(says), "{err}");
     }
 }
+
+/// KHR_materials_volume's attenuation: read on a solid dielectric, warned
+/// about on another material, refused out of range.
+#[test]
+fn attenuation_is_read_on_solid_glass_only() {
+    let with = |transmission: f32, color: [f32; 3], distance: f32| {
+        let mut doc = document(
+            &[Mesh {
+                triangles: facing_quad(-2.0, 1.0),
+                material: json!({"extensions": {
+                    "KHR_materials_transmission": {"transmissionFactor": transmission},
+                    "KHR_materials_volume": {"thicknessFactor": 1.0, "attenuationColor": color, "attenuationDistance": distance}
+                }}),
+            }],
+            Some(([0.0, 0.0, 0.0], 0.4)),
+        );
+        doc["extensionsUsed"] = json!(["KHR_materials_transmission", "KHR_materials_volume"]);
+        serde_json::to_vec(&doc).unwrap()
+    };
+    let s = load("v.gltf", with(1.0, [0.5, 1.0, 1.0], 2.0));
+    let a = s.materials[0].absorption;
+    assert!(
+        (a.x - 0.5f32.ln().abs() / 2.0).abs() < 1e-6 && a.y == 0.0 && a.z == 0.0,
+        "{a}"
+    );
+    assert!(s.absorbing);
+    let s = load("v.gltf", with(0.5, [0.5, 1.0, 1.0], 2.0));
+    assert!(!s.absorbing);
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("material 0: attenuation is ignored")),
+        "{:?}",
+        s.warnings
+    );
+    for (color, distance) in [([1.5, 1.0, 1.0], 1.0), ([0.5, 1.0, 1.0], -1.0)] {
+        let err = Scene::from_bundle(&SceneBundle {
+            main_name: "v.gltf".into(),
+            main: with(1.0, color, distance).into(),
+            files: vec![],
+        })
+        .err()
+        .expect("refused")
+        .to_string();
+        assert!(
+            err.contains("material 0: KHR_materials_volume's attenuationColor"),
+            "{err}"
+        );
+    }
+}

@@ -77,6 +77,7 @@ pub fn gather_ray(
         if bounce == 0 {
             first = hit.t;
         }
+        beta *= scene.transmittance(&hit, d);
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let bsdf = mat.bsdf(&scene.textures, sp.uv);

@@ -42,6 +42,7 @@ pub fn radiance(scene: &Scene, o: Vec3, d: Vec3, rng: &mut Stream, max_depth: u3
     let mut path = CameraPath::new(o, d);
     // A ray that leaves the scene ends the path: there is no environment.
     while let Some(hit) = scene.intersect(path.o, path.d, f32::INFINITY) {
+        path.beta *= scene.transmittance(&hit, path.d);
         let sp = scene.surface(&hit);
         let mat = scene.material_of(hit.tri);
         let wo_world = -path.d;

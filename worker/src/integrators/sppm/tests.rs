@@ -14,6 +14,38 @@ pub(crate) fn mean_se(v: &[f64]) -> (f64, f64) {
     (mean, (var / n).sqrt())
 }
 
+/// One SPPM iteration formed as the coordinator would: the camera pass's
+/// Ld (RGB a pixel) and, at each visible point (in the camera pass's
+/// order), the photon radiance Phi / (N_e pi R^2) by channel of
+/// `photons` photons at a fixed `radius`. Asserts that every pixel has a
+/// visible point, so the two are in pixel order.
+pub(crate) fn one_iteration(
+    scene: &crate::scene::Scene,
+    s: &SppmSettings,
+    radius: f32,
+    photons: u32,
+) -> (Vec<f32>, Vec<[f64; 3]>) {
+    let (points, ld) = camera_pass(scene, s, 0, 0, 0..s.height);
+    let n = points.len();
+    assert_eq!(
+        n,
+        (s.width * s.height) as usize,
+        "every pixel has a visible point"
+    );
+    let pts = IterationPoints::new(std::sync::Arc::new(points), &vec![radius; n]);
+    let unit = FixedPoint { exponent: -32 };
+    let mut partial = Partial::new(n, unit);
+    partial.add_all(&trace_batch(scene, &pts, s, (0, 0, photons), unit));
+    let d = partial.take().unwrap();
+    let norm = 2f64.powi(unit.exponent)
+        / (photons as f64 * std::f64::consts::PI * (radius as f64).powi(2));
+    let mut l = vec![[0f64; 3]; n];
+    for (k, &j) in d.regions.iter().enumerate() {
+        l[j as usize] = d.phi[k].map(|v| v as f64 * norm);
+    }
+    (ld, l)
+}
+
 /// A closed box whose every face emits Le = 1 and reflects with albedo a:
 /// radiance is Le / (1 - a) everywhere. The camera pass's direct light at
 /// a visible point is emission plus one bounce of it, Le (1 + a); the

@@ -1,7 +1,7 @@
 //! Section 5 of docs/scene-conventions.md: glTF materials and their textures.
 
 use super::{Builder, SceneError};
-use crate::scene::material::{Alpha, Material, classify};
+use crate::scene::material::{Alpha, Material, MaterialKind, classify};
 use crate::scene::texture::{TexRef, Texture, Wrap, transform_matrix};
 use glam::{Mat3, Vec3};
 
@@ -54,6 +54,7 @@ impl Builder<'_> {
                 "{label}: normal and occlusion textures are ignored"
             ));
         }
+        let absorption = self.absorption(&m, &label, kind)?;
         let material = Material {
             kind,
             base_color: base,
@@ -63,6 +64,7 @@ impl Builder<'_> {
             emissive_tex: self.texture_ref(m.emissive_texture(), &label)?,
             double_sided: m.double_sided(),
             alpha,
+            absorption,
             base_alpha,
         };
         let i = self.materials.len() as u32;
@@ -108,6 +110,44 @@ impl Builder<'_> {
             return Ok(Alpha::Opaque);
         }
         Ok(alpha)
+    }
+
+    /// `KHR_materials_volume`'s attenuation as an absorption coefficient
+    /// per metre, -ln(attenuationColor) / attenuationDistance; only a solid
+    /// dielectric has an inside for it (warned about on other materials).
+    fn absorption(
+        &mut self,
+        m: &gltf::Material,
+        label: &str,
+        kind: MaterialKind,
+    ) -> Result<Vec3, SceneError> {
+        let Some(v) = m.volume() else {
+            return Ok(Vec3::ZERO);
+        };
+        let (color, distance) = (Vec3::from(v.attenuation_color()), v.attenuation_distance());
+        if color == Vec3::ONE || distance == f32::INFINITY {
+            return Ok(Vec3::ZERO);
+        }
+        let valid = color.is_finite()
+            && color.min_element() >= 0.0
+            && color.max_element() <= 1.0
+            && distance > 0.0;
+        if !valid {
+            return Err(SceneError::Scene {
+                file: self.file.clone(),
+                message: format!(
+                    "{label}: KHR_materials_volume's attenuationColor {color} must be in [0, 1] and attenuationDistance {distance} > 0"
+                ),
+            });
+        }
+        if !matches!(kind, MaterialKind::Dielectric { thin: false, .. }) {
+            self.warn(format!(
+                "{label}: attenuation is ignored: only a solid dielectric (transmission 1, thickness > 0) absorbs"
+            ));
+            return Ok(Vec3::ZERO);
+        }
+        // A colour of 0 absorbs all: an infinite coefficient, exp(-inf) = 0.
+        Ok(-Vec3::new(color.x.ln(), color.y.ln(), color.z.ln()) / distance)
     }
 
     fn texture_ref(

@@ -493,6 +493,7 @@ impl Builder<'_> {
                 .materials
                 .iter()
                 .any(|m| m.alpha != super::material::Alpha::Opaque),
+            absorbing: self.materials.iter().any(|m| m.absorption != Vec3::ZERO),
             materials: self.materials,
             textures: std::sync::Arc::new(self.textures),
             lights,
