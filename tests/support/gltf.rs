@@ -364,7 +364,7 @@ pub fn add_uvs(doc: &mut Value, mesh: usize, uvs: &[[[f32; 2]; 3]]) {
 
 /// A float attribute `name` of `count` elements of `kind` for mesh `mesh`'s
 /// first primitive, in a buffer of its own.
-fn add_attribute(
+pub fn add_attribute(
     doc: &mut Value,
     mesh: usize,
     name: &str,

@@ -13,6 +13,8 @@ pub mod visible;
 #[cfg(test)]
 mod tests_alpha;
 #[cfg(test)]
+mod tests_normal_map;
+#[cfg(test)]
 mod tests_shading;
 #[cfg(test)]
 mod tests_volume;

@@ -56,6 +56,9 @@ pub struct Material {
     /// `emissiveFactor` * `emissiveStrength`.
     pub emission: Vec3,
     pub emissive_tex: Option<TexRef>,
+    /// The tangent-space normal texture (`normalTexture`) and its `scale`.
+    pub normal_tex: Option<TexRef>,
+    pub normal_scale: f32,
     pub double_sided: bool,
     pub alpha: Alpha,
     /// Beer–Lambert absorption inside a solid dielectric, per metre:
@@ -82,6 +85,8 @@ impl Default for Material {
             metallic_roughness_tex: None,
             emission: Vec3::ZERO,
             emissive_tex: None,
+            normal_tex: None,
+            normal_scale: 1.0,
             double_sided: false,
             alpha: Alpha::Opaque,
             absorption: Vec3::ZERO,

@@ -39,6 +39,10 @@ pub struct Scene {
     /// space; empty unless some primitive has them. A triangle without
     /// them holds zeros, which `shading_normal_at` reads as "use `ng`".
     pub tri_ns: Vec<[Vec3; 3]>,
+    /// World-space tangents (xyz) and bitangent signs (w) of each
+    /// triangle's corners, for normal maps; empty unless some primitive is
+    /// normal-mapped, zeros for a triangle that is not.
+    pub tri_tangents: Vec<[glam::Vec4; 3]>,
     pub materials: Vec<Material>,
     /// Whether some material is cut by its alpha (MASK or BLEND): only
     /// then do rays test coverage ([`Scene::intersect`]).
@@ -101,6 +105,7 @@ impl Scene {
             + size_of_val(&self.tri_material[..])
             + size_of_val(&self.tri_uv[..])
             + size_of_val(&self.tri_ns[..])
+            + size_of_val(&self.tri_tangents[..])
             + size_of_val(&self.lights.emitter_of_tri[..])
             + self.accel.approx_bytes()
             + texels
@@ -122,10 +127,14 @@ impl Scene {
         let p = t[0] * b0 + t[1] * hit.b1 + t[2] * hit.b2;
         let uv = self.uv_at(hit.tri, hit.b1, hit.b2);
         let ng = self.normals[i];
+        let ns = match self.tri_tangents.get(i) {
+            Some(t) if t[0] != glam::Vec4::ZERO => self.mapped_normal(hit, t, ng, uv),
+            _ => self.shading_normal_at(hit.tri, hit.b1, hit.b2, ng),
+        };
         SurfacePoint {
             p,
             ng,
-            ns: self.shading_normal_at(hit.tri, hit.b1, hit.b2, ng),
+            ns,
             uv,
             tri: hit.tri,
             offset: crate::geometry::offset_scale(p, t),
@@ -148,6 +157,45 @@ impl Scene {
             -ns
         } else {
             ns
+        }
+    }
+
+    /// The normal map's normal at a hit (glTF 3.9.3): the texel's tangent-
+    /// space vector (2 c - 1, x and y times the map's scale) in the frame
+    /// of the interpolated tangent, bitangent cross(n, t) w and vertex
+    /// normal n (the facet's where there are none), turned to `ng`'s side.
+    fn mapped_normal(&self, hit: &Hit, t: &[glam::Vec4; 3], ng: Vec3, uv: Vec2) -> Vec3 {
+        let m = self.material_of(hit.tri);
+        let Some(tex) = &m.normal_tex else {
+            return self.shading_normal_at(hit.tri, hit.b1, hit.b2, ng);
+        };
+        let (b0, b1, b2) = (1.0 - hit.b1 - hit.b2, hit.b1, hit.b2);
+        let n = match self.tri_ns.get(hit.tri as usize) {
+            Some(v) => (v[0] * b0 + v[1] * b1 + v[2] * b2).normalize_or_zero(),
+            None => Vec3::ZERO,
+        };
+        let n = if n == Vec3::ZERO { ng } else { n };
+        let tangent = (t[0] * b0 + t[1] * b1 + t[2] * b2).truncate();
+        // Gram–Schmidt: the interpolated tangent made normal to n.
+        let tangent = (tangent - n * n.dot(tangent)).normalize_or_zero();
+        if tangent == Vec3::ZERO {
+            return self.shading_normal_at(hit.tri, hit.b1, hit.b2, ng);
+        }
+        let bitangent = n.cross(tangent) * t[0].w.signum();
+        let c = self.textures[tex.texture as usize]
+            .lookup(tex.uv(uv), texture::Encoding::Linear)
+            .truncate()
+            * 2.0
+            - Vec3::ONE;
+        let mapped =
+            (tangent * (c.x * m.normal_scale) + bitangent * (c.y * m.normal_scale) + n * c.z)
+                .normalize_or_zero();
+        if !mapped.is_finite() || mapped == Vec3::ZERO {
+            ng
+        } else if mapped.dot(ng) < 0.0 {
+            -mapped
+        } else {
+            mapped
         }
     }
 

@@ -114,6 +114,7 @@ impl Scene {
             tri_material: self.tri_material.clone(),
             tri_uv: self.tri_uv.clone(),
             tri_ns: self.tri_ns.clone(),
+            tri_tangents: self.tri_tangents.clone(),
             materials: self.materials.clone(),
             cutouts: self.cutouts,
             absorbing: self.absorbing,

@@ -49,11 +49,30 @@ impl Builder<'_> {
         }
         let base_color_tex = self.texture_ref(pbr.base_color_texture(), &label)?;
         let alpha = self.alpha(&m, &label, base_alpha, base_color_tex.is_some(), emission)?;
-        if m.normal_texture().is_some() || m.occlusion_texture().is_some() {
-            self.warn(format!(
-                "{label}: normal and occlusion textures are ignored"
-            ));
+        if m.occlusion_texture().is_some() {
+            // The transport computes occlusion itself; a baked one would
+            // darken twice.
+            self.warn(format!("{label}: occlusion textures are ignored"));
         }
+        let (normal_tex, normal_scale) = match m.normal_texture() {
+            Some(n) => {
+                // The gltf crate reads KHR_texture_transform for every
+                // texture but this one: its JSON is read here.
+                let transform = n
+                    .extension_value("KHR_texture_transform")
+                    .map(json_transform);
+                let scale = n.scale();
+                if !scale.is_finite() {
+                    return Err(SceneError::Scene {
+                        file: self.file.clone(),
+                        message: format!("{label}: normalTexture's scale {scale} is not finite"),
+                    });
+                }
+                let tex = self.texture_use(n.texture(), n.tex_coord(), transform, &label)?;
+                (Some(tex), scale)
+            }
+            None => (None, 1.0),
+        };
         let absorption = self.absorption(&m, &label, kind)?;
         let material = Material {
             kind,
@@ -62,6 +81,8 @@ impl Builder<'_> {
             metallic_roughness_tex: self.texture_ref(pbr.metallic_roughness_texture(), &label)?,
             emission,
             emissive_tex: self.texture_ref(m.emissive_texture(), &label)?,
+            normal_tex,
+            normal_scale,
             double_sided: m.double_sided(),
             alpha,
             absorption,
@@ -156,19 +177,40 @@ impl Builder<'_> {
         label: &str,
     ) -> Result<Option<TexRef>, SceneError> {
         let Some(info) = info else { return Ok(None) };
-        let (transform, tex_coord) = match info.texture_transform() {
-            Some(t) => (
+        let transform = info.texture_transform().map(|t| {
+            (
                 transform_matrix(t.offset(), t.rotation(), t.scale()),
-                t.tex_coord().unwrap_or(info.tex_coord()),
-            ),
-            None => (Mat3::IDENTITY, info.tex_coord()),
+                t.tex_coord(),
+            )
+        });
+        self.texture_use(info.texture(), info.tex_coord(), transform, label)
+            .map(Some)
+    }
+
+    /// One use of `texture` by a material, with its `KHR_texture_transform`
+    /// (the matrix, and the texture coordinate set it may name).
+    fn texture_use(
+        &mut self,
+        texture: gltf::Texture,
+        tex_coord: u32,
+        transform: Option<(Mat3, Option<u32>)>,
+        label: &str,
+    ) -> Result<TexRef, SceneError> {
+        let (transform, tex_coord) = match transform {
+            Some((m, coord)) => (m, coord.unwrap_or(tex_coord)),
+            None => (Mat3::IDENTITY, tex_coord),
         };
+        if !transform.is_finite() {
+            return Err(SceneError::Scene {
+                file: self.file.clone(),
+                message: format!("{label}: a KHR_texture_transform is not finite"),
+            });
+        }
         if tex_coord != 0 {
             self.warn(format!(
                 "{label}: only TEXCOORD_0 is supported; TEXCOORD_{tex_coord} is read as 0"
             ));
         }
-        let texture = info.texture();
         let index = match self.texture_of_gltf.get(&texture.index()) {
             Some(&i) => i,
             None => {
@@ -179,10 +221,10 @@ impl Builder<'_> {
                 i
             }
         };
-        Ok(Some(TexRef {
+        Ok(TexRef {
             texture: index,
             transform,
-        }))
+        })
     }
 
     /// A texture: its image's pixels (decoded once per image) and its sampler.
@@ -272,5 +314,26 @@ impl Material {
         self.base_color_tex.is_some()
             || self.metallic_roughness_tex.is_some()
             || self.emissive_tex.is_some()
+            || self.normal_tex.is_some()
     }
+}
+
+/// `KHR_texture_transform` from its JSON (defaults as the extension has
+/// them: offset 0, rotation 0, scale 1).
+fn json_transform(t: &gltf::json::Value) -> (Mat3, Option<u32>) {
+    let pair = |key: &str, default: f32| {
+        let v = t.get(key).and_then(|v| v.as_array());
+        let at = |i: usize| {
+            v.and_then(|v| v.get(i))
+                .and_then(|x| x.as_f64())
+                .map_or(default, |x| x as f32)
+        };
+        [at(0), at(1)]
+    };
+    let rotation = t.get("rotation").and_then(|r| r.as_f64()).unwrap_or(0.0) as f32;
+    let coord = t.get("texCoord").and_then(|c| c.as_u64()).map(|c| c as u32);
+    (
+        transform_matrix(pair("offset", 0.0), rotation, pair("scale", 1.0)),
+        coord,
+    )
 }

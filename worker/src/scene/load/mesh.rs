@@ -200,8 +200,39 @@ impl Builder<'_> {
         if let Some(i) = world_pos.iter().position(|p| !p.is_finite()) {
             return Err(err(format!("vertex {i} is not finite in world space")));
         }
+        let normal_mapped = self.materials[material as usize].normal_tex.is_some();
+        let tangents = match &uvs {
+            Some(uv) if normal_mapped && !animated => {
+                let buffers = &self.buffers;
+                let reader = prim.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
+                let t = super::tangents::tangents(
+                    prim,
+                    &reader,
+                    &triangles,
+                    &world_pos,
+                    normals.as_deref(),
+                    uv,
+                    world,
+                );
+                Some(t.map_err(err)?)
+            }
+            _ if normal_mapped => {
+                self.warn(format!(
+                    "mesh {} primitive {}: its normal map is ignored ({})",
+                    mesh.index(),
+                    prim.index(),
+                    if animated {
+                        "an animated scene poses no tangents"
+                    } else {
+                        "no TEXCOORD_0"
+                    }
+                ));
+                None
+            }
+            _ => None,
+        };
         let first_tri = self.tris.len();
-        for [a, b, c] in triangles {
+        for (k, [a, b, c]) in triangles.into_iter().enumerate() {
             let t = [
                 world_pos[a as usize],
                 world_pos[b as usize],
@@ -228,6 +259,12 @@ impl Builder<'_> {
                 // Indexed by triangle: the untextured ones before get zeros.
                 self.tri_uv.resize(self.tris.len() - 1, [Vec2::ZERO; 3]);
                 self.tri_uv.push([uv(a), uv(b), uv(c)]);
+            }
+            if let Some(t) = &tangents {
+                // Indexed by triangle, like the normals below.
+                self.tri_tangents
+                    .resize(self.tris.len() - 1, [glam::Vec4::ZERO; 3]);
+                self.tri_tangents.push(t[k]);
             }
             if let Some(ns) = &normals {
                 // The triangles before the first with normals get zeros:

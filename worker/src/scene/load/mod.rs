@@ -6,6 +6,7 @@ mod animation;
 mod materials;
 mod mesh;
 mod nodes;
+mod tangents;
 
 use super::light::Punctual;
 use super::material::Material;
@@ -81,6 +82,7 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         tri_material: Vec::new(),
         tri_uv: Vec::new(),
         tri_ns: Vec::new(),
+        tri_tangents: Vec::new(),
         materials: Vec::new(),
         material_of_gltf: HashMap::new(),
         textures: Vec::new(),
@@ -172,6 +174,8 @@ struct Builder<'a> {
     /// Shading normals, once some primitive has them (then for every
     /// triangle: the geometric normal where there are none).
     tri_ns: Vec<[Vec3; 3]>,
+    /// Normal maps' tangent frames, once some primitive has one.
+    tri_tangents: Vec<[glam::Vec4; 3]>,
     materials: Vec<Material>,
     material_of_gltf: HashMap<Option<usize>, u32>,
     textures: Vec<Texture>,
@@ -442,6 +446,10 @@ impl Builder<'_> {
         if self.tris.is_empty() {
             self.warn("the scene has no triangles".into());
         }
+        if !self.tri_tangents.is_empty() {
+            self.tri_tangents
+                .resize(self.tris.len(), [glam::Vec4::ZERO; 3]);
+        }
         if !self.tri_uv.is_empty() {
             self.tri_uv.resize(self.tris.len(), [Vec2::ZERO; 3]);
         }
@@ -489,6 +497,7 @@ impl Builder<'_> {
             tri_material: self.tri_material,
             tri_uv: self.tri_uv,
             tri_ns: self.tri_ns,
+            tri_tangents: self.tri_tangents,
             cutouts: self
                 .materials
                 .iter()
