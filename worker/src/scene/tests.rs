@@ -282,7 +282,6 @@ fn required_extensions_are_refused_by_name_and_optional_ones_warned() {
         "KHR_texture_basisu",
         "EXT_meshopt_compression",
         "EXT_texture_webp",
-        "KHR_mesh_quantization",
         "KHR_materials_pbrSpecularGlossiness",
         "KHR_materials_unlit",
         "MSFT_texture_dds",
@@ -438,4 +437,134 @@ fn attenuation_is_read_on_solid_glass_only() {
             "{err}"
         );
     }
+}
+
+/// KHR_mesh_quantization as gltfpack writes it: positions as unnormalized
+/// shorts scaled back by the node's matrix, normals as normalized bytes,
+/// texture coordinates as normalized unsigned shorts. The textured wall
+/// renders as its float twin does; without the extension declared, the
+/// same file is refused naming the accessor.
+#[test]
+fn quantized_attributes_render_as_their_float_twins() {
+    use sppm_tests::gltf::add_buffer;
+    let textured = |doc: &mut Value| {
+        doc["images"] = json!([{"uri": png_uri([[255, 0, 0, 255], [0, 255, 0, 255], [0, 0, 255, 255], [255, 255, 255, 255]])}]);
+        doc["samplers"] = json!([{"magFilter": 9728}]);
+        doc["textures"] = json!([{"source": 0, "sampler": 0}]);
+        doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": 0});
+        // What the camera sees is the emission: the texels by their UVs.
+        doc["materials"][0]["emissiveTexture"] = json!({"index": 0});
+    };
+    let tris = facing_quad(-2.0, 1.0);
+    let uv = |p: [f32; 3]| [(p[0] + 1.0) / 2.0, (1.0 - p[1]) / 2.0];
+    let mut float = document(
+        &[Mesh {
+            triangles: tris.clone(),
+            material: lambert([1.0; 3], [1.0; 3]),
+        }],
+        Some(([0.0, 0.0, 0.0], 0.6)),
+    );
+    textured(&mut float);
+    let uvs: Vec<[[f32; 2]; 3]> = tris.iter().map(|t| t.map(uv)).collect();
+    sppm_tests::gltf::add_uvs(&mut float, 0, &uvs);
+    sppm_tests::gltf::add_normals(&mut float, 0, &[[[0.0, 0.0, 1.0]; 3]; 2]);
+
+    // The same wall, quantized: each element padded to 4 bytes.
+    let mut q = float.clone();
+    let corners: Vec<[f32; 3]> = tris.iter().flatten().copied().collect();
+    let mut bytes = Vec::new();
+    for p in &corners {
+        for c in p {
+            bytes.extend_from_slice(&((c * 1000.0).round() as i16).to_le_bytes());
+        }
+        bytes.extend_from_slice(&[0, 0]);
+    }
+    let pos_at = bytes.len();
+    for _ in &corners {
+        bytes.extend_from_slice(&[0, 0, 127, 0]);
+    }
+    let normal_at = bytes.len();
+    for p in &corners {
+        for c in uv(*p) {
+            bytes.extend_from_slice(&((c * 65535.0).round() as u16).to_le_bytes());
+        }
+    }
+    let buffer = add_buffer(&mut q, &bytes);
+    let views = q["bufferViews"].as_array().unwrap().len();
+    for (offset, length, stride) in [
+        (0, pos_at, 8),
+        (pos_at, normal_at - pos_at, 4),
+        (normal_at, bytes.len() - normal_at, 4),
+    ] {
+        q["bufferViews"].as_array_mut().unwrap().push(json!({"buffer": buffer, "byteOffset": offset, "byteLength": length, "byteStride": stride}));
+    }
+    let accessors = q["accessors"].as_array().unwrap().len();
+    for (k, (ty, kind, normalized)) in [
+        (5122, "VEC3", false),
+        (5120, "VEC3", true),
+        (5123, "VEC2", true),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let mut a = json!({"bufferView": views + k, "componentType": ty, "count": 6, "type": kind, "normalized": normalized});
+        if k == 0 {
+            a["min"] = json!([-1000, -1000, -2000]);
+            a["max"] = json!([1000, 1000, -2000]);
+        }
+        q["accessors"].as_array_mut().unwrap().push(a);
+    }
+    q["meshes"][0]["primitives"][0]["attributes"] =
+        json!({"POSITION": accessors, "NORMAL": accessors + 1, "TEXCOORD_0": accessors + 2});
+    q["nodes"][0]["scale"] = json!([0.001, 0.001, 0.001]);
+    q["extensionsUsed"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!("KHR_mesh_quantization"));
+    q["extensionsRequired"] = json!(["KHR_mesh_quantization"]);
+
+    let (a, b) = (json_scene(&float), json_scene(&q));
+    assert!(!b.tri_ns.is_empty() && !b.tri_uv.is_empty());
+    let s = PtSettings {
+        width: 6,
+        height: 6,
+        spp: 2,
+        seed: 9,
+        max_depth: 0,
+        lens: Default::default(),
+    };
+    let mut seen = Vec::new();
+    for y in 0..6 {
+        for x in 0..6 {
+            for k in 0..s.spp {
+                let (l, m) = (pixel_sample(&a, &s, x, y, k), pixel_sample(&b, &s, x, y, k));
+                seen.push(l);
+                assert!(
+                    (l - m).abs().max_element() < 1e-4 * l.max_element().max(1.0),
+                    "({x}, {y}): {l} vs {m}"
+                );
+            }
+        }
+    }
+    assert!(
+        seen.iter().any(|l| l.x > 0.9 && l.y < 0.1),
+        "red seen: {seen:?}"
+    );
+    assert!(seen.iter().any(|l| l.z > 0.9 && l.x < 0.1), "blue seen");
+    // Undeclared, integer positions are not glTF: refused by accessor.
+    let mut plain = q.clone();
+    plain.as_object_mut().unwrap().remove("extensionsRequired");
+    plain["extensionsUsed"] = json!(["KHR_materials_specular"]);
+    let err = Scene::from_bundle(&SceneBundle {
+        main_name: "q.gltf".into(),
+        main: serde_json::to_vec(&plain).unwrap().into(),
+        files: vec![],
+    })
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(
+        err.contains(&format!("POSITION accessor {accessors}: Vec3 I16")),
+        "{err}"
+    );
 }

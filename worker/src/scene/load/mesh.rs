@@ -1,6 +1,6 @@
 //! Section 3 of docs/scene-conventions.md: triangle primitives in world space.
 
-use super::{Builder, SceneError};
+use super::{Builder, SceneError, quantized};
 use glam::{Mat4, Vec2, Vec3};
 use gltf::mesh::Mode;
 
@@ -84,12 +84,19 @@ impl Builder<'_> {
         let pos_acc = prim
             .get(&gltf::Semantic::Positions)
             .ok_or_else(|| err("has no POSITION attribute".into()))?;
-        if pos_acc.dimensions() != gltf::accessor::Dimensions::Vec3
-            || pos_acc.data_type() != gltf::accessor::DataType::F32
-        {
-            return Err(err("POSITION is not a float VEC3 accessor".into()));
-        }
-        check_accessor(&pos_acc, "POSITION").map_err(err)?;
+        let q = self.quantized;
+        let positions: Vec<Vec3> = quantized::attribute::<3>(
+            &pos_acc,
+            "POSITION",
+            "POSITION",
+            gltf::accessor::Dimensions::Vec3,
+            q,
+            &self.buffers,
+        )
+        .map_err(err)?
+        .into_iter()
+        .map(Vec3::from)
+        .collect();
         if let Some(acc) = prim.indices() {
             use gltf::accessor::{DataType::*, Dimensions::Scalar};
             check_kind(&acc, "index", Scalar, &[U8, U16, U32]).map_err(err)?;
@@ -98,20 +105,6 @@ impl Builder<'_> {
         let material = self.material(prim.material())?;
         let buffers = &self.buffers;
         let reader = prim.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
-        let positions: Vec<Vec3> = if pos_acc.count() == 0 {
-            Vec::new()
-        } else {
-            reader
-                .read_positions()
-                .ok_or_else(|| {
-                    err(format!(
-                        "POSITION accessor {} reaches past the end of its buffer",
-                        pos_acc.index()
-                    ))
-                })?
-                .map(Vec3::from)
-                .collect()
-        };
         if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
             return Err(err(format!("POSITION of vertex {i} is not finite")));
         }
@@ -148,20 +141,23 @@ impl Builder<'_> {
             return Ok(());
         }
         let animated = self.animated.is_some();
-        let normals = vertex_normals(prim, &reader, n, world, animated).map_err(err)?;
+        let normals = vertex_normals(prim, &self.buffers, q, n, world, animated).map_err(err)?;
         let normals_ignored = animated && prim.get(&gltf::Semantic::Normals).is_some();
 
         let textured = self.materials[material as usize].is_textured();
         let uvs: Option<Vec<Vec2>> = if textured {
-            if let Some(acc) = prim.get(&gltf::Semantic::TexCoords(0)) {
-                use gltf::accessor::{DataType::*, Dimensions::Vec2};
-                check_kind(&acc, "TEXCOORD_0", Vec2, &[U8, U16, F32]).map_err(err)?;
-                check_accessor(&acc, "TEXCOORD_0").map_err(err)?;
-            }
-            match reader.read_tex_coords(0) {
-                Some(t) => Some(t.into_f32().map(Vec2::from).collect()),
-                None if prim.get(&gltf::Semantic::TexCoords(0)).is_some() => {
-                    return Err(err("TEXCOORD_0 reaches past the end of its buffer".into()));
+            match prim.get(&gltf::Semantic::TexCoords(0)) {
+                Some(acc) => {
+                    let dims = gltf::accessor::Dimensions::Vec2;
+                    let uv = quantized::attribute::<2>(
+                        &acc,
+                        "TEXCOORD_0",
+                        "TEXCOORD",
+                        dims,
+                        q,
+                        &self.buffers,
+                    );
+                    Some(uv.map_err(err)?.into_iter().map(Vec2::from).collect())
                 }
                 None => {
                     self.warn(format!(
@@ -203,11 +199,10 @@ impl Builder<'_> {
         let normal_mapped = self.materials[material as usize].normal_tex.is_some();
         let tangents = match &uvs {
             Some(uv) if normal_mapped && !animated => {
-                let buffers = &self.buffers;
-                let reader = prim.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
                 let t = super::tangents::tangents(
                     prim,
-                    &reader,
+                    &self.buffers,
+                    q,
                     &triangles,
                     &world_pos,
                     normals.as_deref(),
@@ -286,30 +281,23 @@ impl Builder<'_> {
 /// scene, which poses its triangles but not their normals (the caller
 /// warns). A normal that is zero or not finite becomes zero, which shades
 /// with the geometric normal.
-fn vertex_normals<'a, 's, F>(
+fn vertex_normals(
     prim: &gltf::Primitive,
-    reader: &gltf::mesh::Reader<'a, 's, F>,
+    buffers: &[Vec<u8>],
+    quantized: bool,
     n: usize,
     world: Mat4,
     animated: bool,
-) -> Result<Option<Vec<Vec3>>, String>
-where
-    F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
-{
+) -> Result<Option<Vec<Vec3>>, String> {
     let Some(acc) = prim.get(&gltf::Semantic::Normals) else {
         return Ok(None);
     };
-    use gltf::accessor::{DataType::*, Dimensions::Vec3 as V3};
-    check_kind(&acc, "NORMAL", V3, &[F32])?;
-    check_accessor(&acc, "NORMAL")?;
+    let dims = gltf::accessor::Dimensions::Vec3;
+    let normals = quantized::attribute::<3>(&acc, "NORMAL", "NORMAL", dims, quantized, buffers)?;
     if animated {
         return Ok(None);
     }
-    let normals: Vec<Vec3> = reader
-        .read_normals()
-        .ok_or("NORMAL reaches past the end of its buffer")?
-        .map(Vec3::from)
-        .collect();
+    let normals: Vec<Vec3> = normals.into_iter().map(Vec3::from).collect();
     if normals.len() != n {
         return Err(format!(
             "NORMAL has {} entries for {n} vertices",

@@ -6,6 +6,7 @@ mod animation;
 mod materials;
 mod mesh;
 mod nodes;
+mod quantized;
 mod tangents;
 
 use super::light::Punctual;
@@ -56,7 +57,8 @@ pub enum SceneError {
 
 /// The glTF extensions this loader reads (docs/scene-conventions.md,
 /// section 1); a file that requires any other is refused.
-const SUPPORTED_EXTENSIONS: [&str; 7] = [
+const SUPPORTED_EXTENSIONS: [&str; 8] = [
+    "KHR_mesh_quantization",
     "KHR_materials_transmission",
     "KHR_materials_ior",
     "KHR_materials_emissive_strength",
@@ -83,6 +85,10 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         tri_uv: Vec::new(),
         tri_ns: Vec::new(),
         tri_tangents: Vec::new(),
+        quantized: gltf
+            .document
+            .extensions_used()
+            .any(|e| e == "KHR_mesh_quantization"),
         materials: Vec::new(),
         material_of_gltf: HashMap::new(),
         textures: Vec::new(),
@@ -174,6 +180,8 @@ struct Builder<'a> {
     /// Shading normals, once some primitive has them (then for every
     /// triangle: the geometric normal where there are none).
     tri_ns: Vec<[Vec3; 3]>,
+    /// Whether the file uses `KHR_mesh_quantization` (integer attributes).
+    quantized: bool,
     /// Normal maps' tangent frames, once some primitive has one.
     tri_tangents: Vec<[glam::Vec4; 3]>,
     materials: Vec<Material>,

@@ -7,29 +7,24 @@ use glam::{Mat4, Vec2, Vec3, Vec4};
 
 /// World-space tangents (xyz, unit) with the bitangent's sign in w, one a
 /// corner of each triangle of `tris` (vertex indices).
-pub(super) fn tangents<'a, 's, F>(
+#[allow(clippy::too_many_arguments)]
+pub(super) fn tangents(
     prim: &gltf::Primitive,
-    reader: &gltf::mesh::Reader<'a, 's, F>,
+    buffers: &[Vec<u8>],
+    quantized: bool,
     tris: &[[u32; 3]],
     world_pos: &[Vec3],
     normals: Option<&[Vec3]>,
     uvs: &[Vec2],
     world: Mat4,
-) -> Result<Vec<[Vec4; 3]>, String>
-where
-    F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
-{
+) -> Result<Vec<[Vec4; 3]>, String> {
     // glTF: without NORMAL, tangents given are ignored (the flat normals
     // they were made for are the client's own).
     if let (Some(acc), Some(_)) = (prim.get(&gltf::Semantic::Tangents), normals) {
-        use gltf::accessor::{DataType::F32, Dimensions::Vec4 as V4};
-        super::mesh::check_kind(&acc, "TANGENT", V4, &[F32])?;
-        super::mesh::check_accessor(&acc, "TANGENT")?;
-        let given: Vec<Vec4> = reader
-            .read_tangents()
-            .ok_or("TANGENT reaches past the end of its buffer")?
-            .map(Vec4::from)
-            .collect();
+        let dims = gltf::accessor::Dimensions::Vec4;
+        let given =
+            super::quantized::attribute::<4>(&acc, "TANGENT", "TANGENT", dims, quantized, buffers)?;
+        let given: Vec<Vec4> = given.into_iter().map(Vec4::from).collect();
         if given.len() != world_pos.len() {
             return Err(format!(
                 "TANGENT has {} entries for {} vertices",
