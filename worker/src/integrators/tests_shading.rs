@@ -5,8 +5,8 @@
 
 use super::pt::tests::scene_from_json;
 use super::pt::{PtSettings, pixel_sample};
-use super::sppm::tests::mean_se;
-use super::sppm::{FixedPoint, IterationPoints, Partial, SppmSettings, camera_pass, trace_batch};
+use super::sppm::SppmSettings;
+use super::sppm::tests::{mean_se, one_iteration};
 use glam::{DVec3, Vec2, Vec3};
 use serde_json::json;
 use sppm_tests::gltf::{Mesh, add_normals, add_punctual_light, document, lambert, uv_sphere};
@@ -198,16 +198,7 @@ fn a_smooth_furnace_is_le_over_one_minus_albedo_for_sppm() {
         seed: 13,
         ..Default::default()
     };
-    let (points, ld) = camera_pass(&scene, &s, 0, 0, 0..s.height);
-    assert_eq!(points.len(), 256, "every pixel sees the sphere");
-    let radius = 0.04f32;
-    let pts = IterationPoints::new(std::sync::Arc::new(points), &[radius; 256]);
-    let photons = 1_000_000u32;
-    let unit = FixedPoint { exponent: -32 };
-    let mut partial = Partial::new(256, unit);
-    partial.add_all(&trace_batch(&scene, &pts, &s, (0, 0, photons), unit));
-    let d = partial.take().unwrap();
-
+    let (ld, photons) = one_iteration(&scene, &s, 0.04, 1_000_000);
     let ld: Vec<f64> = ld.chunks_exact(3).map(|c| c[0] as f64).collect();
     let (m, se) = mean_se(&ld);
     let want = 1.0 + albedo;
@@ -215,12 +206,7 @@ fn a_smooth_furnace_is_le_over_one_minus_albedo_for_sppm() {
     assert!((m - want).abs() < 4.0 * se, "Ld {m} vs {want} (se {se})");
     let ld_mean = m;
 
-    let mut phi = vec![0f64; 256];
-    for (k, &j) in d.regions.iter().enumerate() {
-        phi[j as usize] = d.phi[k][0] as f64 * 2f64.powi(unit.exponent);
-    }
-    let area = std::f64::consts::PI * (radius as f64).powi(2);
-    let l: Vec<f64> = phi.iter().map(|p| p / (photons as f64 * area)).collect();
+    let l: Vec<f64> = photons.iter().map(|c| c[0]).collect();
     let (m, se) = mean_se(&l);
     let want = albedo * albedo / (1.0 - albedo);
     eprintln!("smooth furnace, sppm photons: {m} vs {want} (se {se})");

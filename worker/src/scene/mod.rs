@@ -14,6 +14,8 @@ pub mod texture;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_authored;
 
 pub use camera::Camera;
 pub use light::{LightSample, Lights};
