@@ -233,7 +233,7 @@ fn the_frame_falls_back_in_the_sliver_and_no_direction_crosses_the_facet() {
         p: Vec3::ZERO,
         ng: Vec3::Z,
         ns: Vec3::new(a.sin(), 0.0, a.cos()),
-        uv: Vec2::ZERO,
+        uv: [Vec2::ZERO; 2],
         tri: 0,
         offset: 0.0,
     };

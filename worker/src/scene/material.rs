@@ -1,9 +1,9 @@
 //! Materials as docs/scene-conventions.md classifies them (section 5), and the
 //! BSDF and emission they give at a surface point.
 
-use super::texture::{Encoding, TexRef, Texture};
+use super::texture::{Encoding, TexRef, Texture, Uvs};
 use crate::bsdf::{Bsdf, Dielectric, Lambert, MIN_ALPHA, Mirror, Pbr};
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MaterialKind {
@@ -130,7 +130,7 @@ impl Material {
         self.emission.max_element() > 0.0
     }
 
-    fn texel(tex: &Option<TexRef>, textures: &[Texture], uv: Vec2, enc: Encoding) -> Vec3 {
+    fn texel(tex: &Option<TexRef>, textures: &[Texture], uv: Uvs, enc: Encoding) -> Vec3 {
         match tex {
             Some(t) => textures[t.texture as usize]
                 .lookup(t.uv(uv), enc)
@@ -139,8 +139,8 @@ impl Material {
         }
     }
 
-    /// The BSDF at texture coordinate `uv`.
-    pub fn bsdf(&self, textures: &[Texture], uv: Vec2) -> Bsdf {
+    /// The BSDF at texture coordinates `uv`.
+    pub fn bsdf(&self, textures: &[Texture], uv: Uvs) -> Bsdf {
         let c = self.base_color * Self::texel(&self.base_color_tex, textures, uv, Encoding::Srgb);
         match self.kind {
             MaterialKind::Lambert => Bsdf::Lambert(Lambert { albedo: c }),
@@ -165,10 +165,10 @@ impl Material {
         }
     }
 
-    /// The coverage at texture coordinate `uv`: `baseColorFactor`'s alpha
+    /// The coverage at texture coordinates `uv`: `baseColorFactor`'s alpha
     /// times the base colour texture's (alpha is linear in glTF).
     #[inline]
-    pub fn coverage(&self, textures: &[Texture], uv: Vec2) -> f32 {
+    pub fn coverage(&self, textures: &[Texture], uv: Uvs) -> f32 {
         match &self.base_color_tex {
             Some(t) => {
                 self.base_alpha
@@ -182,7 +182,7 @@ impl Material {
 
     /// Emitted radiance towards a viewer on the `front` (or back) side.
     #[inline]
-    pub fn emitted(&self, textures: &[Texture], uv: Vec2, front: bool) -> Vec3 {
+    pub fn emitted(&self, textures: &[Texture], uv: Uvs, front: bool) -> Vec3 {
         if !(front || self.double_sided) || !self.is_emissive() {
             return Vec3::ZERO;
         }
@@ -233,11 +233,14 @@ mod tests {
             emission: Vec3::new(17.0, 12.0, 4.0),
             ..Material::default()
         };
-        assert_eq!(m.emitted(&[], Vec2::ZERO, true), Vec3::new(17.0, 12.0, 4.0));
-        assert_eq!(m.emitted(&[], Vec2::ZERO, false), Vec3::ZERO);
+        assert_eq!(
+            m.emitted(&[], [glam::Vec2::ZERO; 2], true),
+            Vec3::new(17.0, 12.0, 4.0)
+        );
+        assert_eq!(m.emitted(&[], [glam::Vec2::ZERO; 2], false), Vec3::ZERO);
         m.double_sided = true;
         assert_eq!(
-            m.emitted(&[], Vec2::ZERO, false),
+            m.emitted(&[], [glam::Vec2::ZERO; 2], false),
             Vec3::new(17.0, 12.0, 4.0)
         );
     }

@@ -24,7 +24,7 @@ pub use material::{Material, MaterialKind};
 
 use crate::geometry::{Accel, Hit};
 use glam::{Vec2, Vec3};
-use texture::Texture;
+use texture::{Texture, Uvs};
 
 /// Everything the integrators need, immutable once loaded.
 pub struct Scene {
@@ -35,8 +35,9 @@ pub struct Scene {
     /// Unit geometric normal of every triangle ((p1 - p0) x (p2 - p0)).
     pub normals: Vec<Vec3>,
     pub tri_material: Vec<u32>,
-    /// TEXCOORD_0 of each triangle's vertices; empty unless some material is textured.
-    pub tri_uv: Vec<[Vec2; 3]>,
+    /// TEXCOORD_0 and TEXCOORD_1 of each triangle's vertices; a set's list
+    /// is empty unless some material's textures read that set.
+    pub tri_uv: [Vec<[Vec2; 3]>; 2],
     /// Unit shading normals (NORMAL) of each triangle's vertices, in world
     /// space; empty unless some primitive has them. A triangle without
     /// them holds zeros, which `shading_normal_at` reads as "use `ng`".
@@ -72,7 +73,7 @@ pub struct SurfacePoint {
     /// Shading normal: the vertex normals interpolated, turned to `ng`'s
     /// side; `ng` itself (the same bits) on a triangle without them.
     pub ns: Vec3,
-    pub uv: Vec2,
+    pub uv: Uvs,
     pub tri: u32,
     /// How far to offset new rays from `p` (see `geometry::offset_scale`).
     pub offset: f32,
@@ -105,7 +106,8 @@ impl Scene {
         size_of_val(&self.tris[..])
             + size_of_val(&self.normals[..])
             + size_of_val(&self.tri_material[..])
-            + size_of_val(&self.tri_uv[..])
+            + size_of_val(&self.tri_uv[0][..])
+            + size_of_val(&self.tri_uv[1][..])
             + size_of_val(&self.tri_ns[..])
             + size_of_val(&self.tri_tangents[..])
             + size_of_val(&self.lights.emitter_of_tri[..])
@@ -166,7 +168,7 @@ impl Scene {
     /// space vector (2 c - 1, x and y times the map's scale) in the frame
     /// of the interpolated tangent, bitangent cross(n, t) w and vertex
     /// normal n (the facet's where there are none), turned to `ng`'s side.
-    fn mapped_normal(&self, hit: &Hit, t: &[glam::Vec4; 3], ng: Vec3, uv: Vec2) -> Vec3 {
+    fn mapped_normal(&self, hit: &Hit, t: &[glam::Vec4; 3], ng: Vec3, uv: Uvs) -> Vec3 {
         let m = self.material_of(hit.tri);
         let Some(tex) = &m.normal_tex else {
             return self.shading_normal_at(hit.tri, hit.b1, hit.b2, ng);
@@ -201,14 +203,16 @@ impl Scene {
         }
     }
 
-    /// TEXCOORD_0 at barycentrics (b1, b2) of a triangle; zero in a scene
-    /// without textures, which stores no texture coordinates.
+    /// Both texture coordinate sets at barycentrics (b1, b2) of a triangle;
+    /// zero for a set no texture reads, which the scene does not store.
     #[inline]
-    pub fn uv_at(&self, tri: u32, b1: f32, b2: f32) -> Vec2 {
-        match self.tri_uv.get(tri as usize) {
-            Some(w) => w[0] * (1.0 - b1 - b2) + w[1] * b1 + w[2] * b2,
-            None => Vec2::ZERO,
-        }
+    pub fn uv_at(&self, tri: u32, b1: f32, b2: f32) -> Uvs {
+        self.tri_uv
+            .each_ref()
+            .map(|set| match set.get(tri as usize) {
+                Some(w) => w[0] * (1.0 - b1 - b2) + w[1] * b1 + w[2] * b2,
+                None => Vec2::ZERO,
+            })
     }
 
     #[inline]

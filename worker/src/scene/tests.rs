@@ -170,10 +170,10 @@ fn textures_are_decoded_transformed_and_classified_on_factors() {
     // UVs for the quad's six vertices (the texture is sampled per point).
     let scene = json_scene(&doc);
     let m = &scene.materials[0];
-    assert!(m.is_textured());
+    assert_eq!(m.uv_sets(), [true, false]);
     let decode = |c: u8| crate::scene::texture::srgb_to_linear(c as f32 / 255.0);
     // uv (0.25, 0.25) + offset (0.5, 0) lands on texel (1, 0): red, times the factor.
-    match m.bsdf(&scene.textures, Vec2::new(0.25, 0.25)) {
+    match m.bsdf(&scene.textures, [Vec2::new(0.25, 0.25); 2]) {
         Bsdf::Pbr(p) => {
             assert!(
                 (p.base - Vec3::new(1.0, 0.0, 0.0)).length() < 1e-6,
@@ -188,7 +188,7 @@ fn textures_are_decoded_transformed_and_classified_on_factors() {
         b => panic!("expected the glTF BRDF, got {b:?}"),
     }
     // The emissive texture has no transform: texel (0, 0), sRGB-decoded, x strength 2.
-    let le = m.emitted(&scene.textures, Vec2::new(0.25, 0.25), true);
+    let le = m.emitted(&scene.textures, [Vec2::new(0.25, 0.25); 2], true);
     assert!(
         (le - Vec3::splat(2.0 * decode(128))).length() < 1e-5,
         "{le}"

@@ -292,7 +292,7 @@ fn quantized_attributes_render_as_their_float_twins() {
     q["extensionsRequired"] = json!(["KHR_mesh_quantization"]);
 
     let (a, b) = (json_scene(&float), json_scene(&q));
-    assert!(!b.tri_ns.is_empty() && !b.tri_uv.is_empty());
+    assert!(!b.tri_ns.is_empty() && !b.tri_uv[0].is_empty());
     let s = PtSettings {
         width: 6,
         height: 6,
@@ -334,5 +334,98 @@ fn quantized_attributes_render_as_their_float_twins() {
     assert!(
         err.contains(&format!("POSITION accessor {accessors}: Vec3 I16")),
         "{err}"
+    );
+}
+
+/// TEXCOORD_1: a texture that names set 1 (directly, or through
+/// KHR_texture_transform's texCoord) reads set 1. The wall's set 0 is
+/// mirrored left to right and its set 1 is the true one, so the wall looks
+/// as its twin with the true set 0 only when set 1 is the one read.
+#[test]
+fn a_texture_reads_the_coordinate_set_it_names() {
+    let tris = facing_quad(-2.0, 1.0);
+    let uv = |p: [f32; 3]| [(p[0] + 1.0) / 2.0, (1.0 - p[1]) / 2.0];
+    let mirrored = |p: [f32; 3]| [(1.0 - p[0]) / 2.0, (1.0 - p[1]) / 2.0];
+    let wall = |set0: &dyn Fn([f32; 3]) -> [f32; 2],
+                set1: Option<&dyn Fn([f32; 3]) -> [f32; 2]>| {
+        let mut doc = document(
+            &[Mesh {
+                triangles: tris.clone(),
+                material: lambert([1.0; 3], [1.0; 3]),
+            }],
+            Some(([0.0, 0.0, 0.0], 0.6)),
+        );
+        doc["images"] = json!([{"uri": png_uri([[255, 0, 0, 255], [0, 255, 0, 255], [0, 0, 255, 255], [255, 255, 255, 255]])}]);
+        doc["samplers"] = json!([{"magFilter": 9728}]);
+        doc["textures"] = json!([{"source": 0, "sampler": 0}]);
+        let uvs: Vec<[[f32; 2]; 3]> = tris.iter().map(|t| t.map(set0)).collect();
+        sppm_tests::gltf::add_uvs(&mut doc, 0, &uvs);
+        if let Some(set1) = set1 {
+            let uvs: Vec<f32> = tris.iter().flatten().flat_map(|&p| set1(p)).collect();
+            sppm_tests::gltf::add_attribute(&mut doc, 0, "TEXCOORD_1", "VEC2", &uvs, 6);
+        }
+        doc
+    };
+    let mut truth = wall(&uv, None);
+    truth["materials"][0]["emissiveTexture"] = json!({"index": 0});
+    let mut direct = wall(&mirrored, Some(&uv));
+    direct["materials"][0]["emissiveTexture"] = json!({"index": 0, "texCoord": 1});
+    let mut transformed = wall(&mirrored, Some(&uv));
+    transformed["extensionsUsed"] = json!(["KHR_texture_transform"]);
+    transformed["materials"][0]["emissiveTexture"] =
+        json!({"index": 0, "extensions": {"KHR_texture_transform": {"texCoord": 1}}});
+    let mut set0 = wall(&mirrored, Some(&uv));
+    set0["materials"][0]["emissiveTexture"] = json!({"index": 0});
+    // Base colour from set 0, emission from set 1: both sets are kept.
+    let mut both = direct.clone();
+    both["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": 0});
+
+    let s = PtSettings {
+        width: 6,
+        height: 6,
+        spp: 1,
+        seed: 9,
+        max_depth: 0,
+        lens: Default::default(),
+    };
+    let image = |doc: &Value| {
+        let scene = json_scene(doc);
+        let mut px = Vec::new();
+        for y in 0..6 {
+            for x in 0..6 {
+                px.push(pixel_sample(&scene, &s, x, y, 0));
+            }
+        }
+        (scene, px)
+    };
+    let (_, want) = image(&truth);
+    assert!(want.iter().any(|l| l.x > 0.9 && l.y < 0.1), "red seen");
+    assert!(want.iter().any(|l| l.y > 0.9 && l.x < 0.1), "green seen");
+    for (name, doc) in [
+        ("texCoord 1", &direct),
+        ("transform's texCoord 1", &transformed),
+        ("two sets", &both),
+    ] {
+        let (scene, got) = image(doc);
+        assert!(!scene.tri_uv[1].is_empty(), "{name}: set 1 stored");
+        for (k, (l, m)) in want.iter().zip(&got).enumerate() {
+            assert!(
+                (*l - *m).abs().max_element() < 1e-5,
+                "{name}, pixel {k}: {l} vs {m}"
+            );
+        }
+    }
+    let (scene, _) = image(&both);
+    assert_eq!(scene.materials[0].uv_sets(), [true, true]);
+    // The mirrored set 0 read instead swaps the wall's halves.
+    let (scene, got) = image(&set0);
+    assert!(
+        scene.tri_uv[1].is_empty(),
+        "set 1 is not stored when no texture reads it"
+    );
+    assert!(
+        want.iter()
+            .zip(&got)
+            .any(|(l, m)| (*l - *m).abs().max_element() > 0.5)
     );
 }

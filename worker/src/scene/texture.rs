@@ -32,12 +32,18 @@ pub struct Texture {
     pub nearest: bool,
 }
 
+/// A surface point's texture coordinates: set 0 and set 1 (TEXCOORD_0 and
+/// TEXCOORD_1; zero where the mesh has no such set).
+pub type Uvs = [Vec2; 2];
+
 /// One use of a texture by a material: which one, and how its UVs map.
 #[derive(Clone, Copy, Debug)]
 pub struct TexRef {
     pub texture: u32,
     /// `KHR_texture_transform` as T * R * S (identity without it).
     pub transform: Mat3,
+    /// The texture coordinate set it reads: 0 or 1.
+    pub set: u8,
 }
 
 /// The IEC 61966-2-1 decoding curve.
@@ -101,8 +107,9 @@ impl Texture {
 }
 
 impl TexRef {
-    pub fn uv(&self, uv: Vec2) -> Vec2 {
-        self.transform.transform_point2(uv)
+    /// Where this use reads the texture: its set's coordinates, transformed.
+    pub fn uv(&self, uv: Uvs) -> Vec2 {
+        self.transform.transform_point2(uv[self.set as usize])
     }
 }
 

@@ -206,11 +206,16 @@ impl Builder<'_> {
                 message: format!("{label}: a KHR_texture_transform is not finite"),
             });
         }
-        if tex_coord != 0 {
+        // Sets 0 and 1 are what glTF's exporters write (a second set for
+        // baked maps); a file naming another reads set 0, with a warning.
+        let set = if tex_coord > 1 {
             self.warn(format!(
-                "{label}: only TEXCOORD_0 is supported; TEXCOORD_{tex_coord} is read as 0"
+                "{label}: only TEXCOORD_0 and TEXCOORD_1 are supported; TEXCOORD_{tex_coord} is read as 0"
             ));
-        }
+            0
+        } else {
+            tex_coord as u8
+        };
         let index = match self.texture_of_gltf.get(&texture.index()) {
             Some(&i) => i,
             None => {
@@ -224,6 +229,7 @@ impl Builder<'_> {
         Ok(TexRef {
             texture: index,
             transform,
+            set,
         })
     }
 
@@ -310,11 +316,21 @@ impl Builder<'_> {
 pub const MAX_TEXELS: u64 = 1 << 28;
 
 impl Material {
-    pub fn is_textured(&self) -> bool {
-        self.base_color_tex.is_some()
-            || self.metallic_roughness_tex.is_some()
-            || self.emissive_tex.is_some()
-            || self.normal_tex.is_some()
+    /// Which texture coordinate sets (0, 1) the material's textures read.
+    pub fn uv_sets(&self) -> [bool; 2] {
+        let mut sets = [false; 2];
+        for t in [
+            &self.base_color_tex,
+            &self.metallic_roughness_tex,
+            &self.emissive_tex,
+            &self.normal_tex,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            sets[t.set as usize] = true;
+        }
+        sets
     }
 }
 

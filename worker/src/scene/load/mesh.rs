@@ -144,40 +144,12 @@ impl Builder<'_> {
         let normals = vertex_normals(prim, &self.buffers, q, n, world, animated).map_err(err)?;
         let normals_ignored = animated && prim.get(&gltf::Semantic::Normals).is_some();
 
-        let textured = self.materials[material as usize].is_textured();
-        let uvs: Option<Vec<Vec2>> = if textured {
-            match prim.get(&gltf::Semantic::TexCoords(0)) {
-                Some(acc) => {
-                    let dims = gltf::accessor::Dimensions::Vec2;
-                    let uv = quantized::attribute::<2>(
-                        &acc,
-                        "TEXCOORD_0",
-                        "TEXCOORD",
-                        dims,
-                        q,
-                        &self.buffers,
-                    );
-                    Some(uv.map_err(err)?.into_iter().map(Vec2::from).collect())
-                }
-                None => {
-                    self.warn(format!(
-                        "mesh {} primitive {}: textured material but no TEXCOORD_0; textures read at (0, 0)",
-                        mesh.index(),
-                        prim.index()
-                    ));
-                    None
-                }
+        let sets = self.materials[material as usize].uv_sets();
+        let mut uvs: [Option<Vec<Vec2>>; 2] = [None, None];
+        for set in 0..2 {
+            if sets[set] {
+                uvs[set] = self.uv_set(mesh, prim, set, n).map_err(err)?;
             }
-        } else {
-            None
-        };
-        if let Some(uv) = &uvs
-            && uv.len() != n
-        {
-            return Err(err(format!(
-                "TEXCOORD_0 has {} entries for {n} vertices",
-                uv.len()
-            )));
         }
         if normals_ignored {
             self.warn(
@@ -196,9 +168,12 @@ impl Builder<'_> {
         if let Some(i) = world_pos.iter().position(|p| !p.is_finite()) {
             return Err(err(format!("vertex {i} is not finite in world space")));
         }
-        let normal_mapped = self.materials[material as usize].normal_tex.is_some();
-        let tangents = match &uvs {
-            Some(uv) if normal_mapped && !animated => {
+        let normal_set = self.materials[material as usize]
+            .normal_tex
+            .map(|t| t.set as usize);
+        let normal_mapped = normal_set.is_some();
+        let tangents = match normal_set.and_then(|s| uvs[s].as_ref()) {
+            Some(uv) if !animated => {
                 let t = super::tangents::tangents(
                     prim,
                     &self.buffers,
@@ -219,7 +194,7 @@ impl Builder<'_> {
                     if animated {
                         "an animated scene poses no tangents"
                     } else {
-                        "no TEXCOORD_0"
+                        "no texture coordinates of its set"
                     }
                 ));
                 None
@@ -249,11 +224,11 @@ impl Builder<'_> {
                     positions[c as usize],
                 ]);
             }
-            if textured {
-                let uv = |i: u32| uvs.as_ref().map_or(Vec2::ZERO, |u| u[i as usize]);
-                // Indexed by triangle: the untextured ones before get zeros.
-                self.tri_uv.resize(self.tris.len() - 1, [Vec2::ZERO; 3]);
-                self.tri_uv.push([uv(a), uv(b), uv(c)]);
+            for set in (0..2).filter(|&s| sets[s]) {
+                let uv = |i: u32| uvs[set].as_ref().map_or(Vec2::ZERO, |u| u[i as usize]);
+                // Indexed by triangle: the ones before without this set get zeros.
+                self.tri_uv[set].resize(self.tris.len() - 1, [Vec2::ZERO; 3]);
+                self.tri_uv[set].push([uv(a), uv(b), uv(c)]);
             }
             if let Some(t) = &tangents {
                 // Indexed by triangle, like the normals below.
@@ -273,6 +248,40 @@ impl Builder<'_> {
             anim.instances.push((node, first_tri..self.tris.len()));
         }
         Ok(())
+    }
+
+    /// TEXCOORD_`set` of a primitive whose material reads it; `None`, with
+    /// a warning, when the primitive has none (its textures are then read
+    /// at (0, 0)).
+    fn uv_set(
+        &mut self,
+        mesh: &gltf::Mesh,
+        prim: &gltf::Primitive,
+        set: usize,
+        n: usize,
+    ) -> Result<Option<Vec<Vec2>>, String> {
+        let label = format!("TEXCOORD_{set}");
+        let Some(acc) = prim.get(&gltf::Semantic::TexCoords(set as u32)) else {
+            self.warn(format!(
+                "mesh {} primitive {}: textured material but no {label}; textures read at (0, 0)",
+                mesh.index(),
+                prim.index()
+            ));
+            return Ok(None);
+        };
+        let dims = gltf::accessor::Dimensions::Vec2;
+        let uv = quantized::attribute::<2>(
+            &acc,
+            &label,
+            "TEXCOORD",
+            dims,
+            self.quantized,
+            &self.buffers,
+        )?;
+        if uv.len() != n {
+            return Err(format!("{label} has {} entries for {n} vertices", uv.len()));
+        }
+        Ok(Some(uv.into_iter().map(Vec2::from).collect()))
     }
 }
 

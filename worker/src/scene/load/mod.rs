@@ -82,7 +82,7 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         warnings: Vec::new(),
         tris: Vec::new(),
         tri_material: Vec::new(),
-        tri_uv: Vec::new(),
+        tri_uv: [Vec::new(), Vec::new()],
         tri_ns: Vec::new(),
         tri_tangents: Vec::new(),
         quantized: gltf
@@ -176,7 +176,7 @@ struct Builder<'a> {
     warnings: Vec<String>,
     tris: Vec<[Vec3; 3]>,
     tri_material: Vec<u32>,
-    tri_uv: Vec<[Vec2; 3]>,
+    tri_uv: [Vec<[Vec2; 3]>; 2],
     /// Shading normals, once some primitive has them (then for every
     /// triangle: the geometric normal where there are none).
     tri_ns: Vec<[Vec3; 3]>,
@@ -458,8 +458,8 @@ impl Builder<'_> {
             self.tri_tangents
                 .resize(self.tris.len(), [glam::Vec4::ZERO; 3]);
         }
-        if !self.tri_uv.is_empty() {
-            self.tri_uv.resize(self.tris.len(), [Vec2::ZERO; 3]);
+        for uv in self.tri_uv.iter_mut().filter(|uv| !uv.is_empty()) {
+            uv.resize(self.tris.len(), [Vec2::ZERO; 3]);
         }
         if !self.tri_ns.is_empty() {
             // The triangles after the last with normals have none.
