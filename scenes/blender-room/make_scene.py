@@ -195,7 +195,8 @@ def build(for_cycles):
     bpy.ops.mesh.primitive_cube_add(size=0.36, location=(0.45, -0.25, 0.185), rotation=(0, 0, math.radians(30)))
     bpy.context.object.data.materials.append(glass)
     for obj in (sphere, monkey):
-        # Cycles' shadow-terminator offsets: off, as glTF has none (README.md).
+        # Cycles' shadow-terminator offsets: off (README.md: ours differs, and
+        # does not show at the test's 8 x 8 blocks).
         obj.cycles.shadow_terminator_geometry_offset = 0.0
         obj.cycles.shadow_terminator_offset = 0.0
     for mat in bpy.data.materials:

@@ -301,7 +301,15 @@ pub fn emitted(scene: &Scene, sp: &SurfacePoint, wo: Vec3, from: Option<(Vec3, f
 /// weighted by the power heuristic against BSDF sampling when `mis` (the
 /// path goes on and may hit the same light), or not at all when the path
 /// stops here (SPPM's visible point). `wo` is in `frame`'s local coordinates.
+///
+/// `camera_side`: the vertex is on the camera's side of SPPM's split, at
+/// or before the path's first diffuse vertex; there the shadow ray leaves
+/// from the smooth surface (`Scene::shadow_origin`). Past it, photons carry
+/// the light in SPPM, PPM and pm, and they leave from the facet, so the
+/// path tracer's shadow rays do too: the integrators then still estimate
+/// one and the same transport.
 #[inline]
+#[allow(clippy::too_many_arguments)]
 pub fn next_event(
     scene: &Scene,
     sp: &SurfacePoint,
@@ -310,6 +318,7 @@ pub fn next_event(
     bsdf: &Bsdf,
     rng: &mut impl Sampler,
     mis: bool,
+    camera_side: bool,
 ) -> Vec3 {
     let u_light = rng.next_f32();
     let u_point = rng.next_2d();
@@ -321,7 +330,13 @@ pub fn next_event(
     if f == Vec3::ZERO || !leaves_as_sampled(sp.ng, frame.n, frame.to_world(wo), ls.wi) {
         return Vec3::ZERO;
     }
-    let origin = offset_origin(sp.p, sp.ng, ls.wi, sp.offset);
+    // From the smooth surface, where the vertex normals describe one.
+    let p = if camera_side {
+        scene.shadow_origin(sp, ls.wi)
+    } else {
+        sp.p
+    };
+    let origin = offset_origin(p, sp.ng, ls.wi, sp.offset);
     let to = ls.target - origin;
     let dist = to.length();
     if !(dist > 0.0) || !scene.unoccluded(origin, to / dist, dist) {

@@ -20,11 +20,11 @@ fn towards_light() -> Vec3 {
     Vec3::new(a.sin(), 0.0, a.cos())
 }
 
-/// A sphere of radius 1 at the origin, 32 segments and 16 rings (11.25
-/// degree facets), seen from z = 4, lit by the light above; with its
-/// vertex normals when `smooth`.
-fn lit_sphere(smooth: bool) -> serde_json::Value {
-    let (tris, normals) = uv_sphere([0.0; 3], 1.0, 32, 16, false);
+/// A sphere of radius 1 at the origin, of `segments` and `segments / 2`
+/// rings (32: 11.25 degree facets), seen from z = 4, lit by the light
+/// above; with its vertex normals when `smooth`.
+fn lit_sphere(smooth: bool, segments: u32) -> serde_json::Value {
+    let (tris, normals) = uv_sphere([0.0; 3], 1.0, segments, segments / 2, false);
     let mut doc = document(
         &[Mesh {
             triangles: tris,
@@ -48,12 +48,11 @@ fn lit_sphere(smooth: bool) -> serde_json::Value {
 /// Relative RMS difference of the path tracer's image of [`lit_sphere`]
 /// from Lambert's law on the true sphere, over the pixels whose 4 x 4
 /// sub-pixel rays all meet the sphere, face the camera by more than 0.3
-/// and the light by more than 0.25 (away from the silhouette, where the
-/// mesh's outline is not the sphere's, and from the terminator, where a
-/// facet's own shadow cuts the smooth shading off: not modelled, see
-/// docs/design.md); and how many pixels that is.
-fn lambert_error(smooth: bool) -> (f64, usize) {
-    let scene = scene_from_json("sphere.gltf", &lit_sphere(smooth));
+/// (away from the silhouette, where the mesh's outline is not the
+/// sphere's) and the light by a cosine in `band`; and how many pixels
+/// that is.
+fn lambert_error(smooth: bool, segments: u32, band: (f32, f32)) -> (f64, usize) {
+    let scene = scene_from_json("sphere.gltf", &lit_sphere(smooth, segments));
     let s = PtSettings {
         width: 48,
         height: 48,
@@ -83,7 +82,7 @@ fn lambert_error(smooth: bool) -> (f64, usize) {
                 }
                 let n = (o + (-b - disc.sqrt()) * d).normalize();
                 let cos_l = n.dot(l);
-                if n.dot(-d) < 0.3 || cos_l < 0.25 {
+                if n.dot(-d) < 0.3 || cos_l < band.0 || cos_l > band.1 {
                     inside = false;
                     break;
                 }
@@ -110,8 +109,8 @@ fn lambert_error(smooth: bool) -> (f64, usize) {
 /// facets' steps fail it fivefold.
 #[test]
 fn a_smooth_sphere_under_a_distant_light_is_lambert() {
-    let (smooth, kept) = lambert_error(true);
-    let (flat, kept_flat) = lambert_error(false);
+    let (smooth, kept) = lambert_error(true, 32, (0.25, 1.0));
+    let (flat, kept_flat) = lambert_error(false, 32, (0.25, 1.0));
     eprintln!("relative RMS from Lambert over {kept} pixels: smooth {smooth:.4}, flat {flat:.4}");
     assert_eq!(kept, kept_flat);
     assert!(kept > 400, "too few pixels kept: {kept}");
@@ -120,6 +119,64 @@ fn a_smooth_sphere_under_a_distant_light_is_lambert() {
         "smooth sphere differs from Lambert by {smooth}"
     );
     assert!(flat > 0.02, "the flat sphere should not pass: {flat}");
+}
+
+/// The shadow terminator (`Scene::shadow_origin`, Hanika 2021): on the
+/// sphere of [`lit_sphere`], every point the camera sees whose smooth
+/// shading faces the light by a cosine under 0.3 casts its shadow ray. From
+/// the facet itself, its neighbours hide the light from many of them (16
+/// segments: 86 of 670; 32: 114 of 676), which cuts the smooth shading off
+/// in facet-shaped steps; from the point lifted onto the smooth surface,
+/// none. The flat sphere's shadow rays start where they did.
+#[test]
+fn shadow_rays_leave_from_the_smooth_surface() {
+    use crate::geometry::offset_origin;
+    for segments in [16, 32] {
+        let l = towards_light();
+        for smooth in [true, false] {
+            let scene = scene_from_json("sphere.gltf", &lit_sphere(smooth, segments));
+            let (mut near, mut hidden_lifted, mut hidden_flat) = (0, 0, 0);
+            for py in 0..96 {
+                for px in 0..96 {
+                    let (o, d) =
+                        scene
+                            .camera
+                            .ray(px as f32 + 0.5, py as f32 + 0.5, 96, 96, Vec2::ZERO);
+                    let Some(hit) = scene.intersect(o, d, f32::INFINITY) else {
+                        continue;
+                    };
+                    let sp = scene.surface(&hit);
+                    let lifted = scene.shadow_origin(&sp, l);
+                    if !smooth {
+                        assert_eq!(lifted, sp.p, "a flat facet's shadow ray moved");
+                        continue;
+                    }
+                    let c = sp.ns.dot(l);
+                    if !(c > 0.0 && c < 0.3) {
+                        continue;
+                    }
+                    near += 1;
+                    let from = |p| offset_origin(p, sp.ng, l, sp.offset);
+                    hidden_lifted += !scene.unoccluded(from(lifted), l, f32::INFINITY) as u32;
+                    hidden_flat += !scene.unoccluded(from(sp.p), l, f32::INFINITY) as u32;
+                }
+            }
+            if smooth {
+                eprintln!(
+                    "{segments} segments: of {near} points near the terminator, {hidden_flat} hidden from the facet, {hidden_lifted} lifted"
+                );
+                assert!(near > 500, "{segments} segments: {near} points");
+                assert!(
+                    hidden_flat > near / 20,
+                    "{segments} segments: the facets hide only {hidden_flat}"
+                );
+                assert_eq!(
+                    hidden_lifted, 0,
+                    "{segments} segments: lifted shadow rays hidden"
+                );
+            }
+        }
+    }
 }
 
 /// The inside of a sphere of radius 1 (48 segments, 24 rings) with its
@@ -235,6 +292,7 @@ fn the_frame_falls_back_in_the_sliver_and_no_direction_crosses_the_facet() {
         ns: Vec3::new(a.sin(), 0.0, a.cos()),
         uv: [Vec2::ZERO; 2],
         tri: 0,
+        b: [0.0; 2],
         offset: 0.0,
     };
     let lambert = Bsdf::Lambert(Lambert { albedo: Vec3::ONE });

@@ -156,7 +156,7 @@ pub fn follow_to_diffuse_parts<L: Sampler>(
         // the path stops and cannot hit the light by BSDF sampling.
         if !bsdf.is_delta() && (!bsdf.is_glossy() || last) {
             if let Some(l) = light_rng.as_deref_mut() {
-                ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, l, false);
+                ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, l, false, true);
             }
             let vp = VisiblePoint {
                 p: sp.p,
@@ -178,7 +178,7 @@ pub fn follow_to_diffuse_parts<L: Sampler>(
         if !bsdf.is_delta()
             && let Some(l) = light_rng.as_deref_mut()
         {
-            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, l, true);
+            ld += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, l, true, true);
         }
         let d_in = path.d;
         in_chain &= bsdf.is_delta();

@@ -75,6 +75,8 @@ pub struct SurfacePoint {
     pub ns: Vec3,
     pub uv: Uvs,
     pub tri: u32,
+    /// The hit's barycentrics (b1, b2) in `tri`.
+    pub b: [f32; 2],
     /// How far to offset new rays from `p` (see `geometry::offset_scale`).
     pub offset: f32,
 }
@@ -141,8 +143,41 @@ impl Scene {
             ns,
             uv,
             tri: hit.tri,
+            b: [hit.b1, hit.b2],
             offset: crate::geometry::offset_scale(p, t),
         }
+    }
+
+    /// Where a shadow ray from `sp` towards `wi` starts, before the usual
+    /// offset: on a triangle with vertex normals, the hit lifted onto the
+    /// smooth surface they describe (Hanika 2021, "Hacking the Shadow
+    /// Terminator", Ray Tracing Gems II, chapter 4): each vertex's tangent
+    /// plane bounds the point from below, and the three lifts are blended
+    /// by the barycentrics. Near the terminator the smooth shading still
+    /// sees a light that the flat facet's neighbours hide; from the lifted
+    /// point the shadow ray clears them. Only where the surface bulges
+    /// (each lift is `max(0, ...)`, so flat and concave parts stay) and the
+    /// light is on the side the vertex normals face; `sp.p` otherwise.
+    #[inline]
+    pub fn shadow_origin(&self, sp: &SurfacePoint, wi: Vec3) -> Vec3 {
+        let Some(n) = self.tri_ns.get(sp.tri as usize) else {
+            return sp.p;
+        };
+        let [b1, b2] = sp.b;
+        let b = [1.0 - b1 - b2, b1, b2];
+        let interpolated = n[0] * b[0] + n[1] * b[1] + n[2] * b[2];
+        if n[0] == Vec3::ZERO || !(interpolated.dot(wi) > 0.0) {
+            return sp.p;
+        }
+        let t = &self.tris[sp.tri as usize];
+        let mut lift = Vec3::ZERO;
+        for i in 0..3 {
+            // Below vertex i's tangent plane by -min(0, (p - p_i) . n_i).
+            let below = (sp.p - t[i]).dot(n[i]).min(0.0);
+            lift -= n[i] * (below * b[i]);
+        }
+        let q = sp.p + lift;
+        if q.is_finite() { q } else { sp.p }
     }
 
     /// The vertex normals of a triangle interpolated at barycentrics (b1,

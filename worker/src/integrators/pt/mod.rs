@@ -40,6 +40,8 @@ impl Default for PtSettings {
 pub fn radiance(scene: &Scene, o: Vec3, d: Vec3, rng: &mut Stream, max_depth: u32) -> Vec3 {
     let mut l = Vec3::ZERO;
     let mut path = CameraPath::new(o, d);
+    // Until the first diffuse vertex, where SPPM's visible point would be.
+    let mut camera_side = true;
     // A ray that leaves the scene ends the path: there is no environment.
     while let Some(hit) = scene.intersect(path.o, path.d, f32::INFINITY) {
         path.beta *= scene.transmittance(&hit, path.d);
@@ -62,7 +64,8 @@ pub fn radiance(scene: &Scene, o: Vec3, d: Vec3, rng: &mut Stream, max_depth: u3
 
         // Next-event estimation.
         if !bsdf.is_delta() {
-            l += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, rng, true);
+            l += path.beta * next_event(scene, &sp, &frame, wo, &bsdf, rng, true, camera_side);
+            camera_side &= bsdf.is_glossy();
         } else {
             rng.next_f32();
             rng.next_2d();
