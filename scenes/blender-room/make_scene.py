@@ -5,7 +5,7 @@ file would be made; with --render it also renders the reference with Cycles
 from the same Blender scene.
 
     python3.11 make_scene.py                      # writes scene.gltf, scene.bin, *.png
-    python3.11 make_scene.py --render --samples 16384 --seed 1 --out pass1.exr
+    python3.11 make_scene.py --render --samples 8192 --size 128 --seed 1 --out cycles1.exr
 
 The room (Blender Z up; the exporter writes glTF's +Y up): a 2 x 2 x 2 m box
 open towards the camera, lit by a double-sided emissive panel under the
@@ -17,7 +17,10 @@ ceiling, holding
 - a cube of absorbing glass (transmission, IOR 1.5, KHR_materials_volume).
 Every opaque material is Lambertian (Principled BSDF, metallic 0,
 Specular IOR Level 0, which Blender exports as specularFactor 0) so that the
-two renderers' material models meet; README.md lists what still differs.
+two renderers' material models meet. For the render, three Cycles terms
+glTF does not have are set to mean what the file means (README.md: how
+much each would differ): the bump map correction off, the shadow-terminator
+offsets 0, and the absorption colour converted to glTF's law.
 """
 import argparse
 import math
