@@ -56,39 +56,22 @@ where
     }
     let get = |b: gltf::Buffer| buffers.get(b.index()).map(Vec::as_slice);
     let norm = acc.normalized();
-    // glTF 3.11: signed c / (2^(b-1) - 1) clamped to -1, unsigned c / (2^b - 1).
-    fn each<T: Copy, const N: usize>(a: [T; N], f: impl Fn(T) -> f32) -> [f32; N] {
-        a.map(f)
-    }
+    // glTF 3.11: normalized, signed c / (2^(b-1) - 1) clamped to -1 and
+    // unsigned c / (2^b - 1) (where the clamp does nothing); otherwise c.
+    let q = |c: f32, max: f32| if norm { (c / max).max(-1.0) } else { c };
     Some(match acc.data_type() {
         DataType::F32 => Iter::<[f32; N]>::new(acc.clone(), get)?.collect(),
         DataType::I8 => Iter::<[i8; N]>::new(acc.clone(), get)?
-            .map(|a| {
-                each(a, |c| {
-                    if norm {
-                        (c as f32 / 127.0).max(-1.0)
-                    } else {
-                        c as f32
-                    }
-                })
-            })
+            .map(|a| a.map(|c| q(c as f32, 127.0)))
             .collect(),
         DataType::U8 => Iter::<[u8; N]>::new(acc.clone(), get)?
-            .map(|a| each(a, |c| if norm { c as f32 / 255.0 } else { c as f32 }))
+            .map(|a| a.map(|c| q(c as f32, 255.0)))
             .collect(),
         DataType::I16 => Iter::<[i16; N]>::new(acc.clone(), get)?
-            .map(|a| {
-                each(a, |c| {
-                    if norm {
-                        (c as f32 / 32767.0).max(-1.0)
-                    } else {
-                        c as f32
-                    }
-                })
-            })
+            .map(|a| a.map(|c| q(c as f32, 32767.0)))
             .collect(),
         DataType::U16 => Iter::<[u16; N]>::new(acc.clone(), get)?
-            .map(|a| each(a, |c| if norm { c as f32 / 65535.0 } else { c as f32 }))
+            .map(|a| a.map(|c| q(c as f32, 65535.0)))
             .collect(),
         DataType::U32 => return None,
     })
