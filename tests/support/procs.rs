@@ -17,6 +17,12 @@ fn profile_dir() -> PathBuf {
 
 /// Builds `sppm` and `sppm-worker` with the test's own profile (a no-op
 /// when they are up to date) and returns the folder that holds them.
+///
+/// The build runs without the variables cargo sets for a running test
+/// (`CARGO_MANIFEST_DIR`, `CARGO_PKG_*`, ...): some build scripts (ring's)
+/// rerun when one of them changes, and then everything above them is
+/// compiled again, for the binaries and again for the next `cargo test`:
+/// 3 to 5 minutes each time.
 pub fn bin_dir() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
@@ -29,7 +35,26 @@ pub fn bin_dir() -> &'static PathBuf {
         };
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml");
-        let status = Command::new(cargo)
+        let mut build = Command::new(cargo);
+        for (k, _) in std::env::vars_os() {
+            let k = k.to_string_lossy();
+            let set_for_tests = k == "OUT_DIR"
+                || k.starts_with("CARGO_PKG_")
+                || [
+                    "CARGO_MANIFEST_DIR",
+                    "CARGO_MANIFEST_PATH",
+                    "CARGO_CRATE_NAME",
+                    "CARGO_BIN_NAME",
+                    "CARGO_PRIMARY_PACKAGE",
+                    "CARGO_TARGET_TMPDIR",
+                    "CARGO_RUSTC_CURRENT_DIR",
+                ]
+                .contains(&k.as_ref());
+            if set_for_tests {
+                build.env_remove(k.as_ref());
+            }
+        }
+        let status = build
             .args([
                 "build",
                 "--quiet",
