@@ -126,6 +126,7 @@ async fn setup(args: &RenderArgs, progress: &indicatif::ProgressBar) -> Result<S
                 .local_addr()
                 .map_err(|e| listen_error(e.to_string()))?;
             let joined = join::serve(listener, secret, remote.clone(), identity)
+                .await
                 .map_err(|e| RenderError::Usage(format!("--tls-cert/--tls-key: {e}")))?;
             progress.suspend(|| eprintln!("sppm: listening for workers on {bound}"));
             Some(joined)
@@ -264,6 +265,7 @@ pub async fn render(
         }
     };
     progress.finish_and_clear();
+    cluster.stop_listening().await;
 
     // The image and the files beside it (the error estimate's), at once.
     let mut files = output::image_files(&args.out, r.img);

@@ -148,3 +148,52 @@ mod tests {
         assert!(matches!(next, Ok(Some(Ok(_)))), "no place came back");
     }
 }
+
+/// The standard gRPC health service (`grpc.health.v1.Health`, what
+/// Kubernetes' gRPC probes and `grpc_health_probe` call) for a server whose
+/// main service is `service` (its full name, `sppm.v1.Worker`). It is
+/// served beside the main service but outside its token check: a probe
+/// presents no token, and learns only SERVING or NOT_SERVING.
+#[derive(Clone)]
+pub struct Health {
+    reporter: tonic_health::server::HealthReporter,
+    service: &'static str,
+}
+
+/// [`Health`], starting NOT_SERVING for `service` (and SERVING for the
+/// server as a whole, ""), and the gRPC service to add to the server.
+pub async fn health(
+    service: &'static str,
+) -> (
+    Health,
+    tonic_health::pb::health_server::HealthServer<impl tonic_health::pb::health_server::Health>,
+) {
+    let (reporter, server) = tonic_health::server::health_reporter();
+    let h = Health { reporter, service };
+    h.set(false).await;
+    (h, server)
+}
+
+impl Health {
+    /// SERVING (`true`) or NOT_SERVING for the main service; the server as
+    /// a whole ("") follows it once the main service has stopped for good
+    /// ([`Health::stopping`]).
+    pub async fn set(&self, serving: bool) {
+        use tonic_health::ServingStatus::{NotServing, Serving};
+        let status = if serving { Serving } else { NotServing };
+        self.reporter.set_service_status(self.service, status).await;
+    }
+
+    /// The server is shutting down: NOT_SERVING for everything, then the
+    /// statuses are dropped, which ends every `Watch` stream once it has
+    /// sent NOT_SERVING (a stream left open would hold the graceful
+    /// shutdown, which waits for every call, forever).
+    pub async fn stopping(&self) {
+        use tonic_health::ServingStatus::NotServing;
+        self.set(false).await;
+        self.reporter.set_service_status("", NotServing).await;
+        let mut r = self.reporter.clone();
+        r.clear_service_status(self.service).await;
+        r.clear_service_status("").await;
+    }
+}

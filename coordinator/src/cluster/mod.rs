@@ -206,6 +206,14 @@ impl Cluster {
         self.joined.is_some()
     }
 
+    /// Takes no more workers: a listener refuses joins from now on, and
+    /// its health service says NOT_SERVING.
+    pub async fn stop_listening(&self) {
+        if let Some(j) = &self.joined {
+            j.close().await;
+        }
+    }
+
     /// Resolves when a worker has joined (never, without a listener).
     pub async fn joining(&self) {
         match &self.joined {

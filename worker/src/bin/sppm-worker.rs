@@ -149,8 +149,22 @@ async fn main() {
             std::process::exit(0);
         });
     }
+    // Ctrl-C, or SIGTERM (what Kubernetes sends a pod it deletes): calls
+    // in flight are answered, then the server stops.
     let shutdown = async {
-        let _ = tokio::signal::ctrl_c().await;
+        let term = async {
+            use tokio::signal::unix::{SignalKind, signal};
+            match signal(SignalKind::terminate()) {
+                Ok(mut t) => {
+                    t.recv().await;
+                }
+                Err(_) => std::future::pending::<()>().await,
+            }
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term => {}
+        }
     };
     if args.token.is_none() {
         eprintln!(

@@ -515,7 +515,17 @@ async fn serve<S: pb::worker_server::Worker>(
     if let Some(id) = identity {
         builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(id))?;
     }
+    // SERVING from the first call this server can answer, which is when it
+    // can take a scene; NOT_SERVING once it is told to stop (a pod being
+    // deleted gets SIGTERM, and its calls in flight finish).
+    let (health, health_svc) = serve::health(pb::worker_server::SERVICE_NAME).await;
+    health.set(true).await;
+    let shutdown = async move {
+        shutdown.await;
+        health.stopping().await;
+    };
     builder
+        .add_service(health_svc)
         .add_service(svc)
         .serve_with_incoming_shutdown(incoming, shutdown)
         .await
