@@ -285,6 +285,11 @@ pub struct RenderArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// SPPM/PPM: serve Prometheus metrics (OpenMetrics text) at http://ADDR/metrics while the render runs: iterations,
+    /// photons traced and merged, photons/s, per-worker jobs, failures, late calls and backups, merge time, bytes in
+    /// and out, the error estimate's median and coverage, checkpoint age. They name no secret and carry no image.
+    #[arg(long, value_name = "ADDR")]
+    pub metrics: Option<std::net::SocketAddr>,
 }
 
 /// The image, the seed and the camera, for every integrator.

@@ -11,6 +11,7 @@
 //! - [`output`]: EXR and PNG preview; [`compare`]: images against references.
 //! - [`bench`]: `sppm bench accuracy` (error against time) and `sppm bench scaling` (workers).
 //! - [`render`]: `sppm render` from arguments to files; [`settings`]: the flags as each integrator's settings.
+//! - [`live`]: what a running render shows outside: its state, as Prometheus metrics (`--metrics`).
 //! - [`cpu`]: the process's own CPU time (the scaling benchmark's coordinator column).
 //! - [`commands`]: one file per subcommand (render, compare, average, bench): what it prints, its exit code.
 
@@ -20,6 +21,7 @@ pub mod cluster;
 pub mod commands;
 pub mod compare;
 pub mod cpu;
+pub mod live;
 pub mod output;
 pub mod pm;
 pub mod render;

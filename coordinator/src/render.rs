@@ -35,6 +35,8 @@ pub enum RenderError {
     File(#[from] FileError),
     #[error("--listen {addr}: {message}")]
     Listen { addr: String, message: String },
+    #[error("--metrics {addr}: {message}")]
+    Metrics { addr: String, message: String },
     /// Flags that do not go together.
     #[error("{0}")]
     Usage(String),
@@ -167,6 +169,11 @@ fn check_flags(args: &RenderArgs) -> Result<(), RenderError> {
         settings::check_pixels(w, h)?;
     }
     let tiled = matches!(args.integrator, Integrator::Pt | Integrator::Pm);
+    if tiled && args.metrics.is_some() {
+        return Err(RenderError::Usage(
+            "--metrics is for --integrator sppm and ppm (their iterations and photons)".into(),
+        ));
+    }
     if tiled && (args.progressive.checkpoint.is_some() || args.progressive.resume.is_some()) {
         return Err(RenderError::Usage(
             "--checkpoint and --resume are for --integrator sppm and ppm".into(),
@@ -210,6 +217,10 @@ pub async fn render(
             .map_err(|e| FileError::new(parent, "cannot create the output folder", e))?;
     }
     check_flags(args)?;
+    let live = match args.metrics {
+        Some(addr) => Some(serve_metrics(args, addr, progress).await?),
+        None => None,
+    };
     let setup = setup(args, progress).await?;
     let waiting = || progress.suspend(|| eprintln!("sppm: waiting for a worker to join"));
     let (mut cluster, info) = Cluster::start(setup, bundle, waiting).await?;
@@ -261,11 +272,14 @@ pub async fn render(
         }
         Integrator::Sppm | Integrator::Ppm => {
             let s = settings::progressive(args, width, height, &info)?;
-            progressive(args, &mut cluster, &s, progress).await?
+            progressive(args, &mut cluster, &s, progress, live.clone()).await?
         }
     };
     progress.finish_and_clear();
     cluster.stop_listening().await;
+    if let Some(l) = &live {
+        l.update(|l| l.finished = true);
+    }
 
     // The image and the files beside it (the error estimate's), at once.
     let mut files = output::image_files(&args.out, r.img);
@@ -284,13 +298,34 @@ pub async fn render(
     })
 }
 
+/// `--metrics ADDR`: binds it, says where (the port may be 0), and serves
+/// the render's [`crate::live::Live`] state there.
+async fn serve_metrics(
+    args: &RenderArgs,
+    addr: std::net::SocketAddr,
+    progress: &indicatif::ProgressBar,
+) -> Result<crate::live::Live, RenderError> {
+    let failed = |e: std::io::Error| RenderError::Metrics {
+        addr: addr.to_string(),
+        message: e.to_string(),
+    };
+    let listener = tokio::net::TcpListener::bind(addr).await.map_err(failed)?;
+    let bound = listener.local_addr().map_err(failed)?;
+    let name = format!("{:?}", args.integrator).to_lowercase();
+    let live = crate::live::Live::new(&name, 0, 0);
+    crate::live::metrics::serve(listener, live.clone());
+    progress.suspend(|| eprintln!("sppm: metrics on http://{bound}/metrics"));
+    Ok(live)
+}
+
 /// SPPM or PPM: fresh or resumed statistics, the progress line, the error
-/// target, snapshots and checkpoints.
+/// target, snapshots and checkpoints, and the state shown to `live`.
 async fn progressive(
     args: &RenderArgs,
     cluster: &mut Cluster,
     s: &settings::ProgressiveSettings,
     progress: &indicatif::ProgressBar,
+    shown_to: Option<crate::live::Live>,
 ) -> Result<Rendered, RenderError> {
     match s.iterations {
         // Until the time limit or the error target: no length to show.
@@ -322,7 +357,11 @@ async fn progressive(
             .map(|p| (p, args.progressive.checkpoint_every)),
         identity,
         stop: stop_on_signal(),
+        live: shown_to.clone(),
     };
+    // Without a target, the shown error estimate is made at most once a
+    // second (it costs a pass over the image).
+    let mut estimated: Option<Instant> = None;
     let photons_at_start = regions.photons;
     let mut write_error = None;
     let mut snapshots = output::Background::default();
@@ -337,21 +376,36 @@ async fn progressive(
             );
             // The error target: the share of pixels under it.
             let mut reached = false;
-            if let Some(target) = args.progressive.target_error
-                && r.iterations >= 2
-            {
+            let target = args.progressive.target_error;
+            let shown = shown_to.is_some()
+                && !s.disk_kernel
+                && estimated.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
+            if (target.is_some() || shown) && r.iterations >= 2 {
                 let img = r.image();
                 let e = error::of_regions(r, args.progressive.confidence);
-                let (share, median) =
-                    error::coverage(&img, &e.bound, target, args.progressive.error_floor);
-                msg += &format!(
-                    ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
-                    median * 100.0,
-                    share * 100.0,
-                    target * 100.0
+                let (share, median) = error::coverage(
+                    &img,
+                    &e.bound,
+                    target.unwrap_or(0.0),
+                    args.progressive.error_floor,
                 );
-                reached = share >= args.progressive.target_coverage;
-                stopped_at = reached.then_some((share, median));
+                if let Some(target) = target {
+                    msg += &format!(
+                        ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
+                        median * 100.0,
+                        share * 100.0,
+                        target * 100.0
+                    );
+                    reached = share >= args.progressive.target_coverage;
+                    stopped_at = reached.then_some((share, median));
+                }
+                if let Some(l) = &shown_to {
+                    l.update(|l| {
+                        l.error_median = Some(median);
+                        l.error_coverage = target.map(|_| share);
+                    });
+                }
+                estimated = Some(Instant::now());
             }
             progress.set_message(msg);
             // The last iteration's image is written once, after the loop.

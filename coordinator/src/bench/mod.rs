@@ -111,6 +111,7 @@ impl Session {
             checkpoint: None,
             identity: crate::sppm::checkpoint::Identity::of(self.cluster.scene_hash(), s),
             stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+            live: None,
         };
         let regions = crate::sppm::Regions::new(s.width, s.height, s.first_radius(), s.alpha)
             .with_strata(s.strata);

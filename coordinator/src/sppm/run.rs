@@ -154,6 +154,10 @@ pub struct IterationCost {
     pub check: f64,
     /// Photon ranges partials brought twice, traced again apart.
     pub apart: usize,
+    /// Photons traced in the jobs the coordinator took, one copy each: the
+    /// first jobs, sent with the camera pass, and the queued jobs, those of
+    /// an attempt lost with its workers included (then more than merged).
+    pub traced: u64,
     /// Bytes on the worker sockets during the iteration (to / from workers).
     pub sent: u64,
     pub received: u64,
@@ -162,11 +166,43 @@ pub struct IterationCost {
     pub cpu: f64,
 }
 
-/// Where and how often to checkpoint, and the flag that asks for a stop.
+/// Where and how often to checkpoint, the flag that asks for a stop, and
+/// the state shown outside the render (`--metrics`), if it is shown.
 pub struct Persistence {
     pub checkpoint: Option<(std::path::PathBuf, u64)>,
     pub identity: crate::sppm::checkpoint::Identity,
     pub stop: Arc<std::sync::atomic::AtomicBool>,
+    pub live: Option<crate::live::Live>,
+}
+
+/// The counts of the render so far into `live`: after each merge, and
+/// after each checkpoint (`saved`).
+fn show(
+    live: &crate::live::Live,
+    cluster: &Cluster,
+    s: &ProgressiveSettings,
+    regions: &Regions,
+    photons_at_start: u64,
+    cost: &IterationCost,
+    saved: bool,
+) {
+    let (sent, received) = cluster.traffic();
+    live.update(|l| {
+        l.width = s.width;
+        l.height = s.height;
+        l.iterations = regions.iterations;
+        l.iterations_total = (s.iterations != u64::MAX).then_some(s.iterations);
+        l.merged = regions.photons - photons_at_start;
+        l.workers = cluster.stats();
+        l.live_workers = cluster.live();
+        l.merge_seconds += cost.merge;
+        l.traced += cost.traced;
+        l.bytes_sent = sent;
+        l.bytes_received = received;
+        if saved {
+            l.checkpoint_at = Some(Instant::now());
+        }
+    });
 }
 
 #[cfg(test)]
@@ -211,9 +247,14 @@ pub async fn run(
     mut on_iteration: impl FnMut(&Regions, Duration, usize, &IterationCost) -> bool,
 ) -> Result<(Regions, bool), RunError> {
     let start = Instant::now();
+    let photons_at_start = regions.photons;
     // One for the whole render, whatever attempts an iteration takes.
     let render = render_id();
     for iteration in regions.iterations..s.iterations {
+        // Photons of the queued jobs taken, the iteration's lost attempts
+        // included.
+        let queued = |c: &Cluster| c.stats().iter().map(|w| w.samples).sum::<u64>();
+        let queued_before = queued(cluster);
         // One attempt at the iteration; if every worker is lost on the
         // way, a listening coordinator waits for one to join and starts the
         // iteration again (nothing of the failed attempt is kept).
@@ -254,12 +295,13 @@ pub async fn run(
                 let camera = camera_pass(cluster, s, &regions, iteration, &jobs, render).await?;
                 let camera_wall = t0.elapsed().as_secs_f64();
                 let handed = &jobs[..camera.handed];
+                let first_photons: u64 = handed.iter().map(|j| j.1 as u64).sum();
                 let mut pass = photon_pass(cluster, s, iteration, batch, handed).await?;
                 pass.jobs += handed.len();
-                Ok::<_, ClusterError>((camera.rows, pass, camera.busy, camera_wall))
+                Ok::<_, ClusterError>((camera.rows, pass, camera.busy, camera_wall, first_photons))
             };
             match attempt.await {
-                Ok((ld, pass, camera_busy, camera_wall)) => {
+                Ok((ld, pass, camera_busy, camera_wall, first_photons)) => {
                     let after = cluster.traffic();
                     let cost = IterationCost {
                         workers: live,
@@ -272,6 +314,7 @@ pub async fn run(
                         take_wall: pass.take_wall,
                         check: pass.check_wall,
                         apart: pass.apart_ranges,
+                        traced: first_photons + queued(cluster) - queued_before,
                         sent: after.0 - bytes_before.0,
                         received: after.1 - bytes_before.1,
                         cpu: -cpu_before.unwrap_or(f64::NAN),
@@ -320,10 +363,15 @@ pub async fn run(
         let last = reached
             || regions.iterations == s.iterations
             || s.time_limit.is_some_and(|t| elapsed >= t);
+        let mut saved = false;
         if let Some((path, every)) = &persist.checkpoint
             && (stop || last || regions.iterations.is_multiple_of(*every))
         {
             crate::sppm::checkpoint::save(path, &persist.identity, &regions)?;
+            saved = true;
+        }
+        if let Some(live) = &persist.live {
+            show(live, cluster, s, &regions, photons_at_start, &cost, saved);
         }
         if stop {
             return Ok((regions, true));
