@@ -124,3 +124,29 @@ fn a_listening_coordinator_is_serving_while_it_takes_joins() {
     let (o, _) = fault::finish(coord);
     assert!(o.status.success());
 }
+
+/// A worker told to join a coordinator that never comes up keeps trying
+/// for --join-wait, then gives up with an error that names it.
+#[test]
+fn a_worker_gives_up_on_an_unreachable_coordinator_after_join_wait() {
+    let free = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = free.local_addr().unwrap().to_string();
+    drop(free);
+    let t0 = std::time::Instant::now();
+    let o = procs::sppm_worker()
+        .args(["--listen", "127.0.0.1:0", "--token", "t", "--join", &addr])
+        .args(["--join-wait", "2", "--exit-when-done"])
+        .output()
+        .unwrap();
+    let took = t0.elapsed().as_secs_f64();
+    assert_eq!(o.status.code(), Some(1), "{}", procs::stderr(&o));
+    assert!(
+        procs::stderr(&o).contains(&format!("cannot reach the coordinator at {addr}")),
+        "{}",
+        procs::stderr(&o)
+    );
+    assert!(
+        (1.0..15.0).contains(&took),
+        "gave up after {took:.1} s, not about 2"
+    );
+}

@@ -32,6 +32,13 @@ struct Args {
     /// The address the coordinator should call back [default: the bound address].
     #[arg(long, requires = "join")]
     advertise: Option<String>,
+    /// With --join: how long to keep trying a coordinator that cannot be reached (not up yet, or restarting), in seconds.
+    #[arg(long, default_value_t = 120.0, requires = "join", value_parser = seconds)]
+    join_wait: f64,
+    /// With --join: exit (status 0) when the render is over: the coordinator says so (its health turns NOT_SERVING),
+    /// or it is gone for --join-wait. Workers run as a batch job of their own end with the render.
+    #[arg(long, requires = "join")]
+    exit_when_done: bool,
     /// TLS certificate and key (PEM) to serve with.
     #[arg(long, requires = "tls_key")]
     tls_cert: Option<std::path::PathBuf>,
@@ -83,6 +90,16 @@ struct Args {
     /// worker makes sure it never outlives it, even after a kill -9.
     #[arg(long, hide = true)]
     exit_with_stdin: bool,
+}
+
+/// A non-negative, finite number of seconds.
+fn seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!(
+            "{s:?} is not a number of seconds (finite, at least 0)"
+        )),
+    }
 }
 
 #[tokio::main]
@@ -190,13 +207,21 @@ async fn main() {
         }
     });
     if let Some(coordinator) = args.join.clone() {
-        let advertise = args.advertise.clone().unwrap_or_else(|| addr.to_string());
-        let token = args.token.clone();
+        let options = sppm_worker::service::JoinOptions {
+            coordinator,
+            advertise: args.advertise.clone().unwrap_or_else(|| addr.to_string()),
+            token: args.token.clone(),
+            tls: join_tls,
+            wait: std::time::Duration::from_secs_f64(args.join_wait),
+            follow: args.exit_when_done,
+        };
         // The server must be up before the coordinator calls back.
         tokio::spawn(async move {
-            match sppm_worker::service::join(&coordinator, &advertise, token.as_deref(), join_tls)
-                .await
-            {
+            match sppm_worker::service::join_and_follow(&options).await {
+                Ok(m) if options.follow => {
+                    eprintln!("sppm-worker: {m}; exiting");
+                    std::process::exit(0);
+                }
                 Ok(m) => eprintln!("sppm-worker: {m}"),
                 Err(e) => {
                     eprintln!("error: {e}");

@@ -6,6 +6,7 @@ mod begin_relay;
 mod cache;
 mod convert;
 mod job;
+mod join;
 mod pm;
 mod pt;
 pub mod relay;
@@ -14,6 +15,7 @@ mod sppm;
 mod take;
 
 pub use convert::RequestError;
+pub use join::{JoinError, JoinOptions, join, join_and_follow};
 pub use pm::{PmRequestError, PmTileJob};
 pub use pt::TileJob;
 pub use sppm::{IterationJob, SppmRequestError, photon_batch};
@@ -327,74 +329,6 @@ async fn stall_once(slot: &Mutex<Option<std::time::Duration>>, what: &str) {
         );
         tokio::time::sleep(d).await;
     }
-}
-
-/// Why joining a coordinator failed; each names the coordinator.
-#[derive(Debug, thiserror::Error)]
-pub enum JoinError {
-    #[error("{0}: not an address: {1}")]
-    Address(String, String),
-    #[error("{0}: {1}")]
-    Plain(String, String),
-    #[error("TLS: {0}")]
-    Tls(String),
-    #[error("cannot reach the coordinator at {0}: {1}")]
-    Unreachable(String, String),
-    #[error("the token must be printable ASCII")]
-    Token,
-    #[error("the coordinator at {0} refused: {1}")]
-    Refused(String, String),
-}
-
-/// Offers this worker, reachable at `advertise`, to the coordinator at
-/// `coordinator` (host:port), presenting the render's token; returns the
-/// coordinator's answer.
-pub async fn join(
-    coordinator: &str,
-    advertise: &str,
-    token: Option<&str>,
-    tls: Option<tonic::transport::ClientTlsConfig>,
-) -> Result<String, JoinError> {
-    sppm_proto::token::check_scheme(coordinator, tls.is_some())
-        .map_err(|why| JoinError::Plain(coordinator.into(), why))?;
-    let scheme = if tls.is_some() { "https" } else { "http" };
-    let uri = if coordinator.contains("://") {
-        coordinator.to_string()
-    } else {
-        format!("{scheme}://{coordinator}")
-    };
-    let mut endpoint = tonic::transport::Endpoint::from_shared(uri)
-        .map_err(|e| JoinError::Address(coordinator.into(), e.to_string()))?
-        .connect_timeout(std::time::Duration::from_secs(10));
-    if let Some(tls) = tls {
-        endpoint = endpoint
-            .tls_config(tls)
-            .map_err(|e| JoinError::Tls(e.to_string()))?;
-    }
-    let channel = endpoint
-        .connect()
-        .await
-        .map_err(|e| JoinError::Unreachable(coordinator.into(), e.to_string()))?;
-    let mut client = pb::coordinator_client::CoordinatorClient::new(channel);
-    let mut req = Request::new(pb::JoinRequest {
-        addr: advertise.to_string(),
-    });
-    if let Some(t) = token {
-        let v = format!("Bearer {t}")
-            .parse()
-            .map_err(|_| JoinError::Token)?;
-        req.metadata_mut().insert("authorization", v);
-    }
-    // The coordinator calls this worker back (connect, Hello) before it
-    // answers: within 10 + 10 s, or it is stuck.
-    let wait = std::time::Duration::from_secs(30);
-    tokio::time::timeout(wait, client.join(req))
-        .await
-        .map_err(|_| {
-            JoinError::Unreachable(coordinator.into(), "no answer to Join within 30 s".into())
-        })?
-        .map(|r| r.into_inner().message)
-        .map_err(|s| JoinError::Refused(coordinator.into(), s.message().to_string()))
 }
 
 /// Refuses calls that do not present the render's token (when there is one).
