@@ -9,7 +9,7 @@
 
 use serde::Deserialize;
 use serde_json::Value;
-use sppm_tests::procs;
+use sppm_tests::procs::{self, Killed};
 use std::process::{Child, Command};
 
 /// The objects of `deploy/overlays/NAME`, as kustomize renders them.
@@ -94,18 +94,6 @@ fn with(args: &[String], flag: &str, value: &str) -> Vec<String> {
     a
 }
 
-/// Children killed when the test ends, however it ends.
-struct Killed(Vec<Child>);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
 /// Waits for `child` to exit, at most `secs` seconds.
 fn exits(child: &mut Child, secs: u64, what: &str) -> std::process::ExitStatus {
     let t0 = std::time::Instant::now();
@@ -162,6 +150,10 @@ fn the_small_overlay_run_as_local_processes_renders_the_bytes_of_two_local_worke
         format!("$(POD_IP):{}", port_of(listen))
     );
     assert_eq!(port_of(listen), container_port(worker, "grpc"));
+    assert_eq!(
+        port_of(after(&c_args, "--status")),
+        container_port(coordinator, "status")
+    );
     let metrics = port_of(after(&c_args, "--metrics"));
     assert_eq!(metrics, container_port(coordinator, "metrics"));
     let annotations =
@@ -200,8 +192,12 @@ fn the_small_overlay_run_as_local_processes_renders_the_bytes_of_two_local_worke
         .replace("/data/", &format!("{}/", dir.display()))
     };
     let c_local: Vec<String> = with(
-        &with(&c_args, "--listen", &coordinator_addr),
-        "--metrics",
+        &with(
+            &with(&c_args, "--listen", &coordinator_addr),
+            "--metrics",
+            "127.0.0.1:0",
+        ),
+        "--status",
         "127.0.0.1:0",
     )
     .iter()
@@ -260,6 +256,7 @@ fn the_small_overlay_run_as_local_processes_renders_the_bytes_of_two_local_worke
         "--listen",
         "--workers",
         "--metrics",
+        "--status",
     ] {
         flags = without(&flags, f);
     }

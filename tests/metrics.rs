@@ -171,7 +171,7 @@ fn metrics_flags_that_cannot_work_are_refused_by_name() {
         ),
         (
             vec!["--metrics", "127.0.0.1:0", "--integrator", "pt"],
-            "--metrics is for --integrator sppm and ppm".to_string(),
+            "--metrics and --status are for --integrator sppm and ppm".to_string(),
         ),
     ] {
         let o = fault::start(&dir.join("x.exr"), &extra)

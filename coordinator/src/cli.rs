@@ -290,6 +290,11 @@ pub struct RenderArgs {
     /// and out, the error estimate's median and coverage, checkpoint age. They name no secret and carry no image.
     #[arg(long, value_name = "ADDR")]
     pub metrics: Option<std::net::SocketAddr>,
+    /// SPPM/PPM: serve a live status page at http://ADDR/ (the image as snapshots are written, the error map, the
+    /// workers, the error curve, iterations, photons/s and ETA; the same as JSON at /status.json). Off loopback it
+    /// needs --token, and every request must present it (?token=T).
+    #[arg(long, value_name = "ADDR")]
+    pub status: Option<std::net::SocketAddr>,
 }
 
 /// The image, the seed and the camera, for every integrator.

@@ -11,7 +11,7 @@
 //! - [`output`]: EXR and PNG preview; [`compare`]: images against references.
 //! - [`bench`]: `sppm bench accuracy` (error against time) and `sppm bench scaling` (workers).
 //! - [`render`]: `sppm render` from arguments to files; [`settings`]: the flags as each integrator's settings.
-//! - [`live`]: what a running render shows outside: its state, as Prometheus metrics (`--metrics`).
+//! - [`live`]: what a running render shows outside: its state, as Prometheus metrics (`--metrics`) and a live status page (`--status`).
 //! - [`cpu`]: the process's own CPU time (the scaling benchmark's coordinator column).
 //! - [`commands`]: one file per subcommand (render, compare, average, bench): what it prints, its exit code.
 

@@ -122,10 +122,26 @@ pub fn srgb_encode(v: f32) -> u8 {
     (e * 255.0 + 0.5) as u8
 }
 
-/// Writes the PNG preview.
-pub fn write_png(path: &Path, img: &Image) -> Result<(), WriteError> {
+/// `img` as 8-bit RGB: through the sRGB curve (the preview), or as it is
+/// (values in [0, 1] already display-encoded, e.g. false colour).
+fn display_bytes(img: &Image, srgb: bool) -> Vec<u8> {
     use rayon::prelude::*;
-    let bytes: Vec<u8> = img.rgb.par_iter().map(|&v| srgb_encode(v)).collect();
+    let linear = |v: f32| {
+        (if v.is_finite() {
+            v.clamp(0.0, 1.0)
+        } else {
+            0.0
+        } * 255.0
+            + 0.5) as u8
+    };
+    img.rgb
+        .par_iter()
+        .map(|&v| if srgb { srgb_encode(v) } else { linear(v) })
+        .collect()
+}
+
+fn save_png(path: &Path, img: &Image, srgb: bool) -> Result<(), WriteError> {
+    let bytes = display_bytes(img, srgb);
     image::save_buffer(path, &bytes, img.width, img.height, image::ColorType::Rgb8).map_err(|e| {
         WriteError {
             path: path.display().to_string(),
@@ -134,27 +150,32 @@ pub fn write_png(path: &Path, img: &Image) -> Result<(), WriteError> {
     })
 }
 
+/// Writes the PNG preview.
+pub fn write_png(path: &Path, img: &Image) -> Result<(), WriteError> {
+    save_png(path, img, true)
+}
+
 /// Writes `img` (values in [0, 1], already display-encoded, e.g. false
 /// colour) as an 8-bit PNG without the sRGB curve.
 pub fn write_png_linear(path: &Path, img: &Image) -> Result<(), WriteError> {
-    let bytes: Vec<u8> = img
-        .rgb
-        .iter()
-        .map(|&v| {
-            (if v.is_finite() {
-                v.clamp(0.0, 1.0)
-            } else {
-                0.0
-            } * 255.0
-                + 0.5) as u8
-        })
-        .collect();
-    image::save_buffer(path, &bytes, img.width, img.height, image::ColorType::Rgb8).map_err(|e| {
-        WriteError {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        }
-    })
+    save_png(path, img, false)
+}
+
+/// The PNG file of `img`, in memory: as the preview (`srgb`) or as
+/// [`write_png_linear`] writes it.
+pub fn png_bytes(img: &Image, srgb: bool) -> Vec<u8> {
+    use image::ImageEncoder;
+    let bytes = display_bytes(img, srgb);
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(
+            &bytes,
+            img.width,
+            img.height,
+            image::ExtendedColorType::Rgb8,
+        )
+        .expect("encoding a PNG in memory does not fail");
+    out
 }
 
 /// Writes every file of `files` (path, what to write) at once, each on a

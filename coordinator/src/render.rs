@@ -35,8 +35,13 @@ pub enum RenderError {
     File(#[from] FileError),
     #[error("--listen {addr}: {message}")]
     Listen { addr: String, message: String },
-    #[error("--metrics {addr}: {message}")]
-    Metrics { addr: String, message: String },
+    /// `--metrics` or `--status` (`flag`) cannot listen on `addr`.
+    #[error("{flag} {addr}: {message}")]
+    Serve {
+        flag: &'static str,
+        addr: String,
+        message: String,
+    },
     /// Flags that do not go together.
     #[error("{0}")]
     Usage(String),
@@ -169,10 +174,18 @@ fn check_flags(args: &RenderArgs) -> Result<(), RenderError> {
         settings::check_pixels(w, h)?;
     }
     let tiled = matches!(args.integrator, Integrator::Pt | Integrator::Pm);
-    if tiled && args.metrics.is_some() {
+    if tiled && (args.metrics.is_some() || args.status.is_some()) {
         return Err(RenderError::Usage(
-            "--metrics is for --integrator sppm and ppm (their iterations and photons)".into(),
+            "--metrics and --status are for --integrator sppm and ppm (their iterations and photons)".into(),
         ));
+    }
+    if let Some(addr) = args.status
+        && !addr.ip().is_loopback()
+        && args.cluster.token.is_none()
+    {
+        return Err(RenderError::Usage(format!(
+            "--status {addr} would show the render to anyone who reaches it: give --token (or SPPM_TOKEN), which every request must then present, or a loopback address"
+        )));
     }
     if tiled && (args.progressive.checkpoint.is_some() || args.progressive.resume.is_some()) {
         return Err(RenderError::Usage(
@@ -217,10 +230,7 @@ pub async fn render(
             .map_err(|e| FileError::new(parent, "cannot create the output folder", e))?;
     }
     check_flags(args)?;
-    let live = match args.metrics {
-        Some(addr) => Some(serve_metrics(args, addr, progress).await?),
-        None => None,
-    };
+    let live = live_views(args, progress).await?;
     let setup = setup(args, progress).await?;
     let waiting = || progress.suspend(|| eprintln!("sppm: waiting for a worker to join"));
     let (mut cluster, info) = Cluster::start(setup, bundle, waiting).await?;
@@ -298,24 +308,61 @@ pub async fn render(
     })
 }
 
-/// `--metrics ADDR`: binds it, says where (the port may be 0), and serves
-/// the render's [`crate::live::Live`] state there.
-async fn serve_metrics(
+/// `--metrics ADDR` and `--status ADDR`: binds each, says where (the port
+/// may be 0), and serves the render's one [`crate::live::Live`] state
+/// there; `None` when neither is asked for.
+async fn live_views(
     args: &RenderArgs,
-    addr: std::net::SocketAddr,
     progress: &indicatif::ProgressBar,
-) -> Result<crate::live::Live, RenderError> {
-    let failed = |e: std::io::Error| RenderError::Metrics {
-        addr: addr.to_string(),
-        message: e.to_string(),
-    };
-    let listener = tokio::net::TcpListener::bind(addr).await.map_err(failed)?;
-    let bound = listener.local_addr().map_err(failed)?;
+) -> Result<Option<crate::live::Live>, RenderError> {
+    if args.metrics.is_none() && args.status.is_none() {
+        return Ok(None);
+    }
     let name = format!("{:?}", args.integrator).to_lowercase();
     let live = crate::live::Live::new(&name, 0, 0);
-    crate::live::metrics::serve(listener, live.clone());
-    progress.suspend(|| eprintln!("sppm: metrics on http://{bound}/metrics"));
-    Ok(live)
+    let bind = |flag: &'static str, addr: std::net::SocketAddr| async move {
+        let failed = |e: std::io::Error| RenderError::Serve {
+            flag,
+            addr: addr.to_string(),
+            message: e.to_string(),
+        };
+        let listener = tokio::net::TcpListener::bind(addr).await.map_err(failed)?;
+        let bound = listener.local_addr().map_err(failed)?;
+        Ok::<_, RenderError>((listener, bound))
+    };
+    if let Some(addr) = args.metrics {
+        let (listener, bound) = bind("--metrics", addr).await?;
+        crate::live::metrics::serve(listener, live.clone());
+        progress.suspend(|| eprintln!("sppm: metrics on http://{bound}/metrics"));
+    }
+    if let Some(addr) = args.status {
+        let (listener, bound) = bind("--status", addr).await?;
+        let token = (!addr.ip().is_loopback())
+            .then(|| args.cluster.token.clone())
+            .flatten();
+        crate::live::status::serve(listener, live.clone(), token);
+        progress.suspend(|| eprintln!("sppm: status page on http://{bound}/"));
+    }
+    Ok(Some(live))
+}
+
+/// Publishes `r`'s image and error map to the status page (the next
+/// snapshot).
+fn publish(live: &crate::live::Live, r: &crate::sppm::Regions, args: &RenderArgs, disk: bool) {
+    let img = r.image();
+    let image = bytes::Bytes::from(output::png_bytes(&img, true));
+    let error = (!disk && r.iterations >= 2).then(|| {
+        let e = error::of_regions(r, args.progressive.confidence);
+        let map = error::false_colour_error(&img, &e.bound, args.progressive.error_floor);
+        bytes::Bytes::from(output::png_bytes(&map, false))
+    });
+    live.update(|l| {
+        l.snapshot += 1;
+        l.image_png = Some(image);
+        if error.is_some() {
+            l.error_png = error;
+        }
+    });
 }
 
 /// SPPM or PPM: fresh or resumed statistics, the progress line, the error
@@ -362,6 +409,15 @@ async fn progressive(
     // Without a target, the shown error estimate is made at most once a
     // second (it costs a pass over the image).
     let mut estimated: Option<Instant> = None;
+    // The status page's image: at each snapshot, and at least every 10 s.
+    let mut published: Option<Instant> = None;
+    if let Some(l) = &shown_to {
+        l.update(|l| {
+            l.iterations_at_start = regions.iterations;
+            l.target_error = args.progressive.target_error;
+            l.time_limit = s.time_limit.map(|t| t.as_secs_f64());
+        });
+    }
     let photons_at_start = regions.photons;
     let mut write_error = None;
     let mut snapshots = output::Background::default();
@@ -403,6 +459,7 @@ async fn progressive(
                     l.update(|l| {
                         l.error_median = Some(median);
                         l.error_coverage = target.map(|_| share);
+                        l.add_to_curve(elapsed.as_secs_f64(), median);
                     });
                 }
                 estimated = Some(Instant::now());
@@ -416,9 +473,19 @@ async fn progressive(
             {
                 write_error.get_or_insert(e);
             }
+            if let Some(l) = &shown_to
+                && (snapshot_due(r.iterations, args.progressive.snapshot_every)
+                    || published.is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0))
+            {
+                publish(l, r, args, s.disk_kernel);
+                published = Some(Instant::now());
+            }
             reached
         })
         .await?;
+    if let Some(l) = &shown_to {
+        publish(l, &regions, args, s.disk_kernel);
+    }
     if let Err(e) = snapshots.finish() {
         write_error.get_or_insert(e);
     }

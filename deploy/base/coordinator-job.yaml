@@ -1,5 +1,6 @@
 # The coordinator: `sppm render` listening for workers (--workers 0: only
-# those that join), writing to the data volume, with Prometheus metrics.
+# those that join), writing to the data volume, with Prometheus metrics and
+# the live status page (which, off loopback, needs the token: ?token=T).
 # The Job ends when the render does: its iterations, --time-limit or
 # --target-error. The token comes from the Secret sppm-token (SPPM_TOKEN).
 apiVersion: batch/v1
@@ -42,6 +43,8 @@ spec:
             - "0"
             - --metrics
             - 0.0.0.0:9100
+            - --status
+            - 0.0.0.0:8080
             - --quiet
           env:
             - name: SPPM_TOKEN
@@ -54,6 +57,8 @@ spec:
               containerPort: 7100
             - name: metrics
               containerPort: 9100
+            - name: status
+              containerPort: 8080
           # SERVING while the render takes joins.
           readinessProbe:
             grpc:

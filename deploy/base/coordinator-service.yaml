@@ -1,5 +1,5 @@
-# What the workers join (gRPC, sppm.v1.Coordinator) and what Prometheus
-# scrapes (/metrics). Only a ready coordinator is behind it: one whose
+# What the workers join (gRPC, sppm.v1.Coordinator), what Prometheus
+# scrapes (/metrics) and the status page (/). Only a ready coordinator is behind it: one whose
 # health says it takes joins.
 apiVersion: v1
 kind: Service
@@ -17,3 +17,6 @@ spec:
     - name: metrics
       port: 9100
       targetPort: metrics
+    - name: status
+      port: 8080
+      targetPort: status

@@ -188,3 +188,16 @@ impl Drop for Worker {
         let _ = self.child.wait();
     }
 }
+
+/// Children killed (and waited for) when dropped: when the test ends,
+/// however it ends.
+pub struct Killed(pub Vec<std::process::Child>);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}

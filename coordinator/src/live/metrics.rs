@@ -122,7 +122,13 @@ impl Collector for Snapshot {
             None,
             ConstGauge::new(s.live_workers as i64),
         )?;
-        per_worker(e, s, "worker_jobs", "Jobs a worker finished", |w| w.jobs)?;
+        per_worker(
+            e,
+            s,
+            "worker_jobs",
+            "Queued photon jobs a worker finished (not its first job of each iteration, sent with the camera pass)",
+            |w| w.jobs,
+        )?;
         per_worker(
             e,
             s,

@@ -194,6 +194,7 @@ fn show(
         l.iterations_total = (s.iterations != u64::MAX).then_some(s.iterations);
         l.merged = regions.photons - photons_at_start;
         l.workers = cluster.stats();
+        l.live_addrs = cluster.live_addrs();
         l.live_workers = cluster.live();
         l.merge_seconds += cost.merge;
         l.traced += cost.traced;
