@@ -6,8 +6,9 @@
 set -euo pipefail
 validate="${1:?usage: deploy/validate.sh PATH_TO_kubernetes-validate [OUT_DIR]}"
 out="${2:-$(mktemp -d)}"
-cd "$(dirname "$0")"
 mkdir -p "$out"
+out="$(cd "$out" && pwd)"
+cd "$(dirname "$0")"
 for overlay in overlays/*/; do
   name="$(basename "$overlay")"
   kubectl kustomize "$overlay" > "$out/$name.yaml"
