@@ -260,6 +260,7 @@ fn the_small_overlay_run_as_local_processes_renders_the_bytes_of_two_local_worke
     ] {
         flags = without(&flags, f);
     }
+    flags.retain(|a| a != "--resume-if-present");
     let reference = dir.join("two-local-workers.exr");
     let scene = local(&c_args[1]);
     let mut args = vec![

@@ -126,9 +126,11 @@ fn workers_serve_only_the_render_token() {
     }
 }
 
-/// The coordinator killed with SIGKILL mid-render, then resumed from its
-/// last checkpoint, writes the image of a run never interrupted; so does one
-/// stopped by SIGTERM (which checkpoints on its way out, exit code 130).
+/// The coordinator killed with SIGKILL mid-render, then run again with the
+/// same command line (`--resume-if-present`, as a restarted pod is), writes
+/// the image of a run never interrupted; so does one stopped by SIGTERM
+/// (which checkpoints on its way out, exit code 130) and resumed with
+/// `--resume`.
 #[test]
 fn a_resumed_render_is_the_uninterrupted_one() {
     let dir = procs::scratch("fault-resume");
@@ -137,17 +139,15 @@ fn a_resumed_render_is_the_uninterrupted_one() {
         let ck = dir.join(format!("{name}.ckpt"));
         let out = dir.join(format!("{name}.exr"));
         let ckpt = ck.to_str().unwrap();
-        let coord = start(
-            &out,
-            &[
-                "--workers",
-                "2",
-                "--checkpoint",
-                ckpt,
-                "--checkpoint-every",
-                "5",
-            ],
-        );
+        let again = [
+            "--checkpoint",
+            ckpt,
+            "--checkpoint-every",
+            "5",
+            "--resume-if-present",
+        ];
+        let first: &[&str] = if sig == "-KILL" { &again } else { &again[..4] };
+        let coord = start(&out, &[&["--workers", "2"], first].concat());
         // The first checkpoint (iteration 5 of 60) says the render is under way.
         let waited = std::time::Instant::now();
         while !ck.exists() && waited.elapsed() < Duration::from_secs(60) {
@@ -160,10 +160,12 @@ fn a_resumed_render_is_the_uninterrupted_one() {
             assert!(String::from_utf8_lossy(&o.stdout).contains("--resume"));
         }
         assert!(ck.exists(), "{name}: no checkpoint was written");
-        let (o, stdout) = finish(start(
-            &out,
-            &["--workers", "2", "--resume", ckpt, "--checkpoint", ckpt],
-        ));
+        let resumed: &[&str] = if sig == "-KILL" {
+            &again
+        } else {
+            &["--resume", ckpt, "--checkpoint", ckpt]
+        };
+        let (o, stdout) = finish(start(&out, &[&["--workers", "2"], resumed].concat()));
         assert!(stdout.contains("60 iterations"), "{stdout}");
         // The signal came mid-render: the checkpoint is short of the end.
         let err = procs::stderr(&o);

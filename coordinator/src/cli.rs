@@ -385,6 +385,22 @@ pub struct ProgressiveArgs {
     /// Continue the render saved in this checkpoint (same scene and settings; --iterations and --time-limit may change).
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Resume from the --checkpoint file when it exists, start afresh when it does not: one command line that carries
+    /// on after a restart (a coordinator pod that Kubernetes runs again).
+    #[arg(long, requires = "checkpoint", conflicts_with = "resume")]
+    pub resume_if_present: bool,
+}
+
+impl ProgressiveArgs {
+    /// The checkpoint to resume from: --resume, or with --resume-if-present
+    /// the --checkpoint file if it exists.
+    pub fn resume_from(&self) -> Option<PathBuf> {
+        match (&self.resume, &self.checkpoint) {
+            (Some(r), _) => Some(r.clone()),
+            (None, Some(c)) if self.resume_if_present && c.exists() => Some(c.clone()),
+            _ => None,
+        }
+    }
 }
 
 /// The tiled integrators (pt, pm): samples and tiles.

@@ -380,7 +380,7 @@ async fn progressive(
         n => progress.set_length(n),
     }
     let identity = crate::sppm::checkpoint::Identity::of(cluster.scene_hash(), s);
-    let regions = match &args.progressive.resume {
+    let regions = match &args.progressive.resume_from() {
         Some(path) => {
             let r = crate::sppm::checkpoint::load(path, &identity, s.alpha)?;
             progress.suspend(|| {

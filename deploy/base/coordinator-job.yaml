@@ -3,6 +3,9 @@
 # the live status page (which, off loopback, needs the token: ?token=T).
 # The Job ends when the render does: its iterations, --time-limit or
 # --target-error. The token comes from the Secret sppm-token (SPPM_TOKEN).
+# The checkpoint on the volume is resumed when it is there: to render other
+# settings into the same volume, delete /data/out/render.checkpoint first
+# (a checkpoint of other settings is refused, by name).
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -10,7 +13,9 @@ metadata:
   labels:
     app.kubernetes.io/component: coordinator
 spec:
-  backoffLimit: 0
+  # A coordinator that fails, or whose node goes, is run again and carries
+  # on from its checkpoint (--resume-if-present); the workers join it again.
+  backoffLimit: 3
   template:
     metadata:
       labels:
@@ -20,7 +25,7 @@ spec:
         prometheus.io/port: "9100"
         prometheus.io/path: /metrics
     spec:
-      restartPolicy: Never
+      restartPolicy: OnFailure
       securityContext:
         runAsNonRoot: true
         runAsUser: 65532
@@ -37,6 +42,7 @@ spec:
             - /data/out/render.exr
             - --checkpoint
             - /data/out/render.checkpoint
+            - --resume-if-present
             - --listen
             - 0.0.0.0:7100
             - --workers
