@@ -83,16 +83,7 @@ fn metrics_parse_as_openmetrics_and_their_counters_grow() {
 
     let watched = dir.join("watched.exr");
     let mut coord = fault::start_with(&watched, &settings, &["--metrics", "127.0.0.1:0"]);
-    let url = {
-        use std::io::BufRead;
-        let stderr = std::io::BufReader::new(coord.stderr.take().unwrap());
-        let line = stderr
-            .lines()
-            .map_while(Result::ok)
-            .find(|l| l.starts_with("sppm: metrics on "))
-            .expect("the render did not say where its metrics are");
-        line["sppm: metrics on ".len()..].trim().to_string()
-    };
+    let url = procs::said(&mut coord, "sppm: metrics on ");
     // The first scrape once an iteration is in.
     let t0 = std::time::Instant::now();
     let (kind, first) = loop {

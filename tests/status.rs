@@ -9,7 +9,7 @@ use base64::Engine;
 use serde_json::{Value, json};
 use sppm_tests::fault;
 use sppm_tests::procs::{self, Killed};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// One HTTP call with curl: the body parsed as JSON.
@@ -38,18 +38,6 @@ fn call(method: &str, url: &str, body: Option<&Value>) -> Value {
             String::from_utf8_lossy(&o.stdout)
         )
     })
-}
-
-/// A line of `child`'s standard error that starts with `prefix`, the rest of it.
-fn said(child: &mut Child, prefix: &str) -> String {
-    use std::io::BufRead;
-    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
-    let line = stderr
-        .lines()
-        .map_while(Result::ok)
-        .find(|l| l.starts_with(prefix))
-        .unwrap_or_else(|| panic!("no line {prefix:?}"));
-    line[prefix.len()..].trim().to_string()
 }
 
 /// What the page shows, read in the browser.
@@ -88,7 +76,7 @@ fn the_status_page_shows_the_render_converging_in_chromium() {
         &settings,
         &["--status", "127.0.0.1:0"],
     );
-    let page = said(&mut render, "sppm: status page on ");
+    let page = procs::said(&mut render, "sppm: status page on ");
     let _render = Killed(vec![render]);
 
     // The JSON the page reads.
@@ -261,7 +249,7 @@ fn the_status_page_off_loopback_needs_the_token() {
         &settings,
         &["--status", "0.0.0.0:0", "--token", "s3cret"],
     );
-    let page = said(&mut render, "sppm: status page on ");
+    let page = procs::said(&mut render, "sppm: status page on ");
     let _render = Killed(vec![render]);
     let port = page
         .trim_end_matches('/')

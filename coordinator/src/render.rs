@@ -348,12 +348,25 @@ async fn live_views(
 
 /// Publishes `r`'s image and error map to the status page (the next
 /// snapshot).
-fn publish(live: &crate::live::Live, r: &crate::sppm::Regions, args: &RenderArgs, disk: bool) {
-    let img = r.image();
-    let image = bytes::Bytes::from(output::png_bytes(&img, true));
+/// `img` is `r`'s image, and `estimate` its error estimate when one was
+/// made for this iteration already (else one is made here).
+fn publish(
+    live: &crate::live::Live,
+    (r, img, estimate): (&crate::sppm::Regions, &Image, Option<&error::ErrorImages>),
+    args: &RenderArgs,
+    disk: bool,
+) {
+    let image = bytes::Bytes::from(output::png_bytes(img, true));
     let error = (!disk && r.iterations >= 2).then(|| {
-        let e = error::of_regions(r, args.progressive.confidence);
-        let map = error::false_colour_error(&img, &e.bound, args.progressive.error_floor);
+        let made;
+        let e = match estimate {
+            Some(e) => e,
+            None => {
+                made = error::of_regions(r, args.progressive.confidence);
+                &made
+            }
+        };
+        let map = error::false_colour_error(img, &e.bound, args.progressive.error_floor);
         bytes::Bytes::from(output::png_bytes(&map, false))
     });
     live.update(|l| {
@@ -430,6 +443,10 @@ async fn progressive(
                 (r.photons - photons_at_start) as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6,
                 if live == 1 { "" } else { "s" }
             );
+            // The image and the error estimate, each made at most once an
+            // iteration, for the target, the status page and the snapshot.
+            let mut img: Option<Image> = None;
+            let mut estimate: Option<error::ErrorImages> = None;
             // The error target: the share of pixels under it.
             let mut reached = false;
             let target = args.progressive.target_error;
@@ -437,10 +454,10 @@ async fn progressive(
                 && !s.disk_kernel
                 && estimated.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
             if (target.is_some() || shown) && r.iterations >= 2 {
-                let img = r.image();
-                let e = error::of_regions(r, args.progressive.confidence);
+                let img = img.insert(r.image());
+                let e = estimate.insert(error::of_regions(r, args.progressive.confidence));
                 let (share, median) = error::coverage(
-                    &img,
+                    img,
                     &e.bound,
                     target.unwrap_or(0.0),
                     args.progressive.error_floor,
@@ -467,25 +484,26 @@ async fn progressive(
             progress.set_message(msg);
             // The last iteration's image is written once, after the loop.
             let last = reached || r.iterations == s.iterations;
-            if snapshot_due(r.iterations, args.progressive.snapshot_every)
+            let due = snapshot_due(r.iterations, args.progressive.snapshot_every);
+            if let Some(l) = &shown_to
+                && (due || published.is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0))
+            {
+                let img = img.get_or_insert_with(|| r.image());
+                publish(l, (r, img, estimate.as_ref()), args, s.disk_kernel);
+                published = Some(Instant::now());
+            }
+            if due
                 && !last
-                && let Err(e) = snapshots.write(output::image_files(&args.out, r.image()))
+                && let Err(e) = snapshots.write(output::image_files(
+                    &args.out,
+                    img.unwrap_or_else(|| r.image()),
+                ))
             {
                 write_error.get_or_insert(e);
-            }
-            if let Some(l) = &shown_to
-                && (snapshot_due(r.iterations, args.progressive.snapshot_every)
-                    || published.is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0))
-            {
-                publish(l, r, args, s.disk_kernel);
-                published = Some(Instant::now());
             }
             reached
         })
         .await?;
-    if let Some(l) = &shown_to {
-        publish(l, &regions, args, s.disk_kernel);
-    }
     if let Err(e) = snapshots.finish() {
         write_error.get_or_insert(e);
     }
@@ -502,6 +520,9 @@ async fn progressive(
     }
     // Written with the image, all at once.
     let img = regions.image();
+    if let Some(l) = &shown_to {
+        publish(l, (&regions, &img, None), args, s.disk_kernel);
+    }
     let beside = if s.disk_kernel {
         Vec::new()
     } else {

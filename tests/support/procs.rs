@@ -201,3 +201,29 @@ impl Drop for Killed {
         }
     }
 }
+
+/// The rest of the first line of `child`'s standard error that starts
+/// with `prefix` (where a server says it listens). A thread goes on
+/// reading the rest, so that the child never writes into a closed pipe.
+pub fn said(child: &mut std::process::Child, prefix: &str) -> String {
+    use std::io::BufRead;
+    let stderr = child.stderr.take().expect("standard error piped");
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let _ = tx.send(line);
+        }
+    });
+    let wait = std::time::Duration::from_secs(60);
+    loop {
+        let line = rx
+            .recv_timeout(wait)
+            .unwrap_or_else(|e| panic!("no line {prefix:?} on standard error ({e})"));
+        if let Some(rest) = line.strip_prefix(prefix) {
+            return rest.trim().to_string();
+        }
+    }
+}
