@@ -211,6 +211,10 @@ fn bad_command_line_values_are_refused() {
         ),
         (&["--integrator", "pm", "--shutter", "0,1"][..], "--shutter"),
         (
+            &["--integrator", "pt", "--max-photon-depth", "3"][..],
+            "--max-photon-depth is for --integrator sppm and ppm",
+        ),
+        (
             &["--integrator", "pm", "--pm-direct", "--irradiance-cache"][..],
             "--pm-direct",
         ),

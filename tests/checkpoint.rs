@@ -108,7 +108,7 @@ fn damaged_checkpoints_are_refused_by_name() {
     let bytes = std::fs::read(stored()).unwrap();
     // After the 8-byte magic, the version (bincode varint: one byte).
     let mut other_version = bytes.clone();
-    other_version[8] = 10;
+    other_version[8] = 11;
     let region = first_region(&bytes);
     let mut nan_radius = bytes.clone();
     nan_radius[region + 8..region + 16].copy_from_slice(&f64::NAN.to_le_bytes());
@@ -137,7 +137,9 @@ fn damaged_checkpoints_are_refused_by_name() {
     let v7 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v7.ckpt")).unwrap();
     // Version 8's (before the checksum).
     let v8 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v8.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 15] = [
+    // Version 9's (the iteration's settings field by field in the identity).
+    let v9 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v9.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 17] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
         ("version 4", v4, &["--width", "16"], "format version 4"),
@@ -145,11 +147,12 @@ fn damaged_checkpoints_are_refused_by_name() {
         ("version 6", v6, &["--width", "16"], "format version 6"),
         ("version 7", v7, &["--width", "16"], "format version 7"),
         ("version 8", v8, &["--width", "16"], "format version 8"),
+        ("version 9", v9, &["--width", "16"], "format version 9"),
         (
             "version",
             other_version,
             &["--width", "16"],
-            "format version 10",
+            "format version 11",
         ),
         (
             "truncated",
@@ -176,6 +179,12 @@ fn damaged_checkpoints_are_refused_by_name() {
             "not a checkpoint of this program",
         ),
         ("size", bytes.clone(), &["--width", "17"], "--width"),
+        (
+            "photon depth",
+            bytes.clone(),
+            &["--width", "16", "--max-photon-depth", "2"],
+            "--max-photon-depth (0 in the checkpoint, 2 now)",
+        ),
         (
             "nan radius",
             resealed(nan_radius),

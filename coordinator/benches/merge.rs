@@ -19,7 +19,8 @@
 use rayon::prelude::*;
 use sppm_coordinator::sppm::partial::{signed, sum_partials_into};
 use sppm_coordinator::sppm::{IterationSums, Partial, Regions};
-use sppm_proto::codec::{self, FluxUnit, PartialArrays};
+use sppm_proto::codec;
+use sppm_proto::iteration::{FluxUnit, RegionSums};
 use std::time::Instant;
 
 /// A small deterministic generator (SplitMix64), so the bench needs no
@@ -35,9 +36,9 @@ impl Mix {
     }
 }
 
-fn synthetic(regions: usize) -> PartialArrays {
+fn synthetic(regions: usize) -> RegionSums {
     let mut g = Mix(7);
-    let mut p = PartialArrays::default();
+    let mut p = RegionSums::default();
     for j in 0..regions as u32 {
         if g.next() % 100 >= 94 {
             continue;

@@ -310,7 +310,8 @@ pub struct CameraArgs {
     /// Seed of every random number of the render.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Largest number of scattering events per path; 0 = unbounded (Russian roulette).
+    /// Largest number of scattering events per path (camera paths; and photon paths, unless
+    /// --max-photon-depth); 0 = unbounded (Russian roulette).
     #[arg(long, default_value_t = 0)]
     pub max_depth: u32,
     /// Thin-lens aperture radius in metres (overrides the camera's `aperture_radius` extra; 0 = pinhole).
@@ -350,6 +351,10 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM: in a pixel whose centre sees a mirror or glass, the emission seen along mirrors and glass (a small light through a glass sphere) is averaged over this many camera rays an iteration, the visible point's path and N - 1 more that follow the mirrors and glass alone (1: the path alone; PPM: a pixel's strata share them, each stratum ceil(N / strata)).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub specular_paths: u32,
+    /// SPPM/PPM: photon paths end at their D-th surface (a photon deposits at the diffuse ones after its first, whose
+    /// light is direct light's); 0 = unbounded (Russian roulette) [default: --max-depth].
+    #[arg(long, value_name = "D")]
+    pub max_photon_depth: Option<u32>,
     /// SPPM/PPM: stop when the estimated error bound (a pixel's largest channel bound over its largest channel) is under E for --target-coverage of the pixels.
     #[arg(long, value_parser = positive_fraction)]
     pub target_error: Option<f64>,

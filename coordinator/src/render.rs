@@ -192,6 +192,12 @@ fn check_flags(args: &RenderArgs) -> Result<(), RenderError> {
             "--checkpoint and --resume are for --integrator sppm and ppm".into(),
         ));
     }
+    if tiled && args.progressive.max_photon_depth.is_some() {
+        return Err(RenderError::Usage(
+            "--max-photon-depth is for --integrator sppm and ppm; pm's photons end at --max-depth"
+                .into(),
+        ));
+    }
     if tiled && !args.camera.shutter.is_empty() {
         return Err(RenderError::Usage(
             "--shutter: motion blur is rendered by --integrator sppm and ppm (one shutter time per iteration); pt and pm render one time".into(),
@@ -406,8 +412,13 @@ async fn progressive(
             });
             r
         }
-        None => crate::sppm::Regions::new(s.width, s.height, s.first_radius(), s.alpha)
-            .with_strata(s.strata),
+        None => crate::sppm::Regions::new(
+            s.iteration.width,
+            s.iteration.height,
+            s.first_radius(),
+            s.alpha,
+        )
+        .with_strata(s.strata),
     };
     let persist = Persistence {
         checkpoint: args
@@ -451,7 +462,7 @@ async fn progressive(
             let mut reached = false;
             let target = args.progressive.target_error;
             let shown = shown_to.is_some()
-                && !s.disk_kernel
+                && !s.disk_kernel()
                 && estimated.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
             if (target.is_some() || shown) && r.iterations >= 2 {
                 let img = img.insert(r.image());
@@ -489,7 +500,7 @@ async fn progressive(
                 && (due || published.is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0))
             {
                 let img = img.get_or_insert_with(|| r.image());
-                publish(l, (r, img, estimate.as_ref()), args, s.disk_kernel);
+                publish(l, (r, img, estimate.as_ref()), args, s.disk_kernel());
                 published = Some(Instant::now());
             }
             if due
@@ -521,9 +532,9 @@ async fn progressive(
     // Written with the image, all at once.
     let img = regions.image();
     if let Some(l) = &shown_to {
-        publish(l, (&regions, &img, None), args, s.disk_kernel);
+        publish(l, (&regions, &img, None), args, s.disk_kernel());
     }
-    let beside = if s.disk_kernel {
+    let beside = if s.disk_kernel() {
         Vec::new()
     } else {
         error_files(

@@ -2,7 +2,8 @@
 //! `sppm render` and `sppm bench`, so a benchmark renders exactly what the
 //! same flags would.
 
-use crate::cli::{Integrator, KernelArg, PmTerm, RenderArgs};
+use crate::cli::{Integrator, KernelArg, PmTerm, RenderArgs, SamplerArg};
+use sppm_proto::iteration::{FluxUnit, FootprintRadius, IterationSettings, Kernel, Lens, Sequence};
 use sppm_proto::pb;
 use std::time::Duration;
 
@@ -42,7 +43,7 @@ pub const INITIAL_RADIUS_FOOTPRINTS: f64 = 4.0;
 /// initial radius from the pixel's footprint").
 pub const RADIUS_FOOTPRINTS: f64 = 4.0;
 /// The most regions along a side of the grid: a worker's largest image.
-pub const MAX_REGION_SIDE: u32 = 65536;
+pub const MAX_REGION_SIDE: u32 = sppm_proto::MAX_SIDE;
 /// The most pixels an image has, and the most regions an SPPM/PPM grid
 /// has (shared with the workers, which refuse larger requests). The
 /// coordinator holds some 380 bytes a region and a worker some 930
@@ -95,13 +96,10 @@ pub fn iterations(args: &RenderArgs) -> u64 {
 pub struct ProgressiveSettings {
     /// PPM: the visible points of iteration 0 are kept for every iteration.
     pub ppm: bool,
-    /// The regions' grid: the image's size times `strata`.
-    pub width: u32,
-    pub height: u32,
     /// Regions a pixel along each side (PPM's strata: `--ppm-samples` is
-    /// its square; SPPM 1). The image is the mean of a pixel's regions.
+    /// its square; SPPM 1). The image is the mean of a pixel's regions;
+    /// the regions' grid is `iteration.width` x `iteration.height`.
     pub strata: u32,
-    pub seed: u64,
     pub iterations: u64,
     pub photons_per_iteration: u64,
     /// Photons per job handed to a worker: the grain of the scheduling,
@@ -118,31 +116,12 @@ pub struct ProgressiveSettings {
     pub take_stripes: u32,
     pub time_limit: Option<Duration>,
     pub alpha: f64,
-    /// Every region's initial radius (m), or with `footprint_scale` the
-    /// largest, and the radius of a region whose footprint is not known.
+    /// Every region's initial radius (m), or with footprints
+    /// (`iteration.footprint`) the largest, and the radius of a region
+    /// whose footprint is not known.
     pub initial_radius: f64,
-    /// Each region's initial radius is this many of its footprints (the
-    /// workers measure them at its first visible point); `None`:
-    /// `initial_radius` for every region.
-    pub footprint_scale: Option<f64>,
-    pub max_depth: u32,
-    /// Lens overrides (aperture radius, focus distance).
-    pub aperture_radius: Option<f32>,
-    pub focus_distance: Option<f32>,
-    /// Shutter interval (animation seconds) for motion blur.
-    pub shutter: Option<(f64, f64)>,
-    /// The disk kernel instead of the smooth one (no bias estimate).
-    pub disk_kernel: bool,
-    /// Photons from the scrambled Sobol sequence, not independent streams.
-    pub sobol_photons: bool,
-    /// Camera and first light samples from each region's Sobol sequence
-    /// over the iterations.
-    pub sobol_camera: bool,
-    /// Camera rays a region that sees a mirror or glass averages its
-    /// delta-chain emission over (`--specular-paths`, over PPM's strata).
-    pub specular_paths: u32,
-    /// The fixed-point unit of the photon sums, from the lights' power.
-    pub flux: sppm_proto::codec::FluxUnit,
+    /// What every iteration is traced with, as the workers receive it.
+    pub iteration: IterationSettings,
 }
 
 /// The path tracer's tile request.
@@ -253,12 +232,21 @@ pub fn progressive(
             photons_per_iteration.div_ceil(batch as u64)
         )));
     }
+    // In footprints of a region, not of a pixel: PPM's strata share a
+    // pixel's photons, and a radius of the pixel's would put every
+    // deposit in `samples` times as many disks.
+    let initial_radius = args.progressive.initial_radius.unwrap_or(
+        INITIAL_RADIUS_FOOTPRINTS * info.scene_diameter.max(1e-30)
+            / (width.max(height) as f64 * strata as f64),
+    );
+    let sequence = |s: SamplerArg| match s {
+        SamplerArg::Independent => Sequence::Independent,
+        SamplerArg::Sobol => Sequence::Sobol,
+    };
+    let camera = &args.camera;
     Ok(ProgressiveSettings {
         ppm,
-        width: region_width,
-        height: region_height,
         strata,
-        seed: args.camera.seed,
         iterations: iterations(args),
         photons_per_iteration,
         batch: args.photon_batch,
@@ -267,35 +255,51 @@ pub fn progressive(
         take_stripes: args.take_stripes,
         time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
         alpha: args.progressive.alpha,
-        // In footprints of a region, not of a pixel: PPM's strata share
-        // a pixel's photons, and a radius of the pixel's would put every
-        // deposit in `samples` times as many disks.
-        initial_radius: args.progressive.initial_radius.unwrap_or(
-            INITIAL_RADIUS_FOOTPRINTS * info.scene_diameter.max(1e-30)
-                / (width.max(height) as f64 * strata as f64),
-        ),
-        footprint_scale: match args.progressive.initial_radius {
-            Some(_) => None,
-            None => Some(args.progressive.radius_footprints),
+        initial_radius,
+        iteration: IterationSettings {
+            width: region_width,
+            height: region_height,
+            seed: camera.seed,
+            max_depth: camera.max_depth,
+            max_photon_depth: args
+                .progressive
+                .max_photon_depth
+                .unwrap_or(camera.max_depth),
+            lens: Lens {
+                aperture_radius: camera.aperture.map(|v| v as f32),
+                focus_distance: camera.focus_distance.map(|v| v as f32),
+            },
+            shutter: shutter_interval(&camera.shutter)?,
+            kernel: match args.progressive.kernel {
+                KernelArg::Smooth => Kernel::Smooth,
+                KernelArg::Disk => Kernel::Disk,
+            },
+            photon_sampler: sequence(args.progressive.photon_sampler),
+            camera_sampler: sequence(args.progressive.camera_sampler),
+            // Rays a pixel: PPM's strata each trace their own, so they share them.
+            specular_paths: args.progressive.specular_paths.div_ceil(strata * strata),
+            footprint: match args.progressive.initial_radius {
+                Some(_) => None,
+                None => Some(FootprintRadius {
+                    scale: args.progressive.radius_footprints as f32,
+                    max: initial_radius as f32,
+                }),
+            },
+            flux: FluxUnit::for_power(info.light_power),
         },
-        max_depth: args.camera.max_depth,
-        aperture_radius: args.camera.aperture.map(|v| v as f32),
-        focus_distance: args.camera.focus_distance.map(|v| v as f32),
-        shutter: shutter_interval(&args.camera.shutter)?,
-        disk_kernel: args.progressive.kernel == KernelArg::Disk,
-        sobol_photons: args.progressive.photon_sampler == crate::cli::SamplerArg::Sobol,
-        sobol_camera: args.progressive.camera_sampler == crate::cli::SamplerArg::Sobol,
-        // Rays a pixel: PPM's strata each trace their own, so they share them.
-        specular_paths: args.progressive.specular_paths.div_ceil(strata * strata),
-        flux: sppm_proto::codec::FluxUnit::for_power(info.light_power),
     })
 }
 
 impl ProgressiveSettings {
+    /// The disk kernel: no bias estimate, so no error bound.
+    pub fn disk_kernel(&self) -> bool {
+        self.iteration.kernel == Kernel::Disk
+    }
+
     /// The radius every region starts with: `initial_radius`, or 0 (not
     /// chosen yet) where the footprints choose.
     pub fn first_radius(&self) -> f64 {
-        match self.footprint_scale {
+        match self.iteration.footprint {
             Some(_) => 0.0,
             None => self.initial_radius,
         }

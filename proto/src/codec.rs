@@ -8,13 +8,13 @@
 //! | radii | `IterationRequest.radii` | one f32 per region (pixel), row-major, finite and >= 0 |
 //! | direct light | `IterationReply.ld` | RGB f32 per pixel of the rows asked, finite and >= 0 |
 //! | radiance | `TileResult.rgb` | RGB f32 per pixel of the tile, finite and >= 0 |
-//! | partial | `PhotonPartial` | LEB128 varints: regions as gaps (each region minus the last one plus one), count (> 0), flux RGB (>= 0), bias RGB zigzagged, in the [`FluxUnit`] of the iteration |
+//! | partial | `PhotonPartial` | LEB128 varints: regions as gaps (each region minus the last one plus one), count (> 0), flux RGB (>= 0), bias RGB zigzagged, in the [`crate::iteration::FluxUnit`] of the iteration |
 //! | photons | `StoredPhotons`, `PhotonMaps` | [`PHOTON_BYTES`] each: position f32 x3, power f32 x3, direction octahedral u16 x2 |
 //! | irradiance records | `RecordBatch`, `RecordLevel` | [`RECORD_BYTES`] each: 28 f32 |
 
 mod partial;
 mod relay;
-pub use partial::{PartialArrays, stripe_bounds};
+pub use partial::stripe_bounds;
 pub use relay::{AddError, merge_ranges};
 #[cfg(test)]
 use {
@@ -134,79 +134,6 @@ pub fn unpack_non_negative(
         return Err(CodecError::Negative { what, index, value });
     }
     Ok(v)
-}
-
-/// The fixed-point unit of the photon pass's sums: a deposit of flux x
-/// counts `round(x / 2^exponent)` as an i64 (the worker's
-/// `integrators::sppm::partial`), so sums are exact integers
-/// and any grouping of the same photons (batches, threads, workers, relays)
-/// gives the same bits. The unit is a power of two, so scaling is exact.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct FluxUnit {
-    pub exponent: i32,
-}
-
-/// Exponents a request may carry: 2^e and 2^-e are normal f64 far inside
-/// their range.
-pub const FLUX_EXPONENTS: std::ops::RangeInclusive<i32> = -300..=300;
-
-/// Fraction bits below one photon's flux: with the unit at 2^-32 of the
-/// lights' power, a region's i64 holds some 2^31 photons of full power per
-/// partial (the smooth kernel weighs a photon at most 3.5) before it would
-/// overflow, which is detected, never wrapped.
-pub const FLUX_FRACTION_BITS: i32 = 32;
-
-impl FluxUnit {
-    /// The unit for lights of total power `light_power`: 2^-32 of the power
-    /// rounded up to a power of two (2^-32 if there is no light).
-    pub fn for_power(light_power: f64) -> FluxUnit {
-        let e = if light_power.is_finite() && light_power > 0.0 {
-            light_power.log2().ceil() as i32 - FLUX_FRACTION_BITS
-        } else {
-            -FLUX_FRACTION_BITS
-        };
-        FluxUnit {
-            exponent: e.clamp(*FLUX_EXPONENTS.start(), *FLUX_EXPONENTS.end()),
-        }
-    }
-
-    /// A sum of units as a number (rounded to f64 once, the same way
-    /// whatever the order of the sum).
-    #[inline]
-    pub fn value(self, q: i128) -> f64 {
-        // i128 -> f64 is a library call (13% of the coordinator's merge),
-        // i64 -> f64 one instruction; both round to nearest, so a q that
-        // fits an i64 gives the same bits either way.
-        let x = match i64::try_from(q) {
-            Ok(v) => v as f64,
-            Err(_) => wide(q),
-        };
-        x * self.scale()
-    }
-
-    /// 2^exponent, exactly (a normal f64 for every exponent a request may
-    /// carry), without `powi`'s library call.
-    #[inline]
-    pub fn scale(self) -> f64 {
-        match self.exponent {
-            e @ -1022..=1023 => f64::from_bits(((1023 + e) as u64) << 52),
-            e => far_scale(e),
-        }
-    }
-}
-
-// Out of line, so the compiler cannot turn the branches above into both
-// ways computed and one kept (it did: the library calls ran every time).
-#[cold]
-#[inline(never)]
-fn wide(q: i128) -> f64 {
-    q as f64
-}
-
-#[cold]
-#[inline(never)]
-fn far_scale(e: i32) -> f64 {
-    f64::powi(2.0, e)
 }
 
 /// A photon as it travels: position, power (RGB) and the unit direction

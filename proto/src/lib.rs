@@ -1,6 +1,10 @@
 //! The wire between the coordinator and the workers.
 //!
 //! - [`pb`]: the gRPC messages and services generated from `proto/sppm.proto`.
+//! - [`iteration`]: the SPPM/PPM iteration's contract, declared once: its
+//!   checked settings, the fixed-point unit and the region sums, and their
+//!   protobuf conversions (no network code: the worker's light transport
+//!   uses these types).
 //! - [`bundle`]: packing a glTF scene and every file it refers to into one
 //!   [`pb::SceneBundle`], and its content hash.
 //! - [`codec`]: the byte layout of every packed array (radii, direct light,
@@ -14,6 +18,7 @@
 
 pub mod bundle;
 pub mod codec;
+pub mod iteration;
 pub mod serve;
 pub mod token;
 
@@ -24,7 +29,7 @@ pub mod pb {
 }
 
 /// Bumped whenever a message changes meaning.
-pub const PROTOCOL_VERSION: u32 = 14;
+pub const PROTOCOL_VERSION: u32 = 15;
 
 /// The most pixels an image has, and the most regions an SPPM/PPM grid
 /// has: 2^25, 8K UHD (7680 x 4320) and a little more. The coordinator
@@ -33,6 +38,10 @@ pub const PROTOCOL_VERSION: u32 = 14;
 /// and 65536 x 65536 overflowed a u32 pixel count into an empty image.
 /// 2^25 pixels of RGB f32 (384 MiB) fit within [`MAX_MESSAGE_BYTES`].
 pub const MAX_PIXELS: u64 = 1 << 25;
+
+/// The most pixels along a side of an image, and regions along a side of
+/// a grid.
+pub const MAX_SIDE: u32 = 1 << 16;
 
 /// The largest message either side sends or accepts: a scene bundle or a
 /// tile of a 16k image fits well within it; anything larger is refused.

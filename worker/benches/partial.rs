@@ -10,9 +10,9 @@
 //!   coordinator's decode, and a relay's add of a child's partial.
 
 use prost::Message;
-use sppm_proto::codec::PartialArrays;
+use sppm_proto::iteration::RegionSums;
 use sppm_worker::integrators::sppm::{
-    FixedPoint, IterationPoints, Partial, SppmSettings, camera_pass, trace_batch,
+    IterationPoints, IterationSettings, Partial, camera_pass, trace_batch,
 };
 use sppm_worker::scene::Scene;
 use std::time::Instant;
@@ -35,7 +35,7 @@ fn main() {
     let scene = Scene::open(std::path::Path::new(&path)).expect("scene");
     let (w, h) = (512u32, 512u32);
     let regions = (w * h) as usize;
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: w,
         height: h,
         ..Default::default()
@@ -61,9 +61,9 @@ fn main() {
     );
 
     let photons = 262_144;
-    let unit = FixedPoint { exponent: -32 };
+    let unit = s.flux;
     let t = Instant::now();
-    let d = trace_batch(&scene, &pts, &s, (0, 0, photons), unit);
+    let d = trace_batch(&scene, &pts, &s, (0, 0, photons));
     let deposits: usize = d.chunks.iter().map(|c| c.len()).sum();
     println!(
         "trace {photons} photons              {} ({deposits} deposits kept as lists, {} dense sums)",
@@ -99,7 +99,7 @@ fn main() {
         sums.regions.len()
     );
     let t = Instant::now();
-    let arrays = PartialArrays {
+    let arrays = RegionSums {
         regions: sums.regions,
         phi: sums.phi,
         m: sums.m,
@@ -123,7 +123,7 @@ fn main() {
     );
     let t = Instant::now();
     let back = sppm_proto::pb::PhotonPartial::decode(&bytes[..]).unwrap();
-    let decoded = PartialArrays::decode(&back, regions).unwrap();
+    let decoded = RegionSums::decode(&back, regions).unwrap();
     println!("decode (protobuf, varints, checks)    {}", ms(t));
     assert_eq!(decoded, arrays);
     // What a relay does with each child's partial (the model's t_add).

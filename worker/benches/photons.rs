@@ -21,7 +21,7 @@ use sppm_coordinator::sppm::{Region, merge};
 use sppm_worker::geometry::offset_origin;
 use sppm_worker::integrators::photon::walk;
 use sppm_worker::integrators::sppm::{
-    FixedPoint, IterationPoints, Partial, SppmSettings, batch_bytes_bound, camera_pass, trace_batch,
+    IterationPoints, IterationSettings, Partial, batch_bytes_bound, camera_pass, trace_batch,
 };
 use sppm_worker::sampling::{Frame, Purpose, Stream, cosine_hemisphere, uniform_triangle};
 use sppm_worker::scene::Scene;
@@ -73,7 +73,7 @@ fn main() {
     let bare = n_rays as f64 / bare_secs;
 
     // Photon pass.
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 256,
         height: 256,
         ..Default::default()
@@ -84,9 +84,9 @@ fn main() {
     let pts = IterationPoints::new(std::sync::Arc::new(points), &radii);
     let photons = 262_144u32;
     let start = Instant::now();
-    let unit = FixedPoint { exponent: -32 };
+    let unit = s.flux;
     let mut partial = Partial::new(256 * 256, unit);
-    let batch = trace_batch(&scene, &pts, &s, (0, 0, photons), unit);
+    let batch = trace_batch(&scene, &pts, &s, (0, 0, photons));
     let held = batch.bytes();
     partial.add_all(&batch);
     drop(batch);
@@ -167,7 +167,7 @@ fn main() {
         let radii: Vec<f32> = regions.iter().map(|r| r.r2.sqrt() as f32).collect();
         let pts = IterationPoints::new(std::sync::Arc::new(points), &radii);
         let start = Instant::now();
-        partial.add_all(&trace_batch(&scene, &pts, &s, (i, 0, per_iteration), unit));
+        partial.add_all(&trace_batch(&scene, &pts, &s, (i, 0, per_iteration)));
         let d = partial.take().expect("no overflow");
         let secs = start.elapsed().as_secs_f64();
         traced += secs;
@@ -219,7 +219,7 @@ fn main() {
     for _round in 0..3 {
         for (k, pool) in pools.iter().enumerate() {
             let start = Instant::now();
-            let deposits = pool.install(|| trace_batch(&scene, &pts, &s, (1, 0, photons), unit));
+            let deposits = pool.install(|| trace_batch(&scene, &pts, &s, (1, 0, photons)));
             let trace = start.elapsed().as_secs_f64();
             let start = Instant::now();
             partial.add_all(&deposits);

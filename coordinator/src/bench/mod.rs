@@ -113,8 +113,13 @@ impl Session {
             stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
             live: None,
         };
-        let regions = crate::sppm::Regions::new(s.width, s.height, s.first_radius(), s.alpha)
-            .with_strata(s.strata);
+        let regions = crate::sppm::Regions::new(
+            s.iteration.width,
+            s.iteration.height,
+            s.first_radius(),
+            s.alpha,
+        )
+        .with_strata(s.strata);
         crate::sppm::run::run(&mut self.cluster, s, regions, &persist, on_iteration).await?;
         Ok(())
     }

@@ -9,6 +9,7 @@ use super::Session;
 use crate::cli::ScalingArgs;
 use crate::settings::ProgressiveSettings;
 use crate::sppm::run::IterationCost;
+use sppm_proto::iteration::{FluxUnit, IterationSettings};
 
 /// The measured figures of one worker count, per iteration (means).
 #[derive(Clone, Debug, Default)]
@@ -69,7 +70,7 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
         workers: costs.first().map_or(0, |c| c.0.workers as u32),
         threads,
         iterations: costs.len() as u64,
-        pixels: s.width as u64 * s.height as u64,
+        pixels: s.iteration.width as u64 * s.iteration.height as u64,
         photons_per_iteration: s.photons_per_iteration,
         batches: mean(&|c, _| c.batches as f64),
         seconds: mean(&|_, t| t),
@@ -114,10 +115,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
     };
     let s = ProgressiveSettings {
         ppm: false,
-        width: a.width,
-        height: a.height,
         strata: 1,
-        seed: 0,
         iterations: a.iterations + 1,
         photons_per_iteration: if a.weak || a.replay {
             per * workers as u64
@@ -133,19 +131,16 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS
             * session.info.scene_diameter.max(1e-30)
             / a.width.max(a.height) as f64,
-        // The load test's replay workers answer with the first
-        // iteration's radii if asked; a fixed one keeps its requests the
-        // same every iteration.
-        footprint_scale: None,
-        max_depth: 0,
-        aperture_radius: None,
-        focus_distance: None,
-        shutter: None,
-        disk_kernel: false,
-        sobol_photons: false,
-        sobol_camera: false,
-        specular_paths: 1,
-        flux: sppm_proto::codec::FluxUnit::for_power(session.info.light_power),
+        // Seed 0, unbounded paths, the smooth kernel, independent samples.
+        // The load test's replay workers answer with the first iteration's
+        // radii if asked; a fixed radius (no footprints) keeps its requests
+        // the same every iteration.
+        iteration: IterationSettings {
+            width: a.width,
+            height: a.height,
+            flux: FluxUnit::for_power(session.info.light_power),
+            ..IterationSettings::default()
+        },
     };
     let mut costs = Vec::new();
     let mut last = 0.0;

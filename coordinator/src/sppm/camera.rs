@@ -97,7 +97,7 @@ impl Rows {
 
 /// The largest radius a footprint gives, if footprints choose the radii.
 fn footprint_max(s: &ProgressiveSettings) -> Option<f32> {
-    s.footprint_scale.map(|_| s.initial_radius as f32)
+    s.iteration.footprint.map(|f| f.max)
 }
 
 /// The first batch of the worker of share `index`.
@@ -120,7 +120,7 @@ async fn flat(
         first_batch: first_batch(jobs, share.index as usize),
         ..iteration_request(s, scene_hash, iteration, share, radii.clone(), render)
     };
-    let (width, max) = (s.width, footprint_max(s));
+    let (width, max) = (s.iteration.width, footprint_max(s));
     let call = move |mut client: Client, req: pb::IterationRequest| async move {
         let (first, rows) = (req.ld_first_row, req.ld_rows);
         let r = client.begin_iteration(req).await?.into_inner();
@@ -306,7 +306,7 @@ async fn down_the_tree(
         let sub = Subtree::new(
             root,
             &addrs,
-            (s.width, s.height),
+            (s.iteration.width, s.iteration.height),
             iteration,
             footprint_max(s),
         );

@@ -13,6 +13,7 @@
 
 use crate::settings::ProgressiveSettings;
 use crate::sppm::Regions;
+use sppm_proto::iteration::IterationSettings;
 use std::io::Write;
 use std::path::Path;
 
@@ -27,7 +28,9 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// 7: the camera sampler (`--camera-sampler`) joined it.
 /// 8: the specular paths (`--specular-paths`) joined it.
 /// 9: the checksum after the body; the decode has a limit.
-const VERSION: u32 = 9;
+/// 10: the iteration's settings in the identity as their protobuf bytes
+/// (`sppm_proto::iteration`), with `--max-photon-depth` among them.
+const VERSION: u32 = 10;
 
 /// Bytes of the checksum (BLAKE3) at the end of a file.
 const CHECKSUM: usize = 32;
@@ -41,29 +44,21 @@ const LIMIT: usize = crate::settings::MAX_PIXELS as usize
         + std::mem::size_of::<crate::sppm::error::ErrorStats>())
     + (1 << 20);
 
-/// Everything that must match for a resumed render to be the same render.
+/// Everything that must match for a resumed render to be the same render:
+/// the coordinator's own settings, and the iteration's as the workers
+/// receive them (their protobuf bytes: a setting added to the contract is
+/// in the identity without a change here).
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
 pub struct Identity {
     pub scene_hash: [u8; 32],
     pub ppm: bool,
-    /// The regions' grid (the image's size times `strata`).
-    pub width: u32,
-    pub height: u32,
     pub strata: u32,
-    pub seed: u64,
     pub photons_per_iteration: u64,
+    /// Bit patterns: "the same" means the same bits.
     pub alpha: u64,
     pub initial_radius: u64,
-    /// `--radius-footprints` (bits), or none with `--initial-radius`.
-    pub footprint_scale: Option<u64>,
-    pub max_depth: u32,
-    pub aperture_radius: Option<u32>,
-    pub focus_distance: Option<u32>,
-    pub shutter: Option<(u64, u64)>,
-    pub disk_kernel: bool,
-    pub sobol_photons: bool,
-    pub sobol_camera: bool,
-    pub specular_paths: u32,
+    /// `IterationSettings::to_bytes`.
+    pub iteration: Vec<u8>,
 }
 
 impl Identity {
@@ -71,23 +66,11 @@ impl Identity {
         Identity {
             scene_hash,
             ppm: s.ppm,
-            width: s.width,
-            height: s.height,
             strata: s.strata,
-            seed: s.seed,
             photons_per_iteration: s.photons_per_iteration,
-            // Bit patterns: "the same" means the same bits.
             alpha: s.alpha.to_bits(),
             initial_radius: s.initial_radius.to_bits(),
-            footprint_scale: s.footprint_scale.map(f64::to_bits),
-            max_depth: s.max_depth,
-            aperture_radius: s.aperture_radius.map(f32::to_bits),
-            focus_distance: s.focus_distance.map(f32::to_bits),
-            shutter: s.shutter.map(|(a, b)| (a.to_bits(), b.to_bits())),
-            disk_kernel: s.disk_kernel,
-            sobol_photons: s.sobol_photons,
-            sobol_camera: s.sobol_camera,
-            specular_paths: s.specular_paths,
+            iteration: s.iteration.to_bytes(),
         }
     }
 
@@ -97,19 +80,12 @@ impl Identity {
         if self.scene_hash != other.scene_hash {
             d.push("the scene (its content hash differs)".to_string());
         }
-        macro_rules! field {
-            ($f:ident, $name:expr) => {
-                if self.$f != other.$f {
-                    d.push(format!(
-                        "{} ({:?} in the checkpoint, {:?} now)",
-                        $name, self.$f, other.$f
-                    ));
-                }
-            };
+        if self.ppm != other.ppm {
+            d.push(format!(
+                "the integrator (ppm: {} in the checkpoint, {} now)",
+                self.ppm, other.ppm
+            ));
         }
-        field!(ppm, "the integrator (ppm)");
-        field!(width, "--width (regions a row)");
-        field!(height, "--height (regions a column)");
         if self.strata != other.strata {
             d.push(format!(
                 "--ppm-samples ({} in the checkpoint, {} now)",
@@ -117,8 +93,12 @@ impl Identity {
                 other.strata * other.strata
             ));
         }
-        field!(seed, "--seed");
-        field!(photons_per_iteration, "--photons-per-iteration");
+        if self.photons_per_iteration != other.photons_per_iteration {
+            d.push(format!(
+                "--photons-per-iteration ({} in the checkpoint, {} now)",
+                self.photons_per_iteration, other.photons_per_iteration
+            ));
+        }
         if self.alpha != other.alpha {
             d.push(format!(
                 "--alpha ({} in the checkpoint, {} now)",
@@ -126,19 +106,19 @@ impl Identity {
                 f64::from_bits(other.alpha)
             ));
         }
-        if self.initial_radius != other.initial_radius
-            || self.footprint_scale != other.footprint_scale
-        {
+        if self.initial_radius != other.initial_radius {
             d.push("--initial-radius or --radius-footprints".to_string());
         }
-        field!(max_depth, "--max-depth");
-        field!(aperture_radius, "--aperture");
-        field!(focus_distance, "--focus-distance");
-        field!(shutter, "--shutter");
-        field!(disk_kernel, "--kernel (disk)");
-        field!(sobol_photons, "--photon-sampler (sobol)");
-        field!(sobol_camera, "--camera-sampler (sobol)");
-        field!(specular_paths, "--specular-paths");
+        if self.iteration != other.iteration {
+            match (
+                IterationSettings::from_bytes(&self.iteration),
+                IterationSettings::from_bytes(&other.iteration),
+            ) {
+                (Ok(then), Ok(now)) => d.extend(then.differences(&now)),
+                (Err(e), _) => d.push(format!("the iteration's settings ({e})")),
+                (_, Err(e)) => d.push(format!("the iteration's settings now ({e})")),
+            }
+        }
         d
     }
 }
@@ -298,7 +278,10 @@ pub fn decode(
             what: diff.join("; "),
         });
     }
-    let n = identity.width as usize * identity.height as usize;
+    let settings = IterationSettings::from_bytes(&identity.iteration)
+        .map_err(|e| read(format!("the render's own settings: {e}")))?;
+    let (width, height) = (settings.width, settings.height);
+    let n = width as usize * height as usize;
     if head.regions != n as u64 {
         return Err(read(format!(
             "holds {} regions for {n} pixels",
@@ -321,7 +304,7 @@ pub fn decode(
     }
     // A region whose footprint has not chosen its radius yet (R2 = 0) has
     // taken no photons.
-    let unchosen_ok = identity.footprint_scale.is_some();
+    let unchosen_ok = settings.footprint.is_some();
     let bad = snap.regions.iter().any(|(nn, r2, tau)| {
         let unchosen = unchosen_ok && *r2 == 0.0 && *nn == 0.0 && tau.iter().all(|t| *t == 0.0);
         !(nn.is_finite()
@@ -351,8 +334,8 @@ pub fn decode(
         return Err(read("holds non-finite or negative statistics".into()));
     }
     let mut r = Regions::restore(
-        identity.width,
-        identity.height,
+        width,
+        height,
         alpha,
         snap.regions,
         snap.ld,

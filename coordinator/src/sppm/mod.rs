@@ -11,7 +11,7 @@ pub mod run;
 
 pub use partial::{IterationSums, Partial};
 use rayon::prelude::*;
-use sppm_proto::codec::FluxUnit;
+use sppm_proto::iteration::FluxUnit;
 
 use crate::output::Image;
 

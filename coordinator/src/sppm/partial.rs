@@ -7,7 +7,7 @@
 
 use crate::cluster::Fault;
 use rayon::prelude::*;
-use sppm_proto::codec::PartialArrays;
+use sppm_proto::iteration::RegionSums;
 use sppm_proto::pb;
 
 /// Photon ranges (first, count).
@@ -24,7 +24,7 @@ pub struct Partial {
     /// Photon ranges (first, count) it covers, in order of `first`; they
     /// overlap where a relay added two copies of a batch.
     pub ranges: Vec<(u64, u32)>,
-    pub arrays: PartialArrays,
+    pub arrays: RegionSums,
 }
 
 impl Partial {
@@ -78,7 +78,7 @@ impl Partial {
             }
             ranges.push((r.first, r.count));
         }
-        let arrays = PartialArrays::decode_stripe(msg, regions, bounds)?;
+        let arrays = RegionSums::decode_stripe(msg, regions, bounds)?;
         if ranges.is_empty() && !arrays.regions.is_empty() {
             return Err(Fault::data_loss("a partial of no photons has sums"));
         }
@@ -234,8 +234,8 @@ pub struct IterationSums {
 /// arithmetic, so the same bits for any order and grouping of the partials.
 pub fn sum_partials<'a>(
     regions: usize,
-    partials: impl IntoIterator<Item = &'a PartialArrays>,
-    minus: impl IntoIterator<Item = &'a PartialArrays>,
+    partials: impl IntoIterator<Item = &'a RegionSums>,
+    minus: impl IntoIterator<Item = &'a RegionSums>,
 ) -> IterationSums {
     let mut s = IterationSums::default();
     sum_partials_into(&mut s, regions, partials, minus);
@@ -248,8 +248,8 @@ pub fn sum_partials<'a>(
 pub fn sum_partials_into<'a>(
     s: &mut IterationSums,
     regions: usize,
-    partials: impl IntoIterator<Item = &'a PartialArrays>,
-    minus: impl IntoIterator<Item = &'a PartialArrays>,
+    partials: impl IntoIterator<Item = &'a RegionSums>,
+    minus: impl IntoIterator<Item = &'a RegionSums>,
 ) {
     let signed = signed(partials, minus);
     s.phi.resize(regions, [0; 3]);
@@ -268,12 +268,12 @@ pub fn sum_partials_into<'a>(
 }
 
 /// Each partial with the sign it is summed with: +1, or -1 for `minus`.
-pub type Signed<'a> = (&'a PartialArrays, i128);
+pub type Signed<'a> = (&'a RegionSums, i128);
 
 /// `partials` and `minus`, signed.
 pub fn signed<'a>(
-    partials: impl IntoIterator<Item = &'a PartialArrays>,
-    minus: impl IntoIterator<Item = &'a PartialArrays>,
+    partials: impl IntoIterator<Item = &'a RegionSums>,
+    minus: impl IntoIterator<Item = &'a RegionSums>,
 ) -> Vec<Signed<'a>> {
     partials
         .into_iter()
@@ -317,7 +317,7 @@ mod tests {
     use proptest::prelude::*;
 
     /// Per-region values split into partials by `owner`, as workers would.
-    fn split(values: &[(u32, i64, i64)], owner: &[usize], parts: usize) -> Vec<PartialArrays> {
+    fn split(values: &[(u32, i64, i64)], owner: &[usize], parts: usize) -> Vec<RegionSums> {
         let mut dense =
             vec![std::collections::BTreeMap::<u32, ([i64; 3], u32, [i64; 3])>::new(); parts];
         for (i, &(j, phi, bias)) in values.iter().enumerate() {
@@ -330,7 +330,7 @@ mod tests {
         }
         dense
             .into_iter()
-            .map(|d| PartialArrays {
+            .map(|d| RegionSums {
                 regions: d.keys().copied().collect(),
                 phi: d.values().map(|v| v.0).collect(),
                 m: d.values().map(|v| v.1).collect(),
@@ -355,7 +355,7 @@ mod tests {
             partials.reverse();
             prop_assert_eq!(sum_partials(50, &partials, &[]), whole.clone());
             // A partial brought twice and taken out again changes nothing.
-            let twice: Vec<PartialArrays> = partials.iter().chain(&partials[..1]).cloned().collect();
+            let twice: Vec<RegionSums> = partials.iter().chain(&partials[..1]).cloned().collect();
             prop_assert_eq!(sum_partials(50, &twice, &partials[..1]), whole.clone());
             // Into a buffer that held another sum, of another size.
             let mut used = sum_partials(80, &twice, &[]);
@@ -433,7 +433,7 @@ mod tests {
 
     #[test]
     fn a_partial_of_another_iteration_or_with_bad_ranges_is_refused() {
-        let a = PartialArrays {
+        let a = RegionSums {
             regions: vec![1, 5],
             phi: vec![[1, 2, 3], [0, 0, 5]],
             m: vec![2, 1],

@@ -237,7 +237,7 @@ pub async fn photon_pass(
     batch: u64,
     handed: &[(u64, u32)],
 ) -> Result<PhotonPass, ClusterError> {
-    let pixels = s.width as usize * s.height as usize;
+    let pixels = s.iteration.width as usize * s.iteration.height as usize;
     let total = s.photons_per_iteration;
     let scene_hash = cluster.scene_hash();
     let top = s.coordinator_fan_in as usize;

@@ -44,44 +44,16 @@ pub(super) fn iteration_request(
     radii: bytes::Bytes,
     render: u64,
 ) -> pb::IterationRequest {
-    let (first, end) = share.rows(s.height);
+    let (first, end) = share.rows(s.iteration.height);
     let camera = |i: u64| if s.ppm { 0 } else { i };
     pb::IterationRequest {
         scene_hash: scene_hash.to_vec().into(),
-        width: s.width,
-        height: s.height,
-        seed: s.seed,
+        settings: Some((&s.iteration).into()),
         iteration,
         camera_iteration: camera(iteration),
-        kernel: if s.disk_kernel {
-            pb::Kernel::Disk as i32
-        } else {
-            pb::Kernel::Smooth as i32
-        },
-        max_depth: s.max_depth,
         radii,
-        photon_sampler: if s.sobol_photons {
-            pb::PhotonSampler::Sobol as i32
-        } else {
-            pb::PhotonSampler::Independent as i32
-        },
-        camera_sampler: if s.sobol_camera {
-            pb::PhotonSampler::Sobol as i32
-        } else {
-            pb::PhotonSampler::Independent as i32
-        },
-        specular_paths: s.specular_paths,
-        footprint_radius: s.footprint_scale.map(|scale| pb::FootprintRadius {
-            scale: scale as f32,
-            max: s.initial_radius as f32,
-        }),
         ld_first_row: first,
         ld_rows: end - first,
-        aperture_radius: s.aperture_radius,
-        focus_distance: s.focus_distance,
-        shutter_open: s.shutter.map(|t| t.0),
-        shutter_close: s.shutter.map(|t| t.1),
-        flux_exponent: s.flux.exponent,
         ahead_camera_iteration: (iteration + 1 < s.iterations).then(|| camera(iteration + 1)),
         first_batch: None,
         children: Vec::new(),
@@ -188,8 +160,8 @@ fn show(
 ) {
     let (sent, received) = cluster.traffic();
     live.update(|l| {
-        l.width = s.width;
-        l.height = s.height;
+        l.width = s.iteration.width;
+        l.height = s.iteration.height;
         l.iterations = regions.iterations;
         l.iterations_total = (s.iterations != u64::MAX).then_some(s.iterations);
         l.merged = regions.photons - photons_at_start;
@@ -352,7 +324,7 @@ pub async fn run(
             partials.iter().map(|p| &p.arrays),
             minus.iter().map(|p| &p.arrays),
         );
-        regions.merge_partials(&signed, s.flux, s.photons_per_iteration);
+        regions.merge_partials(&signed, s.iteration.flux, s.photons_per_iteration);
         // The partials' memory back before the next iteration's come in.
         drop(signed);
         drop((partials, minus));

@@ -93,7 +93,7 @@ fn radiance_is_ld_per_iteration_plus_density() {
 }
 
 /// Partials of random regions over an image of `pixels`, one a seed.
-fn partials(pixels: u32, seeds: &[u64]) -> Vec<sppm_proto::codec::PartialArrays> {
+fn partials(pixels: u32, seeds: &[u64]) -> Vec<sppm_proto::iteration::RegionSums> {
     seeds
         .iter()
         .map(|&seed| {
@@ -104,7 +104,7 @@ fn partials(pixels: u32, seeds: &[u64]) -> Vec<sppm_proto::codec::PartialArrays>
                 x ^= x << 17;
                 x
             };
-            let mut p = sppm_proto::codec::PartialArrays::default();
+            let mut p = sppm_proto::iteration::RegionSums::default();
             for j in 0..pixels {
                 if next() % 3 == 0 {
                     p.regions.push(j);

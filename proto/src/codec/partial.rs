@@ -2,22 +2,10 @@
 //! beside its decoder (the layout is in the table of `codec`).
 
 use super::CodecError;
+use crate::iteration::RegionSums;
 use crate::pb;
 
-/// Per-region sums of the photon ranges of a partial, as they travel.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct PartialArrays {
-    /// Region (pixel) indices, strictly increasing.
-    pub regions: Vec<u32>,
-    /// Flux per region in units (RGB, >= 0).
-    pub phi: Vec<[i64; 3]>,
-    /// Photons per region (> 0).
-    pub m: Vec<u32>,
-    /// Bias-weighted flux per region in units (RGB, any sign).
-    pub bias: Vec<[i64; 3]>,
-}
-
-impl PartialArrays {
+impl RegionSums {
     /// The message of iteration `iteration` covering `ranges` (first, count).
     pub fn encode(&self, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
         self.encode_part(0..self.regions.len(), iteration, ranges)
@@ -94,15 +82,15 @@ impl PartialArrays {
     }
 
     /// The arrays of `msg`, checked against an image of `regions` regions.
-    pub fn decode(msg: &pb::PhotonPartial, regions: usize) -> Result<PartialArrays, CodecError> {
+    pub fn decode(msg: &pb::PhotonPartial, regions: usize) -> Result<RegionSums, CodecError> {
         Self::decode_stripe(msg, regions, (0, regions.min(u32::MAX as usize) as u32))
     }
 
     /// The regions in `[lo, hi)` only (a stripe, [`stripe_bounds`]).
-    pub fn stripe(&self, (lo, hi): (u32, u32)) -> PartialArrays {
+    pub fn stripe(&self, (lo, hi): (u32, u32)) -> RegionSums {
         let a = self.regions.partition_point(|&r| r < lo);
         let b = self.regions.partition_point(|&r| r < hi);
-        PartialArrays {
+        RegionSums {
             regions: self.regions[a..b].to_vec(),
             phi: self.phi[a..b].to_vec(),
             m: self.m[a..b].to_vec(),
@@ -110,13 +98,13 @@ impl PartialArrays {
         }
     }
 
-    /// [`PartialArrays::decode`] of a stripe's partial: every region must
+    /// [`RegionSums::decode`] of a stripe's partial: every region must
     /// also lie in `[lo, hi)`.
     pub fn decode_stripe(
         msg: &pb::PhotonPartial,
         regions: usize,
         (lo, hi): (u32, u32),
-    ) -> Result<PartialArrays, CodecError> {
+    ) -> Result<RegionSums, CodecError> {
         const WHAT: &str = "photon partial";
         let entry = |index: usize, message: String| CodecError::Entry {
             what: WHAT,
@@ -226,7 +214,7 @@ impl PartialArrays {
             let v = phi[k / 3][k % 3] as u64;
             return Err(entry(k / 3, format!("flux {v} is out of range")));
         }
-        Ok(PartialArrays {
+        Ok(RegionSums {
             regions: ids,
             phi,
             m,

@@ -3,7 +3,7 @@
 //! Integers, so the sum is the same whichever worker adds which partial in
 //! which order.
 
-use super::PartialArrays;
+use crate::iteration::RegionSums;
 
 /// Two partials could not be added; names what was wrong.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -23,13 +23,13 @@ pub fn merge_ranges(a: &[(u64, u32)], b: &[(u64, u32)]) -> Vec<(u64, u32)> {
     all
 }
 
-impl PartialArrays {
+impl RegionSums {
     /// The region-by-region sum of two partials (each with increasing
     /// regions, as `decode` checks), with checked adds.
-    pub fn add(&self, other: &PartialArrays) -> Result<PartialArrays, AddError> {
+    pub fn add(&self, other: &RegionSums) -> Result<RegionSums, AddError> {
         let (a, b) = (self, other);
         let n = a.regions.len() + b.regions.len();
-        let mut s = PartialArrays {
+        let mut s = RegionSums {
             regions: Vec::with_capacity(n),
             phi: Vec::with_capacity(n),
             m: Vec::with_capacity(n),
@@ -77,8 +77,8 @@ impl PartialArrays {
 mod tests {
     use super::*;
 
-    fn partial(entries: &[(u32, i64, u32)]) -> PartialArrays {
-        PartialArrays {
+    fn partial(entries: &[(u32, i64, u32)]) -> RegionSums {
+        RegionSums {
             regions: entries.iter().map(|e| e.0).collect(),
             phi: entries
                 .iter()
@@ -96,7 +96,7 @@ mod tests {
         let want = partial(&[(0, 3, 1), (1, 10, 1), (4, 12, 5), (9, 1, 1), (12, 2, 2)]);
         assert_eq!(a.add(&b).unwrap(), want);
         assert_eq!(b.add(&a).unwrap(), want);
-        assert_eq!(a.add(&PartialArrays::default()).unwrap(), a);
+        assert_eq!(a.add(&RegionSums::default()).unwrap(), a);
         let big = partial(&[(4, i64::MAX, 1)]);
         assert_eq!(a.add(&big), Err(AddError::Overflow(4)));
     }

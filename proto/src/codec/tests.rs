@@ -1,4 +1,5 @@
 use super::*;
+use crate::iteration::RegionSums;
 
 #[test]
 fn f32_arrays_round_trip_and_bad_ones_are_named() {
@@ -54,8 +55,8 @@ fn compressed_f32_arrays_round_trip_and_never_inflate_past_the_length() {
     assert!(matches!(e, CodecError::Negative { index: 1, .. }));
 }
 
-fn partial() -> PartialArrays {
-    PartialArrays {
+fn partial() -> RegionSums {
+    RegionSums {
         regions: vec![1, 5, 9],
         phi: vec![[1, 2, 3], [0, 0, 5], [4, 0, i64::MAX]],
         m: vec![2, 1, 7],
@@ -69,10 +70,10 @@ fn partials_round_trip_with_their_ranges() {
     let msg = d.encode(3, &[(0, 50), (100, 50)]);
     assert_eq!(msg.iteration, 3);
     assert_eq!((msg.ranges[1].first, msg.ranges[1].count), (100, 50));
-    assert_eq!(PartialArrays::decode(&msg, 10).unwrap(), d);
+    assert_eq!(RegionSums::decode(&msg, 10).unwrap(), d);
     assert_eq!(
-        PartialArrays::decode(&PartialArrays::default().encode(0, &[]), 1).unwrap(),
-        PartialArrays::default()
+        RegionSums::decode(&RegionSums::default().encode(0, &[]), 1).unwrap(),
+        RegionSums::default()
     );
 }
 
@@ -81,9 +82,7 @@ fn every_fault_in_a_partial_is_named() {
     let bad = |f: &dyn Fn(&mut pb::PhotonPartial), regions: usize| {
         let mut msg = partial().encode(0, &[(0, 1)]);
         f(&mut msg);
-        PartialArrays::decode(&msg, regions)
-            .unwrap_err()
-            .to_string()
+        RegionSums::decode(&msg, regions).unwrap_err().to_string()
     };
     let varints = |v: &[u64]| {
         let mut out = Vec::new();
@@ -137,49 +136,6 @@ fn zigzag_maps_every_sign_and_extreme_back() {
     }
     // Small magnitudes of either sign stay one byte.
     assert!(zigzag(-64) < 128 && zigzag(63) < 128);
-}
-
-#[test]
-fn the_flux_unit_is_a_power_of_two_below_the_light_power() {
-    // 2^-32 of the power rounded up to a power of two.
-    assert_eq!(FluxUnit::for_power(1.0).exponent, -32);
-    assert_eq!(FluxUnit::for_power(100.0).exponent, 7 - 32);
-    assert_eq!(FluxUnit::for_power(0.0).exponent, -32);
-    assert_eq!(FluxUnit::for_power(f64::NAN).exponent, -32);
-    assert_eq!(FluxUnit::for_power(1e300).exponent, 300);
-    let u = FluxUnit { exponent: -32 };
-    assert_eq!(u.value(1 << 32), 1.0);
-    assert_eq!(u.value(-(3 << 30)), -0.75);
-}
-
-/// The value of a sum is `q as f64 * 2^e` to the bit, whether q fits an
-/// i64 (the fast path) or not, and the scale is 2^e for every exponent.
-#[test]
-fn a_sum_s_value_is_the_i128_conversion_to_the_bit() {
-    let mut x = 0x2545_F491_4F6C_DD1Du64;
-    let mut qs: Vec<i128> = vec![0, 1, -1, i64::MAX as i128, i64::MIN as i128];
-    qs.extend([
-        i64::MAX as i128 + 1,
-        i64::MIN as i128 - 1,
-        i128::MAX,
-        i128::MIN,
-    ]);
-    for _ in 0..10_000 {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        // Every magnitude, odd low bits (so rounding happens), both signs.
-        let q = (x as i128) << (x % 70) | 1;
-        qs.extend([q, -q, (x >> (x % 64)) as i128]);
-    }
-    for e in [-1074, -1023, -1022, -300, -32, 0, 7, 300, 1023, 1024] {
-        let u = FluxUnit { exponent: e };
-        assert_eq!(u.scale().to_bits(), f64::powi(2.0, e).to_bits(), "2^{e}");
-        for &q in &qs {
-            let want = q as f64 * f64::powi(2.0, e);
-            assert_eq!(u.value(q).to_bits(), want.to_bits(), "{q} at 2^{e}");
-        }
-    }
 }
 
 #[test]
@@ -293,10 +249,10 @@ fn stripes_cover_every_region_once_and_a_stripe_keeps_to_its_own() {
     assert_eq!(p.encode_stripe((3, 100), 0, &[(0, 1)]), msg);
     assert_eq!(p.encode_stripe((0, 3), 0, &[]), lower.encode(0, &[]));
     assert_eq!(
-        PartialArrays::decode_stripe(&msg, 100, (3, 100)).unwrap(),
+        RegionSums::decode_stripe(&msg, 100, (3, 100)).unwrap(),
         upper
     );
-    let e = PartialArrays::decode_stripe(&p.encode(0, &[(0, 1)]), 100, (3, 100)).unwrap_err();
+    let e = RegionSums::decode_stripe(&p.encode(0, &[(0, 1)]), 100, (3, 100)).unwrap_err();
     assert!(e.to_string().contains("outside its stripe [3, 100)"), "{e}");
 }
 

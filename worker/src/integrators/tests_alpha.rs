@@ -5,7 +5,7 @@
 
 use super::pt::tests::scene_from_json;
 use super::pt::{PtSettings, pixel_sample};
-use super::sppm::SppmSettings;
+use super::sppm::IterationSettings;
 use super::sppm::tests::{mean_se, one_iteration};
 use serde_json::{Value, json};
 use sppm_tests::gltf::{
@@ -233,7 +233,7 @@ fn room_under_card(mode: Option<&str>) -> Value {
 /// 3,200,000 photons at radius 0.05), and the path tracer's (256 paths).
 fn photons_and_paths(doc: &Value) -> (Vec<f64>, Vec<f64>) {
     let scene = scene_from_json("room.gltf", doc);
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 16,
         height: 16,
         seed: 21,

@@ -7,7 +7,7 @@
 
 use super::pt::tests::scene_from_json;
 use super::pt::{PtSettings, pixel_sample};
-use super::sppm::{SppmSettings, camera_pass};
+use super::sppm::{IterationSettings, camera_pass};
 use glam::{Quat, Vec3};
 use serde_json::{Value, json};
 use sppm_tests::gltf::{
@@ -174,7 +174,7 @@ fn a_normal_mapped_wall_is_the_wall_with_its_normals_baked() {
             }
         }
         // SPPM's direct light at its visible points: the same.
-        let s = SppmSettings {
+        let s = IterationSettings {
             width: 16,
             height: 16,
             seed: 3,

@@ -5,7 +5,7 @@
 
 use super::pt::tests::scene_from_json;
 use super::pt::{PtSettings, pixel_sample};
-use super::sppm::SppmSettings;
+use super::sppm::IterationSettings;
 use super::sppm::tests::{mean_se, one_iteration};
 use glam::{DVec3, Vec2, Vec3};
 use serde_json::json;
@@ -249,7 +249,7 @@ fn a_smooth_furnace_is_le_over_one_minus_albedo_for_the_path_tracer() {
 fn a_smooth_furnace_is_le_over_one_minus_albedo_for_sppm() {
     let albedo = 0.8f64;
     let scene = smooth_furnace(albedo as f32);
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 16,
         height: 16,
         seed: 13,

@@ -7,7 +7,7 @@
 use super::pt::tests::scene_from_json;
 use super::pt::{PtSettings, pixel_sample};
 use super::sppm::tests::{mean_se, one_iteration};
-use super::sppm::{SppmSettings, camera_pass};
+use super::sppm::{IterationSettings, camera_pass};
 use glam::Vec3;
 use serde_json::{Value, json};
 use sppm_tests::gltf::{Mesh, add_punctual_light, document, facing_quad, inward_box, lambert};
@@ -88,7 +88,7 @@ fn the_camera_sees_an_emitter_through_glass_by_beers_law() {
         }
     }
     // SPPM's camera pass: the emitter seen along the glass is its Ld.
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 8,
         height: 8,
         seed: 3,
@@ -162,7 +162,7 @@ fn photons_through_glass_lose_what_beers_law_says() {
         [-q, 0.0, 0.0, q],
     );
     let scene = scene_from_json("floor.gltf", &doc);
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 16,
         height: 16,
         seed: 8,

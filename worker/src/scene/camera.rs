@@ -21,12 +21,8 @@ pub struct Camera {
     pub focus_distance: f32,
 }
 
-/// Command-line overrides of the camera's lens.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Lens {
-    pub aperture_radius: Option<f32>,
-    pub focus_distance: Option<f32>,
-}
+/// Command-line overrides of the camera's lens, a setting of the render.
+pub use sppm_proto::iteration::Lens;
 
 impl Camera {
     /// This camera with the command line's lens settings applied.

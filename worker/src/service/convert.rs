@@ -5,11 +5,9 @@
 
 use crate::integrators::Tile;
 use crate::integrators::pt::PtSettings;
-use crate::scene::camera::Lens;
-use sppm_proto::{MAX_PIXELS, pb};
+use sppm_proto::iteration::{Lens, SettingsError, check_size};
+use sppm_proto::pb;
 
-/// Largest image side accepted.
-pub const MAX_SIDE: u32 = 1 << 16;
 /// Largest samples per pixel accepted in one tile request.
 pub const MAX_SPP: u32 = 1 << 20;
 
@@ -18,41 +16,15 @@ pub const MAX_SPP: u32 = 1 << 20;
 pub enum RequestError {
     #[error("scene_hash must be 32 bytes, got {0}")]
     Hash(usize),
-    #[error(
-        "image size {0}x{1} is not within 1..={MAX_SIDE} a side and {MAX_PIXELS} (2^25) pixels"
-    )]
-    Size(u32, u32),
+    /// The image's size or the lens, checked as an iteration's are.
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
     #[error("tile [{0}, {1}) x [{2}, {3}) is empty or outside the {4}x{5} image")]
     Tile(u32, u32, u32, u32, u32, u32),
     #[error("spp {0} is not within 1..={MAX_SPP}")]
     Spp(u32),
     #[error("integrator {0} is not a tiled integrator this worker knows")]
     Integrator(i32),
-    #[error("lens: aperture_radius {0:?} must be >= 0 and focus_distance {1:?} > 0, both finite")]
-    Lens(Option<f32>, Option<f32>),
-}
-
-/// Checked lens overrides.
-pub fn lens(aperture: Option<f32>, focus: Option<f32>) -> Result<Lens, RequestError> {
-    let ok_a = aperture.is_none_or(|a| a.is_finite() && a >= 0.0);
-    let ok_f = focus.is_none_or(|f| f.is_finite() && f > 0.0);
-    if !(ok_a && ok_f) {
-        return Err(RequestError::Lens(aperture, focus));
-    }
-    Ok(Lens {
-        aperture_radius: aperture,
-        focus_distance: focus,
-    })
-}
-
-/// An image of `w` x `h` pixels: each side within 1..=[`MAX_SIDE`], and
-/// at most [`MAX_PIXELS`] in all.
-pub fn image_size(w: u32, h: u32) -> Result<(), RequestError> {
-    let sides = (1..=MAX_SIDE).contains(&w) && (1..=MAX_SIDE).contains(&h);
-    if !sides || w as u64 * h as u64 > MAX_PIXELS {
-        return Err(RequestError::Size(w, h));
-    }
-    Ok(())
 }
 
 pub fn scene_hash(bytes: &[u8]) -> Result<[u8; 32], RequestError> {
@@ -79,7 +51,7 @@ pub fn camera_settings(r: &pb::TileRequest, lens: Lens) -> PtSettings {
 pub fn tile_frame(r: &pb::TileRequest) -> Result<([u8; 32], Tile, Lens), RequestError> {
     let scene_hash = scene_hash(&r.scene_hash)?;
     let (w, h) = (r.width, r.height);
-    image_size(w, h)?;
+    check_size(w, h)?;
     if r.x0 >= r.x1 || r.y0 >= r.y1 || r.x1 > w || r.y1 > h {
         return Err(RequestError::Tile(r.x0, r.x1, r.y0, r.y1, w, h));
     }
@@ -92,5 +64,9 @@ pub fn tile_frame(r: &pb::TileRequest) -> Result<([u8; 32], Tile, Lens), Request
         x1: r.x1,
         y1: r.y1,
     };
-    Ok((scene_hash, tile, lens(r.aperture_radius, r.focus_distance)?))
+    Ok((
+        scene_hash,
+        tile,
+        Lens::checked(r.aperture_radius, r.focus_distance)?,
+    ))
 }

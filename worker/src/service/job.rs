@@ -2,8 +2,8 @@
 //! RPCs): `BeginIteration` as an [`IterationJob`], `TracePhotons` as a
 //! photon range.
 
-use super::convert::{RequestError, image_size, lens, scene_hash};
-use crate::integrators::sppm::{FixedPoint, FootprintRadius, PhotonSampler, SppmSettings};
+use super::convert::{RequestError, scene_hash};
+use sppm_proto::iteration::{IterationSettings, SettingsError};
 use sppm_proto::{codec, pb};
 
 /// Largest photon batch accepted.
@@ -13,15 +13,12 @@ pub const MAX_BATCH: u32 = 1 << 24;
 #[derive(Clone, Debug)]
 pub struct IterationJob {
     pub scene_hash: [u8; 32],
-    pub settings: crate::integrators::sppm::SppmSettings,
+    /// The render's settings, the same every iteration.
+    pub settings: IterationSettings,
     pub iteration: u64,
     pub camera_iteration: u64,
     pub radii: Vec<f32>,
     pub ld_rows: std::ops::Range<u32>,
-    /// Animation-time interval of the shutter.
-    pub shutter: Option<(f64, f64)>,
-    /// The fixed-point unit of the iteration's sums.
-    pub unit: FixedPoint,
     /// Trace the next iteration's camera pass ahead, with this camera
     /// iteration, once this one's photons are taken.
     pub ahead: Option<u64>,
@@ -29,8 +26,6 @@ pub struct IterationJob {
     pub first_batch: Option<(u64, u32)>,
     /// The render it belongs to (0: not said).
     pub render: u64,
-    /// How a region whose radius is 0 chooses one.
-    pub footprint: Option<FootprintRadius>,
 }
 
 /// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
@@ -38,6 +33,8 @@ pub struct IterationJob {
 pub enum SppmRequestError {
     #[error(transparent)]
     Request(#[from] RequestError),
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
     #[error(transparent)]
     Radii(#[from] sppm_proto::codec::CodecError),
     #[error("direct-light rows [{0}, {0} + {1}) are outside the image's {2} rows")]
@@ -52,35 +49,16 @@ pub enum SppmRequestError {
         "camera iteration {0} to trace ahead is later than the iteration after {1}, or there is none"
     )]
     AheadCameraIteration(u64, u64),
-    #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
-    Shutter(Option<f64>, Option<f64>),
-    #[error("kernel {0} is unknown")]
-    Kernel(i32),
-    #[error("photon sampler {0} is unknown")]
-    Sampler(i32),
-    #[error("camera sampler {0} is unknown")]
-    CameraSampler(i32),
-    #[error("specular paths {0} is not within 0..={max}", max = crate::integrators::sppm::MAX_SPECULAR_PATHS)]
-    SpecularPaths(u32),
-    #[error("footprint radius scale {0} and largest radius {1} must both be finite and positive")]
-    Footprint(f32, f32),
-    #[error("flux exponent {0} is not within {lo}..={hi}", lo = codec::FLUX_EXPONENTS.start(), hi = codec::FLUX_EXPONENTS.end())]
-    FluxExponent(i32),
 }
 
 impl TryFrom<&pb::IterationRequest> for IterationJob {
     type Error = SppmRequestError;
 
     fn try_from(r: &pb::IterationRequest) -> Result<Self, Self::Error> {
-        IterationJob::parse(r)
-    }
-}
-
-impl IterationJob {
-    fn parse(r: &pb::IterationRequest) -> Result<Self, SppmRequestError> {
         let scene_hash = scene_hash(&r.scene_hash)?;
-        let (w, h) = (r.width, r.height);
-        image_size(w, h)?;
+        let settings = r.settings.as_ref().ok_or(SettingsError::Missing)?;
+        let settings = IterationSettings::try_from(settings)?;
+        let (w, h) = (settings.width, settings.height);
         let radii = codec::unpack_non_negative_zstd(&r.radii, "radii", w as usize * h as usize)?;
         if let Some(c) = r.ahead_camera_iteration
             && r.iteration.checked_add(1).is_none_or(|next| c > next)
@@ -99,74 +77,26 @@ impl IterationJob {
                 r.iteration,
             ));
         }
-        let shutter = match (r.shutter_open, r.shutter_close) {
-            (None, None) => None,
-            (Some(a), Some(b)) if a.is_finite() && b.is_finite() && a <= b => Some((a, b)),
-            (a, b) => return Err(SppmRequestError::Shutter(a, b)),
-        };
-        if !codec::FLUX_EXPONENTS.contains(&r.flux_exponent) {
-            return Err(SppmRequestError::FluxExponent(r.flux_exponent));
-        }
-        let footprint = match &r.footprint_radius {
-            None => None,
-            Some(f) if [f.scale, f.max].iter().all(|v| v.is_finite() && *v > 0.0) => {
-                Some(FootprintRadius {
-                    scale: f.scale,
-                    max: f.max,
-                })
-            }
-            Some(f) => return Err(SppmRequestError::Footprint(f.scale, f.max)),
-        };
         let first_batch = r
             .first_batch
             .as_ref()
             .map(|b| photon_range(b.first, b.count))
             .transpose()?;
         Ok(IterationJob {
-            first_batch,
-            unit: FixedPoint {
-                exponent: r.flux_exponent,
-            },
-            shutter,
             scene_hash,
-            settings: crate::integrators::sppm::SppmSettings {
-                width: w,
-                height: h,
-                seed: r.seed,
-                max_depth: r.max_depth,
-                lens: lens(r.aperture_radius, r.focus_distance)?,
-                kernel: match pb::Kernel::try_from(r.kernel) {
-                    Ok(pb::Kernel::Smooth) => crate::integrators::sppm::Kernel::Smooth,
-                    Ok(pb::Kernel::Disk) => crate::integrators::sppm::Kernel::Disk,
-                    Err(_) => return Err(SppmRequestError::Kernel(r.kernel)),
-                },
-                sampler: match pb::PhotonSampler::try_from(r.photon_sampler) {
-                    Ok(pb::PhotonSampler::Independent) => PhotonSampler::Independent,
-                    Ok(pb::PhotonSampler::Sobol) => PhotonSampler::Sobol,
-                    Err(_) => return Err(SppmRequestError::Sampler(r.photon_sampler)),
-                },
-                camera_sobol: match pb::PhotonSampler::try_from(r.camera_sampler) {
-                    Ok(pb::PhotonSampler::Independent) => false,
-                    Ok(pb::PhotonSampler::Sobol) => true,
-                    Err(_) => return Err(SppmRequestError::CameraSampler(r.camera_sampler)),
-                },
-                specular_paths: match r.specular_paths {
-                    // Unset (proto3's 0): the path alone.
-                    0 => 1,
-                    n @ 1..=crate::integrators::sppm::MAX_SPECULAR_PATHS => n,
-                    n => return Err(SppmRequestError::SpecularPaths(n)),
-                },
-            },
+            settings,
             iteration: r.iteration,
             camera_iteration: r.camera_iteration,
-            ahead: r.ahead_camera_iteration,
             radii,
             ld_rows: r.ld_first_row..r.ld_first_row + r.ld_rows,
+            ahead: r.ahead_camera_iteration,
+            first_batch,
             render: r.render,
-            footprint,
         })
     }
+}
 
+impl IterationJob {
     /// The next iteration's job as traced ahead: this one's, with its
     /// camera iteration and no radii (they are not known yet).
     pub(super) fn next(&self) -> Option<IterationJob> {
@@ -180,8 +110,9 @@ impl IterationJob {
         })
     }
 
-    /// What the camera pass depends on: all but the radii, the unit and
-    /// whether a pass is traced ahead.
+    /// What the camera pass depends on: all but the radii and whether a
+    /// pass is traced ahead (the flux unit and the footprint rule are in
+    /// the settings, and so in the key, though the pass reads neither).
     pub(super) fn camera_key(&self) -> CameraKey {
         CameraKey {
             scene_hash: self.scene_hash,
@@ -189,7 +120,6 @@ impl IterationJob {
             iteration: self.iteration,
             camera_iteration: self.camera_iteration,
             ld_rows: self.ld_rows.clone(),
-            shutter: self.shutter,
         }
     }
 }
@@ -197,11 +127,10 @@ impl IterationJob {
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct CameraKey {
     scene_hash: [u8; 32],
-    settings: SppmSettings,
+    settings: IterationSettings,
     iteration: u64,
     camera_iteration: u64,
     ld_rows: std::ops::Range<u32>,
-    shutter: Option<(f64, f64)>,
 }
 
 /// A checked `TracePhotons`: scene, iteration, first, count.

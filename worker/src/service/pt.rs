@@ -45,6 +45,7 @@ pub async fn render(scene: Arc<Scene>, job: TileJob) -> Result<(Vec<f32>, u64), 
 mod tests {
     use super::*;
     use crate::service::convert::RequestError;
+    use sppm_proto::iteration::SettingsError;
 
     fn request() -> pb::TileRequest {
         pb::TileRequest {
@@ -84,7 +85,7 @@ mod tests {
         r.width = 0;
         assert!(matches!(
             TileJob::try_from(&r),
-            Err(RequestError::Size(0, 32))
+            Err(RequestError::Settings(SettingsError::Size(0, 32)))
         ));
         // Sides within bounds whose product is not: a tile of 65536 x
         // 32768 allocated 25.7 GB, and 65536 x 65536 overflowed a u32
@@ -92,7 +93,10 @@ mod tests {
         for (w, h) in [(65536, 32768), (65536, 65536), (1 << 13, (1 << 12) + 1)] {
             let mut r = request();
             (r.width, r.height, r.x1, r.y1) = (w, h, w, h);
-            assert_eq!(TileJob::try_from(&r).unwrap_err(), RequestError::Size(w, h));
+            assert_eq!(
+                TileJob::try_from(&r).unwrap_err(),
+                RequestError::Settings(SettingsError::Size(w, h))
+            );
         }
         let mut r = request();
         (r.width, r.height, r.x1, r.y1) = (1 << 13, 1 << 12, 1 << 13, 1 << 12);
@@ -102,7 +106,10 @@ mod tests {
         );
         let mut r = request();
         r.focus_distance = Some(0.0);
-        assert!(matches!(TileJob::try_from(&r), Err(RequestError::Lens(..))));
+        assert!(matches!(
+            TileJob::try_from(&r),
+            Err(RequestError::Settings(SettingsError::Lens(..)))
+        ));
         let mut r = request();
         r.integrator = 0;
         assert_eq!(

@@ -1,6 +1,6 @@
 //! A worker as a relay of the aggregation tree (`PartialRequest.children`):
 //! it takes its children's partials while its own is taken, adds them up
-//! (exact integers, `codec::PartialArrays::add`) and answers with one
+//! (exact integers, `RegionSums::add`) and answers with one
 //! partial for the whole subtree. Ranges that overlap (both copies of a
 //! backed-up batch finished in the subtree) are kept with their sums: the
 //! coordinator takes the extra copy out. A child that fails, or whose
@@ -8,6 +8,7 @@
 //! missing from the answer, and the coordinator, which checks that every
 //! photon is covered exactly once, has them traced again.
 
+use sppm_proto::iteration::RegionSums;
 use sppm_proto::pb::worker_client::WorkerClient;
 use sppm_proto::{MAX_MESSAGE_BYTES, codec, pb};
 use std::collections::HashMap;
@@ -151,7 +152,7 @@ pub fn add_up(
     let seconds = own.seconds;
     let (mine, theirs) = rayon::join(
         || {
-            codec::PartialArrays::decode(&own, regions)
+            RegionSums::decode(&own, regions)
                 .map_err(|e| Status::internal(format!("our own partial: {e}")))
         },
         || {
@@ -162,7 +163,7 @@ pub fn add_up(
                         if p.iteration != iteration {
                             return Err(format!("a partial of iteration {}", p.iteration));
                         }
-                        let arrays = codec::PartialArrays::decode_stripe(&p, regions, bounds)
+                        let arrays = RegionSums::decode_stripe(&p, regions, bounds)
                             .map_err(|e| e.to_string())?;
                         Ok((arrays, ranges_of(&p), p.left_out))
                     });
@@ -219,7 +220,7 @@ mod tests {
     }
 
     fn partial(iteration: u64, ranges: &[(u64, u32)], entries: &[(u32, i64)]) -> pb::PhotonPartial {
-        codec::PartialArrays {
+        RegionSums {
             regions: entries.iter().map(|e| e.0).collect(),
             phi: entries.iter().map(|e| [e.1; 3]).collect(),
             m: entries.iter().map(|_| 1).collect(),
@@ -253,7 +254,7 @@ mod tests {
         assert_eq!(ranges, vec![(0, 10), (8, 4), (10, 10), (20, 5)]);
         // Every child left out is named, also below a child that relays.
         assert_eq!(sum.left_out, ["deep", "b", "c", "d"]);
-        let got = codec::PartialArrays::decode(&sum, 16).unwrap();
+        let got = RegionSums::decode(&sum, 16).unwrap();
         assert_eq!(got.regions, vec![0, 1, 3, 7]);
         assert_eq!(got.phi, vec![[10; 3], [5; 3], [3; 3], [4; 3]]);
         assert_eq!(got.m, vec![2, 1, 2, 1]);
@@ -276,7 +277,7 @@ mod tests {
         ];
         let sum = add_up(own, kids, 16, (8, 16)).unwrap();
         assert_eq!(sum.left_out, ["out"]);
-        let got = codec::PartialArrays::decode_stripe(&sum, 16, (8, 16)).unwrap();
+        let got = RegionSums::decode_stripe(&sum, 16, (8, 16)).unwrap();
         assert_eq!(got.regions, vec![8, 9, 15]);
     }
 }

@@ -13,6 +13,7 @@
 //! which is what the load test measures.
 
 use super::{WorkerService, sppm::IterationJob, sppm::photon_batch, uncompressed};
+use sppm_proto::iteration::RegionSums;
 use sppm_proto::{codec, pb};
 use std::sync::{Arc, Mutex};
 use tonic::{Request, Response, Status};
@@ -30,7 +31,7 @@ struct Recording {
     partial: pb::PhotonPartial,
     /// Those sums decoded, and as messages cut into stripes (a count of
     /// stripes and its messages, made at its first take).
-    arrays: codec::PartialArrays,
+    arrays: RegionSums,
     stripes: Mutex<std::collections::HashMap<u32, Arc<Vec<pb::PhotonPartial>>>>,
 }
 
@@ -93,16 +94,19 @@ impl Shared {
         use pb::worker_server::Worker;
         self.recording
             .get_or_try_init(|| async {
+                let grid = IterationJob::try_from(r)
+                    .map_err(|e| Status::invalid_argument(e.to_string()))?
+                    .settings;
                 let all = pb::IterationRequest {
                     ld_first_row: 0,
-                    ld_rows: r.height,
+                    ld_rows: grid.height,
                     // Its photons are traced below, all of them.
                     first_batch: None,
                     ..r.clone()
                 };
                 let begun = self.real.begin_iteration(Request::new(all)).await?;
                 let begun = begun.into_inner();
-                let pixels = r.width as usize * r.height as usize;
+                let pixels = grid.width as usize * grid.height as usize;
                 let ld = codec::unpack_non_negative(&begun.ld, "direct light", pixels * 3)
                     .map_err(|e| Status::internal(e.to_string()))?;
                 let radii = codec::unpack_non_negative(&begun.radii, "radii", pixels)
@@ -133,14 +137,14 @@ impl Shared {
                 };
                 let partial = self.real.take_partial(Request::new(take)).await?;
                 let partial = partial.into_inner();
-                let arrays = codec::PartialArrays::decode(&partial, pixels)
+                let arrays = RegionSums::decode(&partial, pixels)
                     .map_err(|e| Status::internal(e.to_string()))?;
                 tracing::info!(
                     photons = self.photons,
                     "replay: recorded the first iteration's direct light and partial"
                 );
                 Ok(Recording {
-                    width: r.width as usize,
+                    width: grid.width as usize,
                     ld,
                     radii,
                     visible_points: begun.visible_points,
@@ -242,7 +246,8 @@ impl pb::worker_server::Worker for ReplayService {
             IterationJob::try_from(&r).map_err(|e| Status::invalid_argument(e.to_string()))?;
         let own = async {
             let rec = self.shared.recording(&r).await?;
-            if r.width as usize != rec.width || rec.ld.len() != rec.width * r.height as usize * 3 {
+            let (w, h) = (job.settings.width as usize, job.settings.height as usize);
+            if w != rec.width || rec.ld.len() != rec.width * h * 3 {
                 return Err(Status::failed_precondition(
                     "a replay worker replays one image size",
                 ));

@@ -4,7 +4,7 @@
 
 use super::job::CameraKey;
 pub use super::job::{IterationJob, SppmRequestError, photon_batch};
-use crate::integrators::sppm::{self, FixedPoint, IterationPoints, Partial, SppmSettings};
+use crate::integrators::sppm::{self, IterationPoints, IterationSettings, Partial};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
 use sppm_proto::{codec, pb};
@@ -28,7 +28,7 @@ fn camera(
 ) -> (Arc<Scene>, Vec<sppm::VisiblePoint>, Vec<f32>) {
     let s = &job.settings;
     // Motion blur: this iteration's one shutter time.
-    let scene = match job.shutter {
+    let scene = match s.shutter {
         Some((open, close)) if scene.is_animated() => {
             let u = Stream::new(s.seed, Purpose::Shutter, job.iteration, 0).next_f32() as f64;
             scene.at_time((open + (close - open) * u) as f32)
@@ -58,22 +58,12 @@ struct Book {
 #[derive(Clone)]
 struct Taken {
     ranges: Arc<Vec<(u64, u32)>>,
-    sums: Arc<codec::PartialArrays>,
-}
-
-/// A partial's sums as they travel.
-fn arrays(s: sppm::Sums) -> codec::PartialArrays {
-    codec::PartialArrays {
-        regions: s.regions,
-        phi: s.phi,
-        m: s.m,
-        bias: s.bias,
-    }
+    sums: Arc<sppm::RegionSums>,
 }
 
 /// A partial's sums on the wire.
-fn encode(s: sppm::Sums, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
-    arrays(s).encode(iteration, ranges)
+fn encode(s: sppm::RegionSums, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
+    s.encode(iteration, ranges)
 }
 
 fn overlaps(a: (u64, u32), b: (u64, u32)) -> bool {
@@ -98,10 +88,9 @@ struct Current {
     /// `IterationRequest.render` (0: not said).
     render: u64,
     iteration: u64,
-    settings: SppmSettings,
+    settings: IterationSettings,
     scene: Arc<Scene>,
     points: IterationPoints,
-    unit: FixedPoint,
     /// Regions (pixels) of the image.
     regions: usize,
     book: Mutex<Book>,
@@ -171,7 +160,6 @@ impl Current {
                 &self.points,
                 &self.settings,
                 (self.iteration, range.0, range.1),
-                self.unit,
             )
         }));
         traced(d.is_ok());
@@ -268,7 +256,7 @@ impl SppmState {
             let visible_points = points.len() as u32;
             // Regions without a radius yet take their footprint's; the
             // coordinator learns them from the direct-light rows' owner.
-            let traced_radii = match job.footprint {
+            let traced_radii = match s.footprint {
                 Some(rule) => {
                     let w = s.width as usize;
                     let rows = job.ld_rows.start as usize * w..job.ld_rows.end as usize * w;
@@ -286,8 +274,8 @@ impl SppmState {
                 .and_then(Arc::into_inner)
                 .and_then(|c| c.partial.into_inner().ok())
                 .map_or_else(
-                    || Partial::new(job.radii.len(), job.unit),
-                    |p| p.reuse(job.radii.len(), job.unit),
+                    || Partial::new(job.radii.len(), s.flux),
+                    |p| p.reuse(job.radii.len(), s.flux),
                 );
             let current = Current {
                 scene_hash: job.scene_hash,
@@ -296,7 +284,6 @@ impl SppmState {
                 settings: s,
                 scene,
                 points: IterationPoints::new(Arc::new(points), &job.radii),
-                unit: job.unit,
                 regions: job.radii.len(),
                 book: Mutex::new(Book {
                     in_flight: Vec::new(),
@@ -375,9 +362,8 @@ impl SppmState {
                 &current.points,
                 &current.settings,
                 (iteration, first, count),
-                current.unit,
             );
-            let mut apart = Partial::new(current.regions, current.unit);
+            let mut apart = Partial::new(current.regions, current.settings.flux);
             apart.add_all(&d);
             Ok::<_, sppm::partial::Overflow>(encode(apart.take()?, iteration, &[(first, count)]))
         })
@@ -506,7 +492,7 @@ impl SppmState {
                         .map_err(|e| Status::out_of_range(e.to_string()))?;
                     Ok(Taken {
                         ranges: Arc::new(ranges),
-                        sums: Arc::new(arrays(sums)),
+                        sums: Arc::new(sums),
                     })
                 })?
             };

@@ -2,6 +2,7 @@
 
 use super::*;
 use sppm_proto::codec;
+use sppm_proto::iteration::RegionSums;
 use sppm_proto::pb::worker_client::WorkerClient;
 
 async fn serve() -> (
@@ -68,6 +69,19 @@ pub(super) async fn serve_with_bundle(
     .await
     .unwrap();
     (c, stop, hash, addr)
+}
+
+/// The settings of an iteration of `w` x `h` regions (the rest as a
+/// coordinator leaves them by default, the flux unit that of lights of
+/// power 1).
+pub(super) fn grid(w: u32, h: u32, seed: u64) -> pb::IterationSettings {
+    pb::IterationSettings {
+        width: w,
+        height: h,
+        seed,
+        flux_exponent: -32,
+        ..Default::default()
+    }
 }
 
 fn bundle() -> pb::SceneBundle {
@@ -318,19 +332,19 @@ async fn photon_batches_add_to_one_partial_taken_once() {
     let (w, h) = (8u32, 8u32);
     let iteration = pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: w,
-        height: h,
-        seed: 2,
+        settings: Some(grid(w, h, 2)),
         iteration: 1,
         camera_iteration: 1,
         radii: codec::pack_f32_zstd(&[0.2; 64]),
         ld_rows: h,
-        flux_exponent: -32,
         ..Default::default()
     };
     let e = c
         .begin_iteration(pb::IterationRequest {
-            flux_exponent: 301,
+            settings: Some(pb::IterationSettings {
+                flux_exponent: 301,
+                ..iteration.settings.unwrap()
+            }),
             ..iteration.clone()
         })
         .await
@@ -365,13 +379,13 @@ async fn photon_batches_add_to_one_partial_taken_once() {
     assert_eq!(ranges, [(0, 500), (500, 500)]);
     assert_eq!(apart.ranges.len(), 1);
     let (got, want) = (
-        codec::PartialArrays::decode(&partial, 64).unwrap(),
-        codec::PartialArrays::decode(&apart, 64).unwrap(),
+        RegionSums::decode(&partial, 64).unwrap(),
+        RegionSums::decode(&apart, 64).unwrap(),
     );
     assert!(!got.regions.is_empty());
     assert_eq!(got, want, "two batches of 500 are the batch of 1000");
     // The round's stripes come from that same take, and together are it.
-    let mut halves = codec::PartialArrays::default();
+    let mut halves = RegionSums::default();
     for stripe in 0..2 {
         let half = pb::PartialRequest {
             stripe,
@@ -381,7 +395,7 @@ async fn photon_batches_add_to_one_partial_taken_once() {
         let p = c.take_partial(half).await.unwrap().into_inner();
         assert_eq!(p.ranges, partial.ranges);
         let bounds = codec::stripe_bounds(64, stripe, 2).unwrap();
-        let arrays = codec::PartialArrays::decode_stripe(&p, 64, bounds).unwrap();
+        let arrays = RegionSums::decode_stripe(&p, 64, bounds).unwrap();
         assert!(!arrays.regions.is_empty());
         halves = halves.add(&arrays).unwrap();
     }
@@ -426,15 +440,12 @@ async fn a_camera_pass_traced_ahead_is_the_same_pass() {
     let (mut c, _stop, hash) = serve_with_scene().await;
     let begin = |iteration: u64, ahead: Option<u64>| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: 8,
-        height: 8,
-        seed: 4,
+        settings: Some(grid(8, 8, 4)),
         iteration,
         camera_iteration: iteration,
         radii: codec::pack_f32_zstd(&[0.2; 64]),
         ld_first_row: 2,
         ld_rows: 3,
-        flux_exponent: -32,
         ahead_camera_iteration: ahead,
         ..Default::default()
     };
@@ -538,13 +549,10 @@ async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
     }
     let begin = |first: u32, rows: u32| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: 8,
-        height: 8,
-        seed: 5,
+        settings: Some(grid(8, 8, 5)),
         radii: codec::pack_f32_zstd(&[0.2; 64]),
         ld_first_row: first,
         ld_rows: rows,
-        flux_exponent: -32,
         ..Default::default()
     };
     let batch = |first: u64, count: u32| pb::PhotonBatch {
@@ -567,7 +575,7 @@ async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
         .ld;
     real.trace_photons(batch(0, 300)).await.unwrap();
     let want = real.take_partial(take.clone()).await.unwrap().into_inner();
-    let want = codec::PartialArrays::decode(&want, 64).unwrap();
+    let want = RegionSums::decode(&want, 64).unwrap();
     // Each replay worker: its rows of the real direct light (12 bytes a pixel).
     for (k, c) in replay.iter_mut().enumerate() {
         let got = c.begin_iteration(begin(4 * k as u32, 4)).await.unwrap();
@@ -585,7 +593,7 @@ async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
     assert_eq!(ranges(&pa), vec![(0, 100), (200, 50)]);
     assert_eq!(ranges(&pb_), vec![(100, 100)]);
     for p in [&pa, &pb_] {
-        assert_eq!(codec::PartialArrays::decode(p, 64).unwrap(), want);
+        assert_eq!(RegionSums::decode(p, 64).unwrap(), want);
     }
     // A stripe of the same round: the recorded sums' stripe, the same
     // ranges.
@@ -597,7 +605,7 @@ async fn replay_workers_replay_a_real_partial_under_their_own_ranges() {
     };
     let p = a[0].take_partial(third).await.unwrap().into_inner();
     assert_eq!(ranges(&p), ranges(&pa));
-    let got = codec::PartialArrays::decode_stripe(&p, 64, bounds).unwrap();
+    let got = RegionSums::decode_stripe(&p, 64, bounds).unwrap();
     assert_eq!(got, want.stripe(bounds));
     // Taken: the next round's take covers nothing and sums nothing.
     let next = pb::PartialRequest { round: 1, ..take };

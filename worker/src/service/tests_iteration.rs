@@ -3,8 +3,9 @@
 //! entered before the answer, checked like one), and a relay beginning
 //! its children.
 
-use super::tests::{serve_with_scene, serve_with_scene_at};
+use super::tests::{grid, serve_with_scene, serve_with_scene_at};
 use sppm_proto::codec;
+use sppm_proto::iteration::RegionSums;
 use sppm_proto::pb;
 
 /// A first batch of photons [0, 300), then a `TracePhotons` of
@@ -18,14 +19,11 @@ async fn a_first_batch_is_the_batch_a_call_would_trace() {
     let (mut d, _stop_d, _) = serve_with_scene().await;
     let begin = |first_batch: Option<(u64, u32)>| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: 8,
-        height: 8,
-        seed: 7,
+        settings: Some(grid(8, 8, 7)),
         iteration: 2,
         camera_iteration: 2,
         radii: codec::pack_f32_zstd(&[0.2; 64]),
         ld_rows: 8,
-        flux_exponent: -32,
         first_batch: first_batch.map(|(first, count)| pb::PhotonRange { first, count }),
         ..Default::default()
     };
@@ -70,8 +68,8 @@ async fn a_first_batch_is_the_batch_a_call_would_trace() {
     assert_eq!(ranges, [(0, 300), (300, 200)]);
     assert_eq!(got.ranges, want.ranges);
     let (got, want) = (
-        codec::PartialArrays::decode(&got, 64).unwrap(),
-        codec::PartialArrays::decode(&want, 64).unwrap(),
+        RegionSums::decode(&got, 64).unwrap(),
+        RegionSums::decode(&want, 64).unwrap(),
     );
     assert!(!got.regions.is_empty());
     assert_eq!(got, want);
@@ -88,15 +86,12 @@ async fn a_relay_begins_its_children_and_answers_for_them() {
     let (mut solo, _stop_s, _) = serve_with_scene().await;
     let begin = |first: u32, rows: u32| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: 8,
-        height: 8,
-        seed: 9,
+        settings: Some(grid(8, 8, 9)),
         iteration: 1,
         camera_iteration: 1,
         radii: codec::pack_f32_zstd(&[0.2; 64]),
         ld_first_row: first,
         ld_rows: rows,
-        flux_exponent: -32,
         ..Default::default()
     };
     // Nothing listens on port 1 of loopback.
@@ -155,14 +150,11 @@ async fn a_late_begin_of_an_older_iteration_is_refused() {
     let (mut c, _stop, hash) = serve_with_scene().await;
     let begin = |render: u64, iteration: u64| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: 8,
-        height: 8,
-        seed: 7,
+        settings: Some(grid(8, 8, 7)),
         iteration,
         camera_iteration: iteration,
         radii: codec::pack_f32_zstd(&[0.2; 64]),
         ld_rows: 8,
-        flux_exponent: -32,
         render,
         ..Default::default()
     };
@@ -206,16 +198,15 @@ async fn radii_from_footprints_are_the_radii_traced_and_returned() {
     radii[..24].fill(0.0);
     let begin = |radii: &[f32], rows: (u32, u32), rule: Option<(f32, f32)>| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: 8,
-        height: 8,
-        seed: 7,
+        settings: Some(pb::IterationSettings {
+            footprint_radius: rule.map(|(scale, max)| pb::FootprintRadius { scale, max }),
+            ..grid(8, 8, 7)
+        }),
         iteration: 1,
         camera_iteration: 1,
         radii: codec::pack_f32_zstd(radii),
         ld_first_row: rows.0,
         ld_rows: rows.1,
-        flux_exponent: -32,
-        footprint_radius: rule.map(|(scale, max)| pb::FootprintRadius { scale, max }),
         first_batch: Some(pb::PhotonRange {
             first: 0,
             count: 2000,
@@ -276,15 +267,12 @@ async fn radii_from_footprints_are_the_radii_traced_and_returned() {
         .await
         .unwrap();
     let named = c.take_partial(take).await.unwrap().into_inner();
-    let by_footprint = codec::PartialArrays::decode(&by_footprint, 64).unwrap();
+    let by_footprint = RegionSums::decode(&by_footprint, 64).unwrap();
     assert!(
         by_footprint.regions.iter().any(|&j| j < 24),
         "no photon in a footprint's disk"
     );
-    assert_eq!(
-        by_footprint,
-        codec::PartialArrays::decode(&named, 64).unwrap()
-    );
+    assert_eq!(by_footprint, RegionSums::decode(&named, 64).unwrap());
 }
 
 /// The camera sampler over gRPC: SOBOL's direct light is other numbers
@@ -296,15 +284,14 @@ async fn the_camera_sampler_is_the_request_s() {
     let (mut d, _stop_d, _) = serve_with_scene().await;
     let begin = |iteration: u64, camera_sampler: i32| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: 8,
-        height: 8,
-        seed: 7,
+        settings: Some(pb::IterationSettings {
+            camera_sampler,
+            ..grid(8, 8, 7)
+        }),
         iteration,
         camera_iteration: iteration,
         radii: codec::pack_f32_zstd(&[0.2; 64]),
         ld_rows: 8,
-        flux_exponent: -32,
-        camera_sampler,
         ..Default::default()
     };
     let (sobol, independent) = (
@@ -364,15 +351,14 @@ async fn the_specular_paths_are_the_request_s() {
     let (mut d, _stop_d, _) = serve_cornell().await;
     let begin = |iteration: u64, specular_paths: u32| pb::IterationRequest {
         scene_hash: hash.to_vec().into(),
-        width: 32,
-        height: 32,
-        seed: 7,
+        settings: Some(pb::IterationSettings {
+            specular_paths,
+            ..grid(32, 32, 7)
+        }),
         iteration,
         camera_iteration: iteration,
         radii: codec::pack_f32_zstd(&[0.05; 1024]),
         ld_rows: 32,
-        flux_exponent: -32,
-        specular_paths,
         ..Default::default()
     };
     let eight = ld_of(&mut c, begin(1, 8)).await;
@@ -420,11 +406,14 @@ async fn an_image_past_the_pixel_budget_is_refused_by_name() {
         );
         let begin = pb::IterationRequest {
             scene_hash: hash.to_vec().into(),
-            width: w,
-            height: h,
+            settings: Some(pb::IterationSettings {
+                width: w,
+                height: h,
+                flux_exponent: -32,
+                ..Default::default()
+            }),
             radii: codec::pack_f32_zstd(&[0.2; 64]),
             ld_rows: 1,
-            flux_exponent: -32,
             ..Default::default()
         };
         let e = c.begin_iteration(begin).await.unwrap_err();

@@ -11,7 +11,7 @@
 //! A pixel whose centre ray meets a mirror or glass first averages the
 //! emission seen along them over `specular_paths` rays ([`specular_ld`]).
 
-use super::SppmSettings;
+use super::{IterationSettings, Sequence};
 use crate::integrators::visible::{
     Traced, VisiblePoint, delta_chain_emission, follow_to_diffuse_parts,
 };
@@ -27,7 +27,7 @@ use rayon::prelude::*;
 /// next-event estimation is skipped, the visible point is the same).
 pub fn camera_path(
     scene: &Scene,
-    s: &SppmSettings,
+    s: &IterationSettings,
     camera_iteration: u64,
     iteration: u64,
     pixel: u32,
@@ -37,7 +37,7 @@ pub fn camera_path(
     let light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
     let (px, py) = (pixel % s.width, pixel / s.width);
     let size = (s.width, s.height);
-    if s.camera_sobol {
+    if s.camera_sampler == Sequence::Sobol {
         // The camera sample draws at most `CAMERA_DIMS.len()` numbers, so
         // `first` never reaches its copy of `rng`, which scatters the path.
         let (seed, p) = (s.seed, pixel as u64);
@@ -60,7 +60,7 @@ pub fn camera_path(
 /// the pixel, not of its iteration's path: choosing by the path itself
 /// would weight the paths that met glass differently from those that did
 /// not, and bias the mean.
-pub fn sees_delta_first(scene: &Scene, s: &SppmSettings, pixel: u32) -> bool {
+pub fn sees_delta_first(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool {
     let cam = scene.camera.with_lens(&s.lens);
     let lens = if cam.has_aperture() {
         Vec2::splat(0.5)
@@ -96,7 +96,7 @@ pub fn sees_delta_first(scene: &Scene, s: &SppmSettings, pixel: u32) -> bool {
 /// so that they are stratified over the render).
 pub fn specular_ld(
     scene: &Scene,
-    s: &SppmSettings,
+    s: &IterationSettings,
     iteration: u64,
     pixel: u32,
     t: &Traced,
@@ -108,7 +108,7 @@ pub fn specular_ld(
     for ray in 1..=extra {
         let index = (pixel as u64) << 8 | ray as u64;
         let mut rng = Stream::new(s.seed, Purpose::SppmLdPath, iteration, index);
-        let (o, d) = if s.camera_sobol {
+        let (o, d) = if s.camera_sampler == Sequence::Sobol {
             let k = iteration * extra as u64 + (ray - 1) as u64;
             let mut first = SobolPixel::new(s.seed, pixel as u64, k, EXTRA_CAMERA_DIMS, rng);
             camera_ray(scene, &s.lens, size, (px, py), &mut first)
@@ -132,7 +132,7 @@ fn finite(l: Vec3) -> Vec3 {
 /// those rows alone: each worker of a render owns its share of them).
 pub fn camera_pass(
     scene: &Scene,
-    s: &SppmSettings,
+    s: &IterationSettings,
     camera_iteration: u64,
     iteration: u64,
     ld_rows: std::ops::Range<u32>,

@@ -21,18 +21,18 @@
 //!
 //! The disk kernel (weight 1) has no usable Laplacian: its bias weight is 0.
 
-/// Which kernel the photon pass weighs deposits with.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Kernel {
-    #[default]
-    Smooth,
-    Disk,
+use sppm_proto::iteration::Kernel;
+
+/// A kernel's weights (the kernel itself is the iteration's setting,
+/// `sppm_proto::iteration::Kernel`).
+pub trait KernelWeights {
+    /// (flux weight, bias weight) of a photon at t = d / R in [0, 1].
+    fn weights(self, t: f32) -> (f32, f32);
 }
 
-impl Kernel {
-    /// (flux weight, bias weight) of a photon at t = d / R in [0, 1].
+impl KernelWeights for Kernel {
     #[inline]
-    pub fn weights(self, t: f32) -> (f32, f32) {
+    fn weights(self, t: f32) -> (f32, f32) {
         match self {
             Kernel::Disk => (1.0, 0.0),
             Kernel::Smooth => {

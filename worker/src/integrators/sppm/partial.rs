@@ -9,6 +9,7 @@
 //! overflowed is refused when taken.
 
 use glam::Vec3;
+use sppm_proto::iteration::{FluxUnit, RegionSums};
 
 /// One deposit: region, kernel-weighted flux, bias-weighted flux.
 pub type Deposit = (u32, Vec3, Vec3);
@@ -107,20 +108,6 @@ impl Deposits {
 /// Bytes a region of a [`Partial`]: two flux sums and a count.
 pub const DENSE_BYTES: usize = 2 * 24 + 4;
 
-/// The fixed-point unit 2^exponent of flux sums.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct FixedPoint {
-    pub exponent: i32,
-}
-
-impl FixedPoint {
-    /// 2^-exponent: units per watt.
-    #[inline]
-    pub fn scale(self) -> f64 {
-        f64::powi(2.0, -self.exponent)
-    }
-}
-
 /// `x * scale` in units, rounded half away from zero, or `None` if not
 /// finite or its magnitude reaches 2^62 (room for two such to add without
 /// overflow). (Truncating `v + 0.5 sign(v)` is one
@@ -130,16 +117,6 @@ impl FixedPoint {
 fn quantize_scaled(x: f32, scale: f64) -> Option<i64> {
     let v = x as f64 * scale;
     (v.abs() < 4.611_686_018_427_388e18).then(|| (v + 0.5f64.copysign(v)) as i64)
-}
-
-/// Region sums taken out of a partial, sparse: only regions that received a
-/// photon, in increasing order.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Sums {
-    pub regions: Vec<u32>,
-    pub phi: Vec<[i64; 3]>,
-    pub m: Vec<u32>,
-    pub bias: Vec<[i64; 3]>,
 }
 
 /// A deposit or sum did not fit the fixed point.
@@ -158,7 +135,7 @@ pub struct Overflow {
 /// some 7 locked instructions a deposit and would add a batch that is
 /// cancelled half-way).
 pub struct Partial {
-    unit: FixedPoint,
+    unit: FluxUnit,
     phi: Vec<[i64; 3]>,
     bias: Vec<[i64; 3]>,
     m: Vec<u32>,
@@ -221,7 +198,7 @@ fn add_sums(
 }
 
 impl Partial {
-    pub fn new(regions: usize, unit: FixedPoint) -> Partial {
+    pub fn new(regions: usize, unit: FluxUnit) -> Partial {
         Partial {
             unit,
             phi: vec![[0; 3]; regions],
@@ -234,7 +211,7 @@ impl Partial {
     /// An empty partial for `regions` regions in `unit`, in this one's
     /// memory if it is the right size: a fresh one's pages are faulted in
     /// by the first batch's adds (measured: +55 ms for 13.6 MB at 512 x 512).
-    pub fn reuse(mut self, regions: usize, unit: FixedPoint) -> Partial {
+    pub fn reuse(mut self, regions: usize, unit: FluxUnit) -> Partial {
         if self.m.len() != regions {
             return Partial::new(regions, unit);
         }
@@ -246,14 +223,14 @@ impl Partial {
         self
     }
 
-    pub fn unit(&self) -> FixedPoint {
+    pub fn unit(&self) -> FluxUnit {
         self.unit
     }
 
     /// Adds one deposit; `false` (and the partial poisoned) if it did not fit.
     pub fn add(&mut self, (j, phi, bias): Deposit) -> bool {
         let j = j as usize;
-        let scale = self.unit.scale();
+        let scale = self.unit.per_watt();
         let ok = add_one(
             (&mut self.m[j], &mut self.phi[j], &mut self.bias[j]),
             (phi, bias),
@@ -266,7 +243,7 @@ impl Partial {
     /// Adds `deposits` one by one, in order (for a chunk of a batch too
     /// large to hold as lists: see [`Deposits`]).
     pub fn add_each(&mut self, deposits: &[Deposit]) {
-        let scale = self.unit.scale();
+        let scale = self.unit.per_watt();
         let mut ok = true;
         for &(j, phi, bias) in deposits {
             let j = j as usize;
@@ -285,7 +262,7 @@ impl Partial {
         let fits = |p: &Partial| p.m.len() == self.m.len() && p.unit == self.unit;
         self.overflow |= deposits.dense.iter().any(|p| p.overflow || !fits(p));
         let dense: Vec<&Partial> = deposits.dense.iter().filter(|p| fits(p)).collect();
-        let scale = self.unit.scale();
+        let scale = self.unit.per_watt();
         let stripes = self
             .m
             .chunks_mut(STRIPE)
@@ -327,7 +304,7 @@ impl Partial {
 
     /// The sums so far, leaving the partial empty; `Err` (and empty) if
     /// anything overflowed.
-    pub fn take(&mut self) -> Result<Sums, Overflow> {
+    pub fn take(&mut self) -> Result<RegionSums, Overflow> {
         let stripes = self
             .m
             .chunks_mut(STRIPE)
@@ -338,7 +315,7 @@ impl Partial {
             stripes,
             rayon::current_num_threads(),
             |(k, ((m, phi), bias)): (usize, StripeMut)| {
-                let mut s = Sums::default();
+                let mut s = RegionSums::default();
                 for j in 0..m.len() {
                     let m = std::mem::take(&mut m[j]);
                     if m == 0 {
@@ -353,7 +330,7 @@ impl Partial {
             },
         );
         pieces.sort_unstable_by_key(|p| p.0);
-        let mut s = Sums::default();
+        let mut s = RegionSums::default();
         for (_, p) in pieces {
             s.regions.extend(p.regions);
             s.m.extend(p.m);
@@ -412,7 +389,7 @@ mod tests {
 
     #[test]
     fn any_grouping_and_order_of_deposits_gives_the_same_sums() {
-        let unit = FixedPoint { exponent: -32 };
+        let unit = FluxUnit { exponent: -32 };
         let mut rng = crate::sampling::Stream::new(7, crate::sampling::Purpose::Photon, 0, 0);
         let deposits: Vec<Deposit> = (0..5000)
             .map(|_| {
@@ -452,7 +429,7 @@ mod tests {
             assert_eq!((m[j as usize], phi[j as usize]), (whole.m[k], whole.phi[k]));
         }
         // Taking empties it.
-        assert_eq!(one.take().unwrap(), Sums::default());
+        assert_eq!(one.take().unwrap(), RegionSums::default());
     }
 
     /// Many deposits over several stripes, added stripe by stripe on
@@ -461,7 +438,7 @@ mod tests {
     /// empty.
     #[test]
     fn striped_adds_on_threads_match_adds_one_by_one() {
-        let unit = FixedPoint { exponent: -20 };
+        let unit = FluxUnit { exponent: -20 };
         let regions = 3 * STRIPE + 5;
         let mut rng = crate::sampling::Stream::new(9, crate::sampling::Purpose::Photon, 0, 0);
         let deposits: Vec<Deposit> = (0..200_000)
@@ -501,7 +478,7 @@ mod tests {
     /// one; dense sums that overflowed, or of another unit, poison it.
     #[test]
     fn dense_sums_of_a_batch_add_as_their_deposits() {
-        let unit = FixedPoint { exponent: -20 };
+        let unit = FluxUnit { exponent: -20 };
         let regions = 2 * STRIPE + 3;
         let mut rng = crate::sampling::Stream::new(3, crate::sampling::Purpose::Photon, 0, 0);
         let deposits: Vec<Deposit> = (0..60_000)
@@ -525,7 +502,7 @@ mod tests {
         mixed.add_all(&batch);
         assert_eq!(mixed.take().unwrap(), one.take().unwrap());
 
-        let mut bad = Partial::new(regions, FixedPoint { exponent: -10 });
+        let mut bad = Partial::new(regions, FluxUnit { exponent: -10 });
         bad.add_each(&deposits[..10]);
         let mut p = Partial::new(regions, unit);
         p.add_all(&Deposits {
@@ -537,7 +514,7 @@ mod tests {
 
     #[test]
     fn overflow_is_detected_and_the_partial_refused() {
-        let mut p = Partial::new(2, FixedPoint { exponent: -32 });
+        let mut p = Partial::new(2, FluxUnit { exponent: -32 });
         // 2^29 W in one deposit is 2^61 units: two fit, four do not.
         let big = Vec3::splat(2f32.powi(29));
         assert!(p.add((1, big, Vec3::ZERO)));

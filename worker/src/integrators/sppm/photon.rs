@@ -5,14 +5,14 @@
 //! non-glossy vertex after the first (direct light is Ld's job), into the
 //! visible points they arrive in front of.
 
-use super::{IterationPoints, PhotonSampler, SppmSettings};
+use super::{IterationPoints, IterationSettings, KernelWeights, Sequence};
 use crate::integrators::photon::walk;
 use crate::sampling::{Purpose, Sampler, SobolPhoton, Stream};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::partial::{Chunk, Deposit, Deposits, FixedPoint, Partial};
+use super::partial::{Chunk, Deposit, Deposits, Partial};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
@@ -68,8 +68,8 @@ struct Landing {
 const LANDINGS: usize = 64;
 
 /// Traces one photon and pushes each vertex it may deposit at.
-fn trace(scene: &Scene, s: &SppmSettings, rng: &mut impl Sampler, out: &mut Vec<Landing>) {
-    walk(scene, rng, s.max_depth, |hit| {
+fn trace(scene: &Scene, s: &IterationSettings, rng: &mut impl Sampler, out: &mut Vec<Landing>) {
+    walk(scene, rng, s.max_photon_depth, |hit| {
         if hit.depth > 0 && !hit.bsdf.is_delta() && !hit.bsdf.is_glossy() {
             out.push(Landing {
                 p: hit.sp.p,
@@ -114,26 +114,24 @@ fn deposit_all(
 
 /// Traces photons `[first, first + count)` of `iteration` and returns their
 /// deposits, weighted by the kernel, in the chunks that traced them, and
-/// past [`kept_deposits`] as dense sums in `unit`: what a [`Partial`] adds
+/// past [`kept_deposits`] as dense sums in the settings' flux unit: what a [`Partial`] adds
 /// in any order. At most [`batch_bytes_bound`] bytes are held.
 pub fn trace_batch(
     scene: &Scene,
     pts: &IterationPoints,
-    s: &SppmSettings,
+    s: &IterationSettings,
     photons: (u64, u64, u32),
-    unit: FixedPoint,
 ) -> Deposits {
     let limit = kept_deposits(s.width as usize * s.height as usize);
-    trace_batch_keeping(scene, pts, s, photons, unit, limit)
+    trace_batch_keeping(scene, pts, s, photons, limit)
 }
 
 /// [`trace_batch`], keeping at most `limit` deposits as lists.
 pub(super) fn trace_batch_keeping(
     scene: &Scene,
     pts: &IterationPoints,
-    s: &SppmSettings,
+    s: &IterationSettings,
     (iteration, first, count): (u64, u64, u32),
-    unit: FixedPoint,
     limit: usize,
 ) -> Deposits {
     let end = first + count as u64;
@@ -150,7 +148,7 @@ pub(super) fn trace_batch_keeping(
     let add_dense = |out: &[Deposit]| {
         let slot = rayon::current_thread_index().unwrap_or(0) % dense.len();
         let mut d = dense[slot].lock().unwrap();
-        d.get_or_insert_with(|| Partial::new(regions, unit))
+        d.get_or_insert_with(|| Partial::new(regions, s.flux))
             .add_each(out);
     };
     let chunks = chunks
@@ -162,9 +160,9 @@ pub(super) fn trace_batch_keeping(
             let last_photon = (c + CHUNK).min(end);
             for k in c..last_photon {
                 let stream = Stream::new(s.seed, Purpose::Photon, iteration, k);
-                match s.sampler {
-                    PhotonSampler::Independent => trace(scene, s, &mut { stream }, &mut landings),
-                    PhotonSampler::Sobol => {
+                match s.photon_sampler {
+                    Sequence::Independent => trace(scene, s, &mut { stream }, &mut landings),
+                    Sequence::Sobol => {
                         let mut rng = SobolPhoton::new(s.seed, iteration, k, stream);
                         trace(scene, s, &mut rng, &mut landings)
                     }

@@ -21,7 +21,7 @@ pub(crate) fn mean_se(v: &[f64]) -> (f64, f64) {
 /// visible point, so the two are in pixel order.
 pub(crate) fn one_iteration(
     scene: &crate::scene::Scene,
-    s: &SppmSettings,
+    s: &IterationSettings,
     radius: f32,
     photons: u32,
 ) -> (Vec<f32>, Vec<[f64; 3]>) {
@@ -33,9 +33,9 @@ pub(crate) fn one_iteration(
         "every pixel has a visible point"
     );
     let pts = IterationPoints::new(std::sync::Arc::new(points), &vec![radius; n]);
-    let unit = FixedPoint { exponent: -32 };
+    let unit = s.flux;
     let mut partial = Partial::new(n, unit);
-    partial.add_all(&trace_batch(scene, &pts, s, (0, 0, photons), unit));
+    partial.add_all(&trace_batch(scene, &pts, s, (0, 0, photons)));
     let d = partial.take().unwrap();
     let norm = 2f64.powi(unit.exponent)
         / (photons as f64 * std::f64::consts::PI * (radius as f64).powi(2));
@@ -62,17 +62,17 @@ fn furnace_photon_pass() {
         &sppm_tests::gltf::furnace(albedo as f32, 1.0),
     );
     let cases = [
-        (Kernel::Disk, PhotonSampler::Independent),
-        (Kernel::Smooth, PhotonSampler::Independent),
-        (Kernel::Smooth, PhotonSampler::Sobol),
+        (Kernel::Disk, Sequence::Independent),
+        (Kernel::Smooth, Sequence::Independent),
+        (Kernel::Smooth, Sequence::Sobol),
     ];
     for (kernel, sampler) in cases {
-        let s = SppmSettings {
+        let s = IterationSettings {
             width: 16,
             height: 16,
             seed: 11,
             kernel,
-            sampler,
+            photon_sampler: sampler,
             ..Default::default()
         };
         let (points, ld) = camera_pass(&scene, &s, 0, 0, 0..s.height);
@@ -80,9 +80,9 @@ fn furnace_photon_pass() {
         let radius = 0.04f32;
         let pts = IterationPoints::new(std::sync::Arc::new(points), &[radius; 256]);
         let photons = 1_000_000u32;
-        let unit = FixedPoint { exponent: -32 };
+        let unit = s.flux;
         let mut partial = Partial::new(256, unit);
-        partial.add_all(&trace_batch(&scene, &pts, &s, (0, 0, photons), unit));
+        partial.add_all(&trace_batch(&scene, &pts, &s, (0, 0, photons)));
         let d = partial.take().unwrap();
 
         // Direct light: emission and next-event estimation.
@@ -122,23 +122,68 @@ fn furnace_photon_pass() {
     }
 }
 
+/// `max_photon_depth` D ends a photon at its D-th surface, and nothing
+/// else: in the furnace of [`furnace_photon_pass`] a photon's k-th surface
+/// (k >= 2, the first being direct light's) gives a^k Le, so the photon
+/// radiance is the series' terms a^2 .. a^D (none for D = 1), whatever the
+/// camera's `max_depth`; and the camera's `max_depth` alone (D = 0) leaves
+/// the photons' whole a^2 / (1 - a).
+#[test]
+fn the_photon_depth_truncates_the_furnace_series() {
+    let a = 0.8f64;
+    let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(a as f32, 1.0));
+    for (max_depth, max_photon_depth) in [(0, 1), (0, 2), (0, 4), (3, 0)] {
+        let s = IterationSettings {
+            width: 16,
+            height: 16,
+            seed: 13,
+            max_depth,
+            max_photon_depth,
+            ..Default::default()
+        };
+        let photons = 400_000;
+        let (_, l) = one_iteration(&scene, &s, 0.04, photons);
+        let l: Vec<f64> = l.iter().map(|c| c[0]).collect();
+        let (m, se) = mean_se(&l);
+        let want: f64 = match max_photon_depth {
+            0 => a * a / (1.0 - a),
+            d => (2..=d).map(|k| a.powi(k as i32)).sum(),
+        };
+        if want == 0.0 {
+            assert_eq!(m, 0.0, "D = 1: no photon is deposited");
+            continue;
+        }
+        assert!(
+            (m - want).abs() < 4.0 * se,
+            "max_depth {max_depth}, max_photon_depth {max_photon_depth}: {m} vs {want} (se {se})"
+        );
+        // One more term (or one fewer) is far outside the bound.
+        let next = a.powi(max_photon_depth.max(2) as i32 + 1);
+        assert!(
+            4.0 * se < 0.5 * next,
+            "too noisy to tell D from D + 1: se {se}"
+        );
+    }
+}
+
 /// The photon pass's sums are exact integers: the photons of an iteration
 /// traced as one batch, or as uneven batches out of order into three
 /// partials summed afterwards (three workers), give the same bits.
 #[test]
 fn any_split_of_the_photons_gives_the_same_sums() {
     let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.7, 1.0));
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 8,
         height: 8,
         seed: 5,
+        flux: FluxUnit { exponent: -36 },
         ..Default::default()
     };
     let (points, _) = camera_pass(&scene, &s, 3, 3, 0..s.height);
     let pts = IterationPoints::new(std::sync::Arc::new(points), &[0.3; 64]);
-    let unit = FixedPoint { exponent: -36 };
+    let unit = s.flux;
     let mut whole = Partial::new(64, unit);
-    let d = trace_batch(&scene, &pts, &s, (3, 0, 20_000), unit);
+    let d = trace_batch(&scene, &pts, &s, (3, 0, 20_000));
     assert!(
         d.dense.is_empty(),
         "a small batch keeps its deposits as lists"
@@ -149,7 +194,7 @@ fn any_split_of_the_photons_gives_the_same_sums() {
 
     // Kept as lists up to a bound, then as dense sums: the same sums.
     for limit in [0, 5_000] {
-        let d = super::photon::trace_batch_keeping(&scene, &pts, &s, (3, 0, 20_000), unit, limit);
+        let d = super::photon::trace_batch_keeping(&scene, &pts, &s, (3, 0, 20_000), limit);
         assert!(!d.dense.is_empty());
         let kept: usize = d.chunks.iter().map(|c| c.len()).sum();
         assert!(kept <= limit, "{kept} deposits kept over {limit}");
@@ -161,10 +206,10 @@ fn any_split_of_the_photons_gives_the_same_sums() {
     let mut parts: Vec<Partial> = (0..3).map(|_| Partial::new(64, unit)).collect();
     let cuts = [0u64, 7_001, 7_300, 12_345, 12_346, 20_000];
     for (i, w) in cuts.windows(2).enumerate().rev() {
-        let d = trace_batch(&scene, &pts, &s, (3, w[0], (w[1] - w[0]) as u32), unit);
+        let d = trace_batch(&scene, &pts, &s, (3, w[0], (w[1] - w[0]) as u32));
         parts[i % 3].add_all(&d);
     }
-    let mut sum = Sums {
+    let mut sum = RegionSums {
         regions: (0..64).collect(),
         phi: vec![[0; 3]; 64],
         m: vec![0; 64],
@@ -190,7 +235,7 @@ fn any_split_of_the_photons_gives_the_same_sums() {
 #[test]
 fn ppm_keeps_its_points_and_traces_its_direct_light_anew() {
     let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.5, 1.0));
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 8,
         height: 6,
         seed: 9,
@@ -224,7 +269,7 @@ fn ppm_keeps_its_points_and_traces_its_direct_light_anew() {
 #[test]
 fn footprints_are_the_pixels_and_choose_the_unset_radii() {
     let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.5, 1.0));
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 16,
         height: 16,
         seed: 3,

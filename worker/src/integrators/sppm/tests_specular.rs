@@ -18,7 +18,7 @@ use crate::scene::Scene;
 #[test]
 fn the_chain_alone_is_the_full_paths_chain() {
     let scene = cornell();
-    let s = SppmSettings {
+    let s = IterationSettings {
         width: 64,
         height: 64,
         seed: 3,
@@ -53,7 +53,7 @@ fn the_chain_alone_is_the_full_paths_chain() {
 
 /// Per pixel and iteration Ld of every pixel of a 32 x 32 camera pass,
 /// channel 0.
-fn ld_passes(scene: &Scene, s: &SppmSettings, iterations: u64) -> Vec<Vec<f64>> {
+fn ld_passes(scene: &Scene, s: &IterationSettings, iterations: u64) -> Vec<Vec<f64>> {
     (0..iterations)
         .map(|it| {
             let (_, ld) = camera_pass(scene, s, it, it, 0..s.height);
@@ -75,11 +75,15 @@ fn ld_passes(scene: &Scene, s: &SppmSettings, iterations: u64) -> Vec<Vec<f64>> 
 fn more_paths_keep_the_mean_and_cut_the_noise() {
     let scene = cornell();
     for (sobol, lo, hi) in [(false, 0.09, 0.2), (true, 0.0, 0.2)] {
-        let one = SppmSettings {
+        let one = IterationSettings {
             width: 32,
             height: 32,
             seed: 5,
-            camera_sobol: sobol,
+            camera_sampler: if sobol {
+                Sequence::Sobol
+            } else {
+                Sequence::Independent
+            },
             ..Default::default()
         };
         let ratio = compare_paths(&scene, one, 1000);
@@ -92,8 +96,8 @@ fn more_paths_keep_the_mean_and_cut_the_noise() {
 
 /// 1 against 8 paths over `n` iterations (the checks above); returns the
 /// ratio of the flagged pixels' summed variances.
-fn compare_paths(scene: &Scene, one: SppmSettings, n: u64) -> f64 {
-    let eight = SppmSettings {
+fn compare_paths(scene: &Scene, one: IterationSettings, n: u64) -> f64 {
+    let eight = IterationSettings {
         specular_paths: 8,
         ..one
     };
@@ -133,8 +137,8 @@ fn compare_paths(scene: &Scene, one: SppmSettings, n: u64) -> f64 {
     };
     let (pa, pb) = (pixel_var(&a), pixel_var(&b));
     eprintln!(
-        "Sobol {}, flagged {}: total Ld {ma:.4} (1 path) vs {mb:.4} (8), se {se:.4}; pixel variance {pa:.4} vs {pb:.4} ({:.3})",
-        one.camera_sobol,
+        "Camera sampler {:?}, flagged {}: total Ld {ma:.4} (1 path) vs {mb:.4} (8), se {se:.4}; pixel variance {pa:.4} vs {pb:.4} ({:.3})",
+        one.camera_sampler,
         flagged.len(),
         pb / pa
     );

@@ -1,0 +1,605 @@
+//! The SPPM/PPM iteration's contract, declared once: what the coordinator
+//! and its workers must agree on for an iteration to be traced and merged
+//! (docs/design.md, "One SPPM iteration"). Both sides use these types as
+//! they are, the worker's light transport included; nothing here touches
+//! the network.
+//!
+//! - [`IterationSettings`]: everything the camera and photon passes are
+//!   traced with, the same for every iteration of a render, checked on
+//!   the way in ([`TryFrom`] of its message) and written in one
+//!   conversion on the way out; the checkpoint's identity is its bytes.
+//! - [`FluxUnit`]: the fixed-point unit 2^e of the photon sums.
+//! - [`RegionSums`]: a partial's per-region sums of Hachisuka–Jensen's
+//!   photon statistics (Phi, M, and the bias sum), as a worker returns
+//!   them and the coordinator decodes them (`codec` holds their bytes).
+//! - [`FootprintRadius`]: how a region's initial radius R follows its
+//!   pixel's footprint.
+//!
+//! A setting that reaches the photon loop is a field of
+//! [`IterationSettings`] and of its message `pb::IterationSettings`, both
+//! conversions below, and a label in [`IterationSettings::differences`]:
+//! this file, the `.proto` and the command line.
+
+use crate::pb;
+
+/// The most pixels an image has, and the most regions a grid has.
+pub use crate::MAX_PIXELS;
+/// The most regions along a side of the grid, and pixels along a side of
+/// an image.
+pub use crate::MAX_SIDE;
+
+/// The most camera rays [`IterationSettings::specular_paths`] may ask for:
+/// the further rays' streams are indexed by `region * 256 + ray`.
+pub const MAX_SPECULAR_PATHS: u32 = 1 << 8;
+
+/// Exponents a request may carry: 2^e and 2^-e are normal f64 far inside
+/// their range.
+pub const FLUX_EXPONENTS: std::ops::RangeInclusive<i32> = -300..=300;
+
+/// Fraction bits below one photon's flux: with the unit at 2^-32 of the
+/// lights' power, a region's i64 holds some 2^31 photons of full power per
+/// partial (the smooth kernel weighs a photon at most 3.5) before it would
+/// overflow, which is detected, never wrapped.
+pub const FLUX_FRACTION_BITS: i32 = 32;
+
+/// The settings of every iteration of one SPPM or PPM render, as the
+/// worker traces them. Built by the coordinator from its command line,
+/// sent in every `BeginIteration`, checked by the worker with
+/// `IterationSettings::try_from(&pb::IterationSettings)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IterationSettings {
+    /// The regions' grid: the image's size times PPM's strata along a side.
+    pub width: u32,
+    pub height: u32,
+    /// The render's seed: every random number is a function of (seed,
+    /// iteration, purpose, index).
+    pub seed: u64,
+    /// Surfaces a camera path reaches, at most (0: unbounded).
+    pub max_depth: u32,
+    /// Surfaces a photon path reaches, at most (0: unbounded; Russian
+    /// roulette ends it). The first hit is direct light's, so a photon
+    /// deposits at the diffuse ones among its next `max_photon_depth - 1`
+    /// (`--max-photon-depth`; by default `--max-depth`'s value).
+    pub max_photon_depth: u32,
+    /// Command-line overrides of the scene camera's lens.
+    pub lens: Lens,
+    /// Animation-time interval of the shutter (motion blur); `None`: 0.
+    pub shutter: Option<(f64, f64)>,
+    /// The density-estimation kernel.
+    pub kernel: Kernel,
+    /// Where the photons' random numbers come from.
+    pub photon_sampler: Sequence,
+    /// Where each region's camera sample and first light sample come from
+    /// (`Sobol`: its own scrambled sequence over the iterations).
+    pub camera_sampler: Sequence,
+    /// Camera paths whose delta-chain emission a region averages each
+    /// iteration if its centre sees a mirror or glass first (1: the
+    /// visible point's path alone); at most [`MAX_SPECULAR_PATHS`].
+    pub specular_paths: u32,
+    /// How a region whose radius is 0 (not chosen yet) chooses one;
+    /// `None`: every radius is as the coordinator sends it.
+    pub footprint: Option<FootprintRadius>,
+    /// The fixed-point unit of the iteration's photon sums.
+    pub flux: FluxUnit,
+}
+
+impl Default for IterationSettings {
+    /// 512 x 512, seed 0, unbounded paths, the scene's lens, the smooth
+    /// kernel, independent samples, one specular path, radii as sent, and
+    /// the unit of lights of power 1.
+    fn default() -> Self {
+        IterationSettings {
+            width: 512,
+            height: 512,
+            seed: 0,
+            max_depth: 0,
+            max_photon_depth: 0,
+            lens: Lens::default(),
+            shutter: None,
+            kernel: Kernel::Smooth,
+            photon_sampler: Sequence::Independent,
+            camera_sampler: Sequence::Independent,
+            specular_paths: 1,
+            footprint: None,
+            flux: FluxUnit::for_power(1.0),
+        }
+    }
+}
+
+/// Command-line overrides of the camera's lens (metres).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Lens {
+    pub aperture_radius: Option<f32>,
+    pub focus_distance: Option<f32>,
+}
+
+impl Lens {
+    /// The overrides, checked: an aperture finite and >= 0, a focus
+    /// distance finite and > 0.
+    pub fn checked(
+        aperture_radius: Option<f32>,
+        focus_distance: Option<f32>,
+    ) -> Result<Lens, SettingsError> {
+        let ok_a = aperture_radius.is_none_or(|a| a.is_finite() && a >= 0.0);
+        let ok_f = focus_distance.is_none_or(|f| f.is_finite() && f > 0.0);
+        if !(ok_a && ok_f) {
+            return Err(SettingsError::Lens(aperture_radius, focus_distance));
+        }
+        Ok(Lens {
+            aperture_radius,
+            focus_distance,
+        })
+    }
+}
+
+/// The density-estimation kernel of the photon pass (its weights are the
+/// worker's `integrators::sppm::kernel`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Kernel {
+    /// 7/(2 pi R^2) (1 - 10 t^3 + 15 t^4 - 6 t^5): smooth, so its
+    /// Laplacian estimates the bias (Hachisuka, Jarosz & Jensen 2010).
+    #[default]
+    Smooth,
+    /// 1/(pi R^2) on the disk (Hachisuka & Jensen 2009): no bias estimate.
+    Disk,
+}
+
+/// The sequence a path draws its random numbers from (the worker's
+/// `sampling::qmc`; `PhotonSampler` on the wire).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Sequence {
+    /// Its own hash stream, independent of every other path's.
+    #[default]
+    Independent,
+    /// Its first dimensions from an Owen-scrambled Sobol sequence.
+    Sobol,
+}
+
+/// The initial radius of a region from its visible point's footprint
+/// (docs/design.md, "Who holds the radius"): `scale` times the radius of
+/// the disk whose area is the pixel's footprint at the visible point
+/// (camera ray differentials, Igehy 1999), within [max / 1024, max];
+/// `max` where the footprint is not known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FootprintRadius {
+    pub scale: f32,
+    pub max: f32,
+}
+
+impl FootprintRadius {
+    /// The radius of a visible point of footprint `footprint` (0: unknown).
+    #[inline]
+    pub fn radius(&self, footprint: f32) -> f32 {
+        let r = self.scale * footprint;
+        if r > 0.0 && r.is_finite() {
+            r.clamp(self.max / 1024.0, self.max)
+        } else {
+            self.max
+        }
+    }
+}
+
+/// The fixed-point unit of the photon pass's sums: a deposit of flux x
+/// counts `round(x / 2^exponent)` as an i64 (the worker's
+/// `integrators::sppm::partial`), so sums are exact integers and any
+/// grouping of the same photons (batches, threads, workers, relays) gives
+/// the same bits. The unit is a power of two, so scaling is exact.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FluxUnit {
+    pub exponent: i32,
+}
+
+impl FluxUnit {
+    /// The unit for lights of total power `light_power`: 2^-32 of the power
+    /// rounded up to a power of two (2^-32 if there is no light).
+    pub fn for_power(light_power: f64) -> FluxUnit {
+        let e = if light_power.is_finite() && light_power > 0.0 {
+            light_power.log2().ceil() as i32 - FLUX_FRACTION_BITS
+        } else {
+            -FLUX_FRACTION_BITS
+        };
+        FluxUnit {
+            exponent: e.clamp(*FLUX_EXPONENTS.start(), *FLUX_EXPONENTS.end()),
+        }
+    }
+
+    /// A sum of units as a number (rounded to f64 once, the same way
+    /// whatever the order of the sum).
+    #[inline]
+    pub fn value(self, q: i128) -> f64 {
+        // i128 -> f64 is a library call (13% of the coordinator's merge),
+        // i64 -> f64 one instruction; both round to nearest, so a q that
+        // fits an i64 gives the same bits either way.
+        let x = match i64::try_from(q) {
+            Ok(v) => v as f64,
+            Err(_) => wide(q),
+        };
+        x * self.watts()
+    }
+
+    /// 2^exponent: the flux (W) of one unit, exactly (a normal f64 for
+    /// every exponent a request may carry), without `powi`'s library call.
+    #[inline]
+    pub fn watts(self) -> f64 {
+        pow2(self.exponent)
+    }
+
+    /// 2^-exponent: units per watt, exactly.
+    #[inline]
+    pub fn per_watt(self) -> f64 {
+        pow2(-self.exponent)
+    }
+}
+
+#[inline]
+fn pow2(e: i32) -> f64 {
+    match e {
+        e @ -1022..=1023 => f64::from_bits(((1023 + e) as u64) << 52),
+        e => far_pow2(e),
+    }
+}
+
+// Out of line, so the compiler cannot turn the branches above into both
+// ways computed and one kept (it did: the library calls ran every time).
+#[cold]
+#[inline(never)]
+fn wide(q: i128) -> f64 {
+    q as f64
+}
+
+#[cold]
+#[inline(never)]
+fn far_pow2(e: i32) -> f64 {
+    f64::powi(2.0, e)
+}
+
+/// A partial's per-region sums of one iteration's photons (Hachisuka &
+/// Jensen 2009, eq. 5-6: the flux Phi and the photon count M that a
+/// region's visible point gathered), sparse: only regions that received a
+/// photon, in increasing order, in the iteration's [`FluxUnit`]. The same
+/// type from the worker's accumulator to the coordinator's merge;
+/// `codec::partial` holds its bytes on the wire.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RegionSums {
+    /// Region (pixel) indices, strictly increasing.
+    pub regions: Vec<u32>,
+    /// Kernel-weighted flux Phi per region in units (RGB, >= 0).
+    pub phi: Vec<[i64; 3]>,
+    /// Photons M per region (> 0).
+    pub m: Vec<u32>,
+    /// Bias-weighted flux per region in units (RGB, any sign): the
+    /// kernel's Laplacian times 5/96 R^2, zero with the disk kernel.
+    pub bias: Vec<[i64; 3]>,
+}
+
+/// Why settings were refused: by a worker, as `INVALID_ARGUMENT`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SettingsError {
+    #[error("the iteration's settings are missing")]
+    Missing,
+    #[error("the iteration's settings do not decode: {0}")]
+    Decode(String),
+    #[error(
+        "image size {0}x{1} is not within 1..={MAX_SIDE} a side and {MAX_PIXELS} (2^25) pixels"
+    )]
+    Size(u32, u32),
+    #[error("lens: aperture_radius {0:?} must be >= 0 and focus_distance {1:?} > 0, both finite")]
+    Lens(Option<f32>, Option<f32>),
+    #[error("shutter ({0:?}, {1:?}) must give both times, finite, open <= close")]
+    Shutter(Option<f64>, Option<f64>),
+    #[error("kernel {0} is unknown")]
+    Kernel(i32),
+    #[error("photon sampler {0} is unknown")]
+    PhotonSampler(i32),
+    #[error("camera sampler {0} is unknown")]
+    CameraSampler(i32),
+    #[error("specular paths {0} is not within 0..={MAX_SPECULAR_PATHS}")]
+    SpecularPaths(u32),
+    #[error("footprint radius scale {0} and largest radius {1} must both be finite and positive")]
+    Footprint(f32, f32),
+    #[error("flux exponent {0} is not within {lo}..={hi}", lo = FLUX_EXPONENTS.start(), hi = FLUX_EXPONENTS.end())]
+    FluxExponent(i32),
+}
+
+/// An image or grid of `w` x `h`: each side within 1..=[`MAX_SIDE`], and
+/// at most [`MAX_PIXELS`] in all.
+pub fn check_size(w: u32, h: u32) -> Result<(), SettingsError> {
+    let sides = (1..=MAX_SIDE).contains(&w) && (1..=MAX_SIDE).contains(&h);
+    if !sides || w as u64 * h as u64 > MAX_PIXELS {
+        return Err(SettingsError::Size(w, h));
+    }
+    Ok(())
+}
+
+fn sequence(v: i32, err: fn(i32) -> SettingsError) -> Result<Sequence, SettingsError> {
+    match pb::PhotonSampler::try_from(v) {
+        Ok(pb::PhotonSampler::Independent) => Ok(Sequence::Independent),
+        Ok(pb::PhotonSampler::Sobol) => Ok(Sequence::Sobol),
+        Err(_) => Err(err(v)),
+    }
+}
+
+fn sequence_pb(s: Sequence) -> i32 {
+    match s {
+        Sequence::Independent => pb::PhotonSampler::Independent as i32,
+        Sequence::Sobol => pb::PhotonSampler::Sobol as i32,
+    }
+}
+
+impl TryFrom<&pb::IterationSettings> for IterationSettings {
+    type Error = SettingsError;
+
+    fn try_from(m: &pb::IterationSettings) -> Result<Self, SettingsError> {
+        check_size(m.width, m.height)?;
+        let shutter = match (m.shutter_open, m.shutter_close) {
+            (None, None) => None,
+            (Some(a), Some(b)) if a.is_finite() && b.is_finite() && a <= b => Some((a, b)),
+            (a, b) => return Err(SettingsError::Shutter(a, b)),
+        };
+        let footprint = match &m.footprint_radius {
+            None => None,
+            Some(f) if [f.scale, f.max].iter().all(|v| v.is_finite() && *v > 0.0) => {
+                Some(FootprintRadius {
+                    scale: f.scale,
+                    max: f.max,
+                })
+            }
+            Some(f) => return Err(SettingsError::Footprint(f.scale, f.max)),
+        };
+        if !FLUX_EXPONENTS.contains(&m.flux_exponent) {
+            return Err(SettingsError::FluxExponent(m.flux_exponent));
+        }
+        Ok(IterationSettings {
+            width: m.width,
+            height: m.height,
+            seed: m.seed,
+            max_depth: m.max_depth,
+            max_photon_depth: m.max_photon_depth,
+            lens: Lens::checked(m.aperture_radius, m.focus_distance)?,
+            shutter,
+            kernel: match pb::Kernel::try_from(m.kernel) {
+                Ok(pb::Kernel::Smooth) => Kernel::Smooth,
+                Ok(pb::Kernel::Disk) => Kernel::Disk,
+                Err(_) => return Err(SettingsError::Kernel(m.kernel)),
+            },
+            photon_sampler: sequence(m.photon_sampler, SettingsError::PhotonSampler)?,
+            camera_sampler: sequence(m.camera_sampler, SettingsError::CameraSampler)?,
+            specular_paths: match m.specular_paths {
+                // Unset (proto3's 0): the path alone.
+                0 => 1,
+                n @ 1..=MAX_SPECULAR_PATHS => n,
+                n => return Err(SettingsError::SpecularPaths(n)),
+            },
+            footprint,
+            flux: FluxUnit {
+                exponent: m.flux_exponent,
+            },
+        })
+    }
+}
+
+impl From<&IterationSettings> for pb::IterationSettings {
+    fn from(s: &IterationSettings) -> Self {
+        pb::IterationSettings {
+            width: s.width,
+            height: s.height,
+            seed: s.seed,
+            max_depth: s.max_depth,
+            max_photon_depth: s.max_photon_depth,
+            aperture_radius: s.lens.aperture_radius,
+            focus_distance: s.lens.focus_distance,
+            shutter_open: s.shutter.map(|t| t.0),
+            shutter_close: s.shutter.map(|t| t.1),
+            kernel: match s.kernel {
+                Kernel::Smooth => pb::Kernel::Smooth as i32,
+                Kernel::Disk => pb::Kernel::Disk as i32,
+            },
+            photon_sampler: sequence_pb(s.photon_sampler),
+            camera_sampler: sequence_pb(s.camera_sampler),
+            specular_paths: s.specular_paths,
+            footprint_radius: s.footprint.map(|f| pb::FootprintRadius {
+                scale: f.scale,
+                max: f.max,
+            }),
+            flux_exponent: s.flux.exponent,
+        }
+    }
+}
+
+impl IterationSettings {
+    /// The settings' bytes: the protobuf encoding of their message, whose
+    /// fields prost writes in a fixed order, so equal settings are equal
+    /// bytes (a checkpoint's identity holds them).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        prost::Message::encode_to_vec(&pb::IterationSettings::from(self))
+    }
+
+    /// The settings of [`Self::to_bytes`], checked.
+    pub fn from_bytes(b: &[u8]) -> Result<IterationSettings, SettingsError> {
+        let m = <pb::IterationSettings as prost::Message>::decode(b)
+            .map_err(|e| SettingsError::Decode(e.to_string()))?;
+        IterationSettings::try_from(&m)
+    }
+
+    /// What differs between `self` (a checkpoint's) and `now`, each named
+    /// by the flag that sets it.
+    pub fn differences(&self, now: &IterationSettings) -> Vec<String> {
+        let mut d = Vec::new();
+        macro_rules! field {
+            ($($f:ident).+, $name:expr) => {
+                if self.$($f).+ != now.$($f).+ {
+                    d.push(format!(
+                        "{} ({:?} in the checkpoint, {:?} now)",
+                        $name, self.$($f).+, now.$($f).+
+                    ));
+                }
+            };
+        }
+        field!(width, "--width (regions a row)");
+        field!(height, "--height (regions a column)");
+        field!(seed, "--seed");
+        field!(max_depth, "--max-depth");
+        field!(max_photon_depth, "--max-photon-depth");
+        field!(lens.aperture_radius, "--aperture");
+        field!(lens.focus_distance, "--focus-distance");
+        field!(shutter, "--shutter");
+        field!(kernel, "--kernel");
+        field!(photon_sampler, "--photon-sampler");
+        field!(camera_sampler, "--camera-sampler");
+        field!(specular_paths, "--specular-paths");
+        field!(footprint, "--initial-radius or --radius-footprints");
+        field!(flux, "the lights' power (the flux unit)");
+        d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn every_field_set() -> IterationSettings {
+        IterationSettings {
+            width: 640,
+            height: 480,
+            seed: 7,
+            max_depth: 9,
+            max_photon_depth: 4,
+            lens: Lens {
+                aperture_radius: Some(0.01),
+                focus_distance: Some(3.0),
+            },
+            shutter: Some((0.25, 0.5)),
+            kernel: Kernel::Disk,
+            photon_sampler: Sequence::Sobol,
+            camera_sampler: Sequence::Sobol,
+            specular_paths: 16,
+            footprint: Some(FootprintRadius {
+                scale: 4.0,
+                max: 0.05,
+            }),
+            flux: FluxUnit { exponent: -29 },
+        }
+    }
+
+    /// Every field survives the wire and the checkpoint's bytes; a
+    /// field left out of either conversion fails here.
+    #[test]
+    fn settings_round_trip_through_their_message() {
+        for s in [IterationSettings::default(), every_field_set()] {
+            let m = pb::IterationSettings::from(&s);
+            assert_eq!(IterationSettings::try_from(&m), Ok(s));
+            assert_eq!(IterationSettings::from_bytes(&s.to_bytes()), Ok(s));
+        }
+        assert_ne!(
+            IterationSettings::default().to_bytes(),
+            every_field_set().to_bytes()
+        );
+    }
+
+    /// Every field that differs is named, by its flag; none is named twice.
+    #[test]
+    fn differences_name_every_field() {
+        let (a, b) = (IterationSettings::default(), every_field_set());
+        let d = a.differences(&b);
+        // Every field of the struct differs between the two.
+        assert_eq!(d.len(), 14, "{d:#?}");
+        assert!(d.iter().any(|l| l.starts_with("--max-photon-depth (0 ")));
+        assert!(a.differences(&a).is_empty());
+    }
+
+    #[test]
+    fn bad_settings_are_refused_by_name() {
+        let good = pb::IterationSettings::from(&IterationSettings::default());
+        let refused = |f: &dyn Fn(&mut pb::IterationSettings)| {
+            let mut m = good;
+            f(&mut m);
+            IterationSettings::try_from(&m).unwrap_err().to_string()
+        };
+        assert!(refused(&|m| m.width = 0).contains("image size 0x512"));
+        assert!(refused(&|m| m.height = MAX_SIDE + 1).contains("image size"));
+        assert!(refused(&|m| m.aperture_radius = Some(f32::NAN)).contains("lens"));
+        assert!(refused(&|m| m.shutter_open = Some(1.0)).contains("shutter"));
+        assert!(refused(&|m| m.kernel = 9).contains("kernel 9"));
+        assert!(refused(&|m| m.photon_sampler = 9).contains("photon sampler 9"));
+        assert!(refused(&|m| m.camera_sampler = 9).contains("camera sampler 9"));
+        assert!(refused(&|m| m.specular_paths = 257).contains("specular paths 257"));
+        assert!(refused(&|m| m.flux_exponent = 301).contains("flux exponent 301"));
+        let zero_scale = |m: &mut pb::IterationSettings| {
+            m.footprint_radius = Some(pb::FootprintRadius {
+                scale: 0.0,
+                max: 1.0,
+            })
+        };
+        assert!(refused(&zero_scale).contains("footprint radius scale"));
+        // Unset specular paths (proto3's 0) are the path alone.
+        let mut m = good;
+        m.specular_paths = 0;
+        assert_eq!(IterationSettings::try_from(&m).unwrap().specular_paths, 1);
+    }
+
+    #[test]
+    fn the_flux_unit_scales_exactly_both_ways() {
+        for e in [-300, -32, 0, 7, 300] {
+            let u = FluxUnit { exponent: e };
+            assert_eq!(u.watts(), f64::powi(2.0, e));
+            assert_eq!(u.per_watt(), f64::powi(2.0, -e));
+            assert_eq!(u.watts() * u.per_watt(), 1.0);
+        }
+    }
+
+    #[test]
+    fn a_footprint_radius_stays_within_its_bounds() {
+        let f = FootprintRadius {
+            scale: 4.0,
+            max: 1.0,
+        };
+        assert_eq!(f.radius(0.1), 0.4);
+        assert_eq!(f.radius(0.0), 1.0);
+        assert_eq!(f.radius(1.0), 1.0);
+        assert_eq!(f.radius(1e-9), 1.0 / 1024.0);
+        assert_eq!(f.radius(f32::NAN), 1.0);
+    }
+
+    #[test]
+    fn the_flux_unit_is_a_power_of_two_below_the_light_power() {
+        // 2^-32 of the power rounded up to a power of two.
+        assert_eq!(FluxUnit::for_power(1.0).exponent, -32);
+        assert_eq!(FluxUnit::for_power(100.0).exponent, 7 - 32);
+        assert_eq!(FluxUnit::for_power(0.0).exponent, -32);
+        assert_eq!(FluxUnit::for_power(f64::NAN).exponent, -32);
+        assert_eq!(FluxUnit::for_power(1e300).exponent, 300);
+        let u = FluxUnit { exponent: -32 };
+        assert_eq!(u.value(1 << 32), 1.0);
+        assert_eq!(u.value(-(3 << 30)), -0.75);
+    }
+
+    /// The value of a sum is `q as f64 * 2^e` to the bit, whether q fits an
+    /// i64 (the fast path) or not, and the scale is 2^e for every exponent.
+    #[test]
+    fn a_sum_s_value_is_the_i128_conversion_to_the_bit() {
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut qs: Vec<i128> = vec![0, 1, -1, i64::MAX as i128, i64::MIN as i128];
+        qs.extend([
+            i64::MAX as i128 + 1,
+            i64::MIN as i128 - 1,
+            i128::MAX,
+            i128::MIN,
+        ]);
+        for _ in 0..10_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            // Every magnitude, odd low bits (so rounding happens), both signs.
+            let q = (x as i128) << (x % 70) | 1;
+            qs.extend([q, -q, (x >> (x % 64)) as i128]);
+        }
+        for e in [-1074, -1023, -1022, -300, -32, 0, 7, 300, 1023, 1024] {
+            let u = FluxUnit { exponent: e };
+            assert_eq!(u.watts().to_bits(), f64::powi(2.0, e).to_bits(), "2^{e}");
+            for &q in &qs {
+                let want = q as f64 * f64::powi(2.0, e);
+                assert_eq!(u.value(q).to_bits(), want.to_bits(), "{q} at 2^{e}");
+            }
+        }
+    }
+}
