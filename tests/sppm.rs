@@ -359,7 +359,7 @@ fn cornell_box_converges_to_the_reference() {
 /// reference (8 x 8 blocks of pixels) falls from 2 to 8 to 32
 /// iterations. PPM as it was before (one eye ray a pixel, its direct light
 /// along it) kept its first iteration's error to four digits for 950
-/// iterations (BENCHMARKS.md), so it fails this.
+/// iterations (benches/HISTORY.md), so it fails this.
 #[test]
 fn ppm_converges_with_iterations() {
     let dir = procs::scratch("ppm-converges");

@@ -1,9 +1,11 @@
 //! From the command line to each integrator's settings: shared by
 //! `sppm render` and `sppm bench`, so a benchmark renders exactly what the
 //! same flags would.
+//!
+//! Step 0 of an SPPM/PPM iteration: the render's settings, once (docs/design.md, "The iteration, step by step").
 
-use crate::cli::{Integrator, KernelArg, PmTerm, RenderArgs, SamplerArg};
-use sppm_proto::iteration::{FluxUnit, FootprintRadius, IterationSettings, Kernel, Lens, Sequence};
+use crate::cli::{FromScene, Integrator, PmTerm, RenderArgs, iteration_settings};
+use sppm_proto::iteration::{IterationSettings, Kernel};
 use sppm_proto::pb;
 use std::time::Duration;
 
@@ -16,7 +18,7 @@ pub const WIDTH: u32 = 512;
 pub const PT_SPP: u32 = 64;
 pub const PM_SPP: u32 = 4;
 /// PPM's regions by default (`--ppm-samples` unset): the most of 16, 9, 4
-/// and 1 samples a pixel within this many regions. Measured (BENCHMARKS.md,
+/// and 1 samples a pixel within this many regions. Measured (benches/HISTORY.md,
 /// "PPM that converges"): at 256 x 256, 16 samples gave the least error at
 /// 60 and 120 s on both scenes, 4 and 1 more; at 512 x 512, 16 samples held
 /// 1.6 GB in the coordinator and 3.9 GB in the worker, 24 s an iteration.
@@ -37,23 +39,21 @@ pub fn default_ppm_samples(width: u32, height: u32) -> u32 {
 /// whose footprint is not known. It was the initial radius of every
 /// region before the footprints chose them.
 pub const INITIAL_RADIUS_FOOTPRINTS: f64 = 4.0;
-/// A region's initial radius in footprints (the radius of the disk as
-/// large as its pixel's footprint at the visible point): the default of
-/// `--radius-footprints`, chosen by measurement (BENCHMARKS.md, "The
-/// initial radius from the pixel's footprint").
-pub const RADIUS_FOOTPRINTS: f64 = 4.0;
 /// The most regions along a side of the grid: a worker's largest image.
 pub const MAX_REGION_SIDE: u32 = sppm_proto::MAX_SIDE;
 /// The most pixels an image has, and the most regions an SPPM/PPM grid
 /// has (shared with the workers, which refuse larger requests). The
 /// coordinator holds some 380 bytes a region and a worker some 930
-/// (BENCHMARKS.md, PPM at 512 x 512 with 16 strata), so 2^25 regions are
+/// (benches/HISTORY.md, PPM at 512 x 512 with 16 strata), so 2^25 regions are
 /// about 13 GB and 31 GB; 65536 x 65536 aborted on an allocation of 160 GB.
 pub use sppm_proto::MAX_PIXELS;
 /// The most photon jobs an iteration is cut into (`--photons-per-iteration`
 /// over `--photon-batch`): each is a call and a slot in the job queue, and
 /// 2^40 photons in jobs of 1 aborted on 16 TB.
 pub const MAX_JOBS: u64 = 1 << 20;
+/// The fewest photons a job gets by default (SPPM/PPM, `sppm::run::job_photons`),
+/// and photon mapping's batch.
+pub const MIN_JOB_PHOTONS: u64 = 16384;
 /// SPPM/PPM iterations without `--iterations`, `--time-limit` or
 /// `--target-error`.
 pub const DEFAULT_ITERATIONS: u64 = 64;
@@ -178,9 +178,7 @@ pub fn pm_run(
         },
         global_photons: args.pm.global_photons,
         caustic_photons: args.pm.caustic_photons,
-        batch: args
-            .photon_batch
-            .unwrap_or(crate::sppm::run::MIN_JOB_PHOTONS as u32),
+        batch: args.photon_batch.unwrap_or(MIN_JOB_PHOTONS as u32),
         tile_size: args.tiled.tile_size,
     }
 }
@@ -239,11 +237,14 @@ pub fn progressive(
         INITIAL_RADIUS_FOOTPRINTS * info.scene_diameter.max(1e-30)
             / (width.max(height) as f64 * strata as f64),
     );
-    let sequence = |s: SamplerArg| match s {
-        SamplerArg::Independent => Sequence::Independent,
-        SamplerArg::Sobol => Sequence::Sobol,
+    let at = FromScene {
+        width: region_width,
+        height: region_height,
+        strata,
+        initial_radius,
+        shutter: shutter_interval(&args.camera.shutter)?,
+        light_power: info.light_power,
     };
-    let camera = &args.camera;
     Ok(ProgressiveSettings {
         ppm,
         strata,
@@ -256,37 +257,7 @@ pub fn progressive(
         time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
         alpha: args.progressive.alpha,
         initial_radius,
-        iteration: IterationSettings {
-            width: region_width,
-            height: region_height,
-            seed: camera.seed,
-            max_depth: camera.max_depth,
-            max_photon_depth: args
-                .progressive
-                .max_photon_depth
-                .unwrap_or(camera.max_depth),
-            lens: Lens {
-                aperture_radius: camera.aperture.map(|v| v as f32),
-                focus_distance: camera.focus_distance.map(|v| v as f32),
-            },
-            shutter: shutter_interval(&camera.shutter)?,
-            kernel: match args.progressive.kernel {
-                KernelArg::Smooth => Kernel::Smooth,
-                KernelArg::Disk => Kernel::Disk,
-            },
-            photon_sampler: sequence(args.progressive.photon_sampler),
-            camera_sampler: sequence(args.progressive.camera_sampler),
-            // Rays a pixel: PPM's strata each trace their own, so they share them.
-            specular_paths: args.progressive.specular_paths.div_ceil(strata * strata),
-            footprint: match args.progressive.initial_radius {
-                Some(_) => None,
-                None => Some(FootprintRadius {
-                    scale: args.progressive.radius_footprints as f32,
-                    max: initial_radius as f32,
-                }),
-            },
-            flux: FluxUnit::for_power(info.light_power),
-        },
+        iteration: iteration_settings(&args.camera, &args.progressive, at),
     })
 }
 

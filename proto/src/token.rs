@@ -27,18 +27,22 @@ pub fn same_token(presented: &str, secret: &str) -> bool {
 /// `Err(why)` if `addr` names plain HTTP while TLS is asked for: the
 /// token would go in clear text (before, `--tls-ca` with an explicit
 /// `http://` did just that).
-pub fn check_scheme(addr: &str, tls: bool) -> Result<(), String> {
+pub fn check_scheme(addr: &str, tls: bool) -> Result<(), PlainWithTls> {
     let plain = addr
         .get(..7)
         .is_some_and(|s| s.eq_ignore_ascii_case("http://"));
     if tls && plain {
-        return Err(
-            "http:// with TLS asked for would send the token in clear text: give https:// or no scheme"
-                .into(),
-        );
+        return Err(PlainWithTls);
     }
     Ok(())
 }
+
+/// An address written `http://` where TLS is asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "http:// with TLS asked for would send the token in clear text: give https:// or no scheme"
+)]
+pub struct PlainWithTls;
 
 #[cfg(test)]
 mod tests {

@@ -333,7 +333,7 @@ pub fn slopes(rows: &[Row], from: f64) -> Vec<(String, Option<f64>, usize)> {
                 .filter(|r| r.integrator == n && r.seconds >= from)
                 .map(|r| (r.seconds, r.error()))
                 .collect();
-            (n.to_string(), super::log_log_slope(&pts), pts.len())
+            (n.to_string(), crate::fit::log_log_slope(&pts), pts.len())
         })
         .collect()
 }

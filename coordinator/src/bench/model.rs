@@ -280,10 +280,24 @@ fn number(row: &std::collections::HashMap<String, String>, name: &str) -> Result
         .ok_or(format!("{name} {v:?} is not a number >= 0"))
 }
 
+/// A run's or a load test's CSV that does not hold the terms, and why.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ModelInputError(pub String);
+
 /// The terms from a real run's `scaling.csv` (its one-worker row), a load
 /// test's (a line through its rows' coordinator CPU over jobs), and the
 /// partial bench's relay and encode.
-pub fn terms(run: &str, replay: &str, relay_child: f64, encode: f64) -> Result<Terms, String> {
+pub fn terms(
+    run: &str,
+    replay: &str,
+    relay_child: f64,
+    encode: f64,
+) -> Result<Terms, ModelInputError> {
+    terms_of(run, replay, relay_child, encode).map_err(ModelInputError)
+}
+
+fn terms_of(run: &str, replay: &str, relay_child: f64, encode: f64) -> Result<Terms, String> {
     let rows = measured_rows(run).map_err(|e| format!("the run: {e}"))?;
     let one = rows
         .iter()
@@ -424,12 +438,12 @@ mod tests {
         assert!((t.camera - 0.1).abs() < 1e-12);
         assert_eq!(t.partial_bytes, 380.0);
         assert!((t.cpu_per_worker - 4e-3).abs() < 1e-9 && (t.cpu_fixed - 0.046).abs() < 1e-9);
-        let e = terms(&run.replace("measured,1,", "measured,2,"), replay, 0.0, 0.0).unwrap_err();
+        let e = terms_of(&run.replace("measured,1,", "measured,2,"), replay, 0.0, 0.0).unwrap_err();
         assert!(e.contains("no measured row of 1 worker"), "{e}");
-        let e = terms(&run.replace("pixels", "pix"), replay, 0.0, 0.0).unwrap_err();
+        let e = terms_of(&run.replace("pixels", "pix"), replay, 0.0, 0.0).unwrap_err();
         assert!(e.contains("\"pixels\""), "{e}");
         let bad = "kind,workers,jobs,coordinator_cpu_seconds\nmeasured,1,4,x\nmeasured,1,4,1\n";
-        let e = terms(run, bad, 0.0, 0.0).unwrap_err();
+        let e = terms(run, bad, 0.0, 0.0).unwrap_err().to_string();
         assert!(e.starts_with("the load test:"), "{e}");
     }
 }

@@ -177,7 +177,7 @@ pub fn model_command(
         relay_child,
         a.encode_ms * 1e-3,
     )
-    .map_err(BenchError::Usage)?;
+    .map_err(|e| BenchError::Usage(e.to_string()))?;
     let s = model::Shape {
         cores: a.cores,
         photons_per_core: a.photons_per_core,

@@ -3,7 +3,7 @@
 //! connected (every socket counted, see [`super::traffic`]), greeted and
 //! given the scene.
 
-use super::policy::{causes, status_text};
+use super::causes::{causes, status_text};
 use super::traffic;
 
 use sppm_proto::pb::{self, worker_client::WorkerClient};
@@ -235,7 +235,7 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
         addr: addr.to_string(),
         message,
     };
-    sppm_proto::token::check_scheme(addr, creds.tls.is_some()).map_err(err)?;
+    sppm_proto::token::check_scheme(addr, creds.tls.is_some()).map_err(|e| err(e.to_string()))?;
     let scheme = if creds.tls.is_some() { "https" } else { "http" };
     let uri = if addr.contains("://") {
         addr.to_string()
@@ -358,7 +358,7 @@ async fn load_scene_now(
 /// What a worker says of the scene, as far as it can be checked here: a
 /// render sized by an infinite scene diameter (whose radii then are
 /// infinite too) was lost to one faulty worker's answer.
-pub fn check_info(i: &pb::SceneInfo) -> Result<(), String> {
+fn check_info(i: &pb::SceneInfo) -> Result<(), String> {
     let positive = |v: f64| v.is_finite() && v > 0.0;
     if !positive(i.scene_diameter) {
         return Err(format!("scene_diameter {}", i.scene_diameter));

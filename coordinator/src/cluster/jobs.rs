@@ -17,6 +17,8 @@
 //! - each worker has [`CALLS_PER_WORKER`] calls out at once, so that it
 //!   traces the next job while the last one's answer crosses the wire and
 //!   is decoded.
+//!
+//! Step 3 of an SPPM/PPM iteration: the photon jobs (and the tiles of pt and pm) (docs/design.md, "The iteration, step by step").
 
 use super::connect::{Client, WorkerConn};
 use super::policy::{ClusterError, Deadline, Done, Fault, WorkerStats};

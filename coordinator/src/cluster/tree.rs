@@ -6,10 +6,12 @@
 //! coordinator then receives at most C partials and no worker takes more
 //! than F, whatever the number of workers; the depth is about log_F of it.
 //! C = F is the plain F-ary heap. The default C = 1 keeps the coordinator's
-//! own work flat in the worker count (`BENCHMARKS.md`, the load test: it
+//! own work flat in the worker count (`benches/HISTORY.md`, the load test: it
 //! decodes one image's partial an iteration, where C = 2 decodes two),
 //! at the price of every photon behind one root per stripe (the stripes'
 //! trees have different roots, `striped`).
+//!
+//! Steps 1 and 3 of an SPPM/PPM iteration: the trees the calls go down and the partials come up (docs/design.md, "The iteration, step by step").
 
 use sppm_proto::pb;
 
@@ -70,7 +72,7 @@ pub fn striped(workers: usize, top: usize, fan_in: usize, stripes: usize) -> Vec
 
 /// The fewest workers that make a tree, whatever `top`: between two
 /// workers a relay costs more than the coordinator saves taking one
-/// partial less (BENCHMARKS.md, "The camera pass down the tree": two
+/// partial less (benches/HISTORY.md, "The camera pass down the tree": two
 /// one-thread workers on two cores, 0.62-0.78 of twice one with the one
 /// relaying the other, 0.66-0.87 without).
 pub const TREE_FROM: usize = 3;

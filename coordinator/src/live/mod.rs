@@ -112,7 +112,7 @@ impl State {
         }
         if let (Some(target), Some(&(t_now, e_now))) = (self.target_error, self.curve.last()) {
             let later = &self.curve[self.curve.len() / 2..];
-            match crate::bench::log_log_slope(later) {
+            match crate::fit::log_log_slope(later) {
                 _ if e_now <= target => etas.push(0.0),
                 // e(t) = e_now (t / t_now)^slope reaches the target at t.
                 Some(slope) if slope < 0.0 => {

@@ -7,7 +7,7 @@
 //! Why the maps are assembled here and shipped, rather than traced again
 //! by every worker: shipping costs 28 bytes a photon on the wire once per
 //! worker plus the tree build, while tracing them where they are needed
-//! would cost every worker the whole photon pass (BENCHMARKS.md measures
+//! would cost every worker the whole photon pass (benches/HISTORY.md measures
 //! both), and shipping lets the photon pass itself be shared out.
 
 use crate::cluster::{Client, Cluster, ClusterError, Fault, Requests};

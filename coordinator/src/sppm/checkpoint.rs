@@ -10,6 +10,8 @@
 //! of the largest render, and it is decoded with a limit of that size: a
 //! length prefix of 2^58 was a "capacity overflow" panic, or an abort on
 //! 44 TB.
+//!
+//! Step 5 of an SPPM/PPM iteration: the checkpoint (docs/design.md, "The iteration, step by step").
 
 use crate::settings::ProgressiveSettings;
 use crate::sppm::Regions;
@@ -38,7 +40,7 @@ const CHECKSUM: usize = 32;
 /// The most bytes a checkpoint's decode may claim: its regions, direct
 /// light and error statistics at the largest render's region count, and
 /// room for the rest.
-const LIMIT: usize = crate::settings::MAX_PIXELS as usize
+const LIMIT: usize = sppm_proto::MAX_PIXELS as usize
     * (std::mem::size_of::<(f64, f64, [f64; 3])>()
         + std::mem::size_of::<[f64; 3]>()
         + std::mem::size_of::<crate::sppm::error::ErrorStats>())

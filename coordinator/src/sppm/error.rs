@@ -10,6 +10,8 @@
 //! Its noise is the spread of the l_j over sqrt(i); its bias is the mean of
 //! the iterations' kernel biases, each estimated from the same photons by
 //! the kernel's Laplacian (the workers' bias-weighted flux).
+//!
+//! Step 5 of an SPPM/PPM iteration: the error estimate (docs/design.md, "The iteration, step by step").
 
 use crate::output::Image;
 use rayon::prelude::*;

@@ -248,7 +248,7 @@ impl Regions {
     /// read them back from memory.
     pub fn merge_partials(&mut self, signed: &[partial::Signed<'_>], unit: FluxUnit, photons: u64) {
         // 2,048 regions: 208 kB of sums, half a core's L2 on the machine
-        // of BENCHMARKS.md.
+        // of benches/HISTORY.md.
         const STRIPE: usize = 2048;
         let alpha = self.alpha;
         self.regions

@@ -4,6 +4,8 @@
 //! exact integers in the iteration's [`FluxUnit`], so the result is the
 //! same bits for any split of the photons into batches, workers and
 //! partials and any order they arrive in.
+//!
+//! Steps 3 and 4 of an SPPM/PPM iteration: the partials checked, covered once and summed (docs/design.md, "The iteration, step by step").
 
 use crate::cluster::Fault;
 use rayon::prelude::*;

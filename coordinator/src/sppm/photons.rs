@@ -245,7 +245,7 @@ pub async fn photon_pass(
     // each worker's partial crosses one link whole anyway, but in stripes
     // it is encoded on the worker, and decoded here, on several cores at
     // once, where whole it was one thread's work while the rest idled
-    // (BENCHMARKS.md, "The serial gaps of one machine's iteration": with
+    // (benches/HISTORY.md, "The serial gaps of one machine's iteration": with
     // the outputs written at once, the idle core time of a default render
     // fell by a quarter); at most `take_stripes` calls a round in all.
     let stripes = match cluster.relay_addrs() {

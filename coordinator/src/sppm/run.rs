@@ -2,14 +2,15 @@
 //! let every worker make its visible points, hand out the seeded photon
 //! batches, take every worker's partial (until the photons are covered
 //! exactly once), merge, write snapshots.
+//!
+//! Steps 0 to 5 of an SPPM/PPM iteration, in order: this is the loop (docs/design.md, "The iteration, step by step").
 
 use super::Regions;
-use super::camera::camera_pass;
+use super::camera::{camera_pass, render_id};
 use super::partial::signed;
 use super::photons::{jobs_of, photon_pass};
-use crate::cluster::{Cluster, ClusterError, Share};
+use crate::cluster::{Cluster, ClusterError};
 use crate::settings::ProgressiveSettings;
-use sppm_proto::pb;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -29,62 +30,12 @@ pub fn snapshot_due(iterations_done: u64, every: Option<u64>) -> bool {
     }
 }
 
-/// The `BeginIteration` of `iteration` for the worker of `share`. Before
-/// the last iteration it asks the worker to trace the next camera pass
-/// ahead once the photons are traced (the pipelined iteration: the
-/// visible points do not depend on the radii, and are traced while the
-/// partials are taken and merged). A worker whose share changes by then
-/// (the workers changed) traces its pass in `BeginIteration`, to the same
-/// points.
-pub(super) fn iteration_request(
-    s: &ProgressiveSettings,
-    scene_hash: [u8; 32],
-    iteration: u64,
-    share: Share,
-    radii: bytes::Bytes,
-    render: u64,
-) -> pb::IterationRequest {
-    let (first, end) = share.rows(s.iteration.height);
-    let camera = |i: u64| if s.ppm { 0 } else { i };
-    pb::IterationRequest {
-        scene_hash: scene_hash.to_vec().into(),
-        settings: Some((&s.iteration).into()),
-        iteration,
-        camera_iteration: camera(iteration),
-        radii,
-        ld_first_row: first,
-        ld_rows: end - first,
-        ahead_camera_iteration: (iteration + 1 < s.iterations).then(|| camera(iteration + 1)),
-        first_batch: None,
-        children: Vec::new(),
-        deadline_ms: 0,
-        render,
-    }
-}
-
-/// A number for this render on the wire (`IterationRequest.render`):
-/// random, never 0, and no part of the image.
-pub fn render_id() -> u64 {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u128(
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos()),
-    );
-    h.write_u32(std::process::id());
-    h.finish() | 1
-}
-
-/// The fewest photons a job gets by default.
-pub const MIN_JOB_PHOTONS: u64 = 16384;
-
 /// Photons per job: `set`, or else [`default_jobs`] for the live
 /// workers, at least [`MIN_JOB_PHOTONS`].
 pub fn job_photons(set: Option<u32>, photons: u64, workers: usize) -> u64 {
     match set {
         Some(b) => b.max(1) as u64,
-        None => (photons / default_jobs(workers)).clamp(MIN_JOB_PHOTONS, 1 << 24),
+        None => (photons / default_jobs(workers)).clamp(crate::settings::MIN_JOB_PHOTONS, 1 << 24),
     }
 }
 
@@ -92,7 +43,7 @@ pub fn job_photons(set: Option<u32>, photons: u64, workers: usize) -> u64 {
 /// 2 a worker (one for each call out at once, `cluster::jobs`) from 32 on.
 /// Several jobs a worker let a fast worker take more of them; every job is
 /// a call the coordinator makes and answers, some 40 us of its CPU in the
-/// load test (`BENCHMARKS.md`), which with many workers is the part of its
+/// load test (`benches/HISTORY.md`), which with many workers is the part of its
 /// time that grows. With 64 jobs an iteration or more, a tail of half a
 /// worker's share is fine enough for the backups of stragglers.
 pub fn default_jobs(workers: usize) -> u64 {
@@ -184,10 +135,13 @@ fn jobs_are_four_per_worker_then_two_past_the_smallest() {
     assert_eq!(job_photons(Some(37), 1 << 20, 4), 37);
     assert_eq!(job_photons(None, 262_144, 1), 65_536);
     assert_eq!(job_photons(None, 262_144, 2), 32_768);
-    assert_eq!(job_photons(None, 262_144, 16), MIN_JOB_PHOTONS);
+    assert_eq!(
+        job_photons(None, 262_144, 16),
+        crate::settings::MIN_JOB_PHOTONS
+    );
     assert_eq!(job_photons(None, 256 << 20, 256), 524_288);
     assert_eq!(job_photons(None, 1 << 40, 1), 1 << 24);
-    assert_eq!(job_photons(None, 100, 0), MIN_JOB_PHOTONS);
+    assert_eq!(job_photons(None, 100, 0), crate::settings::MIN_JOB_PHOTONS);
     let jobs: Vec<u64> = [1, 4, 16, 20, 32, 64, 256].map(default_jobs).to_vec();
     assert_eq!(jobs, [4, 16, 64, 64, 64, 128, 512]);
 }

@@ -1,5 +1,7 @@
 //! A partial's per-region sums as they travel: varints, each encoder
 //! beside its decoder (the layout is in the table of `codec`).
+//!
+//! Step 3 of an SPPM/PPM iteration: the partial on the wire (docs/design.md, "The iteration, step by step").
 
 use super::CodecError;
 use crate::iteration::RegionSums;

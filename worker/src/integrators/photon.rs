@@ -4,6 +4,8 @@
 //! roulette ([`scatter`]). The random numbers are drawn in one order
 //! (emission, then per bounce the BSDF sample and the roulette), so a
 //! photon's path is a function of its stream alone.
+//!
+//! Step 3 of an SPPM/PPM iteration: a photon's walk (docs/design.md, "The iteration, step by step").
 
 use crate::bsdf::Bsdf;
 use crate::geometry::offset_origin;

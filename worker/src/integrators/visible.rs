@@ -1,6 +1,8 @@
 //! Visible points: where a camera path, followed through delta and glossy
 //! vertices, meets its first diffuse surface. SPPM and PPM store one per
 //! pixel and iteration; classic photon mapping queries its maps there.
+//!
+//! Step 2 of an SPPM/PPM iteration: a camera path to its visible point (docs/design.md, "The iteration, step by step").
 
 use crate::bsdf::Bsdf;
 use crate::integrators::differential::{Differential, footprint_radius};

@@ -8,6 +8,8 @@
 //! coordinator then begins the iteration again without it, so every row's
 //! direct light is counted exactly once. The coordinator makes C calls an
 //! iteration for the camera pass, whatever the number of workers.
+//!
+//! Step 2 of an SPPM/PPM iteration, down the tree (docs/design.md, "The iteration, step by step").
 
 use super::relay::{Children, child_wait, with_token, within};
 use sppm_proto::pb;

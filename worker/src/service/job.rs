@@ -1,6 +1,8 @@
 //! The SPPM/PPM requests a worker takes, checked (`TryFrom`, beside their
 //! RPCs): `BeginIteration` as an [`IterationJob`], `TracePhotons` as a
 //! photon range.
+//!
+//! Step 2 of an SPPM/PPM iteration: the worker checks the request (docs/design.md, "The iteration, step by step").
 
 use super::convert::{RequestError, scene_hash};
 use sppm_proto::iteration::{IterationSettings, SettingsError};

@@ -33,7 +33,7 @@ async fn channel(
     tls: Option<&tonic::transport::ClientTlsConfig>,
 ) -> Result<tonic::transport::Channel, JoinError> {
     sppm_proto::token::check_scheme(coordinator, tls.is_some())
-        .map_err(|why| JoinError::Plain(coordinator.into(), why))?;
+        .map_err(|why| JoinError::Plain(coordinator.into(), why.to_string()))?;
     let scheme = if tls.is_some() { "https" } else { "http" };
     let uri = if coordinator.contains("://") {
         coordinator.to_string()

@@ -7,6 +7,8 @@
 //! partial is bad, is left out and named in the log: its photons are then
 //! missing from the answer, and the coordinator, which checks that every
 //! photon is covered exactly once, has them traced again.
+//!
+//! Step 3 of an SPPM/PPM iteration: the take, up the tree (docs/design.md, "The iteration, step by step").
 
 use sppm_proto::iteration::RegionSums;
 use sppm_proto::pb::worker_client::WorkerClient;

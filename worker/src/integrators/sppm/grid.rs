@@ -10,6 +10,8 @@
 //! hit point's normal, from the 108-byte visible points were half the
 //! photon pass; with the copies in three arrays each array's first load
 //! was a miss of its own).
+//!
+//! Step 2 of an SPPM/PPM iteration: the grid over the visible points; step 3 queries it (docs/design.md, "The iteration, step by step").
 
 use super::VisiblePoint;
 use glam::{IVec3, Vec3};
@@ -223,7 +225,7 @@ impl Grid {
     /// [`AHEAD`] queries before: a photon hit's two
     /// dependent misses (its bucket's start, then its entries) were some
     /// 30% of the deposit loop, and a lone hit cannot hide them behind
-    /// anything (BENCHMARKS.md).
+    /// anything (benches/HISTORY.md).
     pub fn within_each(&self, ps: &[Vec3], mut f: impl FnMut(usize, &Near, f32)) {
         if self.entries.is_empty() {
             return;

@@ -20,6 +20,8 @@
 //! bias).
 //!
 //! The disk kernel (weight 1) has no usable Laplacian: its bias weight is 0.
+//!
+//! Step 3 of an SPPM/PPM iteration: the deposit's weights (docs/design.md, "The iteration, step by step").
 
 use sppm_proto::iteration::Kernel;
 

@@ -32,7 +32,7 @@ const CHUNK_DEPOSITS: usize = 1 << 14;
 /// a default batch (a quarter of the iteration's photons, 23 deposits a
 /// photon at iteration 0, measured) holds 6 a region and never reaches it;
 /// a white furnace of albedo 0.99 at 32 x 32 (16,384 photons) peaked at
-/// 1.1 GB in the worker without the bound, 60 MB with it (BENCHMARKS.md).
+/// 1.1 GB in the worker without the bound, 60 MB with it (benches/HISTORY.md).
 fn kept_deposits(regions: usize) -> usize {
     (16 * regions).max(1 << 20)
 }

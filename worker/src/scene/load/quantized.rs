@@ -95,9 +95,9 @@ where
     [i16; N]: Item,
     [u16; N]: Item,
 {
-    super::mesh::check_kind(acc, label, dims, allowed(semantic, quantized))?;
+    super::accessor::check_kind(acc, label, dims, allowed(semantic, quantized))?;
     check_normalized(acc, semantic, quantized)?;
-    super::mesh::check_accessor(acc, label)?;
+    super::accessor::check_accessor(acc, label)?;
     read(acc, buffers).ok_or_else(|| {
         format!(
             "{label} accessor {} reaches past the end of its buffer",

@@ -1,14 +1,19 @@
 //! The SPPM/PPM RPCs: the worker's state between them (the current
 //! iteration's visible points and their grid, its photon ranges and
 //! partial). Their requests are checked in `job`.
+//!
+//! Steps 2 and 3 of an SPPM/PPM iteration on the worker: its RPCs (docs/design.md, "The iteration, step by step").
+
+mod iteration;
 
 use super::job::CameraKey;
 pub use super::job::{IterationJob, SppmRequestError, photon_batch};
-use crate::integrators::sppm::{self, IterationPoints, IterationSettings, Partial};
+use crate::integrators::sppm::{self, IterationPoints, Partial};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
+use iteration::{Cancelled, IterationState, PhotonRanges, TakenPartial, refuse_older};
 use sppm_proto::{codec, pb};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Condvar, Mutex};
 use tonic::Status;
 
@@ -45,155 +50,14 @@ fn camera(
     (scene, points, ld)
 }
 
-/// Which photon ranges of the current iteration are being traced (or
-/// added) here and which are in the partial.
-struct Book {
-    in_flight: Vec<(u64, u32)>,
-    done: Vec<(u64, u32)>,
-    /// The last take, from which every stripe of its round is served.
-    taken: Option<(u32, Taken)>,
-}
-
-/// A partial taken: the photon ranges it covers, their sums.
-#[derive(Clone)]
-struct Taken {
-    ranges: Arc<Vec<(u64, u32)>>,
-    sums: Arc<sppm::RegionSums>,
-}
-
 /// A partial's sums on the wire.
 fn encode(s: sppm::RegionSums, iteration: u64, ranges: &[(u64, u32)]) -> pb::PhotonPartial {
     s.encode(iteration, ranges)
 }
 
-fn overlaps(a: (u64, u32), b: (u64, u32)) -> bool {
-    a.0 < b.0 + b.1 as u64 && b.0 < a.0 + a.1 as u64
-}
-
-/// Raises its flag when dropped armed: the call that owns it was cancelled
-/// (the coordinator took another copy's answer), so its photons must not be
-/// added.
-struct Cancelled(Arc<AtomicBool>, bool);
-
-impl Drop for Cancelled {
-    fn drop(&mut self) {
-        if self.1 {
-            self.0.store(true, Ordering::SeqCst);
-        }
-    }
-}
-
-struct Current {
-    scene_hash: [u8; 32],
-    /// `IterationRequest.render` (0: not said).
-    render: u64,
-    iteration: u64,
-    settings: IterationSettings,
-    scene: Arc<Scene>,
-    points: IterationPoints,
-    /// Regions (pixels) of the image.
-    regions: usize,
-    book: Mutex<Book>,
-    /// The partial, apart from the book: a batch is added to it (some
-    /// 20 ms at 512 x 512) while the next batch is entered.
-    partial: Mutex<Partial>,
-    /// Signalled when a batch leaves `book.in_flight`.
-    settled: Condvar,
-    /// The next iteration's camera pass, to trace ahead at the first take:
-    /// the scene as loaded (not at this iteration's time) and its job.
-    ahead: Mutex<Option<(Arc<Scene>, IterationJob)>>,
-}
-
-impl Current {
-    /// Photons `range` marked as being traced here, unless they overlap
-    /// photons of the iteration traced or being traced here already.
-    fn enter(&self, range: (u64, u32)) -> Result<(), Status> {
-        let mut book = self.book.lock().unwrap();
-        if let Some(o) = book
-            .in_flight
-            .iter()
-            .chain(&book.done)
-            .find(|&&o| overlaps(o, range))
-        {
-            return Err(Status::failed_precondition(format!(
-                "photons [{}, {}) of iteration {} overlap [{}, {}), already traced here",
-                range.0,
-                range.0 + range.1 as u64,
-                self.iteration,
-                o.0,
-                o.0 + o.1 as u64
-            )));
-        }
-        book.in_flight.push(range);
-        Ok(())
-    }
-
-    /// Whether no batch but `range` (being added, or added already) is
-    /// in flight.
-    fn alone(&self, range: (u64, u32)) -> bool {
-        self.book
-            .lock()
-            .unwrap()
-            .in_flight
-            .iter()
-            .all(|&r| r == range)
-    }
-
-    /// Traces photons `range` (entered) and adds their sums to the partial
-    /// unless `cancelled` by then; `traced(ok)` is called in between, once
-    /// the photons are traced (ok) or tracing panicked, so the call can be
-    /// answered while the sums are added (the next batch then traces
-    /// meanwhile, where the pool would idle). The batch leaves `in_flight`
-    /// only once added, so a take waits for it. Whether no batch is left
-    /// in flight. Blocks.
-    fn trace_entered(
-        &self,
-        range: (u64, u32),
-        cancelled: &AtomicBool,
-        traced: impl FnOnce(bool),
-    ) -> bool {
-        // Caught, so that the batch leaves `in_flight` whatever happens
-        // and a take never waits for it forever.
-        let d = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            sppm::trace_batch(
-                &self.scene,
-                &self.points,
-                &self.settings,
-                (self.iteration, range.0, range.1),
-            )
-        }));
-        traced(d.is_ok());
-        let add = d.ok().filter(|_| !cancelled.load(Ordering::SeqCst));
-        if let Some(d) = &add {
-            self.partial.lock().unwrap().add_all(d);
-        }
-        let mut book = self.book.lock().unwrap();
-        book.in_flight.retain(|&r| r != range);
-        if add.is_some() {
-            book.done.push(range);
-        }
-        self.settled.notify_all();
-        book.in_flight.is_empty()
-    }
-}
-
-/// `Err` if `current` is a newer iteration of `job`'s render: `job`
-/// came late (it stalled on the way, and the render has moved on).
-fn refuse_older(current: &Option<Arc<Current>>, job: &IterationJob) -> Result<(), Status> {
-    match current {
-        Some(c) if job.render != 0 && c.render == job.render && c.iteration > job.iteration => {
-            Err(Status::failed_precondition(format!(
-                "iteration {} of this render came after its iteration {}: a late request, refused",
-                job.iteration, c.iteration
-            )))
-        }
-        _ => Ok(()),
-    }
-}
-
 #[derive(Clone, Default)]
 pub struct SppmState {
-    current: Arc<Mutex<Option<Arc<Current>>>>,
+    current: Arc<Mutex<Option<Arc<IterationState>>>>,
     /// Held while a camera pass is traced ahead, so a `BeginIteration`
     /// waits for it rather than tracing the same pass again.
     prepared: Arc<tokio::sync::Mutex<Option<Prepared>>>,
@@ -205,7 +69,7 @@ impl SppmState {
     /// the iteration being taken and merged stays current. The slot is
     /// locked before this returns, so a `BeginIteration` that comes first
     /// waits for the pass rather than tracing it again.
-    async fn trace_ahead(&self, current: &Current) {
+    async fn trace_ahead(&self, current: &IterationState) {
         let Some((scene, job)) = current.ahead.lock().unwrap().take() else {
             return;
         };
@@ -277,7 +141,7 @@ impl SppmState {
                     || Partial::new(job.radii.len(), s.flux),
                     |p| p.reuse(job.radii.len(), s.flux),
                 );
-            let current = Current {
+            let current = IterationState {
                 scene_hash: job.scene_hash,
                 render: job.render,
                 iteration: job.iteration,
@@ -285,7 +149,7 @@ impl SppmState {
                 scene,
                 points: IterationPoints::new(Arc::new(points), &job.radii),
                 regions: job.radii.len(),
-                book: Mutex::new(Book {
+                book: Mutex::new(PhotonRanges {
                     in_flight: Vec::new(),
                     done: Vec::new(),
                     taken: None,
@@ -327,7 +191,7 @@ impl SppmState {
         Ok(reply)
     }
 
-    fn current(&self, hash: [u8; 32], iteration: u64) -> Result<Arc<Current>, Status> {
+    fn current(&self, hash: [u8; 32], iteration: u64) -> Result<Arc<IterationState>, Status> {
         self.current
             .lock()
             .unwrap()
@@ -430,7 +294,7 @@ impl SppmState {
     /// while the answer goes back; then, with no batch left, the next
     /// camera pass ahead. A batch that fails is not in the partial's
     /// ranges, so the coordinator has it traced again.
-    async fn trace_first(&self, current: Arc<Current>, range: (u64, u32)) {
+    async fn trace_first(&self, current: Arc<IterationState>, range: (u64, u32)) {
         let this = current.clone();
         let never = AtomicBool::new(false);
         let traced = tokio::task::spawn_blocking(move || {
@@ -490,7 +354,7 @@ impl SppmState {
                         .unwrap()
                         .take()
                         .map_err(|e| Status::out_of_range(e.to_string()))?;
-                    Ok(Taken {
+                    Ok(TakenPartial {
                         ranges: Arc::new(ranges),
                         sums: Arc::new(sums),
                     })

@@ -1,0 +1,294 @@
+//! `sppm render` of SPPM and PPM: the iteration loop's callbacks (the
+//! progress line, the error target, snapshots: docs/design.md, step 5),
+//! the live views the render feeds, and the image's files with the error
+//! estimate's beside it.
+
+use super::{RenderError, Rendered, stop_on_signal};
+use crate::cli::RenderArgs;
+use crate::cluster::Cluster;
+use crate::output::{self, Image};
+use crate::settings;
+use crate::sppm::error;
+use crate::sppm::run::{Persistence, snapshot_due};
+use std::time::Instant;
+
+/// `--metrics ADDR` and `--status ADDR`: binds each, says where (the port
+/// may be 0), and serves the render's one [`crate::live::Live`] state
+/// there; `None` when neither is asked for.
+pub(super) async fn live_views(
+    args: &RenderArgs,
+    progress: &indicatif::ProgressBar,
+) -> Result<Option<crate::live::Live>, RenderError> {
+    if args.metrics.is_none() && args.status.is_none() {
+        return Ok(None);
+    }
+    let name = format!("{:?}", args.integrator).to_lowercase();
+    let live = crate::live::Live::new(&name, 0, 0);
+    let bind = |flag: &'static str, addr: std::net::SocketAddr| async move {
+        let failed = |e: std::io::Error| RenderError::Serve {
+            flag,
+            addr: addr.to_string(),
+            message: e.to_string(),
+        };
+        let listener = tokio::net::TcpListener::bind(addr).await.map_err(failed)?;
+        let bound = listener.local_addr().map_err(failed)?;
+        Ok::<_, RenderError>((listener, bound))
+    };
+    if let Some(addr) = args.metrics {
+        let (listener, bound) = bind("--metrics", addr).await?;
+        crate::live::metrics::serve(listener, live.clone());
+        progress.suspend(|| eprintln!("sppm: metrics on http://{bound}/metrics"));
+    }
+    if let Some(addr) = args.status {
+        let (listener, bound) = bind("--status", addr).await?;
+        let token = (!addr.ip().is_loopback())
+            .then(|| args.cluster.token.clone())
+            .flatten();
+        crate::live::status::serve(listener, live.clone(), token);
+        progress.suspend(|| eprintln!("sppm: status page on http://{bound}/"));
+    }
+    Ok(Some(live))
+}
+
+/// Publishes `r`'s image and error map to the status page (the next
+/// snapshot).
+/// `img` is `r`'s image, and `estimate` its error estimate when one was
+/// made for this iteration already (else one is made here).
+fn publish(
+    live: &crate::live::Live,
+    (r, img, estimate): (&crate::sppm::Regions, &Image, Option<&error::ErrorImages>),
+    args: &RenderArgs,
+    disk: bool,
+) {
+    let image = bytes::Bytes::from(output::png_bytes(img, true));
+    let error = (!disk && r.iterations >= 2).then(|| {
+        let made;
+        let e = match estimate {
+            Some(e) => e,
+            None => {
+                made = error::of_regions(r, args.progressive.confidence);
+                &made
+            }
+        };
+        let map = error::false_colour_error(img, &e.bound, args.progressive.error_floor);
+        bytes::Bytes::from(output::png_bytes(&map, false))
+    });
+    live.update(|l| {
+        l.snapshot += 1;
+        l.image_png = Some(image);
+        if error.is_some() {
+            l.error_png = error;
+        }
+    });
+}
+
+/// SPPM or PPM: fresh or resumed statistics, the progress line, the error
+/// target, snapshots and checkpoints, and the state shown to `live`.
+pub(super) async fn progressive(
+    args: &RenderArgs,
+    cluster: &mut Cluster,
+    s: &settings::ProgressiveSettings,
+    progress: &indicatif::ProgressBar,
+    shown_to: Option<crate::live::Live>,
+) -> Result<Rendered, RenderError> {
+    match s.iterations {
+        // Until the time limit or the error target: no length to show.
+        u64::MAX => progress.unset_length(),
+        n => progress.set_length(n),
+    }
+    let identity = crate::sppm::checkpoint::Identity::of(cluster.scene_hash(), s);
+    let regions = match &args.progressive.resume_from() {
+        Some(path) => {
+            let r = crate::sppm::checkpoint::load(path, &identity, s.alpha)?;
+            progress.suspend(|| {
+                eprintln!(
+                    "sppm: resuming {} at iteration {} of {}",
+                    path.display(),
+                    r.iterations,
+                    s.iterations
+                )
+            });
+            r
+        }
+        None => crate::sppm::Regions::new(
+            s.iteration.width,
+            s.iteration.height,
+            s.first_radius(),
+            s.alpha,
+        )
+        .with_strata(s.strata),
+    };
+    let persist = Persistence {
+        checkpoint: args
+            .progressive
+            .checkpoint
+            .clone()
+            .map(|p| (p, args.progressive.checkpoint_every)),
+        identity,
+        stop: stop_on_signal(),
+        live: shown_to.clone(),
+    };
+    // Without a target, the shown error estimate is made at most once a
+    // second (it costs a pass over the image).
+    let mut estimated: Option<Instant> = None;
+    // The status page's image: at each snapshot, and at least every 10 s.
+    let mut published: Option<Instant> = None;
+    if let Some(l) = &shown_to {
+        l.update(|l| {
+            l.iterations_at_start = regions.iterations;
+            l.target_error = args.progressive.target_error;
+            l.time_limit = s.time_limit.map(|t| t.as_secs_f64());
+        });
+    }
+    let photons_at_start = regions.photons;
+    let mut write_error = None;
+    let mut snapshots = output::Background::default();
+    let mut stopped_at = None;
+    let (regions, interrupted) =
+        crate::sppm::run::run(cluster, s, regions, &persist, |r, elapsed, live, _| {
+            progress.set_position(r.iterations);
+            let mut msg = format!(
+                "iterations, {:.2} M photons/s, {live} worker{}",
+                (r.photons - photons_at_start) as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6,
+                if live == 1 { "" } else { "s" }
+            );
+            // The image and the error estimate, each made at most once an
+            // iteration, for the target, the status page and the snapshot.
+            let mut img: Option<Image> = None;
+            let mut estimate: Option<error::ErrorImages> = None;
+            // The error target: the share of pixels under it.
+            let mut reached = false;
+            let target = args.progressive.target_error;
+            let shown = shown_to.is_some()
+                && !s.disk_kernel()
+                && estimated.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
+            if (target.is_some() || shown) && r.iterations >= 2 {
+                let img = img.insert(r.image());
+                let e = estimate.insert(error::of_regions(r, args.progressive.confidence));
+                let (share, median) = error::coverage(
+                    img,
+                    &e.bound,
+                    target.unwrap_or(0.0),
+                    args.progressive.error_floor,
+                );
+                if let Some(target) = target {
+                    msg += &format!(
+                        ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
+                        median * 100.0,
+                        share * 100.0,
+                        target * 100.0
+                    );
+                    reached = share >= args.progressive.target_coverage;
+                    stopped_at = reached.then_some((share, median));
+                }
+                if let Some(l) = &shown_to {
+                    l.update(|l| {
+                        l.error_median = Some(median);
+                        l.error_coverage = target.map(|_| share);
+                        l.add_to_curve(elapsed.as_secs_f64(), median);
+                    });
+                }
+                estimated = Some(Instant::now());
+            }
+            progress.set_message(msg);
+            // The last iteration's image is written once, after the loop.
+            let last = reached || r.iterations == s.iterations;
+            let due = snapshot_due(r.iterations, args.progressive.snapshot_every);
+            if let Some(l) = &shown_to
+                && (due || published.is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0))
+            {
+                let img = img.get_or_insert_with(|| r.image());
+                publish(l, (r, img, estimate.as_ref()), args, s.disk_kernel());
+                published = Some(Instant::now());
+            }
+            if due
+                && !last
+                && let Err(e) = snapshots.write(output::image_files(
+                    &args.out,
+                    img.unwrap_or_else(|| r.image()),
+                ))
+            {
+                write_error.get_or_insert(e);
+            }
+            reached
+        })
+        .await?;
+    if let Err(e) = snapshots.finish() {
+        write_error.get_or_insert(e);
+    }
+    let mut notes = Vec::new();
+    if let Some((share, median)) = stopped_at {
+        notes.push(format!(
+            "stopped at the error target after {} iterations: {:.1}% of pixels under {:.2}% (median bound {:.2}%) at confidence {}",
+            regions.iterations,
+            share * 100.0,
+            args.progressive.target_error.unwrap_or_default() * 100.0,
+            median * 100.0,
+            args.progressive.confidence
+        ));
+    }
+    // Written with the image, all at once.
+    let img = regions.image();
+    if let Some(l) = &shown_to {
+        publish(l, (&regions, &img, None), args, s.disk_kernel());
+    }
+    let beside = if s.disk_kernel() {
+        Vec::new()
+    } else {
+        error_files(
+            &args.out,
+            &regions,
+            &img,
+            args.progressive.confidence,
+            args.progressive.error_floor,
+        )
+    };
+    if let Some(e) = write_error {
+        return Err(e.into());
+    }
+    Ok(Rendered {
+        img,
+        samples: regions.photons - photons_at_start,
+        iterations: regions.iterations,
+        interrupted,
+        notes,
+        beside,
+    })
+}
+
+pub fn write_outputs(out: &std::path::Path, img: Image) -> Result<(), output::WriteError> {
+    output::write_all(output::image_files(out, img))
+}
+
+/// The error estimate beside `out`: `<stem>.error.exr` (the bound, RGB),
+/// `<stem>.bias-noise.exr` (|bias| / noise), `<stem>.bias.exr` (signed),
+/// `<stem>.noise.exr` (t times the standard error), and false-colour PNGs
+/// of the first two; `img` is `r`'s image.
+pub fn error_files(
+    out: &std::path::Path,
+    r: &crate::sppm::Regions,
+    img: &Image,
+    confidence: f64,
+    floor: f64,
+) -> Vec<(std::path::PathBuf, output::Written)> {
+    let e = error::of_regions(r, confidence);
+    let beside = |suffix: &str| {
+        let stem = out
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        out.with_file_name(format!("{stem}.{suffix}"))
+    };
+    let error_png = error::false_colour_error(img, &e.bound, floor);
+    let ratio_png = error::false_colour_ratio(&e.ratio);
+    use output::Written::{Exr, PngLinear};
+    use std::sync::Arc;
+    vec![
+        (beside("error.exr"), Exr(Arc::new(e.bound))),
+        (beside("bias-noise.exr"), Exr(Arc::new(e.ratio))),
+        (beside("bias.exr"), Exr(Arc::new(e.bias))),
+        (beside("noise.exr"), Exr(Arc::new(e.noise))),
+        (beside("error.png"), PngLinear(Arc::new(error_png))),
+        (beside("bias-noise.png"), PngLinear(Arc::new(ratio_png))),
+    ]
+}
