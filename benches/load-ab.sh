@@ -3,7 +3,7 @@
 # --coordinator-fan-in $C, 1 unless set; the runs up to
 # benches/results/begin-tree-ab/ were made with C = 2), two rounds: OLD
 # and NEW are two builds' target/release folders.
-# BENCHMARKS.md names the builds each time it was run: 30aea3f against the
+# benches/HISTORY.md names the builds each time it was run: 30aea3f against the
 # striped take (benches/results/stripes-ab/), 75c2060 against fewer calls
 # a worker (benches/results/calls-ab/). Usage:
 #   OLD=/path/to/old/release NEW=target/release [C=2] sh benches/load-ab.sh OUTDIR

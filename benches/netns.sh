@@ -2,7 +2,7 @@
 # Workers on hosts of their own: one network namespace per worker on this
 # machine, each joined to the coordinator's (the root namespace) by a veth
 # pair whose both ends are shaped by tc's token bucket (tbf) to RATE, then
-# `sppm bench scaling --connect` over those links (BENCHMARKS.md, "Across
+# `sppm bench scaling --connect` over those links (benches/HISTORY.md, "Across
 # network namespaces"). Needs root, ip and tc (iproute2). netem is not in
 # this machine kind's kernel ("Specified qdisc kind is unknown"), so the
 # links have a bandwidth but no added latency.

@@ -1,5 +1,5 @@
 #!/bin/bash
-# Interleaved A/B of two builds on cornell-box at 512 x 512 (BENCHMARKS.md, "Exact partials"):
+# Interleaved A/B of two builds on cornell-box at 512 x 512 (benches/HISTORY.md, "Exact partials"):
 # old = a build of OLD_REV (default 7b9d43d, f32 per-batch deltas) in OLD_TARGET
 # (default /tmp/old-target), new = this tree; ROUNDS rounds (default 2).
 #   git worktree add /tmp/old 7b9d43d && (cd /tmp/old && CARGO_TARGET_DIR=/tmp/old-target cargo build --release)

@@ -1,6 +1,6 @@
 #!/bin/bash
 # Interleaved A/B of two builds on real renders, cornell-box at 512 x 512
-# (BENCHMARKS.md, "Against one core, and two workers against one"): the
+# (benches/HISTORY.md, "Against one core, and two workers against one"): the
 # default render (one worker, every core) alone and under `taskset -c 0`,
 # and `bench scaling` of 1 and 2 one-thread workers at 262,144 and at
 # 1,048,576 photons an iteration; NEW also with each EXTRA flag set (for
