@@ -18,7 +18,7 @@
 
 use rayon::prelude::*;
 use sppm_coordinator::sppm::partial::{signed, sum_partials_into};
-use sppm_coordinator::sppm::{IterationSums, Partial, Regions};
+use sppm_coordinator::sppm::{CheckedPartial, IterationSums, Regions};
 use sppm_proto::codec;
 use sppm_proto::iteration::{FluxUnit, RegionSums};
 use std::time::Instant;
@@ -92,10 +92,12 @@ fn main() {
         (vec![], vec![], vec![], vec![], vec![], vec![]);
     for _ in 0..rounds {
         let t = Instant::now();
-        let partials: Vec<Partial> = msgs
+        let partials: Vec<CheckedPartial> = msgs
             .par_iter()
             .zip(&bounds)
-            .map(|(m, &b)| Partial::check_in(m, 3, photons, pixels, b).expect("a good partial"))
+            .map(|(m, &b)| {
+                CheckedPartial::check_in(m, 3, photons, pixels, b).expect("a good partial")
+            })
             .collect();
         decode.push(t.elapsed().as_secs_f64());
         let t = Instant::now();

@@ -7,7 +7,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use prost::Message;
-use sppm_coordinator::sppm::Partial;
+use sppm_coordinator::sppm::CheckedPartial;
 use sppm_coordinator::tiles::{Rect, check_result};
 use sppm_proto::pb;
 
@@ -17,8 +17,8 @@ fuzz_target!(|data: &[u8]| {
     };
     if kind % 2 == 0 {
         if let Ok(r) = pb::PhotonPartial::decode(msg) {
-            let _ = Partial::check(&r, r.iteration, 1000, 64);
-            let _ = Partial::check_in(&r, r.iteration, 1000, 64, (16, 48));
+            let _ = CheckedPartial::check(&r, r.iteration, 1000, 64);
+            let _ = CheckedPartial::check_in(&r, r.iteration, 1000, 64, (16, 48));
         }
     } else if let Ok(r) = pb::TileResult::decode(msg) {
         let asked = Rect {

@@ -97,27 +97,7 @@ pub(super) async fn progressive(
         n => progress.set_length(n),
     }
     let identity = crate::sppm::checkpoint::Identity::of(cluster.scene_hash(), s);
-    let regions = match &args.progressive.resume_from() {
-        Some(path) => {
-            let r = crate::sppm::checkpoint::load(path, &identity, s.alpha)?;
-            progress.suspend(|| {
-                eprintln!(
-                    "sppm: resuming {} at iteration {} of {}",
-                    path.display(),
-                    r.iterations,
-                    s.iterations
-                )
-            });
-            r
-        }
-        None => crate::sppm::Regions::new(
-            s.iteration.width,
-            s.iteration.height,
-            s.first_radius(),
-            s.alpha,
-        )
-        .with_strata(s.strata),
-    };
+    let regions = first_regions(args, s, &identity, progress)?;
     let persist = Persistence {
         checkpoint: args
             .progressive
@@ -128,11 +108,6 @@ pub(super) async fn progressive(
         stop: stop_on_signal(),
         live: shown_to.clone(),
     };
-    // Without a target, the shown error estimate is made at most once a
-    // second (it costs a pass over the image).
-    let mut estimated: Option<Instant> = None;
-    // The status page's image: at each snapshot, and at least every 10 s.
-    let mut published: Option<Instant> = None;
     if let Some(l) = &shown_to {
         l.update(|l| {
             l.iterations_at_start = regions.iterations;
@@ -141,83 +116,28 @@ pub(super) async fn progressive(
         });
     }
     let photons_at_start = regions.photons;
-    let mut write_error = None;
-    let mut snapshots = output::Background::default();
-    let mut stopped_at = None;
+    let mut after = AfterIteration {
+        args,
+        s,
+        progress,
+        shown_to: shown_to.as_ref(),
+        photons_at_start,
+        estimated: None,
+        published: None,
+        stopped_at: None,
+        write_error: None,
+        snapshots: output::Background::default(),
+    };
     let (regions, interrupted) =
         crate::sppm::run::run(cluster, s, regions, &persist, |r, elapsed, live, _| {
-            progress.set_position(r.iterations);
-            let mut msg = format!(
-                "iterations, {:.2} M photons/s, {live} worker{}",
-                (r.photons - photons_at_start) as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6,
-                if live == 1 { "" } else { "s" }
-            );
-            // The image and the error estimate, each made at most once an
-            // iteration, for the target, the status page and the snapshot.
-            let mut img: Option<Image> = None;
-            let mut estimate: Option<error::ErrorImages> = None;
-            // The error target: the share of pixels under it.
-            let mut reached = false;
-            let target = args.progressive.target_error;
-            let shown = shown_to.is_some()
-                && !s.disk_kernel()
-                && estimated.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
-            if (target.is_some() || shown) && r.iterations >= 2 {
-                let img = img.insert(r.image());
-                let e = estimate.insert(error::of_regions(r, args.progressive.confidence));
-                let (share, median) = error::coverage(
-                    img,
-                    &e.bound,
-                    target.unwrap_or(0.0),
-                    args.progressive.error_floor,
-                );
-                if let Some(target) = target {
-                    msg += &format!(
-                        ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
-                        median * 100.0,
-                        share * 100.0,
-                        target * 100.0
-                    );
-                    reached = share >= args.progressive.target_coverage;
-                    stopped_at = reached.then_some((share, median));
-                }
-                if let Some(l) = &shown_to {
-                    l.update(|l| {
-                        l.error_median = Some(median);
-                        l.error_coverage = target.map(|_| share);
-                        l.add_to_curve(elapsed.as_secs_f64(), median);
-                    });
-                }
-                estimated = Some(Instant::now());
-            }
-            progress.set_message(msg);
-            // The last iteration's image is written once, after the loop.
-            let last = reached || r.iterations == s.iterations;
-            let due = snapshot_due(r.iterations, args.progressive.snapshot_every);
-            if let Some(l) = &shown_to
-                && (due || published.is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0))
-            {
-                let img = img.get_or_insert_with(|| r.image());
-                publish(l, (r, img, estimate.as_ref()), args, s.disk_kernel());
-                published = Some(Instant::now());
-            }
-            if due
-                && !last
-                && let Err(e) = snapshots.write(output::image_files(
-                    &args.out,
-                    img.unwrap_or_else(|| r.image()),
-                ))
-            {
-                write_error.get_or_insert(e);
-            }
-            reached
+            after.call(r, elapsed, live)
         })
         .await?;
-    if let Err(e) = snapshots.finish() {
-        write_error.get_or_insert(e);
+    if let Err(e) = after.snapshots.finish() {
+        after.write_error.get_or_insert(e);
     }
     let mut notes = Vec::new();
-    if let Some((share, median)) = stopped_at {
+    if let Some((share, median)) = after.stopped_at {
         notes.push(format!(
             "stopped at the error target after {} iterations: {:.1}% of pixels under {:.2}% (median bound {:.2}%) at confidence {}",
             regions.iterations,
@@ -243,7 +163,7 @@ pub(super) async fn progressive(
             args.progressive.error_floor,
         )
     };
-    if let Some(e) = write_error {
+    if let Some(e) = after.write_error {
         return Err(e.into());
     }
     Ok(Rendered {
@@ -254,6 +174,139 @@ pub(super) async fn progressive(
         notes,
         beside,
     })
+}
+
+/// The statistics a render starts from: the checkpoint it resumes, or
+/// every region at its first radius.
+fn first_regions(
+    args: &RenderArgs,
+    s: &settings::ProgressiveSettings,
+    identity: &crate::sppm::checkpoint::Identity,
+    progress: &indicatif::ProgressBar,
+) -> Result<crate::sppm::Regions, RenderError> {
+    Ok(match &args.progressive.resume_from() {
+        Some(path) => {
+            let r = crate::sppm::checkpoint::load(path, identity, s.alpha)?;
+            progress.suspend(|| {
+                eprintln!(
+                    "sppm: resuming {} at iteration {} of {}",
+                    path.display(),
+                    r.iterations,
+                    s.iterations
+                )
+            });
+            r
+        }
+        None => crate::sppm::Regions::new(
+            s.iteration.width,
+            s.iteration.height,
+            s.first_radius(),
+            s.alpha,
+        )
+        .with_strata(s.strata),
+    })
+}
+
+/// What the render does after each merge (docs/design.md, step 5): the
+/// progress line, the error target, the live views, the snapshots.
+struct AfterIteration<'a> {
+    args: &'a RenderArgs,
+    s: &'a settings::ProgressiveSettings,
+    progress: &'a indicatif::ProgressBar,
+    shown_to: Option<&'a crate::live::Live>,
+    photons_at_start: u64,
+    /// Without a target, the shown error estimate is made at most once a
+    /// second (it costs a pass over the image).
+    estimated: Option<Instant>,
+    /// The status page's image: at each snapshot, and at least every 10 s.
+    published: Option<Instant>,
+    /// The error target's share of pixels and median when it was reached.
+    stopped_at: Option<(f64, f64)>,
+    write_error: Option<output::WriteError>,
+    snapshots: output::Background,
+}
+
+impl AfterIteration<'_> {
+    /// After the merge of `r`'s last iteration: whether the error target
+    /// is reached (the render then ends).
+    fn call(
+        &mut self,
+        r: &crate::sppm::Regions,
+        elapsed: std::time::Duration,
+        live: usize,
+    ) -> bool {
+        let (args, s) = (self.args, self.s);
+        self.progress.set_position(r.iterations);
+        let mut msg = format!(
+            "iterations, {:.2} M photons/s, {live} worker{}",
+            (r.photons - self.photons_at_start) as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6,
+            if live == 1 { "" } else { "s" }
+        );
+        // The image and the error estimate, each made at most once an
+        // iteration, for the target, the status page and the snapshot.
+        let mut img: Option<Image> = None;
+        let mut estimate: Option<error::ErrorImages> = None;
+        // The error target: the share of pixels under it.
+        let mut reached = false;
+        let target = args.progressive.target_error;
+        let shown = self.shown_to.is_some()
+            && !s.disk_kernel()
+            && self
+                .estimated
+                .is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0);
+        if (target.is_some() || shown) && r.iterations >= 2 {
+            let img = img.insert(r.image());
+            let e = estimate.insert(error::of_regions(r, args.progressive.confidence));
+            let (share, median) = error::coverage(
+                img,
+                &e.bound,
+                target.unwrap_or(0.0),
+                args.progressive.error_floor,
+            );
+            if let Some(target) = target {
+                msg += &format!(
+                    ", error {:.2}% (median), {:.1}% of pixels under {:.2}%",
+                    median * 100.0,
+                    share * 100.0,
+                    target * 100.0
+                );
+                reached = share >= args.progressive.target_coverage;
+                self.stopped_at = reached.then_some((share, median));
+            }
+            if let Some(l) = self.shown_to {
+                l.update(|l| {
+                    l.error_median = Some(median);
+                    l.error_coverage = target.map(|_| share);
+                    l.add_to_curve(elapsed.as_secs_f64(), median);
+                });
+            }
+            self.estimated = Some(Instant::now());
+        }
+        self.progress.set_message(msg);
+        // The last iteration's image is written once, after the loop.
+        let last = reached || r.iterations == s.iterations;
+        let due = snapshot_due(r.iterations, args.progressive.snapshot_every);
+        if let Some(l) = self.shown_to
+            && (due
+                || self
+                    .published
+                    .is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0))
+        {
+            let img = img.get_or_insert_with(|| r.image());
+            publish(l, (r, img, estimate.as_ref()), args, s.disk_kernel());
+            self.published = Some(Instant::now());
+        }
+        if due
+            && !last
+            && let Err(e) = self.snapshots.write(output::image_files(
+                &args.out,
+                img.unwrap_or_else(|| r.image()),
+            ))
+        {
+            self.write_error.get_or_insert(e);
+        }
+        reached
+    }
 }
 
 pub fn write_outputs(out: &std::path::Path, img: Image) -> Result<(), output::WriteError> {

@@ -18,7 +18,7 @@ use std::sync::Arc;
 /// What the camera pass gives the iteration: each worker's rows of direct
 /// light, the workers' own seconds, and the photon jobs handed out with it.
 pub struct CameraPass {
-    pub rows: Vec<Rows>,
+    pub rows: Vec<LdRows>,
     pub busy: f64,
     /// Jobs `jobs[..handed]` went out as first batches, one a worker.
     pub handed: usize,
@@ -106,13 +106,13 @@ pub async fn camera_pass(
 /// One worker's rows as it answered them: the first row, their direct
 /// light, and the radii their footprints gave (empty: none was chosen).
 #[derive(Debug)]
-pub struct Rows {
+pub struct LdRows {
     pub first: u32,
     pub ld: Vec<f32>,
     pub radii: Vec<f32>,
 }
 
-impl Rows {
+impl LdRows {
     /// `rows` rows from `first` of an image `width` wide, checked: the
     /// direct light, and radii only if the footprints choose them
     /// (`max`, their largest), each 0 (no visible point) or in (0, max].
@@ -121,7 +121,7 @@ impl Rows {
         ld: &[u8],
         radii: &[u8],
         max: Option<f32>,
-    ) -> Result<Rows, Fault> {
+    ) -> Result<LdRows, Fault> {
         let n = rows as usize * width as usize;
         let ld = codec::unpack_non_negative(ld, "direct light", n * 3)?;
         let radii = match max {
@@ -137,7 +137,7 @@ impl Rows {
                 r
             }
         };
-        Ok(Rows { first, ld, radii })
+        Ok(LdRows { first, ld, radii })
     }
 }
 
@@ -170,7 +170,7 @@ async fn flat(
     let call = move |mut client: Client, req: pb::IterationRequest| async move {
         let (first, rows) = (req.ld_first_row, req.ld_rows);
         let r = client.begin_iteration(req).await?.into_inner();
-        let rows = Rows::checked((first, rows, width), &r.ld, &r.radii, max)?;
+        let rows = LdRows::checked((first, rows, width), &r.ld, &r.radii, max)?;
         Ok((rows, 0, r.seconds))
     };
     let (rows, busy) = cluster
@@ -197,7 +197,7 @@ struct Subtree {
 /// A root's answer, checked: every row's Ld (and radii) it brought, and
 /// the workers it left out.
 struct Answered {
-    rows: Vec<Rows>,
+    rows: Vec<LdRows>,
     left_out: Vec<String>,
 }
 
@@ -269,7 +269,7 @@ impl Subtree {
         let root = &self.addrs[self.root.index];
         let mut seen: HashSet<&str> = HashSet::from([root.as_str()]);
         let unpack = |(first, rows): (u32, u32), ld: &[u8], radii: &[u8]| {
-            Rows::checked((first, rows, self.width), ld, radii, self.max)
+            LdRows::checked((first, rows, self.width), ld, radii, self.max)
         };
         let mut got = vec![unpack(self.rows[root], &r.ld, &r.radii)?];
         let mut seconds = r.seconds;

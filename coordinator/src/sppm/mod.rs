@@ -9,7 +9,7 @@ pub mod partial;
 pub mod photons;
 pub mod run;
 
-pub use partial::{IterationSums, Partial};
+pub use partial::{CheckedPartial, IterationSums};
 use rayon::prelude::*;
 use sppm_proto::iteration::FluxUnit;
 

@@ -22,14 +22,14 @@ pub const MAX_COPIES: u64 = 2;
 
 /// One worker's checked partial.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Partial {
+pub struct CheckedPartial {
     /// Photon ranges (first, count) it covers, in order of `first`; they
     /// overlap where a relay added two copies of a batch.
     pub ranges: Vec<(u64, u32)>,
     pub arrays: RegionSums,
 }
 
-impl Partial {
+impl CheckedPartial {
     /// Checks a worker's partial of `iteration` (of `photons` photons) for
     /// an image of `regions` pixels; `Err` says what was wrong.
     pub fn check(
@@ -37,12 +37,12 @@ impl Partial {
         iteration: u64,
         photons: u64,
         regions: usize,
-    ) -> Result<Partial, Fault> {
+    ) -> Result<CheckedPartial, Fault> {
         let all = (0, regions.min(u32::MAX as usize) as u32);
         Self::check_in(msg, iteration, photons, regions, all)
     }
 
-    /// [`Partial::check`] of a stripe's partial: its regions must all lie
+    /// [`CheckedPartial::check`] of a stripe's partial: its regions must all lie
     /// in `bounds` ([`codec::stripe_bounds`](sppm_proto::codec::stripe_bounds)).
     pub fn check_in(
         msg: &pb::PhotonPartial,
@@ -50,7 +50,7 @@ impl Partial {
         photons: u64,
         regions: usize,
         bounds: (u32, u32),
-    ) -> Result<Partial, Fault> {
+    ) -> Result<CheckedPartial, Fault> {
         if msg.iteration != iteration {
             return Err(Fault::data_loss(format!(
                 "answered with a partial of iteration {} for {iteration}",
@@ -84,7 +84,7 @@ impl Partial {
         if ranges.is_empty() && !arrays.regions.is_empty() {
             return Err(Fault::data_loss("a partial of no photons has sums"));
         }
-        Ok(Partial { ranges, arrays })
+        Ok(CheckedPartial { ranges, arrays })
     }
 }
 
@@ -190,7 +190,7 @@ impl Coverage {
 
 /// Photons `[start, end)` and the stripes (`PartialRequest.stripe`) that a
 /// record names them in, once per record.
-pub type Piece = ((u64, u64), Vec<usize>);
+pub type HeldRange = ((u64, u64), Vec<usize>);
 
 /// `records` (stripe, start, end) cut where any of them starts or ends:
 /// every photon that some record holds is in exactly one piece, with the
@@ -198,11 +198,11 @@ pub type Piece = ((u64, u64), Vec<usize>);
 /// often as its records hold the photon); neighbours with the same
 /// stripes are joined. Which stripes lack which photons, or hold which
 /// twice, in as few ranges as there are.
-pub fn pieces(records: &[(usize, u64, u64)]) -> Vec<Piece> {
+pub fn pieces(records: &[(usize, u64, u64)]) -> Vec<HeldRange> {
     let mut cuts: Vec<u64> = records.iter().flat_map(|&(_, s, e)| [s, e]).collect();
     cuts.sort_unstable();
     cuts.dedup();
-    let mut out: Vec<Piece> = Vec::new();
+    let mut out: Vec<HeldRange> = Vec::new();
     for w in cuts.windows(2) {
         let (a, b) = (w[0], w[1]);
         let mut held: Vec<usize> = records
@@ -368,7 +368,7 @@ mod tests {
 
     #[test]
     fn pieces_name_the_stripes_of_every_photon() {
-        assert_eq!(pieces(&[]), Vec::<Piece>::new());
+        assert_eq!(pieces(&[]), Vec::<HeldRange>::new());
         // Stripe 0 lacks [0, 100), stripe 1 [50, 100) and [200, 300).
         let got = pieces(&[(0, 0, 100), (1, 50, 100), (1, 200, 300)]);
         assert_eq!(
@@ -442,14 +442,15 @@ mod tests {
             bias: vec![[0; 3]; 2],
         };
         let ok = a.encode(3, &[(0, 50), (100, 50)]);
-        let p = Partial::check(&ok, 3, 150, 10).unwrap();
+        let p = CheckedPartial::check(&ok, 3, 150, 10).unwrap();
         assert_eq!((p.ranges, p.arrays), (vec![(0, 50), (100, 50)], a.clone()));
-        let e = |msg: pb::PhotonPartial| Partial::check(&msg, 3, 150, 10).unwrap_err().message;
+        let e =
+            |msg: pb::PhotonPartial| CheckedPartial::check(&msg, 3, 150, 10).unwrap_err().message;
         assert!(e(a.encode(4, &[(0, 1)])).contains("iteration 4"));
         assert!(e(a.encode(3, &[(100, 51)])).contains("past photon 150"));
         assert!(e(a.encode(3, &[(10, 5), (9, 5)])).contains("out of order"));
         // Overlaps are a relay's two copies of a batch, up to a bound.
-        let twice = Partial::check(&a.encode(3, &[(10, 5), (12, 5)]), 3, 150, 10).unwrap();
+        let twice = CheckedPartial::check(&a.encode(3, &[(10, 5), (12, 5)]), 3, 150, 10).unwrap();
         assert_eq!(twice.ranges, vec![(10, 5), (12, 5)]);
         let thrice = a.encode(3, &[(0, 150), (0, 150), (0, 1)]);
         assert!(e(thrice).contains("more than 2 copies"));
@@ -457,7 +458,7 @@ mod tests {
         assert!(e(a.encode(3, &[(u64::MAX, 2)])).contains("past photon"));
         assert!(e(a.encode(3, &[])).contains("no photons"));
         assert!(
-            Partial::check(&a.encode(3, &[(0, 1)]), 3, 150, 5)
+            CheckedPartial::check(&a.encode(3, &[(0, 1)]), 3, 150, 5)
                 .unwrap_err()
                 .message
                 .contains("outside")

@@ -4,7 +4,7 @@
 //! and the photons held to exactly once in every stripe, tracing again
 //! whatever is lacking and taking out whatever came twice.
 
-use super::partial::{Coverage, Partial, Piece, pieces};
+use super::partial::{CheckedPartial, Coverage, HeldRange, pieces};
 use crate::cluster::{Client, Cluster, ClusterError, Fault, Requests, Share, tree};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
@@ -13,9 +13,9 @@ use std::time::Instant;
 
 /// What the photon pass gives the merge.
 pub struct PhotonPass {
-    pub partials: Vec<Partial>,
+    pub partials: Vec<CheckedPartial>,
     /// Sums to take out of `partials` (photons two of them brought).
-    pub minus: Vec<Partial>,
+    pub minus: Vec<CheckedPartial>,
     /// The workers' own seconds: tracing, and summing their partials.
     pub busy: f64,
     pub jobs: usize,
@@ -53,12 +53,12 @@ async fn trace_apart(
     total: u64,
     pixels: usize,
     ranges: Vec<(u64, u32)>,
-) -> Result<(Vec<Partial>, f64), ClusterError> {
+) -> Result<(Vec<CheckedPartial>, f64), ClusterError> {
     let call = move |mut client: Client, (first, count): (u64, u32)| async move {
         let req = batch_request(scene_hash, iteration, (first, count), true);
         let r = client.trace_photons(req).await?.into_inner();
         let sums = r.sums.unwrap_or_default();
-        let p = Partial::check(&sums, iteration, total, pixels)?;
+        let p = CheckedPartial::check(&sums, iteration, total, pixels)?;
         if p.ranges != [(first, count)] {
             return Err(Fault::data_loss(format!(
                 "answered photons {:?} for [{first}, +{count})",
@@ -73,7 +73,7 @@ async fn trace_apart(
 }
 
 /// `pieces` as jobs of at most `batch` photons.
-pub fn jobs_of(pieces: &[Piece], batch: u64) -> Vec<(u64, u32)> {
+pub fn jobs_of(pieces: &[HeldRange], batch: u64) -> Vec<(u64, u32)> {
     pieces
         .iter()
         .flat_map(|&((start, end), _)| {
@@ -86,10 +86,10 @@ pub fn jobs_of(pieces: &[Piece], batch: u64) -> Vec<(u64, u32)> {
 
 /// A stripe's partial as taken: its stripe, the partial, the seconds its
 /// check took, the children its relay left out, the workers' seconds.
-type Taken = (usize, Partial, f64, Vec<String>, f64);
+type TakenStripe = (usize, CheckedPartial, f64, Vec<String>, f64);
 
 /// What tracing photons apart, and taking partials, need of the iteration.
-struct Apart {
+struct PassContext {
     iteration: u64,
     scene_hash: [u8; 32],
     total: u64,
@@ -100,7 +100,7 @@ struct Apart {
     whole: bool,
 }
 
-impl Apart {
+impl PassContext {
     /// Take `round` of every live worker's partial, in `stripes` stripes:
     /// past `coordinator_fan_in` workers each stripe comes up a tree of
     /// relays of its own. Each stripe's partial, checked, as (stripe,
@@ -112,7 +112,7 @@ impl Apart {
         s: &ProgressiveSettings,
         round: u32,
         stripes: usize,
-    ) -> Result<(Vec<Taken>, f64), ClusterError> {
+    ) -> Result<(Vec<TakenStripe>, f64), ClusterError> {
         // Past `coordinator_fan_in` workers, the partials come up a tree
         // of relays, one tree per stripe.
         let addrs = cluster.relay_addrs().unwrap_or_default();
@@ -162,7 +162,7 @@ impl Apart {
                         };
                         let r = client.take_partial(req).await?.into_inner();
                         let t = Instant::now();
-                        let p = Partial::check_in(&r, iteration, total, pixels, bounds[k])?;
+                        let p = CheckedPartial::check_in(&r, iteration, total, pixels, bounds[k])?;
                         Ok::<_, Fault>((k, p, t.elapsed().as_secs_f64(), r.left_out, r.seconds))
                     }
                 });
@@ -182,10 +182,10 @@ impl Apart {
     async fn trace(
         &self,
         cluster: &mut Cluster,
-        pieces: &[Piece],
+        pieces: &[HeldRange],
         pass: &mut PhotonPass,
         what: &str,
-    ) -> Result<Vec<(usize, Partial)>, ClusterError> {
+    ) -> Result<Vec<(usize, CheckedPartial)>, ClusterError> {
         let ranges = jobs_of(pieces, self.batch);
         tracing::info!(iteration = self.iteration, ranges = ranges.len(), "{what}");
         pass.apart_ranges += ranges.len();
@@ -205,7 +205,7 @@ impl Apart {
                     p.arrays.stripe(self.bounds[k])
                 };
                 let ranges = p.ranges.clone();
-                out.push((k, Partial { ranges, arrays }));
+                out.push((k, CheckedPartial { ranges, arrays }));
             }
         }
         Ok(out)
@@ -241,7 +241,7 @@ pub async fn photon_pass(
     let total = s.photons_per_iteration;
     let scene_hash = cluster.scene_hash();
     let top = s.coordinator_fan_in as usize;
-    // Up a tree, every partial in `take_stripes` stripes. Taken flat,
+    // Up a tree, every partial in `take_stripes` stripes. TakenStripe flat,
     // each worker's partial crosses one link whole anyway, but in stripes
     // it is encoded on the worker, and decoded here, on several cores at
     // once, where whole it was one thread's work while the rest idled
@@ -271,7 +271,7 @@ pub async fn photon_pass(
         check_wall: 0.0,
         apart_ranges: 0,
     };
-    let apart = Apart {
+    let apart = PassContext {
         iteration,
         scene_hash,
         total,
@@ -289,7 +289,7 @@ pub async fn photon_pass(
         if lacking.is_empty() {
             break;
         }
-        let (everywhere, some): (Vec<Piece>, Vec<Piece>) = pieces(&lacking)
+        let (everywhere, some): (Vec<HeldRange>, Vec<HeldRange>) = pieces(&lacking)
             .into_iter()
             .partition(|p| p.1.len() == stripes);
         // Photons only some stripes lack: their sums, traced apart, go to

@@ -6,7 +6,9 @@
 //! Steps 0 to 5 of an SPPM/PPM iteration, in order: this is the loop (docs/design.md, "The iteration, step by step").
 
 use super::Regions;
+use super::camera::LdRows;
 use super::camera::{camera_pass, render_id};
+use super::partial::CheckedPartial;
 use super::partial::signed;
 use super::photons::{jobs_of, photon_pass};
 use crate::cluster::{Cluster, ClusterError};
@@ -178,83 +180,10 @@ pub async fn run(
     // One for the whole render, whatever attempts an iteration takes.
     let render = render_id();
     for iteration in regions.iterations..s.iterations {
-        // Photons of the queued jobs taken, the iteration's lost attempts
-        // included.
-        let queued = |c: &Cluster| c.stats().iter().map(|w| w.samples).sum::<u64>();
-        let queued_before = queued(cluster);
-        // One attempt at the iteration; if every worker is lost on the
-        // way, a listening coordinator waits for one to join and starts the
-        // iteration again (nothing of the failed attempt is kept).
-        let (ld, (partials, minus), mut cost) = loop {
-            cluster.refresh().await;
-            // Every worker resting after a failure: the iteration waits for
-            // the first to be tried again.
-            if cluster.live() == 0
-                && let Some(due) = cluster.next_rested()
-            {
-                tokio::time::sleep_until(due).await;
-                continue;
-            }
-            if cluster.live() == 0 && cluster.listening() {
-                eprintln!(
-                    "sppm: no worker left; waiting for one to join (Ctrl-C stops, checkpointed)"
-                );
-                tokio::select! {
-                    _ = cluster.joining() => continue,
-                    _ = raised(&persist.stop) => {
-                        if let Some((path, _)) = &persist.checkpoint {
-                            crate::sppm::checkpoint::save(path, &persist.identity, &regions)?;
-                        }
-                        return Ok((regions, true));
-                    }
-                }
-            }
-            let live = cluster.live();
-            let bytes_before = cluster.traffic();
-            let cpu_before = crate::cpu::process_seconds();
-            let attempt = async {
-                let t0 = Instant::now();
-                // The iteration's photons as jobs; the first of them go
-                // out with the camera pass, one a worker.
-                let total = s.photons_per_iteration;
-                let batch = job_photons(s.batch, total, cluster.live());
-                let jobs = jobs_of(&[((0, total), Vec::new())], batch);
-                let camera = camera_pass(cluster, s, &regions, iteration, &jobs, render).await?;
-                let camera_wall = t0.elapsed().as_secs_f64();
-                let handed = &jobs[..camera.handed];
-                let first_photons: u64 = handed.iter().map(|j| j.1 as u64).sum();
-                let mut pass = photon_pass(cluster, s, iteration, batch, handed).await?;
-                pass.jobs += handed.len();
-                Ok::<_, ClusterError>((camera.rows, pass, camera.busy, camera_wall, first_photons))
-            };
-            match attempt.await {
-                Ok((ld, pass, camera_busy, camera_wall, first_photons)) => {
-                    let after = cluster.traffic();
-                    let cost = IterationCost {
-                        workers: live,
-                        batches: pass.jobs,
-                        camera_busy,
-                        photon_busy: pass.busy,
-                        merge: 0.0,
-                        camera_wall,
-                        trace_wall: pass.trace_wall,
-                        take_wall: pass.take_wall,
-                        check: pass.check_wall,
-                        apart: pass.apart_ranges,
-                        traced: first_photons + queued(cluster) - queued_before,
-                        sent: after.0 - bytes_before.0,
-                        received: after.1 - bytes_before.1,
-                        cpu: -cpu_before.unwrap_or(f64::NAN),
-                    };
-                    break (ld, (pass.partials, pass.minus), cost);
-                }
-                Err(ClusterError::NoWorkers(m))
-                    if cluster.listening() || cluster.next_rested().is_some() =>
-                {
-                    tracing::warn!(message = %m, "iteration lost its workers; retrying it");
-                }
-                Err(e) => return Err(e.into()),
-            }
+        let Some((ld, partials, minus, mut cost)) =
+            attempt(cluster, s, &regions, iteration, render, persist).await?
+        else {
+            return Ok((regions, true));
         };
         let chose = ld.iter().any(|rows| !rows.radii.is_empty());
         for rows in &ld {
@@ -309,3 +238,101 @@ pub async fn run(
     }
     Ok((regions, false))
 }
+
+/// One iteration's camera and photon passes, attempted until they hold:
+/// if every worker is lost on the way, a listening coordinator waits for
+/// one to join and starts the iteration again (nothing of the failed
+/// attempt is kept). The direct-light rows, the partials and those to take
+/// out, and the cost; `None` when the render was stopped (checkpointed)
+/// while it waited.
+async fn attempt(
+    cluster: &mut Cluster,
+    s: &ProgressiveSettings,
+    regions: &Regions,
+    iteration: u64,
+    render: u64,
+    persist: &Persistence,
+) -> Result<Option<Attempted>, RunError> {
+    // Photons of the queued jobs taken, the iteration's lost attempts
+    // included.
+    let queued = |c: &Cluster| c.stats().iter().map(|w| w.samples).sum::<u64>();
+    let queued_before = queued(cluster);
+    loop {
+        cluster.refresh().await;
+        // Every worker resting after a failure: the iteration waits for
+        // the first to be tried again.
+        if cluster.live() == 0
+            && let Some(due) = cluster.next_rested()
+        {
+            tokio::time::sleep_until(due).await;
+            continue;
+        }
+        if cluster.live() == 0 && cluster.listening() {
+            eprintln!("sppm: no worker left; waiting for one to join (Ctrl-C stops, checkpointed)");
+            tokio::select! {
+                _ = cluster.joining() => continue,
+                _ = raised(&persist.stop) => {
+                    if let Some((path, _)) = &persist.checkpoint {
+                        crate::sppm::checkpoint::save(path, &persist.identity, regions)?;
+                    }
+                    return Ok(None);
+                }
+            }
+        }
+        let live = cluster.live();
+        let bytes_before = cluster.traffic();
+        let cpu_before = crate::cpu::process_seconds();
+        let attempt = async {
+            let t0 = Instant::now();
+            // The iteration's photons as jobs; the first of them go
+            // out with the camera pass, one a worker.
+            let total = s.photons_per_iteration;
+            let batch = job_photons(s.batch, total, cluster.live());
+            let jobs = jobs_of(&[((0, total), Vec::new())], batch);
+            let camera = camera_pass(cluster, s, regions, iteration, &jobs, render).await?;
+            let camera_wall = t0.elapsed().as_secs_f64();
+            let handed = &jobs[..camera.handed];
+            let first_photons: u64 = handed.iter().map(|j| j.1 as u64).sum();
+            let mut pass = photon_pass(cluster, s, iteration, batch, handed).await?;
+            pass.jobs += handed.len();
+            Ok::<_, ClusterError>((camera.rows, pass, camera.busy, camera_wall, first_photons))
+        };
+        match attempt.await {
+            Ok((ld, pass, camera_busy, camera_wall, first_photons)) => {
+                let after = cluster.traffic();
+                let cost = IterationCost {
+                    workers: live,
+                    batches: pass.jobs,
+                    camera_busy,
+                    photon_busy: pass.busy,
+                    merge: 0.0,
+                    camera_wall,
+                    trace_wall: pass.trace_wall,
+                    take_wall: pass.take_wall,
+                    check: pass.check_wall,
+                    apart: pass.apart_ranges,
+                    traced: first_photons + queued(cluster) - queued_before,
+                    sent: after.0 - bytes_before.0,
+                    received: after.1 - bytes_before.1,
+                    cpu: -cpu_before.unwrap_or(f64::NAN),
+                };
+                return Ok(Some((ld, pass.partials, pass.minus, cost)));
+            }
+            Err(ClusterError::NoWorkers(m))
+                if cluster.listening() || cluster.next_rested().is_some() =>
+            {
+                tracing::warn!(message = %m, "iteration lost its workers; retrying it");
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+/// What an attempt at an iteration brought: the direct-light rows, the
+/// partials, those to take out of them, and what it cost.
+type Attempted = (
+    Vec<LdRows>,
+    Vec<CheckedPartial>,
+    Vec<CheckedPartial>,
+    IterationCost,
+);

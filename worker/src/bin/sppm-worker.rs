@@ -111,34 +111,92 @@ async fn main() {
         .with_writer(std::io::stderr)
         .init();
     let args = Args::parse();
+    check(&args);
     if let Some(n) = args.threads {
-        if n == 0 {
-            eprintln!("error: --threads must be at least 1");
-            std::process::exit(2);
-        }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
             .ok();
     }
-    if args.token.is_none() && !args.open && !args.listen.ip().is_loopback() {
+    let mut listeners = bind(&args).await;
+    let addr = listeners[0]
+        .local_addr()
+        .expect("bound socket has an address");
+    if args.exit_with_stdin {
+        exit_with_stdin();
+    }
+    if args.token.is_none() {
         eprintln!(
-            "error: --listen {} without --token (or SPPM_TOKEN) would serve anyone who reaches it; \
+            "warning: no --token (or SPPM_TOKEN): serving any coordinator that can reach {addr}"
+        );
+    }
+    let (identity, join_tls) = tls(&args);
+    if let Some(coordinator) = args.join.clone() {
+        spawn_join(sppm_worker::service::JoinOptions {
+            coordinator,
+            advertise: args.advertise.clone().unwrap_or_else(|| addr.to_string()),
+            token: args.token.clone(),
+            tls: join_tls,
+            wait: std::time::Duration::from_secs_f64(args.join_wait),
+            follow: args.exit_when_done,
+        });
+    }
+    if args.replay.is_some() {
+        let r = sppm_worker::service::run_replay(
+            listeners,
+            args.token,
+            args.replay_photons,
+            shutdown(),
+        );
+        if let Err(e) = r.await {
+            eprintln!("error: replay server failed: {e}");
+            std::process::exit(1);
+        }
+        return;
+    }
+    let listener = listeners.pop().expect("one listener");
+    if let Err(e) =
+        sppm_worker::service::run(listener, serve_options(args, identity), shutdown()).await
+    {
+        eprintln!("error: worker server failed: {e}");
+        std::process::exit(1);
+    }
+}
+
+/// The combinations of flags that cannot serve, refused with exit code 2
+/// before anything is bound.
+fn check(args: &Args) {
+    let refuse = |why: String| {
+        eprintln!("error: {why}");
+        std::process::exit(2);
+    };
+    if args.threads == Some(0) {
+        refuse("--threads must be at least 1".into());
+    }
+    if args.token.is_none() && !args.open && !args.listen.ip().is_loopback() {
+        refuse(format!(
+            "--listen {} without --token (or SPPM_TOKEN) would serve anyone who reaches it; \
              give the render's token, or --open to mean it",
             args.listen
-        );
-        std::process::exit(2);
+        ));
     }
     let servers = args.replay.unwrap_or(1);
     if servers > 1 && args.listen.port() != 0 {
-        eprintln!(
-            "error: --replay {servers} needs --listen with port 0 (one free port each), not {}",
+        refuse(format!(
+            "--replay {servers} needs --listen with port 0 (one free port each), not {}",
             args.listen
-        );
-        std::process::exit(2);
+        ));
     }
+    if args.replay.is_some() && (args.join.is_some() || args.tls_cert.is_some()) {
+        refuse("replay workers neither --join nor serve TLS".into());
+    }
+}
+
+/// One listener a server (`--replay N`: N), each address printed on its
+/// own line of standard output, which whoever started us reads.
+async fn bind(args: &Args) -> Vec<tokio::net::TcpListener> {
     let mut listeners = Vec::new();
-    for _ in 0..servers {
+    for _ in 0..args.replay.unwrap_or(1) {
         match tokio::net::TcpListener::bind(args.listen).await {
             Ok(l) => listeners.push(l),
             Err(e) => {
@@ -151,43 +209,49 @@ async fn main() {
         println!("{}", l.local_addr().expect("bound socket has an address"));
     }
     std::io::stdout().flush().ok();
-    let addr = listeners[0]
-        .local_addr()
-        .expect("bound socket has an address");
+    listeners
+}
 
-    if args.exit_with_stdin {
-        // The parent is gone (or let go of us): stop at once, in-flight
-        // work included; nobody is left to receive it.
-        tokio::spawn(async {
-            use tokio::io::AsyncReadExt;
-            let mut buf = [0u8; 64];
-            let mut stdin = tokio::io::stdin();
-            while matches!(stdin.read(&mut buf).await, Ok(n) if n > 0) {}
-            std::process::exit(0);
-        });
-    }
-    // Ctrl-C, or SIGTERM (what Kubernetes sends a pod it deletes): calls
-    // in flight are answered, then the server stops.
-    let shutdown = async {
-        let term = async {
-            use tokio::signal::unix::{SignalKind, signal};
-            match signal(SignalKind::terminate()) {
-                Ok(mut t) => {
-                    t.recv().await;
-                }
-                Err(_) => std::future::pending::<()>().await,
+/// Exits once standard input closes: the parent is gone (or let go of
+/// us), so stop at once, in-flight work included; nobody is left to
+/// receive it.
+fn exit_with_stdin() {
+    tokio::spawn(async {
+        use tokio::io::AsyncReadExt;
+        let mut buf = [0u8; 64];
+        let mut stdin = tokio::io::stdin();
+        while matches!(stdin.read(&mut buf).await, Ok(n) if n > 0) {}
+        std::process::exit(0);
+    });
+}
+
+/// Ctrl-C, or SIGTERM (what Kubernetes sends a pod it deletes): calls in
+/// flight are answered, then the server stops.
+async fn shutdown() {
+    let term = async {
+        use tokio::signal::unix::{SignalKind, signal};
+        match signal(SignalKind::terminate()) {
+            Ok(mut t) => {
+                t.recv().await;
             }
-        };
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = term => {}
+            Err(_) => std::future::pending::<()>().await,
         }
     };
-    if args.token.is_none() {
-        eprintln!(
-            "warning: no --token (or SPPM_TOKEN): serving any coordinator that can reach {addr}"
-        );
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term => {}
     }
+}
+
+/// The server's TLS identity (`--tls-cert`, `--tls-key`) and the joining
+/// client's (`--tls-ca`, `--tls-domain`), each file read or the worker
+/// exits naming it.
+fn tls(
+    args: &Args,
+) -> (
+    Option<tonic::transport::Identity>,
+    Option<tonic::transport::ClientTlsConfig>,
+) {
     let read = |p: &std::path::Path| {
         std::fs::read(p).unwrap_or_else(|e| {
             eprintln!("error: {}: cannot read: {e}", p.display());
@@ -206,68 +270,48 @@ async fn main() {
             None => cfg,
         }
     });
-    if let Some(coordinator) = args.join.clone() {
-        let options = sppm_worker::service::JoinOptions {
-            coordinator,
-            advertise: args.advertise.clone().unwrap_or_else(|| addr.to_string()),
-            token: args.token.clone(),
-            tls: join_tls,
-            wait: std::time::Duration::from_secs_f64(args.join_wait),
-            follow: args.exit_when_done,
-        };
-        // The server must be up before the coordinator calls back.
-        tokio::spawn(async move {
-            match sppm_worker::service::join_and_follow(&options).await {
-                Ok(m) if options.follow => {
-                    eprintln!("sppm-worker: {m}; exiting");
-                    std::process::exit(0);
-                }
-                Ok(m) => eprintln!("sppm-worker: {m}"),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    std::process::exit(1);
-                }
+    (identity, join_tls)
+}
+
+/// Joins the coordinator once the server is up (it calls back), and with
+/// `--exit-when-done` follows it to the render's end.
+fn spawn_join(options: sppm_worker::service::JoinOptions) {
+    tokio::spawn(async move {
+        match sppm_worker::service::join_and_follow(&options).await {
+            Ok(m) if options.follow => {
+                eprintln!("sppm-worker: {m}; exiting");
+                std::process::exit(0);
             }
-        });
-    }
-    if args.replay.is_some() {
-        if args.join.is_some() || args.tls_cert.is_some() {
-            eprintln!("error: replay workers neither --join nor serve TLS");
-            std::process::exit(2);
+            Ok(m) => eprintln!("sppm-worker: {m}"),
+            Err(e) => {
+                eprintln!("error: {e}");
+                std::process::exit(1);
+            }
         }
-        let r =
-            sppm_worker::service::run_replay(listeners, args.token, args.replay_photons, shutdown);
-        if let Err(e) = r.await {
-            eprintln!("error: replay server failed: {e}");
-            std::process::exit(1);
-        }
-        return;
-    }
-    let listener = listeners.pop().expect("one listener");
-    if let Err(e) = sppm_worker::service::run(
-        listener,
-        sppm_worker::service::ServeOptions {
-            token: args.token,
-            identity,
-            corrupt_deltas: args.corrupt_deltas,
-            exit_after_relaying: args.exit_after_relaying,
-            stall_first_partial: args
-                .stall_first_partial_ms
-                .map(std::time::Duration::from_millis),
-            stall_first_begin: args
-                .stall_first_begin_ms
-                .map(std::time::Duration::from_millis),
-            inject: sppm_worker::service::Inject {
-                fail_first_calls: args.fail_first_calls,
-                refuse_begin: args.refuse_begin,
-                infinite_diameter: args.infinite_diameter,
-            },
+    });
+}
+
+/// What the server is run with: the token, TLS, and the faults tests
+/// inject.
+fn serve_options(
+    args: Args,
+    identity: Option<tonic::transport::Identity>,
+) -> sppm_worker::service::ServeOptions {
+    sppm_worker::service::ServeOptions {
+        token: args.token,
+        identity,
+        corrupt_deltas: args.corrupt_deltas,
+        exit_after_relaying: args.exit_after_relaying,
+        stall_first_partial: args
+            .stall_first_partial_ms
+            .map(std::time::Duration::from_millis),
+        stall_first_begin: args
+            .stall_first_begin_ms
+            .map(std::time::Duration::from_millis),
+        inject: sppm_worker::service::Inject {
+            fail_first_calls: args.fail_first_calls,
+            refuse_begin: args.refuse_begin,
+            infinite_diameter: args.infinite_diameter,
         },
-        shutdown,
-    )
-    .await
-    {
-        eprintln!("error: worker server failed: {e}");
-        std::process::exit(1);
     }
 }

@@ -56,31 +56,11 @@ impl Builder<'_> {
             check_accessor(&acc, "index").map_err(err)?;
         }
         let material = self.material(prim.material())?;
-        let buffers = &self.buffers;
-        let reader = prim.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
         if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
             return Err(err(format!("POSITION of vertex {i} is not finite")));
         }
         let n = positions.len();
-        let indices: Vec<u32> = match prim.indices() {
-            None => (0..n as u32).collect(),
-            Some(acc) if acc.count() == 0 => Vec::new(),
-            Some(acc) => reader
-                .read_indices()
-                .ok_or_else(|| {
-                    err(format!(
-                        "index accessor {} reaches past the end of its buffer",
-                        acc.index()
-                    ))
-                })?
-                .into_u32()
-                .collect(),
-        };
-        if let Some((k, &i)) = indices.iter().enumerate().find(|(_, i)| **i as usize >= n) {
-            return Err(err(format!(
-                "index {k} is {i}, but there are only {n} vertices"
-            )));
-        }
+        let indices = read_indices(prim, &self.buffers, n).map_err(err)?;
         let mut triangles = assemble(&indices, mode);
         // glTF 2.0, 3.7.4: under a world matrix of negative determinant (a
         // mirror) the front faces are the clockwise ones, so the front
@@ -121,23 +101,67 @@ impl Builder<'_> {
         if let Some(i) = world_pos.iter().position(|p| !p.is_finite()) {
             return Err(err(format!("vertex {i} is not finite in world space")));
         }
+        let tangents = self
+            .tangents(
+                mesh,
+                prim,
+                material,
+                &uvs,
+                &triangles,
+                (&world_pos, normals.as_deref(), world),
+            )
+            .map_err(err)?;
+        let first_tri = self.tris.len();
+        self.add_triangles(
+            triangles,
+            material,
+            Vertices {
+                local: &positions,
+                world: &world_pos,
+                normals: normals.as_deref(),
+                uvs: &uvs,
+                sets,
+                tangents: tangents.as_deref(),
+            },
+        );
+        if let Some(anim) = self.animated.as_mut() {
+            anim.instances.push((node, first_tri..self.tris.len()));
+        }
+        Ok(())
+    }
+
+    /// The tangents of a normal-mapped primitive's triangles (the file's
+    /// TANGENT, or MikkTSpace's from the normal texture's coordinate set);
+    /// `None`, with a warning, where the map cannot be used.
+    #[allow(clippy::type_complexity)]
+    fn tangents(
+        &mut self,
+        mesh: &gltf::Mesh,
+        prim: &gltf::Primitive,
+        material: u32,
+        uvs: &[Option<Vec<Vec2>>; 2],
+        triangles: &[[u32; 3]],
+        (world_pos, normals, world): (&[Vec3], Option<&[Vec3]>, Mat4),
+    ) -> Result<Option<Vec<[glam::Vec4; 3]>>, String> {
+        let animated = self.animated.is_some();
+        let q = self.quantized;
         let normal_set = self.materials[material as usize]
             .normal_tex
             .map(|t| t.set as usize);
         let normal_mapped = normal_set.is_some();
-        let tangents = match normal_set.and_then(|s| uvs[s].as_ref()) {
+        Ok(match normal_set.and_then(|s| uvs[s].as_ref()) {
             Some(uv) if !animated => {
                 let t = super::tangents::tangents(
                     prim,
                     &self.buffers,
                     q,
-                    &triangles,
-                    &world_pos,
-                    normals.as_deref(),
+                    triangles,
+                    world_pos,
+                    normals,
                     uv,
                     world,
                 );
-                Some(t.map_err(err)?)
+                Some(t?)
             }
             _ if normal_mapped => {
                 self.warn(format!(
@@ -153,13 +177,17 @@ impl Builder<'_> {
                 None
             }
             _ => None,
-        };
-        let first_tri = self.tris.len();
+        })
+    }
+
+    /// Adds a primitive's triangles in world space with their material and
+    /// per-triangle attributes; zero-area ones are dropped and counted.
+    fn add_triangles(&mut self, triangles: Vec<[u32; 3]>, material: u32, v: Vertices<'_>) {
         for (k, [a, b, c]) in triangles.into_iter().enumerate() {
             let t = [
-                world_pos[a as usize],
-                world_pos[b as usize],
-                world_pos[c as usize],
+                v.world[a as usize],
+                v.world[b as usize],
+                v.world[c as usize],
             ];
             let cross = (t[1] - t[0]).cross(t[2] - t[0]);
             // Zero-area triangles can never be hit and would divide by zero
@@ -172,24 +200,24 @@ impl Builder<'_> {
             self.tri_material.push(material);
             if let Some(anim) = self.animated.as_mut() {
                 anim.local_tris.push([
-                    positions[a as usize],
-                    positions[b as usize],
-                    positions[c as usize],
+                    v.local[a as usize],
+                    v.local[b as usize],
+                    v.local[c as usize],
                 ]);
             }
-            for set in (0..2).filter(|&s| sets[s]) {
-                let uv = |i: u32| uvs[set].as_ref().map_or(Vec2::ZERO, |u| u[i as usize]);
+            for set in (0..2).filter(|&s| v.sets[s]) {
+                let uv = |i: u32| v.uvs[set].as_ref().map_or(Vec2::ZERO, |u| u[i as usize]);
                 // Indexed by triangle: the ones before without this set get zeros.
                 self.tri_uv[set].resize(self.tris.len() - 1, [Vec2::ZERO; 3]);
                 self.tri_uv[set].push([uv(a), uv(b), uv(c)]);
             }
-            if let Some(t) = &tangents {
+            if let Some(t) = v.tangents {
                 // Indexed by triangle, like the normals below.
                 self.tri_tangents
                     .resize(self.tris.len() - 1, [glam::Vec4::ZERO; 3]);
                 self.tri_tangents.push(t[k]);
             }
-            if let Some(ns) = &normals {
+            if let Some(ns) = v.normals {
                 // The triangles before the first with normals get zeros:
                 // "none" (`Scene::shading_normal_at`).
                 self.tri_ns.resize(self.tris.len() - 1, [Vec3::ZERO; 3]);
@@ -197,10 +225,6 @@ impl Builder<'_> {
                     .push([ns[a as usize], ns[b as usize], ns[c as usize]]);
             }
         }
-        if let Some(anim) = self.animated.as_mut() {
-            anim.instances.push((node, first_tri..self.tris.len()));
-        }
-        Ok(())
     }
 
     /// TEXCOORD_`set` of a primitive whose material reads it; `None`, with
@@ -293,6 +317,42 @@ fn assemble(idx: &[u32], mode: Mode) -> Vec<[u32; 3]> {
             .collect(),
         _ => Vec::new(),
     }
+}
+
+/// A primitive's vertices as its triangles take them: positions (local,
+/// for an animation's poses, and in world space), normals, texture
+/// coordinate sets (`sets[k]`: set k is read), tangents by triangle.
+struct Vertices<'a> {
+    local: &'a [Vec3],
+    world: &'a [Vec3],
+    normals: Option<&'a [Vec3]>,
+    uvs: &'a [Option<Vec<Vec2>>; 2],
+    sets: [bool; 2],
+    tangents: Option<&'a [[glam::Vec4; 3]]>,
+}
+
+/// A primitive's indices (all its `n` vertices in order without an index
+/// accessor), each checked to name one of them.
+fn read_indices(prim: &gltf::Primitive, buffers: &[Vec<u8>], n: usize) -> Result<Vec<u32>, String> {
+    let reader = prim.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
+    let indices: Vec<u32> = match prim.indices() {
+        None => (0..n as u32).collect(),
+        Some(acc) if acc.count() == 0 => Vec::new(),
+        Some(acc) => reader
+            .read_indices()
+            .ok_or_else(|| {
+                format!(
+                    "index accessor {} reaches past the end of its buffer",
+                    acc.index()
+                )
+            })?
+            .into_u32()
+            .collect(),
+    };
+    if let Some((k, &i)) = indices.iter().enumerate().find(|(_, i)| **i as usize >= n) {
+        return Err(format!("index {k} is {i}, but there are only {n} vertices"));
+    }
+    Ok(indices)
 }
 
 #[cfg(test)]
