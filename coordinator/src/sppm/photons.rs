@@ -241,7 +241,7 @@ pub async fn photon_pass(
     let total = s.photons_per_iteration;
     let scene_hash = cluster.scene_hash();
     let top = s.coordinator_fan_in as usize;
-    // Up a tree, every partial in `take_stripes` stripes. TakenStripe flat,
+    // Up a tree, every partial in `take_stripes` stripes. Taken flat,
     // each worker's partial crosses one link whole anyway, but in stripes
     // it is encoded on the worker, and decoded here, on several cores at
     // once, where whole it was one thread's work while the rest idled
