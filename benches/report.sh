@@ -14,7 +14,7 @@ mkdir -p "$OUT"
 { date -u; lscpu | grep -m1 "Model name"; nproc; git rev-parse --short HEAD; } > "$OUT/machine.txt"
 
 # 1. The photon pass against the bare ray rate, one thread, cornell-box.
-cargo bench -p sppm-worker --bench photons > "$OUT/photons.txt" 2>&1
+cargo bench -p sppm-benches --bench photons > "$OUT/photons.txt" 2>&1
 
 # 2. Equal time against each shipped scene's reference, SPPM and our path
 #    tracer, at the reference's size (emitters seen directly left out

@@ -15,7 +15,7 @@ pub enum Requests {
 use std::future::Future;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 impl Cluster {
     /// One call to every live worker at once, `request(share)` each, under
@@ -68,107 +68,35 @@ impl Cluster {
             let limit = self.deadline.limit(self.slowest.get(kind).copied());
             let count = self.live.len() as u32;
             let started = Instant::now();
-            let mut flags = Vec::new();
-            let calls: Vec<_> = self
+            let (flags, calls): (Vec<_>, Vec<_>) = self
                 .live
                 .iter()
                 .enumerate()
                 .map(|(index, conn)| {
-                    let req = request(Share {
+                    let share = Share {
                         index: index as u32,
                         count,
-                    });
-                    let Some(req) = req else {
+                    };
+                    match request(share) {
                         // Not called: a flag all the same, to keep the
                         // lists in worker order.
-                        flags.push(Arc::new(AtomicBool::new(true)));
-                        return futures::future::Either::Left(async { Ok(None) });
-                    };
-                    // A task of its own, so a stalled worker's call runs on
-                    // (and raises its flag when it ends) after we stop
-                    // waiting for it.
-                    let flag = Arc::new(AtomicBool::new(false));
-                    flags.push(flag.clone());
-                    let call = tokio::spawn({
-                        let client = match wire {
-                            Requests::Compressed => conn.client.clone(),
-                            Requests::AsTheyAre => conn.plain.clone(),
-                        };
-                        let fut = call(client, req);
-                        async move {
-                            let r = fut.await;
-                            flag.store(true, Ordering::SeqCst);
-                            r
+                        None => (
+                            Arc::new(AtomicBool::new(true)),
+                            futures::future::Either::Left(async { Ok(None) }),
+                        ),
+                        Some(req) => {
+                            let client = match wire {
+                                Requests::Compressed => conn.client.clone(),
+                                Requests::AsTheyAre => conn.plain.clone(),
+                            };
+                            let (flag, answer) = timed_call(call(client, req), limit);
+                            (flag, futures::future::Either::Right(answer))
                         }
-                    });
-                    futures::future::Either::Right(async move {
-                        match tokio::time::timeout(limit, call).await {
-                            Err(_) => Err(Fault {
-                                code: tonic::Code::DeadlineExceeded,
-                                message: format!(
-                                    "missed its {:.1} s deadline",
-                                    limit.as_secs_f64()
-                                ),
-                            }),
-                            Ok(Err(e)) => Err(Fault {
-                                code: tonic::Code::Internal,
-                                message: e.to_string(),
-                            }),
-                            Ok(Ok(r)) => r.map(Some),
-                        }
-                    })
+                    }
                 })
-                .collect();
+                .unzip();
             let results = futures::future::join_all(calls).await;
-            let mut outputs = Vec::new();
-            let mut busy = 0.0;
-            let mut kept = Vec::new();
-            let mut failed = false;
-            let mut refused = Vec::new();
-            for ((conn, flag), r) in std::mem::take(&mut self.live)
-                .into_iter()
-                .zip(flags)
-                .zip(results)
-            {
-                match r {
-                    Ok(None) => kept.push(conn),
-                    Ok(Some((out, _, seconds))) => {
-                        outputs.push(out);
-                        busy += seconds;
-                        kept.push(conn);
-                    }
-                    Err(f) if f.refuses_the_request() => refused.push((conn, f)),
-                    Err(f) => {
-                        failed = true;
-                        last = format!("worker {}: {}", conn.addr, f.message);
-                        tracing::warn!(worker = %conn.addr, message = %f.message, "{kind} failed; the worker sits out");
-                        if f.code == tonic::Code::DeadlineExceeded {
-                            self.stats_of(&conn.addr).late += 1;
-                            self.probation.push(Late { conn, ended: flag });
-                        } else {
-                            self.stats_of(&conn.addr).failures += 1;
-                            self.fail(conn, &f);
-                        }
-                    }
-                }
-            }
-            // A request refused (as invalid, or its photons overflowing)
-            // by every worker that answered is wrong: no worker would take
-            // it. Refused by some while others took theirs, the refusers
-            // are the faulty ones, and are retired.
-            if outputs.is_empty() && !refused.is_empty() {
-                self.live = kept;
-                self.live.extend(refused.iter().map(|(c, _)| c.clone()));
-                return Err(ClusterError::Refused(refused.swap_remove(0).1.message));
-            }
-            for (conn, f) in refused {
-                failed = true;
-                last = format!("worker {}: {}", conn.addr, f.message);
-                tracing::warn!(worker = %conn.addr, message = %f.message, "{kind} refused by this worker alone; retired");
-                self.stats_of(&conn.addr).failures += 1;
-                self.fail(conn, &f);
-            }
-            self.live = kept;
+            let (outputs, busy, failed) = self.sort_answers(kind, flags, results, &mut last)?;
             if failed && divided {
                 continue;
             }
@@ -181,4 +109,101 @@ impl Cluster {
             return Ok((outputs, busy));
         }
     }
+
+    /// Takes the answers of one round (in the order of `self.live`): the
+    /// workers that answered stay live, one that failed is retired, one
+    /// that was late goes on probation. Returns the outputs, the workers'
+    /// own seconds, and whether any worker fell out; `last` is the last
+    /// fault's message.
+    fn sort_answers<O>(
+        &mut self,
+        kind: &'static str,
+        flags: Vec<Arc<AtomicBool>>,
+        results: Vec<Result<Option<Done<O>>, Fault>>,
+        last: &mut String,
+    ) -> Result<(Vec<O>, f64, bool), ClusterError> {
+        let mut outputs = Vec::new();
+        let mut busy = 0.0;
+        let mut kept = Vec::new();
+        let mut failed = false;
+        let mut refused = Vec::new();
+        for ((conn, flag), r) in std::mem::take(&mut self.live)
+            .into_iter()
+            .zip(flags)
+            .zip(results)
+        {
+            match r {
+                Ok(None) => kept.push(conn),
+                Ok(Some((out, _, seconds))) => {
+                    outputs.push(out);
+                    busy += seconds;
+                    kept.push(conn);
+                }
+                Err(f) if f.refuses_the_request() => refused.push((conn, f)),
+                Err(f) => {
+                    failed = true;
+                    *last = format!("worker {}: {}", conn.addr, f.message);
+                    tracing::warn!(worker = %conn.addr, message = %f.message, "{kind} failed; the worker sits out");
+                    if f.code == tonic::Code::DeadlineExceeded {
+                        self.stats_of(&conn.addr).late += 1;
+                        self.probation.push(Late { conn, ended: flag });
+                    } else {
+                        self.stats_of(&conn.addr).failures += 1;
+                        self.fail(conn, &f);
+                    }
+                }
+            }
+        }
+        // A request refused (as invalid, or its photons overflowing) by
+        // every worker that answered is wrong: no worker would take it.
+        // Refused by some while others took theirs, the refusers are the
+        // faulty ones, and are retired.
+        if outputs.is_empty() && !refused.is_empty() {
+            self.live = kept;
+            self.live.extend(refused.iter().map(|(c, _)| c.clone()));
+            return Err(ClusterError::Refused(refused.swap_remove(0).1.message));
+        }
+        for (conn, f) in refused {
+            failed = true;
+            *last = format!("worker {}: {}", conn.addr, f.message);
+            tracing::warn!(worker = %conn.addr, message = %f.message, "{kind} refused by this worker alone; retired");
+            self.stats_of(&conn.addr).failures += 1;
+            self.fail(conn, &f);
+        }
+        self.live = kept;
+        Ok((outputs, busy, failed))
+    }
+}
+
+/// One worker's call under `limit`, on a task of its own, so a stalled
+/// worker's call runs on (and raises the flag returned when it ends) after
+/// we stop waiting for it.
+fn timed_call<O: Send + 'static>(
+    call: impl Future<Output = Result<Done<O>, Fault>> + Send + 'static,
+    limit: Duration,
+) -> (
+    Arc<AtomicBool>,
+    impl Future<Output = Result<Option<Done<O>>, Fault>>,
+) {
+    let flag = Arc::new(AtomicBool::new(false));
+    let raised = flag.clone();
+    let task = tokio::spawn(async move {
+        let r = call.await;
+        raised.store(true, Ordering::SeqCst);
+        r
+    });
+    let answer = async move {
+        match tokio::time::timeout(limit, task).await {
+            Err(_) => Err(Fault {
+                code: tonic::Code::DeadlineExceeded,
+                message: format!("missed its {:.1} s deadline", limit.as_secs_f64()),
+            }),
+            Ok(Err(e)) => Err(Fault {
+                code: tonic::Code::Internal,
+                message: e.to_string(),
+            }),
+            Ok(Ok(r)) => r.map(Some),
+        }
+    };
+    (flag, answer)
 }

@@ -126,244 +126,352 @@ where
     F: Fn(Client, J) -> Fut + Send + Sync + 'static,
     Fut: Future<Output = Result<Done<O>, Fault>> + Send + 'static,
 {
-    let total = jobs.len();
     let call = Arc::new(call);
-    let mut queue: VecDeque<usize> = (0..total).collect();
-    let mut running = vec![0u32; total];
-    let mut outputs: Vec<Option<O>> = (0..total).map(|_| None).collect();
-    let mut done = 0usize;
-    // Slot k belongs to worker k / CALLS_PER_WORKER.
-    let slots = workers.len() * CALLS_PER_WORKER;
-    let owner = |k: usize| k / CALLS_PER_WORKER;
-    let mut state = vec![State::Idle; slots];
-    let mut health = vec![Mark::Good; workers.len()];
-    let mut stats: Vec<WorkerStats> = workers.iter().map(|w| WorkerStats::new(&w.addr)).collect();
-    let mut slowest: Option<Duration> = policy.slowest;
-    // Per job done: our wall time, the worker's own seconds.
-    let mut durations: Vec<(Duration, f64)> = Vec::new();
-    let mut last_answer = Instant::now();
-    let mut last_fault: Option<Fault> = None;
+    let mut run = Schedule::new(workers, jobs.len(), policy.slowest);
     let mut calls = FuturesUnordered::new();
-    // Per worker: the flag of its late call, raised when that call ends.
-    let mut finished: Vec<Arc<AtomicBool>> = (0..workers.len())
-        .map(|_| Arc::new(AtomicBool::new(true)))
-        .collect();
-    let mut flags: Vec<Arc<AtomicBool>> = (0..slots)
-        .map(|_| Arc::new(AtomicBool::new(true)))
-        .collect();
-    let mut aborts: Vec<Option<tokio::task::AbortHandle>> = (0..slots).map(|_| None).collect();
-
-    while done < total {
-        // Give every idle worker a queued job, or else a backup copy of a
-        // straggler: the longest-running job with one copy out, once it has
-        // run past the straggler limit.
-        // Not while answers are still coming in: an answer waiting in our
-        // own queue looks like a straggler from here.
-        // Worked out only once the queue is empty: it sorts the jobs done,
-        // and each answer comes back here (some 1,000 times an iteration
-        // at 256 workers).
+    while run.done < jobs.len() {
+        // Not worked out until the queue is empty, and then once a pass
+        // (see `Schedule::next_job`).
         let mut straggling: Option<Option<Duration>> = None;
         // Slots in the order first of every worker, then second ones, so
         // that jobs spread over the workers before any has two.
         for k in (0..CALLS_PER_WORKER)
             .flat_map(|c| (0..workers.len()).map(move |w| w * CALLS_PER_WORKER + c))
         {
-            let w = owner(k);
-            if !matches!(state[k], State::Idle) || !matches!(health[w], Mark::Good) {
+            if !run.takes_jobs(k) {
                 continue;
             }
-            let job = match queue.pop_front() {
-                Some(j) => Some(j),
-                None => straggling
-                    .get_or_insert_with(|| {
-                        straggler_limit(&durations).filter(|limit| last_answer.elapsed() > *limit)
-                    })
-                    .and_then(|limit| {
-                        state
-                            .iter()
-                            .enumerate()
-                            .filter_map(|(other, s)| match *s {
-                                // Not a copy of a job this worker runs itself.
-                                State::Busy { job, since, .. }
-                                    if owner(other) != w
-                                        && outputs[job].is_none()
-                                        && running[job] == 1
-                                        && since.elapsed() > limit =>
-                                {
-                                    Some((since, job))
-                                }
-                                _ => None,
-                            })
-                            .min()
-                            .map(|(_, job)| job)
-                            .inspect(|_| stats[w].backups += 1)
-                    }),
+            let Some(j) = run.next_job(k, &mut straggling) else {
+                break;
             };
-            let Some(j) = job else { break };
-            running[j] += 1;
-            state[k] = State::Busy {
-                job: j,
-                since: Instant::now(),
-                late: false,
-            };
+            let flag = run.start(k, j);
             // A job's request is a few dozen bytes: sent as it is (zstd
             // would set up a context for each, 0.1 ms of our CPU a job).
-            let (call, client, input) = (call.clone(), workers[w].plain.clone(), jobs[j].clone());
+            let (call, client, input) = (
+                call.clone(),
+                workers[owner(k)].plain.clone(),
+                jobs[j].clone(),
+            );
             let started = Instant::now();
             // A task of its own: a late call runs on when we stop waiting for
             // it, and its result is dropped.
-            let flag = Arc::new(AtomicBool::new(false));
-            flags[k] = flag.clone();
             let task = tokio::spawn(async move {
                 let r = call(client, input).await;
                 flag.store(true, Ordering::SeqCst);
                 (k, j, started.elapsed(), r)
             });
-            aborts[k] = Some(task.abort_handle());
+            run.aborts[k] = Some(task.abort_handle());
             calls.push(task);
         }
         if calls.is_empty() {
-            return Err(match last_fault {
-                Some(f) if f.refuses_the_request() => ClusterError::Refused(f.message),
-                Some(f) => ClusterError::NoWorkers(f.message),
-                None => ClusterError::NoWorkers("no worker was available".into()),
-            });
+            return Err(run.no_worker_left());
         }
-        let limit = policy.deadline.limit(slowest);
+        let limit = policy.deadline.limit(run.slowest);
         tokio::select! {
             Some(joined) = calls.next() => {
                 let Ok((k, j, queued, result)) = joined else { continue };
-                last_answer = Instant::now();
-                let w = owner(k);
-                // A copy cancelled after it had already ended: its slot was
-                // freed then (and may run another job now).
-                let current = match state[k] {
-                    State::Busy { job, .. } => job == j,
-                    State::Retired => true,
-                    State::Idle => false,
-                };
-                if !current {
-                    continue;
-                }
-                running[j] -= 1;
-                let took = match state[k] {
-                    State::Busy { since, .. } => since.elapsed(),
-                    _ => queued,
-                };
-                match result {
-                    Ok((out, samples, seconds)) => {
-                        if !matches!(state[k], State::Retired) {
-                            state[k] = State::Idle;
-                        }
-                        // Back from probation once no call of it is late.
-                        let still_late = (0..CALLS_PER_WORKER)
-                            .any(|c| matches!(state[w * CALLS_PER_WORKER + c], State::Busy { late: true, .. }));
-                        if matches!(health[w], Mark::Late) && !still_late {
-                            health[w] = Mark::Good;
-                        }
-                        if outputs[j].is_none() {
-                            outputs[j] = Some(out);
-                            done += 1;
-                            // Cancel the other copies out on workers in good
-                            // standing. A late copy runs on: its end is what
-                            // brings its worker back from probation.
-                            for other in 0..slots {
-                                if let State::Busy { job, late: false, .. } = state[other]
-                                    && job == j
-                                    && other != k
-                                    && let Some(a) = aborts[other].take()
-                                {
-                                    a.abort();
-                                    running[j] -= 1;
-                                    state[other] = State::Idle;
-                                    stats[owner(other)].dropped += 1;
-                                }
-                            }
-                            stats[w].jobs += 1;
-                            stats[w].samples += samples;
-                            stats[w].seconds += seconds;
-                            slowest = Some(slowest.map_or(took, |s| s.max(took)));
-                            durations.push((took, seconds));
-                            progress(samples);
-                        } else {
-                            stats[w].dropped += 1;
-                        }
-                    }
-                    Err(fault) => {
-                        // Every slot of the worker. Its other calls still
-                        // out end on their own (a valid answer among them
-                        // still counts), but their jobs go back to the
-                        // queue now: such a call may never end.
-                        for c in 0..CALLS_PER_WORKER {
-                            let other = w * CALLS_PER_WORKER + c;
-                            if let State::Busy { job, .. } = state[other]
-                                && other != k
-                                && outputs[job].is_none()
-                                && !queue.contains(&job)
-                            {
-                                queue.push_back(job);
-                            }
-                            state[other] = State::Retired;
-                        }
-                        // Counted once a worker: its other call failing
-                        // with it is the same fault.
-                        if !health[w].failed() {
-                            stats[w].failures += 1;
-                            health[w] = Mark::Failed(fault.clone());
-                        }
-                        tracing::warn!(worker = %workers[w].addr, message = %fault.message, "worker failed; its job goes to another");
-                        if outputs[j].is_none() && running[j] == 0 && !queue.contains(&j) {
-                            queue.push_front(j);
-                        }
-                        last_fault = Some(Fault { message: format!("worker {}: {}", workers[w].addr, fault.message), ..fault });
-                    }
-                }
+                run.answered(k, j, queued, result, progress.as_ref());
             }
-            _ = tokio::time::sleep(Duration::from_millis(20)) => {
-                for k in 0..slots {
-                    let w = owner(k);
-                    if let State::Busy { job, since, late: false } = state[k]
-                        && since.elapsed() > limit
-                    {
-                        state[k] = State::Busy { job, since, late: true };
-                        if !health[w].failed() {
-                            health[w] = Mark::Late;
-                        }
-                        finished[w] = flags[k].clone();
-                        stats[w].late += 1;
-                        tracing::warn!(worker = %workers[w].addr, seconds = limit.as_secs_f64(), "worker missed its deadline; its job goes to another");
-                        if outputs[job].is_none() && !queue.contains(&job) {
-                            queue.push_front(job);
-                        }
-                    }
+            _ = tokio::time::sleep(Duration::from_millis(20)) => run.check_deadlines(limit),
+        }
+    }
+    Ok(run.finish())
+}
+
+/// The slot k belongs to worker k / CALLS_PER_WORKER.
+fn owner(k: usize) -> usize {
+    k / CALLS_PER_WORKER
+}
+
+/// The book of one run: what is queued, what runs where, what is done, and
+/// what the run thinks of each worker.
+struct Schedule<'a, O> {
+    workers: &'a [WorkerConn],
+    queue: VecDeque<usize>,
+    /// Per job: the copies out on workers, and the first valid answer.
+    running: Vec<u32>,
+    outputs: Vec<Option<O>>,
+    done: usize,
+    /// Per slot.
+    state: Vec<State>,
+    /// Per worker.
+    health: Vec<Mark>,
+    stats: Vec<WorkerStats>,
+    slowest: Option<Duration>,
+    /// Per job done: our wall time, the worker's own seconds.
+    durations: Vec<(Duration, f64)>,
+    last_answer: Instant,
+    last_fault: Option<Fault>,
+    /// Per worker: the flag of its late call, raised when that call ends.
+    finished: Vec<Arc<AtomicBool>>,
+    /// Per slot: the flag raised when its call ends, and how to cancel it.
+    flags: Vec<Arc<AtomicBool>>,
+    aborts: Vec<Option<tokio::task::AbortHandle>>,
+}
+
+impl<'a, O> Schedule<'a, O> {
+    fn new(workers: &'a [WorkerConn], total: usize, slowest: Option<Duration>) -> Self {
+        let slots = workers.len() * CALLS_PER_WORKER;
+        let raised = |n: usize| (0..n).map(|_| Arc::new(AtomicBool::new(true))).collect();
+        Schedule {
+            workers,
+            queue: (0..total).collect(),
+            running: vec![0; total],
+            outputs: (0..total).map(|_| None).collect(),
+            done: 0,
+            state: vec![State::Idle; slots],
+            health: vec![Mark::Good; workers.len()],
+            stats: workers.iter().map(|w| WorkerStats::new(&w.addr)).collect(),
+            slowest,
+            durations: Vec::new(),
+            last_answer: Instant::now(),
+            last_fault: None,
+            finished: raised(workers.len()),
+            flags: raised(slots),
+            aborts: (0..slots).map(|_| None).collect(),
+        }
+    }
+
+    /// An idle slot of a worker in good standing.
+    fn takes_jobs(&self, k: usize) -> bool {
+        matches!(self.state[k], State::Idle) && matches!(self.health[owner(k)], Mark::Good)
+    }
+
+    /// A queued job, or else a backup copy of a straggler: the
+    /// longest-running job with one copy out, once it has run past the
+    /// straggler limit. Not while answers are still coming in: an answer
+    /// waiting in our own queue looks like a straggler from here. The limit
+    /// is worked out only once the queue is empty, and once a pass
+    /// (`straggling`): it sorts the jobs done, and each answer comes back
+    /// here (some 1,000 times an iteration at 256 workers).
+    fn next_job(&mut self, k: usize, straggling: &mut Option<Option<Duration>>) -> Option<usize> {
+        if let Some(j) = self.queue.pop_front() {
+            return Some(j);
+        }
+        let w = owner(k);
+        let limit = straggling
+            .get_or_insert_with(|| {
+                straggler_limit(&self.durations).filter(|l| self.last_answer.elapsed() > *l)
+            })
+            .as_ref()
+            .copied()?;
+        let job = self
+            .state
+            .iter()
+            .enumerate()
+            .filter_map(|(other, s)| match *s {
+                // Not a copy of a job this worker runs itself.
+                State::Busy { job, since, .. }
+                    if owner(other) != w
+                        && self.outputs[job].is_none()
+                        && self.running[job] == 1
+                        && since.elapsed() > limit =>
+                {
+                    Some((since, job))
+                }
+                _ => None,
+            })
+            .min()
+            .map(|(_, job)| job)?;
+        self.stats[w].backups += 1;
+        Some(job)
+    }
+
+    /// Marks job `j` as running on slot `k`; the flag returned is raised
+    /// when the call ends.
+    fn start(&mut self, k: usize, j: usize) -> Arc<AtomicBool> {
+        self.running[j] += 1;
+        self.state[k] = State::Busy {
+            job: j,
+            since: Instant::now(),
+            late: false,
+        };
+        let flag = Arc::new(AtomicBool::new(false));
+        self.flags[k] = flag.clone();
+        flag
+    }
+
+    /// Slot `k`'s call of job `j` ended after `queued` (from its start).
+    fn answered(
+        &mut self,
+        k: usize,
+        j: usize,
+        queued: Duration,
+        result: Result<Done<O>, Fault>,
+        progress: &(dyn Fn(u64) + Send + Sync),
+    ) {
+        self.last_answer = Instant::now();
+        // A copy cancelled after it had already ended: its slot was freed
+        // then (and may run another job now).
+        let (current, took) = match self.state[k] {
+            State::Busy { job, since, .. } => (job == j, since.elapsed()),
+            State::Retired => (true, queued),
+            State::Idle => (false, queued),
+        };
+        if !current {
+            return;
+        }
+        self.running[j] -= 1;
+        match result {
+            Ok(done) => self.succeeded(k, j, took, done, progress),
+            Err(fault) => self.failed(k, j, fault),
+        }
+    }
+
+    fn succeeded(
+        &mut self,
+        k: usize,
+        j: usize,
+        took: Duration,
+        (out, samples, seconds): Done<O>,
+        progress: &(dyn Fn(u64) + Send + Sync),
+    ) {
+        let w = owner(k);
+        if !matches!(self.state[k], State::Retired) {
+            self.state[k] = State::Idle;
+        }
+        // Back from probation once no call of it is late.
+        let still_late = (0..CALLS_PER_WORKER).any(|c| {
+            matches!(
+                self.state[w * CALLS_PER_WORKER + c],
+                State::Busy { late: true, .. }
+            )
+        });
+        if matches!(self.health[w], Mark::Late) && !still_late {
+            self.health[w] = Mark::Good;
+        }
+        if self.outputs[j].is_some() {
+            self.stats[w].dropped += 1;
+            return;
+        }
+        self.outputs[j] = Some(out);
+        self.done += 1;
+        // Cancel the other copies out on workers in good standing. A late
+        // copy runs on: its end is what brings its worker back from
+        // probation.
+        for other in 0..self.state.len() {
+            if let State::Busy {
+                job, late: false, ..
+            } = self.state[other]
+                && job == j
+                && other != k
+                && let Some(a) = self.aborts[other].take()
+            {
+                a.abort();
+                self.running[j] -= 1;
+                self.state[other] = State::Idle;
+                self.stats[owner(other)].dropped += 1;
+            }
+        }
+        let st = &mut self.stats[w];
+        st.jobs += 1;
+        st.samples += samples;
+        st.seconds += seconds;
+        self.slowest = Some(self.slowest.map_or(took, |s| s.max(took)));
+        self.durations.push((took, seconds));
+        progress(samples);
+    }
+
+    fn failed(&mut self, k: usize, j: usize, fault: Fault) {
+        let w = owner(k);
+        // Every slot of the worker. Its other calls still out end on their
+        // own (a valid answer among them still counts), but their jobs go
+        // back to the queue now: such a call may never end.
+        for c in 0..CALLS_PER_WORKER {
+            let other = w * CALLS_PER_WORKER + c;
+            if let State::Busy { job, .. } = self.state[other]
+                && other != k
+                && self.outputs[job].is_none()
+                && !self.queue.contains(&job)
+            {
+                self.queue.push_back(job);
+            }
+            self.state[other] = State::Retired;
+        }
+        // Counted once a worker: its other call failing with it is the
+        // same fault.
+        if !self.health[w].failed() {
+            self.stats[w].failures += 1;
+            self.health[w] = Mark::Failed(fault.clone());
+        }
+        let addr = &self.workers[w].addr;
+        tracing::warn!(worker = %addr, message = %fault.message, "worker failed; its job goes to another");
+        if self.outputs[j].is_none() && self.running[j] == 0 && !self.queue.contains(&j) {
+            self.queue.push_front(j);
+        }
+        self.last_fault = Some(Fault {
+            message: format!("worker {addr}: {}", fault.message),
+            ..fault
+        });
+    }
+
+    /// Every call out past `limit` is late: its worker goes on probation
+    /// and its job back to the front of the queue.
+    fn check_deadlines(&mut self, limit: Duration) {
+        for k in 0..self.state.len() {
+            let w = owner(k);
+            if let State::Busy {
+                job,
+                since,
+                late: false,
+            } = self.state[k]
+                && since.elapsed() > limit
+            {
+                self.state[k] = State::Busy {
+                    job,
+                    since,
+                    late: true,
+                };
+                if !self.health[w].failed() {
+                    self.health[w] = Mark::Late;
+                }
+                self.finished[w] = self.flags[k].clone();
+                self.stats[w].late += 1;
+                tracing::warn!(worker = %self.workers[w].addr, seconds = limit.as_secs_f64(), "worker missed its deadline; its job goes to another");
+                if self.outputs[job].is_none() && !self.queue.contains(&job) {
+                    self.queue.push_front(job);
                 }
             }
         }
     }
-    let outputs = outputs
-        .into_iter()
-        .map(|o| o.expect("every job done"))
-        .collect();
-    // A late worker's call is still out: its flag tells when it has
-    // answered (and been dropped), so the caller can take it back then.
-    let workers = stats
-        .into_iter()
-        .zip(health)
-        .zip(finished)
-        .map(|((st, h), flag)| {
-            let h = match h {
-                Mark::Failed(f) => Health::Failed(f),
-                Mark::Late => Health::Late(flag),
-                Mark::Good => Health::Good,
-            };
-            (st, h)
-        })
-        .collect();
-    Ok(RunOutcome {
-        outputs,
-        workers,
-        slowest,
-    })
+
+    /// Why no call is out and jobs remain.
+    fn no_worker_left(&self) -> ClusterError {
+        match &self.last_fault {
+            Some(f) if f.refuses_the_request() => ClusterError::Refused(f.message.clone()),
+            Some(f) => ClusterError::NoWorkers(f.message.clone()),
+            None => ClusterError::NoWorkers("no worker was available".into()),
+        }
+    }
+
+    fn finish(self) -> RunOutcome<O> {
+        let outputs = self
+            .outputs
+            .into_iter()
+            .map(|o| o.expect("every job done"))
+            .collect();
+        // A late worker's call is still out: its flag tells when it has
+        // answered (and been dropped), so the caller can take it back then.
+        let workers = self
+            .stats
+            .into_iter()
+            .zip(self.health)
+            .zip(self.finished)
+            .map(|((st, h), flag)| {
+                let h = match h {
+                    Mark::Failed(f) => Health::Failed(f),
+                    Mark::Late => Health::Late(flag),
+                    Mark::Good => Health::Good,
+                };
+                (st, h)
+            })
+            .collect();
+        RunOutcome {
+            outputs,
+            workers,
+            slowest: self.slowest,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -241,19 +241,7 @@ pub async fn photon_pass(
     let total = s.photons_per_iteration;
     let scene_hash = cluster.scene_hash();
     let top = s.coordinator_fan_in as usize;
-    // Up a tree, every partial in `take_stripes` stripes. Taken flat,
-    // each worker's partial crosses one link whole anyway, but in stripes
-    // it is encoded on the worker, and decoded here, on several cores at
-    // once, where whole it was one thread's work while the rest idled
-    // (benches/HISTORY.md, "The serial gaps of one machine's iteration": with
-    // the outputs written at once, the idle core time of a default render
-    // fell by a quarter); at most `take_stripes` calls a round in all.
-    let stripes = match cluster.relay_addrs() {
-        Some(a) if tree::has_relays(a.len(), top, s.fan_in as usize) => {
-            s.take_stripes.max(1) as usize
-        }
-        _ => flat_stripes(s.take_stripes, cluster.live()),
-    };
+    let stripes = stripe_count(cluster, s, top);
     let whole = stripes == 1;
     let bounds: Arc<Vec<(u32, u32)>> = Arc::new(
         (0..stripes)
@@ -314,21 +302,8 @@ pub async fn photon_pass(
             jobs.retain(|j| !handed.contains(j));
         }
         pass.jobs += jobs.len();
-        let call = move |mut client: Client, (first, count): (u64, u32)| async move {
-            let req = batch_request(scene_hash, iteration, (first, count), false);
-            let r = client.trace_photons(req).await?.into_inner();
-            if (r.iteration, r.first, r.count) != (iteration, first, count) {
-                return Err(Fault::data_loss(format!(
-                    "answered batch ({}, {}, {}) for ({iteration}, {first}, {count})",
-                    r.iteration, r.first, r.count
-                )));
-            }
-            Ok(((), count as u64, r.seconds))
-        };
         let t0 = Instant::now();
-        let (_, traced) = cluster
-            .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
-            .await?;
+        let traced = trace_batches(cluster, scene_hash, iteration, jobs).await?;
         pass.trace_wall += t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         let (got, summing) = apart.take(cluster, s, round, stripes).await?;
@@ -360,6 +335,49 @@ pub async fn photon_pass(
         pass.take_wall += t0.elapsed().as_secs_f64();
     }
     Ok(pass)
+}
+
+/// How many stripes each partial is taken in this pass. Up a tree, every
+/// partial in `take_stripes` stripes.
+fn stripe_count(cluster: &Cluster, s: &ProgressiveSettings, top: usize) -> usize {
+    // Taken flat, each worker's partial crosses one link whole anyway, but
+    // in stripes it is encoded on the worker, and decoded here, on several
+    // cores at once, where whole it was one thread's work while the rest
+    // idled (benches/HISTORY.md, "The serial gaps of one machine's
+    // iteration": with the outputs written at once, the idle core time of a
+    // default render fell by a quarter); at most `take_stripes` calls a
+    // round in all.
+    match cluster.relay_addrs() {
+        Some(a) if tree::has_relays(a.len(), top, s.fan_in as usize) => {
+            s.take_stripes.max(1) as usize
+        }
+        _ => flat_stripes(s.take_stripes, cluster.live()),
+    }
+}
+
+/// Traces the photon batches `jobs` as jobs on the cluster (each worker
+/// adds them to its partial); returns the workers' own seconds.
+async fn trace_batches(
+    cluster: &mut Cluster,
+    scene_hash: [u8; 32],
+    iteration: u64,
+    jobs: Vec<(u64, u32)>,
+) -> Result<f64, ClusterError> {
+    let call = move |mut client: Client, (first, count): (u64, u32)| async move {
+        let req = batch_request(scene_hash, iteration, (first, count), false);
+        let r = client.trace_photons(req).await?.into_inner();
+        if (r.iteration, r.first, r.count) != (iteration, first, count) {
+            return Err(Fault::data_loss(format!(
+                "answered batch ({}, {}, {}) for ({iteration}, {first}, {count})",
+                r.iteration, r.first, r.count
+            )));
+        }
+        Ok(((), count as u64, r.seconds))
+    };
+    let (_, traced) = cluster
+        .run_jobs("photon batch", jobs, call, Arc::new(|_| {}))
+        .await?;
+    Ok(traced)
 }
 
 #[cfg(test)]

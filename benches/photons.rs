@@ -1,5 +1,5 @@
 //! Photon tracing speed against the bare obvhs ray rate, measured in one
-//! run on one core: `cargo bench -p sppm-worker --bench photons [-- SCENE]`.
+//! run on one core: `cargo bench -p sppm-benches --bench photons [-- SCENE]`.
 //!
 //! - bare rays: closest hits of rays leaving random points of random
 //!   triangles in cosine-distributed directions (what photon bounces do);
