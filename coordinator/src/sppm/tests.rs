@@ -167,3 +167,74 @@ fn footprints_choose_only_the_regions_without_a_radius() {
     r.merge_iteration(&none, FluxUnit { exponent: 0 }, 10);
     assert_eq!(r.region_image().rgb[..3], [1.0, 1.0, 1.0]);
 }
+
+/// The radius schedule where N > 0 and M > 0, where wrong formulas no
+/// longer agree (a ratio of alpha every time, N + M for N', the ratio
+/// upside down, tau not scaled): three iterations of one region through
+/// [`Regions::merge_iteration`], each step's N, R^2 and tau worked out by
+/// hand below from Hachisuka & Jensen (2008, eqs. 6-11), at alpha 0.5 and
+/// 0.7, and the radiance tau / (pi R^2 N_e) at the end.
+#[test]
+fn the_radius_schedule_matches_the_hand_worked_steps() {
+    // (M, Phi) each iteration, and by hand after it: (N, R^2, tau).
+    type Step = (u64, i128, f64, f64, f64);
+    let schedules: [(f64, [Step; 3]); 2] = [
+        (
+            0.5,
+            [
+                // N = 0 + 0.5*2 = 1; ratio (0+1)/(0+2) = 1/2; R^2 = 1/2;
+                // tau = (0 + 8) / 2 = 4.
+                (2, 8, 1.0, 0.5, 4.0),
+                // N = 1 + 1.5 = 2.5; ratio 2.5/4 = 5/8; R^2 = 5/16;
+                // tau = (4 + 12) 5/8 = 10.
+                (3, 12, 2.5, 0.3125, 10.0),
+                // N = 2.5 + 2.5 = 5; ratio 5/7.5 = 2/3; R^2 = 5/24;
+                // tau = (10 + 5) 2/3 = 10.
+                (5, 5, 5.0, 5.0 / 24.0, 10.0),
+            ],
+        ),
+        (
+            0.7,
+            [
+                // N = 7; ratio 7/10; R^2 = 0.7; tau = 20 * 0.7 = 14.
+                (10, 20, 7.0, 0.7, 14.0),
+                // N = 7 + 7 = 14; ratio 14/17; R^2 = 0.7*14/17 = 9.8/17;
+                // tau = (14 + 3) 14/17 = 14.
+                (10, 3, 14.0, 9.8 / 17.0, 14.0),
+                // N = 14 + 2.8 = 16.8; ratio 16.8/18 = 14/15;
+                // R^2 = 9.8/17 * 14/15 = 137.2/255; tau = (14 + 1) 14/15 = 14.
+                (4, 1, 16.8, 137.2 / 255.0, 14.0),
+            ],
+        ),
+    ];
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+    for (alpha, steps) in schedules {
+        // R = 1, so R^2 = 1 before the first iteration.
+        let mut r = Regions::new(1, 1, 1.0, alpha);
+        for (i, &(m, phi, n, r2, tau)) in steps.iter().enumerate() {
+            let sums = IterationSums {
+                phi: vec![[phi, 2 * phi, 0]],
+                bias: vec![[0; 3]],
+                m: vec![m],
+            };
+            r.merge_iteration(&sums, FluxUnit { exponent: 0 }, 100);
+            let g = r.regions[0];
+            assert!(
+                close(g.n, n) && close(g.r2, r2) && close(g.tau[0], tau),
+                "alpha {alpha}, iteration {i}: N {} R^2 {} tau {} against {n} {r2} {tau}",
+                g.n,
+                g.r2,
+                g.tau[0]
+            );
+            assert!(close(g.tau[1], 2.0 * tau) && g.tau[2] == 0.0);
+        }
+        // 300 photons emitted in all; no direct light.
+        let (r2, tau) = (steps[2].3, steps[2].4);
+        let l = r.region_image().rgb[0] as f64;
+        let expected = tau / (std::f64::consts::PI * r2 * 300.0);
+        assert!(
+            (l - expected).abs() <= 1e-6 * expected,
+            "{l} against {expected}"
+        );
+    }
+}
