@@ -107,6 +107,53 @@ fn a_worker_describing_an_impossible_scene_is_left_out() {
     );
 }
 
+/// Workers of another build: one speaking another protocol, one whose
+/// numerics differ (its photons would add up to neither build's image).
+/// Each is left out by name, with the versions, and the render is the
+/// fault-free one on the worker of this build; with only those two, the
+/// render fails naming both.
+#[test]
+fn workers_of_another_build_are_left_out_by_name() {
+    let dir = procs::scratch("faulty-build");
+    use sppm_proto::{NUMERICS_VERSION, PROTOCOL_VERSION};
+    let (old, new) = (PROTOCOL_VERSION - 1, NUMERICS_VERSION + 1);
+    let protocol = Worker::start(&["--threads", "1", "--announce-protocol", &old.to_string()]);
+    let numerics = Worker::start(&["--threads", "1", "--announce-numerics", &new.to_string()]);
+    let good = Worker::start(&["--threads", "1"]);
+    let out = dir.join("build.exr");
+    let all = format!("{},{},{}", protocol.addr, numerics.addr, good.addr);
+    let (o, _) = finish(start(&out, &["--connect", &all]));
+    let err = procs::stderr(&o);
+    let protocol_named = format!(
+        "worker {}: speaks protocol {old}, this coordinator {PROTOCOL_VERSION}",
+        protocol.addr
+    );
+    let numerics_named = format!(
+        "worker {}: computes numerics version {new}, this coordinator {NUMERICS_VERSION}",
+        numerics.addr
+    );
+    assert!(
+        err.contains(&protocol_named) && err.contains(&numerics_named),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        *expected(),
+        "the image differs from the fault-free one"
+    );
+    let none = dir.join("none.exr");
+    let bad = format!("{},{}", protocol.addr, numerics.addr);
+    let o = start(&none, &["--connect", &bad])
+        .wait_with_output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success() && !none.exists(), "{err}");
+    assert!(
+        err.contains(&protocol_named) && err.contains(&numerics_named),
+        "{err}"
+    );
+}
+
 /// The path tracer with `--listen`: tiles go out in waves, and a worker
 /// that joins mid-render takes tiles of the later waves. Before, the
 /// tiles went out in one run that never looked at the joiners.

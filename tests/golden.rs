@@ -244,6 +244,41 @@ const EXPECTED: &[(&str, &str, &str)] = &[
     ("resume", "error.exr", "dc56c1fe4973d3a6"),
 ];
 
+/// Each numerics version (`sppm_proto::NUMERICS_VERSION`) with the blake3
+/// of the `EXPECTED` table it made (its `{n} {f} {h}` lines), oldest first.
+/// A change of the table on purpose adds a line here with the next
+/// version, and bumps the constant: a checkpoint or a worker of the older
+/// numerics is then refused instead of mixed in.
+const NUMERICS: &[(u32, &str)] = &[(1, "5452f9f20675831c")];
+
+/// The table's fingerprint, as `NUMERICS` holds it.
+fn table_hash() -> String {
+    let lines: String = EXPECTED
+        .iter()
+        .map(|(n, f, h)| format!("{n} {f} {h}\n"))
+        .collect();
+    blake3::hash(lines.as_bytes()).to_hex()[..16].to_string()
+}
+
+/// The pinned table belongs to the numerics version this build says it
+/// computes: the table cannot change without a new version.
+#[test]
+fn the_table_is_the_numerics_versions() {
+    let versions: Vec<u32> = NUMERICS.iter().map(|v| v.0).collect();
+    assert!(
+        versions.windows(2).all(|w| w[0] < w[1]),
+        "NUMERICS: each version once, in order: {versions:?}"
+    );
+    let (version, hash) = *NUMERICS.last().unwrap();
+    assert_eq!(
+        (version, hash),
+        (sppm_proto::NUMERICS_VERSION, table_hash().as_str()),
+        "the golden table is {}; NUMERICS's last line and sppm_proto::NUMERICS_VERSION must be \
+         the version that made it (a new table: a new line, the next version)",
+        table_hash()
+    );
+}
+
 #[test]
 fn fixed_renders_keep_their_bytes() {
     let dir = procs::scratch("golden");

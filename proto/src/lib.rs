@@ -29,7 +29,16 @@ pub mod pb {
 }
 
 /// Bumped whenever a message changes meaning.
-pub const PROTOCOL_VERSION: u32 = 15;
+pub const PROTOCOL_VERSION: u32 = 16;
+
+/// The numerics' version: bumped whenever the bytes of a fixed render
+/// change on purpose (new sampling, new sums; `tests/golden.rs` keeps each
+/// version's table and fails when the table changes without a new
+/// version). Workers say theirs in Hello and one that differs from the
+/// coordinator's is refused (its photons would add up to neither build's
+/// image); a checkpoint holds it in its identity, so a build whose images
+/// differ does not resume it.
+pub const NUMERICS_VERSION: u32 = 1;
 
 /// The most pixels an image has, and the most regions an SPPM/PPM grid
 /// has: 2^25, 8K UHD (7680 x 4320) and a little more. The coordinator

@@ -7,7 +7,7 @@ use super::causes::{causes, status_text};
 use super::traffic;
 
 use sppm_proto::pb::{self, worker_client::WorkerClient};
-use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
+use sppm_proto::{MAX_MESSAGE_BYTES, NUMERICS_VERSION, PROTOCOL_VERSION};
 use std::path::PathBuf;
 use std::time::Duration;
 use tokio::io::AsyncBufReadExt;
@@ -280,6 +280,13 @@ pub async fn connect(addr: &str, creds: &Credentials) -> Result<WorkerConn, Conn
         return Err(err(format!(
             "speaks protocol {}, this coordinator {}",
             hello.protocol_version, PROTOCOL_VERSION
+        )));
+    }
+    if hello.numerics_version != NUMERICS_VERSION {
+        return Err(err(format!(
+            "computes numerics version {}, this coordinator {}: a build whose images differ, \
+             so its photons would add up to neither build's image",
+            hello.numerics_version, NUMERICS_VERSION
         )));
     }
     Ok(WorkerConn {

@@ -32,7 +32,9 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// 9: the checksum after the body; the decode has a limit.
 /// 10: the iteration's settings in the identity as their protobuf bytes
 /// (`sppm_proto::iteration`), with `--max-photon-depth` among them.
-const VERSION: u32 = 10;
+/// 11: the numerics' version (`sppm_proto::NUMERICS_VERSION`) first in
+/// the identity.
+const VERSION: u32 = 11;
 
 /// Bytes of the checksum (BLAKE3) at the end of a file.
 const CHECKSUM: usize = 32;
@@ -52,6 +54,9 @@ const LIMIT: usize = sppm_proto::MAX_PIXELS as usize
 /// in the identity without a change here).
 #[derive(Clone, Debug, PartialEq, bincode::Encode, bincode::Decode)]
 pub struct Identity {
+    /// The build's numerics (`sppm_proto::NUMERICS_VERSION`): statistics
+    /// of another build's images resume into an image of neither.
+    pub numerics: u32,
     pub scene_hash: [u8; 32],
     pub ppm: bool,
     pub strata: u32,
@@ -66,6 +71,7 @@ pub struct Identity {
 impl Identity {
     pub fn of(scene_hash: [u8; 32], s: &ProgressiveSettings) -> Identity {
         Identity {
+            numerics: sppm_proto::NUMERICS_VERSION,
             scene_hash,
             ppm: s.ppm,
             strata: s.strata,
@@ -79,6 +85,12 @@ impl Identity {
     /// What differs between a checkpoint's render and this one, in words.
     pub fn differences(&self, other: &Identity) -> Vec<String> {
         let mut d = Vec::new();
+        if self.numerics != other.numerics {
+            d.push(format!(
+                "the numerics (version {} in the checkpoint, {} now): a build whose images differ wrote it",
+                self.numerics, other.numerics
+            ));
+        }
         if self.scene_hash != other.scene_hash {
             d.push("the scene (its content hash differs)".to_string());
         }

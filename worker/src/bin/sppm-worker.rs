@@ -73,6 +73,12 @@ struct Args {
     /// Fault injection for tests: report an infinite scene diameter.
     #[arg(long, hide = true)]
     infinite_diameter: bool,
+    /// For tests: say this protocol version in Hello, as another build would.
+    #[arg(long, hide = true)]
+    announce_protocol: Option<u32>,
+    /// For tests: say this numerics version in Hello, as another build would.
+    #[arg(long, hide = true)]
+    announce_numerics: Option<u32>,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -312,6 +318,8 @@ fn serve_options(
             fail_first_calls: args.fail_first_calls,
             refuse_begin: args.refuse_begin,
             infinite_diameter: args.infinite_diameter,
+            protocol: args.announce_protocol,
+            numerics: args.announce_numerics,
         },
     }
 }

@@ -22,7 +22,7 @@ pub use sppm::{IterationJob, SppmRequestError, photon_batch};
 
 use crate::scene::Scene;
 use sppm_proto::pb::{self, worker_server::WorkerServer};
-use sppm_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
+use sppm_proto::{MAX_MESSAGE_BYTES, NUMERICS_VERSION, PROTOCOL_VERSION};
 use std::future::Future;
 use std::sync::{Arc, Mutex};
 use tonic::{Request, Response, Status};
@@ -67,6 +67,10 @@ pub struct Inject {
     pub refuse_begin: bool,
     /// `LoadScene` reports an infinite scene diameter.
     pub infinite_diameter: bool,
+    /// `Hello` says this protocol version (a worker of another build).
+    pub protocol: Option<u32>,
+    /// `Hello` says this numerics version (a worker of another build).
+    pub numerics: Option<u32>,
 }
 
 impl WorkerService {
@@ -128,7 +132,8 @@ impl pb::worker_server::Worker for WorkerService {
         _: Request<pb::HelloRequest>,
     ) -> Result<Response<pb::HelloReply>, Status> {
         Ok(Response::new(pb::HelloReply {
-            protocol_version: PROTOCOL_VERSION,
+            protocol_version: self.inject.protocol.unwrap_or(PROTOCOL_VERSION),
+            numerics_version: self.inject.numerics.unwrap_or(NUMERICS_VERSION),
             threads: rayon::current_num_threads() as u32,
             worker_version: env!("CARGO_PKG_VERSION").into(),
         }))
