@@ -247,16 +247,28 @@ fn a_checkpoint_of_another_render_is_refused() {
     );
 }
 
-/// A worker joins a running render (`--listen` / `--join`) and later
-/// leaves (killed): the render takes its work while it is there and
-/// finishes without it, with the fault-free image.
+/// A worker joins a listening render mid-render (a worker without the
+/// token is turned away), takes jobs, and is killed while the render
+/// still runs: the summary counts its failure, and the image is the
+/// fault-free one. 240 iterations (some 5 s here), so that the kill lands
+/// mid-render on any machine this runs on; the test checks that it did.
 #[test]
 fn a_worker_joins_and_leaves_mid_render() {
     let dir = procs::scratch("fault-join");
-    let expected = reference(&dir);
+    let mut settings = SETTINGS;
+    settings[5] = "240";
+    assert_eq!(settings[4], "--iterations");
+    let expected_out = dir.join("reference.exr");
+    finish(fault::start_with(
+        &expected_out,
+        &settings,
+        &["--workers", "1"],
+    ));
+    let expected = std::fs::read(&expected_out).unwrap();
     let out = dir.join("joined.exr");
-    let mut coord = start(
+    let mut coord = fault::start_with(
         &out,
+        &settings,
         &[
             "--workers",
             "1",
@@ -266,7 +278,7 @@ fn a_worker_joins_and_leaves_mid_render() {
             "join-me",
         ],
     );
-    let (addr, _stderr) = fault::listening_addr(&mut coord);
+    let (addr, stderr) = fault::listening_addr(&mut coord);
     let mut joiner = Worker::start(&["--threads", "1", "--join", &addr, "--token", "join-me"]);
     // A worker without the render's token is turned away.
     let o = procs::sppm_worker()
@@ -285,15 +297,27 @@ fn a_worker_joins_and_leaves_mid_render() {
         !o.status.success() && err.contains("refused") && err.contains("token"),
         "{err}"
     );
-    std::thread::sleep(Duration::from_millis(1200));
+    // Taken into the render, then a second of jobs.
+    let joined = format!("sppm: worker {} joined", joiner.addr);
+    while stderr
+        .recv_timeout(Duration::from_secs(30))
+        .expect("the coordinator never said the worker joined")
+        != joined
+    {}
+    std::thread::sleep(Duration::from_millis(1000));
+    assert!(
+        coord.try_wait().unwrap().is_none(),
+        "the render ended before the kill: the test needs a longer render"
+    );
     joiner.child.kill().unwrap();
     let o = coord.wait_with_output().unwrap();
     assert!(o.status.success(), "sppm failed");
     let stdout = String::from_utf8_lossy(&o.stdout);
-    let joined = procs::worker_counts(&stdout, &joiner.addr);
+    let counts =
+        procs::worker_counts(&stdout, &joiner.addr).expect("a summary line for the joiner");
     assert!(
-        joined.is_some_and(|c| c.jobs >= 1),
-        "the joined worker did no work: {stdout}"
+        counts.jobs >= 1 && counts.failed >= 1,
+        "the joined worker did no work, or its kill was not counted: {stdout}"
     );
     assert_eq!(
         std::fs::read(&out).unwrap(),
