@@ -79,6 +79,11 @@ struct Args {
     /// For tests: say this numerics version in Hello, as another build would.
     #[arg(long, hide = true)]
     announce_numerics: Option<u32>,
+    /// Fault injection for tests: RPC:N exits when the N-th call of RPC
+    /// (RenderTile, TracePhotonMap, IrradianceRecords, BeginIteration,
+    /// TracePhotons, TakePartial) arrives, as a worker killed mid-pass.
+    #[arg(long, hide = true, value_parser = crash_on)]
+    crash_on: Option<(sppm_worker::service::Rpc, u32)>,
     /// Rendering threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -96,6 +101,26 @@ struct Args {
     /// worker makes sure it never outlives it, even after a kill -9.
     #[arg(long, hide = true)]
     exit_with_stdin: bool,
+}
+
+/// `RPC:N`, N from 1.
+fn crash_on(s: &str) -> Result<(sppm_worker::service::Rpc, u32), String> {
+    let (rpc, n) = s.split_once(':').ok_or("expected RPC:N")?;
+    let n: u32 = n.parse().map_err(|e| format!("{n:?}: {e}"))?;
+    if n == 0 {
+        return Err("N counts calls from 1".into());
+    }
+    use sppm_worker::service::Rpc;
+    let rpc = match rpc {
+        "RenderTile" => Rpc::RenderTile,
+        "TracePhotonMap" => Rpc::TracePhotonMap,
+        "IrradianceRecords" => Rpc::IrradianceRecords,
+        "BeginIteration" => Rpc::BeginIteration,
+        "TracePhotons" => Rpc::TracePhotons,
+        "TakePartial" => Rpc::TakePartial,
+        _ => return Err(format!("{rpc:?} is no RPC a worker can crash in")),
+    };
+    Ok((rpc, n))
 }
 
 /// A non-negative, finite number of seconds.
@@ -320,6 +345,7 @@ fn serve_options(
             infinite_diameter: args.infinite_diameter,
             protocol: args.announce_protocol,
             numerics: args.announce_numerics,
+            crash_on: args.crash_on,
         },
     }
 }

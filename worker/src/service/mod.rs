@@ -55,6 +55,8 @@ pub struct WorkerService {
     /// to fail counting down.
     inject: Inject,
     calls_to_fail: Arc<std::sync::atomic::AtomicU32>,
+    /// Calls of [`Inject::crash_on`]'s RPC so far.
+    crash_calls: Arc<std::sync::atomic::AtomicU32>,
 }
 
 /// Faults a worker can be told to show, for tests of the coordinator's
@@ -71,9 +73,37 @@ pub struct Inject {
     pub protocol: Option<u32>,
     /// `Hello` says this numerics version (a worker of another build).
     pub numerics: Option<u32>,
+    /// The process exits at once when the n-th call (from 1) of this RPC
+    /// arrives, without answering: a worker killed in the middle of that
+    /// pass, at a point a test can choose.
+    pub crash_on: Option<(Rpc, u32)>,
+}
+
+/// The RPCs of a pass that a test may crash a worker in ([`Inject::crash_on`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rpc {
+    // Named as in proto/sppm.proto, and as `--crash-on` takes them.
+    RenderTile,
+    TracePhotonMap,
+    IrradianceRecords,
+    BeginIteration,
+    TracePhotons,
+    TakePartial,
 }
 
 impl WorkerService {
+    /// Exits the process if this call of `rpc` is the one to crash in.
+    fn crash_point(&self, rpc: Rpc) {
+        use std::sync::atomic::Ordering::SeqCst;
+        if let Some((at, n)) = self.inject.crash_on
+            && at == rpc
+            && self.crash_calls.fetch_add(1, SeqCst) + 1 == n
+        {
+            eprintln!("sppm-worker: crashing in call {n} of {rpc:?}, as told");
+            std::process::exit(137);
+        }
+    }
+
     /// An injected transient fault, while any are left to show.
     fn injected_failure(&self) -> Result<(), Status> {
         use std::sync::atomic::Ordering::SeqCst;
@@ -176,6 +206,7 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::TileRequest>,
     ) -> Result<Response<pb::TileResult>, Status> {
+        self.crash_point(Rpc::RenderTile);
         self.injected_failure()?;
         let req = req.into_inner();
         let start = std::time::Instant::now();
@@ -213,6 +244,7 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::PhotonMapBatch>,
     ) -> Result<Response<pb::StoredPhotons>, Status> {
+        self.crash_point(Rpc::TracePhotonMap);
         let req = req.into_inner();
         let hash = convert::scene_hash(&req.scene_hash)
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
@@ -231,6 +263,7 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::TileRequest>,
     ) -> Result<Response<pb::RecordBatch>, Status> {
+        self.crash_point(Rpc::IrradianceRecords);
         let job = PmTileJob::try_from(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         let scene = self.scene(&job.scene_hash)?;
@@ -248,6 +281,7 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::IterationRequest>,
     ) -> Result<Response<pb::IterationReply>, Status> {
+        self.crash_point(Rpc::BeginIteration);
         let mut req = req.into_inner();
         stall_once(&self.stall_first_begin, "BeginIteration").await;
         if self.inject.refuse_begin {
@@ -272,6 +306,7 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::PhotonBatch>,
     ) -> Result<Response<pb::PhotonsTraced>, Status> {
+        self.crash_point(Rpc::TracePhotons);
         let (hash, iteration, first, count) = sppm::photon_batch(req.get_ref())
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
         self.injected_failure()?;
@@ -287,6 +322,7 @@ impl pb::worker_server::Worker for WorkerService {
         &self,
         req: Request<pb::PartialRequest>,
     ) -> Result<Response<pb::PhotonPartial>, Status> {
+        self.crash_point(Rpc::TakePartial);
         let r = req.into_inner();
         let hash = convert::scene_hash(&r.scene_hash)
             .map_err(|e| Status::invalid_argument(e.to_string()))?;
@@ -403,6 +439,7 @@ pub async fn run(
         stall_first_begin: Arc::new(Mutex::new(stall_first_begin)),
         inject,
         calls_to_fail: Arc::new(inject.fail_first_calls.into()),
+        crash_calls: Arc::default(),
         token: token.as_deref().map(Arc::from),
         ..Default::default()
     };
