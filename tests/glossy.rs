@@ -1,0 +1,368 @@
+//! The glTF metallic-roughness BRDF against the specification, not against
+//! our own BSDF: a floor of three materials (a rough metal, a dielectric
+//! with `KHR_materials_specular` and `KHR_materials_ior`, a half-metal)
+//! under one directional light, with nothing else in the scene. Each
+//! pixel's radiance is then f(v, l) E (n . l) exactly (no indirect light:
+//! what the floor reflects leaves the scene), with f written out below
+//! from Appendix B of the glTF 2.0 specification and the two extensions'
+//! texts, in f64, and averaged over the pixel's footprint.
+
+use serde_json::{Value, json};
+use sppm_tests::gltf::{Mesh, add_punctual_light, document, quad, write};
+use sppm_tests::image::Rgb;
+use sppm_tests::procs;
+
+/// A material of the floor: base colour, metallic, roughness, and for a
+/// dielectric the specular factor, specular colour and IOR.
+#[derive(Clone, Copy)]
+struct Material {
+    base: [f64; 3],
+    metallic: f64,
+    roughness: f64,
+    specular: f64,
+    specular_color: [f64; 3],
+    ior: f64,
+}
+
+/// x < -1, -1 <= x < 1, x >= 1.
+const MATERIALS: [Material; 3] = [
+    Material {
+        base: [0.95, 0.64, 0.54],
+        metallic: 1.0,
+        roughness: 0.35,
+        specular: 1.0,
+        specular_color: [1.0; 3],
+        ior: 1.5,
+    },
+    Material {
+        base: [0.2, 0.4, 0.7],
+        metallic: 0.0,
+        roughness: 0.5,
+        specular: 0.8,
+        specular_color: [1.0, 0.8, 0.6],
+        ior: 1.7,
+    },
+    Material {
+        base: [0.8, 0.8, 0.3],
+        metallic: 0.5,
+        roughness: 0.3,
+        specular: 1.0,
+        specular_color: [1.0; 3],
+        ior: 1.5,
+    },
+];
+
+fn material_at(x: f64) -> Material {
+    MATERIALS[if x < -1.0 {
+        0
+    } else if x < 1.0 {
+        1
+    } else {
+        2
+    }]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn unit(a: [f64; 3]) -> [f64; 3] {
+    let n = dot(a, a).sqrt();
+    a.map(|c| c / n)
+}
+
+/// glTF 2.0, Appendix B (B.3.1-B.3.5), with KHR_materials_specular and
+/// KHR_materials_ior: for view v and light l about normal n = +y,
+///
+/// ```text
+/// D = a^2 / (pi ((n.h)^2 (a^2 - 1) + 1)^2),  a = roughness^2
+/// V = 1 / (2 (n.l sqrt((n.v)^2 (1 - a^2) + a^2) + n.v sqrt((n.l)^2 (1 - a^2) + a^2)))
+/// metal      = F(c, 1) D V
+/// dielectric = (1 - F(f0, f90)) c / pi + F(f0, f90) D V
+/// f0 = min(((ior - 1) / (ior + 1))^2 specular_color, 1) specular, f90 = specular
+/// F(f0, f90) = f0 + (f90 - f0) (1 - |v.h|)^5
+/// f = mix(dielectric, metal, metallic)
+/// ```
+fn brdf(m: &Material, v: [f64; 3], l: [f64; 3]) -> [f64; 3] {
+    let (nv, nl) = (v[1], l[1]);
+    if nv <= 0.0 || nl <= 0.0 {
+        return [0.0; 3];
+    }
+    let h = unit([v[0] + l[0], v[1] + l[1], v[2] + l[2]]);
+    let (nh, vh) = (h[1], dot(v, h).abs());
+    let a2 = m.roughness.powi(4);
+    let d = a2 / (std::f64::consts::PI * (nh * nh * (a2 - 1.0) + 1.0).powi(2));
+    let vis =
+        0.5 / (nl * (nv * nv * (1.0 - a2) + a2).sqrt() + nv * (nl * nl * (1.0 - a2) + a2).sqrt());
+    let w = (1.0 - vh).powi(5);
+    let f0_ior = ((m.ior - 1.0) / (m.ior + 1.0)).powi(2);
+    [0, 1, 2].map(|c| {
+        let metal = (m.base[c] + (1.0 - m.base[c]) * w) * d * vis;
+        let f0 = (f0_ior * m.specular_color[c]).min(1.0) * m.specular;
+        let f = f0 + (m.specular - f0) * w;
+        let dielectric = (1.0 - f) * m.base[c] / std::f64::consts::PI + f * d * vis;
+        dielectric * (1.0 - m.metallic) + metal * m.metallic
+    })
+}
+
+/// The light comes from far away, low over the floor's far end, so that
+/// the highlights lie in the view: l = unit(0, 1, -3), irradiance E on a
+/// surface facing it.
+const TO_LIGHT: [f64; 3] = [0.0, 0.316_227_766_016_837_94, -0.948_683_298_050_513_8];
+const E: f64 = 2.0;
+const IMAGE: [usize; 2] = [48, 32];
+const YFOV: f64 = 0.8;
+
+fn scene() -> Value {
+    let meshes: Vec<Mesh> = [(-20.0, -1.0), (-1.0, 1.0), (1.0, 20.0)]
+        .iter()
+        .zip(MATERIALS)
+        .map(|(&(x0, x1), m)| Mesh {
+            // The floor y = -1 (facing up), from z = 0 to z = -60.
+            triangles: quad(
+                [x0, -1.0, 0.0],
+                [x1, -1.0, 0.0],
+                [x1, -1.0, -60.0],
+                [x0, -1.0, -60.0],
+            )
+            .to_vec(),
+            material: json!({
+                "pbrMetallicRoughness": {
+                    "baseColorFactor": [m.base[0], m.base[1], m.base[2], 1.0],
+                    "metallicFactor": m.metallic,
+                    "roughnessFactor": m.roughness
+                },
+                "extensions": {
+                    "KHR_materials_specular": {
+                        "specularFactor": m.specular,
+                        "specularColorFactor": m.specular_color
+                    },
+                    "KHR_materials_ior": {"ior": m.ior}
+                }
+            }),
+        })
+        .collect();
+    let mut doc = document(&meshes, Some(([0.0; 3], YFOV as f32)));
+    doc["extensionsUsed"]
+        .as_array_mut()
+        .unwrap()
+        .push("KHR_materials_ior".into());
+    // The light shines along its node's -z: turned from (0, 0, -1) to
+    // -TO_LIGHT, about x.
+    let travel = TO_LIGHT.map(|c| -c);
+    let (a, b) = ([0.0, 0.0, -1.0], travel);
+    let axis = [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ];
+    let w = 1.0 + dot(a, b);
+    let n = (dot(axis, axis) + w * w).sqrt();
+    let q = [axis[0] / n, axis[1] / n, axis[2] / n, w / n].map(|c| c as f32);
+    add_punctual_light(
+        &mut doc,
+        json!({"type": "directional", "color": [1.0, 1.0, 1.0], "intensity": E}),
+        [0.0, 5.0, 0.0],
+        q,
+    );
+    doc
+}
+
+/// Each pixel's expected radiance: f E (n . l) averaged over 24 x 24 points
+/// of the pixel (the box filter); None where a point misses the floor.
+fn expected() -> Vec<Option<[f64; 3]>> {
+    let t = (YFOV / 2.0).tan();
+    let aspect = IMAGE[0] as f64 / IMAGE[1] as f64;
+    let k = 24;
+    let mut out = Vec::new();
+    for py in 0..IMAGE[1] {
+        for px in 0..IMAGE[0] {
+            let mut sum = Some([0.0; 3]);
+            for j in 0..k {
+                for i in 0..k {
+                    let u = (px as f64 + (i as f64 + 0.5) / k as f64) / IMAGE[0] as f64;
+                    let v = (py as f64 + (j as f64 + 0.5) / k as f64) / IMAGE[1] as f64;
+                    let d = unit([(2.0 * u - 1.0) * t * aspect, (1.0 - 2.0 * v) * t, -1.0]);
+                    let s = -1.0 / d[1];
+                    let p = [s * d[0], -1.0, s * d[2]];
+                    if d[1] >= 0.0 || p[2] < -60.0 || p[0].abs() > 20.0 {
+                        sum = None;
+                        continue;
+                    }
+                    // A pixel across a seam of two materials is left out:
+                    // its average depends on where its few samples fall.
+                    let first = material_at(
+                        -1.0 / (((1.0 - 2.0 * (py as f64 + 0.5) / IMAGE[1] as f64) * t).min(-1e-9))
+                            * (2.0 * (px as f64 + 0.5) / IMAGE[0] as f64 - 1.0)
+                            * t
+                            * aspect,
+                    );
+                    let m = material_at(p[0]);
+                    if m.roughness != first.roughness {
+                        sum = None;
+                        continue;
+                    }
+                    let f = brdf(&m, d.map(|c| -c), TO_LIGHT);
+                    if let Some(sum) = sum.as_mut() {
+                        for c in 0..3 {
+                            sum[c] += f[c] * E * TO_LIGHT[1];
+                        }
+                    }
+                }
+            }
+            out.push(sum.map(|s| s.map(|s| s / (k * k) as f64)));
+        }
+    }
+    out
+}
+
+/// Which of the 9 groups (material x band of 4 rows, rows 20-31) pixel
+/// (x, y) falls in, if any. Near the horizon (rows 16-19, the floor beyond
+/// 8 m) a pixel spans metres of floor, and its few samples tell little of
+/// its average; above it is the sky.
+fn group(x: usize, y: usize) -> Option<usize> {
+    if y < 20 {
+        return None;
+    }
+    let t = (YFOV / 2.0).tan();
+    let aspect = IMAGE[0] as f64 / IMAGE[1] as f64;
+    let sy = (1.0 - 2.0 * (y as f64 + 0.5) / IMAGE[1] as f64) * t;
+    let sx = (2.0 * (x as f64 + 0.5) / IMAGE[0] as f64 - 1.0) * t * aspect;
+    let floor_x = -sx / sy;
+    let m = if floor_x < -1.0 {
+        0
+    } else if floor_x < 1.0 {
+        1
+    } else {
+        2
+    };
+    Some(m * 3 + (y - 20) / 4)
+}
+
+/// The relative error of each group's summed radiance (per channel) in
+/// the render of `flags` with `seed`, against the specification's.
+fn group_errors(dir: &std::path::Path, flags: &[&str], seed: &str) -> Vec<f64> {
+    let path = write(dir, "floor.gltf", &scene());
+    let out = dir.join(format!("{}-{seed}.exr", flags[1]));
+    let size = [
+        "--width",
+        "48",
+        "--height",
+        "32",
+        "--workers",
+        "1",
+        "--seed",
+        seed,
+    ];
+    procs::render(&path, &out, &[&size[..], flags].concat());
+    let img = Rgb::read(&out);
+    let want = expected();
+    let (mut got_sum, mut want_sum) = ([[0.0f64; 3]; 9], [[0.0f64; 3]; 9]);
+    for (k, w) in want.iter().enumerate() {
+        let (x, y) = (k % IMAGE[0], k / IMAGE[0]);
+        let got = img.at(x, y);
+        if y < IMAGE[1] / 2 {
+            assert!(
+                got == [0.0; 3],
+                "{}: pixel ({x}, {y}) sees the sky, but {got:?}",
+                flags[1]
+            );
+            continue;
+        }
+        // A pixel across a seam of two materials is left out (None).
+        if let (Some(g), Some(w)) = (group(x, y), w) {
+            for c in 0..3 {
+                got_sum[g][c] += got[c] as f64;
+                want_sum[g][c] += w[c];
+            }
+        }
+    }
+    (0..9)
+        .flat_map(|g| (0..3).map(move |c| (g, c)))
+        .map(|(g, c)| got_sum[g][c] / want_sum[g][c] - 1.0)
+        .collect()
+}
+
+/// The renders, and the most a group's relative error may be: 8 sd of a
+/// group's error over seeds 1-8 (`measure_glossy_noise`, 2026-12-22: pt
+/// 0.00136, SPPM 0.00001, pm 0.00120; the largest mean error of a group
+/// over those seeds was 0.0009, 0.00002 and 0.0010: no bias beside the
+/// noise), and for SPPM, whose 64 stratified iterations leave almost no
+/// noise, the 24 x 24 quadrature's own error beside it (the means moved
+/// by 0.0001 from 8 x 8 points to 24 x 24). The mistakes it guards
+/// against are larger: broken on purpose, f90 = 1 for the dielectric
+/// instead of the specular factor moved pt's worst group by 0.20, and a
+/// visibility term 5% too large by 0.05.
+const RENDERS: [(&[&str], f64); 3] = [
+    (&["--integrator", "pt", "--spp", "64"], 0.011),
+    (
+        &[
+            "--integrator",
+            "sppm",
+            "--iterations",
+            "64",
+            "--photons-per-iteration",
+            "2000",
+        ],
+        0.0002,
+    ),
+    (
+        &[
+            "--integrator",
+            "pm",
+            "--spp",
+            "64",
+            "--global-photons",
+            "2000",
+            "--caustic-photons",
+            "2000",
+        ],
+        0.0096,
+    ),
+];
+
+/// pt, SPPM and pm against the specification's radiance, group by group.
+#[test]
+fn the_metallic_roughness_brdf_matches_the_specification() {
+    let dir = procs::scratch("glossy");
+    for (flags, tol) in RENDERS {
+        let e = group_errors(&dir, flags, "1");
+        let worst = e.iter().fold(0f64, |m, x| m.max(x.abs()));
+        assert!(
+            worst <= tol,
+            "{}: a group is {worst:.4} off the specification (at most {tol})",
+            flags[1]
+        );
+    }
+}
+
+/// `GLOSSY_SEEDS=1,...,8 cargo test --release -p sppm-tests --test glossy
+/// -- --ignored --nocapture`: each render's sd of a group's error.
+#[test]
+#[ignore]
+fn measure_glossy_noise() {
+    let dir = procs::scratch("glossy-noise");
+    let var = std::env::var("GLOSSY_SEEDS").unwrap_or_else(|_| "1,2,3,4".into());
+    for (flags, _) in RENDERS {
+        let all: Vec<Vec<f64>> = var
+            .split(',')
+            .map(|s| group_errors(&dir, flags, s))
+            .collect();
+        let n = all.len() as f64;
+        let k = all[0].len();
+        let means: Vec<f64> = (0..k)
+            .map(|j| all.iter().map(|v| v[j]).sum::<f64>() / n)
+            .collect();
+        let sd = ((0..k)
+            .map(|j| all.iter().map(|v| (v[j] - means[j]).powi(2)).sum::<f64>())
+            .sum::<f64>()
+            / (k as f64 * (n - 1.0)))
+            .sqrt();
+        let worst_mean = means.iter().fold(0f64, |m, x| m.max(x.abs()));
+        let worst = all.iter().flatten().fold(0f64, |m, x| m.max(x.abs()));
+        eprintln!(
+            "{}: sd of a group {sd:.5}, largest mean over seeds {worst_mean:.5}, worst {worst:.5}",
+            flags[1]
+        );
+    }
+}
