@@ -366,3 +366,119 @@ fn measure_glossy_noise() {
         );
     }
 }
+
+/// Rough metal spheres (roughness 0.2, 0.4, 0.6) on a grey floor under a
+/// square light, against Mitsuba 3's `principled` BSDF (metallic 1:
+/// Schlick Fresnel from the base colour, GGX with alpha = roughness^2;
+/// `scenes/glossy-spheres/README.md` has the mapping and the known
+/// differences). Compared over four regions, the floor and each sphere
+/// where it faces the camera (n . v >= 0.5: Mitsuba's Smith masking is the
+/// separable form, glTF's the height-correlated one, which differ most at
+/// grazing angles), from the 8 x 8-pixel blocks the mask gives wholly to
+/// one region: each region's summed radiance per channel, ours and the
+/// reference's.
+fn sphere_regions(flags: &[&str], seed: &str) -> Vec<(f64, f64)> {
+    let scene_dir = procs::repo().join("scenes/glossy-spheres");
+    let dir = procs::scratch(&format!("glossy-spheres-{}-{seed}", flags[1]));
+    let out = dir.join("out.exr");
+    let size = [
+        "--width",
+        "128",
+        "--height",
+        "96",
+        "--workers",
+        "1",
+        "--seed",
+        seed,
+    ];
+    procs::render(
+        &scene_dir.join("scene.gltf"),
+        &out,
+        &[&size[..], flags].concat(),
+    );
+    let ours = Rgb::read(&out).block_average(8);
+    let reference = Rgb::read(&scene_dir.join("reference.exr")).block_average(8);
+    let mask = Rgb::read(&scene_dir.join("reference.mask.exr")).block_average(8);
+    let mut sums = vec![(0.0, 0.0); 12];
+    for k in 0..ours.data.len() {
+        let m = mask.data[k][0];
+        // A block wholly in region 1 (the floor) to 4 (sphere 2).
+        if m < 1.0 || m.fract() != 0.0 {
+            continue;
+        }
+        for c in 0..3 {
+            let s = &mut sums[(m as usize - 1) * 3 + c];
+            s.0 += ours.data[k][c] as f64;
+            s.1 += reference.data[k][c] as f64;
+        }
+    }
+    sums
+}
+
+/// Our renders of the spheres, and each region's sd of its relative error
+/// (the largest of its channels; floor, spheres 0, 1, 2) over seeds 1-8
+/// (`measure_glossy_spheres_noise`, 2026-12-22; the regions' mean errors
+/// over those seeds were all within 0.0015 for pt and 0.006 for SPPM, with
+/// no sign beyond the noise). A region may be off by 5 of its sd, plus the
+/// reference's own noise (16 x 1,024 samples a pixel: a quarter of pt's sd
+/// or less, 0.001 on the floor) and, on a sphere, 1% for the masking's
+/// known difference (README).
+const SPHERE_RENDERS: [(&[&str], [f64; 4]); 2] = [
+    (
+        &["--integrator", "pt", "--spp", "1024"],
+        [0.00047, 0.00883, 0.00411, 0.00151],
+    ),
+    (
+        &["--integrator", "sppm", "--iterations", "256"],
+        [0.00055, 0.01138, 0.02965, 0.00763],
+    ),
+];
+
+#[test]
+fn rough_metal_spheres_match_mitsuba() {
+    for (flags, sd) in SPHERE_RENDERS {
+        let regions = sphere_regions(flags, "1");
+        for (j, &(ours, reference)) in regions.iter().enumerate() {
+            let region = j / 3;
+            let tol = 5.0 * sd[region] + if region == 0 { 0.001 } else { 0.01 };
+            let e = ours / reference - 1.0;
+            assert!(
+                reference > 0.0 && e.abs() <= tol,
+                "{}: region {region} (0 the floor, then the spheres) channel {} is {e:+.4} off Mitsuba's (at most {tol:.4})",
+                flags[1],
+                j % 3
+            );
+        }
+    }
+}
+
+/// `GLOSSY_SEEDS=1,...,8 cargo test --release -p sppm-tests --test glossy
+/// -- --ignored --nocapture`: per render, the sd of a region's relative
+/// error over seeds, and its mean.
+#[test]
+#[ignore]
+fn measure_glossy_spheres_noise() {
+    let var = std::env::var("GLOSSY_SEEDS").unwrap_or_else(|_| "1,2,3,4".into());
+    for (flags, _) in SPHERE_RENDERS {
+        let all: Vec<Vec<f64>> = var
+            .split(',')
+            .map(|s| {
+                sphere_regions(flags, s)
+                    .iter()
+                    .map(|r| r.0 / r.1 - 1.0)
+                    .collect()
+            })
+            .collect();
+        let n = all.len() as f64;
+        for j in 0..all[0].len() {
+            let mean = all.iter().map(|v| v[j]).sum::<f64>() / n;
+            let sd = (all.iter().map(|v| (v[j] - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            eprintln!(
+                "{} region {} channel {}: mean {mean:+.5}, sd {sd:.5}",
+                flags[1],
+                j / 3 + 1,
+                j % 3
+            );
+        }
+    }
+}
