@@ -461,6 +461,8 @@ fn a_peer_that_never_answers_is_named_within_its_deadline() {
     // nothing here ever reads or writes.
     let silent = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = silent.local_addr().unwrap().to_string();
+    // Built first, so that the time is the render's alone.
+    procs::bin_dir();
     let started = std::time::Instant::now();
     let o = procs::sppm()
         .args(["render", "--quiet", "--connect", &addr, "--out"])
@@ -474,7 +476,13 @@ fn a_peer_that_never_answers_is_named_within_its_deadline() {
         err.contains(&addr) && err.contains("did not answer Hello within 10 s"),
         "{err}"
     );
-    // (Not a timing test: it shows the call ended by its deadline.)
-    eprintln!("refused after {:.1} s", started.elapsed().as_secs_f64());
+    // Ended by the deadline: not before it (the Hello was waited for),
+    // and not long after (nothing else waited on the peer). The upper
+    // bound leaves 10 s for a loaded machine's start-up and scene load.
+    let took = started.elapsed().as_secs_f64();
+    assert!(
+        (9.5..20.0).contains(&took),
+        "refused after {took:.1} s, for a Hello deadline of 10 s"
+    );
     drop(silent);
 }
