@@ -3,6 +3,7 @@
 //! reading it is seen (bump `VERSION` in `sppm/checkpoint.rs` and replace
 //! the file in the same commit). Damaged checkpoints are refused by name.
 
+use sppm_tests::checkpoint::first_region;
 use sppm_tests::procs;
 use std::path::{Path, PathBuf};
 
@@ -62,20 +63,6 @@ fn a_stored_checkpoint_keeps_loading() {
         std::fs::read(&fresh).unwrap(),
         "the stored checkpoint resumed to another image"
     );
-}
-
-/// The byte offset of the first region's (N, R^2, tau) in a checkpoint of
-/// 256 pixels: bincode's standard encoding writes a vector's length 256 as
-/// the varint 0xFB 0x00 0x01, then each region as five little-endian f64
-/// (40 bytes), and right after them the direct light's vector, of the same
-/// length: the one place where two such lengths lie 3 + 256 x 40 bytes apart.
-fn first_region(bytes: &[u8]) -> usize {
-    let len = [0xFB, 0x00, 0x01];
-    let gap = 3 + 256 * 40;
-    (0..bytes.len() - gap - 3)
-        .find(|&i| bytes[i..i + 3] == len && bytes[i + gap..i + gap + 3] == len)
-        .expect("the regions in the stored checkpoint")
-        + 3
 }
 
 /// `bytes` with its checksum made again for what it now holds (as one who

@@ -125,9 +125,16 @@ fn white_furnace_sppm_and_ppm() {
     }
 }
 
-/// 10^4 iterations of 256 photons on a 16 x 16 furnace (albedo 0.8): the
-/// radii shrink some 17-fold in area, nothing turns NaN or Inf, and the
-/// image mean is still within 1% of 5.
+/// 10^4 iterations of 256 photons on a 16 x 16 furnace (albedo 0.8):
+/// nothing turns NaN or Inf, the image mean is still within 1% of 5, and
+/// every region's radius has shrunk as much as its photon count allows.
+/// Read from the final checkpoint, a region of count N (alpha 0.7, R0^2 =
+/// 0.01) lies between the two extremes of the schedule: all its photons in
+/// one iteration (R^2 = alpha R0^2, the least shrinking) and in
+/// infinitely many small ones after a first of one photon (the continuous
+/// limit, R^2 = alpha R0^2 (N / alpha)^((alpha - 1) / alpha), the most: a
+/// step of M photons shrinks ln R^2 by less than the integral of
+/// (1 - 1/alpha) dN / N over its alpha M, by Bernoulli's inequality).
 #[test]
 fn ten_thousand_iterations_stay_stable() {
     let dir = procs::scratch("sppm-stability");
@@ -151,8 +158,24 @@ fn ten_thousand_iterations_stay_stable() {
             "1",
             "--snapshot-every",
             "0",
+            "--checkpoint",
+            dir.join("stable.ckpt").to_str().unwrap(),
         ],
     );
+    let regions = sppm_tests::checkpoint::regions(&std::fs::read(dir.join("stable.ckpt")).unwrap());
+    let (alpha, r0_2) = (0.7f64, 0.01f64);
+    let mut shrink = 0.0;
+    for &(n, r2) in &regions {
+        assert!(n > 0.0, "a region received no photon in 10^4 iterations");
+        let most = alpha * r0_2 * (n / alpha).powf((alpha - 1.0) / alpha);
+        assert!(
+            r2 <= alpha * r0_2 * (1.0 + 1e-12) && r2 >= most * (1.0 - 1e-9),
+            "a region of count N = {n} has R^2 = {r2}, outside [{most}, {}]",
+            alpha * r0_2
+        );
+        shrink += r0_2 / r2 / regions.len() as f64;
+    }
+    eprintln!("the radii shrank {shrink:.1}-fold in area on average");
     let img = Rgb::read(&out);
     assert!(
         img.data.iter().flatten().all(|v| v.is_finite() && *v > 0.0),
