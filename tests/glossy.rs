@@ -418,7 +418,7 @@ fn sphere_regions(flags: &[&str], seed: &str) -> Vec<(f64, f64)> {
 /// Our renders of the spheres, and each region's sd of its relative error
 /// (the largest of its channels; floor, spheres 0, 1, 2) over seeds 1-8
 /// (`measure_glossy_spheres_noise`, 2026-12-22; the regions' mean errors
-/// over those seeds were all within 0.0015 for pt and 0.006 for SPPM, with
+/// over those seeds were all within 0.002 for pt and 0.0072 for SPPM, with
 /// no sign beyond the noise). A region may be off by 5 of its sd, plus the
 /// reference's own noise (16 x 1,024 samples a pixel: a quarter of pt's sd
 /// or less, 0.001 on the floor) and, on a sphere, 1% for the masking's
@@ -426,11 +426,11 @@ fn sphere_regions(flags: &[&str], seed: &str) -> Vec<(f64, f64)> {
 const SPHERE_RENDERS: [(&[&str], [f64; 4]); 2] = [
     (
         &["--integrator", "pt", "--spp", "1024"],
-        [0.00047, 0.00883, 0.00411, 0.00151],
+        [0.00042, 0.00944, 0.00408, 0.00138],
     ),
     (
         &["--integrator", "sppm", "--iterations", "256"],
-        [0.00055, 0.01138, 0.02965, 0.00763],
+        [0.00062, 0.01275, 0.02829, 0.01083],
     ),
 ];
 

@@ -68,7 +68,7 @@ def meshes():
     light = [(-l, y, -l), (l, y, -l), (l, y, l), (-l, y, l)]
     out = [("floor", floor, None, [(0, 1, 2), (0, 2, 3)], "floor"),
            ("light", light, None, [(0, 1, 2), (0, 2, 3)], "light")]
-    v, f = icosphere(4)
+    v, f = icosphere(3)
     for i, (x, _, _) in enumerate(SPHERES):
         pos = [(x + RADIUS * p[0], RADIUS + RADIUS * p[1], RADIUS * p[2]) for p in v]
         out.append((f"sphere{i}", pos, v, f, f"metal{i}"))
