@@ -52,14 +52,25 @@ const MATERIALS: [Material; 3] = [
     },
 ];
 
-fn material_at(x: f64) -> Material {
-    MATERIALS[if x < -1.0 {
+/// Which of `MATERIALS` the floor has at x.
+fn material_index(x: f64) -> usize {
+    if x < -1.0 {
         0
     } else if x < 1.0 {
         1
     } else {
         2
-    }]
+    }
+}
+
+/// The floor's x where pixel (px, py)'s centre ray meets it (rows below
+/// the horizon).
+fn centre_floor_x(px: usize, py: usize) -> f64 {
+    let t = (YFOV / 2.0).tan();
+    let aspect = IMAGE[0] as f64 / IMAGE[1] as f64;
+    let sy = (1.0 - 2.0 * (py as f64 + 0.5) / IMAGE[1] as f64) * t;
+    let sx = (2.0 * (px as f64 + 0.5) / IMAGE[0] as f64 - 1.0) * t * aspect;
+    -sx / sy.min(-1e-9)
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -191,18 +202,12 @@ fn expected() -> Vec<Option<[f64; 3]>> {
                     }
                     // A pixel across a seam of two materials is left out:
                     // its average depends on where its few samples fall.
-                    let first = material_at(
-                        -1.0 / (((1.0 - 2.0 * (py as f64 + 0.5) / IMAGE[1] as f64) * t).min(-1e-9))
-                            * (2.0 * (px as f64 + 0.5) / IMAGE[0] as f64 - 1.0)
-                            * t
-                            * aspect,
-                    );
-                    let m = material_at(p[0]);
-                    if m.roughness != first.roughness {
+                    let m = material_index(p[0]);
+                    if m != material_index(centre_floor_x(px, py)) {
                         sum = None;
                         continue;
                     }
-                    let f = brdf(&m, d.map(|c| -c), TO_LIGHT);
+                    let f = brdf(&MATERIALS[m], d.map(|c| -c), TO_LIGHT);
                     if let Some(sum) = sum.as_mut() {
                         for c in 0..3 {
                             sum[c] += f[c] * E * TO_LIGHT[1];
@@ -224,18 +229,7 @@ fn group(x: usize, y: usize) -> Option<usize> {
     if y < 20 {
         return None;
     }
-    let t = (YFOV / 2.0).tan();
-    let aspect = IMAGE[0] as f64 / IMAGE[1] as f64;
-    let sy = (1.0 - 2.0 * (y as f64 + 0.5) / IMAGE[1] as f64) * t;
-    let sx = (2.0 * (x as f64 + 0.5) / IMAGE[0] as f64 - 1.0) * t * aspect;
-    let floor_x = -sx / sy;
-    let m = if floor_x < -1.0 {
-        0
-    } else if floor_x < 1.0 {
-        1
-    } else {
-        2
-    };
+    let m = material_index(centre_floor_x(x, y));
     Some(m * 3 + (y - 20) / 4)
 }
 
