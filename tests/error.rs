@@ -1,6 +1,6 @@
-//! Progressive error estimation end to end: the bound's coverage against
-//! the reference, the automatic stop, and the bias and noise estimates each
-//! against what they estimate.
+//! Progressive error estimation end to end: the automatic stop, and the
+//! bias and noise estimates each against what they estimate (the bound's
+//! coverage is `coverage.rs`'s).
 
 use sppm_tests::gltf::write;
 use sppm_tests::image::Rgb;
@@ -20,195 +20,11 @@ fn beside(out: &Path, suffix: &str) -> PathBuf {
     out.with_file_name(format!("{stem}.{suffix}"))
 }
 
-/// The reference's noise per pixel of a 4 x 4 downsampled image, per
-/// channel: its README's per-channel noise (0.008659, 0.006136, 0.001916)
-/// scaled to the figure without the 1% noisiest pixels (0.003355 of
-/// 0.006226: light edges, caustic and fireflies hold most of the noise)
-/// and divided by 4 for the 16 pixels averaged.
-fn reference_noise_64() -> [f64; 3] {
-    let trim = 0.003355 / 0.006226;
-    [0.008659, 0.006136, 0.001916].map(|s| s * trim / 4.0)
-}
-
-/// The share of pixel channels whose error against the reference lies
-/// within the bound: the bound widened by the reference's own noise `sd`
-/// (per pixel, per channel) at the same confidence (in quadrature: for
-/// Gaussian errors the difference of two noisy images has the two
-/// variances added).
-fn coverage(img: &Rgb, bound: &Rgb, reference: &Rgb, sd: &[[f64; 3]], z: f64) -> f64 {
-    let (mut inside, mut n) = (0, 0);
-    for (i, sds) in sd.iter().enumerate() {
-        for (c, sc) in sds.iter().enumerate() {
-            let e = (img.data[i][c] as f64 - reference.data[i][c] as f64).abs();
-            let b = bound.data[i][c] as f64;
-            if (b * b + (z * sc).powi(2)).sqrt() >= e {
-                inside += 1;
-            }
-            n += 1;
-        }
-    }
-    inside as f64 / n as f64
-}
-
-/// Renders `scene` at 64 x 64 with `iterations` at each confidence of
-/// `windows` (confidence, z, lowest, highest coverage) and asserts each
-/// coverage is inside its window; the truth is the reference and its
-/// noise per pixel and channel.
-fn check_coverage(
-    dir: &Path,
-    scene: &Path,
-    name: &str,
-    (iterations, seed, camera): (&str, &str, &str),
-    (reference, sd): (&Rgb, &[[f64; 3]]),
-    windows: &[(&str, f64, f64, f64)],
-) {
-    for &(confidence, z, lo, hi) in windows {
-        let out = dir.join(format!("{name}{iterations}-{camera}-{confidence}.exr"));
-        render(
-            scene,
-            &out,
-            &[
-                "--width",
-                "64",
-                "--height",
-                "64",
-                "--iterations",
-                iterations,
-                "--confidence",
-                confidence,
-                "--seed",
-                seed,
-                "--camera-sampler",
-                camera,
-            ],
-        );
-        let img = Rgb::read(&out);
-        let bound = Rgb::read(&beside(&out, "error.exr"));
-        let cov = coverage(&img, &bound, reference, sd, z);
-        eprintln!(
-            "{name}, {iterations} iterations, {camera} camera, confidence {confidence}: coverage {cov:.4}"
-        );
-        assert!(
-            (lo..=hi).contains(&cov),
-            "{name}, {iterations} iterations, {camera} camera, confidence {confidence}: coverage {cov:.4} outside [{lo}, {hi}]"
-        );
-    }
-}
-
-/// cornell-box at 64 x 64 (the reference averaged 4 x 4, so its noise is
-/// small beside ours), at 16, 64 and 256 iterations. Measured with the
-/// initial radius of 4 footprints (seed 0), the bound at confidence 0.5,
-/// 0.9, 0.95 and 0.99 covered 0.521-0.551, 0.891-0.907, 0.936-0.951 and
-/// 0.976-0.983 of the 12,288 pixel channels (with the diagonal's radius
-/// for every pixel, at 3373de5: 0.514-0.535, 0.884-0.896, 0.930-0.940 and
-/// 0.973-0.978; with 2 footprints 0.902 at 0.95 and 16 iterations, too
-/// few photons a disk for the t quantile). At 0.99 it falls short of its
-/// confidence by 1 point: the error's tail (fireflies, light edges) is
-/// heavier than the t quantile assumes. The windows are the measured
-/// range with about 1.5 points either side. Broken on purpose, a noise
-/// term 20% too small fails at once (0.434 at 0.5, 16 iterations); a bound
-/// without its bias term does not (0.875 at 0.9 and 256 iterations): here
-/// the bias adds about a point of coverage, and the bias estimate is
-/// checked on its own against a known Laplacian below.
-#[test]
-fn the_bound_covers_the_true_error_at_its_confidence() {
-    cornell_coverage(
-        "independent",
-        &[
-            ("0.5", 0.6745, 0.505, 0.565),
-            ("0.9", 1.6449, 0.875, 0.92),
-            ("0.95", 1.9600, 0.92, 0.965),
-            ("0.99", 2.5758, 0.96, 0.995),
-        ],
-    );
-}
-
-/// cornell-box's coverage at 16, 64 and 256 iterations, seed 0, with
-/// `camera` samples, inside `windows`.
-fn cornell_coverage(camera: &str, windows: &[(&str, f64, f64, f64)]) {
-    let dir = procs::scratch(&format!("error-coverage-{camera}"));
-    let full = Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr"));
-    let reference = full.block_average(4);
-    let sd = vec![reference_noise_64(); reference.data.len()];
-    for iterations in ["16", "64", "256"] {
-        check_coverage(
-            &dir,
-            &cornell(),
-            "cornell",
-            (iterations, "0", camera),
-            (&reference, &sd),
-            windows,
-        );
-    }
-}
-
-/// With the camera samples from each pixel's Sobol sequences (the
-/// default), a pixel's iterations are no longer independent: stratified,
-/// successive iterations differ more than independent ones would, so the
-/// noise estimate from successive differences overstates the noise of
-/// their mean (1.94x here at 32 iterations, below) and the bound covers
-/// more than its confidence. Measured (seed 0, 16, 64 and 256
-/// iterations): 0.586-0.591 at 0.5, 0.927-0.933 at 0.9, 0.960-0.966 at
-/// 0.95 and 0.986-0.990 at 0.99, at or above the confidence at all four
-/// (with independent samples 0.99 falls a point short). The windows are
-/// the measured range with about 1.5 points either side, none reaching
-/// below the confidence but at 0.99.
-#[test]
-fn the_bound_still_covers_with_stratified_camera_samples() {
-    cornell_coverage(
-        "sobol",
-        &[
-            ("0.5", 0.6745, 0.57, 0.61),
-            ("0.9", 1.6449, 0.912, 0.95),
-            ("0.95", 1.9600, 0.95, 0.98),
-            ("0.99", 2.5758, 0.975, 1.0),
-        ],
-    );
-}
-
-/// The same on the caustic scene, against its reference (our own path
-/// tracer at 131,072 spp; its per-pixel variance from
-/// `reference.variance.exr`, averaged over the 4 x 4 pixels): at 64
-/// iterations with seed 31 the bound covered 0.487, 0.865, 0.918 and 0.968
-/// at 0.5, 0.9, 0.95 and 0.99 (at 256 iterations 0.475, 0.850, 0.904,
-/// 0.952: the sharp caustic's bias outgrows its estimate as the radius
-/// shrinks). Checked at 64 iterations with seed 32, windows of about 2
-/// points beyond the measured values.
-#[test]
-fn the_bound_covers_the_caustic_scene_error() {
-    let dir = procs::scratch("error-coverage-caustic");
-    let scene = procs::repo().join("scenes/caustic/scene.gltf");
-    let full = Rgb::read(&procs::repo().join("scenes/caustic/reference.exr"));
-    let reference = full.block_average(4);
-    // The variance of a 4 x 4 block's mean is the mean of its pixels'
-    // variances over 16 (the reference's pixels are independent).
-    let sd: Vec<[f64; 3]> = Rgb::read(&procs::repo().join("scenes/caustic/reference.variance.exr"))
-        .block_average(4)
-        .data
-        .iter()
-        .map(|v| v.map(|x| (x as f64 / 16.0).sqrt()))
-        .collect();
-    check_coverage(
-        &dir,
-        &scene,
-        "caustic",
-        ("64", "32", "independent"),
-        (&reference, &sd),
-        &[
-            ("0.5", 0.6745, 0.44, 0.56),
-            ("0.9", 1.6449, 0.84, 0.95),
-            ("0.95", 1.9600, 0.895, 0.97),
-            ("0.99", 2.5758, 0.945, 0.995),
-        ],
-    );
-}
-
 /// The share of pixels whose error against the reference, relative as the
 /// stop measures it (largest channel over largest channel, floored at 1% of
-/// the mean), is within `target`, the reference's noise allowed for as in
-/// `coverage`.
-fn share_within(img: &Rgb, reference: &Rgb, target: f64, z: f64) -> f64 {
-    let s = reference_noise_64();
+/// the mean), is within `target`, the reference's noise `sd` (per pixel and
+/// channel) allowed for in quadrature at the same quantile `z`.
+fn share_within(img: &Rgb, reference: &Rgb, sd: &[[f64; 3]], target: f64, z: f64) -> f64 {
     let all: Vec<f64> = img.data.iter().flatten().map(|&v| v as f64).collect();
     let lo = 0.01 * all.iter().sum::<f64>() / all.len() as f64;
     let ok = (0..img.data.len())
@@ -216,7 +32,7 @@ fn share_within(img: &Rgb, reference: &Rgb, target: f64, z: f64) -> f64 {
             let l = img.data[i].iter().fold(0f32, |a, &b| a.max(b)) as f64;
             (0..3).all(|c| {
                 let e = (img.data[i][c] as f64 - reference.data[i][c] as f64).abs();
-                e <= ((target * l.max(lo)).powi(2) + (z * s[c]).powi(2)).sqrt()
+                e <= ((target * l.max(lo)).powi(2) + (z * sd[i][c]).powi(2)).sqrt()
             })
         })
         .count();
@@ -226,9 +42,10 @@ fn share_within(img: &Rgb, reference: &Rgb, target: f64, z: f64) -> f64 {
 /// `--target-error 0.1`: the render stops by itself, at the first
 /// iteration that meets the target, and then the error against the reference is within 10%
 /// for the share of pixels the stop promised (95%), less the 10% the
-/// bound's confidence (0.9) allows to fall outside it. (A target of 5%
-/// took 2517 iterations, 76 s for the two renders; 10% takes 302, 10 s,
-/// and 0.943 of the pixels were within it.)
+/// bound's confidence (0.9) allows to fall outside it. (10% takes 783
+/// iterations, and 0.975 of the pixels were within it; before the noise
+/// term took its degrees of freedom from each pixel's kurtosis, 302 and
+/// 0.943: the pixels that decide the stop are the heavy-tailed ones.)
 #[test]
 fn the_render_stops_at_the_error_target() {
     let dir = procs::scratch("error-stop");
@@ -278,10 +95,17 @@ fn the_render_stops_at_the_error_target() {
             && before.contains(&format!(", sppm, {fewer} iterations")),
         "{before}"
     );
-    let reference =
-        Rgb::read(&procs::repo().join("scenes/cornell-box/reference.exr")).block_average(4);
+    let dir = procs::repo().join("scenes/cornell-box");
+    let reference = Rgb::read(&dir.join("reference.exr")).block_average(4);
+    // A 4 x 4 block's mean has a sixteenth of its pixels' mean variance.
+    let sd: Vec<[f64; 3]> = Rgb::read(&dir.join("reference.variance.exr"))
+        .block_average(4)
+        .data
+        .iter()
+        .map(|v| v.map(|x| (x.max(0.0) as f64 / 16.0).sqrt()))
+        .collect();
     let img = Rgb::read(&out);
-    let share = share_within(&img, &reference, 0.1, 1.6449);
+    let share = share_within(&img, &reference, &sd, 0.1, 1.6449);
     eprintln!("after {iterations} iterations: {share:.3} of pixels within 10% of the reference");
     assert!(share >= 0.95 * 0.9, "{share}");
 }
@@ -289,7 +113,7 @@ fn the_render_stops_at_the_error_target() {
 /// The noise estimate against the spread of independent renders: eight
 /// seeds of the same render; per pixel channel the standard deviation of
 /// the eight images, against the estimated standard error (the noise
-/// image over its t quantile), compared on their means over the image.
+/// image `OUT.se.exr`), compared on their means over the image.
 /// Eight samples give a standard deviation to within about 25%; over 3072
 /// pixel channels the means agree far closer. Measured on main at 3373de5
 /// with seeds 0-7, 8-15, 16-23 and 24-31: the estimate is 0.965, 0.913,
@@ -305,10 +129,8 @@ fn the_render_stops_at_the_error_target() {
 fn the_noise_estimate_matches_the_spread_of_independent_renders() {
     let dir = procs::scratch("error-noise");
     let iterations = "32";
-    // t(0.95, 31) for the default confidence 0.9.
-    let t = 1.6955;
     for (camera, window) in [("independent", 0.85..=1.03), ("sobol", 1.7..=2.2)] {
-        let ratio = noise_over_spread(&dir, iterations, t, camera);
+        let ratio = noise_over_spread(&dir, iterations, camera);
         assert!(
             window.contains(&ratio),
             "{camera} camera: estimated noise over the spread {ratio} outside {window:?}"
@@ -317,8 +139,8 @@ fn the_noise_estimate_matches_the_spread_of_independent_renders() {
 }
 
 /// The mean estimated noise of 8 renders of cornell-box over their spread
-/// (32 x 32, seeds 0 to 7).
-fn noise_over_spread(dir: &Path, iterations: &str, t: f64, camera: &str) -> f64 {
+/// (32 x 32, seeds 0 to 7), the estimate from `OUT.se.exr`.
+fn noise_over_spread(dir: &Path, iterations: &str, camera: &str) -> f64 {
     let mut imgs = Vec::new();
     let mut se = Vec::new();
     for seed in 0..8 {
@@ -340,7 +162,7 @@ fn noise_over_spread(dir: &Path, iterations: &str, t: f64, camera: &str) -> f64 
             ],
         );
         imgs.push(Rgb::read(&out));
-        se.push(Rgb::read(&beside(&out, "noise.exr")));
+        se.push(Rgb::read(&beside(&out, "se.exr")));
     }
     let n = imgs.len() as f64;
     let (mut spread, mut estimate, mut count) = (0.0, 0.0, 0.0);
@@ -349,7 +171,7 @@ fn noise_over_spread(dir: &Path, iterations: &str, t: f64, camera: &str) -> f64 
             let v: Vec<f64> = imgs.iter().map(|im| im.data[i][c] as f64).collect();
             let mean = v.iter().sum::<f64>() / n;
             let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-            let est = se.iter().map(|s| s.data[i][c] as f64 / t).sum::<f64>() / n;
+            let est = se.iter().map(|s| s.data[i][c] as f64).sum::<f64>() / n;
             spread += sd;
             estimate += est;
             count += 1.0;

@@ -202,6 +202,9 @@ fn renders() -> Vec<Render> {
 
 /// The pinned hashes, by render name and file; 1, 2, 4, 7 and 16 workers
 /// agree, with and without the aggregation tree.
+/// The error images since the noise term's t quantile takes each pixel's
+/// own degrees of freedom (numerics 2; before: sppm dc56c1fe, ppm
+/// 273b7534, one sample 860ad506; the images themselves unchanged).
 /// SPPM and PPM with one stratum since a pixel that sees a mirror or glass
 /// averages the emission seen along them over 8 eye rays
 /// (`--specular-paths`; before: sppm 951ecea8 / 20267756, one sample
@@ -216,32 +219,32 @@ fn renders() -> Vec<Render> {
 /// sample fa423ce3 / b4c9fe86, caustic disk 3676e83a).
 const EXPECTED: &[(&str, &str, &str)] = &[
     ("sppm-1", "exr", "9246ece5eba8f3f3"),
-    ("sppm-1", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-1", "error.exr", "6e533f3baca2091e"),
     ("sppm-2", "exr", "9246ece5eba8f3f3"),
-    ("sppm-2", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-2", "error.exr", "6e533f3baca2091e"),
     ("sppm-4", "exr", "9246ece5eba8f3f3"),
-    ("sppm-4", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-4", "error.exr", "6e533f3baca2091e"),
     ("sppm-16", "exr", "9246ece5eba8f3f3"),
-    ("sppm-16", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-16", "error.exr", "6e533f3baca2091e"),
     ("sppm-16-tree", "exr", "9246ece5eba8f3f3"),
-    ("sppm-16-tree", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-16-tree", "error.exr", "6e533f3baca2091e"),
     ("sppm-7-tree", "exr", "9246ece5eba8f3f3"),
-    ("sppm-7-tree", "error.exr", "dc56c1fe4973d3a6"),
+    ("sppm-7-tree", "error.exr", "6e533f3baca2091e"),
     // PPM's direct light along new eye rays, and 16 strata a pixel
     // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
     ("ppm-1", "exr", "9983ca0257783d66"),
-    ("ppm-1", "error.exr", "273b753470cadcff"),
+    ("ppm-1", "error.exr", "63a834fe5659d813"),
     ("ppm-2", "exr", "9983ca0257783d66"),
-    ("ppm-2", "error.exr", "273b753470cadcff"),
+    ("ppm-2", "error.exr", "63a834fe5659d813"),
     ("ppm-1-one-sample", "exr", "89f983bbe05b6e28"),
-    ("ppm-1-one-sample", "error.exr", "860ad5064566c3aa"),
+    ("ppm-1-one-sample", "error.exr", "9059daa4f699b50d"),
     ("sppm-caustic-disk-2", "exr", "0e31df9bb49d2008"),
     ("pm-1", "exr", "cffbb3b03dfe6882"),
     ("pm-2", "exr", "cffbb3b03dfe6882"),
     ("pt-1", "exr", "164e8dfe6c39cdb6"),
     ("pt-2", "exr", "164e8dfe6c39cdb6"),
     ("resume", "exr", "9246ece5eba8f3f3"),
-    ("resume", "error.exr", "dc56c1fe4973d3a6"),
+    ("resume", "error.exr", "6e533f3baca2091e"),
 ];
 
 /// Each numerics version (`sppm_proto::NUMERICS_VERSION`) with the blake3
@@ -249,7 +252,7 @@ const EXPECTED: &[(&str, &str, &str)] = &[
 /// A change of the table on purpose adds a line here with the next
 /// version, and bumps the constant: a checkpoint or a worker of the older
 /// numerics is then refused instead of mixed in.
-const NUMERICS: &[(u32, &str)] = &[(1, "5452f9f20675831c")];
+const NUMERICS: &[(u32, &str)] = &[(1, "5452f9f20675831c"), (2, "06514685f21c4ce9")];
 
 /// The table's fingerprint, as `NUMERICS` holds it.
 fn table_hash() -> String {

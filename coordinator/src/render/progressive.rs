@@ -315,7 +315,8 @@ pub fn write_outputs(out: &std::path::Path, img: Image) -> Result<(), output::Wr
 
 /// The error estimate beside `out`: `<stem>.error.exr` (the bound, RGB),
 /// `<stem>.bias-noise.exr` (|bias| / noise), `<stem>.bias.exr` (signed),
-/// `<stem>.noise.exr` (t times the standard error), and false-colour PNGs
+/// `<stem>.noise.exr` (t times the standard error), `<stem>.se.exr` (the
+/// standard error), and false-colour PNGs
 /// of the first two; `img` is `r`'s image.
 pub fn error_files(
     out: &std::path::Path,
@@ -341,6 +342,7 @@ pub fn error_files(
         (beside("bias-noise.exr"), Exr(Arc::new(e.ratio))),
         (beside("bias.exr"), Exr(Arc::new(e.bias))),
         (beside("noise.exr"), Exr(Arc::new(e.noise))),
+        (beside("se.exr"), Exr(Arc::new(e.se))),
         (beside("error.png"), PngLinear(Arc::new(error_png))),
         (beside("bias-noise.png"), PngLinear(Arc::new(ratio_png))),
     ]

@@ -34,7 +34,9 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// (`sppm_proto::iteration`), with `--max-photon-depth` among them.
 /// 11: the numerics' version (`sppm_proto::NUMERICS_VERSION`) first in
 /// the identity.
-const VERSION: u32 = 11;
+/// 12: the error statistics keep the fourth powers of the successive
+/// differences (the noise estimate's degrees of freedom).
+const VERSION: u32 = 12;
 
 /// Bytes of the checksum (BLAKE3) at the end of a file.
 const CHECKSUM: usize = 32;

@@ -1,6 +1,7 @@
 //! Progressive error estimation after Hachisuka, Jarosz & Jensen (2010):
 //! per region a bias estimate and a noise estimate, and from them a bound
-//! |bias| + t sqrt(variance / iterations) at a confidence. The formulas,
+//! |bias| + t sqrt(variance / iterations) at a confidence, t with the
+//! noise estimate's own degrees of freedom (`ErrorStats::noise_dof`). The formulas,
 //! and where they come from, are in `docs/error-estimation.md`.
 //!
 //! Both come from one fact of the radius reduction: with
@@ -34,6 +35,10 @@ pub struct ErrorStats {
     pub last_bias: [f64; 3],
     pub sum_d2: [f64; 3],
     pub bias_d2: [f64; 3],
+    /// The sum of the fourth powers of the successive differences of the
+    /// l_j: with `sum_d2`, the tails of the iterations' estimates (see
+    /// `noise_dof`).
+    pub sum_d4: [f64; 3],
     /// Iterations added.
     pub n: u64,
 }
@@ -62,7 +67,9 @@ impl ErrorStats {
             self.bias[c] += b;
             self.bias_sq[c] += b * b;
             if self.n > 0 {
-                self.sum_d2[c] += (l - self.last[c]).powi(2);
+                let d2 = (l - self.last[c]).powi(2);
+                self.sum_d2[c] += d2;
+                self.sum_d4[c] += d2 * d2;
                 self.bias_d2[c] += (b - self.last_bias[c]).powi(2);
             }
             self.last[c] = l;
@@ -95,7 +102,69 @@ impl ErrorStats {
         }
         (bias, bias_se, se)
     }
+
+    /// Per channel, the degrees of freedom of the noise estimate: how
+    /// many a Student t quantile may assume for it (at least 1, infinite
+    /// below 2 iterations, where the noise itself is infinite).
+    ///
+    /// The von Neumann estimate delta^2 = sum d_j^2 / (2 (n - 1)) of the
+    /// variance of independent x_j (d_j = x_j - x_(j-1)) has, for n large,
+    /// Var(delta^2) = sigma^4 [(n - 1)(2 k + 2) + 2 (n - 2)(k - 1)] /
+    /// (4 (n - 1)^2), where k = mu_4 / sigma^4 is the x_j's kurtosis (the
+    /// d_j^2 are 1-dependent: Var(d^2) = (2 k + 2) sigma^4 and
+    /// Cov(d_j^2, d_(j+1)^2) = (k - 1) sigma^4). A chi-square of nu degrees
+    /// has variance 2 sigma^4 / nu, so Satterthwaite's nu is 2 sigma^4 /
+    /// Var(delta^2): 2 (n - 1) / 3 for Gaussian x_j, and few where rare
+    /// iterations carry most of a pixel's light (a glossy highlight, a
+    /// caustic's photons), whose noise estimate is itself mostly luck.
+    /// The kurtosis comes from the same differences: E d^4 = 2 mu_4 + 6
+    /// sigma^4 and E d^2 = 2 sigma^2, so k = 2 E d^4 / (E d^2)^2 - 3.
+    pub fn noise_dof(&self) -> [f64; 3] {
+        if self.n < 2 {
+            return [f64::INFINITY; 3];
+        }
+        let m = (self.n - 1) as f64;
+        std::array::from_fn(|c| {
+            let (m2, m4) = (self.sum_d2[c] / m, self.sum_d4[c] / m);
+            if m2 <= 0.0 || !m4.is_finite() {
+                // No spread at all: no noise, the quantile does not matter.
+                return m;
+            }
+            // A kurtosis is at least 1; the estimate may fall below.
+            let k = (2.0 * m4 / (m2 * m2) - 3.0).max(1.0);
+            let var = (m * (2.0 * k + 2.0) + 2.0 * (m - 1.0) * (k - 1.0)) / (4.0 * m * m);
+            (2.0 / var).clamp(1.0, m)
+        })
+    }
 }
+
+/// Two-sided t quantiles at one confidence for 1, 2, ... `max` degrees of
+/// freedom, looked up for a noise estimate's Satterthwaite degrees: a
+/// pixel's channel rounds its degrees down (fewer is the wider quantile).
+pub struct Quantiles {
+    table: Vec<f64>,
+}
+
+impl Quantiles {
+    pub fn new(confidence: f64, max: u64) -> Quantiles {
+        let max = max.clamp(1, MAX_DOF);
+        Quantiles {
+            table: (1..=max).map(|d| t_quantile(confidence, d)).collect(),
+        }
+    }
+
+    /// The quantile for `dof` degrees of freedom (at least 1; beyond the
+    /// table, its last).
+    pub fn at(&self, dof: f64) -> f64 {
+        let i = (dof.floor().max(1.0) as usize).min(self.table.len()) - 1;
+        self.table[i]
+    }
+}
+
+/// The most degrees of freedom the table holds: beyond, the t quantile
+/// differs from the normal's by under 0.03% (1.6452 against 1.6449 at
+/// 0.9), and the table would cost a quantile per iteration.
+const MAX_DOF: u64 = 4096;
 
 /// The two-sided Student t quantile for `confidence` with `dof` degrees
 /// of freedom: P(|T| <= t) = confidence.
@@ -114,13 +183,17 @@ pub const BIAS_Z: f64 = 1.96;
 
 /// The per-pixel error images of a render.
 pub struct ErrorImages {
-    /// max(0, |bias| - t se_bias) + t se, RGB, in the image's units.
+    /// max(0, |bias| - t se_bias) + t_nu se, RGB, in the image's units.
     pub bound: Image,
     /// The bias estimate (signed), before shrinking.
     pub bias: Image,
-    /// t se: the noise part of the bound.
+    /// t_nu se: the noise part of the bound, t_nu with the channel's
+    /// `noise_dof`.
     pub noise: Image,
-    /// |bias| / (t se), RGB (0 where there is no noise estimate yet).
+    /// se: the standard error of the estimate, the noise before any
+    /// quantile (for a bound at another confidence, or a denoiser).
+    pub se: Image,
+    /// |bias| / (t_nu se), RGB (0 where there is no noise estimate yet).
     pub ratio: Image,
 }
 
@@ -142,10 +215,12 @@ pub fn images(
     } else {
         f64::INFINITY
     };
+    let quantiles = Quantiles::new(confidence, iterations.saturating_sub(1));
     let mut out = ErrorImages {
         bound: Image::new(width, height),
         bias: Image::new(width, height),
         noise: Image::new(width, height),
+        se: Image::new(width, height),
         ratio: Image::new(width, height),
     };
     // Every pixel on its own, so on the rayon pool: with `--target-error`
@@ -155,16 +230,23 @@ pub fn images(
         .par_chunks_mut(3)
         .zip(out.bias.rgb.par_chunks_mut(3))
         .zip(out.noise.rgb.par_chunks_mut(3))
+        .zip(out.se.rgb.par_chunks_mut(3))
         .zip(out.ratio.rgb.par_chunks_mut(3))
         .zip(err)
-        .for_each(|((((bound, bias_out), noise_out), ratio), e)| {
+        .for_each(|(((((bound, bias_out), noise_out), se_out), ratio), e)| {
             let (bias, bias_se, se) = e.estimates();
+            let dof = e.noise_dof();
             for c in 0..3 {
-                let noise = t * se[c];
+                let noise = if se[c].is_finite() {
+                    quantiles.at(dof[c]) * se[c]
+                } else {
+                    f64::INFINITY
+                };
                 let b = (bias[c].abs() - t.max(BIAS_Z) * bias_se[c]).max(0.0);
                 bound[c] = (b + noise) as f32;
                 bias_out[c] = bias[c] as f32;
                 noise_out[c] = noise as f32;
+                se_out[c] = se[c] as f32;
                 ratio[c] = if noise > 0.0 && noise.is_finite() {
                     (b / noise) as f32
                 } else {
@@ -178,7 +260,7 @@ pub fn images(
 impl ErrorImages {
     /// The error images of pixels of `s` x `s` regions (PPM's strata): the
     /// mean bound, bias and noise (the mean of bounds bounds the mean's
-    /// error), and the ratio of the mean shrunk bias to the mean noise.
+    /// error), the mean standard error, and the ratio of the mean shrunk bias to the mean noise.
     pub fn mean_of_blocks(self, s: u32) -> ErrorImages {
         if s <= 1 {
             return self;
@@ -196,6 +278,7 @@ impl ErrorImages {
             bound,
             bias: self.bias.mean_of_blocks(s),
             noise,
+            se: self.se.mean_of_blocks(s),
             ratio,
         }
     }
@@ -325,6 +408,60 @@ mod tests {
             o
         };
         assert!(one.estimates().2[0].is_infinite());
+    }
+
+    /// The noise estimate's degrees of freedom, worked by hand for 64
+    /// iterations (m = 63 differences).
+    #[test]
+    fn noise_dof_follows_the_kurtosis() {
+        // Gaussian differences (E d^2 = 2, E d^4 = 12: k = 3):
+        // Var = (63 x 8 + 2 x 62 x 2) / (4 x 63^2) = 752 / 15,876, nu = 42.22,
+        // about 2 (n - 1) / 3.
+        let gaussian = ErrorStats {
+            n: 64,
+            sum_d2: [2.0 * 63.0; 3],
+            sum_d4: [12.0 * 63.0; 3],
+            ..Default::default()
+        };
+        assert!((gaussian.noise_dof()[0] - 2.0 * 15_876.0 / 752.0).abs() < 1e-9);
+        // One lucky iteration of h among 63 of 0: two differences of +-h,
+        // k = 2 (2 / 63) / (2 / 63)^2 - 3 = 60, Var = (63 x 122 + 2 x 62 x 59)
+        // / 15,876, nu = 2.1165.
+        let mut lucky = ErrorStats::default();
+        for j in 0..64 {
+            let phi = if j == 20 { 50.0 } else { 0.0 };
+            lucky.add_iteration([0.0; 3], [phi; 3], [0.0; 3], 1.0, 1);
+        }
+        let nu = lucky.noise_dof()[0];
+        assert!((nu - 2.0 * 15_876.0 / 15_002.0).abs() < 1e-9, "{nu}");
+        // Alternating +-1 (every difference 2: k estimated at -1, held at
+        // 1): nu = 2 x 63 = 126, held at the 63 differences.
+        let mut steady = ErrorStats::default();
+        for j in 0..64 {
+            steady.add_iteration([(j % 2) as f64; 3], [0.0; 3], [0.0; 3], 1.0, 1);
+        }
+        assert_eq!(steady.noise_dof()[0], 63.0);
+        // No spread: the differences' count; one iteration: infinite.
+        assert_eq!(
+            ErrorStats {
+                n: 10,
+                ..Default::default()
+            }
+            .noise_dof()[0],
+            9.0
+        );
+        assert!(
+            ErrorStats {
+                n: 1,
+                ..Default::default()
+            }
+            .noise_dof()[0]
+                .is_infinite()
+        );
+        // The lucky pixel's quantile at 0.9: t(0.95, 2) = 2.920.
+        let q = Quantiles::new(0.9, 63);
+        assert!((q.at(nu) - 2.9200).abs() < 1e-3);
+        assert!((q.at(1e9) - t_quantile(0.9, 63)).abs() < 1e-12);
     }
 
     #[test]

@@ -1,0 +1,287 @@
+//! The error bound's scale: at a confidence p, the bound must cover the
+//! true error of a share p of pixels, and the window a test allows around
+//! p comes from the binomial spread of the pixels counted, not from a
+//! measurement of the code under test.
+//!
+//! A binomial spread needs independent trials. Neighbouring pixels are not
+//! independent (their disks share photons: a region's radius starts at 4
+//! pixel footprints), nor are a pixel's three channels (the same photons
+//! and eye ray). So each render contributes only pixels on a lattice of
+//! `STRIDE` pixels, farther apart than two initial radii, one channel
+//! each, and the renders are independent seeds, each with the lattice
+//! shifted so that together they sample the whole image. Pixels whose own
+//! coverage probability differs from p make the count's variance smaller
+//! than the binomial one (the sum of Bernoulli trials of unequal p_i has
+//! variance sum p_i (1 - p_i) <= n p (1 - p)), so the window is, if
+//! anything, wide.
+//!
+//! The truth is an independent renderer's image (Mitsuba 3) whose own noise
+//! is allowed for per pixel: the bound widened in quadrature by the
+//! reference's standard deviation times the same quantile.
+
+use sppm_tests::image::Rgb;
+use sppm_tests::procs;
+use std::path::{Path, PathBuf};
+
+/// Lattice spacing in pixels: more than twice the initial radius of 4
+/// footprints, so no two counted pixels share a photon's deposit.
+const STRIDE: usize = 9;
+
+/// Half-width of the allowed window in binomial standard deviations: two
+/// sided, a calibrated bound fails a check with probability 4.7e-4.
+const WINDOW_SD: f64 = 3.5;
+
+/// A scene, its reference at the render's resolution and the reference's
+/// standard deviation per pixel and channel.
+struct Truth {
+    scene: PathBuf,
+    width: usize,
+    height: usize,
+    reference: Rgb,
+    sd: Vec<[f64; 3]>,
+    /// The pixels compared, where not all.
+    mask: Option<Vec<bool>>,
+}
+
+/// cornell-box at 128 x 128 against its Mitsuba reference averaged 2 x 2,
+/// with the variance of that reference per pixel (`reference.variance.exr`,
+/// estimated by `make_variance.py` with Mitsuba from 32 passes of its own;
+/// a 2 x 2 block's mean has a quarter of its pixels' mean variance). Its
+/// glass sphere focuses the light into a caustic on the floor, seen
+/// directly and in the mirror sphere.
+fn cornell() -> Truth {
+    let dir = procs::repo().join("scenes/cornell-box");
+    let reference = Rgb::read(&dir.join("reference.exr")).block_average(2);
+    let sd = block_sd(&Rgb::read(&dir.join("reference.variance.exr")), 2);
+    Truth {
+        scene: procs::cornell(),
+        width: 128,
+        height: 128,
+        reference,
+        sd,
+        mask: None,
+    }
+}
+
+/// Standard deviations of the means of `k` x `k` blocks of independent
+/// pixels of variance `var`.
+fn block_sd(var: &Rgb, k: usize) -> Vec<[f64; 3]> {
+    let n = (k * k) as f64;
+    var.block_average(k)
+        .data
+        .iter()
+        .map(|v| v.map(|x| (x.max(0.0) as f64 / n).sqrt()))
+        .collect()
+}
+
+/// glossy-spheres at its own 128 x 96 against its Mitsuba reference, with
+/// the per-pixel variance of that reference's mean (`reference.variance.exr`,
+/// from the spread of its 16 passes). Only pixels its mask compares count
+/// (the floor, and the spheres where n . v >= 0.5): at the silhouettes the
+/// two renderers' masking-shadowing terms differ (README).
+fn glossy_spheres() -> Truth {
+    let dir = procs::repo().join("scenes/glossy-spheres");
+    let reference = Rgb::read(&dir.join("reference.exr"));
+    let sd = block_sd(&Rgb::read(&dir.join("reference.variance.exr")), 1);
+    let mask = Rgb::read(&dir.join("reference.mask.exr"));
+    Truth {
+        scene: dir.join("scene.gltf"),
+        width: 128,
+        height: 96,
+        reference,
+        sd,
+        mask: Some(mask.data.iter().map(|m| m[0] >= 1.0).collect()),
+    }
+}
+
+/// The caustic scene at 128 x 128 against its reference averaged 2 x 2:
+/// our own path tracer at 131,072 samples a pixel (not an independent
+/// renderer; its README says so), with its per-pixel variance.
+fn caustic() -> Truth {
+    let dir = procs::repo().join("scenes/caustic");
+    Truth {
+        scene: dir.join("scene.gltf"),
+        width: 128,
+        height: 128,
+        reference: Rgb::read(&dir.join("reference.exr")).block_average(2),
+        sd: block_sd(&Rgb::read(&dir.join("reference.variance.exr")), 2),
+        mask: None,
+    }
+}
+
+/// Counted and covered lattice pixels of one render with seed `k`: the
+/// lattice is shifted by k (mod `STRIDE`, in a different step along each
+/// axis) and each pixel counts the channel (x + y + k) mod 3. Pixels the
+/// reference sees as black in every channel (nothing there: no noise, no
+/// bias) are not trials and are left out.
+fn lattice_coverage(img: &Rgb, bound: &Rgb, t: &Truth, z: f64, k: usize) -> (u64, u64) {
+    let (ox, oy) = (k % STRIDE, (k * 4 + k / STRIDE) % STRIDE);
+    let (mut counted, mut covered) = (0, 0);
+    for y in (oy..t.height).step_by(STRIDE) {
+        for x in (ox..t.width).step_by(STRIDE) {
+            let i = y * t.width + x;
+            let r = t.reference.data[i];
+            if r.iter().all(|&v| v == 0.0) || t.mask.as_ref().is_some_and(|m| !m[i]) {
+                continue;
+            }
+            let c = (x + y + k) % 3;
+            let e = (img.data[i][c] as f64 - r[c] as f64).abs();
+            let b = bound.data[i][c] as f64;
+            counted += 1;
+            if (b * b + (z * t.sd[i][c]).powi(2)).sqrt() >= e {
+                covered += 1;
+            }
+        }
+    }
+    (counted, covered)
+}
+
+/// The pooled coverage of `seeds` renders of `t` with `iterations` at each
+/// confidence of `confidences` (confidence, its normal quantile z), and
+/// the number of trials.
+fn pooled_coverage(
+    name: &str,
+    t: &Truth,
+    iterations: u32,
+    seeds: usize,
+    camera: &str,
+    confidences: &[(&str, f64)],
+) -> Vec<(f64, u64)> {
+    let dir = procs::scratch(&format!("coverage-{name}-{camera}"));
+    let mut sums = vec![(0u64, 0u64); confidences.len()];
+    for k in 0..seeds {
+        for (j, &(confidence, z)) in confidences.iter().enumerate() {
+            let out = dir.join(format!("{k}-{confidence}.exr"));
+            procs::render(
+                &t.scene,
+                &out,
+                &[
+                    "--snapshot-every",
+                    "0",
+                    "--width",
+                    &t.width.to_string(),
+                    "--height",
+                    &t.height.to_string(),
+                    "--iterations",
+                    &iterations.to_string(),
+                    "--confidence",
+                    confidence,
+                    "--seed",
+                    &(1000 + k).to_string(),
+                    "--camera-sampler",
+                    camera,
+                ],
+            );
+            let img = Rgb::read(&out);
+            let bound = Rgb::read(&beside(&out, "error.exr"));
+            let (n, inside) = lattice_coverage(&img, &bound, t, z, k);
+            sums[j].0 += n;
+            sums[j].1 += inside;
+        }
+    }
+    sums.iter()
+        .zip(confidences)
+        .map(|(&(n, inside), &(confidence, _))| {
+            let share = inside as f64 / n as f64;
+            eprintln!(
+                "{name}, {iterations} iterations, {camera} camera, confidence {confidence}: \
+                 {inside} of {n} lattice pixels covered ({share:.4})"
+            );
+            (share, n)
+        })
+        .collect()
+}
+
+fn beside(out: &Path, suffix: &str) -> PathBuf {
+    let stem = out.file_stem().unwrap().to_string_lossy();
+    out.with_file_name(format!("{stem}.{suffix}"))
+}
+
+/// The window a calibrated bound's coverage falls in: p +- `WINDOW_SD`
+/// binomial standard deviations of `n` trials.
+fn window(p: f64, n: u64) -> (f64, f64) {
+    let sd = (p * (1.0 - p) / n as f64).sqrt();
+    (p - WINDOW_SD * sd, p + WINDOW_SD * sd)
+}
+
+const CONFIDENCES: [(&str, f64); 2] = [("0.5", 0.6745), ("0.9", 1.6449)];
+
+/// Renders `seeds` of `t` at 64 iterations with independent camera
+/// samples and asserts each confidence's pooled coverage is inside its
+/// binomial window.
+fn check_two_sided(name: &str, t: &Truth, seeds: usize) {
+    let got = pooled_coverage(name, t, 64, seeds, "independent", &CONFIDENCES);
+    for ((share, n), (confidence, _)) in got.into_iter().zip(CONFIDENCES) {
+        let p: f64 = confidence.parse().unwrap();
+        let (lo, hi) = window(p, n);
+        assert!(
+            (lo..=hi).contains(&share),
+            "{name}: the bound at confidence {p} covers {share:.4} of {n} independent \
+             pixels, outside the binomial window [{lo:.4}, {hi:.4}]"
+        );
+    }
+}
+
+/// cornell-box, 10 seeds, about 2,000 lattice pixels: windows of +-0.039
+/// at 0.5 and +-0.023 at 0.9. Measured 0.511 and 0.907 (and 0.989 at
+/// 0.99, inside its +-0.008; docs/error-estimation.md, section 5). Broken
+/// on purpose, a bound whose noise term is 10% too small covers 0.473 at
+/// 0.5 and 0.873 at 0.9, below that window's 0.877, and fails.
+#[test]
+fn the_bound_covers_its_confidence_on_cornell_box() {
+    check_two_sided("cornell", &cornell(), 10);
+}
+
+/// The caustic scene (most of its light reaches the camera through the
+/// glass sphere, seen directly and in the mirror), 10 seeds: measured
+/// 0.507 and 0.881 (its window's lowest 0.876). At 0.99 the bound falls
+/// short (0.977, below 0.982): the sharp caustic's kernel bias, which the
+/// Laplacian estimate sees too little of (docs/error-estimation.md).
+#[test]
+fn the_bound_covers_its_confidence_on_the_caustic_scene() {
+    check_two_sided("caustic", &caustic(), 10);
+}
+
+/// With the camera samples from each pixel's Sobol sequences (the
+/// default), a pixel's iterations are stratified, successive ones differ
+/// more than independent ones would, and the noise estimate from their
+/// differences overstates the noise of their mean (1.94x at 32
+/// iterations, `the_noise_estimate_matches_the_spread_of_independent_renders`):
+/// the bound is a looser one, so only the window's lower side holds it.
+/// Measured on cornell-box, 6 seeds: 0.925 at 0.9 of 1,214 pixels (the
+/// window's lower side 0.870).
+#[test]
+fn the_bound_covers_at_least_its_confidence_with_stratified_samples() {
+    let got = pooled_coverage("cornell", &cornell(), 64, 6, "sobol", &CONFIDENCES[1..]);
+    let (share, n) = got[0];
+    let (lo, _) = window(0.9, n);
+    assert!(
+        share >= lo,
+        "with Sobol camera samples the bound at 0.9 covers {share:.4} of {n} pixels, \
+         below the binomial window's {lo:.4}"
+    );
+}
+
+/// Prints the pooled coverage of any scene here, for measuring:
+/// `COVERAGE=cornell|glossy-spheres|caustic,ITERATIONS,SEEDS[,CAMERA]`.
+#[test]
+#[ignore]
+fn measure_coverage() {
+    let spec = std::env::var("COVERAGE").unwrap_or_else(|_| "cornell,64,10".into());
+    let f: Vec<&str> = spec.split(',').collect();
+    let t = match f[0] {
+        "cornell" => cornell(),
+        "glossy-spheres" => glossy_spheres(),
+        "caustic" => caustic(),
+        other => panic!("no scene {other}"),
+    };
+    let camera = f.get(3).copied().unwrap_or("independent");
+    pooled_coverage(
+        f[0],
+        &t,
+        f[1].parse().unwrap(),
+        f[2].parse().unwrap(),
+        camera,
+        &[("0.5", 0.6745), ("0.9", 1.6449), ("0.99", 2.5758)],
+    );
+}
