@@ -395,3 +395,48 @@ fn accuracy_refuses_bad_flags_and_compare_files_by_name() {
     let o = run(&["--exclude-above", "-1"]);
     assert!(!o.status.success());
 }
+
+/// `bench time-to-error` on the furnace (5.0 everywhere) rendered at twice
+/// the reference's size: both counts reach the target, at the same
+/// iteration (the same seed and photons give the same bits for any worker
+/// count), the first count's speed-up is 1, and the files are written.
+#[test]
+fn time_to_error_short_mode_finds_the_same_iteration_for_every_count() {
+    let dir = procs::scratch("bench-time-to-error");
+    let scene = write(&dir, "furnace.gltf", &furnace(0.8, 1.0));
+    let reference = dir.join("five.exr");
+    constant_exr(&reference, 16, 16, 5.0);
+    let o = procs::sppm()
+        .args(["bench", "time-to-error"])
+        .arg(&scene)
+        .arg("--reference")
+        .arg(&reference)
+        .args(["--scale", "2", "--workers", "1,2", "--time-limit", "1.5"])
+        .args(["--rounds", "1", "--error", "0.05"])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}\n{stdout}", procs::stderr(&o));
+    assert!(stdout.contains("32x32 (scored at 16x16"), "{stdout}");
+    let rows = read_csv(&dir.join("time_to_error.csv"));
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    assert_eq!(num(&rows[0], "speedup"), 1.0);
+    let its: Vec<f64> = rows.iter().map(|r| num(r, "iterations_to_error")).collect();
+    assert!(its[0] >= 1.0 && its[0] == its[1], "{its:?}");
+    assert!(
+        rows.iter().all(|r| num(r, "error_at_budget") <= 0.05),
+        "{rows:?}"
+    );
+    let curves = read_csv(&dir.join("time_to_error_curves.csv"));
+    assert!(
+        curves
+            .iter()
+            .any(|r| r["integrator"] == "2 worker(s) round 0")
+    );
+    for png in ["time_to_error.png", "speedup.png"] {
+        let bytes = std::fs::read(dir.join(png)).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png}");
+    }
+}

@@ -124,25 +124,8 @@ fn render_args(
     height: u32,
 ) -> Result<RenderArgs, BenchError> {
     let name = format!("{integrator:?}").to_lowercase();
-    let mut argv: Vec<String> = [
-        "sppm",
-        "render",
-        &a.scene.to_string_lossy(),
-        "--out",
-        "bench.exr",
-        "--quiet",
-        "--integrator",
-        &name,
-        "--width",
-        &width.to_string(),
-        "--height",
-        &height.to_string(),
-        "--seed",
-        &a.seed.to_string(),
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+    let mut argv = render_argv(&a.scene, width, height, a.seed);
+    argv.extend(["--integrator".to_string(), name.clone()]);
     let mut given = false;
     for f in &a.flags {
         let Some((who, flags)) = f.split_once('=') else {
@@ -158,13 +141,42 @@ fn render_args(
     if integrator == Integrator::Pm && !given {
         argv.extend(["--irradiance-cache".to_string(), "0.2".to_string()]);
     }
-    match Cli::try_parse_from(&argv) {
+    parse_render(&argv, &format!("--flags for {name}"))
+}
+
+/// `sppm render SCENE` quietly at a benchmark's size and seed, as argv.
+pub(super) fn render_argv(scene: &std::path::Path, w: u32, h: u32, seed: u64) -> Vec<String> {
+    let scene = scene.to_string_lossy().into_owned();
+    let (w, h, seed) = (w.to_string(), h.to_string(), seed.to_string());
+    [
+        "sppm",
+        "render",
+        &scene,
+        "--out",
+        "bench.exr",
+        "--quiet",
+        "--width",
+        &w,
+        "--height",
+        &h,
+        "--seed",
+        &seed,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+/// `argv` (`sppm render ...`) as the render's arguments; a refusal names
+/// `what` gave the flags.
+pub(super) fn parse_render(argv: &[String], what: &str) -> Result<RenderArgs, BenchError> {
+    match Cli::try_parse_from(argv) {
         Ok(Cli {
             command: Command::Render(r),
         }) => Ok(*r),
         Ok(_) => unreachable!("argv starts with render"),
         Err(e) => Err(BenchError::Usage(format!(
-            "--flags for {name}: {}",
+            "{what}: {}",
             e.to_string().lines().next().unwrap_or_default()
         ))),
     }

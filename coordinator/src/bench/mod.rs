@@ -1,5 +1,6 @@
 //! `sppm bench`: how soon each integrator reaches a given error
-//! ([`accuracy`]), and what each added worker buys ([`scaling`]). Both
+//! ([`accuracy`]), what each added worker buys in photons per second
+//! ([`scaling`]) and in time to a given error ([`time_to_error`]). Both
 //! drive real local worker processes over gRPC, as `sppm render` does;
 //! [`model`] builds larger clusters from what they measured; [`plot`]
 //! draws the accuracy figure, [`table`] reads and writes the CSVs,
@@ -11,6 +12,7 @@ pub mod plot;
 pub mod report;
 pub mod scaling;
 pub mod table;
+pub mod time_to_error;
 
 use crate::cluster::{Cluster, ClusterError, ConnectError, Setup, Token};
 use crate::compare::CompareError;
@@ -70,6 +72,27 @@ impl Session {
         };
         let (cluster, info) = Cluster::start(setup, bundle, || {}).await?;
         Ok(Session { cluster, info })
+    }
+
+    /// `workers` for one count of a benchmark: local ones of `threads`
+    /// threads (or replay workers), or the first `workers` of `running`.
+    pub async fn for_count(
+        scene: &std::path::Path,
+        workers: u32,
+        threads: u32,
+        replay: Option<u32>,
+        running: &crate::cli::RunningWorkers,
+    ) -> Result<Session, BenchError> {
+        if running.connect.is_empty() {
+            return Session::start(scene, workers, threads, replay).await;
+        }
+        let Some(addrs) = running.connect.get(..workers as usize) else {
+            return Err(BenchError::Usage(format!(
+                "--workers {workers}: only {} --connect addresses",
+                running.connect.len()
+            )));
+        };
+        Session::connect(scene, addrs, running.token.as_deref()).await
     }
 
     /// Connects to running workers at `addrs` (presenting `token`) and

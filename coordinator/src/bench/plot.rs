@@ -115,6 +115,74 @@ pub fn accuracy(
     root.present().map_err(|e| err(&e))
 }
 
+/// Draws the time-to-error speed-up against workers to `path`: each
+/// round's speed-up a point, their mean a line, and the ideal (n) dashed.
+pub fn speedup(path: &Path, title: &str, counts: &[(u32, Vec<f64>)]) -> Result<(), PlotError> {
+    let err = |e: &dyn std::fmt::Display| PlotError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| err(&"the bundled font is not a valid TTF"))?;
+    let most = counts.iter().map(|c| c.0).max().unwrap_or(1).max(2) as f64;
+    let top = counts
+        .iter()
+        .flat_map(|c| c.1.iter().copied())
+        .fold(most, f64::max);
+    let root = BitMapBackend::new(path, (800, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.5..most + 0.5, 0.0..top * 1.1)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("workers")
+        .y_desc("time-to-error speed-up")
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| err(&e))?;
+    chart
+        .draw_series(DashedLineSeries::new(
+            vec![(1.0, 1.0), (most, most)],
+            8,
+            6,
+            BLACK.stroke_width(1),
+        ))
+        .map_err(|e| err(&e))?
+        .label("ideal")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    let colour = COLOURS[0];
+    let mean: Vec<(f64, f64)> = counts
+        .iter()
+        .filter(|c| !c.1.is_empty())
+        .map(|c| (c.0 as f64, c.1.iter().sum::<f64>() / c.1.len() as f64))
+        .collect();
+    chart
+        .draw_series(LineSeries::new(mean, colour.stroke_width(2)))
+        .map_err(|e| err(&e))?
+        .label("measured (mean of rounds; points: rounds)")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+    chart
+        .draw_series(counts.iter().flat_map(|c| {
+            c.1.iter()
+                .map(move |&s| Circle::new((c.0 as f64, s), 4, colour.filled()))
+        }))
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -1,7 +1,7 @@
 //! The commands: measure (or model), print the table as it grows, write the files.
 
 use super::BenchError;
-use super::{accuracy, model, plot, scaling, table};
+use super::{accuracy, model, plot, scaling, table, time_to_error};
 use crate::output::FileError;
 
 /// `sppm bench accuracy`: the table as it is measured, then the slopes;
@@ -87,8 +87,8 @@ pub async fn scaling_command(
         if a.replay {
             "replay workers (a load generator: one real iteration replayed; the image means nothing)"
                 .to_string()
-        } else if !a.connect.is_empty() {
-            format!("running workers at {}", a.connect.join(","))
+        } else if !a.running.connect.is_empty() {
+            format!("running workers at {}", a.running.connect.join(","))
         } else {
             format!("{} thread(s) per worker", a.threads)
         }
@@ -139,7 +139,7 @@ pub async fn scaling_command(
             m.check * 1e3,
             m.received_per_second() / 1e6,
             m.cpu * 1e3,
-            if !a.replay && a.connect.is_empty() && n * a.threads > cores {
+            if !a.replay && a.running.connect.is_empty() && n * a.threads > cores {
                 "  (oversubscribed)"
             } else {
                 ""
@@ -152,6 +152,140 @@ pub async fn scaling_command(
         std::fs::write(&csv, scaling::to_csv(&measured))
             .map_err(|e| FileError::new(&csv, "cannot write", e))?;
         say(format!("sppm: wrote {}", csv.display()));
+    }
+    Ok(())
+}
+
+/// `sppm bench time-to-error`: the rule, a line per run as it ends, the
+/// target, then a line per run and the speed-up per count over rounds;
+/// the CSVs and both plots in `--out`.
+pub async fn time_to_error_command(
+    a: &crate::cli::TimeToErrorArgs,
+    say: &mut dyn FnMut(String),
+) -> Result<(), BenchError> {
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
+    }
+    let scorer = accuracy::Scorer::open(&a.reference, None)?;
+    let k = a.scale;
+    say(format!(
+        "sppm: time to error, {}x{} (scored at {}x{}: 8 x 8-block relative RMSE{}), {} s a render, \
+         photons per iteration {}, {} round(s) of {} worker(s), {}",
+        scorer.reference.width * k,
+        scorer.reference.height * k,
+        scorer.reference.width,
+        scorer.reference.height,
+        if scorer.variance.is_some() {
+            ", the reference's noise taken out"
+        } else {
+            ""
+        },
+        a.time_limit,
+        match a.photons {
+            crate::cli::PhotonRule::Fixed => "the render's, the same for every count",
+            crate::cli::PhotonRule::PerWorker => "the render's times the workers",
+        },
+        a.rounds,
+        a.workers
+            .iter()
+            .map(|w| w.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        if a.running.connect.is_empty() {
+            format!("{} thread(s) each", a.threads)
+        } else {
+            format!("running workers at {}", a.running.connect.join(","))
+        }
+    ));
+    let runs = time_to_error::run(a, &scorer, |r| {
+        let last = r.curve.last().copied().unwrap_or_default();
+        say(format!(
+            "round {} {} worker(s): {} iterations of {} photons in {:.1} s, error {:.5}",
+            r.round, r.workers, last.1, r.photons_per_iteration, last.0, last.3
+        ))
+    })
+    .await?;
+    let Some(e) = time_to_error::target(a, &runs) else {
+        return Err(BenchError::Usage(
+            "no target error: the first render did no iteration within half the budget (give --error)".into(),
+        ));
+    };
+    let how = if a.error.is_some() {
+        "--error"
+    } else {
+        "the first count's error at half the budget, round 0"
+    };
+    say(format!("target error {e:.5} ({how})"));
+    let outcomes = time_to_error::outcomes(&runs, e, a.time_limit);
+    say(format!(
+        "{:>7} {:>5} {:>10} {:>10} {:>8} {:>12} {:>8}",
+        "workers", "round", "photons/it", "s to E", "iters", "E at budget", "speedup"
+    ));
+    for o in &outcomes {
+        say(format!(
+            "{:>7} {:>5} {:>10} {:>10} {:>8} {:>12} {:>8}",
+            o.workers,
+            o.round,
+            o.photons_per_iteration,
+            o.to_error.map_or("-".into(), |p| format!("{:.2}", p.0)),
+            o.to_error.map_or("-".into(), |p| p.1.to_string()),
+            o.at_budget.map_or("-".into(), |v| format!("{v:.5}")),
+            o.speedup.map_or("-".into(), |v| format!("{v:.3}")),
+        ));
+    }
+    let mut counts: Vec<(u32, Vec<f64>)> = Vec::new();
+    for &n in &a.workers {
+        let s: Vec<f64> = outcomes
+            .iter()
+            .filter(|o| o.workers == n)
+            .filter_map(|o| o.speedup)
+            .collect();
+        if !s.is_empty() {
+            let mean = s.iter().sum::<f64>() / s.len() as f64;
+            let (lo, hi) = s
+                .iter()
+                .fold((f64::MAX, 0f64), |m, &v| (m.0.min(v), m.1.max(v)));
+            say(format!(
+                "{n} worker(s): time-to-error speed-up {mean:.3} (rounds {lo:.3} to {hi:.3}), efficiency {:.3}",
+                mean / n as f64
+            ));
+        }
+        counts.push((n, s));
+    }
+    if let Some(dir) = &a.out {
+        let csv = dir.join("time_to_error.csv");
+        std::fs::write(&csv, time_to_error::to_csv(&outcomes, e))
+            .map_err(|e| FileError::new(&csv, "cannot write", e))?;
+        let rows: Vec<table::Row> = runs.iter().flat_map(|r| r.rows()).collect();
+        let curves = dir.join("time_to_error_curves.csv");
+        std::fs::write(&curves, table::to_csv(&rows))
+            .map_err(|e| FileError::new(&curves, "cannot write", e))?;
+        let lines: Vec<_> = runs
+            .iter()
+            .map(|r| {
+                (
+                    format!("{} worker(s) round {}", r.workers, r.round),
+                    r.rows(),
+                    None,
+                )
+            })
+            .collect();
+        let png = dir.join("time_to_error.png");
+        plot::accuracy(
+            &png,
+            &format!("8 x 8-block error against time (target {e:.4})"),
+            "relative RMSE of 8 x 8 blocks",
+            &lines,
+        )?;
+        let speed = dir.join("speedup.png");
+        plot::speedup(&speed, "time-to-error speed-up against workers", &counts)?;
+        say(format!(
+            "sppm: wrote {}, {}, {} and {}",
+            csv.display(),
+            curves.display(),
+            png.display(),
+            speed.display()
+        ));
     }
     Ok(())
 }

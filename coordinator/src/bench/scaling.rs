@@ -102,17 +102,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
     } else {
         None
     };
-    let mut session = if a.connect.is_empty() {
-        Session::start(&a.scene, workers, a.threads, replay).await?
-    } else {
-        let Some(addrs) = a.connect.get(..workers as usize) else {
-            return Err(BenchError::Usage(format!(
-                "--workers {workers}: only {} --connect addresses",
-                a.connect.len()
-            )));
-        };
-        Session::connect(&a.scene, addrs, a.token.as_deref()).await?
-    };
+    let mut session = Session::for_count(&a.scene, workers, a.threads, replay, &a.running).await?;
     let s = ProgressiveSettings {
         ppm: false,
         strata: 1,

@@ -45,6 +45,17 @@ pub struct AccuracyArgs {
     pub seed: u64,
 }
 
+/// Workers already running, for the benchmarks that can use them.
+#[derive(Args, Debug, Clone)]
+pub struct RunningWorkers {
+    /// Use running workers instead of spawning local ones (host:port,...): each count takes the first N.
+    #[arg(long, value_delimiter = ',')]
+    pub connect: Vec<String>,
+    /// The --connect workers' shared secret.
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect", value_parser = sppm_proto::token::parse_token)]
+    pub token: Option<String>,
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct ScalingArgs {
     pub scene: PathBuf,
@@ -83,12 +94,8 @@ pub struct ScalingArgs {
     /// first iteration once and then answer at once with what it gave), weak scaling. The image means nothing.
     #[arg(long, conflicts_with_all = ["threads", "connect"])]
     pub replay: bool,
-    /// Use running workers instead of spawning local ones (host:port,...): each count takes the first N.
-    #[arg(long, value_delimiter = ',')]
-    pub connect: Vec<String>,
-    /// The --connect workers' shared secret.
-    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect", value_parser = sppm_proto::token::parse_token)]
-    pub token: Option<String>,
+    #[command(flatten)]
+    pub running: RunningWorkers,
     /// Folder for scaling.csv [default: only print the table].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -138,6 +145,55 @@ pub struct ModelArgs {
     #[arg(long, value_delimiter = ',', default_value = "1,4,16,64,256", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub workers: Vec<u32>,
     /// Folder for model.csv [default: only print the table].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// How `sppm bench time-to-error` sets each count's photons per iteration.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PhotonRule {
+    /// The render's photons per iteration (its default, or --flags') for every count: the same image, sooner.
+    Fixed,
+    /// That many per worker: iterations grow with the workers (weak scaling).
+    PerWorker,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct TimeToErrorArgs {
+    pub scene: PathBuf,
+    /// The reference EXR; the render is its size times --scale. A `<stem>.variance.exr` beside it is its noise.
+    #[arg(long)]
+    pub reference: PathBuf,
+    /// Render at this multiple of the reference's size, each k x k block averaged before scoring.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=16))]
+    pub scale: u32,
+    /// Worker counts, each with --threads threads (or the first N --connect workers).
+    #[arg(long, value_delimiter = ',', default_value = "1,2", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub workers: Vec<u32>,
+    /// Rendering threads per local worker.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads: u32,
+    /// Seconds per render (wall, less the benchmark's scoring).
+    #[arg(long, default_value_t = 120.0, value_parser = positive_seconds)]
+    pub time_limit: f64,
+    /// The target: relative RMSE of 8 x 8 block means [default: what the first count reaches at half the budget in round 0].
+    #[arg(long, value_parser = positive_fraction)]
+    pub error: Option<f64>,
+    /// Photons per iteration for each count.
+    #[arg(long, value_enum, default_value = "fixed")]
+    pub photons: PhotonRule,
+    /// Rounds; each renders every count in turn (A, B, A, B ...) with seed --seed + round.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub rounds: u32,
+    /// Seed of round 0 (none repeats a reference pass's 1..8).
+    #[arg(long, default_value_t = 1000)]
+    pub seed: u64,
+    /// More `sppm render` flags for SPPM (e.g. '--photons-per-iteration 1048576').
+    #[arg(long)]
+    pub flags: Option<String>,
+    #[command(flatten)]
+    pub running: RunningWorkers,
+    /// Folder for time_to_error.csv, time_to_error_curves.csv, time_to_error.png and speedup.png [default: only print].
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

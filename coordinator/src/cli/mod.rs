@@ -10,7 +10,9 @@ mod bench;
 mod iteration;
 mod values;
 
-pub use bench::{AccuracyArgs, ModelArgs, ScalingArgs};
+pub use bench::{
+    AccuracyArgs, ModelArgs, PhotonRule, RunningWorkers, ScalingArgs, TimeToErrorArgs,
+};
 pub use iteration::{
     CameraArgs, FromScene, ProgressiveArgs, RADIUS_FOOTPRINTS, iteration_settings,
 };
@@ -77,6 +79,8 @@ pub enum Bench {
     Scaling(Box<ScalingArgs>),
     /// Weak scaling of a cluster larger than this machine, from `bench scaling` runs only (model.csv).
     Model(Box<ModelArgs>),
+    /// SPPM with 1, 2 ... workers against a reference: the time each takes to a given error, and the speed-up (time_to_error.csv, speedup.png).
+    TimeToError(Box<TimeToErrorArgs>),
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

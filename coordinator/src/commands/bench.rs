@@ -1,4 +1,4 @@
-//! `sppm bench accuracy | scaling | model | plot`: the tables on standard output,
+//! `sppm bench accuracy | scaling | model | plot | time-to-error`: the tables on standard output,
 //! the files in `--out`.
 
 use super::{exit_code, say};
@@ -11,6 +11,7 @@ pub async fn run(b: &Bench) -> i32 {
         Bench::Accuracy(a) => report::accuracy_command(a, &mut print).await,
         Bench::Scaling(a) => report::scaling_command(a, &mut print).await,
         Bench::Model(a) => report::model_command(a, &mut print),
+        Bench::TimeToError(a) => report::time_to_error_command(a, &mut print).await,
         Bench::Plot {
             csv,
             out,
