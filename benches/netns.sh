@@ -9,6 +9,11 @@
 #
 #   benches/netns.sh [RATES...]      e.g. benches/netns.sh 1gbit 10gbit none
 #
+# BENCH=time-to-error runs `sppm bench time-to-error` over the same links
+# instead (cornell-box at 512 x 512 against its 256 x 256 reference,
+# TIME_LIMIT seconds a render, default 120, ROUNDS rounds, default 1; OUT a
+# folder for its files).
+#
 # WORKERS (default 2) namespaces; COUNTS the worker counts to run (default
 # 1..WORKERS); EXTRA more flags for `sppm bench scaling` (say
 # "--take-stripes 1"). Each namespace routes through the root one (IP
@@ -71,7 +76,13 @@ for rate in $RATES; do
     shape eth0 "$rate" "sppm-w$i"
   done
   echo "== link rate $rate"
-  SPPM_TOKEN=$TOKEN "$BIN/sppm" bench scaling "$S" --connect "$CONNECT" --workers "$COUNTS" \
-    --width 512 --height 512 --iterations "${ITERATIONS:-4}" ${EXTRA:-} |
-    sed -n '/workers/,/model/p'
+  if [ "${BENCH:-scaling}" = time-to-error ]; then
+    SPPM_TOKEN=$TOKEN "$BIN/sppm" bench time-to-error "$S" --connect "$CONNECT" --workers "$COUNTS" \
+      --reference "$(dirname "$S")/reference.exr" --scale 2 --time-limit "${TIME_LIMIT:-120}" \
+      --rounds "${ROUNDS:-1}" ${OUT:+--out "$OUT-$rate"} ${EXTRA:-}
+  else
+    SPPM_TOKEN=$TOKEN "$BIN/sppm" bench scaling "$S" --connect "$CONNECT" --workers "$COUNTS" \
+      --width 512 --height 512 --iterations "${ITERATIONS:-4}" ${EXTRA:-} |
+      sed -n '/workers/,/model/p'
+  fi
 done
