@@ -27,6 +27,22 @@ pub const MAX_STREAMS: u32 = 64;
 pub const KEEPALIVE: Duration = Duration::from_secs(30);
 pub const KEEPALIVE_TIMEOUT: Duration = Duration::from_secs(20);
 
+/// The gRPC server builder every listening process uses (a worker, and a
+/// coordinator taking joins): the stream and keep-alive limits above, over
+/// TLS with `identity` when given.
+pub fn server(
+    identity: Option<tonic::transport::Identity>,
+) -> Result<tonic::transport::Server, tonic::transport::Error> {
+    let builder = tonic::transport::Server::builder()
+        .max_concurrent_streams(Some(MAX_STREAMS))
+        .http2_keepalive_interval(Some(KEEPALIVE))
+        .http2_keepalive_timeout(Some(KEEPALIVE_TIMEOUT));
+    match identity {
+        Some(id) => builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(id)),
+        None => Ok(builder),
+    }
+}
+
 /// An accepted connection, holding its place among [`MAX_CONNECTIONS`]
 /// until it is dropped.
 pub struct Counted {

@@ -126,13 +126,7 @@ pub async fn serve(
         secret: Arc::from(secret),
     };
     use sppm_proto::serve;
-    let mut builder = tonic::transport::Server::builder()
-        .max_concurrent_streams(Some(serve::MAX_STREAMS))
-        .http2_keepalive_interval(Some(serve::KEEPALIVE))
-        .http2_keepalive_timeout(Some(serve::KEEPALIVE_TIMEOUT));
-    if let Some(id) = identity {
-        builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(id))?;
-    }
+    let mut builder = serve::server(identity)?;
     if let Some(h) = &joined.2 {
         h.set(true).await;
     }

@@ -122,13 +122,7 @@ async fn serve<S: pb::worker_server::Worker>(
         tonic::service::interceptor::InterceptedService::new(svc, CheckToken(token.map(Arc::from)));
     use sppm_proto::serve;
     let incoming = serve::incoming(listener, serve::MAX_CONNECTIONS);
-    let mut builder = tonic::transport::Server::builder()
-        .max_concurrent_streams(Some(serve::MAX_STREAMS))
-        .http2_keepalive_interval(Some(serve::KEEPALIVE))
-        .http2_keepalive_timeout(Some(serve::KEEPALIVE_TIMEOUT));
-    if let Some(id) = identity {
-        builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(id))?;
-    }
+    let mut builder = serve::server(identity)?;
     // SERVING from the first call this server can answer, which is when it
     // can take a scene; NOT_SERVING once it is told to stop (a pod being
     // deleted gets SIGTERM, and its calls in flight finish).
