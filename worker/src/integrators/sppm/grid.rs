@@ -47,8 +47,18 @@ impl Near {
 pub struct Grid {
     origin: Vec3,
     inv_cell: f32,
-    /// Table size - 1 (a power of two).
+    /// Hashed: table size - 1 (a power of two).
     mask: u32,
+    /// Dense (`dims[0] > 0`): the cells along each axis from `origin`,
+    /// bucket `(z dims[1] + y) dims[0] + x`, and a last, empty bucket for
+    /// the cells outside. Points that lie close in space then share
+    /// buckets that lie close in memory, so the build's count and fill go
+    /// through memory nearly in order, not at random. (With each point's
+    /// copy made once, the build went from 0.87 to 0.72 camera passes'
+    /// time at 512 x 512 on one thread, medians of 3 interleaved rounds of
+    /// `cargo bench -p sppm-worker --bench partial`; the photon pass the
+    /// same within the rounds' spread.)
+    dims: [u32; 3],
     /// `entries[starts[h]..starts[h + 1]]` are the points in bucket `h`.
     starts: Vec<u32>,
     entries: Vec<Near>,
@@ -99,49 +109,72 @@ impl Grid {
             .map(|v| v.p)
             .reduce(|| Vec3::splat(f32::INFINITY), Vec3::min);
         let cell = (2.0 * max_r).max(f32::MIN_POSITIVE * 1e6);
-        let size = (points.len() * 2).next_power_of_two().max(1);
+        let hashed = (points.len() * 2).next_power_of_two().max(1);
+        let origin = if points.is_empty() {
+            Vec3::ZERO
+        } else {
+            lo - Vec3::splat(max_r)
+        };
+        let hi = points
+            .par_iter()
+            .map(|v| v.p)
+            .reduce(|| Vec3::splat(f32::NEG_INFINITY), Vec3::max);
+        // Dense where its cells are at most 4 times the hashed table's
+        // slots (the cells of the points' bounds, one more each way for
+        // rounding): 32 bytes a point at most, against the 48 of each of
+        // its some 5-7 copies.
+        let extent = ((hi + Vec3::splat(max_r) - origin) / cell).ceil() + Vec3::splat(2.0);
+        let dense = !points.is_empty()
+            && extent.is_finite()
+            && (extent.x as f64) * (extent.y as f64) * (extent.z as f64) <= 4.0 * hashed as f64;
+        let (dims, size) = if dense {
+            let d = [extent.x as u32, extent.y as u32, extent.z as u32];
+            (d, (d[0] * d[1] * d[2]) as usize)
+        } else {
+            ([0; 3], hashed)
+        };
         let mut g = Grid {
-            origin: if points.is_empty() {
-                Vec3::ZERO
-            } else {
-                lo - Vec3::splat(max_r)
-            },
+            origin,
             inv_cell: 1.0 / cell,
-            mask: size as u32 - 1,
+            mask: hashed as u32 - 1,
+            dims,
             starts: Vec::new(),
             entries: Vec::new(),
             r2,
         };
         // Count each point into the buckets of its cells, then fill.
         let atomics = |n: usize| (0..n).map(|_| AtomicU32::new(0)).collect::<Vec<_>>();
-        let counts = atomics(size + 1);
+        // One more bucket, empty: the cells outside a dense grid.
+        let counts = atomics(size + 2);
         g.each_cell(points, |h, _| {
             counts[h + 1].fetch_add(1, Relaxed);
         });
         let mut starts: Vec<u32> = counts.into_iter().map(AtomicU32::into_inner).collect();
-        for h in 0..size {
+        for h in 0..=size {
             starts[h + 1] += starts[h];
         }
-        let fill: Vec<AtomicU32> = starts[..size].iter().map(|&s| AtomicU32::new(s)).collect();
+        let fill: Vec<AtomicU32> = starts[..=size].iter().map(|&s| AtomicU32::new(s)).collect();
         let entries = atomics(starts[size] as usize);
         g.each_cell(points, |h, i| {
             entries[fill[h].fetch_add(1, Relaxed) as usize].store(i, Relaxed);
         });
         g.starts = starts;
+        // Each point's copy made once, then copied into its buckets.
+        let copies: Vec<Near> = points
+            .par_iter()
+            .enumerate()
+            .map(|(i, v)| Near {
+                p: v.p,
+                r2: g.r2[i],
+                n: v.n,
+                pixel: v.pixel,
+                w: v.diffuse_weight().unwrap_or(Vec3::NAN),
+                index: i as u32,
+            })
+            .collect();
         g.entries = entries
             .into_par_iter()
-            .map(|i| {
-                let i = i.into_inner();
-                let v = &points[i as usize];
-                Near {
-                    p: v.p,
-                    r2: g.r2[i as usize],
-                    n: v.n,
-                    pixel: v.pixel,
-                    w: v.diffuse_weight().unwrap_or(Vec3::NAN),
-                    index: i,
-                }
-            })
+            .map(|i| copies[i.into_inner() as usize])
             .collect();
         g
     }
@@ -179,7 +212,7 @@ impl Grid {
                         if d.length_squared() > reach2 {
                             continue;
                         }
-                        let h = hash(IVec3::new(x, y, z), self.mask);
+                        let h = self.bucket(IVec3::new(x, y, z)) as u32;
                         if n < seen.len() {
                             if seen[..n].contains(&h) {
                                 continue;
@@ -194,6 +227,27 @@ impl Grid {
         });
     }
 
+    /// The bucket of cell `c`.
+    #[inline(always)]
+    fn bucket(&self, c: IVec3) -> usize {
+        let [dx, dy, dz] = self.dims;
+        if dx == 0 {
+            return hash(c, self.mask) as usize;
+        }
+        let inside = c.x >= 0
+            && c.y >= 0
+            && c.z >= 0
+            && (c.x as u32) < dx
+            && (c.y as u32) < dy
+            && (c.z as u32) < dz;
+        let size = (dx * dy * dz) as usize;
+        if inside {
+            ((c.z as u32 * dy + c.y as u32) * dx + c.x as u32) as usize
+        } else {
+            size
+        }
+    }
+
     #[inline(always)]
     fn cell_of(&self, p: Vec3) -> IVec3 {
         ((p - self.origin) * self.inv_cell).floor().as_ivec3()
@@ -206,7 +260,7 @@ impl Grid {
         if self.entries.is_empty() {
             return &[];
         }
-        let h = hash(self.cell_of(p), self.mask) as usize;
+        let h = self.bucket(self.cell_of(p));
         &self.entries[self.starts[h] as usize..self.starts[h + 1] as usize]
     }
 
@@ -237,7 +291,7 @@ impl Grid {
         for i in 0..n + 2 * AHEAD {
             // Stage 1: the bucket's bounds.
             if i < n {
-                let h = hash(self.cell_of(ps[i]), self.mask) as usize;
+                let h = self.bucket(self.cell_of(ps[i]));
                 buckets[i % (2 * AHEAD)] = h;
                 prefetch(&self.starts[h]);
             }
@@ -276,11 +330,20 @@ mod tests {
     use crate::bsdf::{Bsdf, Lambert};
     use crate::sampling::{Purpose, Stream};
 
-    /// Every point within its radius of a query is among the candidates.
+    /// Every point within its radius of a query is among the candidates:
+    /// in a dense grid, and hashed (a point far out makes the dense grid
+    /// too large).
     #[test]
     fn finds_every_point_within_its_radius() {
+        for far in [false, true] {
+            let g = finds_every_point(far);
+            assert_eq!(g.dims[0] > 0, !far, "dense: {:?}", g.dims);
+        }
+    }
+
+    fn finds_every_point(far: bool) -> Grid {
         let mut rng = Stream::new(1, Purpose::Photon, 0, 0);
-        let points: Vec<VisiblePoint> = (0..2000)
+        let mut points: Vec<VisiblePoint> = (0..2000)
             .map(|i| VisiblePoint {
                 p: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1) * 10.0,
                 n: Vec3::Z,
@@ -293,6 +356,9 @@ mod tests {
                 footprint: 0.0,
             })
             .collect();
+        if far {
+            points[7].p = Vec3::splat(1e4);
+        }
         let radii: Vec<f32> = (0..2000)
             .map(|i| 0.05 + 0.3 * ((i * 7919) % 100) as f32 / 100.0)
             .collect();
@@ -343,5 +409,6 @@ mod tests {
                 assert_eq!(found.contains(&(i as u32)), inside, "point {i}");
             }
         }
+        g
     }
 }
