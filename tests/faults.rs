@@ -486,3 +486,72 @@ fn a_peer_that_never_answers_is_named_within_its_deadline() {
     );
     drop(silent);
 }
+
+/// The divided camera pass under faults: a worker killed while it traces
+/// its share of the visible points (in `BeginIteration`), one killed
+/// once it has answered its share and is sent the others' (in
+/// `ShareVisiblePoints`), a relay killed before it passes the points on
+/// to its children, and a relay that exits once it has taken its
+/// children's partials. Each time the pass is begun again without the
+/// worker lost, and the image is the fault-free one (traced whole).
+#[test]
+fn a_worker_killed_holding_its_share_of_the_camera_pass_changes_nothing() {
+    let dir = procs::scratch("fault-divided");
+    let expected = reference(&dir);
+    let divided = ["--camera-pass", "divided"];
+    for (name, dying, others, tree) in [
+        (
+            "tracing-its-share",
+            &["--crash-on", "BeginIteration:3"][..],
+            1,
+            false,
+        ),
+        (
+            "taking-the-points",
+            &["--crash-on", "ShareVisiblePoints:3"][..],
+            1,
+            false,
+        ),
+        (
+            "relay-passing-the-points",
+            &["--crash-on", "ShareVisiblePoints:4"][..],
+            2,
+            true,
+        ),
+        (
+            "relay-taking-partials",
+            &["--exit-after-relaying"][..],
+            2,
+            true,
+        ),
+    ] {
+        let lost = Worker::start(&[&["--threads", "1"][..], dying].concat());
+        let rest: Vec<Worker> = (0..others)
+            .map(|_| Worker::start(&["--threads", "1"]))
+            .collect();
+        let addrs: Vec<&str> = std::iter::once(&lost)
+            .chain(&rest)
+            .map(|w| w.addr.as_str())
+            .collect();
+        let workers = addrs.join(",");
+        let out = dir.join(format!("{name}.exr"));
+        let fan_in: &[&str] = if tree {
+            &["--fan-in", "2"]
+        } else {
+            &["--fan-in", "0"]
+        };
+        let (_, stdout) = finish(start(
+            &out,
+            &[&["--connect", &workers][..], fan_in, &divided].concat(),
+        ));
+        let counts = procs::worker_counts(&stdout, &lost.addr).expect("a summary line");
+        assert!(
+            counts.failed >= 1,
+            "{name}: the fault was not seen: {stdout}"
+        );
+        assert!(
+            std::fs::read(&out).unwrap() == expected,
+            "{name}: the image differs from the fault-free one"
+        );
+    }
+}

@@ -546,3 +546,71 @@ fn punctual_light_photons_match_the_path_tracer() {
         assert!(((b - a) / a).abs() < 0.01, "{name}: sppm {b} vs pt {a}");
     }
 }
+
+/// The divided camera pass (each worker traces its own rows' visible
+/// points, and they are shared) gives the EXR bytes of the whole pass
+/// traced by one worker: with 1, 2 (flat and, past the coordinator's one
+/// root, down the tree), 4 and 16 workers, for SPPM with the footprint
+/// radii (the default) and PPM, on the Cornell box's mirror and glass;
+/// and `auto`, which switches between the two during its trial, too.
+#[test]
+fn the_divided_camera_pass_gives_the_same_bits() {
+    let dir = procs::scratch("sppm-divided");
+    for integrator in ["sppm", "ppm"] {
+        let common = [
+            "--integrator",
+            integrator,
+            "--width",
+            "40",
+            "--height",
+            "32",
+            "--iterations",
+            "6",
+            "--photons-per-iteration",
+            "8000",
+            "--photon-batch",
+            "500",
+            "--seed",
+            "9",
+        ];
+        let image = |name: &str, extra: &[&str]| {
+            let out = dir.join(format!("{integrator}-{name}.exr"));
+            let o = procs::sppm()
+                .arg("render")
+                .arg(cornell())
+                .arg("--out")
+                .arg(&out)
+                .arg("--quiet")
+                .args(common)
+                .args(extra)
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{name}: {}", procs::stderr(&o));
+            (std::fs::read(&out).unwrap(), procs::stderr(&o))
+        };
+        let (whole, _) = image("whole", &["--workers", "1", "--camera-pass", "whole"]);
+        for (name, extra) in [
+            ("divided-1", &["--workers", "1"][..]),
+            ("divided-2-flat", &["--workers", "2", "--fan-in", "0"][..]),
+            ("divided-2", &["--workers", "2"][..]),
+            ("divided-4", &["--workers", "4"][..]),
+            ("divided-16", &["--workers", "16", "--fan-in", "3"][..]),
+        ] {
+            let (bytes, _) = image(name, &[extra, &["--camera-pass", "divided"]].concat());
+            assert!(
+                bytes == whole,
+                "{integrator} {name}: not the whole pass's bytes"
+            );
+        }
+        let (bytes, said) = image("auto-2", &["--workers", "2"]);
+        assert!(
+            bytes == whole,
+            "{integrator} auto: not the whole pass's bytes"
+        );
+        assert!(
+            said.contains("sppm: camera pass divided: ")
+                || said.contains("sppm: camera pass whole: "),
+            "{integrator}: the choice is not said: {said}"
+        );
+    }
+}

@@ -114,6 +114,9 @@ pub struct ProgressiveSettings {
     /// With a tree, each partial comes up in this many stripes of regions,
     /// each up a tree of its own (`cluster::tree::striped`); 1: whole.
     pub take_stripes: u32,
+    /// Who traces the visible points (`sppm::share::Rule`); not part of
+    /// the image either.
+    pub camera_pass: crate::cli::CameraPass,
     pub time_limit: Option<Duration>,
     pub alpha: f64,
     /// Every region's initial radius (m), or with footprints
@@ -254,6 +257,7 @@ pub fn progressive(
         fan_in: args.fan_in,
         coordinator_fan_in: args.coordinator_fan_in,
         take_stripes: args.take_stripes,
+        camera_pass: args.camera_pass,
         time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
         alpha: args.progressive.alpha,
         initial_radius,

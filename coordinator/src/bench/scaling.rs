@@ -116,6 +116,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         fan_in: a.fan_in,
         coordinator_fan_in: a.coordinator_fan_in,
         take_stripes: a.take_stripes,
+        camera_pass: a.camera_pass,
         time_limit: None,
         alpha: 0.7,
         initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS

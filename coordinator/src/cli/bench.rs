@@ -87,6 +87,9 @@ pub struct ScalingArgs {
     /// As `sppm render --take-stripes`.
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub take_stripes: u32,
+    /// As `sppm render --camera-pass`: auto, whole or divided.
+    #[arg(long, value_enum, default_value_t = super::CameraPass::Auto, hide_possible_values = true)]
+    pub camera_pass: super::CameraPass,
     /// Weak scaling: --photons-per-iteration (or the pixel count) per worker, so an iteration's photons grow with the workers.
     #[arg(long)]
     pub weak: bool,

@@ -126,6 +126,19 @@ pub enum PmTerm {
     Indirect,
 }
 
+/// How an SPPM/PPM iteration's camera pass is shared among the workers
+/// (`sppm::share`); the image is the same bytes with each.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum CameraPass {
+    /// Whole with one worker; else iterations 1-4 try whole and divided in turn, and the faster is kept (said on
+    /// stderr).
+    Auto,
+    /// Every worker traces every pixel's visible point.
+    Whole,
+    /// Each worker traces its own rows' visible points, and the coordinator passes them to the others.
+    Divided,
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
     /// The scene: a .gltf (with its buffers and images) or a .glb file.
@@ -152,6 +165,9 @@ pub struct RenderArgs {
     /// many stripes a round shared out among the workers, encoded and decoded on several cores at once (1: whole).
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub take_stripes: u32,
+    /// SPPM/PPM: who traces the visible points (the image is the same bytes either way).
+    #[arg(long, value_enum, default_value_t = CameraPass::Auto)]
+    pub camera_pass: CameraPass,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[command(flatten)]

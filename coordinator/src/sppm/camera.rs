@@ -9,6 +9,7 @@
 //! carries C copies of the radii.
 
 use super::Regions;
+use super::share::{Pass, share_points};
 use crate::cluster::{Client, Cluster, ClusterError, Fault, Requests, Share, tree};
 use crate::settings::ProgressiveSettings;
 use sppm_proto::{codec, pb};
@@ -33,11 +34,10 @@ pub struct CameraPass {
 /// points.
 fn iteration_request(
     s: &ProgressiveSettings,
-    scene_hash: [u8; 32],
-    iteration: u64,
+    (scene_hash, iteration, render): ([u8; 32], u64, u64),
     share: Share,
     radii: bytes::Bytes,
-    render: u64,
+    (pass, ahead): (Pass, Pass),
 ) -> pb::IterationRequest {
     let (first, end) = share.rows(s.iteration.height);
     let camera = |i: u64| if s.ppm { 0 } else { i };
@@ -54,6 +54,8 @@ fn iteration_request(
         children: Vec::new(),
         deadline_ms: 0,
         render,
+        divided: pass == Pass::Divided,
+        ahead_divided: ahead == Pass::Divided,
     }
 }
 
@@ -78,28 +80,42 @@ pub fn render_id() -> u64 {
 /// there is one) to trace as its first batch: the jobs of the last
 /// attempt's shares are the ones handed out (an attempt repeated begins
 /// the iteration again on every worker, emptying its partial). `render`
-/// names the render in every request (`super::run::render_id`).
+/// names the render in every request (`super::run::render_id`). `passes`
+/// says whether this iteration's pass, and the one traced ahead, are
+/// divided (`super::share`): then each worker traces its own rows' visible
+/// points, and the first batches go out with the points shared.
 pub async fn camera_pass(
     cluster: &mut Cluster,
     s: &ProgressiveSettings,
     regions: &Regions,
-    iteration: u64,
+    (iteration, render): (u64, u64),
     jobs: &[(u64, u32)],
-    render: u64,
+    passes: (Pass, Pass),
 ) -> Result<CameraPass, ClusterError> {
     // Compressed once for every worker, and sent as it is.
     let radii = codec::pack_f32_zstd(&regions.radii_f32());
     let (c, f) = (s.coordinator_fan_in as usize, s.fan_in as usize);
+    let divided = passes.0 == Pass::Divided;
+    // Divided, the first batches wait for the points to be shared.
+    let first_jobs = if divided { &[][..] } else { jobs };
     loop {
-        let pass = match cluster.relay_addrs() {
-            Some(addrs) if tree::has_relays(addrs.len(), c, f) => {
-                down_the_tree(cluster, s, iteration, jobs, (&radii, render), addrs).await?
-            }
-            _ => Some(flat(cluster, s, iteration, jobs, (&radii, render)).await?),
+        let tree = cluster
+            .relay_addrs()
+            .filter(|addrs| tree::has_relays(addrs.len(), c, f));
+        let on = (&radii, render, passes);
+        let pass = match tree.clone() {
+            Some(addrs) => down_the_tree(cluster, s, iteration, first_jobs, on, addrs).await?,
+            None => Some(flat(cluster, s, iteration, first_jobs, on).await?),
         };
-        if let Some(pass) = pass {
-            return Ok(pass);
+        let Some(mut pass) = pass else { continue };
+        if divided {
+            match share_points(cluster, s, (iteration, render), jobs, &pass.rows, tree).await? {
+                Some(handed) => pass.handed = handed,
+                // A worker was lost on the way: begun again without it.
+                None => continue,
+            }
         }
+        return Ok(pass);
     }
 }
 
@@ -108,8 +124,11 @@ pub async fn camera_pass(
 #[derive(Debug)]
 pub struct LdRows {
     pub first: u32,
+    pub rows: u32,
     pub ld: Vec<f32>,
     pub radii: Vec<f32>,
+    /// A divided pass: the rows' visible points, to pass on unread.
+    pub points: bytes::Bytes,
 }
 
 impl LdRows {
@@ -119,9 +138,16 @@ impl LdRows {
     fn checked(
         (first, rows, width): (u32, u32, u32),
         ld: &[u8],
-        radii: &[u8],
-        max: Option<f32>,
+        (radii, points): (&[u8], &bytes::Bytes),
+        (max, divided): (Option<f32>, bool),
     ) -> Result<LdRows, Fault> {
+        if divided == points.is_empty() {
+            return Err(Fault::data_loss(if divided {
+                "no visible points for a divided camera pass"
+            } else {
+                "visible points that were not asked for"
+            }));
+        }
         let n = rows as usize * width as usize;
         let ld = codec::unpack_non_negative(ld, "direct light", n * 3)?;
         let radii = match max {
@@ -137,7 +163,13 @@ impl LdRows {
                 r
             }
         };
-        Ok(LdRows { first, ld, radii })
+        Ok(LdRows {
+            first,
+            rows,
+            ld,
+            radii,
+            points: points.clone(),
+        })
     }
 }
 
@@ -159,18 +191,30 @@ async fn flat(
     s: &ProgressiveSettings,
     iteration: u64,
     jobs: &[(u64, u32)],
-    (radii, render): (&bytes::Bytes, u64),
+    (radii, render, passes): (&bytes::Bytes, u64, (Pass, Pass)),
 ) -> Result<CameraPass, ClusterError> {
     let scene_hash = cluster.scene_hash();
     let request = |share: Share| pb::IterationRequest {
         first_batch: first_batch(jobs, share.index as usize),
-        ..iteration_request(s, scene_hash, iteration, share, radii.clone(), render)
+        ..iteration_request(
+            s,
+            (scene_hash, iteration, render),
+            share,
+            radii.clone(),
+            passes,
+        )
     };
     let (width, max) = (s.iteration.width, footprint_max(s));
+    let divided = passes.0 == Pass::Divided;
     let call = move |mut client: Client, req: pb::IterationRequest| async move {
         let (first, rows) = (req.ld_first_row, req.ld_rows);
         let r = client.begin_iteration(req).await?.into_inner();
-        let rows = LdRows::checked((first, rows, width), &r.ld, &r.radii, max)?;
+        let rows = LdRows::checked(
+            (first, rows, width),
+            &r.ld,
+            (&r.radii, &r.points),
+            (max, divided),
+        )?;
         Ok((rows, 0, r.seconds))
     };
     let (rows, busy) = cluster
@@ -192,6 +236,8 @@ struct Subtree {
     width: u32,
     /// The largest radius of a footprint, if footprints choose radii.
     max: Option<f32>,
+    /// The pass is divided (every answer brings its rows' points).
+    divided: bool,
 }
 
 /// A root's answer, checked: every row's Ld (and radii) it brought, and
@@ -209,7 +255,7 @@ impl Subtree {
         addrs: &Arc<Vec<String>>,
         (width, height): (u32, u32),
         iteration: u64,
-        max: Option<f32>,
+        (max, divided): (Option<f32>, bool),
     ) -> Subtree {
         let count = addrs.len() as u32;
         let mut rows = HashMap::new();
@@ -238,11 +284,12 @@ impl Subtree {
             iteration,
             width,
             max,
+            divided,
         }
     }
 
     /// `node`'s children as its request names them.
-    fn children(&self, node: &tree::Node, jobs: &[(u64, u32)]) -> Vec<pb::BeginChild> {
+    pub(super) fn children(&self, node: &tree::Node, jobs: &[(u64, u32)]) -> Vec<pb::BeginChild> {
         node.children
             .iter()
             .map(|c| {
@@ -268,10 +315,11 @@ impl Subtree {
         }
         let root = &self.addrs[self.root.index];
         let mut seen: HashSet<&str> = HashSet::from([root.as_str()]);
-        let unpack = |(first, rows): (u32, u32), ld: &[u8], radii: &[u8]| {
-            LdRows::checked((first, rows, self.width), ld, radii, self.max)
+        let unpack = |(first, rows): (u32, u32), ld: &[u8], radii: &[u8], points| {
+            let on = (self.max, self.divided);
+            LdRows::checked((first, rows, self.width), ld, (radii, points), on)
         };
-        let mut got = vec![unpack(self.rows[root], &r.ld, &r.radii)?];
+        let mut got = vec![unpack(self.rows[root], &r.ld, &r.radii, &r.points)?];
         let mut seconds = r.seconds;
         for b in &r.below {
             let Some(&(first, rows)) = self.rows.get(&b.address) else {
@@ -286,7 +334,7 @@ impl Subtree {
                     b.address, b.ld_first_row, b.ld_rows
                 )));
             }
-            got.push(unpack((first, rows), &b.ld, &b.radii)?);
+            got.push(unpack((first, rows), &b.ld, &b.radii, &b.points)?);
             seconds += b.seconds;
         }
         let left: HashSet<&str> = r.left_out.iter().map(String::as_str).collect();
@@ -337,7 +385,7 @@ async fn down_the_tree(
     s: &ProgressiveSettings,
     iteration: u64,
     jobs: &[(u64, u32)],
-    (radii, render): (&bytes::Bytes, u64),
+    (radii, render, passes): (&bytes::Bytes, u64, (Pass, Pass)),
     addrs: Vec<String>,
 ) -> Result<Option<CameraPass>, ClusterError> {
     let n = addrs.len();
@@ -354,13 +402,19 @@ async fn down_the_tree(
             &addrs,
             (s.iteration.width, s.iteration.height),
             iteration,
-            footprint_max(s),
+            (footprint_max(s), passes.0 == Pass::Divided),
         );
         let req = pb::IterationRequest {
             first_batch: first_batch(jobs, root.index),
             children: sub.children(root, jobs),
             deadline_ms,
-            ..iteration_request(s, scene_hash, iteration, share, radii.clone(), render)
+            ..iteration_request(
+                s,
+                (scene_hash, iteration, render),
+                share,
+                radii.clone(),
+                passes,
+            )
         };
         Some((req, sub))
     };

@@ -8,6 +8,7 @@ pub mod error;
 pub mod partial;
 pub mod photons;
 pub mod run;
+pub mod share;
 
 pub use partial::{CheckedPartial, IterationSums};
 use rayon::prelude::*;

@@ -11,6 +11,7 @@ use super::camera::{camera_pass, render_id};
 use super::partial::CheckedPartial;
 use super::partial::signed;
 use super::photons::{jobs_of, photon_pass};
+use super::share::{Pass, Rule};
 use crate::cluster::{Cluster, ClusterError};
 use crate::settings::ProgressiveSettings;
 use std::sync::Arc;
@@ -89,6 +90,8 @@ pub struct IterationCost {
     /// CPU seconds of the coordinator process over the iteration, merge
     /// included (every thread: calls, decoding, merge).
     pub cpu: f64,
+    /// The camera pass was divided among the workers (`super::share`).
+    pub divided: bool,
 }
 
 /// Where and how often to checkpoint, the flag that asks for a stop, and
@@ -179,12 +182,29 @@ pub async fn run(
     let photons_at_start = regions.photons;
     // One for the whole render, whatever attempts an iteration takes.
     let render = render_id();
+    let first = regions.iterations;
+    let mut rule = Rule::new(s.camera_pass);
+    let area = s.iteration.width as usize * s.iteration.height as usize;
     for iteration in regions.iterations..s.iterations {
+        // This iteration's camera pass, and the one traced ahead for the next.
+        let k = iteration - first;
+        let workers = cluster.live().max(1);
+        let passes = (rule.pass(k, workers, area), rule.pass(k + 1, workers, area));
         let Some((ld, partials, minus, mut cost)) =
-            attempt(cluster, s, &regions, iteration, render, persist).await?
+            attempt(cluster, s, &regions, (iteration, render), persist, passes).await?
         else {
             return Ok((regions, true));
         };
+        let pass = if cost.divided {
+            Pass::Divided
+        } else {
+            Pass::Whole
+        };
+        let wall = cost.camera_wall + cost.trace_wall + cost.take_wall;
+        if let Some(line) = rule.record(k, pass, wall) {
+            tracing::info!("{line}");
+            eprintln!("sppm: {line}");
+        }
         let chose = ld.iter().any(|rows| !rows.radii.is_empty());
         for rows in &ld {
             regions.add_ld(rows.first, &rows.ld);
@@ -249,9 +269,9 @@ async fn attempt(
     cluster: &mut Cluster,
     s: &ProgressiveSettings,
     regions: &Regions,
-    iteration: u64,
-    render: u64,
+    (iteration, render): (u64, u64),
     persist: &Persistence,
+    passes: (Pass, Pass),
 ) -> Result<Option<Attempted>, RunError> {
     // Photons of the queued jobs taken, the iteration's lost attempts
     // included.
@@ -289,7 +309,8 @@ async fn attempt(
             let total = s.photons_per_iteration;
             let batch = job_photons(s.batch, total, cluster.live());
             let jobs = jobs_of(&[((0, total), Vec::new())], batch);
-            let camera = camera_pass(cluster, s, regions, iteration, &jobs, render).await?;
+            let on = (iteration, render);
+            let camera = camera_pass(cluster, s, regions, on, &jobs, passes).await?;
             let camera_wall = t0.elapsed().as_secs_f64();
             let handed = &jobs[..camera.handed];
             let first_photons: u64 = handed.iter().map(|j| j.1 as u64).sum();
@@ -315,6 +336,7 @@ async fn attempt(
                     sent: after.0 - bytes_before.0,
                     received: after.1 - bytes_before.1,
                     cpu: -cpu_before.unwrap_or(f64::NAN),
+                    divided: passes.0 == Pass::Divided,
                 };
                 return Ok(Some((ld, pass.partials, pass.minus, cost)));
             }

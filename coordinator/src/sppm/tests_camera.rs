@@ -20,7 +20,7 @@ fn subtree() -> Subtree {
         ],
     };
     let addrs = Arc::new((0..5).map(|i| format!("w{i}")).collect());
-    Subtree::new(&root, &addrs, (2, 10), 3, Some(1.0))
+    Subtree::new(&root, &addrs, (2, 10), 3, (Some(1.0), false))
 }
 
 fn ld(rows: u32) -> bytes::Bytes {

@@ -116,6 +116,7 @@ fn crash_on(s: &str) -> Result<(sppm_worker::service::Rpc, u32), String> {
         "TracePhotonMap" => Rpc::TracePhotonMap,
         "IrradianceRecords" => Rpc::IrradianceRecords,
         "BeginIteration" => Rpc::BeginIteration,
+        "ShareVisiblePoints" => Rpc::ShareVisiblePoints,
         "TracePhotons" => Rpc::TracePhotons,
         "TakePartial" => Rpc::TakePartial,
         _ => return Err(format!("{rpc:?} is no RPC a worker can crash in")),

@@ -27,12 +27,52 @@ fn child_request(
         ld_rows: child.ld_rows,
         first_batch: child.first_batch,
         children: child.children.clone(),
-        deadline_ms: wait.map_or(0, |w| w.as_millis().min(u32::MAX as u128) as u32),
+        deadline_ms: deadline_ms(wait),
         ..base.clone()
     }
 }
 
+/// A child's client, as the relay reaches it.
+type Client = sppm_proto::pb::worker_client::WorkerClient<tonic::transport::Channel>;
+
+/// The deadline a relay gives a child: 3/4 of its own (0: none).
+fn deadline_ms(wait: Option<Duration>) -> u32 {
+    wait.map_or(0, |w| w.as_millis().min(u32::MAX as u128) as u32)
+}
+
 impl Children {
+    /// `call` on every child at once with `request(child)`, each under 3/4
+    /// of the caller's `deadline_ms`, `token` presented to each; the
+    /// answers in the children's order.
+    async fn each<Q, A, Fut>(
+        &self,
+        children: &[pb::BeginChild],
+        deadline_ms: u32,
+        token: Option<&str>,
+        request: impl Fn(&pb::BeginChild, Option<Duration>) -> Q,
+        call: impl Fn(Client, tonic::Request<Q>) -> Fut,
+    ) -> Vec<Result<A, Status>>
+    where
+        Q: Send + 'static,
+        A: Send + 'static,
+        Fut: std::future::Future<Output = Result<A, Status>> + Send + 'static,
+    {
+        let wait = child_wait(deadline_ms);
+        let mut calls = tokio::task::JoinSet::new();
+        for (k, child) in children.iter().enumerate() {
+            let started = self
+                .client(&child.address)
+                .and_then(|c| Ok(call(c, with_token(request(child, wait), token)?)));
+            calls.spawn(async move {
+                let answer = async { started?.await };
+                (k, within(wait, "answer", answer).await)
+            });
+        }
+        let mut out = calls.join_all().await;
+        out.sort_by_key(|o| o.0);
+        out.into_iter().map(|(_, r)| r).collect()
+    }
+
     /// Every child's answer to `base` with its share, all begun at once;
     /// `token` is presented to each.
     pub async fn begin(
@@ -41,24 +81,76 @@ impl Children {
         children: &[pb::BeginChild],
         token: Option<&str>,
     ) -> Vec<Result<pb::IterationReply, Status>> {
-        // Our caller's deadline, of which each child gets 3/4.
-        let wait = child_wait(base.deadline_ms);
-        let mut calls = tokio::task::JoinSet::new();
-        for (k, child) in children.iter().enumerate() {
-            let r = with_token(child_request(base, child, wait), token);
-            let client = self.client(&child.address);
-            calls.spawn(async move {
-                let call = async {
-                    let (mut c, r) = (client?, r?);
-                    c.begin_iteration(r).await.map(|r| r.into_inner())
-                };
-                (k, within(wait, "answer", call).await)
-            });
-        }
-        let mut out = calls.join_all().await;
-        out.sort_by_key(|o| o.0);
-        out.into_iter().map(|(_, r)| r).collect()
+        let request = |child: &pb::BeginChild, wait| child_request(base, child, wait);
+        let call =
+            |mut c: Client, r| async move { c.begin_iteration(r).await.map(|r| r.into_inner()) };
+        self.each(children, base.deadline_ms, token, request, call)
+            .await
     }
+
+    /// Every child's answer to the divided pass's shared points `base`,
+    /// each with its own first batch and subtree, all at once.
+    pub async fn share(
+        &self,
+        base: &pb::SharedPoints,
+        children: &[pb::BeginChild],
+        token: Option<&str>,
+    ) -> Vec<Result<pb::PointsShared, Status>> {
+        let request = |child: &pb::BeginChild, wait| pb::SharedPoints {
+            first_batch: child.first_batch,
+            children: child.children.clone(),
+            deadline_ms: deadline_ms(wait),
+            ..base.clone()
+        };
+        let call = |mut c: Client, r| async move {
+            c.share_visible_points(r).await.map(|r| r.into_inner())
+        };
+        self.each(children, base.deadline_ms, token, request, call)
+            .await
+    }
+}
+
+/// `got`, a child's answer, if it answered and for `iteration`; else
+/// why it is left out (said in the log, with `what` it did not do).
+fn good<T>(
+    got: Result<T, Status>,
+    iteration_of: impl Fn(&T) -> u64,
+    (iteration, child, what): (u64, &str, &str),
+) -> Option<T> {
+    let r = got.and_then(|r| match iteration_of(&r) {
+        i if i == iteration => Ok(r),
+        i => Err(Status::data_loss(format!("answered iteration {i}"))),
+    });
+    r.map_err(|e| {
+        tracing::warn!(child = %child, error = %e.message(), "a child did not {what}; it is left out")
+    })
+    .ok()
+}
+
+/// `own` answer to the shared points with `children`'s (`got`, in the
+/// same order): each good child in `below`, and its own `below` after
+/// it; each bad one in `left_out`, with every child's own.
+pub fn gather_shared(
+    mut own: pb::PointsShared,
+    children: &[pb::BeginChild],
+    got: Vec<Result<pb::PointsShared, Status>>,
+) -> pb::PointsShared {
+    for (child, r) in children.iter().zip(got) {
+        let on = (
+            own.iteration,
+            child.address.as_str(),
+            "take the shared visible points",
+        );
+        match good(r, |r| r.iteration, on) {
+            Some(r) => {
+                own.below.push(child.address.clone());
+                own.below.extend(r.below);
+                own.left_out.extend(r.left_out);
+            }
+            None => own.left_out.push(child.address.clone()),
+        }
+    }
+    own
 }
 
 /// `own` answer with `children`'s answers (`got`, in the same order)
@@ -71,24 +163,16 @@ pub fn gather(
     got: Vec<Result<pb::IterationReply, Status>>,
 ) -> pb::IterationReply {
     for (child, r) in children.iter().zip(got) {
-        let r = r.and_then(|r| {
-            if r.iteration == own.iteration {
-                Ok(r)
-            } else {
-                Err(Status::data_loss(format!(
-                    "answered iteration {}",
-                    r.iteration
-                )))
-            }
-        });
-        match r {
-            Ok(r) => {
+        let on = (own.iteration, child.address.as_str(), "begin the iteration");
+        match good(r, |r| r.iteration, on) {
+            Some(r) => {
                 own.below.push(pb::Began {
                     address: child.address.clone(),
                     ld_first_row: child.ld_first_row,
                     ld_rows: child.ld_rows,
                     ld: r.ld,
                     radii: r.radii,
+                    points: r.points,
                     visible_points: r.visible_points,
                     seconds: r.seconds,
                     ahead: r.ahead,
@@ -96,14 +180,7 @@ pub fn gather(
                 own.below.extend(r.below);
                 own.left_out.extend(r.left_out);
             }
-            Err(e) => {
-                tracing::warn!(
-                    child = %child.address,
-                    error = %e.message(),
-                    "a child did not begin the iteration; it is left out"
-                );
-                own.left_out.push(child.address.clone());
-            }
+            None => own.left_out.push(child.address.clone()),
         }
     }
     own

@@ -28,6 +28,11 @@ pub struct IterationJob {
     pub first_batch: Option<(u64, u32)>,
     /// The render it belongs to (0: not said).
     pub render: u64,
+    /// The camera pass is divided: this worker traces the visible points
+    /// of `ld_rows` only, and waits for the others' (`ShareVisiblePoints`).
+    pub divided: bool,
+    /// The pass traced ahead is divided.
+    pub ahead_divided: bool,
 }
 
 /// Why an SPPM request was refused; becomes `INVALID_ARGUMENT`.
@@ -47,6 +52,8 @@ pub enum SppmRequestError {
     PhotonRange(u64, u32),
     #[error("camera iteration {0} is later than iteration {1}")]
     CameraIteration(u64, u64),
+    #[error("a divided camera pass takes its first batch with the visible points shared, not here")]
+    FirstBatchDivided,
     #[error(
         "camera iteration {0} to trace ahead is later than the iteration after {1}, or there is none"
     )]
@@ -84,6 +91,9 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
             .as_ref()
             .map(|b| photon_range(b.first, b.count))
             .transpose()?;
+        if r.divided && first_batch.is_some() {
+            return Err(SppmRequestError::FirstBatchDivided);
+        }
         Ok(IterationJob {
             scene_hash,
             settings,
@@ -94,6 +104,8 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
             ahead: r.ahead_camera_iteration,
             first_batch,
             render: r.render,
+            divided: r.divided,
+            ahead_divided: r.ahead_divided,
         })
     }
 }
@@ -108,6 +120,7 @@ impl IterationJob {
             radii: Vec::new(),
             ahead: None,
             first_batch: None,
+            divided: self.ahead_divided,
             ..self.clone()
         })
     }
@@ -122,6 +135,16 @@ impl IterationJob {
             iteration: self.iteration,
             camera_iteration: self.camera_iteration,
             ld_rows: self.ld_rows.clone(),
+            divided: self.divided,
+        }
+    }
+
+    /// The rows whose visible points this worker traces.
+    pub(super) fn point_rows(&self) -> std::ops::Range<u32> {
+        if self.divided {
+            self.ld_rows.clone()
+        } else {
+            0..self.settings.height
         }
     }
 }
@@ -133,6 +156,42 @@ pub(super) struct CameraKey {
     iteration: u64,
     camera_iteration: u64,
     ld_rows: std::ops::Range<u32>,
+    divided: bool,
+}
+
+/// A checked `ShareVisiblePoints` (the points themselves are checked as
+/// they are decoded, `service::points`).
+#[derive(Clone, Debug)]
+pub struct SharedJob {
+    pub scene_hash: [u8; 32],
+    pub iteration: u64,
+    pub render: u64,
+    /// (first row, rows, points) of each share sent.
+    pub rows: Vec<(u32, u32, bytes::Bytes)>,
+    pub first_batch: Option<(u64, u32)>,
+}
+
+impl TryFrom<&pb::SharedPoints> for SharedJob {
+    type Error = SppmRequestError;
+
+    fn try_from(r: &pb::SharedPoints) -> Result<Self, Self::Error> {
+        let first_batch = r
+            .first_batch
+            .as_ref()
+            .map(|b| photon_range(b.first, b.count))
+            .transpose()?;
+        Ok(SharedJob {
+            scene_hash: scene_hash(&r.scene_hash)?,
+            iteration: r.iteration,
+            render: r.render,
+            rows: r
+                .rows
+                .iter()
+                .map(|p| (p.first_row, p.rows, p.points.clone()))
+                .collect(),
+            first_batch,
+        })
+    }
 }
 
 /// A checked `TracePhotons`: scene, iteration, first, count.

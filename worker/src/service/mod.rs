@@ -8,6 +8,7 @@ mod convert;
 mod job;
 mod join;
 mod pm;
+pub mod points;
 mod pt;
 pub mod relay;
 pub mod replay;
@@ -20,7 +21,7 @@ pub use join::{JoinError, JoinOptions, join, join_and_follow};
 pub use pm::{PmRequestError, PmTileJob};
 pub use pt::TileJob;
 pub use server::{ServeOptions, run, run_replay};
-pub use sppm::{IterationJob, SppmRequestError, photon_batch};
+pub use sppm::{IterationJob, SharedJob, SppmRequestError, photon_batch};
 
 use crate::scene::Scene;
 use sppm_proto::pb;
@@ -88,6 +89,7 @@ pub enum Rpc {
     TracePhotonMap,
     IrradianceRecords,
     BeginIteration,
+    ShareVisiblePoints,
     TracePhotons,
     TakePartial,
 }
@@ -301,6 +303,27 @@ impl pb::worker_server::Worker for WorkerService {
             self.children.begin(&req, &children, self.token.as_deref())
         );
         Ok(uncompressed(begin_relay::gather(own?, &children, got)))
+    }
+
+    async fn share_visible_points(
+        &self,
+        req: Request<pb::SharedPoints>,
+    ) -> Result<Response<pb::PointsShared>, Status> {
+        self.crash_point(Rpc::ShareVisiblePoints);
+        let mut req = req.into_inner();
+        let children = std::mem::take(&mut req.children);
+        let job = SharedJob::try_from(&req).map_err(|e| Status::invalid_argument(e.to_string()))?;
+        if children.is_empty() {
+            return Ok(Response::new(self.sppm.share(job).await?));
+        }
+        // A relay: the same points on to the children, while our grid is built.
+        let (own, got) = tokio::join!(
+            self.sppm.share(job),
+            self.children.share(&req, &children, self.token.as_deref())
+        );
+        Ok(Response::new(begin_relay::gather_shared(
+            own?, &children, got,
+        )))
     }
 
     async fn trace_photons(

@@ -277,6 +277,13 @@ impl pb::worker_server::Worker for ReplayService {
                 radii,
                 visible_points: rec.visible_points,
                 seconds: 0.0,
+                // A divided pass: no points of its own to share (the
+                // replay traces nothing), but a well-formed answer.
+                points: if job.divided {
+                    super::points::encode(&[]).into()
+                } else {
+                    Default::default()
+                },
                 ..Default::default()
             })
         };
@@ -287,6 +294,37 @@ impl pb::worker_server::Worker for ReplayService {
         let token = self.shared.token.as_deref();
         let (own, got) = tokio::join!(own, self.shared.children.begin(&r, &children, token));
         Ok(uncompressed(super::begin_relay::gather(
+            own?, &children, got,
+        )))
+    }
+
+    async fn share_visible_points(
+        &self,
+        req: Request<pb::SharedPoints>,
+    ) -> Result<Response<pb::PointsShared>, Status> {
+        let mut r = req.into_inner();
+        let children = std::mem::take(&mut r.children);
+        let job =
+            super::SharedJob::try_from(&r).map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let own = async {
+            let mut book = self.book.lock().unwrap();
+            if book.iteration != r.iteration {
+                return Err(Status::failed_precondition(
+                    "that iteration is not begun here",
+                ));
+            }
+            book.given.extend(job.first_batch);
+            Ok(pb::PointsShared {
+                iteration: r.iteration,
+                ..Default::default()
+            })
+        };
+        if children.is_empty() {
+            return Ok(Response::new(own.await?));
+        }
+        let token = self.shared.token.as_deref();
+        let (own, got) = tokio::join!(own, self.shared.children.share(&r, &children, token));
+        Ok(Response::new(super::begin_relay::gather_shared(
             own?, &children, got,
         )))
     }

@@ -137,13 +137,37 @@ pub fn camera_pass(
     iteration: u64,
     ld_rows: std::ops::Range<u32>,
 ) -> (Vec<VisiblePoint>, Vec<f32>) {
+    camera_pass_rows(
+        scene,
+        s,
+        (camera_iteration, iteration),
+        ld_rows,
+        0..s.height,
+    )
+}
+
+/// [`camera_pass`] with visible points for the rows `point_rows` only
+/// (the divided camera pass: a worker traces its own rows, and receives
+/// the others'); rows in neither range are skipped. A point is the same
+/// whichever rows are traced with it.
+pub fn camera_pass_rows(
+    scene: &Scene,
+    s: &IterationSettings,
+    (camera_iteration, iteration): (u64, u64),
+    ld_rows: std::ops::Range<u32>,
+    point_rows: std::ops::Range<u32>,
+) -> (Vec<VisiblePoint>, Vec<f32>) {
     // Only a scene with a mirror or glass has pixels to give more rays.
     let split = s.specular_paths > 1 && scene.materials.iter().any(|m| m.kind.is_delta());
     let rows: Vec<(Vec<VisiblePoint>, Vec<f32>)> = (0..s.height)
         .into_par_iter()
         .map(|y| {
-            let mut vps = Vec::with_capacity(s.width as usize);
             let want_ld = ld_rows.contains(&y);
+            let want_points = point_rows.contains(&y);
+            if !want_ld && !want_points {
+                return (Vec::new(), Vec::new());
+            }
+            let mut vps = Vec::with_capacity(s.width as usize);
             let mut ld = Vec::with_capacity(if want_ld { s.width as usize * 3 } else { 0 });
             for x in 0..s.width {
                 let pixel = y * s.width + x;
@@ -165,7 +189,9 @@ pub fn camera_pass(
                     };
                     ld.extend_from_slice(&l.to_array());
                 }
-                vps.extend(vp.filter(|v| v.beta.is_finite() && v.p.is_finite()));
+                if want_points {
+                    vps.extend(vp.filter(|v| v.beta.is_finite() && v.p.is_finite()));
+                }
             }
             (vps, ld)
         })

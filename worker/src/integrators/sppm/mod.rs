@@ -17,7 +17,7 @@ pub(crate) mod tests;
 mod tests_specular;
 
 pub use crate::integrators::visible::VisiblePoint;
-pub use camera::{camera_pass, sees_delta_first};
+pub use camera::{camera_pass, camera_pass_rows, sees_delta_first};
 pub use grid::Grid;
 pub use kernel::KernelWeights;
 pub use partial::Partial;

@@ -7,7 +7,7 @@
 mod iteration;
 
 use super::job::CameraKey;
-pub use super::job::{IterationJob, SppmRequestError, photon_batch};
+pub use super::job::{IterationJob, SharedJob, SppmRequestError, photon_batch};
 use crate::integrators::sppm::{self, IterationPoints, Partial};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
@@ -40,12 +40,12 @@ fn camera(
         }
         _ => scene,
     };
-    let (points, ld) = sppm::camera_pass(
+    let (points, ld) = sppm::camera_pass_rows(
         &scene,
         s,
-        job.camera_iteration,
-        job.iteration,
+        (job.camera_iteration, job.iteration),
         job.ld_rows.clone(),
+        job.point_rows(),
     );
     (scene, points, ld)
 }
@@ -61,6 +61,21 @@ pub struct SppmState {
     /// Held while a camera pass is traced ahead, so a `BeginIteration`
     /// waits for it rather than tracing the same pass again.
     prepared: Arc<tokio::sync::Mutex<Option<Prepared>>>,
+    /// A divided camera pass begun, waiting for the others' points.
+    pending: Arc<Mutex<Option<Pending>>>,
+}
+
+/// An iteration just installed and its first batch, entered, to trace.
+type FirstBatch = (Arc<IterationState>, (u64, u32));
+
+/// This worker's share of a divided camera pass, answered, with what the
+/// iteration is installed with once the other shares come
+/// (`ShareVisiblePoints`).
+struct Pending {
+    job: IterationJob,
+    scene: Arc<Scene>,
+    points: Vec<sppm::VisiblePoint>,
+    next: Option<(Arc<Scene>, IterationJob)>,
 }
 
 impl SppmState {
@@ -128,67 +143,158 @@ impl SppmState {
                 }
                 None => Vec::new(),
             };
-            // The last iteration's partial, emptied, if nothing holds it.
-            let old = {
-                let mut current = this.current.lock().unwrap();
-                refuse_older(&current, &job)?;
-                current.take()
-            };
-            let partial = old
-                .and_then(Arc::into_inner)
-                .and_then(|c| c.partial.into_inner().ok())
-                .map_or_else(
-                    || Partial::new(job.radii.len(), s.flux),
-                    |p| p.reuse(job.radii.len(), s.flux),
-                );
-            let current = IterationState {
-                scene_hash: job.scene_hash,
-                render: job.render,
-                iteration: job.iteration,
-                settings: s,
-                scene,
-                points: IterationPoints::new(Arc::new(points), &job.radii),
-                regions: job.radii.len(),
-                book: Mutex::new(PhotonRanges {
-                    in_flight: Vec::new(),
-                    done: Vec::new(),
-                    taken: None,
-                }),
-                partial: Mutex::new(partial),
-                settled: Condvar::new(),
-                ahead: Mutex::new(next),
-            };
-            let current = Arc::new(current);
-            // Entered before the answer, so no take can miss it (the
-            // iteration is fresh: nothing to overlap).
-            let first = job.first_batch.map(|range| {
-                current.book.lock().unwrap().in_flight.push(range);
-                (current.clone(), range)
-            });
-            {
-                let mut slot = this.current.lock().unwrap();
-                refuse_older(&slot, &job)?;
-                *slot = Some(current);
-            }
-            let reply = pb::IterationReply {
+            let mut reply = pb::IterationReply {
                 iteration: job.iteration,
                 ld: sppm_proto::codec::pack_f32(&ld),
                 radii: sppm_proto::codec::pack_f32(&traced_radii),
                 visible_points,
-                seconds: start.elapsed().as_secs_f64(),
                 ahead: was_ahead,
                 ..Default::default()
             };
+            let first = if job.divided {
+                // The grid waits for the other workers' points.
+                reply.points = super::points::encode(&points).into();
+                *this.pending.lock().unwrap() = Some(Pending {
+                    job,
+                    scene,
+                    points,
+                    next,
+                });
+                None
+            } else {
+                this.install(job, scene, points, next)?
+            };
+            reply.seconds = start.elapsed().as_secs_f64();
             Ok::<_, Status>((reply, first))
         })
         .await
         .map_err(|e| Status::internal(format!("camera pass failed: {e}")))??;
         let (reply, first) = reply;
+        self.start_first(first);
+        Ok(reply)
+    }
+
+    /// The first batch of an iteration just installed, traced apart.
+    fn start_first(&self, first: Option<FirstBatch>) {
         if let Some((current, range)) = first {
             let this = self.clone();
             tokio::spawn(async move { this.trace_first(current, range).await });
         }
+    }
+
+    /// A divided camera pass's second step: the other workers' visible
+    /// points beside this one's own (pending since its `BeginIteration`),
+    /// the grid, and the first batch.
+    pub async fn share(&self, shared: SharedJob) -> Result<pb::PointsShared, Status> {
+        let start = std::time::Instant::now();
+        let pending = {
+            let mut slot = self.pending.lock().unwrap();
+            match slot.take() {
+                Some(p)
+                    if p.job.scene_hash == shared.scene_hash
+                        && p.job.iteration == shared.iteration
+                        && p.job.render == shared.render =>
+                {
+                    p
+                }
+                other => {
+                    *slot = other;
+                    return Err(Status::failed_precondition(format!(
+                        "no divided camera pass of iteration {} of that render is pending here",
+                        shared.iteration
+                    )));
+                }
+            }
+        };
+        let this = self.clone();
+        let (reply, first) = tokio::task::spawn_blocking(move || {
+            let Pending {
+                mut job,
+                scene,
+                points,
+                next,
+            } = pending;
+            let s = job.settings;
+            let rows: Vec<(u32, u32, &[u8])> = shared
+                .rows
+                .iter()
+                .map(|(f, n, b)| (*f, *n, &b[..]))
+                .collect();
+            let all =
+                super::points::assemble(points, job.ld_rows.clone(), &rows, (s.width, s.height))
+                    .map_err(|e| Status::invalid_argument(e.to_string()))?;
+            if let Some(rule) = s.footprint {
+                sppm::choose_radii(&all, &mut job.radii, rule, 0..0);
+            }
+            job.first_batch = shared.first_batch;
+            let visible_points = all.len() as u32;
+            let first = this.install(job, scene, all, next)?;
+            let reply = pb::PointsShared {
+                iteration: shared.iteration,
+                visible_points,
+                seconds: start.elapsed().as_secs_f64(),
+                ..Default::default()
+            };
+            Ok::<_, Status>((reply, first))
+        })
+        .await
+        .map_err(|e| Status::internal(format!("building the grid failed: {e}")))??;
+        self.start_first(first);
         Ok(reply)
+    }
+
+    /// Makes `job` with its `points` the current iteration (the grid
+    /// built, the last iteration's partial emptied for it), its first
+    /// batch entered; that batch, to trace. Blocks.
+    fn install(
+        &self,
+        job: IterationJob,
+        scene: Arc<Scene>,
+        points: Vec<sppm::VisiblePoint>,
+        next: Option<(Arc<Scene>, IterationJob)>,
+    ) -> Result<Option<FirstBatch>, Status> {
+        let s = job.settings;
+        // The last iteration's partial, emptied, if nothing holds it.
+        let old = {
+            let mut current = self.current.lock().unwrap();
+            refuse_older(&current, &job)?;
+            current.take()
+        };
+        let partial = old
+            .and_then(Arc::into_inner)
+            .and_then(|c| c.partial.into_inner().ok())
+            .map_or_else(
+                || Partial::new(job.radii.len(), s.flux),
+                |p| p.reuse(job.radii.len(), s.flux),
+            );
+        let current = IterationState {
+            scene_hash: job.scene_hash,
+            render: job.render,
+            iteration: job.iteration,
+            settings: s,
+            scene,
+            points: IterationPoints::new(Arc::new(points), &job.radii),
+            regions: job.radii.len(),
+            book: Mutex::new(PhotonRanges {
+                in_flight: Vec::new(),
+                done: Vec::new(),
+                taken: None,
+            }),
+            partial: Mutex::new(partial),
+            settled: Condvar::new(),
+            ahead: Mutex::new(next),
+        };
+        let current = Arc::new(current);
+        // Entered before the answer, so no take can miss it (the
+        // iteration is fresh: nothing to overlap).
+        let first = job.first_batch.map(|range| {
+            current.book.lock().unwrap().in_flight.push(range);
+            (current.clone(), range)
+        });
+        let mut slot = self.current.lock().unwrap();
+        refuse_older(&slot, &job)?;
+        *slot = Some(current);
+        Ok(first)
     }
 
     fn current(&self, hash: [u8; 32], iteration: u64) -> Result<Arc<IterationState>, Status> {
