@@ -42,8 +42,9 @@ pub const POINT_BYTES: u64 = 106;
 #[derive(Clone, Debug)]
 pub struct Rule {
     setting: CameraPass,
-    /// Seconds of the trial's whole and divided iterations.
+    /// Seconds of the trial's whole and divided iterations, and how many.
     seconds: [f64; 2],
+    counts: [u32; 2],
     chosen: Option<Pass>,
 }
 
@@ -52,6 +53,7 @@ impl Rule {
         Rule {
             setting,
             seconds: [0.0; 2],
+            counts: [0; 2],
             chosen: None,
         }
     }
@@ -77,33 +79,44 @@ impl Rule {
     }
 
     /// Iteration `k` took `seconds` with `pass`; at the trial's end, the
-    /// choice and the line that says it.
+    /// choice and the line that says it. Only iterations that ran the
+    /// trial's pass count (with one worker the pass stays whole and
+    /// nothing is chosen or said; whole is kept).
     pub fn record(&mut self, k: u64, pass: Pass, seconds: f64) -> Option<String> {
         if self.setting != CameraPass::Auto || k == 0 || k > TRIAL || self.chosen.is_some() {
             return None;
         }
-        self.seconds[(pass == Pass::Divided) as usize] += seconds;
+        let trial = if k % 2 == 1 {
+            Pass::Whole
+        } else {
+            Pass::Divided
+        };
+        if pass == trial {
+            let i = (pass == Pass::Divided) as usize;
+            self.seconds[i] += seconds;
+            self.counts[i] += 1;
+        }
         if k < TRIAL {
             return None;
         }
-        let [whole, divided] = self.seconds;
-        // Both measured (a worker count that fell to one measures whole only).
-        let pick = if divided > 0.0 && whole > 0.0 && divided < whole {
+        if self.counts.contains(&0) {
+            self.chosen = Some(Pass::Whole);
+            return None;
+        }
+        let [whole, divided] = [0, 1].map(|i| self.seconds[i] / self.counts[i] as f64);
+        let pick = if divided < whole {
             Pass::Divided
         } else {
             Pass::Whole
         };
         self.chosen = Some(pick);
-        let half = TRIAL as f64 / 2.0;
         Some(format!(
-            "camera pass {}: {:.3} s an iteration divided among the workers, {:.3} s traced whole by each (iterations 1-{TRIAL})",
+            "camera pass {}: {divided:.3} s an iteration divided among the workers, {whole:.3} s traced whole by each (iterations 1-{TRIAL})",
             if pick == Pass::Divided {
                 "divided"
             } else {
                 "whole"
             },
-            divided / half,
-            whole / half
         ))
     }
 }
@@ -300,6 +313,13 @@ mod tests {
         assert!(line.contains("1.050 s traced whole"), "{line}");
         assert_eq!(r.pass(TRIAL + 1, 2, 100), Divided);
         assert_eq!(r.record(TRIAL + 1, Divided, 5.0), None);
+        // One worker: all whole, nothing said, whole kept.
+        let mut r = Rule::new(CameraPass::Auto);
+        let said: Vec<_> = (0..=TRIAL)
+            .map(|k| r.record(k, r.pass(k, 1, 100), 1.0))
+            .collect();
+        assert!(said.iter().all(Option::is_none), "{said:?}");
+        assert_eq!(r.pass(TRIAL + 1, 2, 100), Whole);
         // Slower divided: whole is kept.
         let mut r = Rule::new(CameraPass::Auto);
         for (k, t) in [(1, 1.0), (2, 1.2), (3, 1.0), (4, 1.3)] {
