@@ -112,12 +112,12 @@ impl TryFrom<&pb::IterationRequest> for IterationJob {
 
 impl IterationJob {
     /// The next iteration's job as traced ahead: this one's, with its
-    /// camera iteration and this one's radii, which the next one's do not
-    /// exceed (its grid is built ahead with them, and refitted).
+    /// camera iteration and no radii (they are not known yet).
     pub(super) fn next(&self) -> Option<IterationJob> {
         Some(IterationJob {
             iteration: self.iteration.checked_add(1)?,
             camera_iteration: self.ahead?,
+            radii: Vec::new(),
             ahead: None,
             first_batch: None,
             divided: self.ahead_divided,

@@ -90,25 +90,19 @@ fn hash(c: IVec3, mask: u32) -> u32 {
         & mask
 }
 
-/// Each point's squared radius, `radii[pixel]` squared (0 where that is
-/// not a positive finite number: the point takes no photons).
-fn squared_radii(points: &[VisiblePoint], radii: &[f32]) -> Vec<f32> {
-    points
-        .par_iter()
-        .map(|v| {
-            let r = radii.get(v.pixel as usize).copied().unwrap_or(0.0);
-            if r.is_finite() && r > 0.0 { r * r } else { 0.0 }
-        })
-        .collect()
-}
-
 impl Grid {
     /// Builds the grid of `points` with radius `radii[point.pixel]`, on
     /// the rayon pool. The points of a bucket come in no fixed order: the
     /// order of a photon's candidates only orders its deposits, whose sums
     /// are integers (`partial`), so the image does not depend on it.
     pub fn build(points: &[VisiblePoint], radii: &[f32]) -> Grid {
-        let r2 = squared_radii(points, radii);
+        let r2: Vec<f32> = points
+            .par_iter()
+            .map(|v| {
+                let r = radii.get(v.pixel as usize).copied().unwrap_or(0.0);
+                if r.is_finite() && r > 0.0 { r * r } else { 0.0 }
+            })
+            .collect();
         let max_r = r2.par_iter().copied().reduce(|| 0.0, f32::max).sqrt();
         let lo = points
             .par_iter()
@@ -183,39 +177,6 @@ impl Grid {
             .map(|i| copies[i.into_inner() as usize])
             .collect();
         g
-    }
-
-    /// The grid of the same `points` for `radii` no larger than those it
-    /// was built with, without building it again: each copy's squared
-    /// radius replaced. A photon's candidates are then a superset of what
-    /// a grid built for `radii` gives (each point sits in the cells its
-    /// larger sphere meets), and the distance test keeps the same points,
-    /// so the deposits, and the image, are the same. Radii only shrink
-    /// from one iteration to the next, so the grid of the next iteration's
-    /// points can be built ahead with this one's (the camera pass traced
-    /// ahead). `Err(self)` where a radius grew, a point would leave the
-    /// grid (radius 0) or join it, or the largest radius fell below 0.8 of
-    /// the one the cells were sized for (they would hold too many
-    /// candidates): then build it again.
-    pub fn refit(mut self, points: &[VisiblePoint], radii: &[f32]) -> Result<Grid, Grid> {
-        let r2 = squared_radii(points, radii);
-        if r2.len() != self.r2.len() {
-            return Err(self);
-        }
-        let fits = r2
-            .par_iter()
-            .zip(&self.r2)
-            .all(|(&new, &old)| new <= old && (new > 0.0) == (old > 0.0));
-        let max_r = r2.par_iter().copied().reduce(|| 0.0, f32::max).sqrt();
-        // Cells are twice the largest radius they were built for.
-        if !fits || max_r < 0.8 * 0.5 / self.inv_cell {
-            return Err(self);
-        }
-        self.entries
-            .par_iter_mut()
-            .for_each(|e| e.r2 = r2[e.index as usize]);
-        self.r2 = r2;
-        Ok(self)
     }
 
     /// Calls `f(bucket, point)` for every cell each point's radius box
@@ -380,77 +341,19 @@ mod tests {
         }
     }
 
-    /// A Lambertian point at `p` of pixel `i`, facing +z.
-    fn point(p: Vec3, i: u32) -> VisiblePoint {
-        VisiblePoint {
-            p,
-            n: Vec3::Z,
-            wo: Vec3::Z,
-            bsdf: Bsdf::Lambert(Lambert { albedo: Vec3::ONE }),
-            ng: Vec3::Z,
-            offset: 1e-4,
-            beta: Vec3::ONE,
-            pixel: i,
-            footprint: 0.0,
-        }
-    }
-
-    /// A grid refitted to smaller radii finds what one built for them
-    /// finds; grown radii, a point leaving, or radii far smaller, refuse.
-    #[test]
-    fn a_refitted_grid_finds_what_a_new_one_finds() {
-        let mut rng = Stream::new(3, Purpose::Photon, 0, 0);
-        let points: Vec<VisiblePoint> = (0..3000)
-            .map(|i| {
-                point(
-                    Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 4.0,
-                    i,
-                )
-            })
-            .collect();
-        let old: Vec<f32> = (0..3000)
-            .map(|i| 0.1 + 0.1 * (i % 7) as f32 / 7.0)
-            .collect();
-        let new: Vec<f32> = old
-            .iter()
-            .enumerate()
-            .map(|(i, r)| r * (0.85 + 0.01 * (i % 10) as f32))
-            .collect();
-        let refit = Grid::build(&points, &old)
-            .refit(&points, &new)
-            .ok()
-            .expect("refits");
-        let fresh = Grid::build(&points, &new);
-        for _ in 0..20_000 {
-            let q = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 4.0;
-            let sorted = |g: &Grid| {
-                let mut v: Vec<(u32, u32, u32)> = g
-                    .within(q)
-                    .map(|(e, d2)| (e.index, e.r2.to_bits(), d2.to_bits()))
-                    .collect();
-                v.sort_unstable();
-                v
-            };
-            assert_eq!(sorted(&refit), sorted(&fresh), "at {q}");
-        }
-        let mut grown = new.clone();
-        grown[5] = old[5] * 1.01;
-        assert!(Grid::build(&points, &old).refit(&points, &grown).is_err());
-        let mut gone = new.clone();
-        gone[9] = 0.0;
-        assert!(Grid::build(&points, &old).refit(&points, &gone).is_err());
-        let small: Vec<f32> = old.iter().map(|r| r * 0.7).collect();
-        assert!(Grid::build(&points, &old).refit(&points, &small).is_err());
-    }
-
     fn finds_every_point(far: bool) -> Grid {
         let mut rng = Stream::new(1, Purpose::Photon, 0, 0);
         let mut points: Vec<VisiblePoint> = (0..2000)
-            .map(|i| {
-                point(
-                    Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1) * 10.0,
-                    i,
-                )
+            .map(|i| VisiblePoint {
+                p: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32() * 0.1) * 10.0,
+                n: Vec3::Z,
+                wo: Vec3::Z,
+                bsdf: Bsdf::Lambert(Lambert { albedo: Vec3::ONE }),
+                ng: Vec3::Z,
+                offset: 1e-4,
+                beta: Vec3::ONE,
+                pixel: i,
+                footprint: 0.0,
             })
             .collect();
         if far {

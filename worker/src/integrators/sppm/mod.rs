@@ -66,20 +66,4 @@ impl IterationPoints {
         let grid = Grid::build(&points, radii);
         IterationPoints { points, grid }
     }
-
-    /// `ahead`, a grid of `points` built with radii no smaller than
-    /// `radii` (the last iteration's), refitted ([`Grid::refit`]); built
-    /// anew where it cannot be, or where there is none. Whether it was
-    /// refitted.
-    pub fn with_grid(
-        points: std::sync::Arc<Vec<VisiblePoint>>,
-        ahead: Option<Grid>,
-        radii: &[f32],
-    ) -> (Self, bool) {
-        let (grid, refitted) = match ahead.map(|g| g.refit(&points, radii)) {
-            Some(Ok(g)) => (g, true),
-            _ => (Grid::build(&points, radii), false),
-        };
-        (IterationPoints { points, grid }, refitted)
-    }
 }

@@ -23,9 +23,6 @@ struct Prepared {
     scene: Arc<Scene>,
     points: Vec<sppm::VisiblePoint>,
     ld: Vec<f32>,
-    /// The points' grid, built with the radii of the iteration before
-    /// (a whole pass only: a divided one has its own rows' points).
-    grid: Option<sppm::Grid>,
 }
 
 /// The camera pass of `job`: the scene at the iteration's shutter time,
@@ -94,29 +91,13 @@ impl SppmState {
         let mut slot = self.prepared.clone().lock_owned().await;
         tokio::spawn(async move {
             let key = job.camera_key();
-            let traced = tokio::task::spawn_blocking(move || {
-                let (scene, points, ld) = camera(scene, &job);
-                let s = &job.settings;
-                let whole = !job.divided && job.radii.len() == s.width as usize * s.height as usize;
-                // A region still without a radius takes its footprint's,
-                // as the next `BeginIteration` will give it.
-                let grid = whole.then(|| {
-                    let mut bound = job.radii.clone();
-                    if let Some(rule) = s.footprint {
-                        sppm::choose_radii(&points, &mut bound, rule, 0..0);
-                    }
-                    sppm::Grid::build(&points, &bound)
-                });
-                (scene, points, ld, grid)
-            });
-            match traced.await {
-                Ok((scene, points, ld, grid)) => {
+            match tokio::task::spawn_blocking(move || camera(scene, &job)).await {
+                Ok((scene, points, ld)) => {
                     *slot = Some(Prepared {
                         key,
                         scene,
                         points,
                         ld,
-                        grid,
                     })
                 }
                 // `BeginIteration` traces it, and says what went wrong.
@@ -145,14 +126,11 @@ impl SppmState {
             .filter(|p| p.key == job.camera_key());
         let reply = tokio::task::spawn_blocking(move || {
             let mut job = job;
-            let loaded = scene.clone();
+            let next = job.next().map(|n| (scene.clone(), n));
             let was_ahead = ahead.is_some();
-            let (scene, points, ld, grid) = match ahead {
-                Some(p) => (p.scene, p.points, p.ld, p.grid),
-                None => {
-                    let (scene, points, ld) = camera(scene, &job);
-                    (scene, points, ld, None)
-                }
+            let (scene, points, ld) = match ahead {
+                Some(p) => (p.scene, p.points, p.ld),
+                None => camera(scene, &job),
             };
             let visible_points = points.len() as u32;
             // Regions without a radius yet take their footprint's; the
@@ -165,8 +143,6 @@ impl SppmState {
                 }
                 None => Vec::new(),
             };
-            // With the radii chosen: the grid traced ahead is built with them.
-            let next = job.next().map(|n| (loaded, n));
             let mut reply = pb::IterationReply {
                 iteration: job.iteration,
                 ld: sppm_proto::codec::pack_f32(&ld),
@@ -186,7 +162,7 @@ impl SppmState {
                 });
                 None
             } else {
-                this.install(job, scene, (points, grid), next)?
+                this.install(job, scene, points, next)?
             };
             reply.seconds = start.elapsed().as_secs_f64();
             Ok::<_, Status>((reply, first))
@@ -252,7 +228,7 @@ impl SppmState {
             }
             job.first_batch = shared.first_batch;
             let visible_points = all.len() as u32;
-            let first = this.install(job, scene, (all, None), next)?;
+            let first = this.install(job, scene, all, next)?;
             let reply = pb::PointsShared {
                 iteration: shared.iteration,
                 visible_points,
@@ -274,7 +250,7 @@ impl SppmState {
         &self,
         job: IterationJob,
         scene: Arc<Scene>,
-        (points, grid): (Vec<sppm::VisiblePoint>, Option<sppm::Grid>),
+        points: Vec<sppm::VisiblePoint>,
         next: Option<(Arc<Scene>, IterationJob)>,
     ) -> Result<Option<FirstBatch>, Status> {
         let s = job.settings;
@@ -291,16 +267,13 @@ impl SppmState {
                 || Partial::new(job.radii.len(), s.flux),
                 |p| p.reuse(job.radii.len(), s.flux),
             );
-        let ahead = grid.is_some();
-        let (points, refitted) = IterationPoints::with_grid(Arc::new(points), grid, &job.radii);
-        tracing::debug!(iteration = job.iteration, ahead, refitted, "grid");
         let current = IterationState {
             scene_hash: job.scene_hash,
             render: job.render,
             iteration: job.iteration,
             settings: s,
             scene,
-            points,
+            points: IterationPoints::new(Arc::new(points), &job.radii),
             regions: job.radii.len(),
             book: Mutex::new(PhotonRanges {
                 in_flight: Vec::new(),
