@@ -9,6 +9,7 @@
 //!   for comparison (what tonic's compression would cost), then the
 //!   coordinator's decode, and a relay's add of a child's partial.
 
+mod common;
 use prost::Message;
 use sppm_proto::iteration::RegionSums;
 use sppm_worker::integrators::sppm::{
@@ -22,16 +23,7 @@ fn ms(t: Instant) -> String {
 }
 
 fn main() {
-    let path = std::env::args()
-        .skip(1)
-        .find(|a| !a.starts_with('-'))
-        .unwrap_or_else(|| {
-            concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../scenes/cornell-box/scene.gltf"
-            )
-            .into()
-        });
+    let path = common::scene_path();
     let scene = Scene::open(std::path::Path::new(&path)).expect("scene");
     let (w, h) = (512u32, 512u32);
     let regions = (w * h) as usize;

@@ -8,6 +8,7 @@
 //!   -3 and -7, their bytes, and the decode of the other half's;
 //! - the grid over all points, which every worker builds either way.
 
+mod common;
 use sppm_worker::integrators::sppm::{
     IterationPoints, IterationSettings, camera_pass, camera_pass_rows,
 };
@@ -20,16 +21,7 @@ fn ms(t: Instant) -> f64 {
 }
 
 fn main() {
-    let path = std::env::args()
-        .skip(1)
-        .find(|a| !a.starts_with('-'))
-        .unwrap_or_else(|| {
-            concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../scenes/cornell-box/scene.gltf"
-            )
-            .into()
-        });
+    let path = common::scene_path();
     rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build_global()
