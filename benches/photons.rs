@@ -178,7 +178,7 @@ fn main() {
         // Only the radii matter here: the flux is left out of tau.
         for (k, &j) in d.regions.iter().enumerate() {
             let r = &mut regions[j as usize];
-            *r = merge(*r, [0.0; 3], d.m[k] as u64, 0.7);
+            *r = merge(*r, [0.0; 3], d.m[k] as f64, 0.7, 1);
         }
     }
     let whole = (iterations * per_iteration as u64) as f64 / traced;

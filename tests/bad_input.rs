@@ -168,6 +168,10 @@ fn bad_command_line_values_are_refused() {
         ("--camera-sampler", "halton"),
         ("--specular-paths", "0"),
         ("--specular-paths", "257"),
+        ("--eye-rays", "0"),
+        ("--eye-rays", "257"),
+        ("--eye-points", "0"),
+        ("--radius-photons", "0"),
         ("--ppm-samples", "0"),
         ("--ppm-samples", "5"),
         ("--ppm-samples", "81"),
@@ -203,6 +207,16 @@ fn bad_command_line_values_are_refused() {
             "--shutter {shutter}: {err}"
         );
     }
+    // More eye points than eye rays: the points are those rays'.
+    let (ok, err) = run(
+        &scene,
+        &dir.join("e.exr"),
+        &["--eye-rays", "2", "--eye-points", "3"],
+    );
+    assert!(
+        !ok && err.contains("--eye-points 3 is more than --eye-rays 2"),
+        "{err}"
+    );
     // Photon mapping, and the disk kernel, refuse what they cannot do, by name.
     for (args, named) in [
         (

@@ -95,12 +95,12 @@ fn damaged_checkpoints_are_refused_by_name() {
     let bytes = std::fs::read(stored()).unwrap();
     // After the 8-byte magic, the version (bincode varint: one byte).
     let mut other_version = bytes.clone();
-    other_version[8] = 13;
+    other_version[8] = 14;
     // Then the identity, whose first field is the numerics' version (one
     // byte): a build whose images differ, the file resealed as a whole.
-    assert_eq!(bytes[9], 2, "the numerics' version after the format's");
+    assert_eq!(bytes[9], 3, "the numerics' version after the format's");
     let mut other_numerics = bytes.clone();
-    other_numerics[9] = 3;
+    other_numerics[9] = 4;
     let other_numerics = resealed(other_numerics);
     let region = first_region(&bytes);
     let mut nan_radius = bytes.clone();
@@ -136,7 +136,9 @@ fn damaged_checkpoints_are_refused_by_name() {
     let v10 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v10.ckpt")).unwrap();
     // Version 11's (before the error statistics kept sum d^4).
     let v11 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v11.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 20] = [
+    // Version 12's (before the radius reduction's steps joined the identity).
+    let v12 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v12.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 22] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
         ("version 4", v4, &["--width", "16"], "format version 4"),
@@ -147,17 +149,18 @@ fn damaged_checkpoints_are_refused_by_name() {
         ("version 9", v9, &["--width", "16"], "format version 9"),
         ("version 10", v10, &["--width", "16"], "format version 10"),
         ("version 11", v11, &["--width", "16"], "format version 11"),
+        ("version 12", v12, &["--width", "16"], "format version 12"),
         (
             "numerics",
             other_numerics,
             &["--width", "16"],
-            "the numerics (version 3 in the checkpoint, 2 now)",
+            "the numerics (version 4 in the checkpoint, 3 now)",
         ),
         (
             "version",
             other_version,
             &["--width", "16"],
-            "format version 13",
+            "format version 14",
         ),
         (
             "truncated",
@@ -184,6 +187,12 @@ fn damaged_checkpoints_are_refused_by_name() {
             "not a checkpoint of this program",
         ),
         ("size", bytes.clone(), &["--width", "17"], "--width"),
+        (
+            "radius steps",
+            bytes.clone(),
+            &["--width", "16", "--radius-photons", "128"],
+            "--radius-photons (1 steps of the radius reduction an iteration in the checkpoint, 2 now)",
+        ),
         (
             "photon depth",
             bytes.clone(),

@@ -130,6 +130,43 @@ fn renders() -> Vec<Render> {
             ),
             both,
         ),
+        // Big iterations (numerics 3): 16 times the photons, so 16 steps
+        // of the radius reduction and 16 eye rays a pixel, 2 of them
+        // leaving a visible point; the divided camera pass makes the same.
+        (
+            "sppm-big-1",
+            cornell.clone(),
+            with(
+                &sppm,
+                &[
+                    "--workers",
+                    "1",
+                    "--photons-per-iteration",
+                    "16384",
+                    "--eye-points",
+                    "2",
+                ],
+            ),
+            both,
+        ),
+        (
+            "sppm-big-2",
+            cornell.clone(),
+            with(
+                &sppm,
+                &[
+                    "--workers",
+                    "2",
+                    "--photons-per-iteration",
+                    "16384",
+                    "--eye-points",
+                    "2",
+                    "--camera-pass",
+                    "divided",
+                ],
+            ),
+            both,
+        ),
         (
             "ppm-1",
             cornell.clone(),
@@ -230,6 +267,10 @@ const EXPECTED: &[(&str, &str, &str)] = &[
     ("sppm-16-tree", "error.exr", "6e533f3baca2091e"),
     ("sppm-7-tree", "exr", "9246ece5eba8f3f3"),
     ("sppm-7-tree", "error.exr", "6e533f3baca2091e"),
+    ("sppm-big-1", "exr", "9c07bcbc3a9f345d"),
+    ("sppm-big-1", "error.exr", "2884d93bb408f3e3"),
+    ("sppm-big-2", "exr", "9c07bcbc3a9f345d"),
+    ("sppm-big-2", "error.exr", "2884d93bb408f3e3"),
     // PPM's direct light along new eye rays, and 16 strata a pixel
     // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
     ("ppm-1", "exr", "9983ca0257783d66"),
@@ -252,7 +293,13 @@ const EXPECTED: &[(&str, &str, &str)] = &[
 /// A change of the table on purpose adds a line here with the next
 /// version, and bumps the constant: a checkpoint or a worker of the older
 /// numerics is then refused instead of mixed in.
-const NUMERICS: &[(u32, &str)] = &[(1, "5452f9f20675831c"), (2, "06514685f21c4ce9")];
+/// 3: the big iterations' renders joined it (`--radius-photons`,
+/// `--eye-rays`, `--eye-points`); the others' bytes did not change.
+const NUMERICS: &[(u32, &str)] = &[
+    (1, "5452f9f20675831c"),
+    (2, "06514685f21c4ce9"),
+    (3, "19ae6c8487aff23f"),
+];
 
 /// The table's fingerprint, as `NUMERICS` holds it.
 fn table_hash() -> String {

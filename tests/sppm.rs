@@ -547,6 +547,23 @@ fn punctual_light_photons_match_the_path_tracer() {
     }
 }
 
+/// `sppm render` of the Cornell box to `out` with `args`, quiet: the
+/// EXR's bytes and what it said.
+fn render_bytes(out: &std::path::Path, args: &[&str]) -> (Vec<u8>, String) {
+    let o = procs::sppm()
+        .arg("render")
+        .arg(cornell())
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(args)
+        .output()
+        .unwrap();
+    let said = procs::stderr(&o);
+    assert!(o.status.success(), "{}: {said}", out.display());
+    (std::fs::read(out).unwrap(), said)
+}
+
 /// The divided camera pass (each worker traces its own rows' visible
 /// points, and they are shared) gives the EXR bytes of the whole pass
 /// traced by one worker: with 1, 2 (flat and, past the coordinator's one
@@ -575,18 +592,7 @@ fn the_divided_camera_pass_gives_the_same_bits() {
         ];
         let image = |name: &str, extra: &[&str]| {
             let out = dir.join(format!("{integrator}-{name}.exr"));
-            let o = procs::sppm()
-                .arg("render")
-                .arg(cornell())
-                .arg("--out")
-                .arg(&out)
-                .arg("--quiet")
-                .args(common)
-                .args(extra)
-                .output()
-                .unwrap();
-            assert!(o.status.success(), "{name}: {}", procs::stderr(&o));
-            (std::fs::read(&out).unwrap(), procs::stderr(&o))
+            render_bytes(&out, &[&common[..], extra].concat())
         };
         let (whole, _) = image("whole", &["--workers", "1", "--camera-pass", "whole"]);
         for (name, extra) in [
@@ -611,6 +617,74 @@ fn the_divided_camera_pass_gives_the_same_bits() {
             said.contains("sppm: camera pass divided: ")
                 || said.contains("sppm: camera pass whole: "),
             "{integrator}: the choice is not said: {said}"
+        );
+    }
+}
+
+/// Big iterations (issue 43, item 3): 16 times the default photons an
+/// iteration count as 16 steps of the radius reduction and give each
+/// pixel 16 eye rays (the default), 2 of them leaving a visible point,
+/// and the image is the same bytes for 1 worker with the whole camera pass
+/// and for 2 and 4 with the divided one (whose wire then carries two
+/// points a pixel), for SPPM and PPM. The rays and the steps change the
+/// image: one ray and one step a big iteration, as before, differ.
+#[test]
+fn big_iterations_give_the_same_bits_for_any_worker_count() {
+    let dir = procs::scratch("sppm-big");
+    for integrator in ["sppm", "ppm"] {
+        // 40 x 32 regions (PPM: one stratum), 16 times their photons.
+        let common = [
+            "--integrator",
+            integrator,
+            "--width",
+            "40",
+            "--height",
+            "32",
+            "--iterations",
+            "3",
+            "--photons-per-iteration",
+            "20480",
+            "--photon-batch",
+            "1000",
+            "--eye-points",
+            "2",
+            "--seed",
+            "9",
+        ];
+        let ppm = if integrator == "ppm" {
+            &["--ppm-samples", "1"][..]
+        } else {
+            &[][..]
+        };
+        let image = |name: &str, extra: &[&str]| {
+            let out = dir.join(format!("{integrator}-{name}.exr"));
+            render_bytes(&out, &[&common[..], ppm, extra].concat()).0
+        };
+        let whole = image("whole", &["--workers", "1", "--camera-pass", "whole"]);
+        for (name, extra) in [
+            ("divided-2", &["--workers", "2", "--fan-in", "0"][..]),
+            ("divided-4", &["--workers", "4", "--fan-in", "2"][..]),
+        ] {
+            let bytes = image(name, &[extra, &["--camera-pass", "divided"]].concat());
+            assert!(
+                bytes == whole,
+                "{integrator} {name}: not the whole pass's bytes"
+            );
+        }
+        let as_before = image(
+            "as-before",
+            &[
+                "--workers",
+                "1",
+                "--eye-rays",
+                "2",
+                "--radius-photons",
+                "20480",
+            ],
+        );
+        assert!(
+            as_before != whole,
+            "{integrator}: the rays and steps changed nothing"
         );
     }
 }

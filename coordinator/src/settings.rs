@@ -119,6 +119,9 @@ pub struct ProgressiveSettings {
     pub camera_pass: crate::cli::CameraPass,
     pub time_limit: Option<Duration>,
     pub alpha: f64,
+    /// Steps of the radius reduction an iteration counts for
+    /// ([`radius_steps`], `sppm::merge`).
+    pub radius_steps: u32,
     /// Every region's initial radius (m), or with footprints
     /// (`iteration.footprint`) the largest, and the radius of a region
     /// whose footprint is not known.
@@ -240,6 +243,17 @@ pub fn progressive(
         INITIAL_RADIUS_FOOTPRINTS * info.scene_diameter.max(1e-30)
             / (width.max(height) as f64 * strata as f64),
     );
+    if let (Some(j), Some(k)) = (args.progressive.eye_points, args.progressive.eye_rays)
+        && j > k
+    {
+        return Err(SettingsError(format!(
+            "--eye-points {j} is more than --eye-rays {k}: the points are those rays'"
+        )));
+    }
+    let radius_steps = radius_steps(
+        photons_per_iteration,
+        args.progressive.radius_photons.unwrap_or(regions),
+    );
     let at = FromScene {
         width: region_width,
         height: region_height,
@@ -247,6 +261,7 @@ pub fn progressive(
         initial_radius,
         shutter: shutter_interval(&args.camera.shutter)?,
         light_power: info.light_power,
+        radius_steps,
     };
     Ok(ProgressiveSettings {
         ppm,
@@ -260,6 +275,7 @@ pub fn progressive(
         camera_pass: args.camera_pass,
         time_limit: args.progressive.time_limit.map(Duration::from_secs_f64),
         alpha: args.progressive.alpha,
+        radius_steps,
         initial_radius,
         iteration: iteration_settings(&args.camera, &args.progressive, at),
     })
@@ -271,6 +287,18 @@ impl ProgressiveSettings {
         self.iteration.kernel == Kernel::Disk
     }
 
+    /// Every region's statistics before the first iteration.
+    pub fn fresh_regions(&self) -> crate::sppm::Regions {
+        crate::sppm::Regions::new(
+            self.iteration.width,
+            self.iteration.height,
+            self.first_radius(),
+            self.alpha,
+        )
+        .with_strata(self.strata)
+        .with_schedule(self.radius_steps, self.iteration.eye_points)
+    }
+
     /// The radius every region starts with: `initial_radius`, or 0 (not
     /// chosen yet) where the footprints choose.
     pub fn first_radius(&self) -> f64 {
@@ -279,6 +307,14 @@ impl ProgressiveSettings {
             None => self.initial_radius,
         }
     }
+}
+
+/// Steps of the radius reduction an iteration of `photons` counts for,
+/// with `per_step` photons a step (`--radius-photons`): the nearest whole
+/// number, at least 1 and at most `sppm::MAX_RADIUS_STEPS`.
+pub fn radius_steps(photons: u64, per_step: u64) -> u32 {
+    let steps = (photons as f64 / per_step.max(1) as f64).round();
+    steps.clamp(1.0, crate::sppm::MAX_RADIUS_STEPS as f64) as u32
 }
 
 /// `--shutter OPEN,CLOSE`, checked.
@@ -339,6 +375,22 @@ mod tests {
         assert_eq!(iterations(&["--target-error", "0.05"]), u64::MAX);
         assert_eq!(iterations(&["--time-limit", "120", "--iterations", "9"]), 9);
         assert_eq!(iterations(&["--iterations", "3"]), 3);
+    }
+
+    /// The radius reduction's steps: the nearest whole number of
+    /// `--radius-photons` in an iteration, within 1..=MAX_RADIUS_STEPS.
+    #[test]
+    fn an_iteration_counts_its_photons_in_steps() {
+        assert_eq!(radius_steps(65536, 65536), 1);
+        assert_eq!(radius_steps(64 * 65536, 65536), 64);
+        assert_eq!(radius_steps(1000, 65536), 1);
+        assert_eq!(radius_steps(3 * 65536 / 2, 65536), 2);
+        assert_eq!(radius_steps(1 << 40, 1), crate::sppm::MAX_RADIUS_STEPS);
+        assert_eq!(radius_steps(5, 0), 5);
+        // And the eye points that follow them by default.
+        let points = crate::cli::default_eye_points;
+        let got: Vec<u32> = [1, 4, 16, 64, 1024].map(points).to_vec();
+        assert_eq!(got, [1, 1, 2, 4, 16]);
     }
 
     #[test]

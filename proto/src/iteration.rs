@@ -34,6 +34,10 @@ pub use crate::MAX_SIDE;
 /// the further rays' streams are indexed by `region * 256 + ray`.
 pub const MAX_SPECULAR_PATHS: u32 = 1 << 8;
 
+/// The most camera paths [`IterationSettings::eye_rays`] may ask for: a
+/// region's further paths' streams are indexed by `region * 256 + path`.
+pub const MAX_EYE_RAYS: u32 = 1 << 8;
+
 /// Exponents a request may carry: 2^e and 2^-e are normal f64 far inside
 /// their range.
 pub const FLUX_EXPONENTS: std::ops::RangeInclusive<i32> = -300..=300;
@@ -83,6 +87,15 @@ pub struct IterationSettings {
     pub footprint: Option<FootprintRadius>,
     /// The fixed-point unit of the iteration's photon sums.
     pub flux: FluxUnit,
+    /// Camera paths a region traces each iteration (1: one); at most
+    /// [`MAX_EYE_RAYS`]. The region's Ld is their mean: a big iteration
+    /// gets the direct light's eye rays (edges, depth of field, what is
+    /// seen through glass) as many small ones would have.
+    pub eye_rays: u32,
+    /// Of those, the first this many leave a visible point each in the
+    /// region (1..=`eye_rays`); the coordinator divides the region's sums
+    /// by their number. Each point costs every photon near it a deposit.
+    pub eye_points: u32,
 }
 
 impl Default for IterationSettings {
@@ -104,6 +117,8 @@ impl Default for IterationSettings {
             specular_paths: 1,
             footprint: None,
             flux: FluxUnit::for_power(1.0),
+            eye_rays: 1,
+            eye_points: 1,
         }
     }
 }
@@ -297,6 +312,10 @@ pub enum SettingsError {
     CameraSampler(i32),
     #[error("specular paths {0} is not within 0..={MAX_SPECULAR_PATHS}")]
     SpecularPaths(u32),
+    #[error("eye rays {0} is not within 0..={MAX_EYE_RAYS}")]
+    EyeRays(u32),
+    #[error("eye points {0} is not within 0..=eye rays ({1})")]
+    EyePoints(u32, u32),
     #[error("footprint radius scale {0} and largest radius {1} must both be finite and positive")]
     Footprint(f32, f32),
     #[error("flux exponent {0} is not within {lo}..={hi}", lo = FLUX_EXPONENTS.start(), hi = FLUX_EXPONENTS.end())]
@@ -351,6 +370,12 @@ impl TryFrom<&pb::IterationSettings> for IterationSettings {
         if !FLUX_EXPONENTS.contains(&m.flux_exponent) {
             return Err(SettingsError::FluxExponent(m.flux_exponent));
         }
+        let eye_rays = match m.eye_rays {
+            // Unset: one path.
+            0 => 1,
+            n @ 1..=MAX_EYE_RAYS => n,
+            n => return Err(SettingsError::EyeRays(n)),
+        };
         Ok(IterationSettings {
             width: m.width,
             height: m.height,
@@ -375,6 +400,13 @@ impl TryFrom<&pb::IterationSettings> for IterationSettings {
             footprint,
             flux: FluxUnit {
                 exponent: m.flux_exponent,
+            },
+            eye_rays,
+            eye_points: match m.eye_points {
+                // Unset: the first path's point.
+                0 => 1,
+                n if n <= eye_rays => n,
+                n => return Err(SettingsError::EyePoints(n, eye_rays)),
             },
         })
     }
@@ -404,6 +436,8 @@ impl From<&IterationSettings> for pb::IterationSettings {
                 max: f.max,
             }),
             flux_exponent: s.flux.exponent,
+            eye_rays: s.eye_rays,
+            eye_points: s.eye_points,
         }
     }
 }
@@ -451,6 +485,8 @@ impl IterationSettings {
         field!(specular_paths, "--specular-paths");
         field!(footprint, "--initial-radius or --radius-footprints");
         field!(flux, "the lights' power (the flux unit)");
+        field!(eye_rays, "--eye-rays");
+        field!(eye_points, "--eye-points");
         d
     }
 }

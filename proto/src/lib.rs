@@ -29,7 +29,7 @@ pub mod pb {
 }
 
 /// Bumped whenever a message changes meaning.
-pub const PROTOCOL_VERSION: u32 = 17;
+pub const PROTOCOL_VERSION: u32 = 18;
 
 /// The numerics' version: bumped whenever the bytes of a fixed render
 /// change on purpose (new sampling, new sums; `tests/golden.rs` keeps each
@@ -38,7 +38,7 @@ pub const PROTOCOL_VERSION: u32 = 17;
 /// coordinator's is refused (its photons would add up to neither build's
 /// image); a checkpoint holds it in its identity, so a build whose images
 /// differ does not resume it.
-pub const NUMERICS_VERSION: u32 = 2;
+pub const NUMERICS_VERSION: u32 = 3;
 
 /// The most pixels an image has, and the most regions an SPPM/PPM grid
 /// has: 2^25, 8K UHD (7680 x 4320) and a little more. The coordinator

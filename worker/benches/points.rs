@@ -52,7 +52,7 @@ fn main() {
         let enc = ms(t);
         let theirs = points::encode_at(&other, level);
         let t = Instant::now();
-        let got = points::decode(h / 2, h - h / 2, w, &theirs).expect("decodes");
+        let got = points::decode(h / 2, h - h / 2, (w, 1), &theirs).expect("decodes");
         let dec = ms(t);
         assert_eq!(got.len(), other.len());
         println!(

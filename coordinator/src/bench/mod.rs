@@ -7,6 +7,7 @@
 //! [`report`] prints the tables and writes the files.
 
 pub mod accuracy;
+pub mod error_model;
 pub mod model;
 pub mod plot;
 pub mod report;
@@ -136,13 +137,7 @@ impl Session {
             stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
             live: None,
         };
-        let regions = crate::sppm::Regions::new(
-            s.iteration.width,
-            s.iteration.height,
-            s.first_radius(),
-            s.alpha,
-        )
-        .with_strata(s.strata);
+        let regions = s.fresh_regions();
         crate::sppm::run::run(&mut self.cluster, s, regions, &persist, on_iteration).await?;
         Ok(())
     }

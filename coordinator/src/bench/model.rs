@@ -74,6 +74,8 @@ pub struct Terms {
     /// carries.
     pub cpu_per_worker: f64,
     pub cpu_fixed: f64,
+    /// The run's regions (its pixels): the default photons an iteration.
+    pub regions: f64,
 }
 
 /// The cluster modelled; `latency` is the one term not measured (netem is
@@ -195,7 +197,8 @@ pub fn radii_time(workers: usize, t: &Terms, s: &Shape) -> f64 {
     hop(top.len()) + top.iter().map(|n| below(n, &hop)).fold(0.0, f64::max)
 }
 
-fn row(workers: usize, t: &Terms, s: &Shape) -> Row {
+/// One iteration of `workers`, its terms apart (the efficiency not set).
+pub fn iteration(workers: usize, t: &Terms, s: &Shape) -> Row {
     let camera = t.camera / s.cores as f64;
     let trace = s.photons_per_core as f64 * t.photon;
     let dispatch = workers as f64 * t.cpu_per_worker;
@@ -221,11 +224,11 @@ fn row(workers: usize, t: &Terms, s: &Shape) -> Row {
 
 /// The model's rows for `counts`.
 pub fn model(t: &Terms, s: &Shape, counts: &[usize]) -> Vec<Row> {
-    let one = row(1, t, s);
+    let one = iteration(1, t, s);
     counts
         .iter()
         .map(|&m| {
-            let mut r = row(m, t, s);
+            let mut r = iteration(m, t, s);
             r.efficiency = one.seconds / r.seconds;
             let grew = [
                 (
@@ -330,14 +333,15 @@ fn terms_of(run: &str, replay: &str, relay_child: f64, encode: f64) -> Result<Te
         encode,
         cpu_per_worker: cpu_per_worker.max(0.0),
         cpu_fixed: cpu_fixed.max(0.0),
+        regions: pixels.max(1.0),
     })
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
-    fn measured() -> Terms {
+    pub(in crate::bench) fn measured() -> Terms {
         Terms {
             photon: 4e-6,
             camera: 0.1,
@@ -350,10 +354,11 @@ mod tests {
             encode: 0.01,
             cpu_per_worker: 4e-4,
             cpu_fixed: 0.05,
+            regions: 262144.0,
         }
     }
 
-    fn shape() -> Shape {
+    pub(in crate::bench) fn shape() -> Shape {
         Shape {
             cores: 16,
             photons_per_core: 65536,

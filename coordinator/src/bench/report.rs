@@ -402,7 +402,7 @@ pub fn model_command(
         std::fs::write(&path, csv).map_err(|e| FileError::new(&path, "cannot write", e))?;
         say(format!("sppm: wrote {}", path.display()));
     }
-    Ok(())
+    super::error_model::report(a, (&t, &s), &counts, say)
 }
 
 /// Each table's integrators as plot lines, with their slopes after `from`.

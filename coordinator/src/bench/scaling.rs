@@ -119,6 +119,8 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         camera_pass: a.camera_pass,
         time_limit: None,
         alpha: 0.7,
+        // Photons per second: one step an iteration.
+        radius_steps: 1,
         initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS
             * session.info.scene_diameter.max(1e-30)
             / a.width.max(a.height) as f64,
@@ -130,6 +132,8 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
             width: a.width,
             height: a.height,
             flux: FluxUnit::for_power(session.info.light_power),
+            eye_rays: a.eye_rays,
+            eye_points: a.eye_points.min(a.eye_rays),
             ..IterationSettings::default()
         },
     };

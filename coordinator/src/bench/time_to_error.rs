@@ -109,10 +109,13 @@ async fn one_run(
     let k = a.scale;
     let (w, h) = (scorer.reference.width * k, scorer.reference.height * k);
     let seed = a.seed + round as u64;
-    let args = render_args(a, w, h, seed)?;
+    let mut args = render_args(a, w, h, seed)?;
     let mut s = settings::progressive(&args, w, h, &session.info)?;
     if a.photons == PhotonRule::PerWorker {
-        s.photons_per_iteration *= workers as u64;
+        // Again from the flags, so that what follows the photons (the
+        // radius steps, the eye rays) follows them here too.
+        args.progressive.photons_per_iteration = Some(s.photons_per_iteration * workers as u64);
+        s = settings::progressive(&args, w, h, &session.info)?;
     }
     s.iterations = 1 << 40;
     // The budget is the run's own clock less the scoring's; the run's

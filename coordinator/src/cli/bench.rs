@@ -90,6 +90,12 @@ pub struct ScalingArgs {
     /// As `sppm render --camera-pass`: auto, whole or divided.
     #[arg(long, value_enum, default_value_t = super::CameraPass::Auto, hide_possible_values = true)]
     pub camera_pass: super::CameraPass,
+    /// As `sppm render --eye-rays`: camera paths a pixel an iteration (what a big iteration's camera pass costs).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub eye_rays: u32,
+    /// As `sppm render --eye-points` (at most --eye-rays).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub eye_points: u32,
     /// Weak scaling: --photons-per-iteration (or the pixel count) per worker, so an iteration's photons grow with the workers.
     #[arg(long)]
     pub weak: bool,
@@ -147,6 +153,21 @@ pub struct ModelArgs {
     /// Worker counts to model.
     #[arg(long, value_delimiter = ',', default_value = "1,4,16,64,256", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub workers: Vec<u32>,
+    /// The time to a given error too: SIZE:RATIO pairs, the error at equal photons of iterations SIZE times the default photons over the default iterations' (benches/photons-per-iteration.sh, 1:1 first).
+    #[arg(long, requires_all = ["error_exponent", "eye_ray_ms", "eye_point_ms", "deposit_ns"])]
+    pub error_ratios: Option<String>,
+    /// The error's fall with photons at the default iterations: E ~ photons^-GAMMA.
+    #[arg(long, value_name = "GAMMA", value_parser = positive_fraction)]
+    pub error_exponent: Option<f64>,
+    /// Core-milliseconds of one more eye ray a pixel over the image (`sppm bench scaling --eye-rays K` against 1).
+    #[arg(long, value_parser = non_negative_fraction)]
+    pub eye_ray_ms: Option<f64>,
+    /// Core-milliseconds of one more visible point a pixel over the image (`--eye-points J` against 1).
+    #[arg(long, value_parser = non_negative_fraction)]
+    pub eye_point_ms: Option<f64>,
+    /// Core-nanoseconds a photon spends on each visible point of a region past the first (the same runs' tracing).
+    #[arg(long, value_parser = non_negative_fraction)]
+    pub deposit_ns: Option<f64>,
     /// Folder for model.csv [default: only print the table].
     #[arg(long)]
     pub out: Option<PathBuf>,

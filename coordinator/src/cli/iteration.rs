@@ -91,6 +91,15 @@ pub struct ProgressiveArgs {
     /// SPPM's radius reduction alpha, in (0, 1).
     #[arg(long, default_value_t = 0.7, value_parser = unit_open)]
     pub alpha: f64,
+    /// Photons that count as one step of the radius reduction: an iteration of M photons shrinks the radii as round(M / P) iterations of P photons would (at least 1, at most 1024), so bigger iterations lose nothing per photon to a larger radius [default: the default photons per iteration, the region count].
+    #[arg(long, value_name = "P", value_parser = clap::value_parser!(u64).range(1..=(1u64 << 40)))]
+    pub radius_photons: Option<u64>,
+    /// SPPM/PPM: camera paths whose direct light each pixel (PPM: region) averages an iteration, the visible point's and K - 1 more, so a big iteration's direct light gets the samples as many default iterations would [default: the radius reduction's steps an iteration (or --eye-points, if more), at most 256: 1 at the default photons].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub eye_rays: Option<u32>,
+    /// SPPM/PPM: of the --eye-rays, how many leave a visible point in their region, whose photon sums are their mean: the indirect light's eye rays (each point costs every photon near it a deposit) [default: ceil(sqrt(S) / 2) for S steps of the radius reduction an iteration: 1 up to 4 times the default photons, 4 at 64 times].
+    #[arg(long, value_name = "J", value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub eye_points: Option<u32>,
     /// Initial photon radius of every region, in metres [default: --radius-footprints].
     #[arg(long, value_parser = positive_metres)]
     pub initial_radius: Option<f64>,
@@ -144,6 +153,18 @@ pub struct FromScene {
     pub shutter: Option<(f64, f64)>,
     /// The lights' total power (W), for the flux unit.
     pub light_power: f64,
+    /// Steps of the radius reduction an iteration counts for
+    /// (`settings::radius_steps`), the default of `--eye-rays`.
+    pub radius_steps: u32,
+}
+
+/// The default of `--eye-points` for `steps` steps of the radius reduction
+/// an iteration: ceil(sqrt(steps) / 2), chosen by measurement (BENCHMARKS.md,
+/// "Bigger iterations"): at equal photons, each point a pixel more lowers
+/// the error less than its deposits cost, past about half the square root
+/// of the iteration's size.
+pub fn default_eye_points(steps: u32) -> u32 {
+    ((steps.max(1) as f64).sqrt() / 2.0).ceil() as u32
 }
 
 /// The iteration's settings of these flags.
@@ -152,6 +173,12 @@ pub fn iteration_settings(c: &CameraArgs, p: &ProgressiveArgs, at: FromScene) ->
         SamplerArg::Independent => Sequence::Independent,
         SamplerArg::Sobol => Sequence::Sobol,
     };
+    // `settings::progressive` refuses more points than rays given.
+    let eye_points = p.eye_points.unwrap_or(default_eye_points(at.radius_steps));
+    let eye_rays = p
+        .eye_rays
+        .unwrap_or(at.radius_steps.max(eye_points))
+        .clamp(1, sppm_proto::iteration::MAX_EYE_RAYS);
     IterationSettings {
         width: at.width,
         height: at.height,
@@ -179,5 +206,7 @@ pub fn iteration_settings(c: &CameraArgs, p: &ProgressiveArgs, at: FromScene) ->
             }),
         },
         flux: FluxUnit::for_power(at.light_power),
+        eye_rays,
+        eye_points: eye_points.min(eye_rays),
     }
 }

@@ -14,7 +14,8 @@ pub use bench::{
     AccuracyArgs, ModelArgs, PhotonRule, RunningWorkers, ScalingArgs, TimeToErrorArgs,
 };
 pub use iteration::{
-    CameraArgs, FromScene, ProgressiveArgs, RADIUS_FOOTPRINTS, iteration_settings,
+    CameraArgs, FromScene, ProgressiveArgs, RADIUS_FOOTPRINTS, default_eye_points,
+    iteration_settings,
 };
 use values::*;
 

@@ -186,7 +186,8 @@ fn first_regions(
 ) -> Result<crate::sppm::Regions, RenderError> {
     Ok(match &args.progressive.resume_from() {
         Some(path) => {
-            let r = crate::sppm::checkpoint::load(path, identity, s.alpha)?;
+            let r = crate::sppm::checkpoint::load(path, identity, s.alpha)?
+                .with_schedule(s.radius_steps, s.iteration.eye_points);
             progress.suspend(|| {
                 eprintln!(
                     "sppm: resuming {} at iteration {} of {}",
@@ -197,13 +198,7 @@ fn first_regions(
             });
             r
         }
-        None => crate::sppm::Regions::new(
-            s.iteration.width,
-            s.iteration.height,
-            s.first_radius(),
-            s.alpha,
-        )
-        .with_strata(s.strata),
+        None => s.fresh_regions(),
     })
 }
 

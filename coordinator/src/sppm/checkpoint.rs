@@ -36,7 +36,9 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// the identity.
 /// 12: the error statistics keep the fourth powers of the successive
 /// differences (the noise estimate's degrees of freedom).
-const VERSION: u32 = 12;
+/// 13: the radius reduction's steps an iteration (`--radius-photons`)
+/// joined the identity.
+const VERSION: u32 = 13;
 
 /// Bytes of the checksum (BLAKE3) at the end of a file.
 const CHECKSUM: usize = 32;
@@ -65,6 +67,7 @@ pub struct Identity {
     pub photons_per_iteration: u64,
     /// Bit patterns: "the same" means the same bits.
     pub alpha: u64,
+    pub radius_steps: u32,
     pub initial_radius: u64,
     /// `IterationSettings::to_bytes`.
     pub iteration: Vec<u8>,
@@ -79,6 +82,7 @@ impl Identity {
             strata: s.strata,
             photons_per_iteration: s.photons_per_iteration,
             alpha: s.alpha.to_bits(),
+            radius_steps: s.radius_steps,
             initial_radius: s.initial_radius.to_bits(),
             iteration: s.iteration.to_bytes(),
         }
@@ -120,6 +124,12 @@ impl Identity {
                 "--alpha ({} in the checkpoint, {} now)",
                 f64::from_bits(self.alpha),
                 f64::from_bits(other.alpha)
+            ));
+        }
+        if self.radius_steps != other.radius_steps {
+            d.push(format!(
+                "--radius-photons ({} steps of the radius reduction an iteration in the checkpoint, {} now)",
+                self.radius_steps, other.radius_steps
             ));
         }
         if self.initial_radius != other.initial_radius {

@@ -27,6 +27,11 @@ pub struct Region {
     pub tau: [f64; 3],
 }
 
+/// The most steps of the radius reduction one iteration counts for
+/// ([`merge`]'s `steps`; `--radius-photons`): an iteration of more photons
+/// than this many steps' worth shrinks the radii as this many would.
+pub const MAX_RADIUS_STEPS: u32 = 1024;
+
 /// The progressive radius reduction of Hachisuka & Jensen (2009, eqs. 4-6;
 /// SPPM section 3.2), for one region that received `m` photons carrying
 /// flux `phi` this iteration:
@@ -37,16 +42,34 @@ pub struct Region {
 /// tau' = (tau + Phi) R2' / R2
 /// ```
 ///
-/// `m = 0` changes nothing (and so never divides by N + M = 0). The ratio
-/// (N + alpha M) / (N + M) lies in [alpha, 1], so the radius never grows; a
-/// reduction that would underflow R2 to zero (after ~1e300) is not applied,
-/// so no region's flux is ever scaled away.
-pub fn merge(r: Region, phi: [f64; 3], m: u64, alpha: f64) -> Region {
-    if m == 0 {
+/// counted as `steps` iterations of `M / steps` photons each (`steps` 1:
+/// the equations as they stand). The ratio R2' / R2 is then the product of
+/// the steps' ratios, `N` growing by `alpha M / steps` each, so that an
+/// iteration of k times the photons shrinks a radius as k iterations would:
+/// with one step an iteration, the ratio depends on M / N alone, and N
+/// grows with M, so R2 after i iterations is the same for any photons an
+/// iteration (a radius by iterations, not photons: bigger iterations keep
+/// larger radii, and more bias, for the same photons; issue 43). The
+/// photons were gathered inside R, so `tau + Phi` is the flux inside R,
+/// scaled to R2' at once, as the equations do for one step.
+///
+/// `m = 0` changes nothing (and so never divides by N + M = 0). Each
+/// ratio lies in [alpha, 1], so the radius never grows; a reduction that
+/// would underflow R2 to zero (after ~1e300) is not applied, so no
+/// region's flux is ever scaled away.
+pub fn merge(r: Region, phi: [f64; 3], m: f64, alpha: f64, steps: u32) -> Region {
+    if m <= 0.0 {
         return r;
     }
-    let m = m as f64;
-    let ratio = (r.n + alpha * m) / (r.n + m);
+    let ratio = if steps <= 1 {
+        (r.n + alpha * m) / (r.n + m)
+    } else {
+        let step = m / steps as f64;
+        (0..steps).fold(1.0, |ratio, j| {
+            let n = r.n + j as f64 * alpha * step;
+            ratio * ((n + alpha * step) / (n + step))
+        })
+    };
     let r2 = r.r2 * ratio;
     if r2.is_nan() || r2 <= f64::MIN_POSITIVE || !ratio.is_finite() {
         return Region {
@@ -62,6 +85,19 @@ pub fn merge(r: Region, phi: [f64; 3], m: u64, alpha: f64) -> Region {
     }
 }
 
+/// How an iteration's sums become a region's statistics: the radius
+/// reduction's alpha and the steps an iteration counts for ([`merge`]),
+/// and the visible points each region had (`--eye-rays`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Schedule {
+    pub alpha: f64,
+    pub steps: u32,
+    /// The region's sums add up this many points' deposits: the region's
+    /// estimate is their mean (Phi, the bias sum and M each divided by
+    /// it), so that N and R follow the photons of one point's disk.
+    pub points: u32,
+}
+
 /// One region's merge of an iteration from its sums (phi, bias, m) in
 /// units: its error statistics, at the radius it was traced with, then the
 /// radius reduction ([`merge`]). This iteration's direct light is used up.
@@ -71,18 +107,27 @@ fn merge_region(
     err: &mut error::ErrorStats,
     ld_iter: &mut [f64; 3],
     (phi, bias, m): ([i128; 3], [i128; 3], u64),
-    (unit, photons, alpha): (FluxUnit, u64, f64),
+    (unit, photons, schedule): (FluxUnit, u64, Schedule),
 ) {
+    // The mean of the region's points (x / 1.0 is x, bit for bit).
+    let points = schedule.points as f64;
     // Spelled out: `[T; 3]::map` was a call of its own here (6% of the
     // merge).
-    let value = |q: [i128; 3]| [unit.value(q[0]), unit.value(q[1]), unit.value(q[2])];
+    let value = |q: [i128; 3]| {
+        [
+            unit.value(q[0]) / points,
+            unit.value(q[1]) / points,
+            unit.value(q[2]) / points,
+        ]
+    };
     let (phi, bias) = (value(phi), value(bias));
     // This iteration's own estimate of the region, at the radius it was
     // traced with, for the error estimate.
     let area = std::f64::consts::PI * region.r2;
     err.add_iteration(*ld_iter, phi, bias, area, photons);
     *ld_iter = [0.0; 3];
-    *region = merge(*region, phi, m, alpha);
+    let m = m as f64 / points;
+    *region = merge(*region, phi, m, schedule.alpha, schedule.steps);
 }
 
 /// Every region of the image, the direct light, and the global counts.
@@ -94,6 +139,10 @@ pub struct Regions {
     /// Regions a pixel along each side (PPM's strata; 1: a region a pixel).
     pub strata: u32,
     pub alpha: f64,
+    /// Steps of the radius reduction an iteration counts for ([`merge`]).
+    pub radius_steps: u32,
+    /// Visible points a region has an iteration ([`Schedule::points`]).
+    pub points: u32,
     pub regions: Vec<Region>,
     /// Sum of the per-iteration direct light (RGB).
     pub ld: Vec<[f64; 3]>,
@@ -115,6 +164,8 @@ impl Regions {
             height,
             strata: 1,
             alpha,
+            radius_steps: 1,
+            points: 1,
             regions: vec![
                 Region {
                     n: 0.0,
@@ -140,6 +191,23 @@ impl Regions {
         );
         self.strata = strata.max(1);
         self
+    }
+
+    /// The same statistics, each iteration counted as `steps` steps of the
+    /// radius reduction ([`merge`]), of `points` visible points a region
+    /// (`--eye-rays`).
+    pub fn with_schedule(mut self, steps: u32, points: u32) -> Regions {
+        self.radius_steps = steps.clamp(1, MAX_RADIUS_STEPS);
+        self.points = points.max(1);
+        self
+    }
+
+    fn schedule(&self) -> Schedule {
+        Schedule {
+            alpha: self.alpha,
+            steps: self.radius_steps,
+            points: self.points,
+        }
     }
 
     /// Statistics read back from a checkpoint.
@@ -227,7 +295,7 @@ impl Regions {
     /// the error statistics, then the radius reduction of every region
     /// that received photons.
     pub fn merge_iteration(&mut self, sums: &IterationSums, unit: FluxUnit, photons: u64) {
-        let alpha = self.alpha;
+        let schedule = self.schedule();
         // Every region on its own, so on the rayon pool.
         self.regions
             .par_iter_mut()
@@ -236,7 +304,7 @@ impl Regions {
             .enumerate()
             .for_each(|(j, ((region, err), ld_iter))| {
                 let sums = (sums.phi[j], sums.bias[j], sums.m[j]);
-                merge_region(region, err, ld_iter, sums, (unit, photons, alpha));
+                merge_region(region, err, ld_iter, sums, (unit, photons, schedule));
             });
         self.photons += photons;
         self.iterations += 1;
@@ -251,7 +319,7 @@ impl Regions {
         // 2,048 regions: 208 kB of sums, half a core's L2 on the machine
         // of benches/HISTORY.md.
         const STRIPE: usize = 2048;
-        let alpha = self.alpha;
+        let schedule = self.schedule();
         self.regions
             .par_chunks_mut(STRIPE)
             .zip(self.err.par_chunks_mut(STRIPE))
@@ -273,7 +341,7 @@ impl Regions {
                             &mut err[j],
                             &mut ld_iter[j],
                             sums,
-                            (unit, photons, alpha),
+                            (unit, photons, schedule),
                         );
                     }
                 },

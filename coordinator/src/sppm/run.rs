@@ -184,7 +184,9 @@ pub async fn run(
     let render = render_id();
     let first = regions.iterations;
     let mut rule = Rule::new(s.camera_pass);
-    let area = s.iteration.width as usize * s.iteration.height as usize;
+    // The points an iteration has: `eye_points` a region.
+    let area =
+        s.iteration.width as usize * s.iteration.height as usize * s.iteration.eye_points as usize;
     for iteration in regions.iterations..s.iterations {
         // This iteration's camera pass, and the one traced ahead for the next.
         let k = iteration - first;

@@ -59,7 +59,7 @@ impl Rule {
     }
 
     /// The pass of this run's iteration `k` (0 the first) with `workers`
-    /// live and `regions` regions.
+    /// live and at most `regions` visible points (regions times eye rays).
     pub fn pass(&self, k: u64, workers: usize, regions: usize) -> Pass {
         let fits = regions as u64 * POINT_BYTES <= sppm_proto::MAX_MESSAGE_BYTES as u64 / 2;
         match self.setting {

@@ -17,8 +17,8 @@ proptest! {
     /// The radius never grows; N grows by alpha M; tau stays finite and
     /// non-negative; M = 0 changes nothing (N + M = 0 never divides).
     #[test]
-    fn merge_properties(r in region(), phi in prop::array::uniform3(0.0f64..1e9), m in 0u64..1_000_000, alpha in 0.01f64..0.99) {
-        let out = merge(r, phi, m, alpha);
+    fn merge_properties(r in region(), phi in prop::array::uniform3(0.0f64..1e9), m in 0u64..1_000_000, alpha in 0.01f64..0.99, steps in 1u32..=64) {
+        let out = merge(r, phi, m as f64, alpha, steps);
         prop_assert!(out.r2 <= r.r2);
         prop_assert!(out.r2 > 0.0);
         if m == 0 {
@@ -39,12 +39,13 @@ fn a_fresh_region_shrinks_by_alpha() {
         r2: 4.0,
         tau: [0.0; 3],
     };
-    let out = merge(r, [2.0, 1.0, 0.0], 10, 0.7);
+    let out = merge(r, [2.0, 1.0, 0.0], 10.0, 0.7, 1);
     assert_eq!(out.n, 7.0);
     assert!((out.r2 - 2.8).abs() < 1e-12);
     assert!((out.tau[0] - 1.4).abs() < 1e-12);
     // N = 0 and M = 0: nothing happens, nothing divides by zero.
-    assert_eq!(merge(r, [1.0; 3], 0, 0.7), r);
+    assert_eq!(merge(r, [1.0; 3], 0.0, 0.7, 1), r);
+    assert_eq!(merge(r, [1.0; 3], 0.0, 0.7, 8), r);
 }
 
 /// 10^5 reductions of a region that always receives photons: the radius
@@ -57,7 +58,7 @@ fn many_reductions_never_underflow() {
         tau: [0.0; 3],
     };
     for _ in 0..100_000 {
-        r = merge(r, [1e-3; 3], 3, 0.7);
+        r = merge(r, [1e-3; 3], 3.0, 0.7, 1);
         assert!(r.r2 >= f64::MIN_POSITIVE && r.tau[0].is_finite());
     }
     // At the edge of the normal range the reduction is held, not flushed to 0.
@@ -66,7 +67,7 @@ fn many_reductions_never_underflow() {
         r2: f64::MIN_POSITIVE * 1.5,
         tau: [1.0; 3],
     };
-    let out = merge(tiny, [1.0; 3], 1, 0.01);
+    let out = merge(tiny, [1.0; 3], 1.0, 0.01, 1);
     assert_eq!(out.r2, tiny.r2);
     assert_eq!(out.tau, [2.0; 3]);
 }
@@ -157,7 +158,7 @@ fn footprints_choose_only_the_regions_without_a_radius() {
     assert_eq!(r2, [0.0, 0.0, 0.25, 0.25, 4.0, 9.0]);
     assert_eq!(r.radii_chosen(3.0), (4, 2.0, 1));
     let unset = r.regions[0];
-    assert_eq!(merge(unset, [0.0; 3], 0, 0.7), unset);
+    assert_eq!(merge(unset, [0.0; 3], 0.0, 0.7, 1), unset);
     r.add_ld(0, &[1.0; 18]);
     let none = IterationSums {
         phi: vec![[0; 3]; 6],
@@ -237,4 +238,62 @@ fn the_radius_schedule_matches_the_hand_worked_steps() {
             "{l} against {expected}"
         );
     }
+}
+
+/// An iteration counted as k steps shrinks a radius as k iterations of a
+/// k-th of its photons would (the schedule by photons, `--radius-photons`),
+/// from a fresh region and from one well under way; N is the same either
+/// way. With one step a region's R^2 after i iterations does not depend
+/// on the photons an iteration (the schedule by iterations it replaces).
+#[test]
+fn steps_shrink_a_radius_as_that_many_iterations() {
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+    for start in [0.0, 37.5] {
+        let r = Region {
+            n: start,
+            r2: 1.0,
+            tau: [0.0; 3],
+        };
+        for (k, m) in [(2u32, 10.0), (16, 3.0), (64, 1000.0)] {
+            let big = merge(r, [0.0; 3], k as f64 * m, 0.7, k);
+            let small = (0..k).fold(r, |r, _| merge(r, [0.0; 3], m, 0.7, 1));
+            assert!(
+                close(big.r2, small.r2) && close(big.n, small.n),
+                "N {start}, {k} steps of {m}: {big:?} against {small:?}"
+            );
+        }
+    }
+    // One step an iteration: 4 iterations of 10 or of 1000 photons end at
+    // the same radius from a fresh region.
+    let r = Region {
+        n: 0.0,
+        r2: 1.0,
+        tau: [0.0; 3],
+    };
+    let after = |m: f64| (0..4).fold(r, |r, _| merge(r, [0.0; 3], m, 0.7, 1)).r2;
+    assert!(close(after(10.0), after(1000.0)));
+    // The flux inside R, scaled to R2' once: tau' = (tau + Phi) R2' / R2.
+    let out = merge(r, [3.0; 3], 640.0, 0.7, 64);
+    assert!(close(out.tau[0], 3.0 * out.r2));
+}
+
+/// A region of `points` visible points an iteration (`--eye-points`)
+/// merges the mean of its points' sums: the same statistics as one point
+/// that took a `points`-th of them.
+#[test]
+fn a_regions_points_merge_as_their_mean() {
+    let sums = |phi: i128, m: u64| IterationSums {
+        phi: vec![[phi, phi, 0]],
+        bias: vec![[0; 3]],
+        m: vec![m],
+    };
+    let unit = FluxUnit { exponent: 0 };
+    let mut four = Regions::new(1, 1, 1.0, 0.7).with_schedule(3, 4);
+    let mut one = Regions::new(1, 1, 1.0, 0.7).with_schedule(3, 1);
+    for (phi, m) in [(40, 12), (8, 4), (100, 36)] {
+        four.merge_iteration(&sums(phi, m), unit, 50);
+        one.merge_iteration(&sums(phi / 4, m / 4), unit, 50);
+    }
+    assert_eq!(four.regions, one.regions);
+    assert_eq!(four.region_image().rgb, one.region_image().rgb);
 }

@@ -23,6 +23,8 @@ fn every_field_set() -> IterationSettings {
             max: 0.05,
         }),
         flux: FluxUnit { exponent: -29 },
+        eye_rays: 8,
+        eye_points: 2,
     }
 }
 
@@ -47,7 +49,7 @@ fn differences_name_every_field() {
     let (a, b) = (IterationSettings::default(), every_field_set());
     let d = a.differences(&b);
     // Every field of the struct differs between the two.
-    assert_eq!(d.len(), 14, "{d:#?}");
+    assert_eq!(d.len(), 16, "{d:#?}");
     assert!(d.iter().any(|l| l.starts_with("--max-photon-depth (0 ")));
     assert!(a.differences(&a).is_empty());
 }
@@ -69,6 +71,8 @@ fn bad_settings_are_refused_by_name() {
     assert!(refused(&|m| m.camera_sampler = 9).contains("camera sampler 9"));
     assert!(refused(&|m| m.specular_paths = 257).contains("specular paths 257"));
     assert!(refused(&|m| m.flux_exponent = 301).contains("flux exponent 301"));
+    assert!(refused(&|m| m.eye_rays = 257).contains("eye rays 257"));
+    assert!(refused(&|m| m.eye_points = 2).contains("eye points 2"));
     let zero_scale = |m: &mut pb::IterationSettings| {
         m.footprint_radius = Some(pb::FootprintRadius {
             scale: 0.0,
@@ -80,6 +84,10 @@ fn bad_settings_are_refused_by_name() {
     let mut m = good;
     m.specular_paths = 0;
     assert_eq!(IterationSettings::try_from(&m).unwrap().specular_paths, 1);
+    m.eye_rays = 0;
+    m.eye_points = 0;
+    let unset = IterationSettings::try_from(&m).unwrap();
+    assert_eq!((unset.eye_rays, unset.eye_points), (1, 1));
 }
 
 #[test]

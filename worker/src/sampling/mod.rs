@@ -9,8 +9,8 @@ mod qmc;
 mod warp;
 
 pub use qmc::{
-    CAMERA_DIMS, EXTRA_CAMERA_DIMS, LIGHT_DIMS, PIXEL_GROUP, SOBOL_DIMS, SOBOL_GROUP, Sampler,
-    SobolPhoton, SobolPixel,
+    CAMERA_DIMS, EXTRA_CAMERA_DIMS, EYE_CAMERA_DIMS, EYE_LIGHT_DIMS, LIGHT_DIMS, PIXEL_GROUP,
+    PixelDims, SOBOL_DIMS, SOBOL_GROUP, Sampler, SobolPhoton, SobolPixel,
 };
 pub use warp::*;
 
@@ -42,6 +42,11 @@ pub enum Purpose {
     /// One more camera ray of SPPM/PPM along the mirrors and glass a pixel
     /// sees: `(iteration, pixel * 256 + ray)`.
     SppmLdPath = 11,
+    /// Eye ray k of an SPPM region's iteration (`--eye-rays` over 1): its
+    /// camera path `(iteration, pixel * 256 + k)`.
+    SppmEyeRay = 12,
+    /// Its light samples: `(iteration, pixel * 256 + k)`.
+    SppmEyeLight = 13,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

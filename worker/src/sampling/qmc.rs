@@ -96,6 +96,14 @@ pub const LIGHT_DIMS: PixelDims = &[(2, 2), (2, 0), (2, 1)];
 /// (paths - 1) + ray - 1`, so that these rays over the whole render are
 /// one stratified set.
 pub const EXTRA_CAMERA_DIMS: PixelDims = &[(3, 0), (3, 1), (4, 0), (4, 1)];
+/// The camera sample and first light sample of a pixel's eye rays that
+/// leave no visible point (`--eye-rays` past `--eye-points`): sequences
+/// of their own, indexed by `iteration * (rays - points) + ray - points`,
+/// so that these rays over the render are one stratified set, and the
+/// rays that leave points (the pixel's first sequences, indexed by
+/// `iteration * points + ray`) another.
+pub const EYE_CAMERA_DIMS: PixelDims = &[(5, 0), (5, 1), (6, 0), (6, 1)];
+pub const EYE_LIGHT_DIMS: PixelDims = &[(7, 2), (7, 0), (7, 1)];
 /// Iterations that share one scramble: the length of the crate's sequence.
 pub const PIXEL_GROUP: u64 = 1 << 16;
 

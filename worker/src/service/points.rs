@@ -33,7 +33,7 @@ pub enum PointsError {
     #[error("visible points of rows [{0}, +{1}): point {2} has BSDF tag {3}, not 0-3")]
     Tag(u32, u32, usize, u8),
     #[error(
-        "visible points of rows [{0}, +{1}): point {2} is of pixel {3}, outside those rows or not after the point before"
+        "visible points of rows [{0}, +{1}): point {2} is of pixel {3}, outside those rows, before the point before, or one more than the iteration's eye rays of its pixel"
     )]
     Pixel(u32, u32, usize, u32),
     #[error(
@@ -133,17 +133,18 @@ impl Reader<'_> {
 }
 
 /// The points of rows `[first, first + rows)` of an image `width` wide,
-/// checked: each of a pixel of those rows, in increasing order, with a
-/// finite position, normals, direction and weight (what the camera pass
-/// keeps). The decompressed size is bounded by the rows' pixels (a point
-/// is at most 106 bytes, and a pixel has at most one).
+/// checked: each of a pixel of those rows, in pixel order, at most
+/// `per_pixel` (the iteration's eye rays) of a pixel, with a finite
+/// position, normals, direction and weight (what the camera pass keeps).
+/// The decompressed size is bounded by the rows' pixels (a point is at
+/// most 106 bytes, and a pixel has at most `per_pixel`).
 pub fn decode(
     first: u32,
     rows: u32,
-    width: u32,
+    (width, per_pixel): (u32, u32),
     bytes: &[u8],
 ) -> Result<Vec<VisiblePoint>, PointsError> {
-    let pixels = rows as usize * width as usize;
+    let pixels = rows as usize * width as usize * per_pixel.max(1) as usize;
     let raw = zstd::bulk::decompress(bytes, pixels * 106 + 64)
         .map_err(|e| PointsError::Frame(first, rows, e.to_string()))?;
     let (lo, hi) = (
@@ -152,21 +153,27 @@ pub fn decode(
     );
     let mut r = Reader(&raw);
     let mut out = Vec::new();
-    let mut last: Option<u32> = None;
+    // The pixel of the point before, and how many of its points came.
+    let mut last: Option<(u32, u32)> = None;
     while !r.0.is_empty() {
         let i = out.len();
         let cut = PointsError::Truncated(first, rows, i);
         let v = read_point(&mut r).ok_or(cut)?;
         let v = v.map_err(|tag| PointsError::Tag(first, rows, i, tag))?;
         let px = v.pixel as u64;
-        if px < lo || px >= hi || last.is_some_and(|l| v.pixel <= l) {
+        let count = match last {
+            Some((l, n)) if l == v.pixel => n + 1,
+            Some((l, _)) if v.pixel < l => u32::MAX,
+            _ => 1,
+        };
+        if px < lo || px >= hi || count > per_pixel.max(1) {
             return Err(PointsError::Pixel(first, rows, i, v.pixel));
         }
         let finite = [v.p, v.n, v.ng, v.wo, v.beta].iter().all(|x| x.is_finite());
         if !finite {
             return Err(PointsError::NotFinite(first, rows, i));
         }
-        last = Some(v.pixel);
+        last = Some((v.pixel, count));
         out.push(v);
     }
     Ok(out)
@@ -226,12 +233,13 @@ fn read_point(r: &mut Reader) -> Option<Result<VisiblePoint, u8>> {
 /// The whole image's points in pixel order: `own` (rows `own_rows`) and
 /// the rows received (`(first, rows, bytes)`, in increasing order, which
 /// may include `own_rows` again: then `own` is used), which together must
-/// cover the image's `height` rows exactly once.
+/// cover the image's `height` rows exactly once; a pixel has at most
+/// `per_pixel` points.
 pub fn assemble(
     own: Vec<VisiblePoint>,
     own_rows: std::ops::Range<u32>,
     received: &[(u32, u32, &[u8])],
-    (width, height): (u32, u32),
+    (width, height, per_pixel): (u32, u32, u32),
 ) -> Result<Vec<VisiblePoint>, PointsError> {
     let mut parts: Vec<(u32, u32, Option<&[u8]>)> = received
         .iter()
@@ -257,7 +265,7 @@ pub fn assemble(
     parts
         .par_iter()
         .map(|&(first, rows, b)| match b {
-            Some(b) => decode(first, rows, width, b).map(Some),
+            Some(b) => decode(first, rows, (width, per_pixel), b).map(Some),
             None => Ok(None),
         })
         .collect_into_vec(&mut decoded);

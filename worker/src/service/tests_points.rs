@@ -70,7 +70,7 @@ fn shares_put_together_are_the_whole_pass() {
         let (own, _) = camera_pass_rows(&scene, &s, (3, 3), 5..11, 5..11);
         let received: Vec<(u32, u32, &[u8])> =
             encoded.iter().map(|(f, n, b)| (*f, *n, &b[..])).collect();
-        let all = assemble(own.clone(), 5..11, &received, (s.width, s.height)).unwrap();
+        let all = assemble(own.clone(), 5..11, &received, (s.width, s.height, 1)).unwrap();
         assert_eq!(bits(&all), bits(&whole), "{name}");
         // The photons deposit the same sums in either.
         assert_eq!(
@@ -80,7 +80,7 @@ fn shares_put_together_are_the_whole_pass() {
         );
         // Sent without the worker's own rows, the same.
         let others = [received[0], received[2]];
-        let all = assemble(own, 5..11, &others, (s.width, s.height)).unwrap();
+        let all = assemble(own, 5..11, &others, (s.width, s.height, 1)).unwrap();
         assert_eq!(bits(&all), bits(&whole), "{name}");
         let tags: std::collections::HashSet<_> = whole
             .iter()
@@ -99,7 +99,7 @@ fn shares_put_together_are_the_whole_pass() {
 fn malformed_points_are_refused_by_name() {
     let scene = scene("cornell-box/scene.gltf");
     let s = settings();
-    let size = (s.width, s.height);
+    let size = (s.width, s.height, 1);
     let (a, _) = camera_pass_rows(&scene, &s, (0, 0), 0..8, 0..8);
     let (b, _) = camera_pass_rows(&scene, &s, (0, 0), 8..16, 8..16);
     let eb = encode(&b);
@@ -114,32 +114,42 @@ fn malformed_points_are_refused_by_name() {
     let e = err(assemble(a.clone(), 0..8, &[(8, 9, &eb)], size));
     assert!(e.contains("rows [8, +9)"), "{e}");
     // Not zstd; cut short inside a point.
-    let e = err(decode(8, 8, s.width, b"not zstd"));
+    let e = err(decode(8, 8, (s.width, 1), b"not zstd"));
     assert!(e.contains("not a zstd frame"), "{e}");
     let raw = zstd::bulk::decompress(&eb, 1 << 20).unwrap();
     let cut = zstd::bulk::compress(&raw[..raw.len() - 3], 1).unwrap();
-    let e = err(decode(8, 8, s.width, &cut));
+    let e = err(decode(8, 8, (s.width, 1), &cut));
     assert!(e.contains("end inside point"), "{e}");
     // Points of the wrong rows, out of order, not finite, a bad tag.
-    let e = err(decode(0, 8, s.width, &eb));
+    let e = err(decode(0, 8, (s.width, 1), &eb));
     assert!(e.contains("outside those rows"), "{e}");
     let mut swapped = b.clone();
     swapped.swap(0, 1);
-    let e = err(decode(8, 8, s.width, &encode(&swapped)));
+    let e = err(decode(8, 8, (s.width, 1), &encode(&swapped)));
     assert!(e.contains("point 1 is of pixel"), "{e}");
     let mut nan = b.clone();
     nan[2].n.x = f32::NAN;
-    let e = err(decode(8, 8, s.width, &encode(&nan)));
+    let e = err(decode(8, 8, (s.width, 1), &encode(&nan)));
     assert!(e.contains("point 2 has a position"), "{e}");
+    // Two points of one pixel: one more than one eye ray gives it; with
+    // two eye rays they pass.
+    let mut twice = b.clone();
+    twice[1].pixel = twice[0].pixel;
+    let e = err(decode(8, 8, (s.width, 1), &encode(&twice)));
+    assert!(e.contains("point 1 is of pixel"), "{e}");
+    assert_eq!(
+        decode(8, 8, (s.width, 2), &encode(&twice)).unwrap().len(),
+        b.len()
+    );
     let mut tagged = raw.clone();
     tagged[0] = 9;
     let e = err(decode(
         8,
         8,
-        s.width,
+        (s.width, 1),
         &zstd::bulk::compress(&tagged, 1).unwrap(),
     ));
     assert!(e.contains("point 0 has BSDF tag 9"), "{e}");
     // And the good ones pass.
-    assert_eq!(decode(8, 8, s.width, &eb).unwrap().len(), b.len());
+    assert_eq!(decode(8, 8, (s.width, 1), &eb).unwrap().len(), b.len());
 }

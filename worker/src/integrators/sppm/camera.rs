@@ -10,6 +10,10 @@
 //! mean instead of keeping one eye ray's value for the whole render.
 //! A pixel whose centre ray meets a mirror or glass first averages the
 //! emission seen along them over `specular_paths` rays ([`specular_ld`]).
+//! With `eye_rays` over 1 (big iterations), every pixel traces that many
+//! camera paths ([`eye_ray`]): its Ld is their mean, and the first
+//! `eye_points` leave a visible point each in the pixel's region, whose
+//! sums the coordinator divides by their number.
 
 use super::{IterationSettings, Sequence};
 use crate::integrators::visible::{
@@ -17,6 +21,7 @@ use crate::integrators::visible::{
 };
 use crate::integrators::{camera_ray, camera_ray_differential};
 use crate::sampling::{CAMERA_DIMS, EXTRA_CAMERA_DIMS, LIGHT_DIMS, SobolPixel};
+use crate::sampling::{EYE_CAMERA_DIMS, EYE_LIGHT_DIMS, PixelDims};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
 use glam::{Vec2, Vec3};
@@ -33,16 +38,68 @@ pub fn camera_path(
     pixel: u32,
     want_ld: bool,
 ) -> Traced {
-    let mut rng = Stream::new(s.seed, Purpose::SppmCamera, camera_iteration, pixel as u64);
+    if s.eye_rays > 1 {
+        // More than one eye ray: this path is ray 0 of them.
+        return eye_ray(scene, s, (camera_iteration, iteration), pixel, 0, want_ld);
+    }
+    let rng = Stream::new(s.seed, Purpose::SppmCamera, camera_iteration, pixel as u64);
     let light_rng = Stream::new(s.seed, Purpose::SppmLight, iteration, pixel as u64);
+    let points = ((camera_iteration, iteration), (CAMERA_DIMS, LIGHT_DIMS));
+    trace_from(scene, s, pixel, points, (rng, light_rng), want_ld)
+}
+
+/// Eye ray `ray` of `pixel` with `s.eye_rays` over 1: its path from
+/// `(seed, camera_iteration, pixel * 256 + ray)`, its light samples from
+/// `(seed, iteration, pixel * 256 + ray)` and, with Sobol camera samples,
+/// for a ray that leaves a point (`ray < eye_points`) points `iteration *
+/// eye_points + ray` of the pixel's first sequences, for the others
+/// points `iteration * (eye_rays - eye_points) + ray - eye_points` of
+/// sequences of their own ([`EYE_CAMERA_DIMS`]): each set stratified over
+/// the whole render as a pixel's one ray an iteration is with one eye ray.
+/// (SPPM: the two iterations are one; PPM keeps iteration 0's point and
+/// traces its Ld along new rays.)
+pub fn eye_ray(
+    scene: &Scene,
+    s: &IterationSettings,
+    (camera_iteration, iteration): (u64, u64),
+    pixel: u32,
+    ray: u32,
+    want_ld: bool,
+) -> Traced {
+    let index = (pixel as u64) << 8 | ray as u64;
+    let rng = Stream::new(s.seed, Purpose::SppmEyeRay, camera_iteration, index);
+    let light_rng = Stream::new(s.seed, Purpose::SppmEyeLight, iteration, index);
+    // The rays that leave points stratified among themselves over the
+    // render, and the others among themselves.
+    let (dims, (j, r)) = if ray < s.eye_points {
+        ((CAMERA_DIMS, LIGHT_DIMS), (s.eye_points, ray))
+    } else {
+        let others = (s.eye_rays - s.eye_points, ray - s.eye_points);
+        ((EYE_CAMERA_DIMS, EYE_LIGHT_DIMS), others)
+    };
+    let k = |i: u64| i * j as u64 + r as u64;
+    let points = (k(camera_iteration), k(iteration));
+    trace_from(scene, s, pixel, (points, dims), (rng, light_rng), want_ld)
+}
+
+/// A camera path of `pixel` from its streams, with Sobol camera samples
+/// from points `(camera, light)` of the pixel's sequences `dims`.
+fn trace_from(
+    scene: &Scene,
+    s: &IterationSettings,
+    pixel: u32,
+    ((camera, light), (camera_dims, light_dims)): ((u64, u64), (PixelDims, PixelDims)),
+    (mut rng, light_rng): (Stream, Stream),
+    want_ld: bool,
+) -> Traced {
     let (px, py) = (pixel % s.width, pixel / s.width);
     let size = (s.width, s.height);
     if s.camera_sampler == Sequence::Sobol {
         // The camera sample draws at most `CAMERA_DIMS.len()` numbers, so
         // `first` never reaches its copy of `rng`, which scatters the path.
         let (seed, p) = (s.seed, pixel as u64);
-        let mut first = SobolPixel::new(seed, p, camera_iteration, CAMERA_DIMS, rng);
-        let mut light_rng = SobolPixel::new(seed, p, iteration, LIGHT_DIMS, light_rng);
+        let mut first = SobolPixel::new(seed, p, camera, camera_dims, rng);
+        let mut light_rng = SobolPixel::new(seed, p, light, light_dims, light_rng);
         let (o, d, diff) = camera_ray_differential(scene, &s.lens, size, (px, py), &mut first);
         let light = want_ld.then_some(&mut light_rng);
         follow_to_diffuse_parts(scene, o, d, s.max_depth, &mut rng, light, pixel, Some(diff))
@@ -127,6 +184,64 @@ fn finite(l: Vec3) -> Vec3 {
     if l.is_finite() { l } else { Vec3::ZERO }
 }
 
+/// The `s.eye_rays` camera paths of `pixel`: the first `s.eye_points`'
+/// visible points pushed onto `vps` if `want_points`, and if `want_ld` the mean of their Ld
+/// (else zero). Each path's Ld is an unbiased estimate of the pixel's, so
+/// their mean has 1 / eye_rays of one's variance; the first's delta-chain
+/// part is averaged over `s.specular_paths` rays where its centre sees a
+/// mirror or glass (`split`).
+fn pixel_rays(
+    scene: &Scene,
+    s: &IterationSettings,
+    (camera_iteration, iteration): (u64, u64),
+    pixel: u32,
+    (want_ld, want_points): (bool, bool),
+    split: bool,
+    vps: &mut Vec<VisiblePoint>,
+) -> Vec3 {
+    let mut sum: Option<Vec3> = None;
+    for ray in 0..s.eye_rays {
+        let path = |camera: u64, want: bool| {
+            if s.eye_rays == 1 {
+                camera_path(scene, s, camera, iteration, pixel, want)
+            } else {
+                eye_ray(scene, s, (camera, iteration), pixel, ray, want)
+            }
+        };
+        let (t, vp) = if want_ld && camera_iteration != iteration {
+            // PPM: Ld along this iteration's path, the point from the kept
+            // one's.
+            let t = path(iteration, true);
+            (
+                t,
+                want_points
+                    .then(|| path(camera_iteration, false).vp)
+                    .flatten(),
+            )
+        } else {
+            let t = path(camera_iteration, want_ld);
+            (t, t.vp)
+        };
+        if want_ld {
+            let l = if ray == 0 && split && sees_delta_first(scene, s, pixel) {
+                specular_ld(scene, s, iteration, pixel, &t)
+            } else {
+                finite(t.ld)
+            };
+            // The first as it is (0 + x would turn a -0 into +0).
+            sum = Some(sum.map_or(l, |a| a + l));
+        }
+        if want_points && ray < s.eye_points {
+            vps.extend(vp.filter(|v| v.beta.is_finite() && v.p.is_finite()));
+        }
+    }
+    match sum {
+        Some(l) if s.eye_rays > 1 => l / s.eye_rays as f32,
+        Some(l) => l,
+        None => Vec3::ZERO,
+    }
+}
+
 /// The camera pass over every pixel: visible points in pixel order, and
 /// Ld (RGB) for the rows `ld_rows` only (next-event estimation runs for
 /// those rows alone: each worker of a render owns its share of them).
@@ -167,30 +282,15 @@ pub fn camera_pass_rows(
             if !want_ld && !want_points {
                 return (Vec::new(), Vec::new());
             }
-            let mut vps = Vec::with_capacity(s.width as usize);
+            let mut vps = Vec::with_capacity(s.width as usize * s.eye_points as usize);
             let mut ld = Vec::with_capacity(if want_ld { s.width as usize * 3 } else { 0 });
             for x in 0..s.width {
                 let pixel = y * s.width + x;
-                let (t, vp) = if want_ld && camera_iteration != iteration {
-                    // PPM: Ld along this iteration's path, the point from
-                    // the kept one's.
-                    let t = camera_path(scene, s, iteration, iteration, pixel, true);
-                    let kept = camera_path(scene, s, camera_iteration, iteration, pixel, false);
-                    (t, kept.vp)
-                } else {
-                    let t = camera_path(scene, s, camera_iteration, iteration, pixel, want_ld);
-                    (t, t.vp)
-                };
+                let iterations = (camera_iteration, iteration);
+                let wants = (want_ld, want_points);
+                let l = pixel_rays(scene, s, iterations, pixel, wants, split, &mut vps);
                 if want_ld {
-                    let l = if split && sees_delta_first(scene, s, pixel) {
-                        specular_ld(scene, s, iteration, pixel, &t)
-                    } else {
-                        finite(t.ld)
-                    };
                     ld.extend_from_slice(&l.to_array());
-                }
-                if want_points {
-                    vps.extend(vp.filter(|v| v.beta.is_finite() && v.p.is_finite()));
                 }
             }
             (vps, ld)

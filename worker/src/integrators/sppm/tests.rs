@@ -315,3 +315,57 @@ fn footprints_are_the_pixels_and_choose_the_unset_radii() {
     assert_eq!((small.radius(want), small.radius(0.0)), (0.05, 0.05));
     assert_eq!(small.radius(1e-9), 0.05 / 1024.0);
 }
+
+/// More eye rays a region (`eye_rays` 4, the first `eye_points` 2 leaving
+/// a point each), in the furnace of [`furnace_photon_pass`]: every pixel
+/// has its two points, in pixel order; the Ld is the mean of the four
+/// paths' (each from [`super::camera::eye_ray`]), still Le (1 + a); and a
+/// region's photon sums, divided by its points as the coordinator does,
+/// still give a^2 Le / (1 - a).
+#[test]
+fn more_eye_rays_keep_the_furnace() {
+    let albedo = 0.5f64;
+    let scene = scene_from_json(
+        "furnace.gltf",
+        &sppm_tests::gltf::furnace(albedo as f32, 1.0),
+    );
+    let s = IterationSettings {
+        width: 16,
+        height: 16,
+        seed: 11,
+        eye_rays: 4,
+        eye_points: 2,
+        ..Default::default()
+    };
+    let (points, ld) = camera_pass(&scene, &s, 3, 3, 0..s.height);
+    assert_eq!(points.len(), 512, "two points a pixel");
+    assert!(points.windows(2).all(|w| w[0].pixel <= w[1].pixel));
+    assert!(points.chunks(2).all(|p| p[0].pixel == p[1].pixel));
+    // The Ld of pixel 37 is the mean of its four eye rays'.
+    let by_hand: glam::Vec3 = (0..4)
+        .map(|ray| super::camera::eye_ray(&scene, &s, (3, 3), 37, ray, true).ld)
+        .sum::<glam::Vec3>()
+        / 4.0;
+    assert_eq!(ld[37 * 3..37 * 3 + 3], by_hand.to_array());
+    let ld: Vec<f64> = ld.chunks_exact(3).map(|c| c[0] as f64).collect();
+    let (m, se) = mean_se(&ld);
+    assert!((m - (1.0 + albedo)).abs() < 4.0 * se, "Ld {m} (se {se})");
+
+    let radius = 0.04f32;
+    let pts = IterationPoints::new(std::sync::Arc::new(points), &[radius; 256]);
+    let photons = 1_000_000u32;
+    let mut partial = Partial::new(256, s.flux);
+    partial.add_all(&trace_batch(&scene, &pts, &s, (3, 0, photons)));
+    let d = partial.take().unwrap();
+    let norm = 2f64.powi(s.flux.exponent)
+        / (2.0 * photons as f64 * std::f64::consts::PI * (radius as f64).powi(2));
+    let l: Vec<f64> = d.phi.iter().map(|p| p[0] as f64 * norm).collect();
+    assert_eq!(l.len(), 256, "every region took photons");
+    let (m, se) = mean_se(&l);
+    let want = albedo * albedo / (1.0 - albedo);
+    assert!(
+        (m - want).abs() < 4.0 * se,
+        "photon radiance {m} vs {want} (se {se})"
+    );
+    assert!(4.0 * se < 0.03 * want, "too noisy to test: se {se}");
+}

@@ -220,9 +220,13 @@ impl SppmState {
                 .iter()
                 .map(|(f, n, b)| (*f, *n, &b[..]))
                 .collect();
-            let all =
-                super::points::assemble(points, job.ld_rows.clone(), &rows, (s.width, s.height))
-                    .map_err(|e| Status::invalid_argument(e.to_string()))?;
+            let all = super::points::assemble(
+                points,
+                job.ld_rows.clone(),
+                &rows,
+                (s.width, s.height, s.eye_points),
+            )
+            .map_err(|e| Status::invalid_argument(e.to_string()))?;
             if let Some(rule) = s.footprint {
                 sppm::choose_radii(&all, &mut job.radii, rule, 0..0);
             }
