@@ -550,18 +550,8 @@ fn punctual_light_photons_match_the_path_tracer() {
 /// `sppm render` of the Cornell box to `out` with `args`, quiet: the
 /// EXR's bytes and what it said.
 fn render_bytes(out: &std::path::Path, args: &[&str]) -> (Vec<u8>, String) {
-    let o = procs::sppm()
-        .arg("render")
-        .arg(cornell())
-        .arg("--out")
-        .arg(out)
-        .arg("--quiet")
-        .args(args)
-        .output()
-        .unwrap();
-    let said = procs::stderr(&o);
-    assert!(o.status.success(), "{}: {said}", out.display());
-    (std::fs::read(out).unwrap(), said)
+    let o = procs::render_output(&cornell(), out, args);
+    (std::fs::read(out).unwrap(), procs::stderr(&o))
 }
 
 /// The divided camera pass (each worker traces its own rows' visible

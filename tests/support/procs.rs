@@ -115,10 +115,19 @@ pub fn sppm_worker() -> Command {
     Command::new(bin_dir().join("sppm-worker"))
 }
 
-/// The repository's root (for `scenes/`).
 /// Runs `sppm render SCENE --out OUT --quiet ARGS`, asserts that it
 /// succeeded, and returns its standard output (the summary).
 pub fn render(scene: &std::path::Path, out: &std::path::Path, args: &[&str]) -> String {
+    let o = render_output(scene, out, args);
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// [`render`]'s process output, both streams (what it said on stderr).
+pub fn render_output(
+    scene: &std::path::Path,
+    out: &std::path::Path,
+    args: &[&str],
+) -> std::process::Output {
     let o = sppm()
         .arg("render")
         .arg(scene)
@@ -128,8 +137,13 @@ pub fn render(scene: &std::path::Path, out: &std::path::Path, args: &[&str]) -> 
         .args(args)
         .output()
         .unwrap();
-    assert!(o.status.success(), "sppm failed: {}", stderr(&o));
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    assert!(
+        o.status.success(),
+        "sppm failed ({}): {}",
+        out.display(),
+        stderr(&o)
+    );
+    o
 }
 
 /// The cornell-box scene shipped in `scenes/`.
