@@ -391,6 +391,12 @@ mod tests {
         let points = crate::cli::default_eye_points;
         let got: Vec<u32> = [1, 4, 16, 64, 1024].map(points).to_vec();
         assert_eq!(got, [1, 1, 2, 4, 16]);
+        // And the eye rays: one up to S = 2, then S (at most 256), never
+        // fewer than the points.
+        let rays = |s: u32| crate::cli::default_eye_rays(s, points(s));
+        let got: Vec<u32> = [1, 2, 3, 4, 64, 1024].map(rays).to_vec();
+        assert_eq!(got, [1, 1, 3, 4, 64, 256]);
+        assert_eq!(crate::cli::default_eye_rays(2, 2), 2);
     }
 
     #[test]

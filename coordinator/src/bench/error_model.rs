@@ -16,7 +16,7 @@
 //!
 //! A render of N workers of P cores, p photons a core, has iterations of
 //! s = N P p / regions times the default (`settings::radius_steps`), so S =
-//! round(s) steps of the reduction, K = S eye rays and J =
+//! round(s) steps of the reduction, K = `cli::default_eye_rays` eye rays and J =
 //! `cli::default_eye_points(S)` points a pixel, as `sppm render` sets them.
 //! To reach a given error it needs r(s)^(1/gamma) times the photons the
 //! default iterations need, in iterations of
@@ -93,10 +93,8 @@ fn candidate(
     let size = photons / regions;
     let r = ratio(e, size)?;
     let steps = crate::settings::radius_steps(photons as u64, regions as u64);
-    let (k, j) = (
-        steps.min(sppm_proto::iteration::MAX_EYE_RAYS),
-        crate::cli::default_eye_points(steps),
-    );
+    let j = crate::cli::default_eye_points(steps);
+    let k = crate::cli::default_eye_rays(steps, j);
     let base: Row = super::model::iteration(workers, t, &shape);
     let camera =
         (t.camera + (j - 1) as f64 * e.point + (k - 1) as f64 * e.ray / workers as f64) / cores;

@@ -94,7 +94,7 @@ pub struct ProgressiveArgs {
     /// Photons that count as one step of the radius reduction: an iteration of M photons shrinks the radii as round(M / P) iterations of P photons would (at least 1, at most 1024), so bigger iterations lose nothing per photon to a larger radius [default: the default photons per iteration, the region count].
     #[arg(long, value_name = "P", value_parser = clap::value_parser!(u64).range(1..=(1u64 << 40)))]
     pub radius_photons: Option<u64>,
-    /// SPPM/PPM: camera paths whose direct light each pixel (PPM: region) averages an iteration, the visible point's and K - 1 more, so a big iteration's direct light gets the samples as many default iterations would [default: the radius reduction's steps an iteration (or --eye-points, if more), at most 256: 1 at the default photons].
+    /// SPPM/PPM: camera paths whose direct light each pixel (PPM: region) averages an iteration, the visible point's and K - 1 more, so a big iteration's direct light gets the samples as many default iterations would [default: the radius reduction's steps S an iteration from S = 3 up (or --eye-points, if more), at most 256; 1 up to twice the default photons].
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..=256))]
     pub eye_rays: Option<u32>,
     /// SPPM/PPM: of the --eye-rays, how many leave a visible point in their region, whose photon sums are their mean: the indirect light's eye rays (each point costs every photon near it a deposit) [default: ceil(sqrt(S) / 2) for S steps of the radius reduction an iteration: 1 up to 4 times the default photons, 4 at 64 times].
@@ -167,6 +167,18 @@ pub fn default_eye_points(steps: u32) -> u32 {
     ((steps.max(1) as f64).sqrt() / 2.0).ceil() as u32
 }
 
+/// The default of `--eye-rays` for `steps` steps of the radius reduction
+/// an iteration and `points` visible points a pixel: S rays from S = 3 up
+/// (at most 256), one below, and never fewer than the points. Chosen by
+/// measurement (BENCHMARKS.md, "Bigger iterations"): at equal photons a
+/// second ray at S = 2 lowered no error and cost 1.12x the time, while S
+/// rays at S = 4 and 8 reached an error 1.35x and more sooner than one.
+pub fn default_eye_rays(steps: u32, points: u32) -> u32 {
+    let rays = if steps <= 2 { 1 } else { steps };
+    rays.max(points)
+        .clamp(1, sppm_proto::iteration::MAX_EYE_RAYS)
+}
+
 /// The iteration's settings of these flags.
 pub fn iteration_settings(c: &CameraArgs, p: &ProgressiveArgs, at: FromScene) -> IterationSettings {
     let sequence = |s: SamplerArg| match s {
@@ -177,8 +189,7 @@ pub fn iteration_settings(c: &CameraArgs, p: &ProgressiveArgs, at: FromScene) ->
     let eye_points = p.eye_points.unwrap_or(default_eye_points(at.radius_steps));
     let eye_rays = p
         .eye_rays
-        .unwrap_or(at.radius_steps.max(eye_points))
-        .clamp(1, sppm_proto::iteration::MAX_EYE_RAYS);
+        .unwrap_or_else(|| default_eye_rays(at.radius_steps, eye_points));
     IterationSettings {
         width: at.width,
         height: at.height,

@@ -15,7 +15,7 @@ pub use bench::{
 };
 pub use iteration::{
     CameraArgs, FromScene, ProgressiveArgs, RADIUS_FOOTPRINTS, default_eye_points,
-    iteration_settings,
+    default_eye_rays, iteration_settings,
 };
 use values::*;
 
