@@ -172,6 +172,8 @@ fn bad_command_line_values_are_refused() {
         ("--eye-rays", "257"),
         ("--eye-points", "0"),
         ("--radius-photons", "0"),
+        ("--chain-photons", "0"),
+        ("--chain-photons", "1048577"),
         ("--ppm-samples", "0"),
         ("--ppm-samples", "5"),
         ("--ppm-samples", "81"),

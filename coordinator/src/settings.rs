@@ -262,6 +262,7 @@ pub fn progressive(
         shutter: shutter_interval(&args.camera.shutter)?,
         light_power: info.light_power,
         radius_steps,
+        photons: photons_per_iteration,
     };
     Ok(ProgressiveSettings {
         ppm,

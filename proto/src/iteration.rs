@@ -38,6 +38,33 @@ pub const MAX_SPECULAR_PATHS: u32 = 1 << 8;
 /// region's further paths' streams are indexed by `region * 256 + path`.
 pub const MAX_EYE_RAYS: u32 = 1 << 8;
 
+/// The longest photon chain [`PhotonChains::length`] may ask for: a chain
+/// is traced whole on one thread, so its length is the grain of the
+/// photon pass's parallel work.
+pub const MAX_CHAIN_LENGTH: u32 = 1 << 20;
+
+/// The photons of an iteration as Markov chains (`--photon-sampler
+/// adaptive`): photon k is step k mod `length` of chain k / `length`, and
+/// the last chain ends at photon `photons`, the iteration's count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PhotonChains {
+    /// Steps a chain (1..=[`MAX_CHAIN_LENGTH`]).
+    pub length: u32,
+    /// Photons the iteration traces (> 0).
+    pub photons: u64,
+}
+
+impl PhotonChains {
+    /// Chain `c`'s photons, [first, end), within the iteration's.
+    pub fn steps(&self, c: u64) -> (u64, u64) {
+        let first = c.saturating_mul(self.length as u64);
+        (
+            first.min(self.photons),
+            first.saturating_add(self.length as u64).min(self.photons),
+        )
+    }
+}
+
 /// Exponents a request may carry: 2^e and 2^-e are normal f64 far inside
 /// their range.
 pub const FLUX_EXPONENTS: std::ops::RangeInclusive<i32> = -300..=300;
@@ -96,6 +123,10 @@ pub struct IterationSettings {
     /// region (1..=`eye_rays`); the coordinator divides the region's sums
     /// by their number. Each point costs every photon near it a deposit.
     pub eye_points: u32,
+    /// `Some`: the photons are Markov chains whose target is their
+    /// path's visibility, `photon_sampler` their uniform samples' sequence
+    /// (docs/design.md, "Adaptive photons"); `None`: each photon on its own.
+    pub photon_chains: Option<PhotonChains>,
 }
 
 impl Default for IterationSettings {
@@ -119,6 +150,7 @@ impl Default for IterationSettings {
             flux: FluxUnit::for_power(1.0),
             eye_rays: 1,
             eye_points: 1,
+            photon_chains: None,
         }
     }
 }
@@ -316,6 +348,8 @@ pub enum SettingsError {
     EyeRays(u32),
     #[error("eye points {0} is not within 0..=eye rays ({1})")]
     EyePoints(u32, u32),
+    #[error("photon chains of length {0} (1..={MAX_CHAIN_LENGTH}) for {1} photons (at least 1)")]
+    PhotonChains(u32, u64),
     #[error("footprint radius scale {0} and largest radius {1} must both be finite and positive")]
     Footprint(f32, f32),
     #[error("flux exponent {0} is not within {lo}..={hi}", lo = FLUX_EXPONENTS.start(), hi = FLUX_EXPONENTS.end())]
@@ -408,6 +442,16 @@ impl TryFrom<&pb::IterationSettings> for IterationSettings {
                 n if n <= eye_rays => n,
                 n => return Err(SettingsError::EyePoints(n, eye_rays)),
             },
+            photon_chains: match &m.photon_chains {
+                None => None,
+                Some(c) if (1..=MAX_CHAIN_LENGTH).contains(&c.length) && c.photons > 0 => {
+                    Some(PhotonChains {
+                        length: c.length,
+                        photons: c.photons,
+                    })
+                }
+                Some(c) => return Err(SettingsError::PhotonChains(c.length, c.photons)),
+            },
         })
     }
 }
@@ -438,6 +482,10 @@ impl From<&IterationSettings> for pb::IterationSettings {
             flux_exponent: s.flux.exponent,
             eye_rays: s.eye_rays,
             eye_points: s.eye_points,
+            photon_chains: s.photon_chains.map(|c| pb::PhotonChains {
+                length: c.length,
+                photons: c.photons,
+            }),
         }
     }
 }
@@ -487,6 +535,10 @@ impl IterationSettings {
         field!(flux, "the lights' power (the flux unit)");
         field!(eye_rays, "--eye-rays");
         field!(eye_points, "--eye-points");
+        field!(
+            photon_chains,
+            "--photon-sampler adaptive or --chain-photons"
+        );
         d
     }
 }

@@ -7,7 +7,8 @@
 //! - [`bsdf`]: Lambert, mirror, smooth dielectric, glTF metallic-roughness.
 //! - [`scene`]: glTF loading per docs/scene-conventions.md: materials, textures, lights, camera.
 //! - [`integrators`]: the reference path tracer (`pt`, in tiles), SPPM/PPM
-//!   (`sppm`: camera pass, visible-point grid, photon batches) and classic
+//!   (`sppm`: camera pass, visible-point grid, photon batches, adaptive
+//!   photon chains) and classic
 //!   photon mapping (`pm`: maps, gathering, irradiance cache); what they
 //!   share (camera paths and their ray differentials, visible points with
 //!   their footprints, photon scattering) at the top.

@@ -7,9 +7,11 @@
 //! Step 0 of an SPPM/PPM iteration: the flags (docs/design.md, "The iteration, step by step").
 
 use super::values::*;
-use super::{KernelArg, SamplerArg};
+use super::{KernelArg, PhotonSamplerArg, SamplerArg};
 use clap::Args;
-use sppm_proto::iteration::{FluxUnit, FootprintRadius, IterationSettings, Kernel, Lens, Sequence};
+use sppm_proto::iteration::{
+    FluxUnit, FootprintRadius, IterationSettings, Kernel, Lens, PhotonChains, Sequence,
+};
 use std::path::PathBuf;
 
 /// A region's initial radius in footprints (the radius of the disk as
@@ -63,9 +65,12 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM density-estimation kernel: smooth (its Laplacian gives the bias estimate) or disk.
     #[arg(long, value_enum, default_value_t = KernelArg::Smooth)]
     pub kernel: KernelArg,
-    /// SPPM/PPM photons' random numbers: independent streams, or scrambled Sobol (stratified within each 2^16 photons of an iteration).
-    #[arg(long, value_enum, default_value_t = SamplerArg::Independent)]
-    pub photon_sampler: SamplerArg,
+    /// SPPM/PPM photons: independent streams, scrambled Sobol (stratified within each 2^16 photons of an iteration), or adaptive Markov chains towards the paths the camera sees (for light that mostly lands out of sight).
+    #[arg(long, value_enum, default_value_t = PhotonSamplerArg::Independent)]
+    pub photon_sampler: PhotonSamplerArg,
+    /// With --photon-sampler adaptive: photons a Markov chain, each chain traced whole by one thread and restarted every iteration (a longer chain adapts its mutations over more steps; photon jobs are rounded up to whole chains).
+    #[arg(long, default_value_t = DEFAULT_CHAIN_PHOTONS, value_parser = clap::value_parser!(u32).range(1..=sppm_proto::iteration::MAX_CHAIN_LENGTH as i64))]
+    pub chain_photons: u32,
     /// SPPM/PPM camera samples (position in the pixel, lens point) and first light sample: from each pixel's own scrambled Sobol sequence over its iterations (stratified; the error bound then overstates the noise), or independent every iteration.
     #[arg(long, value_enum, default_value_t = SamplerArg::Sobol)]
     pub camera_sampler: SamplerArg,
@@ -138,6 +143,9 @@ impl ProgressiveArgs {
     }
 }
 
+/// `--chain-photons`' default.
+pub const DEFAULT_CHAIN_PHOTONS: u32 = 4096;
+
 /// What the iteration's settings take from the scene and the integrator
 /// rather than from a flag (`settings::progressive` works them out).
 pub struct FromScene {
@@ -156,6 +164,8 @@ pub struct FromScene {
     /// Steps of the radius reduction an iteration counts for
     /// (`settings::radius_steps`), the default of `--eye-rays`.
     pub radius_steps: u32,
+    /// Photons an iteration (`--photons-per-iteration` or its default).
+    pub photons: u64,
 }
 
 /// The default of `--eye-points` for `steps` steps of the radius reduction
@@ -205,7 +215,15 @@ pub fn iteration_settings(c: &CameraArgs, p: &ProgressiveArgs, at: FromScene) ->
             KernelArg::Smooth => Kernel::Smooth,
             KernelArg::Disk => Kernel::Disk,
         },
-        photon_sampler: sequence(p.photon_sampler),
+        photon_sampler: match p.photon_sampler {
+            PhotonSamplerArg::Sobol => Sequence::Sobol,
+            // The adaptive chains' uniform samples are independent photons.
+            PhotonSamplerArg::Independent | PhotonSamplerArg::Adaptive => Sequence::Independent,
+        },
+        photon_chains: (p.photon_sampler == PhotonSamplerArg::Adaptive).then_some(PhotonChains {
+            length: p.chain_photons,
+            photons: at.photons,
+        }),
         camera_sampler: sequence(p.camera_sampler),
         // Rays a pixel: PPM's strata each trace their own, so they share them.
         specular_paths: p.specular_paths.div_ceil(at.strata * at.strata),

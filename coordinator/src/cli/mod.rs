@@ -114,6 +114,17 @@ pub enum SamplerArg {
     Sobol,
 }
 
+/// Where SPPM/PPM photons come from.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PhotonSamplerArg {
+    /// Each photon its own independent stream.
+    Independent,
+    /// The first 30 numbers of a photon from an Owen-scrambled Sobol sequence, each 2^16 photons of an iteration one scramble.
+    Sobol,
+    /// Markov chains of --chain-photons photons that seek the paths the camera sees (Hachisuka & Jensen 2011): independent uniform photons, exchanged into a chain whose mutations keep only paths that deposit into a visible point.
+    Adaptive,
+}
+
 /// Which part of photon mapping's radiance to render (for checks).
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PmTerm {

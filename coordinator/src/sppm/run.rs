@@ -309,7 +309,9 @@ async fn attempt(
             // The iteration's photons as jobs; the first of them go
             // out with the camera pass, one a worker.
             let total = s.photons_per_iteration;
-            let batch = job_photons(s.batch, total, cluster.live());
+            // Whole photon chains a job, so that none is traced twice.
+            let grain = s.iteration.photon_chains.map_or(1, |c| c.length as u64);
+            let batch = job_photons(s.batch, total, cluster.live()).next_multiple_of(grain);
             let jobs = jobs_of(&[((0, total), Vec::new())], batch);
             let on = (iteration, render);
             let camera = camera_pass(cluster, s, regions, on, &jobs, passes).await?;

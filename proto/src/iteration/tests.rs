@@ -25,6 +25,10 @@ fn every_field_set() -> IterationSettings {
         flux: FluxUnit { exponent: -29 },
         eye_rays: 8,
         eye_points: 2,
+        photon_chains: Some(PhotonChains {
+            length: 1000,
+            photons: 5500,
+        }),
     }
 }
 
@@ -49,7 +53,7 @@ fn differences_name_every_field() {
     let (a, b) = (IterationSettings::default(), every_field_set());
     let d = a.differences(&b);
     // Every field of the struct differs between the two.
-    assert_eq!(d.len(), 16, "{d:#?}");
+    assert_eq!(d.len(), 17, "{d:#?}");
     assert!(d.iter().any(|l| l.starts_with("--max-photon-depth (0 ")));
     assert!(a.differences(&a).is_empty());
 }
@@ -73,6 +77,14 @@ fn bad_settings_are_refused_by_name() {
     assert!(refused(&|m| m.flux_exponent = 301).contains("flux exponent 301"));
     assert!(refused(&|m| m.eye_rays = 257).contains("eye rays 257"));
     assert!(refused(&|m| m.eye_points = 2).contains("eye points 2"));
+    let chains = |length, photons| {
+        move |m: &mut pb::IterationSettings| {
+            m.photon_chains = Some(pb::PhotonChains { length, photons })
+        }
+    };
+    assert!(refused(&chains(0, 10)).contains("photon chains of length 0"));
+    assert!(refused(&chains(MAX_CHAIN_LENGTH + 1, 10)).contains("photon chains of length"));
+    assert!(refused(&chains(10, 0)).contains("for 0 photons"));
     let zero_scale = |m: &mut pb::IterationSettings| {
         m.footprint_radius = Some(pb::FootprintRadius {
             scale: 0.0,
@@ -154,4 +166,25 @@ fn a_sum_s_value_is_the_i128_conversion_to_the_bit() {
             assert_eq!(u.value(q).to_bits(), want.to_bits(), "{q} at 2^{e}");
         }
     }
+}
+
+/// Chain c's photons: [c L, (c + 1) L), the last cut at the iteration's.
+#[test]
+fn chains_cover_the_iteration_once() {
+    let c = PhotonChains {
+        length: 1000,
+        photons: 5500,
+    };
+    let got: Vec<(u64, u64)> = (0..7).map(|k| c.steps(k)).collect();
+    let want = [
+        (0, 1000),
+        (1000, 2000),
+        (2000, 3000),
+        (3000, 4000),
+        (4000, 5000),
+        (5000, 5500),
+        (5500, 5500),
+    ];
+    assert_eq!(got, want);
+    assert_eq!(c.steps(u64::MAX), (5500, 5500));
 }

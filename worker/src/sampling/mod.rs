@@ -47,6 +47,13 @@ pub enum Purpose {
     SppmEyeRay = 12,
     /// Its light samples: `(iteration, pixel * 256 + k)`.
     SppmEyeLight = 13,
+    /// A photon chain's own numbers (`--photon-sampler adaptive`): its
+    /// mutations and the dimensions a mutated path draws past the ones it
+    /// had, `(iteration, chain)`.
+    PhotonChain = 14,
+    /// The uniform photons that look for a chain's first visible state
+    /// before its first step: `(iteration, chain * 2^24 + try)`.
+    PhotonChainStart = 15,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

@@ -5,6 +5,7 @@
 //! of the iteration (`partial`). The statistics
 //! and the radius reduction live on the coordinator.
 
+pub mod adaptive;
 mod camera;
 mod grid;
 pub mod kernel;
@@ -13,6 +14,8 @@ mod photon;
 
 #[cfg(test)]
 pub(crate) mod tests;
+#[cfg(test)]
+mod tests_adaptive;
 #[cfg(test)]
 mod tests_specular;
 

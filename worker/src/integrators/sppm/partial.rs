@@ -87,6 +87,9 @@ impl Chunk {
 pub struct Deposits {
     pub chunks: Vec<Chunk>,
     pub dense: Vec<Partial>,
+    /// With photon chains: the counts of the chains traced for the batch
+    /// (whole, also where the batch has only some of their steps).
+    pub chains: super::adaptive::ChainCounts,
 }
 
 impl From<Vec<Chunk>> for Deposits {
@@ -94,6 +97,7 @@ impl From<Vec<Chunk>> for Deposits {
         Deposits {
             chunks,
             dense: Vec::new(),
+            chains: Default::default(),
         }
     }
 }

@@ -50,7 +50,7 @@ pub fn batch_bytes_bound(regions: usize, threads: usize) -> usize {
 /// Where a photon may deposit: a non-delta, non-glossy vertex after the
 /// first.
 #[derive(Clone, Copy)]
-struct Landing {
+pub(super) struct Landing {
     p: Vec3,
     /// Direction back towards where the photon came from.
     wo: Vec3,
@@ -68,7 +68,12 @@ struct Landing {
 const LANDINGS: usize = 64;
 
 /// Traces one photon and pushes each vertex it may deposit at.
-fn trace(scene: &Scene, s: &IterationSettings, rng: &mut impl Sampler, out: &mut Vec<Landing>) {
+pub(super) fn trace(
+    scene: &Scene,
+    s: &IterationSettings,
+    rng: &mut impl Sampler,
+    out: &mut Vec<Landing>,
+) {
     walk(scene, rng, s.max_photon_depth, |hit| {
         if hit.depth > 0 && !hit.bsdf.is_delta() && !hit.bsdf.is_glossy() {
             out.push(Landing {
@@ -84,7 +89,7 @@ fn trace(scene: &Scene, s: &IterationSettings, rng: &mut impl Sampler, out: &mut
 
 /// Calls `deposit(region, flux, t)` for each visible point a landing is
 /// in, t being the distance over the point's radius.
-fn deposit_all(
+pub(super) fn deposit_all(
     pts: &IterationPoints,
     landings: &[Landing],
     deposit: &mut impl FnMut(u32, Vec3, f32),
@@ -136,7 +141,16 @@ pub(super) fn trace_batch_keeping(
 ) -> Deposits {
     let end = first + count as u64;
     let regions = s.width as usize * s.height as usize;
-    let chunks: Vec<u64> = (first..end).step_by(CHUNK as usize).collect();
+    // The parallel work: chunks of CHUNK photons, or the photon chains
+    // that have steps in the batch (`adaptive`: each traced whole).
+    let chunks: Vec<u64> = match s.photon_chains {
+        None => (first..end).step_by(CHUNK as usize).collect(),
+        Some(ch) if count > 0 => {
+            let l = ch.length as u64;
+            (first / l..=(end - 1) / l).collect()
+        }
+        Some(_) => Vec::new(),
+    };
     let kept = AtomicUsize::new(0);
     // A chunk's deposits as the last chunk's, to reserve (a list grown by
     // doubling is copied some 12 times: memmove was 1.8% of the profile).
@@ -151,11 +165,36 @@ pub(super) fn trace_batch_keeping(
         d.get_or_insert_with(|| Partial::new(regions, s.flux))
             .add_each(out);
     };
+    let counts = Mutex::new(super::adaptive::ChainCounts::default());
+    // A chunk's deposits kept as a list, or, past `limit`, added to the
+    // thread's dense sums.
+    let keep = |out: Vec<Deposit>| {
+        last.store(out.len(), Relaxed);
+        if kept.fetch_add(out.len(), Relaxed) + out.len() > limit {
+            kept.fetch_sub(out.len(), Relaxed);
+            add_dense(&out);
+            return None;
+        }
+        Some(Chunk::new(out, regions))
+    };
     let chunks = chunks
         .par_iter()
         .filter_map(|&c| {
             let guess = last.load(Relaxed);
             let mut out: Vec<Deposit> = Vec::with_capacity((guess + guess / 8).min(CHUNK_DEPOSITS));
+            if let Some(ch) = s.photon_chains {
+                let at = (scene, pts, s);
+                let n =
+                    super::adaptive::trace_chain(at, (ch, iteration, c), (first, end), &mut |d| {
+                        out.push(d);
+                        if out.len() >= CHUNK_DEPOSITS {
+                            add_dense(&out);
+                            out.clear();
+                        }
+                    });
+                counts.lock().unwrap().add(&n);
+                return keep(out);
+            }
             let mut landings = Vec::with_capacity(2 * LANDINGS);
             let last_photon = (c + CHUNK).min(end);
             for k in c..last_photon {
@@ -183,13 +222,7 @@ pub(super) fn trace_batch_keeping(
                     out.clear();
                 }
             }
-            last.store(out.len(), Relaxed);
-            if kept.fetch_add(out.len(), Relaxed) + out.len() > limit {
-                kept.fetch_sub(out.len(), Relaxed);
-                add_dense(&out);
-                return None;
-            }
-            Some(Chunk::new(out, regions))
+            keep(out)
         })
         .collect();
     Deposits {
@@ -198,5 +231,6 @@ pub(super) fn trace_batch_keeping(
             .into_iter()
             .filter_map(|d| d.into_inner().unwrap())
             .collect(),
+        chains: counts.into_inner().unwrap(),
     }
 }

@@ -46,6 +46,41 @@ pub(crate) fn one_iteration(
     (ld, l)
 }
 
+/// The photons `cuts` (photon indices, in order) of `iteration` traced as
+/// batches in reverse order into three partials (three workers), and the
+/// partials' sums added up over all `regions` regions.
+pub(crate) fn traced_apart(
+    (scene, pts, s): (&crate::scene::Scene, &IterationPoints, &IterationSettings),
+    iteration: u64,
+    cuts: &[u64],
+    regions: u32,
+) -> RegionSums {
+    let n = regions as usize;
+    let mut parts: Vec<Partial> = (0..3).map(|_| Partial::new(n, s.flux)).collect();
+    for (i, w) in cuts.windows(2).enumerate().rev() {
+        let d = trace_batch(scene, pts, s, (iteration, w[0], (w[1] - w[0]) as u32));
+        parts[i % 3].add_all(&d);
+    }
+    let mut sum = RegionSums {
+        regions: (0..regions).collect(),
+        phi: vec![[0; 3]; n],
+        m: vec![0; n],
+        bias: vec![[0; 3]; n],
+    };
+    for p in &mut parts {
+        let t = p.take().unwrap();
+        for (k, &j) in t.regions.iter().enumerate() {
+            let j = j as usize;
+            sum.m[j] += t.m[k];
+            for c in 0..3 {
+                sum.phi[j][c] += t.phi[k][c];
+                sum.bias[j][c] += t.bias[k][c];
+            }
+        }
+    }
+    sum
+}
+
 /// A closed box whose every face emits Le = 1 and reflects with albedo a:
 /// radiance is Le / (1 - a) everywhere. The camera pass's direct light at
 /// a visible point is emission plus one bounce of it, Le (1 + a); the
@@ -203,30 +238,8 @@ fn any_split_of_the_photons_gives_the_same_sums() {
         assert_eq!(p.take().unwrap(), whole, "keeping {limit}");
     }
 
-    let mut parts: Vec<Partial> = (0..3).map(|_| Partial::new(64, unit)).collect();
     let cuts = [0u64, 7_001, 7_300, 12_345, 12_346, 20_000];
-    for (i, w) in cuts.windows(2).enumerate().rev() {
-        let d = trace_batch(&scene, &pts, &s, (3, w[0], (w[1] - w[0]) as u32));
-        parts[i % 3].add_all(&d);
-    }
-    let mut sum = RegionSums {
-        regions: (0..64).collect(),
-        phi: vec![[0; 3]; 64],
-        m: vec![0; 64],
-        bias: vec![[0; 3]; 64],
-    };
-    for p in &mut parts {
-        let t = p.take().unwrap();
-        for (k, &j) in t.regions.iter().enumerate() {
-            let j = j as usize;
-            sum.m[j] += t.m[k];
-            for c in 0..3 {
-                sum.phi[j][c] += t.phi[k][c];
-                sum.bias[j][c] += t.bias[k][c];
-            }
-        }
-    }
-    assert_eq!(sum, whole);
+    assert_eq!(traced_apart((&scene, &pts, &s), 3, &cuts, 64), whole);
 }
 
 /// PPM's camera pass (camera iteration 0 at iteration 5): the visible

@@ -111,6 +111,7 @@ fn dense_sums_of_a_batch_add_as_their_deposits() {
     let batch = Deposits {
         chunks: vec![Chunk::new(deposits[..20_000].to_vec(), regions)],
         dense: dense.into(),
+        ..Default::default()
     };
     assert!(batch.bytes() >= 2 * regions * DENSE_BYTES + 20_000 * 28);
     let mut mixed = Partial::new(regions, unit);
@@ -123,6 +124,7 @@ fn dense_sums_of_a_batch_add_as_their_deposits() {
     p.add_all(&Deposits {
         chunks: Vec::new(),
         dense: vec![bad],
+        ..Default::default()
     });
     assert!(p.take().is_err());
 }

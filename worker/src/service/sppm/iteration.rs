@@ -122,6 +122,22 @@ impl IterationState {
             )
         }));
         traced(d.is_ok());
+        if let Ok(d) = &d
+            && self.settings.photon_chains.is_some()
+        {
+            let n = d.chains;
+            tracing::debug!(
+                iteration = self.iteration,
+                first = range.0,
+                uniform = n.uniform,
+                visible = n.visible,
+                mutated = n.mutated,
+                accepted = n.accepted,
+                "photon chains: {:.2}% of the uniform photons visible, {:.1}% of the mutations accepted",
+                100.0 * n.visible as f64 / n.uniform.max(1) as f64,
+                100.0 * n.accepted as f64 / n.mutated.max(1) as f64,
+            );
+        }
         let add = d.ok().filter(|_| !cancelled.load(Ordering::SeqCst));
         if let Some(d) = &add {
             self.partial.lock().unwrap().add_all(d);

@@ -1,0 +1,119 @@
+//! Adaptive photon chains (`--photon-sampler adaptive`, issue 44) through
+//! real processes: the image is the same bytes for any worker count, tree,
+//! batch size and a worker killed mid-chain, and it is not the uniform
+//! photons' image.
+
+use sppm_tests::procs::{self, Worker};
+
+fn two_rooms() -> std::path::PathBuf {
+    procs::repo().join("scenes/two-rooms/scene.gltf")
+}
+
+/// 48 x 36 regions, chains of 1,000 photons, 5,500 photons an iteration
+/// (the last chain 500).
+const COMMON: [&str; 12] = [
+    "--width",
+    "48",
+    "--height",
+    "36",
+    "--iterations",
+    "3",
+    "--photons-per-iteration",
+    "5500",
+    "--chain-photons",
+    "1000",
+    "--seed",
+    "4",
+];
+
+fn image(dir: &std::path::Path, name: &str, extra: &[&str]) -> Vec<u8> {
+    let out = dir.join(format!("{name}.exr"));
+    procs::render_output(&two_rooms(), &out, &[&COMMON[..], extra].concat());
+    std::fs::read(&out).unwrap()
+}
+
+#[test]
+fn adaptive_photons_give_the_same_bits_for_any_worker_count() {
+    let dir = procs::scratch("adaptive-bits");
+    // Photon jobs of 1,500 round up to 2,000 photons, two chains; of 300
+    // to one chain.
+    let adaptive = ["--photon-sampler", "adaptive"];
+    let jobs = ["--photon-batch", "1500"];
+    for integrator in ["sppm", "ppm"] {
+        let i = ["--integrator", integrator, "--ppm-samples", "1"];
+        let i = if integrator == "ppm" { &i[..] } else { &i[..2] };
+        let one = image(
+            &dir,
+            &format!("{integrator}-1"),
+            &[i, &adaptive, &jobs, &["--workers", "1"]].concat(),
+        );
+        for (name, extra) in [
+            (
+                "2-flat",
+                &["--workers", "2", "--fan-in", "0", jobs[0], jobs[1]][..],
+            ),
+            (
+                "4-tree-divided",
+                &[
+                    "--workers",
+                    "4",
+                    "--fan-in",
+                    "2",
+                    "--camera-pass",
+                    "divided",
+                    jobs[0],
+                    jobs[1],
+                ][..],
+            ),
+            (
+                "small-jobs",
+                &["--workers", "2", "--photon-batch", "300"][..],
+            ),
+        ] {
+            let bytes = image(
+                &dir,
+                &format!("{integrator}-{name}"),
+                &[i, &adaptive, extra].concat(),
+            );
+            assert!(bytes == one, "{integrator} {name}: not one worker's bytes");
+        }
+        let uniform = image(
+            &dir,
+            &format!("{integrator}-uniform"),
+            &[i, &["--workers", "1"]].concat(),
+        );
+        assert!(uniform != one, "{integrator}: the chains changed nothing");
+    }
+}
+
+/// A worker killed while it traces a batch of chains (its second
+/// TracePhotons; jobs of 300 photons round up to one chain): the batch is
+/// traced again elsewhere, whole chains from their seeds, and the image
+/// is the fault-free one.
+#[test]
+fn a_worker_killed_mid_chain_changes_nothing() {
+    let dir = procs::scratch("adaptive-fault");
+    let flags = ["--photon-sampler", "adaptive", "--photon-batch", "300"];
+    let expected = image(
+        &dir,
+        "fault-free",
+        &[&flags[..], &["--workers", "1"]].concat(),
+    );
+    let lost = Worker::start(&["--threads", "1", "--crash-on", "TracePhotons:2"]);
+    let rest = Worker::start(&["--threads", "1"]);
+    let workers = format!("{},{}", lost.addr, rest.addr);
+    let out = dir.join("killed.exr");
+    let o = procs::render_output(
+        &two_rooms(),
+        &out,
+        &[&COMMON[..], &flags, &["--connect", &workers]].concat(),
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let killed =
+        procs::worker_counts(&stdout, &lost.addr).expect("a summary line for the killed worker");
+    assert!(killed.failed >= 1, "the worker was not lost: {stdout}");
+    assert!(
+        std::fs::read(&out).unwrap() == expected,
+        "the image differs from the fault-free one"
+    );
+}
