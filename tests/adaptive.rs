@@ -3,6 +3,7 @@
 //! batch size and a worker killed mid-chain, and it is not the uniform
 //! photons' image.
 
+use sppm_tests::image::Rgb;
 use sppm_tests::procs::{self, Worker};
 
 fn two_rooms() -> std::path::PathBuf {
@@ -116,4 +117,50 @@ fn a_worker_killed_mid_chain_changes_nothing() {
         std::fs::read(&out).unwrap() == expected,
         "the image differs from the fault-free one"
     );
+}
+
+/// On cornell-box, where most photons are seen, the chains' image mean is
+/// the uniform photons' within their measured noise: 6 seeds each, 64 x 64,
+/// 16 iterations; the difference of the two means of seeds against the
+/// standard error of that difference, from the seeds' spread.
+#[test]
+fn adaptive_photons_converge_to_the_uniform_mean_on_cornell_box() {
+    let dir = procs::scratch("adaptive-mean");
+    let mean_of = |sampler: &str, seed: u32| {
+        let out = dir.join(format!("{sampler}-{seed}.exr"));
+        let args = [
+            "--width",
+            "64",
+            "--height",
+            "64",
+            "--iterations",
+            "16",
+            "--photon-sampler",
+            sampler,
+            "--seed",
+            &seed.to_string(),
+            "--workers",
+            "1",
+        ];
+        procs::render_output(&procs::cornell(), &out, &args);
+        let m = Rgb::read(&out).channel_means();
+        (m[0] + m[1] + m[2]) / 3.0
+    };
+    let stats = |v: &[f64]| {
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        (mean, var / n)
+    };
+    let seeds = 1..=6;
+    let uniform: Vec<f64> = seeds.clone().map(|s| mean_of("independent", s)).collect();
+    let adaptive: Vec<f64> = seeds.map(|s| mean_of("adaptive", s)).collect();
+    let ((mu, vu), (ma, va)) = (stats(&uniform), stats(&adaptive));
+    let se = (vu + va).sqrt();
+    assert!(
+        (mu - ma).abs() < 4.0 * se,
+        "image means {mu} (uniform) and {ma} (adaptive), se {se}"
+    );
+    // The test can fail: the noise is a small share of the mean.
+    assert!(4.0 * se < 0.01 * mu, "too noisy to test: se {se} of {mu}");
 }
