@@ -194,6 +194,55 @@ fn accessors_that_would_panic_or_exhaust_memory_are_refused() {
     );
 }
 
+/// The triangle's POSITION accessor with a sparse override: `indices` as
+/// unsigned bytes, each moving a vertex to (0.5, 0.5, -3), in a buffer of
+/// their own.
+fn sparse_positions(indices: &[u8]) -> Value {
+    let mut doc = triangle_scene();
+    let mut bytes = indices.to_vec();
+    bytes.resize(4, 0);
+    for _ in indices {
+        for v in [0.5f32, 0.5, -3.0] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    let buffer = sppm_tests::gltf::add_buffer(&mut doc, &bytes);
+    let views = doc["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": buffer, "byteOffset": 0, "byteLength": 4}));
+    views.push(json!({"buffer": buffer, "byteOffset": 4, "byteLength": bytes.len() - 4}));
+    let n = views.len();
+    doc["accessors"][0]["sparse"] = json!({
+        "count": indices.len(),
+        "indices": {"bufferView": n - 2, "componentType": 5121},
+        "values": {"bufferView": n - 1}
+    });
+    doc
+}
+
+/// glTF 2.0 (3.6.2.3) asks sparse indices strictly increasing and below
+/// the accessor's count; the gltf crate's reader dropped the others and
+/// the scene rendered with exit 0. Refused by name (the accessor, the
+/// index); a well-formed override still renders.
+#[test]
+fn sparse_indices_out_of_range_or_order_are_refused() {
+    let dir = procs::scratch("hostile-sparse");
+    assert_clear_error(
+        &write(&dir, "past.gltf", &sparse_positions(&[1, 3])),
+        "POSITION accessor 0: sparse index 3 (entry 1) is not below its count 3",
+    );
+    assert_clear_error(
+        &write(&dir, "order.gltf", &sparse_positions(&[2, 1])),
+        "POSITION accessor 0: sparse index 1 (entry 1) follows 2",
+    );
+    assert_clear_error(
+        &write(&dir, "twice.gltf", &sparse_positions(&[1, 1])),
+        "sparse index 1 (entry 1) follows 1",
+    );
+    let good = write(&dir, "good.gltf", &sparse_positions(&[1]));
+    let (ok, err) = sppm_tests::refusal::run(&good, &dir.join("good.exr"), &[]);
+    assert!(ok, "a well-formed sparse accessor was refused: {err}");
+}
+
 /// A POSITION attribute naming an accessor that does not exist panicked
 /// inside the gltf crate's own validation (found by the fuzz target
 /// `gltf_loader` in its first 20 s): refused by name before it.

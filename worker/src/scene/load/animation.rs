@@ -45,8 +45,10 @@ impl Builder<'_> {
                     gltf::animation::Interpolation::Step => Interpolation::Step,
                     gltf::animation::Interpolation::CubicSpline => Interpolation::CubicSpline,
                 };
-                super::accessor::check_accessor(&ch.sampler().input(), "input").map_err(err)?;
-                super::accessor::check_accessor(&ch.sampler().output(), "output").map_err(err)?;
+                super::accessor::check_accessor(&ch.sampler().input(), "input", buffers)
+                    .map_err(err)?;
+                super::accessor::check_accessor(&ch.sampler().output(), "output", buffers)
+                    .map_err(err)?;
                 let reader = ch.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
                 let times: Vec<f32> = reader
                     .read_inputs()

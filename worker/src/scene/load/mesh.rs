@@ -53,7 +53,7 @@ impl Builder<'_> {
         if let Some(acc) = prim.indices() {
             use gltf::accessor::{DataType::*, Dimensions::Scalar};
             check_kind(&acc, "index", Scalar, &[U8, U16, U32]).map_err(err)?;
-            check_accessor(&acc, "index").map_err(err)?;
+            check_accessor(&acc, "index", &self.buffers).map_err(err)?;
         }
         let material = self.material(prim.material())?;
         if let Some(i) = positions.iter().position(|p| !p.is_finite()) {

@@ -97,7 +97,7 @@ where
 {
     super::accessor::check_kind(acc, label, dims, allowed(semantic, quantized))?;
     check_normalized(acc, semantic, quantized)?;
-    super::accessor::check_accessor(acc, label)?;
+    super::accessor::check_accessor(acc, label, buffers)?;
     read(acc, buffers).ok_or_else(|| {
         format!(
             "{label} accessor {} reaches past the end of its buffer",
