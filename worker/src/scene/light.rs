@@ -115,6 +115,40 @@ fn luminance(c: Vec3) -> f32 {
     c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
 }
 
+/// [`luminance`] in f64, for powers: colour x intensity x 4 pi (or x the
+/// lit disk's area) can pass f32's 3.4e38 for a colour that f32 holds.
+pub(crate) fn luminance64(c: Vec3) -> f64 {
+    0.2126 * c.x as f64 + 0.7152 * c.y as f64 + 0.0722 * c.z as f64
+}
+
+/// The most a light may give (W, W/sr, W/m^2 or W/m^2/sr, each colour
+/// channel and the whole light's power): the sun's intensity is 3e25 W/sr
+/// but its irradiance 1.4e3 W/m^2, a bright lamp's radiance 1e7 W/m^2/sr.
+/// f32's 3.4e38 then leaves 1e18 for the products the transport forms
+/// (flux / pdf, sums over iterations, / pi r^2): a light of 3e38 W/sr gave
+/// an infinite power and was dropped as if there were none (issue 45).
+pub const MAX_LIGHT: f64 = 1e20;
+
+impl Punctual {
+    /// The light's power (W, luminance-weighted), in f64; a directional
+    /// light's is what falls on the disk of radius `scene_radius`.
+    pub fn power(&self, scene_radius: f32) -> f64 {
+        use std::f64::consts::PI;
+        match *self {
+            Punctual::Point { intensity, .. } => 4.0 * PI * luminance64(intensity),
+            Punctual::Spot {
+                intensity,
+                cos_outer,
+                ..
+            } => 2.0 * PI * (1.0 - cos_outer as f64) * luminance64(intensity),
+            Punctual::Directional { irradiance, .. } => {
+                let r = scene_radius as f64;
+                PI * r * r * luminance64(irradiance)
+            }
+        }
+    }
+}
+
 impl Lights {
     pub fn is_empty(&self) -> bool {
         self.choice.is_none()
@@ -136,6 +170,9 @@ impl Lights {
         triangle_count: usize,
         scene_radius: f32,
     ) -> Lights {
+        // In f32 as the images have always been made (the bytes of the
+        // golden tests); the loader refuses a light whose f64 power
+        // ([`Punctual::power`]) passes `MAX_LIGHT`, so these stay finite.
         let mut weights: Vec<f64> = emitter_power.iter().map(|&p| p as f64).collect();
         for l in &punctual {
             weights.push(match *l {

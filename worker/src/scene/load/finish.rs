@@ -19,7 +19,7 @@ impl Builder<'_> {
             ));
         }
         if self.tris.is_empty() {
-            self.warn("the scene has no triangles".into());
+            return Err(self.no_triangles());
         }
         if !self.tri_tangents.is_empty() {
             self.tri_tangents
@@ -41,6 +41,8 @@ impl Builder<'_> {
             camera.position,
         );
         let bounds = d.bounds;
+        self.check_size(bounds)?;
+        self.check_power(&d.lights, 0.5 * (bounds.1 - bounds.0).length())?;
         if camera.focus_distance <= 0.0 {
             // No focus distance given: the scene's centre, along the view axis.
             let axis = camera.rotation * -Vec3::Z;

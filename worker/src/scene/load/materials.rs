@@ -40,6 +40,16 @@ impl Builder<'_> {
                 message: format!("{label}: colour factors must be finite and non-negative"),
             });
         }
+        // emissiveFactor x emissive_strength in f64: a product past f32's
+        // range, or one past what a light may give (section 6).
+        let strength = m.emissive_strength().unwrap_or(1.0) as f64;
+        let exact = m.emissive_factor().map(|c| c as f64 * strength);
+        super::limits::check_light_value(exact, "W/m^2/sr").map_err(|message| {
+            SceneError::Scene {
+                file: self.file.clone(),
+                message: format!("{label}: emission: {message}"),
+            }
+        })?;
         let base_alpha = pbr.base_color_factor()[3];
         if !(0.0..=1.0).contains(&base_alpha) {
             return Err(SceneError::Scene {

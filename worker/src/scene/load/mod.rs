@@ -5,6 +5,7 @@
 mod accessor;
 mod animation;
 mod finish;
+mod limits;
 mod materials;
 mod mesh;
 mod nodes;
@@ -100,6 +101,8 @@ pub fn load(bundle: &SceneBundle) -> Result<Scene, SceneError> {
         punctual: Vec::new(),
         camera: None,
         degenerate: 0,
+        collapsed: None,
+        punctual_index: Vec::new(),
         animated: None,
     };
     b.load_buffers(&gltf)?;
@@ -199,6 +202,11 @@ struct Builder<'a> {
     punctual: Vec<Punctual>,
     camera: Option<Camera>,
     degenerate: usize,
+    /// The first node with a mesh whose transform is singular and left
+    /// none of its triangles, for the message of a scene with none.
+    collapsed: Option<usize>,
+    /// The glTF index of each light in `punctual`, for messages.
+    punctual_index: Vec<usize>,
     /// Only for scenes with animations.
     animated: Option<super::animation::Animated>,
 }
@@ -296,7 +304,7 @@ impl Builder<'_> {
         }
         if let Some(light) = node.light() {
             let before = self.punctual.len();
-            self.light_from(&light, world);
+            self.light_from(&light, world)?;
             if let (Some(a), Some(l)) = (self.animated.as_mut(), self.punctual.get(before)) {
                 // The same light in its node's own frame, for re-posing.
                 let local = l.transformed(&world.inverse());
@@ -310,8 +318,15 @@ impl Builder<'_> {
                     mesh.index()
                 ));
             }
+            let (before, dropped) = (self.tris.len(), self.degenerate);
             for prim in mesh.primitives() {
                 self.primitive(&mesh, &prim, world, node.index())?;
+            }
+            // In f64: a scale of 1e-30 is tiny, not singular (its f32
+            // determinant underflows to 0).
+            let singular = glam::DMat3::from_mat4(world.as_dmat4()).determinant() == 0.0;
+            if singular && self.tris.len() == before && self.degenerate > dropped {
+                self.collapsed.get_or_insert(node.index());
             }
         }
         for child in node.children() {
@@ -401,16 +416,23 @@ impl Builder<'_> {
         Ok(())
     }
 
-    fn light_from(&mut self, light: &gltf::khr_lights_punctual::Light, world: Mat4) {
+    fn light_from(
+        &mut self,
+        light: &gltf::khr_lights_punctual::Light,
+        world: Mat4,
+    ) -> Result<(), SceneError> {
         use gltf::khr_lights_punctual::Kind;
+        // Multiplied in f64 first: a product past f32's range became an
+        // infinite power, and the light was dropped as if there were none.
+        let exact = light.color().map(|c| c as f64 * light.intensity() as f64);
+        let unit = match light.kind() {
+            Kind::Directional => "W/m^2",
+            _ => "W/sr",
+        };
+        limits::check_light_value(exact, unit)
+            .map_err(|message| self.scene_error(&format!("light {}: {message}", light.index())))?;
         let power = Vec3::from(light.color()) * light.intensity();
-        if !power.is_finite() || power.min_element() < 0.0 {
-            self.warn(format!(
-                "light {} has a non-finite or negative colour and is ignored",
-                light.index()
-            ));
-            return;
-        }
+        self.punctual_index.push(light.index());
         let position = world.w_axis.truncate();
         let direction = (-world.z_axis.truncate()).normalize_or_zero();
         self.punctual.push(match light.kind() {
@@ -438,5 +460,6 @@ impl Builder<'_> {
                 irradiance: power,
             },
         });
+        Ok(())
     }
 }
