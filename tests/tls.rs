@@ -226,3 +226,73 @@ fn a_worker_others_can_reach_needs_a_token_or_open() {
         assert!(line.starts_with("0.0.0.0:"), "{extra:?}: {line:?}");
     }
 }
+
+/// A token is never printed, in whole or in part: with `SPPM_TOKEN`
+/// holding two trailing newlines, or `--token` a space, both binaries exit
+/// 2 naming where the token came from and what is wrong with it, and the
+/// secret is nowhere in their output (clap's message quoted it whole). One
+/// trailing newline, as `kubectl create secret --from-file` leaves it, is
+/// dropped by both sides alike: a worker given the token so and a
+/// coordinator given it plain render together.
+#[test]
+fn a_token_is_never_printed_and_one_trailing_newline_is_dropped() {
+    let dir = procs::scratch("tls-token-printed");
+    let secret = "s3cret-never-shown";
+    let twice = format!("{secret}\n\n");
+    let spaced = format!("{secret} x");
+    let o = procs::sppm()
+        .args(["render", "--quiet", "--listen", "127.0.0.1:0"])
+        .arg(procs::cornell())
+        .arg("--out")
+        .arg(dir.join("a.exr"))
+        .env("SPPM_TOKEN", &twice)
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("SPPM_TOKEN") && err.contains("a line break"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("s3cret") && !procs::stdout(&o).contains("s3cret"),
+        "{err}"
+    );
+    let o = procs::sppm_worker()
+        .env("SPPM_TOKEN", &twice)
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("SPPM_TOKEN") && !err.contains("s3cret"),
+        "{err}"
+    );
+    let o = procs::sppm_worker()
+        .env_remove("SPPM_TOKEN")
+        .args(["--token", &spaced])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--token") && err.contains("a space") && !err.contains("s3cret"),
+        "{err}"
+    );
+
+    let mut worker = procs::sppm_worker();
+    worker
+        .args(["--listen", "127.0.0.1:0"])
+        .env("SPPM_TOKEN", format!("{secret}\n"));
+    let w = Worker::spawn(worker);
+    let o = procs::sppm()
+        .args(["render", "--quiet", "--width", "16", "--height", "16"])
+        .args(["--iterations", "1", "--connect", &w.addr, "--token", secret])
+        .arg(procs::cornell())
+        .arg("--out")
+        .arg(dir.join("b.exr"))
+        .env_remove("SPPM_TOKEN")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", procs::stderr(&o));
+}

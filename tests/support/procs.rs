@@ -168,6 +168,11 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Standard output as text.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 /// A worker started by hand; killed when dropped.
 pub struct Worker {
     pub child: std::process::Child,
@@ -178,10 +183,16 @@ impl Worker {
     /// Starts `sppm-worker --listen 127.0.0.1:0` and reads the address it
     /// prints on its first line.
     pub fn start(extra: &[&str]) -> Worker {
+        let mut cmd = sppm_worker();
+        cmd.args(["--listen", "127.0.0.1:0"]).args(extra);
+        Worker::spawn(cmd)
+    }
+
+    /// Starts `cmd`, an `sppm-worker` command that listens, and reads the
+    /// address it prints on its first line.
+    pub fn spawn(mut cmd: Command) -> Worker {
         use std::io::BufRead;
-        let mut child = sppm_worker()
-            .args(["--listen", "127.0.0.1:0"])
-            .args(extra)
+        let mut child = cmd
             .stdout(std::process::Stdio::piped())
             .spawn()
             .expect("start sppm-worker");

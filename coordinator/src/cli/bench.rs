@@ -52,7 +52,7 @@ pub struct RunningWorkers {
     #[arg(long, value_delimiter = ',')]
     pub connect: Vec<String>,
     /// The --connect workers' shared secret.
-    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect", value_parser = sppm_proto::token::parse_token)]
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, requires = "connect", value_parser = sppm_proto::token::TokenParser)]
     pub token: Option<String>,
 }
 

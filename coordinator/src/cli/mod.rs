@@ -275,7 +275,7 @@ pub struct ClusterArgs {
     pub connect: Vec<String>,
     /// The render's shared secret: workers serve only a coordinator that presents it
     /// [default for spawned workers: a random one].
-    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, value_parser = sppm_proto::token::parse_token)]
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, value_parser = sppm_proto::token::TokenParser)]
     pub token: Option<String>,
     /// Seconds a worker may take for one call (tile, batch, camera pass) before
     /// its work goes to another worker [default: 10 x the slowest call of the same kind so far, at least 5 s].

@@ -18,7 +18,7 @@ struct Args {
     listen: std::net::SocketAddr,
     /// The render's shared secret; only a coordinator presenting it is served
     /// [default: none, any coordinator is served].
-    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, value_parser = sppm_proto::token::parse_token)]
+    #[arg(long, env = "SPPM_TOKEN", hide_env_values = true, value_parser = sppm_proto::token::TokenParser)]
     token: Option<String>,
     /// Serve any coordinator that reaches a non-loopback --listen address,
     /// without a token. Without this, such a worker is refused: whoever
