@@ -136,6 +136,20 @@ impl SceneBundle {
         *h.finalize().as_bytes()
     }
 
+    /// The files the bundle was read from, `main` (the path it was given)
+    /// first, then each external file's: for a caller that must not
+    /// overwrite them.
+    pub fn paths(&self, main: &Path) -> Vec<PathBuf> {
+        let base = main.parent().map(Path::to_path_buf).unwrap_or_default();
+        std::iter::once(main.to_path_buf())
+            .chain(
+                self.files
+                    .iter()
+                    .filter_map(|f| resolve_uri(&base, &f.uri).ok()),
+            )
+            .collect()
+    }
+
     /// The bytes of the external file named `uri`, if the bundle carries it.
     pub fn file(&self, uri: &str) -> Option<&[u8]> {
         self.files

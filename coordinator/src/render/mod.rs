@@ -12,6 +12,7 @@ use sppm_proto::bundle::BundleError;
 use sppm_proto::pb;
 use std::time::Instant;
 
+mod paths;
 mod progressive;
 pub use progressive::{error_files, write_outputs};
 use progressive::{live_views, progressive};
@@ -233,6 +234,10 @@ pub async fn render(
 ) -> Result<Summary, RenderError> {
     let start = Instant::now();
     let bundle = pb::SceneBundle::from_path(&args.scene)?;
+    paths::check(
+        &paths::outputs(args),
+        &paths::inputs(args, &bundle.paths(&args.scene)),
+    )?;
     if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
             .map_err(|e| FileError::new(parent, "cannot create the output folder", e))?;

@@ -321,24 +321,38 @@ pub fn error_files(
     floor: f64,
 ) -> Vec<(std::path::PathBuf, output::Written)> {
     let e = error::of_regions(r, confidence);
-    let beside = |suffix: &str| {
-        let stem = out
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        out.with_file_name(format!("{stem}.{suffix}"))
-    };
     let error_png = error::false_colour_error(img, &e.bound, floor);
     let ratio_png = error::false_colour_ratio(&e.ratio);
     use output::Written::{Exr, PngLinear};
     use std::sync::Arc;
-    vec![
-        (beside("error.exr"), Exr(Arc::new(e.bound))),
-        (beside("bias-noise.exr"), Exr(Arc::new(e.ratio))),
-        (beside("bias.exr"), Exr(Arc::new(e.bias))),
-        (beside("noise.exr"), Exr(Arc::new(e.noise))),
-        (beside("se.exr"), Exr(Arc::new(e.se))),
-        (beside("error.png"), PngLinear(Arc::new(error_png))),
-        (beside("bias-noise.png"), PngLinear(Arc::new(ratio_png))),
+    let written = [
+        Exr(Arc::new(e.bound)),
+        Exr(Arc::new(e.ratio)),
+        Exr(Arc::new(e.bias)),
+        Exr(Arc::new(e.noise)),
+        Exr(Arc::new(e.se)),
+        PngLinear(Arc::new(error_png)),
+        PngLinear(Arc::new(ratio_png)),
+    ];
+    error_file_names(out).into_iter().zip(written).collect()
+}
+
+/// The names of [`error_files`], in its order.
+pub fn error_file_names(out: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    [
+        "error.exr",
+        "bias-noise.exr",
+        "bias.exr",
+        "noise.exr",
+        "se.exr",
+        "error.png",
+        "bias-noise.png",
     ]
+    .iter()
+    .map(|suffix| out.with_file_name(format!("{stem}.{suffix}")))
+    .collect()
 }
