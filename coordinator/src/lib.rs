@@ -7,6 +7,7 @@
 //!   through it; the RPCs themselves are made by the integrators' halves
 //!   that know their messages (`sppm::camera`, `sppm::photons`, `pm`,
 //!   `tiles`), inside the closures they hand it.
+//! - [`passes`]: pt and pm to a time budget, in passes of growing sample counts.
 //! - [`tiles`]: tiled integrators (pt, pm's last pass): tiles, checks and assembly.
 //! - [`pm`]: classic photon mapping: photon batches into maps, the maps to every worker, the irradiance cache's levels, tiles.
 //! - [`sppm`]: the SPPM/PPM region statistics, the radius reduction, the iteration loop,
@@ -28,6 +29,7 @@ pub mod cpu;
 pub mod fit;
 pub mod live;
 pub mod output;
+pub mod passes;
 pub mod pm;
 pub mod render;
 pub mod settings;

@@ -23,7 +23,8 @@ pub fn run(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
     (o.status.success(), procs::stderr(&o))
 }
 
-/// `sppm render` of `scene` at 16 x 16, quiet, on one worker.
+/// `sppm render` of `scene` at 16 x 16, quiet, on one worker, with the
+/// integrator's own defaults otherwise.
 pub fn small_render(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Command {
     let mut c = procs::sppm();
     c.arg("render")
@@ -36,8 +37,6 @@ pub fn small_render(scene: &Path, out: &Path, extra: &[&str]) -> std::process::C
             "16",
             "--height",
             "16",
-            "--spp",
-            "2",
             "--workers",
             "1",
         ])

@@ -4,11 +4,8 @@
 //!
 //! - sppm, ppm: the running estimate after an iteration, recorded when the
 //!   elapsed time has grown by 2^(1/4) since the last record.
-//! - pt, pm: passes of growing sample counts (each with its own seed, so
-//!   each is independent), averaged by samples; a pass is sized so the
-//!   total grows by about sqrt(2), and the last is cut to fit the budget.
-//!   Each pm pass traces new photon maps, so its map noise averages out
-//!   too; its kernel bias does not.
+//! - pt, pm: passes of growing sample counts, as `sppm render
+//!   --time-limit` renders them ([`crate::passes`]).
 
 use super::BenchError;
 use super::Session;
@@ -16,15 +13,13 @@ use super::table::Row;
 use crate::cli::{AccuracyArgs, Cli, Command, Integrator, RenderArgs};
 use crate::compare::{compare_masked, read_exr};
 use crate::output::Image;
+use crate::passes::{Passes, pass_seed};
 use crate::settings;
-use clap::Parser;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Records grow by this factor in time (four per octave).
 const RECORD_STEP: f64 = 1.189_207_115; // 2^(1/4)
-/// pt/pm passes grow the total sample count by this factor.
-const PASS_GROWTH: f64 = std::f64::consts::SQRT_2;
 
 /// The reference, and its noise when a variance image sits beside it.
 pub struct Scorer {
@@ -170,7 +165,7 @@ pub(super) fn render_argv(scene: &std::path::Path, w: u32, h: u32, seed: u64) ->
 /// `argv` (`sppm render ...`) as the render's arguments; a refusal names
 /// `what` gave the flags.
 pub(super) fn parse_render(argv: &[String], what: &str) -> Result<RenderArgs, BenchError> {
-    match Cli::try_parse_from(argv) {
+    match Cli::try_parse_given(argv) {
         Ok(Cli {
             command: Command::Render(r),
         }) => Ok(*r),
@@ -234,51 +229,17 @@ pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>
                 }
             }
             Integrator::Pt | Integrator::Pm => {
-                let start = Instant::now();
-                let mut acc = vec![0f64; w as usize * h as usize * 3];
-                let (mut spp, mut pass) = (0u64, 0u64);
-                loop {
-                    let t = start.elapsed().as_secs_f64();
-                    let left = a.time_limit - t;
-                    if left <= 0.0 {
-                        break;
-                    }
-                    let mut k = ((spp as f64 * PASS_GROWTH).ceil() as u64)
-                        .saturating_sub(spp)
-                        .max(1);
-                    if spp > 0 {
-                        // Cut the last pass to what the budget has room for.
-                        let fits = (left * spp as f64 / t) as u64;
-                        if fits == 0 {
-                            break;
-                        }
-                        k = k.min(fits);
-                    }
-                    let img = render_pass(
-                        &mut session,
-                        &args,
-                        integrator,
-                        k as u32,
-                        pass_seed(a.seed, pass),
-                        w,
-                        h,
-                    )
-                    .await?;
-                    for (s, &v) in acc.iter_mut().zip(&img.rgb) {
-                        *s += v as f64 * k as f64;
-                    }
-                    spp += k;
-                    pass += 1;
-                    let mut mean = Image::new(w, h);
-                    for (o, s) in mean.rgb.iter_mut().zip(&acc) {
-                        *o = (s / spp as f64) as f32;
-                    }
+                let mut passes = Passes::new(a.time_limit, u64::MAX, w, h);
+                while let Some(k) = passes.next() {
+                    let seed = pass_seed(a.seed, passes.passes);
+                    let img = render_pass(&mut session, &args, integrator, k, seed, w, h).await?;
+                    passes.add(&img, k);
                     let row = scorer.row(
                         &name,
-                        start.elapsed().as_secs_f64(),
-                        spp * w as u64 * h as u64,
-                        pass,
-                        &mean,
+                        passes.elapsed(),
+                        passes.spp * w as u64 * h as u64,
+                        passes.passes,
+                        &passes.mean(),
                     )?;
                     push(row, &mut rows);
                 }
@@ -286,15 +247,6 @@ pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>
         }
     }
     Ok(rows)
-}
-
-/// The seed of a pt/pm pass: derived from the benchmark's, far from the
-/// small seeds references are rendered with (a pass that repeated a
-/// reference pass's samples would be correlated with it).
-fn pass_seed(seed: u64, pass: u64) -> u64 {
-    (seed ^ 0xB5AD_4ECE_DA1C_E2A9)
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add(pass)
 }
 
 async fn render_pass(

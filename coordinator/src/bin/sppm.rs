@@ -1,7 +1,6 @@
 //! `sppm`: the coordinator's command line. Parsing and dispatch only; each
 //! subcommand is a file of `sppm_coordinator::commands`.
 
-use clap::Parser;
 use sppm_coordinator::cli::{Cli, Command};
 use sppm_coordinator::commands;
 
@@ -12,7 +11,7 @@ fn main() {
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
+    let cli = Cli::parse_given();
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -6,6 +6,7 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
+pub mod applies;
 mod bench;
 mod iteration;
 mod values;
@@ -190,9 +191,12 @@ pub struct RenderArgs {
     pub pm: PmArgs,
     #[command(flatten)]
     pub cluster: ClusterArgs,
-    /// No progress bar.
+    /// No progress bar (nor progress lines).
     #[arg(long)]
     pub quiet: bool,
+    /// When standard error is not a terminal (a log), a progress line every S seconds instead of the bar.
+    #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = positive_seconds)]
+    pub progress_every: f64,
     /// SPPM/PPM: serve Prometheus metrics (OpenMetrics text) at http://ADDR/metrics while the render runs: iterations,
     /// photons traced and merged, photons/s, per-worker jobs, failures, late calls and backups, merge time, bytes in
     /// and out, the error estimate's median and coverage, checkpoint age. They name no secret and carry no image.
@@ -203,6 +207,10 @@ pub struct RenderArgs {
     /// needs --token, and every request must present it (?token=T).
     #[arg(long, value_name = "ADDR")]
     pub status: Option<std::net::SocketAddr>,
+    /// The flags the command line gave (clap ids), not defaulted: checked
+    /// against the integrator (`applies`).
+    #[arg(skip)]
+    pub given: Vec<String>,
 }
 
 /// The tiled integrators (pt, pm): samples and tiles.

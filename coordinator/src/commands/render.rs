@@ -4,6 +4,30 @@
 use super::say;
 use crate::cli::{Integrator, RenderArgs};
 
+/// The bar as a line on standard error every `every` seconds: indicatif
+/// draws nothing where standard error is not a terminal, so the log of a
+/// long render (a pod's, a CI job's) showed nothing until the end.
+async fn progress_lines(bar: indicatif::ProgressBar, every: f64) {
+    let start = std::time::Instant::now();
+    let mut tick = tokio::time::interval(std::time::Duration::from_secs_f64(every));
+    tick.tick().await;
+    loop {
+        tick.tick().await;
+        let of = bar.length().map_or(String::new(), |l| format!(" of {l}"));
+        let msg = bar.message();
+        let msg = if msg.is_empty() {
+            msg
+        } else {
+            format!(", {msg}")
+        };
+        eprintln!(
+            "sppm: progress: {}{of}{msg} after {:.0} s",
+            bar.position(),
+            start.elapsed().as_secs_f64()
+        );
+    }
+}
+
 /// Exit codes: 0 done, 1 failed, 130 interrupted (Ctrl-C or SIGTERM).
 pub async fn run(args: &RenderArgs) -> i32 {
     let bar = if args.quiet {
@@ -18,7 +42,13 @@ pub async fn run(args: &RenderArgs) -> i32 {
         );
         bar
     };
-    let s = match crate::render::render(args, &bar).await {
+    let lines = (!args.quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .then(|| tokio::spawn(progress_lines(bar.clone(), args.progress_every)));
+    let done = crate::render::render(args, &bar).await;
+    if let Some(l) = lines {
+        l.abort();
+    }
+    let s = match done {
         Ok(s) => s,
         Err(e) => {
             bar.finish_and_clear();

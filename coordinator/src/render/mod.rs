@@ -7,13 +7,13 @@ use crate::cluster::{
 };
 use crate::output::{self, FileError, Image};
 use crate::settings::{self, SettingsError};
-use crate::tiles;
 use sppm_proto::bundle::BundleError;
 use sppm_proto::pb;
 use std::time::Instant;
 
 mod paths;
 mod progressive;
+mod tiled;
 pub use progressive::{error_files, write_outputs};
 use progressive::{live_views, progressive};
 
@@ -206,6 +206,15 @@ fn check_flags(args: &RenderArgs) -> Result<(), RenderError> {
             "--shutter: motion blur is rendered by --integrator sppm and ppm (one shutter time per iteration); pt and pm render one time".into(),
         ));
     }
+    crate::cli::applies::check(args.integrator, &args.given).map_err(RenderError::Usage)?;
+    if args.given.iter().any(|g| g == "chain_photons")
+        && args.progressive.photon_sampler != crate::cli::PhotonSamplerArg::Adaptive
+    {
+        return Err(RenderError::Usage(
+            "--chain-photons is for --photon-sampler adaptive: the other samplers have no chains"
+                .into(),
+        ));
+    }
     if args.progressive.kernel == crate::cli::KernelArg::Disk
         && args.progressive.target_error.is_some()
     {
@@ -253,45 +262,9 @@ pub async fn render(
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
-    let bar = progress.clone();
-    let tick = std::sync::Arc::new(move |n| bar.inc(n));
-    let hash = cluster.scene_hash();
     let r = match args.integrator {
-        Integrator::Pm => {
-            let run = settings::pm_run(args, &hash, width, height, &info);
-            let total = width as u64 * height as u64 * run.template.spp as u64;
-            progress.set_length(total);
-            let (img, report, mut notes) = crate::pm::render(&mut cluster, &run, tick).await?;
-            notes.push(report.describe());
-            Rendered {
-                img,
-                samples: total,
-                iterations: 1,
-                interrupted: false,
-                notes,
-                beside: Vec::new(),
-            }
-        }
-        Integrator::Pt => {
-            let template = settings::pt_request(args, &hash, width, height);
-            let total = width as u64 * height as u64 * template.spp as u64;
-            progress.set_length(total);
-            let img = tiles::render(
-                &mut cluster,
-                template,
-                args.tiled.tile_size,
-                tiles::Takers::Newcomers,
-                tick,
-            )
-            .await?;
-            Rendered {
-                img,
-                samples: total,
-                iterations: 1,
-                interrupted: false,
-                notes: Vec::new(),
-                beside: Vec::new(),
-            }
+        Integrator::Pm | Integrator::Pt => {
+            tiled::render(args, &mut cluster, &info, (width, height), progress).await?
         }
         Integrator::Sppm | Integrator::Ppm => {
             let s = settings::progressive(args, width, height, &info)?;
