@@ -39,6 +39,10 @@ struct Args {
     /// or it is gone for --join-wait. Workers run as a batch job of their own end with the render.
     #[arg(long, requires = "join")]
     exit_when_done: bool,
+    /// After SIGTERM or Ctrl-C, the seconds calls in flight may take to finish (each stops early once its caller is
+    /// gone); then the worker exits whatever is left.
+    #[arg(long, default_value_t = 20.0, value_parser = seconds)]
+    grace: f64,
     /// TLS certificate and key (PEM) to serve with.
     #[arg(long, requires = "tls_key")]
     tls_cert: Option<std::path::PathBuf>,
@@ -187,12 +191,21 @@ async fn main() {
         return;
     }
     let listener = listeners.pop().expect("one listener");
-    if let Err(e) =
-        sppm_worker::service::run(listener, serve_options(args, identity), shutdown()).await
+    let grace = std::time::Duration::from_secs_f64(args.grace);
+    if let Err(e) = sppm_worker::service::run(
+        listener,
+        serve_options(args, identity),
+        shutdown_within(grace),
+    )
+    .await
     {
         eprintln!("error: worker server failed: {e}");
         std::process::exit(1);
     }
+    // Not through the runtime's drop: it would wait for every blocking
+    // task, a cancelled tile's included, however long (a coordinator gone
+    // mid-render kept its worker tracing for over a minute).
+    std::process::exit(0);
 }
 
 /// The combinations of flags that cannot serve, refused with exit code 2
@@ -246,13 +259,29 @@ async fn bind(args: &Args) -> Vec<tokio::net::TcpListener> {
 
 /// Exits once standard input closes: the parent is gone (or let go of
 /// us), so stop at once, in-flight work included; nobody is left to
-/// receive it.
+/// receive it. On a thread of its own: a task of the runtime stopped with
+/// the runtime, which then waited for the calls in flight.
 fn exit_with_stdin() {
-    tokio::spawn(async {
-        use tokio::io::AsyncReadExt;
+    std::thread::spawn(|| {
+        use std::io::Read;
         let mut buf = [0u8; 64];
-        let mut stdin = tokio::io::stdin();
-        while matches!(stdin.read(&mut buf).await, Ok(n) if n > 0) {}
+        let mut stdin = std::io::stdin();
+        while matches!(stdin.read(&mut buf), Ok(n) if n > 0) {}
+        std::process::exit(0);
+    });
+}
+
+/// [`shutdown`], and from then on at most `grace` for the calls in
+/// flight: after it the process exits (on a thread of its own, which no
+/// busy runtime can hold up).
+async fn shutdown_within(grace: std::time::Duration) {
+    shutdown().await;
+    std::thread::spawn(move || {
+        std::thread::sleep(grace);
+        eprintln!(
+            "sppm-worker: calls still in flight {} s after the signal; exiting",
+            grace.as_secs_f64()
+        );
         std::process::exit(0);
     });
 }

@@ -27,6 +27,7 @@ use crate::scene::{Scene, SurfacePoint};
 use differential::Differential;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A rectangle of pixels [x0, x1) x [y0, y1) of a `width` x `height` image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -96,14 +97,21 @@ fn camera_sample(
     (cam, px as f32 + j.x, py as f32 + j.y, lens)
 }
 
+/// Samples of one pixel between two looks at the cancellation flag.
+const CANCEL_EVERY: u32 = 256;
+
 /// Renders a tile with `spp` calls of `sample(px, py, k)` per pixel, rows
 /// in parallel: row-major RGB means, and the count of samples whose value
 /// was not finite (dropped, so that one bad path cannot poison the image).
+/// `None` once `cancel` is raised (looked at every [`CANCEL_EVERY`]
+/// samples): the caller is gone, and a tile of 100,000 samples a pixel
+/// kept the cores busy for minutes after.
 pub fn render_tile_with(
     tile: Tile,
     spp: u32,
+    cancel: &AtomicBool,
     sample: impl Fn(u32, u32, u32) -> Vec3 + Sync,
-) -> (Vec<f32>, u64) {
+) -> Option<(Vec<f32>, u64)> {
     let w = (tile.x1 - tile.x0) as usize;
     let mut rgb = vec![0f32; tile.pixel_count() * 3];
     let dropped: u64 = rgb
@@ -115,6 +123,9 @@ pub fn render_tile_with(
             for (i, px) in (tile.x0..tile.x1).enumerate() {
                 let mut sum = DVec3::ZERO;
                 for k in 0..spp {
+                    if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
+                        return 0;
+                    }
                     let v = sample(px, py, k);
                     if v.is_finite() {
                         sum += v.as_dvec3();
@@ -128,7 +139,7 @@ pub fn render_tile_with(
             dropped
         })
         .sum();
-    (rgb, dropped)
+    (!cancel.load(Ordering::Relaxed)).then_some((rgb, dropped))
 }
 
 /// The frame in which a material's BSDF sees a path arriving along `-wo`:

@@ -26,6 +26,7 @@ pub use sppm::{IterationJob, SharedJob, SppmRequestError, photon_batch};
 use crate::scene::Scene;
 use sppm_proto::pb;
 use sppm_proto::{NUMERICS_VERSION, PROTOCOL_VERSION};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use tonic::{Request, Response, Status};
 
@@ -393,6 +394,26 @@ async fn stall_once(slot: &Mutex<Option<std::time::Duration>>, what: &str) {
             d.as_millis()
         );
         tokio::time::sleep(d).await;
+    }
+}
+
+/// Raises its flag when dropped: held by a call's future while its work
+/// runs on a blocking thread, so that a call whose caller is gone (tonic
+/// drops the future when the stream is reset or the connection closes)
+/// stops its work at the next look at the flag.
+pub(crate) struct CancelOnDrop(Arc<AtomicBool>);
+
+impl CancelOnDrop {
+    /// The guard, and the flag for the work.
+    pub(crate) fn new() -> (CancelOnDrop, Arc<AtomicBool>) {
+        let flag = Arc::new(AtomicBool::new(false));
+        (CancelOnDrop(flag.clone()), flag)
+    }
+}
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
     }
 }
 

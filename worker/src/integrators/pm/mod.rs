@@ -22,7 +22,7 @@ pub mod render;
 
 pub use map::{MapError, PhotonMap};
 pub use photons::{Photon, StoredBatch, trace_map_batch};
-pub use render::render_tile;
+pub use render::{render_tile, render_tile_until};
 
 /// Which part of the radiance a render shows (all of it but for checks).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

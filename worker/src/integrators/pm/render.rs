@@ -123,7 +123,20 @@ pub fn render_tile(
     s: &PmSettings,
     tile: Tile,
 ) -> (Vec<f32>, u64) {
-    crate::integrators::render_tile_with(tile, s.camera.spp, |px, py, k| {
+    let never = std::sync::atomic::AtomicBool::new(false);
+    render_tile_until(scene, maps, cache, s, tile, &never).expect("never cancelled")
+}
+
+/// [`render_tile`], or `None` once `cancel` is raised.
+pub fn render_tile_until(
+    scene: &Scene,
+    maps: &Maps,
+    cache: Option<&RecordSet>,
+    s: &PmSettings,
+    tile: Tile,
+    cancel: &std::sync::atomic::AtomicBool,
+) -> Option<(Vec<f32>, u64)> {
+    crate::integrators::render_tile_with(tile, s.camera.spp, cancel, |px, py, k| {
         pixel_sample(scene, maps, cache, s, px, py, k)
     })
 }

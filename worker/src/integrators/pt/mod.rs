@@ -92,7 +92,20 @@ pub fn pixel_sample(scene: &Scene, s: &PtSettings, px: u32, py: u32, sample: u32
 /// Renders a tile: row-major RGB radiance, and the count of samples whose
 /// value was not finite (dropped, so that one bad path cannot poison the image).
 pub fn render_tile(scene: &Scene, s: &PtSettings, tile: Tile) -> (Vec<f32>, u64) {
-    super::render_tile_with(tile, s.spp, |px, py, k| pixel_sample(scene, s, px, py, k))
+    let never = std::sync::atomic::AtomicBool::new(false);
+    render_tile_until(scene, s, tile, &never).expect("never cancelled")
+}
+
+/// [`render_tile`], or `None` once `cancel` is raised.
+pub fn render_tile_until(
+    scene: &Scene,
+    s: &PtSettings,
+    tile: Tile,
+    cancel: &std::sync::atomic::AtomicBool,
+) -> Option<(Vec<f32>, u64)> {
+    super::render_tile_with(tile, s.spp, cancel, |px, py, k| {
+        pixel_sample(scene, s, px, py, k)
+    })
 }
 
 #[cfg(test)]
