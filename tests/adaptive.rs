@@ -12,7 +12,7 @@ fn two_rooms() -> std::path::PathBuf {
 
 /// 48 x 36 regions, chains of 1,000 photons, 5,500 photons an iteration
 /// (the last chain 500).
-const COMMON: [&str; 12] = [
+const COMMON: [&str; 10] = [
     "--width",
     "48",
     "--height",
@@ -21,11 +21,11 @@ const COMMON: [&str; 12] = [
     "3",
     "--photons-per-iteration",
     "5500",
-    "--chain-photons",
-    "1000",
     "--seed",
     "4",
 ];
+/// The chains (`--chain-photons` is refused without them).
+const ADAPTIVE: [&str; 4] = ["--photon-sampler", "adaptive", "--chain-photons", "1000"];
 
 fn image(dir: &std::path::Path, name: &str, extra: &[&str]) -> Vec<u8> {
     let out = dir.join(format!("{name}.exr"));
@@ -38,7 +38,7 @@ fn adaptive_photons_give_the_same_bits_for_any_worker_count() {
     let dir = procs::scratch("adaptive-bits");
     // Photon jobs of 1,500 round up to 2,000 photons, two chains; of 300
     // to one chain.
-    let adaptive = ["--photon-sampler", "adaptive"];
+    let adaptive = ADAPTIVE;
     let jobs = ["--photon-batch", "1500"];
     for integrator in ["sppm", "ppm"] {
         let i = ["--integrator", integrator, "--ppm-samples", "1"];
@@ -94,7 +94,7 @@ fn adaptive_photons_give_the_same_bits_for_any_worker_count() {
 #[test]
 fn a_worker_killed_mid_chain_changes_nothing() {
     let dir = procs::scratch("adaptive-fault");
-    let flags = ["--photon-sampler", "adaptive", "--photon-batch", "300"];
+    let flags = [&ADAPTIVE[..], &["--photon-batch", "300"]].concat();
     let expected = image(
         &dir,
         "fault-free",

@@ -182,6 +182,8 @@ fn spawned_workers_exit_when_the_coordinator_is_killed() {
         .arg(dir.join("x.exr"))
         .args([
             "--quiet",
+            "--integrator",
+            "pt",
             "--width",
             "256",
             "--spp",
