@@ -397,23 +397,31 @@ async fn stall_once(slot: &Mutex<Option<std::time::Duration>>, what: &str) {
     }
 }
 
-/// Raises its flag when dropped: held by a call's future while its work
-/// runs on a blocking thread, so that a call whose caller is gone (tonic
-/// drops the future when the stream is reset or the connection closes)
-/// stops its work at the next look at the flag.
-pub(crate) struct CancelOnDrop(Arc<AtomicBool>);
+/// Raises its flag when dropped armed: held by a call's future while its
+/// work runs on a blocking thread, so that a call whose caller is gone
+/// (tonic drops the future when the stream is reset or the connection
+/// closes, or the coordinator took another copy's answer) stops its work
+/// at the next look at the flag, and its photons are not added.
+pub(crate) struct CancelOnDrop(Arc<AtomicBool>, bool);
 
 impl CancelOnDrop {
-    /// The guard, and the flag for the work.
+    /// The guard, armed, and the flag for the work.
     pub(crate) fn new() -> (CancelOnDrop, Arc<AtomicBool>) {
         let flag = Arc::new(AtomicBool::new(false));
-        (CancelOnDrop(flag.clone()), flag)
+        (CancelOnDrop(flag.clone(), true), flag)
+    }
+
+    /// The call is answered: dropping the guard no longer cancels.
+    pub(crate) fn disarm(&mut self) {
+        self.1 = false;
     }
 }
 
 impl Drop for CancelOnDrop {
     fn drop(&mut self) {
-        self.0.store(true, Ordering::Relaxed);
+        if self.1 {
+            self.0.store(true, Ordering::SeqCst);
+        }
     }
 }
 

@@ -285,14 +285,14 @@ impl PmState {
         job: PmTileJob,
     ) -> Result<(Vec<f32>, u64), Status> {
         let (maps, cache) = self.state(&job, None)?;
-        let (guard, cancel) = super::CancelOnDrop::new();
+        let (mut guard, cancel) = super::CancelOnDrop::new();
         let tile = tokio::task::spawn_blocking(move || {
             let cache = cache.as_deref();
             pm::render_tile_until(&scene, &maps, cache, &job.settings, job.tile, &cancel)
         })
         .await
         .map_err(|e| Status::internal(format!("tile rendering failed: {e}")))?;
-        drop(guard);
+        guard.disarm();
         tile.ok_or_else(|| Status::cancelled("the tile's call was cancelled"))
     }
 

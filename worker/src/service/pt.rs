@@ -36,13 +36,13 @@ impl TryFrom<&pb::TileRequest> for TileJob {
 /// Renders the tile of `job`: its radiance and the samples dropped as
 /// non-finite.
 pub async fn render(scene: Arc<Scene>, job: TileJob) -> Result<(Vec<f32>, u64), Status> {
-    let (guard, cancel) = super::CancelOnDrop::new();
+    let (mut guard, cancel) = super::CancelOnDrop::new();
     let tile = tokio::task::spawn_blocking(move || {
         pt::render_tile_until(&scene, &job.settings, job.tile, &cancel)
     })
     .await
     .map_err(|e| Status::internal(format!("tile rendering failed: {e}")))?;
-    drop(guard);
+    guard.disarm();
     tile.ok_or_else(|| Status::cancelled("the tile's call was cancelled"))
 }
 

@@ -29,19 +29,6 @@ pub(super) fn overlaps(a: (u64, u32), b: (u64, u32)) -> bool {
     a.0 < b.0 + b.1 as u64 && b.0 < a.0 + a.1 as u64
 }
 
-/// Raises its flag when dropped armed: the call that owns it was cancelled
-/// (the coordinator took another copy's answer), so its photons must not be
-/// added.
-pub(super) struct Cancelled(pub(super) Arc<AtomicBool>, pub(super) bool);
-
-impl Drop for Cancelled {
-    fn drop(&mut self) {
-        if self.1 {
-            self.0.store(true, Ordering::SeqCst);
-        }
-    }
-}
-
 pub(super) struct IterationState {
     pub(super) scene_hash: [u8; 32],
     /// `IterationRequest.render` (0: not said).

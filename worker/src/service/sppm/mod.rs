@@ -11,7 +11,7 @@ pub use super::job::{IterationJob, SharedJob, SppmRequestError, photon_batch};
 use crate::integrators::sppm::{self, IterationPoints, Partial};
 use crate::sampling::{Purpose, Stream};
 use crate::scene::Scene;
-use iteration::{Cancelled, IterationState, PhotonRanges, TakenPartial, refuse_older};
+use iteration::{IterationState, PhotonRanges, TakenPartial, refuse_older};
 use sppm_proto::{codec, pb};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Condvar, Mutex};
@@ -366,8 +366,7 @@ impl SppmState {
         let current = self.current(hash, iteration)?;
         let range = (first, count);
         current.enter(range)?;
-        let mut guard = Cancelled(Arc::new(AtomicBool::new(false)), true);
-        let cancelled = guard.0.clone();
+        let (mut guard, cancelled) = super::CancelOnDrop::new();
         let this = current.clone();
         // Answered once traced; the sums are added after (see
         // `trace_entered`), on the blocking thread, which runs on alone.
@@ -382,7 +381,7 @@ impl SppmState {
                 "photon pass failed (a panic while tracing)",
             ));
         };
-        guard.1 = false;
+        guard.disarm();
         // No other batch here: with two calls out a worker, the
         // coordinator has no job for us now (its queue is empty), so the
         // next camera pass goes on in what would be idle time until the
