@@ -51,7 +51,6 @@ spec:
             - 0.0.0.0:9100
             - --status
             - 0.0.0.0:8080
-            - --quiet
           env:
             - name: SPPM_TOKEN
               valueFrom:
