@@ -97,14 +97,42 @@ pub fn write_exr(path: &Path, img: &Image) -> Result<(), WriteError> {
     use exr::prelude::*;
     let (w, h) = (img.width as usize, img.height as usize);
     let channels = SpecificChannels::rgb(|Vec2(x, y)| img.pixel(x, y));
-    Image::from_channels((w, h), channels)
+    let written = Image::from_channels((w, h), channels)
         .write()
         .non_parallel()
-        .to_file(path)
-        .map_err(|e| WriteError {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })
+        .to_file(path);
+    written.map_err(|e| exr_error(path, e))
+}
+
+fn exr_error(path: &Path, e: exr::error::Error) -> WriteError {
+    WriteError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// One channel of `width` x `height` values, row-major, top row first (a
+/// depth).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plane {
+    pub width: u32,
+    pub height: u32,
+    pub v: Vec<f32>,
+}
+
+/// Writes `plane` as a FLOAT EXR of one channel, `Y` (what viewers and
+/// Blender read as a grey image), encoded as [`write_exr`] does.
+pub fn write_exr_plane(path: &Path, plane: &Plane) -> Result<(), WriteError> {
+    use exr::prelude::*;
+    let (w, h) = (plane.width as usize, plane.height as usize);
+    let channels = SpecificChannels::build()
+        .with_channel("Y")
+        .with_pixel_fn(|Vec2(x, y)| (plane.v[y * w + x],));
+    let written = Image::from_channels((w, h), channels)
+        .write()
+        .non_parallel()
+        .to_file(path);
+    written.map_err(|e| exr_error(path, e))
 }
 
 /// The sRGB encoding curve (IEC 61966-2-1) after clipping to [0, 1].
@@ -142,11 +170,18 @@ fn display_bytes(img: &Image, srgb: bool) -> Vec<u8> {
 
 fn save_png(path: &Path, img: &Image, srgb: bool) -> Result<(), WriteError> {
     let bytes = display_bytes(img, srgb);
-    image::save_buffer(path, &bytes, img.width, img.height, image::ColorType::Rgb8).map_err(|e| {
-        WriteError {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        }
+    // By the format, not the name: a snapshot is written under a `.tmp` one.
+    image::save_buffer_with_format(
+        path,
+        &bytes,
+        img.width,
+        img.height,
+        image::ColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| WriteError {
+        path: path.display().to_string(),
+        message: e.to_string(),
     })
 }
 
@@ -179,22 +214,69 @@ pub fn png_bytes(img: &Image, srgb: bool) -> Vec<u8> {
 }
 
 /// Writes every file of `files` (path, what to write) at once, each on a
-/// thread of the rayon pool; an error, if any file failed.
+/// thread of the rayon pool; an error, if any file failed. Each file is
+/// written beside its path under a name of its own and then renamed over
+/// it, so whoever reads a snapshot while the next is written (Blender's
+/// add-on, an image viewer) reads a whole file, the last or the one
+/// before.
 pub fn write_all(files: Vec<(PathBuf, Written)>) -> Result<(), WriteError> {
     use rayon::prelude::*;
     files
         .into_par_iter()
-        .map(|(path, what)| match what {
-            Written::Exr(img) => write_exr(&path, &img),
-            Written::Png(img) => write_png(&path, &img),
-            Written::PngLinear(img) => write_png_linear(&path, &img),
+        .map(|(path, what)| {
+            let failed = |e: std::io::Error| WriteError {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            };
+            let (tmp, file) = temporary_beside(&path).map_err(failed)?;
+            drop(file);
+            let written = match &what {
+                Written::Exr(img) => write_exr(&tmp, img),
+                Written::ExrPlane(p) => write_exr_plane(&tmp, p),
+                Written::Png(img) => write_png(&tmp, img),
+                Written::PngLinear(img) => write_png_linear(&tmp, img),
+            };
+            let renamed = written.and_then(|()| std::fs::rename(&tmp, &path).map_err(failed));
+            if renamed.is_err() {
+                std::fs::remove_file(&tmp).ok();
+            }
+            // The error names the file asked for, not the temporary one.
+            renamed.map_err(|e| WriteError {
+                path: path.display().to_string(),
+                ..e
+            })
         })
         .collect()
+}
+
+/// A new file beside `path`, `NAME.sppm-PID-N.tmp` (created, never one that
+/// is there), and its name: where a file is written before it is renamed
+/// over `path`.
+pub fn temporary_beside(path: &Path) -> std::io::Result<(PathBuf, std::fs::File)> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut n = 0u32;
+    loop {
+        let tmp = path.with_file_name(format!("{name}.sppm-{}-{n}.tmp", std::process::id()));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+        {
+            Ok(f) => return Ok((tmp, f)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < 1000 => n += 1,
+            Err(e) => return Err(e),
+        }
+    }
 }
 
 /// What [`write_all`] writes to a path.
 pub enum Written {
     Exr(std::sync::Arc<Image>),
+    /// One channel (`Y`).
+    ExrPlane(std::sync::Arc<Plane>),
     /// The sRGB-encoded preview.
     Png(std::sync::Arc<Image>),
     /// Already display-encoded values (false colour).

@@ -54,8 +54,23 @@ pub fn tiles(width: u32, height: u32, size: u32) -> Vec<Rect> {
     out
 }
 
+/// Floats a pixel of a tile of `integrator`: radiance RGB, or the
+/// denoiser's guides (albedo, normal, depth).
+pub fn channels(integrator: i32) -> usize {
+    if integrator == pb::TileIntegrator::Aov as i32 {
+        AOV_CHANNELS
+    } else {
+        3
+    }
+}
+
+/// The guides' floats a pixel (`TILE_INTEGRATOR_AOV`).
+pub const AOV_CHANNELS: usize = 7;
+
 /// Checks a worker's answer against what was asked; `Err` names the fault.
-pub fn check_result(r: &pb::TileResult, asked: &Rect) -> Result<Vec<f32>, Fault> {
+/// Radiance must be finite and non-negative; the guides (whose normals
+/// are signed) finite.
+pub fn check_result(r: &pb::TileResult, asked: &Rect, integrator: i32) -> Result<Vec<f32>, Fault> {
     let got = Rect {
         x0: r.x0,
         y0: r.y0,
@@ -67,7 +82,12 @@ pub fn check_result(r: &pb::TileResult, asked: &Rect) -> Result<Vec<f32>, Fault>
             "answered tile {got:?} for {asked:?}"
         )));
     }
-    codec::unpack_non_negative(&r.rgb, "radiance", asked.pixels() as usize * 3).map_err(Fault::from)
+    let len = asked.pixels() as usize * channels(integrator);
+    match channels(integrator) {
+        3 => codec::unpack_non_negative(&r.rgb, "radiance", len),
+        _ => codec::unpack_finite(&r.rgb, "guides", len),
+    }
+    .map_err(Fault::from)
 }
 
 /// Tiles handed out at once per call slot while workers may come in: 8
@@ -93,12 +113,27 @@ pub async fn render(
     takers: Takers,
     progress: Arc<dyn Fn(u64) + Send + Sync>,
 ) -> Result<Image, ClusterError> {
+    let (width, height) = (template.width, template.height);
+    let rgb = render_channels(cluster, template, tile_size, takers, progress).await?;
+    Ok(Image { width, height, rgb })
+}
+
+/// [`render`], for any tile integrator: the image's [`channels`] floats a
+/// pixel, row-major.
+pub async fn render_channels(
+    cluster: &mut Cluster,
+    template: pb::TileRequest,
+    tile_size: u32,
+    takers: Takers,
+    progress: Arc<dyn Fn(u64) + Send + Sync>,
+) -> Result<Vec<f32>, ClusterError> {
     let (w, h) = (template.width, template.height);
+    let n = channels(template.integrator);
     let call = Arc::new(move |mut client: Client, rect: Rect| {
         let req = rect.request(&template);
         async move {
-            let r = client.render_tile(req).await?.into_inner();
-            let rgb = check_result(&r, &rect)?;
+            let r = client.render_tile(req.clone()).await?.into_inner();
+            let rgb = check_result(&r, &rect, req.integrator)?;
             Ok(((rect, rgb), r.samples, r.seconds))
         }
     });
@@ -129,12 +164,12 @@ pub async fn render(
             cluster.take_newcomers().await;
         }
     }
-    let mut img = Image::new(w, h);
+    let mut img = vec![0f32; w as usize * h as usize * n];
     for (rect, rgb) in done {
         let tw = (rect.x1 - rect.x0) as usize;
         for row in 0..(rect.y1 - rect.y0) as usize {
-            let dst = ((rect.y0 as usize + row) * w as usize + rect.x0 as usize) * 3;
-            img.rgb[dst..dst + tw * 3].copy_from_slice(&rgb[row * tw * 3..(row + 1) * tw * 3]);
+            let dst = ((rect.y0 as usize + row) * w as usize + rect.x0 as usize) * n;
+            img[dst..dst + tw * n].copy_from_slice(&rgb[row * tw * n..(row + 1) * tw * n]);
         }
     }
     Ok(img)
@@ -177,9 +212,24 @@ mod tests {
             samples: 1,
             seconds: 0.0,
         };
-        assert_eq!(check_result(&r, &asked).unwrap(), vec![1.0, 2.0, 3.0]);
+        let pt = pb::TileIntegrator::Pt as i32;
+        assert_eq!(check_result(&r, &asked, pt).unwrap(), vec![1.0, 2.0, 3.0]);
+        // The guides: seven floats, signed.
+        let aov = pb::TileIntegrator::Aov as i32;
+        assert!(check_result(&r, &asked, aov).is_err());
+        let guides = [0.5, 0.5, 0.5, 0.0, -1.0, 0.0, 2.0];
+        r.rgb = codec::pack_f32(&guides);
+        assert_eq!(check_result(&r, &asked, aov).unwrap(), guides.to_vec());
+        assert!(check_result(&r, &asked, pt).is_err(), "a negative radiance");
+        r.rgb = codec::pack_f32(&[0.5, 0.5, 0.5, 0.0, f32::INFINITY, 0.0, 2.0]);
+        assert!(
+            check_result(&r, &asked, aov)
+                .unwrap_err()
+                .message
+                .contains("not finite")
+        );
         r.rgb = codec::pack_f32(&[1.0, f32::NAN, 3.0]);
-        let message = |r: &pb::TileResult| check_result(r, &asked).unwrap_err().message;
+        let message = |r: &pb::TileResult| check_result(r, &asked, pt).unwrap_err().message;
         assert!(message(&r).contains("not finite"));
         r.rgb = vec![0u8; 8].into();
         assert!(message(&r).contains("8 bytes"));

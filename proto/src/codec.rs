@@ -54,6 +54,12 @@ pub enum CodecError {
         want: usize,
         message: String,
     },
+    #[error("{what}: value {value} at {index} is not finite")]
+    NotFinite {
+        what: &'static str,
+        index: usize,
+        value: f32,
+    },
     #[error("{what}: value {value} at {index} is not finite and non-negative")]
     Negative {
         what: &'static str,
@@ -118,6 +124,29 @@ pub fn unpack_non_negative(
     what: &'static str,
     len: usize,
 ) -> Result<Vec<f32>, CodecError> {
+    let v = unpack_len(b, what, len)?;
+    match v
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !x.is_finite() || **x < 0.0)
+    {
+        Some((index, &value)) => Err(CodecError::Negative { what, index, value }),
+        None => Ok(v),
+    }
+}
+
+/// Exactly `len` f32 values, each finite (a denoiser's normals and depths,
+/// which may be negative).
+pub fn unpack_finite(b: &[u8], what: &'static str, len: usize) -> Result<Vec<f32>, CodecError> {
+    let v = unpack_len(b, what, len)?;
+    match v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        Some((index, &value)) => Err(CodecError::NotFinite { what, index, value }),
+        None => Ok(v),
+    }
+}
+
+/// Exactly `len` f32 values, whatever they are.
+fn unpack_len(b: &[u8], what: &'static str, len: usize) -> Result<Vec<f32>, CodecError> {
     if b.len() != len * 4 {
         return Err(CodecError::Length {
             what,
@@ -125,15 +154,7 @@ pub fn unpack_non_negative(
             want: len * 4,
         });
     }
-    let v: Vec<f32> = f32s(b).collect();
-    if let Some((index, &value)) = v
-        .iter()
-        .enumerate()
-        .find(|(_, x)| !x.is_finite() || **x < 0.0)
-    {
-        return Err(CodecError::Negative { what, index, value });
-    }
-    Ok(v)
+    Ok(f32s(b).collect())
 }
 
 /// A photon as it travels: position, power (RGB) and the unit direction

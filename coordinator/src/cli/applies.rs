@@ -163,6 +163,7 @@ mod tests {
         assert_eq!(
             everyone,
             [
+                "aovs",
                 "aperture",
                 "connect",
                 "deadline",

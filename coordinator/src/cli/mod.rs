@@ -139,6 +139,17 @@ pub enum PmTerm {
     Indirect,
 }
 
+/// The guides a denoiser takes (`--aovs`), each written beside the image.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AovArg {
+    /// STEM.albedo.exr: the reflectance at the first surface past mirrors and glass, times their tint (RGB).
+    Albedo,
+    /// STEM.normal.exr: that surface's shading normal, XYZ in the scene file's world frame (glTF's: +Y up).
+    Normal,
+    /// STEM.depth.exr: metres along the camera's view axis to the first surface hit (channel Y; 1e10 where none).
+    Depth,
+}
+
 /// How an SPPM/PPM iteration's camera pass is shared among the workers
 /// (`sppm::share`); the image is the same bytes with each.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -178,6 +189,10 @@ pub struct RenderArgs {
     /// many stripes a round shared out among the workers, encoded and decoded on several cores at once (1: whole).
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub take_stripes: u32,
+    /// Also write the guides a denoiser takes, each beside --out as STEM.NAME.exr: first hits of 16 camera samples a
+    /// pixel, traced before the render (so they are there from the first snapshot), the same bytes for any workers.
+    #[arg(long, value_enum, value_delimiter = ',', value_name = "AOV,...")]
+    pub aovs: Vec<AovArg>,
     /// SPPM/PPM: who traces the visible points (the image is the same bytes either way).
     #[arg(long, value_enum, default_value_t = CameraPass::Auto)]
     pub camera_pass: CameraPass,

@@ -11,6 +11,7 @@ use sppm_proto::bundle::BundleError;
 use sppm_proto::pb;
 use std::time::Instant;
 
+mod aovs;
 mod paths;
 mod progressive;
 mod tiled;
@@ -262,6 +263,7 @@ pub async fn render(
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
+    aovs::write(args, &mut cluster, (width, height)).await?;
     let r = match args.integrator {
         Integrator::Pm | Integrator::Pt => {
             tiled::render(args, &mut cluster, &info, (width, height), progress).await?

@@ -30,6 +30,12 @@ pub fn outputs(args: &RenderArgs) -> Vec<(String, PathBuf)> {
     if let Some(c) = &args.progressive.checkpoint {
         files.push(("--checkpoint".to_string(), c.clone()));
     }
+    for a in super::aovs::asked(args) {
+        files.push((
+            format!("the {a:?} guide beside --out (--aovs)").to_lowercase(),
+            super::aovs::file_name(out, a),
+        ));
+    }
     files
 }
 

@@ -123,6 +123,8 @@ pub(super) async fn progressive(
         shown_to: shown_to.as_ref(),
         photons_at_start,
         estimated: None,
+        median: None,
+        lines: !args.quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr()),
         published: None,
         stopped_at: None,
         write_error: None,
@@ -213,6 +215,13 @@ struct AfterIteration<'a> {
     /// Without a target, the shown error estimate is made at most once a
     /// second (it costs a pass over the image).
     estimated: Option<Instant>,
+    /// The error estimate's median when last made, shown in the progress
+    /// line until the next.
+    median: Option<f64>,
+    /// Progress comes as lines (standard error is not a terminal): a
+    /// program that reads them (Blender's add-on) shows the error
+    /// estimate, so it is made as for the status page.
+    lines: bool,
     /// The status page's image: at each snapshot, and at least every 10 s.
     published: Option<Instant>,
     /// The error target's share of pixels and median when it was reached.
@@ -244,7 +253,7 @@ impl AfterIteration<'_> {
         // The error target: the share of pixels under it.
         let mut reached = false;
         let target = args.progressive.target_error;
-        let shown = self.shown_to.is_some()
+        let shown = (self.shown_to.is_some() || self.lines)
             && !s.disk_kernel()
             && self
                 .estimated
@@ -268,6 +277,7 @@ impl AfterIteration<'_> {
                 reached = share >= args.progressive.target_coverage;
                 self.stopped_at = reached.then_some((share, median));
             }
+            self.median = Some(median);
             if let Some(l) = self.shown_to {
                 l.update(|l| {
                     l.error_median = Some(median);
@@ -276,6 +286,11 @@ impl AfterIteration<'_> {
                 });
             }
             self.estimated = Some(Instant::now());
+        }
+        if target.is_none()
+            && let Some(m) = self.median
+        {
+            msg += &format!(", error {:.2}% (median)", m * 100.0);
         }
         self.progress.set_message(msg);
         // The last iteration's image is written once, after the loop.

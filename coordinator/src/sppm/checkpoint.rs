@@ -209,7 +209,7 @@ pub fn save(path: &Path, identity: &Identity, r: &Regions) -> Result<(), Checkpo
         .map_err(|e| err(std::io::Error::other(e.to_string())))?;
     let sum = blake3::hash(&bytes);
     bytes.extend_from_slice(sum.as_bytes());
-    let (tmp, mut f) = temporary_beside(path).map_err(err)?;
+    let (tmp, mut f) = crate::output::temporary_beside(path).map_err(err)?;
     let written = f
         .write_all(&bytes)
         .and_then(|_| f.sync_all())
@@ -228,32 +228,6 @@ pub fn save(path: &Path, identity: &Identity, r: &Regions) -> Result<(), Checkpo
         let _ = d.sync_all();
     }
     Ok(())
-}
-
-/// A new file beside `path` for its next contents, renamed over it once
-/// written (on the same file system, so the rename is atomic). Named
-/// after the whole file name, this process and a counter, and created
-/// only if no such file exists: it was `path` with its extension replaced
-/// by `.tmp`, so `--checkpoint ck/data.ckpt` overwrote and then removed a
-/// user's `ck/data.tmp`.
-fn temporary_beside(path: &Path) -> std::io::Result<(std::path::PathBuf, std::fs::File)> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let mut n = 0u32;
-    loop {
-        let tmp = path.with_file_name(format!("{name}.sppm-{}-{n}.tmp", std::process::id()));
-        match std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-        {
-            Ok(f) => return Ok((tmp, f)),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < 1000 => n += 1,
-            Err(e) => return Err(e),
-        }
-    }
 }
 
 /// Reads a checkpoint and checks that it belongs to the render `identity`.

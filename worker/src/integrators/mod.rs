@@ -3,6 +3,7 @@
 //! interface, camera rays and paths, next-event estimation below,
 //! [`visible`] points and [`photon`] scattering.
 
+pub mod aov;
 pub mod differential;
 pub mod photon;
 pub mod pm;
@@ -25,7 +26,7 @@ use crate::sampling::Sampler;
 use crate::sampling::{Frame, Stream, power_heuristic};
 use crate::scene::{Scene, SurfacePoint};
 use differential::Differential;
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -112,34 +113,47 @@ pub fn render_tile_with(
     cancel: &AtomicBool,
     sample: impl Fn(u32, u32, u32) -> Vec3 + Sync,
 ) -> Option<(Vec<f32>, u64)> {
+    render_tile_channels(tile, spp, cancel, |px, py, k| sample(px, py, k).to_array())
+}
+
+/// [`render_tile_with`] for samples of `N` numbers (the denoiser's guides
+/// take 8): each pixel's means, `N` floats, summed in f64 in sample order.
+pub fn render_tile_channels<const N: usize>(
+    tile: Tile,
+    spp: u32,
+    cancel: &AtomicBool,
+    sample: impl Fn(u32, u32, u32) -> [f32; N] + Sync,
+) -> Option<(Vec<f32>, u64)> {
     let w = (tile.x1 - tile.x0) as usize;
-    let mut rgb = vec![0f32; tile.pixel_count() * 3];
-    let dropped: u64 = rgb
-        .par_chunks_mut(w * 3)
+    let mut out = vec![0f32; tile.pixel_count() * N];
+    let dropped: u64 = out
+        .par_chunks_mut(w * N)
         .enumerate()
         .map(|(row, out)| {
             let py = tile.y0 + row as u32;
             let mut dropped = 0;
             for (i, px) in (tile.x0..tile.x1).enumerate() {
-                let mut sum = DVec3::ZERO;
+                let mut sum = [0f64; N];
                 for k in 0..spp {
                     if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
                         return 0;
                     }
                     let v = sample(px, py, k);
-                    if v.is_finite() {
-                        sum += v.as_dvec3();
+                    if v.iter().all(|c| c.is_finite()) {
+                        sum.iter_mut().zip(v).for_each(|(s, c)| *s += c as f64);
                     } else {
                         dropped += 1;
                     }
                 }
-                let mean = sum / spp.max(1) as f64;
-                out[i * 3..i * 3 + 3].copy_from_slice(&mean.as_vec3().to_array());
+                let n = spp.max(1) as f64;
+                for (o, s) in out[i * N..i * N + N].iter_mut().zip(sum) {
+                    *o = (s / n) as f32;
+                }
             }
             dropped
         })
         .sum();
-    (!cancel.load(Ordering::Relaxed)).then_some((rgb, dropped))
+    (!cancel.load(Ordering::Relaxed)).then_some((out, dropped))
 }
 
 /// The frame in which a material's BSDF sees a path arriving along `-wo`:

@@ -54,6 +54,8 @@ pub enum Purpose {
     /// The uniform photons that look for a chain's first visible state
     /// before its first step: `(iteration, chain * 2^24 + try)`.
     PhotonChainStart = 15,
+    /// A camera sample of the denoiser's guides (`--aovs`): `(pixel, sample)`.
+    Aov = 16,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

@@ -1,8 +1,10 @@
-//! The path tracer's RPC: a checked tile request, rendered on a blocking
-//! thread.
+//! The path tracer's RPC, and the denoiser's guides' (`--aovs`), which take
+//! the same camera settings: a checked tile request, rendered on a
+//! blocking thread.
 
 use super::convert::{RequestError, camera_settings, tile_frame};
 use crate::integrators::Tile;
+use crate::integrators::aov;
 use crate::integrators::pt::{self, PtSettings};
 use crate::scene::Scene;
 use sppm_proto::pb;
@@ -15,30 +17,36 @@ pub struct TileJob {
     pub scene_hash: [u8; 32],
     pub settings: PtSettings,
     pub tile: Tile,
+    /// The guides ([`aov::CHANNELS`] floats a pixel), not radiance.
+    pub aov: bool,
 }
 
 impl TryFrom<&pb::TileRequest> for TileJob {
     type Error = RequestError;
 
     fn try_from(r: &pb::TileRequest) -> Result<Self, Self::Error> {
-        if r.integrator != pb::TileIntegrator::Pt as i32 {
-            return Err(RequestError::Integrator(r.integrator));
-        }
+        let aov = match pb::TileIntegrator::try_from(r.integrator) {
+            Ok(pb::TileIntegrator::Pt) => false,
+            Ok(pb::TileIntegrator::Aov) => true,
+            _ => return Err(RequestError::Integrator(r.integrator)),
+        };
         let (scene_hash, tile, lens) = tile_frame(r)?;
         Ok(TileJob {
             scene_hash,
             settings: camera_settings(r, lens),
             tile,
+            aov,
         })
     }
 }
 
-/// Renders the tile of `job`: its radiance and the samples dropped as
-/// non-finite.
+/// Renders the tile of `job`: its radiance (or guides) and the samples
+/// dropped as non-finite.
 pub async fn render(scene: Arc<Scene>, job: TileJob) -> Result<(Vec<f32>, u64), Status> {
     let (mut guard, cancel) = super::CancelOnDrop::new();
-    let tile = tokio::task::spawn_blocking(move || {
-        pt::render_tile_until(&scene, &job.settings, job.tile, &cancel)
+    let tile = tokio::task::spawn_blocking(move || match job.aov {
+        false => pt::render_tile_until(&scene, &job.settings, job.tile, &cancel),
+        true => aov::render_tile_until(&scene, &job.settings, job.tile, &cancel),
     })
     .await
     .map_err(|e| Status::internal(format!("tile rendering failed: {e}")))?;
@@ -73,7 +81,10 @@ mod tests {
 
     #[test]
     fn good_requests_pass_and_bad_ones_are_named() {
-        assert!(TileJob::try_from(&request()).is_ok());
+        assert!(!TileJob::try_from(&request()).unwrap().aov);
+        let mut r = request();
+        r.integrator = pb::TileIntegrator::Aov as i32;
+        assert!(TileJob::try_from(&r).unwrap().aov);
         let mut r = request();
         r.scene_hash = vec![1u8; 3].into();
         assert_eq!(TileJob::try_from(&r).unwrap_err(), RequestError::Hash(3));
