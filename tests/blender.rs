@@ -139,6 +139,30 @@ fn blender_renders_with_sppm_and_fills_the_passes_and_reports() {
         std::fs::read(&cli).unwrap() == std::fs::read(kept.join("render.exr")).unwrap(),
         "the add-on's sppm render gave other bytes than the command line's"
     );
+    // The export keeps what the renderer reads: the same scene exported by
+    // make_scene.py with the settings its README gives (whose render
+    // matches Cycles: tests/blender_room.rs) renders to the same bytes.
+    let shipped = dir.join("shipped.exr");
+    procs::render(
+        &procs::repo().join("scenes/blender-room/scene.gltf"),
+        &shipped,
+        &[
+            "--width",
+            &side,
+            "--height",
+            &side,
+            "--integrator",
+            "sppm",
+            "--seed",
+            "3",
+            "--iterations",
+            "8",
+        ],
+    );
+    assert!(
+        std::fs::read(&cli).unwrap() == std::fs::read(&shipped).unwrap(),
+        "the add-on's export renders other than scenes/blender-room/scene.gltf"
+    );
     let ours = channels(&cli);
     let image = channels(&dir.join("render-image.exr"));
     for c in ["R", "G", "B"] {

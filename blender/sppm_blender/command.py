@@ -117,9 +117,9 @@ def render_args(s, scene: str, out: str, width: int, height: int, lens=None) -> 
         if not progressive:
             raise ValueError("a target error is for the sppm and ppm integrators")
         a += ["--target-error", f"{s['target_error']:g}"]
-    elif progressive:
+    elif progressive and s["iterations"] > 0:
         a += ["--iterations", str(s["iterations"])]
-    else:
+    elif not progressive and s["spp"] > 0:
         a += ["--spp", str(s["spp"])]
     if progressive:
         if s["photons_per_iteration"] > 0:

@@ -181,6 +181,8 @@ class SppmRenderEngine(bpy.types.RenderEngine):
         result = self.begin_result(0, 0, width, height)
         progressive = s["integrator"] in ("sppm", "ppm")
         time_limit = s["time_limit"] if s["stop"] == "TIME" else 0.0
+        # sppm render's --target-coverage default: the share of pixels the
+        # progress bar's end stands for (the add-on does not set it).
         target_coverage = 0.95 if s["stop"] == "ERROR" else 0.0
         shown_mtime = None
         stopping_since = None

@@ -16,6 +16,10 @@ The exporter's settings, and why:
   radiometric units the renderer reads; the default ("SPEC") multiplies by
   683 lm/W.
 - `export_yup`: glTF's +Y up (the renderer's normals come back in that frame).
+- `export_animations = False`: the scene as it is at the frame being
+  rendered. With animations the file holds them, and the renderer sees an
+  animated scene at animation time 0 (the first frame) unless given
+  `--shutter`; without, each node's transform is the current frame's.
 
 The fix-up: a material with transmission and no `KHR_materials_volume`
 is thin-walled in glTF (no refraction). Blender renders it as a solid of
@@ -35,6 +39,7 @@ EXPORT_SETTINGS = dict(
     export_lights=True,
     export_import_convert_lighting_mode="COMPAT",
     export_yup=True,
+    export_animations=False,
     use_selection=False,
     use_visible=True,
     export_extras=True,

@@ -41,8 +41,8 @@ class SppmSettings(bpy.types.PropertyGroup):
         ],
         default="COUNT",
     )
-    iterations: IntProperty(name="Iterations", default=64, min=1, description="SPPM/PPM iterations (the renderer's default: 64)")
-    spp: IntProperty(name="Samples", default=64, min=1, max=1048576, description="Samples a pixel of the path tracer and photon mapping")
+    iterations: IntProperty(name="Iterations", default=0, min=0, description="SPPM/PPM iterations (0: the renderer's default, sppm render --help says which)")
+    spp: IntProperty(name="Samples", default=0, min=0, max=1048576, description="Samples a pixel of the path tracer and photon mapping (0: the renderer's default)")
     time_limit: FloatProperty(name="Time limit", default=60.0, min=0.1, unit="TIME_ABSOLUTE", description="Seconds")
     target_error: FloatProperty(name="Target error", default=0.05, min=0.001, max=1.0, description="The relative error bound (0.05: 5%) at 90% confidence")
     photons_per_iteration: IntProperty(name="Photons per iteration", default=0, min=0, description="0: the renderer's default, the pixel count")
@@ -126,22 +126,26 @@ class SPPM_PT_cluster(SppmPanel, bpy.types.Panel):
 CLASSES = (SppmPreferences, SppmSettings, SPPM_PT_render, SPPM_PT_cluster)
 
 
+def blenders_panels():
+    """Blender's own panels that apply to any engine (output size, colour
+    management), whose engine sets SPPM joins."""
+    for p in ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_color_management"):
+        panel = getattr(bpy.types, p, None)
+        if panel is not None and hasattr(panel, "COMPAT_ENGINES"):
+            yield panel
+
+
 def register():
     for c in CLASSES:
         bpy.utils.register_class(c)
     bpy.types.Scene.sppm = bpy.props.PointerProperty(type=SppmSettings)
-    # Blender's own panels that apply to any engine: output size, film.
-    for p in ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_color_management"):
-        panel = getattr(bpy.types, p, None)
-        if panel is not None and hasattr(panel, "COMPAT_ENGINES"):
-            panel.COMPAT_ENGINES.add("SPPM")
+    for panel in blenders_panels():
+        panel.COMPAT_ENGINES.add("SPPM")
 
 
 def unregister():
-    for p in ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_color_management"):
-        panel = getattr(bpy.types, p, None)
-        if panel is not None and hasattr(panel, "COMPAT_ENGINES"):
-            panel.COMPAT_ENGINES.discard("SPPM")
+    for panel in blenders_panels():
+        panel.COMPAT_ENGINES.discard("SPPM")
     del bpy.types.Scene.sppm
     for c in reversed(CLASSES):
         bpy.utils.unregister_class(c)

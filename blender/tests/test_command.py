@@ -52,6 +52,9 @@ class Arguments(unittest.TestCase):
         self.assertEqual(a[a.index("--iterations") + 1], "8")
         self.assertNotIn("secret", " ".join(a), "the token goes in SPPM_TOKEN")
         self.assertNotIn("--photons-per-iteration", a)
+        # 0: the renderer's own default, not a second copy of it.
+        self.assertNotIn("--iterations", self.args(iterations=0))
+        self.assertNotIn("--spp", self.args(integrator="pt", spp=0))
 
     def test_each_stop_and_integrator(self):
         self.assertIn("--time-limit", self.args(stop="TIME"))
