@@ -9,8 +9,8 @@
 //! the reports Blender showed. Checked here: the render result is, to the
 //! bit, what `sppm render` gives for the same export and settings; the
 //! passes are the renderer's guides; Escape stops the renderer and keeps
-//! its image; a refused scene and a missing binary are reported in the
-//! renderer's (or the add-on's) words.
+//! its image; a refused scene, a missing binary and workers that cannot be
+//! reached are reported in the renderer's (or the add-on's) words.
 
 use sppm_tests::procs;
 use std::path::{Path, PathBuf};
@@ -233,6 +233,10 @@ fn blender_renders_with_sppm_and_fills_the_passes_and_reports() {
         "{shown}"
     );
     assert!(shown.contains("SPPM: stopped."), "{shown}");
+    // Snapshots (every 4 iterations) reached the render result while it
+    // ran, not only the last image.
+    let filled = c["filled"].as_u64().unwrap();
+    assert!(filled >= 3, "{filled} images shown in 6 s of snapshots");
     let image = channels(&dir.join("cancel-image.exr"));
     let kept = channels(&dir.join("kept/cancel/render.exr"));
     assert!(
@@ -260,6 +264,15 @@ fn blender_renders_with_sppm_and_fills_the_passes_and_reports() {
             .iter()
             .any(|e| e.contains("no-such-sppm") && e.contains("not an executable")),
         "{n}"
+    );
+    // Workers that cannot be reached: the renderer's words.
+    let u = case(&dir, "unreachable", &tag);
+    let errors = reports_of(&u, "ERROR");
+    assert!(
+        errors
+            .iter()
+            .any(|e| e.starts_with("sppm: worker 127.0.0.1:9: cannot connect")),
+        "{u}"
     );
     assert_eq!(tagged(&tag), Vec::<String>::new(), "left running");
 }

@@ -70,8 +70,12 @@ def load_pixels(path: pathlib.Path):
 
 
 def fill(result, out: pathlib.Path, with_passes: bool):
-    """Copies the image at `out` (and the files beside it) into `result`."""
+    """Copies the image at `out` (and the files beside it) into `result`;
+    a file of another size than the result is not this render's, and
+    raises RuntimeError."""
     w, h, rgba = load_pixels(out)
+    if (w, h) != (result.resolution_x, result.resolution_y):
+        raise RuntimeError(f"{out} is {w} x {h}, the render {result.resolution_x} x {result.resolution_y}")
     layer = result.layers[0]
     rgba[:, 3] = 1.0
     layer.passes["Combined"].rect = rgba
@@ -88,7 +92,9 @@ def fill(result, out: pathlib.Path, with_passes: bool):
         p = layer.passes.get(name)
         if p is None or not os.path.isfile(file):
             continue
-        _, _, v = load_pixels(pathlib.Path(file))
+        pw, ph, v = load_pixels(pathlib.Path(file))
+        if (pw, ph) != (w, h):
+            raise RuntimeError(f"{file} is {pw} x {ph}, the image {w} x {h}")
         if name == "Denoising Normal":
             v = np.stack([v[:, 0], -v[:, 2], v[:, 1]], axis=1)
         p.rect = v[:, :channels]
@@ -133,9 +139,15 @@ class SppmRenderEngine(bpy.types.RenderEngine):
         height = r.resolution_y * r.resolution_percentage // 100
         for name, channels, ids, _ in PASSES:
             self.add_pass(name, channels, ids)
+        # SPPM_BLENDER_KEEP=DIR keeps the export and the renderer's files
+        # in DIR (emptied first), for a look or a test.
         keep = os.environ.get("SPPM_BLENDER_KEEP")
-        folder = pathlib.Path(keep) if keep else pathlib.Path(tempfile.mkdtemp(prefix="sppm-blender-"))
-        folder.mkdir(parents=True, exist_ok=True)
+        if keep:
+            folder = pathlib.Path(keep)
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir(parents=True)
+        else:
+            folder = pathlib.Path(tempfile.mkdtemp(prefix="sppm-blender-"))
         try:
             self._render(scene, width, height, folder)
         finally:
@@ -171,6 +183,19 @@ class SppmRenderEngine(bpy.types.RenderEngine):
         except OSError as e:
             self.note("ERROR", f"cannot run {binary}: {e}")
             return
+        result = self.begin_result(0, 0, width, height)
+        try:
+            self._follow(proc, s, out, result)
+        except Exception as e:
+            # Whatever went wrong here, the renderer does not outlive it.
+            proc.kill()
+            proc.wait()
+            self.end_result(result, cancel=True)
+            self.note("ERROR", f"SPPM add-on: {type(e).__name__}: {e} (the render was stopped)")
+
+    def _follow(self, proc, s, out: pathlib.Path, result):
+        """Shows the render of `proc` in `result` as it goes, until it
+        ends, and ends the result."""
         lines: queue.Queue = queue.Queue()
         said: list = []
         reader = threading.Thread(target=_lines, args=(proc.stderr, lines, said), daemon=True)
@@ -178,7 +203,6 @@ class SppmRenderEngine(bpy.types.RenderEngine):
         summary: list = []
         threading.Thread(target=lambda: summary.extend(proc.stdout), daemon=True).start()
 
-        result = self.begin_result(0, 0, width, height)
         progressive = s["integrator"] in ("sppm", "ppm")
         time_limit = s["time_limit"] if s["stop"] == "TIME" else 0.0
         # sppm render's --target-coverage default: the share of pixels the

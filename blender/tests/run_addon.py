@@ -26,7 +26,7 @@ REPO = HERE.parent.parent
 a = argparse.ArgumentParser()
 a.add_argument("--bin", required=True, help="the folder of sppm and sppm-worker")
 a.add_argument("--out", required=True)
-a.add_argument("--case", required=True, choices=["render", "cancel", "bad-scene", "no-binary"])
+a.add_argument("--case", required=True, choices=["render", "cancel", "bad-scene", "no-binary", "unreachable"])
 a.add_argument("--size", type=int, default=64)
 a.add_argument("--iterations", type=int, default=8)
 a.add_argument("--picture", help="also write the render result, denoised, and its guides side by side to this PNG (README)")
@@ -69,6 +69,11 @@ if args.case == "cancel":
     s.stop = "TIME"
     s.time_limit = 600.0
     s.snapshot_every = 4
+if args.case == "unreachable":
+    # Workers "already running" at an address where nothing listens.
+    s.cluster = "CONNECT"
+    s.connect = "127.0.0.1:9"
+    s.token = "a-token-for-nobody"
 if args.case == "bad-scene":
     # A material's emission past the renderer's bound (1e20 W/m^2 sr):
     # the renderer refuses the scene and names the material.
@@ -99,6 +104,19 @@ def show(self, status, fraction=None):
 
 
 engine_cls.show = show
+# Every image the engine put into the render result (snapshots, then the
+# last): the module's fill(), counted.
+engine_module = sys.modules[engine_cls.__module__]
+filled = []
+original_fill = engine_module.fill
+
+
+def fill(result, out, with_passes):
+    filled.append(time.monotonic())
+    return original_fill(result, out, with_passes)
+
+
+engine_module.fill = fill
 
 if args.case == "cancel":
     # Escape, as the engine sees it: its test_break() (in stop_asked())
@@ -153,6 +171,7 @@ kept = out / "kept" / args.case
             "case": args.case,
             "reports": reports,
             "shown": shown,
+            "filled": len(filled),
             "raised": raised,
             "seconds": seconds,
             "written": sorted(p.name for p in out.glob(f"{args.case}-*.exr")),
