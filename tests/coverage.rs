@@ -109,6 +109,21 @@ fn caustic() -> Truth {
     }
 }
 
+/// A scene of issue 44 (door-ajar, two-rooms) at 128 x 96 against its
+/// Mitsuba reference (256 x 192, averaged 2 x 2), with that reference's
+/// variance of the mean per pixel.
+fn issue_44(name: &str) -> Truth {
+    let dir = procs::repo().join("scenes").join(name);
+    Truth {
+        scene: dir.join("scene.gltf"),
+        width: 128,
+        height: 96,
+        reference: Rgb::read(&dir.join("reference.exr")).block_average(2),
+        sd: block_sd(&Rgb::read(&dir.join("reference.variance.exr")), 2),
+        mask: None,
+    }
+}
+
 /// Counted and covered lattice pixels of one render with seed `k`: the
 /// lattice is shifted by k (mod `STRIDE`, in a different step along each
 /// axis) and each pixel counts the channel (x + y + k) mod 3. Pixels the
@@ -147,7 +162,26 @@ fn pooled_coverage(
     camera: &str,
     confidences: &[(&str, f64)],
 ) -> Vec<(f64, u64)> {
-    let dir = procs::scratch(&format!("coverage-{name}-{camera}"));
+    pooled_coverage_with(
+        name,
+        t,
+        (iterations, seeds),
+        camera,
+        "independent",
+        confidences,
+    )
+}
+
+/// [`pooled_coverage`] with the photons of `--photon-sampler sampler`.
+fn pooled_coverage_with(
+    name: &str,
+    t: &Truth,
+    (iterations, seeds): (u32, usize),
+    camera: &str,
+    sampler: &str,
+    confidences: &[(&str, f64)],
+) -> Vec<(f64, u64)> {
+    let dir = procs::scratch(&format!("coverage-{name}-{camera}-{sampler}"));
     let mut sums = vec![(0u64, 0u64); confidences.len()];
     for k in 0..seeds {
         for (j, &(confidence, z)) in confidences.iter().enumerate() {
@@ -170,6 +204,8 @@ fn pooled_coverage(
                     &(1000 + k).to_string(),
                     "--camera-sampler",
                     camera,
+                    "--photon-sampler",
+                    sampler,
                 ],
             );
             let img = Rgb::read(&out);
@@ -184,7 +220,7 @@ fn pooled_coverage(
         .map(|(&(n, inside), &(confidence, _))| {
             let share = inside as f64 / n as f64;
             eprintln!(
-                "{name}, {iterations} iterations, {camera} camera, confidence {confidence}: \
+                "{name}, {iterations} iterations, {camera} camera, {sampler} photons, confidence {confidence}: \
                  {inside} of {n} lattice pixels covered ({share:.4})"
             );
             (share, n)
@@ -263,7 +299,7 @@ fn the_bound_covers_at_least_its_confidence_with_stratified_samples() {
 }
 
 /// Prints the pooled coverage of any scene here, for measuring:
-/// `COVERAGE=cornell|glossy-spheres|caustic,ITERATIONS,SEEDS[,CAMERA]`.
+/// `COVERAGE=cornell|glossy-spheres|caustic|door-ajar|two-rooms,ITERATIONS,SEEDS[,CAMERA[,PHOTONS]]`.
 #[test]
 #[ignore]
 fn measure_coverage() {
@@ -273,15 +309,17 @@ fn measure_coverage() {
         "cornell" => cornell(),
         "glossy-spheres" => glossy_spheres(),
         "caustic" => caustic(),
+        "door-ajar" | "two-rooms" => issue_44(f[0]),
         other => panic!("no scene {other}"),
     };
     let camera = f.get(3).copied().unwrap_or("independent");
-    pooled_coverage(
+    let sampler = f.get(4).copied().unwrap_or("independent");
+    pooled_coverage_with(
         f[0],
         &t,
-        f[1].parse().unwrap(),
-        f[2].parse().unwrap(),
+        (f[1].parse().unwrap(), f[2].parse().unwrap()),
         camera,
+        sampler,
         &[("0.5", 0.6745), ("0.9", 1.6449), ("0.99", 2.5758)],
     );
 }
