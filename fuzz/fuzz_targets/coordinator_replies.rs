@@ -27,6 +27,8 @@ fuzz_target!(|data: &[u8]| {
             x1: 8,
             y1: 8,
         };
-        let _ = check_result(&r, &asked);
+        // Radiance, and the denoiser's guides (7 floats a pixel, signed).
+        let _ = check_result(&r, &asked, pb::TileIntegrator::Pt as i32);
+        let _ = check_result(&r, &asked, pb::TileIntegrator::Aov as i32);
     }
 });
