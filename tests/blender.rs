@@ -116,25 +116,21 @@ fn blender_renders_with_sppm_and_fills_the_passes_and_reports() {
     let side = image_side(&r).to_string();
     // The settings run_addon.py chose (iterations 8, seed 3), as a user
     // would type them.
+    let settings = [
+        "--width",
+        &side,
+        "--height",
+        &side,
+        "--integrator",
+        "sppm",
+        "--seed",
+        "3",
+        "--iterations",
+        "8",
+    ];
     let cli = dir.join("cli.exr");
-    procs::render(
-        &kept.join("scene.gltf"),
-        &cli,
-        &[
-            "--width",
-            &side,
-            "--height",
-            &side,
-            "--integrator",
-            "sppm",
-            "--seed",
-            "3",
-            "--iterations",
-            "8",
-            "--aovs",
-            "albedo,normal,depth",
-        ],
-    );
+    let with_guides = [&settings[..], &["--aovs", "albedo,normal,depth"]].concat();
+    procs::render(&kept.join("scene.gltf"), &cli, &with_guides);
     assert!(
         std::fs::read(&cli).unwrap() == std::fs::read(kept.join("render.exr")).unwrap(),
         "the add-on's sppm render gave other bytes than the command line's"
@@ -143,22 +139,8 @@ fn blender_renders_with_sppm_and_fills_the_passes_and_reports() {
     // make_scene.py with the settings its README gives (whose render
     // matches Cycles: tests/blender_room.rs) renders to the same bytes.
     let shipped = dir.join("shipped.exr");
-    procs::render(
-        &procs::repo().join("scenes/blender-room/scene.gltf"),
-        &shipped,
-        &[
-            "--width",
-            &side,
-            "--height",
-            &side,
-            "--integrator",
-            "sppm",
-            "--seed",
-            "3",
-            "--iterations",
-            "8",
-        ],
-    );
+    let scene = procs::repo().join("scenes/blender-room/scene.gltf");
+    procs::render(&scene, &shipped, &settings);
     assert!(
         std::fs::read(&cli).unwrap() == std::fs::read(&shipped).unwrap(),
         "the add-on's export renders other than scenes/blender-room/scene.gltf"

@@ -53,11 +53,9 @@ def lost_in_export(scene) -> list:
     if world is not None and world.use_nodes and world.node_tree:
         bg = world.node_tree.nodes.get("Background")
         if bg is not None:
-            colour = bg.inputs["Color"].default_value
-            strength = bg.inputs["Strength"].default_value
-            if strength > 0 and max(colour[:3]) > 0 and not bg.inputs["Color"].is_linked:
-                out.append(f"world '{world.name}': its light is not rendered (sppm has no environment light)")
-            elif bg.inputs["Color"].is_linked and strength > 0:
+            colour = bg.inputs["Color"]
+            lit = colour.is_linked or max(colour.default_value[:3]) > 0
+            if lit and bg.inputs["Strength"].default_value > 0:
                 out.append(f"world '{world.name}': its light is not rendered (sppm has no environment light)")
     for obj in scene.objects:
         if not obj.visible_get():
