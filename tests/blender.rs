@@ -114,8 +114,10 @@ fn blender_renders_with_sppm_and_fills_the_passes_and_reports() {
     assert_eq!(reports_of(&r, "ERROR"), Vec::<String>::new(), "{r}");
     let kept = dir.join("kept/render");
     let side = image_side(&r).to_string();
-    // The settings run_addon.py chose (iterations 8, seed 3), as a user
-    // would type them.
+    // The settings run_addon.py chose (it writes them in its JSON), as a
+    // user would type them.
+    let seed = r["settings"]["seed"].as_u64().unwrap().to_string();
+    let iterations = r["settings"]["iterations"].as_u64().unwrap().to_string();
     let settings = [
         "--width",
         &side,
@@ -124,9 +126,9 @@ fn blender_renders_with_sppm_and_fills_the_passes_and_reports() {
         "--integrator",
         "sppm",
         "--seed",
-        "3",
+        &seed,
         "--iterations",
-        "8",
+        &iterations,
     ];
     let cli = dir.join("cli.exr");
     let with_guides = [&settings[..], &["--aovs", "albedo,normal,depth"]].concat();
