@@ -304,9 +304,9 @@ fn accuracy_short_mode_tables_fits_and_plots_every_integrator() {
         .arg(&reference)
         .args([
             "--time-limit",
-            "1.5",
+            "2.5",
             "--flags",
-            "pm=--irradiance-cache 0.4 --global-photons 20000",
+            "pm=--irradiance-cache 0.4 --global-photons 4000 --photon-batch 2000 --final-gather 16",
         ])
         .arg("--compare")
         .arg(&other)
@@ -324,12 +324,28 @@ fn accuracy_short_mode_tables_fits_and_plots_every_integrator() {
         assert!(t.windows(2).all(|w| w[1] > w[0]), "{name}: {t:?}");
         // The budget, give or take the last pass or iteration.
         assert!(
-            *t.last().unwrap() >= 1.0 && *t.last().unwrap() < 4.0,
+            *t.last().unwrap() >= 1.5 && *t.last().unwrap() < 5.0,
             "{name}: {t:?}"
         );
+        // The furnace is 5.0 everywhere; every integrator gets there. Judged
+        // by the work done, not by where the budget ends: a loaded machine
+        // (CI runs this beside the binary's other tests) reaches fewer rows,
+        // and the rows themselves are deterministic. The error must fall at
+        // least as n^-1/4 in samples (SPPM's asymptotic rate is n^-1/3, the
+        // unbiased pt and pm n^-1/2), over at least 3x the first row's work.
         let e: Vec<f64> = own.iter().map(|r| num(r, "relative_rmse")).collect();
-        // The furnace is 5.0 everywhere; every integrator gets there.
-        assert!(*e.last().unwrap() < 0.1, "{name}: {e:?}");
+        let n: Vec<f64> = own.iter().map(|r| num(r, "samples")).collect();
+        let (n0, n1) = (n[0], *n.last().unwrap());
+        assert!(n1 >= 3.0 * n0, "{name}: too little work to judge: {n:?}");
+        let allowed = e[0] * (n0 / n1).powf(0.25);
+        assert!(
+            *e.last().unwrap() <= allowed,
+            "{name}: {e:?} over {n:?}: the last above {allowed}"
+        );
+        // A bias would stay in the 8x8-block error, which averages the noise
+        // away (0.02 for pm after 1 to 3 passes; a 5% bias fails here).
+        let block = num(own.last().unwrap(), "relative_block_rmse");
+        assert!(block < 0.05, "{name}: block error {block}");
         assert!(stdout.contains(&format!("{name}: slope")), "{stdout}");
     }
     // Log-spaced: each recorded SPPM iteration 2^(1/4) later than the one
