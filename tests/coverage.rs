@@ -124,6 +124,30 @@ fn issue_44(name: &str) -> Truth {
     }
 }
 
+/// The white furnace (albedo 0.8, Le 1) at 128 x 128: the truth is
+/// analytic, Le / (1 - albedo) = 5 in every pixel and channel, with no
+/// noise of its own. The camera at the box's centre sees only the back
+/// wall, farther from its edges than a region's initial radius (4 pixel
+/// footprints, 0.04 here), so the radiance field a disk takes in is
+/// uniform: no kernel bias, only noise. Most photons land on the five
+/// walls the camera does not see, which is what the chains seek to avoid.
+fn furnace(dir: &Path) -> Truth {
+    let (width, height) = (128, 128);
+    let scene = sppm_tests::gltf::write(dir, "furnace.gltf", &sppm_tests::gltf::furnace(0.8, 1.0));
+    Truth {
+        scene,
+        width,
+        height,
+        reference: Rgb {
+            width,
+            height,
+            data: vec![[5.0; 3]; width * height],
+        },
+        sd: vec![[0.0; 3]; width * height],
+        mask: None,
+    }
+}
+
 /// Counted and covered lattice pixels of one render with seed `k`: the
 /// lattice is shifted by k (mod `STRIDE`, in a different step along each
 /// axis) and each pixel counts the channel (x + y + k) mod 3. Pixels the
@@ -181,7 +205,7 @@ fn pooled_coverage_with(
     sampler: &str,
     confidences: &[(&str, f64)],
 ) -> Vec<(f64, u64)> {
-    let dir = procs::scratch(&format!("coverage-{name}-{camera}-{sampler}"));
+    let dir = procs::scratch(&coverage_dir(name, camera, sampler));
     let mut sums = vec![(0u64, 0u64); confidences.len()];
     for k in 0..seeds {
         for (j, &(confidence, z)) in confidences.iter().enumerate() {
@@ -228,6 +252,12 @@ fn pooled_coverage_with(
         .collect()
 }
 
+/// The scratch folder of [`pooled_coverage_with`]'s renders, named
+/// `{k}-{confidence}.exr` for seed k.
+fn coverage_dir(name: &str, camera: &str, sampler: &str) -> String {
+    format!("coverage-{name}-{camera}-{sampler}")
+}
+
 fn beside(out: &Path, suffix: &str) -> PathBuf {
     let stem = out.file_stem().unwrap().to_string_lossy();
     out.with_file_name(format!("{stem}.{suffix}"))
@@ -247,6 +277,11 @@ const CONFIDENCES: [(&str, f64); 2] = [("0.5", 0.6745), ("0.9", 1.6449)];
 /// binomial window.
 fn check_two_sided(name: &str, t: &Truth, seeds: usize) {
     let got = pooled_coverage(name, t, 64, seeds, "independent", &CONFIDENCES);
+    assert_in_windows(name, got);
+}
+
+/// Each of [`CONFIDENCES`]' pooled coverage inside its binomial window.
+fn assert_in_windows(name: &str, got: Vec<(f64, u64)>) {
     for ((share, n), (confidence, _)) in got.into_iter().zip(CONFIDENCES) {
         let p: f64 = confidence.parse().unwrap();
         let (lo, hi) = window(p, n);
@@ -278,6 +313,44 @@ fn the_bound_covers_its_confidence_on_the_caustic_scene() {
     check_two_sided("caustic", &caustic(), 10);
 }
 
+/// The white furnace with adaptive photon chains (issue 44): the bound
+/// covers its confidence against the analytic answer, and the image mean
+/// is that answer within the seeds' own spread. 5 seeds, 1,023 lattice
+/// pixels: windows of +-0.055 at 0.5 and +-0.033 at 0.9. Measured (at
+/// 0.5, 0.9, 0.99): adaptive 0.466, 0.894, 0.979; uniform photons 0.501,
+/// 0.898, 0.986. Image means 5.0000 +- 0.0042 adaptive, 4.9997 +- 0.0044
+/// uniform (standard errors of 5 seeds).
+#[test]
+fn the_bound_covers_its_confidence_in_a_white_furnace_with_adaptive_photons() {
+    let t = furnace(&procs::scratch("coverage-furnace-scene"));
+    let got = pooled_coverage_with(
+        "furnace",
+        &t,
+        (64, 5),
+        "independent",
+        "adaptive",
+        &CONFIDENCES,
+    );
+    assert_in_windows("furnace, adaptive photons", got);
+    // The same renders' means (the confidence changes only the bound).
+    let dir = procs::scratch_dir(&coverage_dir("furnace", "independent", "adaptive"));
+    let means: Vec<f64> = (0..5)
+        .map(|k| {
+            let m = Rgb::read(&dir.join(format!("{k}-0.9.exr"))).channel_means();
+            (m[0] + m[1] + m[2]) / 3.0
+        })
+        .collect();
+    let n = means.len() as f64;
+    let mean = means.iter().sum::<f64>() / n;
+    let se = (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    assert!(
+        (mean - 5.0).abs() < 4.0 * se,
+        "adaptive furnace: image mean {mean} of {means:?}, not 5 within 4 x {se}"
+    );
+    // The test can fail: 4 standard errors are well under 1% of the answer.
+    assert!(4.0 * se < 0.05, "too noisy to test: se {se}");
+}
+
 /// With the camera samples from each pixel's Sobol sequences (the
 /// default), a pixel's iterations are stratified, successive ones differ
 /// more than independent ones would, and the noise estimate from their
@@ -299,7 +372,7 @@ fn the_bound_covers_at_least_its_confidence_with_stratified_samples() {
 }
 
 /// Prints the pooled coverage of any scene here, for measuring:
-/// `COVERAGE=cornell|glossy-spheres|caustic|door-ajar|two-rooms,ITERATIONS,SEEDS[,CAMERA[,PHOTONS]]`.
+/// `COVERAGE=cornell|glossy-spheres|caustic|door-ajar|two-rooms|furnace,ITERATIONS,SEEDS[,CAMERA[,PHOTONS]]`.
 #[test]
 #[ignore]
 fn measure_coverage() {
@@ -310,6 +383,7 @@ fn measure_coverage() {
         "glossy-spheres" => glossy_spheres(),
         "caustic" => caustic(),
         "door-ajar" | "two-rooms" => issue_44(f[0]),
+        "furnace" => furnace(&procs::scratch("coverage-furnace-scene")),
         other => panic!("no scene {other}"),
     };
     let camera = f.get(3).copied().unwrap_or("independent");

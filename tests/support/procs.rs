@@ -157,10 +157,15 @@ pub fn repo() -> PathBuf {
 
 /// A fresh scratch folder under the target folder.
 pub fn scratch(name: &str) -> PathBuf {
-    let d = profile_dir().join("test-scratch").join(name);
+    let d = scratch_dir(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Where [`scratch`] puts the folder `name`, as it is (not emptied).
+pub fn scratch_dir(name: &str) -> PathBuf {
+    profile_dir().join("test-scratch").join(name)
 }
 
 /// Standard error as text, for messages.
