@@ -164,3 +164,48 @@ fn adaptive_photons_converge_to_the_uniform_mean_on_cornell_box() {
     // The test can fail: the noise is a small share of the mean.
     assert!(4.0 * se < 0.01 * mu, "too noisy to test: se {se} of {mu}");
 }
+
+/// On scenes/sun-window, where about 1% of the uniform photons deposit
+/// into a visible point, the chains at equal photons put the image nearer
+/// the Mitsuba reference (averaged 2 x 2; its own noise, 0.8% of the mean
+/// a pixel at full size, is negligible against these errors): 128 x 96, 32
+/// iterations of the default 12,288 photons, chains of the default 4,096,
+/// per-pixel RMSE over the reference's mean. Measured, seeds 1 to 8:
+/// uniform 0.856-0.912, adaptive 0.459-0.521, ratios 1.72-1.98 (in 2.1x
+/// the time: at equal photons, not equal time).
+#[test]
+fn where_few_photons_are_seen_the_chains_lower_the_error_at_equal_photons() {
+    let dir = procs::scratch("adaptive-sun-window");
+    let scene_dir = procs::repo().join("scenes/sun-window");
+    let reference = Rgb::read(&scene_dir.join("reference.exr")).block_average(2);
+    let mean = {
+        let m = reference.channel_means();
+        (m[0] + m[1] + m[2]) / 3.0
+    };
+    let error = |sampler: &str, seed: u32| {
+        let out = dir.join(format!("{sampler}-{seed}.exr"));
+        let seed = seed.to_string();
+        let args = [
+            "--width",
+            "128",
+            "--height",
+            "96",
+            "--iterations",
+            "32",
+            "--photon-sampler",
+            sampler,
+            "--seed",
+            &seed,
+        ];
+        procs::render_output(&scene_dir.join("scene.gltf"), &out, &args);
+        sppm_tests::image::rmse(&Rgb::read(&out), &reference) / mean
+    };
+    for seed in 1..=3 {
+        let (u, a) = (error("independent", seed), error("adaptive", seed));
+        eprintln!(
+            "seed {seed}: relative RMSE uniform {u:.4}, adaptive {a:.4}, ratio {:.2}",
+            u / a
+        );
+        assert!(u > 1.5 * a, "seed {seed}: uniform {u}, adaptive {a}");
+    }
+}

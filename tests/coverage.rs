@@ -109,7 +109,7 @@ fn caustic() -> Truth {
     }
 }
 
-/// A scene of issue 44 (door-ajar, two-rooms) at 128 x 96 against its
+/// A scene of issue 44 (door-ajar, two-rooms, sun-window) at 128 x 96 against its
 /// Mitsuba reference (256 x 192, averaged 2 x 2), with that reference's
 /// variance of the mean per pixel.
 fn issue_44(name: &str) -> Truth {
@@ -372,7 +372,7 @@ fn the_bound_covers_at_least_its_confidence_with_stratified_samples() {
 }
 
 /// Prints the pooled coverage of any scene here, for measuring:
-/// `COVERAGE=cornell|glossy-spheres|caustic|door-ajar|two-rooms|furnace,ITERATIONS,SEEDS[,CAMERA[,PHOTONS]]`.
+/// `COVERAGE=cornell|glossy-spheres|caustic|door-ajar|two-rooms|sun-window|furnace,ITERATIONS,SEEDS[,CAMERA[,PHOTONS]]`.
 #[test]
 #[ignore]
 fn measure_coverage() {
@@ -382,7 +382,7 @@ fn measure_coverage() {
         "cornell" => cornell(),
         "glossy-spheres" => glossy_spheres(),
         "caustic" => caustic(),
-        "door-ajar" | "two-rooms" => issue_44(f[0]),
+        "door-ajar" | "two-rooms" | "sun-window" => issue_44(f[0]),
         "furnace" => furnace(&procs::scratch("coverage-furnace-scene")),
         other => panic!("no scene {other}"),
     };
