@@ -24,7 +24,6 @@ tracer then finds every light path), and prints how far apart they are.
         /tmp/mi/bin/python make_reference.py PASSES SPP [--check]
 """
 import importlib.util
-import math
 import pathlib
 import sys
 import tempfile
@@ -43,18 +42,8 @@ def sibling(name, path):
 
 
 s = sibling("sun_window_scene", here / "make_scene.py")
-
-
-def ply(path, tris):
-    with open(path, "w") as f:
-        f.write("ply\nformat ascii 1.0\n")
-        f.write(f"element vertex {3 * len(tris)}\nproperty float x\nproperty float y\nproperty float z\n")
-        f.write(f"element face {len(tris)}\nproperty list uchar int vertex_indices\nend_header\n")
-        for t in tris:
-            for p in t:
-                f.write(" ".join(map(str, p)) + "\n")
-        for i in range(len(tris)):
-            f.write(f"3 {3 * i} {3 * i + 1} {3 * i + 2}\n")
+# PLY files and the reference's statistics as two-rooms writes them.
+rooms = sibling("two_rooms_reference", here / "../two-rooms/make_reference.py")
 
 
 def sun_rectangle():
@@ -82,20 +71,14 @@ def sun_rectangle():
 
 
 def scene(tmp, integrator="ptracer", emitter="area", mirror=True):
-    w, h = s.SIZE
     d = {"type": "scene",
          "integrator": {"type": integrator, "max_depth": -1, "rr_depth": 5, "hide_emitters": False},
-         "sensor": {"type": "perspective", "fov_axis": "y", "fov": math.degrees(s.CAMERA["yfov"]),
-                    "to_world": mi.ScalarTransform4f().look_at(
-                        origin=s.CAMERA["origin"], target=s.CAMERA["target"], up=(0, 1, 0)),
-                    "film": {"type": "hdrfilm", "width": w, "height": h,
-                             "rfilter": {"type": "box"}, "pixel_format": "rgb"},
-                    "sampler": {"type": "independent", "sample_count": 1}}}
+         "sensor": rooms.sensor(s.CAMERA, s.SIZE)}
     for name, mat, tris in s.meshes():
         if mat == "mirror" and not mirror:
             continue
         path = f"{tmp}/{name}.ply"
-        ply(path, tris)
+        rooms.ply(path, tris)
         rgb = {"type": "rgb", "value": s.MATERIALS[mat]}
         bsdf = ({"type": "conductor", "material": "none", "specular_reflectance": rgb} if mat == "mirror"
                 else {"type": "diffuse", "reflectance": rgb})
@@ -142,16 +125,7 @@ def main():
             compare("no mirror, ptracer (directionalarea) against path (directional)", pa, pt)
             return
         stack = render(scene(tmp), passes, spp)
-    mean = stack.mean(axis=0)
-    var = stack.var(axis=0, ddof=1) / passes
-    mi.Bitmap(mean.astype(np.float32)).write(str(here / "reference.exr"))
-    mi.Bitmap(var.astype(np.float32)).write(str(here / "reference.variance.exr"))
-    a, b = stack[0::2].mean(axis=0), stack[1::2].mean(axis=0)
-    h, w, _ = mean.shape
-    blocks = lambda x: x.reshape(h // 8, 8, w // 8, 8, 3).mean(axis=(1, 3))
-    print("mean RGB", mean.reshape(-1, 3).mean(axis=0))
-    print(f"noise, RMSE(halves) / 2: per pixel {np.sqrt(((a - b) ** 2).mean()) / 2:.6f},"
-          f" 8x8 blocks {np.sqrt(((blocks(a) - blocks(b)) ** 2).mean()) / 2:.6f}")
+    rooms.write(here, stack)
 
 
 if __name__ == "__main__":

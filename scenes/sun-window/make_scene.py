@@ -14,7 +14,6 @@ import importlib.util
 import json
 import math
 import pathlib
-import struct
 
 here = pathlib.Path(__file__).parent
 _spec = importlib.util.spec_from_file_location("two_rooms_scene", here / "../two-rooms/make_scene.py")
@@ -86,30 +85,7 @@ def sun_rotation():
 def main(out=here):
     ms = meshes()
     names = list(MATERIALS)
-    blob, views, accs, prims = b"", [], [], []
-    for mesh, mat, tris in ms:
-        verts = [p for t in tris for p in t]
-        pos = b"".join(struct.pack("<3f", *p) for p in verts)
-        nor = b"".join(struct.pack("<3f", *rooms.normal(t)) * 3 for t in tris)
-        idx = b"".join(struct.pack("<I", i) for i in range(len(verts)))
-        attrs = {}
-        for kind, data in (("POSITION", pos), ("NORMAL", nor), ("indices", idx)):
-            views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data),
-                          "target": 34963 if kind == "indices" else 34962})
-            blob += data
-            a = {"bufferView": len(views) - 1, "count": len(verts)}
-            if kind == "indices":
-                a.update(componentType=5125, type="SCALAR")
-            else:
-                a.update(componentType=5126, type="VEC3")
-            if kind == "POSITION":
-                a["min"] = [min(p[i] for p in verts) for i in range(3)]
-                a["max"] = [max(p[i] for p in verts) for i in range(3)]
-            accs.append(a)
-            attrs[kind] = len(accs) - 1
-        idx_acc = attrs.pop("indices")
-        prims.append({"name": mesh, "primitives": [
-            {"attributes": attrs, "indices": idx_acc, "material": names.index(mat), "mode": 4}]})
+    blob, views, accs, prims = rooms.buffers(ms, names)
     n = len(prims)
     doc = {
         "asset": {"version": "2.0", "generator": "scenes/sun-window/make_scene.py"},

@@ -51,16 +51,22 @@ def ply(path, tris):
             f.write(f"3 {3 * i} {3 * i + 1} {3 * i + 2}\n")
 
 
+def sensor(camera, size):
+    """The perspective sensor of a scene's CAMERA (origin, target, yfov)
+    at SIZE, with a box filter and independent samples."""
+    w, h = size
+    return {"type": "perspective", "fov_axis": "y", "fov": math.degrees(camera["yfov"]),
+            "to_world": mi.ScalarTransform4f().look_at(
+                origin=camera["origin"], target=camera["target"], up=(0, 1, 0)),
+            "film": {"type": "hdrfilm", "width": w, "height": h,
+                     "rfilter": {"type": "box"}, "pixel_format": "rgb"},
+            "sampler": {"type": "independent", "sample_count": 1}}
+
+
 def scene(tmp, meshes):
-    w, h = s.SIZE
     d = {"type": "scene",
          "integrator": {"type": "path", "max_depth": -1, "rr_depth": 5, "hide_emitters": False},
-         "sensor": {"type": "perspective", "fov_axis": "y", "fov": math.degrees(s.CAMERA["yfov"]),
-                    "to_world": mi.ScalarTransform4f().look_at(
-                        origin=s.CAMERA["origin"], target=s.CAMERA["target"], up=(0, 1, 0)),
-                    "film": {"type": "hdrfilm", "width": w, "height": h,
-                             "rfilter": {"type": "box"}, "pixel_format": "rgb"},
-                    "sampler": {"type": "independent", "sample_count": 1}}}
+         "sensor": sensor(s.CAMERA, s.SIZE)}
     for name, mat, tris in meshes:
         path = f"{tmp}/{name}.ply"
         ply(path, tris)
@@ -84,7 +90,14 @@ def main(out=here, meshes=None):
         for k in range(passes):
             imgs.append(np.array(mi.render(sc, spp=spp, seed=k), dtype=np.float64))
             print(f"pass {k + 1} of {passes} done", flush=True)
-    stack = np.stack(imgs)
+    write(out, np.stack(imgs))
+
+
+def write(out, stack):
+    """`out`/reference.exr, the mean of the passes `stack`, and
+    reference.variance.exr, that mean's variance from their spread; prints
+    the mean and the noise of independent halves."""
+    passes = len(stack)
     mean = stack.mean(axis=0)
     var = stack.var(axis=0, ddof=1) / passes
     mi.Bitmap(mean.astype(np.float32)).write(str(out / "reference.exr"))

@@ -134,10 +134,10 @@ def material(name, rgb):
     return m
 
 
-def main(out=here, name="two-rooms", ajar=None):
-    """Writes `out`/scene.gltf and scene.bin."""
-    ms = meshes(ajar)
-    names = [m for m in MATERIALS if any(m == mat for _, mat, _ in ms)]
+def buffers(ms, names):
+    """The buffer, buffer views, accessors and glTF meshes of `ms`
+    ((name, material, triangles), flat-shaded, one primitive each), with
+    each material's index in `names`."""
     blob, views, accs, prims = b"", [], [], []
     for mesh, mat, tris in ms:
         verts = [p for t in tris for p in t]
@@ -162,6 +162,14 @@ def main(out=here, name="two-rooms", ajar=None):
         idx_acc = attrs.pop("indices")
         prims.append({"name": mesh, "primitives": [
             {"attributes": attrs, "indices": idx_acc, "material": names.index(mat), "mode": 4}]})
+    return blob, views, accs, prims
+
+
+def main(out=here, name="two-rooms", ajar=None):
+    """Writes `out`/scene.gltf and scene.bin."""
+    ms = meshes(ajar)
+    names = [m for m in MATERIALS if any(m == mat for _, mat, _ in ms)]
+    blob, views, accs, prims = buffers(ms, names)
     doc = {
         "asset": {"version": "2.0", "generator": f"scenes/{name}/make_scene.py"},
         "scene": 0,
