@@ -11,7 +11,6 @@ nearly every photon from the sun's disk lands on the outside of the room
 Every dimension is defined here once; make_reference.py imports this file
 to build the same scene for Mitsuba 3. Run: python3 make_scene.py"""
 import importlib.util
-import json
 import math
 import pathlib
 
@@ -108,9 +107,7 @@ def main(out=here):
             {"name": "sun", "type": "directional", "color": [1.0, 1.0, 1.0], "intensity": SUN["irradiance"]}]}},
         "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_specular"],
     }
-    (out / "scene.bin").write_bytes(blob)
-    (out / "scene.gltf").write_text(json.dumps(doc, indent=1) + "\n")
-    print(f"{sum(len(t) for _, _, t in ms)} triangles, {len(blob)} bytes of buffer")
+    rooms.save(out, doc, blob, ms)
 
 
 if __name__ == "__main__":

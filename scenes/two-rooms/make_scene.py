@@ -187,6 +187,12 @@ def main(out=here, name="two-rooms", ajar=None):
         "buffers": [{"uri": "scene.bin", "byteLength": len(blob)}],
         "extensionsUsed": ["KHR_materials_emissive_strength", "KHR_materials_specular"],
     }
+    save(out, doc, blob, ms)
+
+
+def save(out, doc, blob, ms):
+    """Writes `doc` as `out`/scene.gltf and `blob` as scene.bin, and says
+    how many triangles of `ms` they hold."""
     (out / "scene.bin").write_bytes(blob)
     (out / "scene.gltf").write_text(json.dumps(doc, indent=1) + "\n")
     print(f"{sum(len(t) for _, _, t in ms)} triangles, {len(blob)} bytes of buffer")
