@@ -22,7 +22,8 @@ for r in $(seq 1 "${ROUNDS:-1}"); do
     with_pt=sppm
     [ "${PT:-0}" = 1 ] && with_pt=sppm,pt
     "$B" bench accuracy "$S/scene.gltf" --reference "$S/reference.exr" --time-limit "$T" ${FLAGS:-} \
-      --integrators "$with_pt" --out "$OUT/$scene-uniform-$r" | sed "s/^/$scene round $r uniform: /"
+      --integrators "$with_pt" --flags "sppm=--photon-sampler independent" --out "$OUT/$scene-uniform-$r" \
+      | sed "s/^/$scene round $r uniform: /"
     "$B" bench accuracy "$S/scene.gltf" --reference "$S/reference.exr" --time-limit "$T" ${FLAGS:-} \
       --integrators sppm --flags "sppm=--photon-sampler adaptive" --out "$OUT/$scene-adaptive-$r" \
       | sed "s/^/$scene round $r adaptive: /"

@@ -1,7 +1,9 @@
 //! Adaptive photon chains (`--photon-sampler adaptive`, issue 44) through
 //! real processes: the image is the same bytes for any worker count, tree,
 //! batch size and a worker killed mid-chain, and it is not the uniform
-//! photons' image.
+//! photons' image. `--photon-sampler auto` (the default) chooses them
+//! where its probe of iteration 0 sees few photons, the same way for any
+//! workers, fault and resume.
 
 use sppm_tests::image::Rgb;
 use sppm_tests::procs::{self, Worker};
@@ -81,7 +83,7 @@ fn adaptive_photons_give_the_same_bits_for_any_worker_count() {
         let uniform = image(
             &dir,
             &format!("{integrator}-uniform"),
-            &[i, &["--workers", "1"]].concat(),
+            &[i, &["--photon-sampler", "independent", "--workers", "1"]].concat(),
         );
         assert!(uniform != one, "{integrator}: the chains changed nothing");
     }
@@ -100,23 +102,33 @@ fn a_worker_killed_mid_chain_changes_nothing() {
         "fault-free",
         &[&flags[..], &["--workers", "1"]].concat(),
     );
-    let lost = Worker::start(&["--threads", "1", "--crash-on", "TracePhotons:2"]);
+    let flags = [&COMMON[..], &flags].concat();
+    let killed = with_a_worker_killed(&dir, &two_rooms(), &flags, "TracePhotons:2");
+    assert!(
+        killed == expected,
+        "the image differs from the fault-free one"
+    );
+}
+
+/// `scene` rendered with `flags` on two one-thread workers, the first
+/// started with `--crash-on crash`: the image's bytes, once the summary
+/// says that worker failed.
+fn with_a_worker_killed(
+    dir: &std::path::Path,
+    scene: &std::path::Path,
+    flags: &[&str],
+    crash: &str,
+) -> Vec<u8> {
+    let lost = Worker::start(&["--threads", "1", "--crash-on", crash]);
     let rest = Worker::start(&["--threads", "1"]);
     let workers = format!("{},{}", lost.addr, rest.addr);
     let out = dir.join("killed.exr");
-    let o = procs::render_output(
-        &two_rooms(),
-        &out,
-        &[&COMMON[..], &flags, &["--connect", &workers]].concat(),
-    );
+    let o = procs::render_output(scene, &out, &[flags, &["--connect", &workers]].concat());
     let stdout = String::from_utf8_lossy(&o.stdout);
     let killed =
         procs::worker_counts(&stdout, &lost.addr).expect("a summary line for the killed worker");
     assert!(killed.failed >= 1, "the worker was not lost: {stdout}");
-    assert!(
-        std::fs::read(&out).unwrap() == expected,
-        "the image differs from the fault-free one"
-    );
+    std::fs::read(&out).unwrap()
 }
 
 /// On cornell-box, where most photons are seen, the chains' image mean is
@@ -208,4 +220,143 @@ fn where_few_photons_are_seen_the_chains_lower_the_error_at_equal_photons() {
         );
         assert!(u > 1.5 * a, "seed {seed}: uniform {u}, adaptive {a}");
     }
+}
+
+fn sun_window() -> std::path::PathBuf {
+    procs::repo().join("scenes/sun-window/scene.gltf")
+}
+
+/// 48 x 36, 4 iterations of the default 1,728 photons in one job each.
+const SMALL: [&str; 8] = [
+    "--width",
+    "48",
+    "--height",
+    "36",
+    "--seed",
+    "7",
+    "--photon-batch",
+    "2000",
+];
+
+/// `--photon-sampler auto` renders `scene` with `extra`: the image's bytes
+/// and what it said on stderr.
+fn auto(
+    dir: &std::path::Path,
+    scene: &std::path::Path,
+    name: &str,
+    extra: &[&str],
+) -> (Vec<u8>, String) {
+    let out = dir.join(format!("{name}.exr"));
+    let o = procs::render_output(scene, &out, &[&SMALL[..], extra].concat());
+    (std::fs::read(&out).unwrap(), procs::stderr(&o))
+}
+
+/// On sun-window, where about 1% of uniform photons are seen, the probe
+/// of iteration 0 chooses the chains and says so; the image is the same
+/// bytes for one worker, for two in a tree with the divided camera pass,
+/// and with the worker the probe went to killed by it (the probe is its
+/// first TracePhotons: every iteration's one job goes out with
+/// BeginIteration). It is neither the uniform photons' image nor the
+/// chains' from iteration 0 (iteration 0 is uniform). On cornell-box the
+/// probe keeps uniform photons, and the image is theirs to the byte.
+#[test]
+fn auto_chooses_the_chains_where_few_photons_are_seen_the_same_for_any_workers() {
+    let dir = procs::scratch("adaptive-auto");
+    let four = ["--iterations", "4"];
+    let (one, said) = auto(
+        &dir,
+        &sun_window(),
+        "one",
+        &[&four[..], &["--workers", "1"]].concat(),
+    );
+    assert!(
+        said.contains("photon-sampler auto:")
+            && said.contains(
+                "reached a visible point (below 2.5%): adaptive photon chains from iteration 1"
+            ),
+        "{said}"
+    );
+    let tree = [
+        "--workers",
+        "2",
+        "--fan-in",
+        "2",
+        "--camera-pass",
+        "divided",
+    ];
+    let (two, _) = auto(&dir, &sun_window(), "two", &[&four[..], &tree].concat());
+    assert!(two == one, "two workers in a tree: not one worker's bytes");
+    let flags = [&SMALL[..], &four].concat();
+    let killed = with_a_worker_killed(&dir, &sun_window(), &flags, "TracePhotons:1");
+    assert!(
+        killed == one,
+        "a worker killed by the probe: not the fault-free bytes"
+    );
+    for sampler in ["independent", "adaptive"] {
+        let flags = [&four[..], &["--workers", "1", "--photon-sampler", sampler]].concat();
+        let (other, _) = auto(&dir, &sun_window(), sampler, &flags);
+        assert!(other != one, "auto is {sampler}'s image");
+    }
+    let (cornell, said) = auto(&dir, &procs::cornell(), "cornell", &["--iterations", "2"]);
+    assert!(said.contains("(not below 2.5%): uniform photons"), "{said}");
+    let flags = ["--iterations", "2", "--photon-sampler", "independent"];
+    let (independent, _) = auto(&dir, &procs::cornell(), "cornell-independent", &flags);
+    assert!(
+        cornell == independent,
+        "cornell-box: auto is not the uniform photons' image"
+    );
+}
+
+/// An auto render checkpointed after iteration 2 resumes with the
+/// decision it made (the probe is not traced again: iteration 0's points
+/// are long gone) to the uninterrupted image; a resume that asks for
+/// another sampler is refused by name.
+#[test]
+fn auto_resumes_with_its_decision() {
+    let dir = procs::scratch("adaptive-auto-resume");
+    let (fresh, _) = auto(
+        &dir,
+        &sun_window(),
+        "fresh",
+        &["--iterations", "4", "--workers", "2"],
+    );
+    let ck = dir.join("auto.ckpt");
+    let ck_arg = ck.to_string_lossy().to_string();
+    let half = [
+        "--iterations",
+        "2",
+        "--workers",
+        "1",
+        "--checkpoint",
+        &ck_arg,
+    ];
+    auto(&dir, &sun_window(), "half", &half);
+    let resume = ["--iterations", "4", "--workers", "1", "--resume", &ck_arg];
+    let (resumed, said) = auto(&dir, &sun_window(), "resumed", &resume);
+    assert!(said.contains("at iteration 2 of 4"), "{said}");
+    assert!(
+        !said.contains("photon-sampler auto:"),
+        "probed again: {said}"
+    );
+    assert!(resumed == fresh, "resumed to another image");
+    let out = dir.join("refused.exr");
+    let o = procs::sppm()
+        .arg("render")
+        .arg(sun_window())
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .args(SMALL)
+        .args(resume)
+        .args(["--photon-sampler", "independent"])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(
+        !o.status.success()
+            && err.contains(
+                "--photon-sampler (auto, chains of 4096 photons in the checkpoint, not auto now)"
+            ),
+        "{err}"
+    );
 }

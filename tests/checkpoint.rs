@@ -95,7 +95,7 @@ fn damaged_checkpoints_are_refused_by_name() {
     let bytes = std::fs::read(stored()).unwrap();
     // After the 8-byte magic, the version (bincode varint: one byte).
     let mut other_version = bytes.clone();
-    other_version[8] = 14;
+    other_version[8] = 15;
     // Then the identity, whose first field is the numerics' version (one
     // byte): a build whose images differ, the file resealed as a whole.
     assert_eq!(bytes[9], 3, "the numerics' version after the format's");
@@ -138,7 +138,9 @@ fn damaged_checkpoints_are_refused_by_name() {
     let v11 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v11.ckpt")).unwrap();
     // Version 12's (before the radius reduction's steps joined the identity).
     let v12 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v12.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 22] = [
+    // Version 13's (before `--photon-sampler auto` and its probe).
+    let v13 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v13.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 23] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
         ("version 4", v4, &["--width", "16"], "format version 4"),
@@ -150,6 +152,7 @@ fn damaged_checkpoints_are_refused_by_name() {
         ("version 10", v10, &["--width", "16"], "format version 10"),
         ("version 11", v11, &["--width", "16"], "format version 11"),
         ("version 12", v12, &["--width", "16"], "format version 12"),
+        ("version 13", v13, &["--width", "16"], "format version 13"),
         (
             "numerics",
             other_numerics,
@@ -160,7 +163,7 @@ fn damaged_checkpoints_are_refused_by_name() {
             "version",
             other_version,
             &["--width", "16"],
-            "format version 14",
+            "format version 15",
         ),
         (
             "truncated",

@@ -49,8 +49,8 @@ fn a_flag_the_integrator_ignores_is_refused_by_name() {
             "--ppm-samples is for --integrator ppm, not sppm",
         ),
         (
-            &["--chain-photons", "64"][..],
-            "--chain-photons is for --photon-sampler adaptive",
+            &["--photon-sampler", "independent", "--chain-photons", "64"][..],
+            "--chain-photons is for --photon-sampler adaptive and auto",
         ),
     ] {
         let o = render(&[extra, &["--quiet"]].concat(), &out);

@@ -128,6 +128,9 @@ pub struct ProgressiveSettings {
     pub initial_radius: f64,
     /// What every iteration is traced with, as the workers receive it.
     pub iteration: IterationSettings,
+    /// `--photon-sampler auto`: the chains iterations 1 on are traced with
+    /// if iteration 0's probe chooses them (`sppm::sampler`).
+    pub auto_chains: Option<sppm_proto::iteration::PhotonChains>,
 }
 
 /// The path tracer's tile request.
@@ -279,6 +282,8 @@ pub fn progressive(
         radius_steps,
         initial_radius,
         iteration: iteration_settings(&args.camera, &args.progressive, at),
+        auto_chains: (args.progressive.photon_sampler == crate::cli::PhotonSamplerArg::Auto)
+            .then(|| crate::cli::photon_chains(&args.progressive, photons_per_iteration)),
     })
 }
 

@@ -29,7 +29,7 @@ pub mod pb {
 }
 
 /// Bumped whenever a message changes meaning.
-pub const PROTOCOL_VERSION: u32 = 20;
+pub const PROTOCOL_VERSION: u32 = 21;
 
 /// The numerics' version: bumped whenever the bytes of a fixed render
 /// change on purpose (new sampling, new sums; `tests/golden.rs` keeps each

@@ -136,6 +136,8 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
             eye_points: a.eye_points.min(a.eye_rays),
             ..IterationSettings::default()
         },
+        // Photons per second of independent photons.
+        auto_chains: None,
     };
     let mut costs = Vec::new();
     let mut last = 0.0;

@@ -66,7 +66,7 @@ pub struct ProgressiveArgs {
     #[arg(long, value_enum, default_value_t = KernelArg::Smooth)]
     pub kernel: KernelArg,
     /// SPPM/PPM photons: independent streams, scrambled Sobol (stratified within each 2^16 photons of an iteration), or adaptive Markov chains towards the paths the camera sees (for light that mostly lands out of sight).
-    #[arg(long, value_enum, default_value_t = PhotonSamplerArg::Independent)]
+    #[arg(long, value_enum, default_value_t = PhotonSamplerArg::Auto)]
     pub photon_sampler: PhotonSamplerArg,
     /// With --photon-sampler adaptive: photons a Markov chain, each chain traced whole by one thread and restarted every iteration (a longer chain adapts its mutations over more steps; photon jobs are rounded up to whole chains).
     #[arg(long, default_value_t = DEFAULT_CHAIN_PHOTONS, value_parser = clap::value_parser!(u32).range(1..=sppm_proto::iteration::MAX_CHAIN_LENGTH as i64))]
@@ -189,6 +189,15 @@ pub fn default_eye_rays(steps: u32, points: u32) -> u32 {
         .clamp(1, sppm_proto::iteration::MAX_EYE_RAYS)
 }
 
+/// The chains of `--photon-sampler adaptive` (and of `auto` where it
+/// chooses them) for iterations of `photons` photons.
+pub fn photon_chains(p: &ProgressiveArgs, photons: u64) -> PhotonChains {
+    PhotonChains {
+        length: p.chain_photons,
+        photons,
+    }
+}
+
 /// The iteration's settings of these flags.
 pub fn iteration_settings(c: &CameraArgs, p: &ProgressiveArgs, at: FromScene) -> IterationSettings {
     let sequence = |s: SamplerArg| match s {
@@ -218,12 +227,13 @@ pub fn iteration_settings(c: &CameraArgs, p: &ProgressiveArgs, at: FromScene) ->
         photon_sampler: match p.photon_sampler {
             PhotonSamplerArg::Sobol => Sequence::Sobol,
             // The adaptive chains' uniform samples are independent photons.
-            PhotonSamplerArg::Independent | PhotonSamplerArg::Adaptive => Sequence::Independent,
+            PhotonSamplerArg::Auto | PhotonSamplerArg::Independent | PhotonSamplerArg::Adaptive => {
+                Sequence::Independent
+            }
         },
-        photon_chains: (p.photon_sampler == PhotonSamplerArg::Adaptive).then_some(PhotonChains {
-            length: p.chain_photons,
-            photons: at.photons,
-        }),
+        // With `auto`, iteration 0 has none (`auto_chains`).
+        photon_chains: (p.photon_sampler == PhotonSamplerArg::Adaptive)
+            .then(|| photon_chains(p, at.photons)),
         camera_sampler: sequence(p.camera_sampler),
         // Rays a pixel: PPM's strata each trace their own, so they share them.
         specular_paths: p.specular_paths.div_ceil(at.strata * at.strata),

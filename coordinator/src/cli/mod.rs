@@ -16,7 +16,7 @@ pub use bench::{
 };
 pub use iteration::{
     CameraArgs, FromScene, ProgressiveArgs, RADIUS_FOOTPRINTS, default_eye_points,
-    default_eye_rays, iteration_settings,
+    default_eye_rays, iteration_settings, photon_chains,
 };
 use values::*;
 
@@ -118,6 +118,8 @@ pub enum SamplerArg {
 /// Where SPPM/PPM photons come from.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PhotonSamplerArg {
+    /// Independent photons in iteration 0; from iteration 1 the adaptive chains if fewer than 1 in 40 of iteration 0's first 65,536 reached a visible point, else independent photons (the decision is logged and kept in the checkpoint).
+    Auto,
     /// Each photon its own independent stream.
     Independent,
     /// The first 30 numbers of a photon from an Owen-scrambled Sobol sequence, each 2^16 photons of an iteration one scramble.

@@ -209,10 +209,13 @@ fn check_flags(args: &RenderArgs) -> Result<(), RenderError> {
     }
     crate::cli::applies::check(args.integrator, &args.given).map_err(RenderError::Usage)?;
     if args.given.iter().any(|g| g == "chain_photons")
-        && args.progressive.photon_sampler != crate::cli::PhotonSamplerArg::Adaptive
+        && !matches!(
+            args.progressive.photon_sampler,
+            crate::cli::PhotonSamplerArg::Adaptive | crate::cli::PhotonSamplerArg::Auto
+        )
     {
         return Err(RenderError::Usage(
-            "--chain-photons is for --photon-sampler adaptive: the other samplers have no chains"
+            "--chain-photons is for --photon-sampler adaptive and auto: the other samplers have no chains"
                 .into(),
         ));
     }

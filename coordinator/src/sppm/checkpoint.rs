@@ -38,7 +38,9 @@ const MAGIC: [u8; 8] = *b"SPPMCKPT";
 /// differences (the noise estimate's degrees of freedom).
 /// 13: the radius reduction's steps an iteration (`--radius-photons`)
 /// joined the identity.
-const VERSION: u32 = 13;
+/// 14: `--photon-sampler auto` joined the identity, and its probe's
+/// counts are kept (`sppm::sampler`).
+const VERSION: u32 = 14;
 
 /// Bytes of the checksum (BLAKE3) at the end of a file.
 const CHECKSUM: usize = 32;
@@ -71,6 +73,8 @@ pub struct Identity {
     pub initial_radius: u64,
     /// `IterationSettings::to_bytes`.
     pub iteration: Vec<u8>,
+    /// `--photon-sampler auto`'s chains (length, photons), if it is auto.
+    pub auto_chains: Option<(u32, u64)>,
 }
 
 impl Identity {
@@ -85,6 +89,7 @@ impl Identity {
             radius_steps: s.radius_steps,
             initial_radius: s.initial_radius.to_bits(),
             iteration: s.iteration.to_bytes(),
+            auto_chains: s.auto_chains.map(|c| (c.length, c.photons)),
         }
     }
 
@@ -135,6 +140,17 @@ impl Identity {
         if self.initial_radius != other.initial_radius {
             d.push("--initial-radius or --radius-footprints".to_string());
         }
+        if self.auto_chains != other.auto_chains {
+            let said = |c: Option<(u32, u64)>| match c {
+                Some((length, _)) => format!("auto, chains of {length} photons"),
+                None => "not auto".to_string(),
+            };
+            d.push(format!(
+                "--photon-sampler ({} in the checkpoint, {} now)",
+                said(self.auto_chains),
+                said(other.auto_chains)
+            ));
+        }
         if self.iteration != other.iteration {
             match (
                 IterationSettings::from_bytes(&self.iteration),
@@ -173,6 +189,7 @@ struct Snapshot {
     regions: Vec<(f64, f64, [f64; 3])>,
     ld: Vec<[f64; 3]>,
     err: Vec<crate::sppm::error::ErrorStats>,
+    probe: Option<crate::sppm::sampler::Probe>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -204,6 +221,7 @@ pub fn save(path: &Path, identity: &Identity, r: &Regions) -> Result<(), Checkpo
         regions: r.regions.iter().map(|g| (g.n, g.r2, g.tau)).collect(),
         ld: r.ld.clone(),
         err: r.err.clone(),
+        probe: r.probe,
     };
     let mut bytes = bincode::encode_to_vec(&snap, bincode::config::standard())
         .map_err(|e| err(std::io::Error::other(e.to_string())))?;
@@ -365,6 +383,24 @@ pub fn decode(
     if bad || bad_err || snap.ld.iter().flatten().any(|v| !v.is_finite() || *v < 0.0) {
         return Err(read("holds non-finite or negative statistics".into()));
     }
+    // An auto render probes in iteration 0 and saves after it; no other
+    // render has a probe.
+    let auto = identity.auto_chains.is_some();
+    match snap.probe {
+        None if auto && snap.iterations > 0 => {
+            return Err(read(
+                "an auto render's checkpoint past iteration 0 without its photon probe".into(),
+            ));
+        }
+        Some(_) if !auto => return Err(read("a photon probe in a render not auto".into())),
+        Some(p) if p.visible > p.photons || p.photons == 0 => {
+            return Err(read(format!(
+                "its photon probe saw {} of {} photons",
+                p.visible, p.photons
+            )));
+        }
+        _ => {}
+    }
     let mut r = Regions::restore(
         width,
         height,
@@ -375,5 +411,6 @@ pub fn decode(
         snap.photons,
     );
     r.err = snap.err;
+    r.probe = snap.probe;
     Ok(r.with_strata(identity.strata))
 }

@@ -8,6 +8,7 @@ pub mod error;
 pub mod partial;
 pub mod photons;
 pub mod run;
+pub mod sampler;
 pub mod share;
 
 pub use partial::{CheckedPartial, IterationSums};
@@ -154,6 +155,10 @@ pub struct Regions {
     pub err: Vec<error::ErrorStats>,
     /// This iteration's direct light, for the error estimate.
     ld_iter: Vec<[f64; 3]>,
+    /// `--photon-sampler auto`: what iteration 0's probe counted, and so
+    /// which photons iterations 1 on trace; `None` before it, or without
+    /// `auto`.
+    pub probe: Option<sampler::Probe>,
 }
 
 impl Regions {
@@ -180,6 +185,7 @@ impl Regions {
             // Some 50 MB at 512 x 512: its pages faulted in on every core.
             err: (0..n).into_par_iter().map(|_| Default::default()).collect(),
             ld_iter: vec![[0.0; 3]; n],
+            probe: None,
         }
     }
 

@@ -187,16 +187,37 @@ pub async fn run(
     // The points an iteration has: `eye_points` a region.
     let area =
         s.iteration.width as usize * s.iteration.height as usize * s.iteration.eye_points as usize;
+    // The settings an iteration is traced with: `auto`'s chains join them
+    // from iteration 1 if its probe chose them (also on a resume).
+    let mut traced = s.clone();
     for iteration in regions.iterations..s.iterations {
+        if let (Some(ch), Some(probe)) = (s.auto_chains, regions.probe)
+            && iteration > 0
+            && probe.chains()
+        {
+            traced.iteration.photon_chains = Some(ch);
+        }
+        let s = &traced;
         // This iteration's camera pass, and the one traced ahead for the next.
         let k = iteration - first;
         let workers = cluster.live().max(1);
         let passes = (rule.pass(k, workers, area), rule.pass(k + 1, workers, area));
-        let Some((ld, partials, minus, mut cost)) =
+        let Some((ld, partials, minus, mut cost, probe)) =
             attempt(cluster, s, &regions, (iteration, render), persist, passes).await?
         else {
             return Ok((regions, true));
         };
+        if let Some(probe) = probe {
+            let line = probe.describe();
+            tracing::info!(
+                photons = probe.photons,
+                visible = probe.visible,
+                chains = probe.chains(),
+                "{line}"
+            );
+            eprintln!("sppm: {line}");
+            regions.probe = Some(probe);
+        }
         let pass = if cost.divided {
             Pass::Divided
         } else {
@@ -320,10 +341,18 @@ async fn attempt(
             let first_photons: u64 = handed.iter().map(|j| j.1 as u64).sum();
             let mut pass = photon_pass(cluster, s, iteration, batch, handed).await?;
             pass.jobs += handed.len();
-            Ok::<_, ClusterError>((camera.rows, pass, camera.busy, camera_wall, first_photons))
+            // `auto`: iteration 0's points are still on the workers.
+            let probe = match (s.auto_chains, regions.probe) {
+                (Some(_), None) if iteration == 0 => {
+                    Some(super::sampler::probe(cluster, total).await?)
+                }
+                _ => None,
+            };
+            let traced = (camera.busy, camera_wall, first_photons, probe);
+            Ok::<_, ClusterError>((camera.rows, pass, traced))
         };
         match attempt.await {
-            Ok((ld, pass, camera_busy, camera_wall, first_photons)) => {
+            Ok((ld, pass, (camera_busy, camera_wall, first_photons, probe))) => {
                 let after = cluster.traffic();
                 let cost = IterationCost {
                     workers: live,
@@ -342,7 +371,7 @@ async fn attempt(
                     cpu: -cpu_before.unwrap_or(f64::NAN),
                     divided: passes.0 == Pass::Divided,
                 };
-                return Ok(Some((ld, pass.partials, pass.minus, cost)));
+                return Ok(Some((ld, pass.partials, pass.minus, cost, probe)));
             }
             Err(ClusterError::NoWorkers(m))
                 if cluster.listening() || cluster.next_rested().is_some() =>
@@ -355,10 +384,12 @@ async fn attempt(
 }
 
 /// What an attempt at an iteration brought: the direct-light rows, the
-/// partials, those to take out of them, and what it cost.
+/// partials, those to take out of them, what it cost, and `auto`'s probe
+/// (iteration 0).
 type Attempted = (
     Vec<LdRows>,
     Vec<CheckedPartial>,
     Vec<CheckedPartial>,
     IterationCost,
+    Option<super::sampler::Probe>,
 );

@@ -128,10 +128,15 @@ impl IterationJob {
     /// What the camera pass depends on: all but the radii and whether a
     /// pass is traced ahead (the flux unit and the footprint rule are in
     /// the settings, and so in the key, though the pass reads neither).
+    /// The photon chains are not: `--photon-sampler auto` turns them on
+    /// from iteration 1, whose pass was traced ahead without them.
     pub(super) fn camera_key(&self) -> CameraKey {
         CameraKey {
             scene_hash: self.scene_hash,
-            settings: self.settings,
+            settings: IterationSettings {
+                photon_chains: None,
+                ..self.settings
+            },
             iteration: self.iteration,
             camera_iteration: self.camera_iteration,
             ld_rows: self.ld_rows.clone(),

@@ -353,6 +353,9 @@ impl pb::worker_server::Worker for ReplayService {
             count,
             seconds: 0.0,
             sums,
+            // Every photon seen: `--photon-sampler auto` keeps the
+            // uniform photons the replayed iteration was traced with.
+            visible: count as u64,
         }))
     }
 

@@ -104,7 +104,7 @@ fn deposits_of<S: Sampler>(
     deps.clear();
     let mut rng = Primary { u, next: 0, fresh };
     trace(scene, s, &mut rng, scratch);
-    deposit_all(pts, scratch, &mut |j, phi, t| {
+    deposit_all(pts, scratch, &mut |j, phi, t, _| {
         if phi.is_finite() && phi.min_element() >= 0.0 {
             let (w, wb) = s.kernel.weights(t);
             deps.push((j, phi * w, phi * wb));

@@ -87,9 +87,11 @@ impl Chunk {
 pub struct Deposits {
     pub chunks: Vec<Chunk>,
     pub dense: Vec<Partial>,
-    /// With photon chains: the counts of the chains traced for the batch
-    /// (whole, also where the batch has only some of their steps).
-    pub chains: super::adaptive::ChainCounts,
+    /// The batch's uniform photons and those that deposited into a
+    /// visible point; with photon chains, the counts of the chains traced
+    /// for the batch (whole, also where the batch has only some of their
+    /// steps), their mutations too.
+    pub counts: super::adaptive::ChainCounts,
 }
 
 impl From<Vec<Chunk>> for Deposits {
@@ -97,7 +99,7 @@ impl From<Vec<Chunk>> for Deposits {
         Deposits {
             chunks,
             dense: Vec::new(),
-            chains: Default::default(),
+            counts: Default::default(),
         }
     }
 }

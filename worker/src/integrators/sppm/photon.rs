@@ -60,6 +60,9 @@ pub(super) struct Landing {
     /// the incident radiance's projection on its own facet, for a visible
     /// point with a shading normal ([`VisiblePoint::photon_weight`]).
     cos_g: f32,
+    /// The photon's place in its chunk (its visibility's bit), set by the
+    /// caller of [`trace`].
+    photon: u32,
 }
 
 /// Landings a chunk gathers before it deposits them, in one pass over the
@@ -81,18 +84,20 @@ pub(super) fn trace(
                 wo: hit.wo,
                 beta: hit.beta,
                 cos_g: hit.wo.dot(hit.sp.ng).abs(),
+                photon: 0,
             });
         }
         true
     });
 }
 
-/// Calls `deposit(region, flux, t)` for each visible point a landing is
-/// in, t being the distance over the point's radius.
+/// Calls `deposit(region, flux, t, photon)` for each visible point a
+/// landing is in, t being the distance over the point's radius and
+/// `photon` the landing's [`Landing::photon`].
 pub(super) fn deposit_all(
     pts: &IterationPoints,
     landings: &[Landing],
-    deposit: &mut impl FnMut(u32, Vec3, f32),
+    deposit: &mut impl FnMut(u32, Vec3, f32, u32),
 ) {
     let mut ps = [Vec3::ZERO; LANDINGS];
     for group in landings.chunks(LANDINGS) {
@@ -112,7 +117,7 @@ pub(super) fn deposit_all(
             });
             let r2 = near.r2;
             let t = if r2 > 0.0 { (d2 / r2).sqrt() } else { 0.0 };
-            deposit(near.pixel, w * hit.beta, t);
+            deposit(near.pixel, w * hit.beta, t, hit.photon);
         });
     }
 }
@@ -197,8 +202,13 @@ pub(super) fn trace_batch_keeping(
             }
             let mut landings = Vec::with_capacity(2 * LANDINGS);
             let last_photon = (c + CHUNK).min(end);
+            // Bit k - c: photon k deposited into a visible point (HJ11's
+            // V(u) = 1), for the visible share of uniform photons that
+            // `--photon-sampler auto` decides on.
+            let mut visible = [0u64; CHUNK as usize / 64];
             for k in c..last_photon {
                 let stream = Stream::new(s.seed, Purpose::Photon, iteration, k);
+                let before = landings.len();
                 match s.photon_sampler {
                     Sequence::Independent => trace(scene, s, &mut { stream }, &mut landings),
                     Sequence::Sobol => {
@@ -206,13 +216,17 @@ pub(super) fn trace_batch_keeping(
                         trace(scene, s, &mut rng, &mut landings)
                     }
                 }
+                for l in &mut landings[before..] {
+                    l.photon = (k - c) as u32;
+                }
                 if landings.len() < LANDINGS && k + 1 < last_photon {
                     continue;
                 }
-                let mut dep = |j, phi: Vec3, t| {
+                let mut dep = |j, phi: Vec3, t, photon: u32| {
                     if phi.is_finite() && phi.min_element() >= 0.0 {
                         let (w, wb) = s.kernel.weights(t);
-                        out.push((j, phi * w, phi * wb))
+                        out.push((j, phi * w, phi * wb));
+                        visible[photon as usize / 64] |= 1 << (photon % 64);
                     }
                 };
                 deposit_all(pts, &landings, &mut dep);
@@ -222,6 +236,12 @@ pub(super) fn trace_batch_keeping(
                     out.clear();
                 }
             }
+            let seen = super::adaptive::ChainCounts {
+                uniform: last_photon - c,
+                visible: visible.iter().map(|b| b.count_ones() as u64).sum(),
+                ..Default::default()
+            };
+            counts.lock().unwrap().add(&seen);
             keep(out)
         })
         .collect();
@@ -231,6 +251,6 @@ pub(super) fn trace_batch_keeping(
             .into_iter()
             .filter_map(|d| d.into_inner().unwrap())
             .collect(),
-        chains: counts.into_inner().unwrap(),
+        counts: counts.into_inner().unwrap(),
     }
 }

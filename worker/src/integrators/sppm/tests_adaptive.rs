@@ -140,3 +140,48 @@ fn a_chain_that_sees_nothing_deposits_nothing() {
         (232, 0, 0, 0)
     );
 }
+
+/// The uniform photons count those that deposit into a visible point
+/// (what `--photon-sampler auto` decides on) as the chains count their
+/// uniform samples, which are the same photons: the same number, for
+/// the batch whole or cut anywhere.
+#[test]
+fn uniform_photons_count_those_seen_as_the_chains_do() {
+    let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.8, 1.0));
+    let photons = 50_000u32;
+    let chains = PhotonChains {
+        length: 4096,
+        photons: photons as u64,
+    };
+    let s = IterationSettings {
+        width: 16,
+        height: 16,
+        seed: 11,
+        ..Default::default()
+    };
+    let (points, _) = camera_pass(&scene, &s, 2, 2, 0..s.height);
+    let pts = IterationPoints::new(std::sync::Arc::new(points), &[0.04; 256]);
+    let whole = trace_batch(&scene, &pts, &s, (2, 0, photons)).counts;
+    assert_eq!(whole.uniform, photons as u64);
+    let chained = (0..photons.div_ceil(chains.length) as u64)
+        .map(|c| {
+            let at = (&scene, &pts, &s);
+            adaptive::trace_chain(at, (chains, 2, c), (0, 0), &mut |_| {}).visible
+        })
+        .sum::<u64>();
+    assert_eq!(whole.visible, chained);
+    assert!(
+        whole.visible > 100 && whole.visible < photons as u64 / 2,
+        "a small share seen: {} of {photons}",
+        whole.visible
+    );
+    let cut: u64 = [(0, 777), (777, 29_223), (30_000, 20_000)]
+        .into_iter()
+        .map(|(first, count)| {
+            trace_batch(&scene, &pts, &s, (2, first, count))
+                .counts
+                .visible
+        })
+        .sum();
+    assert_eq!(cut, whole.visible);
+}

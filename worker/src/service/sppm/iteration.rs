@@ -109,10 +109,8 @@ impl IterationState {
             )
         }));
         traced(d.is_ok());
-        if let Ok(d) = &d
-            && self.settings.photon_chains.is_some()
-        {
-            let n = d.chains;
+        if let Ok(d) = &d {
+            let n = d.counts;
             tracing::debug!(
                 iteration = self.iteration,
                 first = range.0,
@@ -120,7 +118,7 @@ impl IterationState {
                 visible = n.visible,
                 mutated = n.mutated,
                 accepted = n.accepted,
-                "photon chains: {:.2}% of the uniform photons visible, {:.1}% of the mutations accepted",
+                "photons: {:.2}% of the uniform photons visible, {:.1}% of the chains' mutations accepted",
                 100.0 * n.visible as f64 / n.uniform.max(1) as f64,
                 100.0 * n.accepted as f64 / n.mutated.max(1) as f64,
             );

@@ -339,7 +339,8 @@ impl SppmState {
             );
             let mut apart = Partial::new(current.regions, current.settings.flux);
             apart.add_all(&d);
-            Ok::<_, sppm::partial::Overflow>(encode(apart.take()?, iteration, &[(first, count)]))
+            let sums = encode(apart.take()?, iteration, &[(first, count)]);
+            Ok::<_, sppm::partial::Overflow>((sums, d.counts.visible))
         })
         .await
         .map_err(|e| Status::internal(format!("photon pass failed: {e}")))?
@@ -349,7 +350,8 @@ impl SppmState {
             first,
             count,
             seconds: start.elapsed().as_secs_f64(),
-            sums: Some(sums),
+            sums: Some(sums.0),
+            visible: sums.1,
         })
     }
 
@@ -396,6 +398,7 @@ impl SppmState {
             count,
             seconds: start.elapsed().as_secs_f64(),
             sums: None,
+            visible: 0,
         })
     }
 
