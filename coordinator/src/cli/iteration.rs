@@ -65,7 +65,7 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM density-estimation kernel: smooth (its Laplacian gives the bias estimate) or disk.
     #[arg(long, value_enum, default_value_t = KernelArg::Smooth)]
     pub kernel: KernelArg,
-    /// SPPM/PPM photons: independent streams, scrambled Sobol (stratified within each 2^16 photons of an iteration), or adaptive Markov chains towards the paths the camera sees (for light that mostly lands out of sight).
+    /// SPPM/PPM photons: chosen by iteration 0 (auto), independent streams, scrambled Sobol (stratified within each 2^16 photons of an iteration), or adaptive Markov chains towards the paths the camera sees (for light that mostly lands out of sight).
     #[arg(long, value_enum, default_value_t = PhotonSamplerArg::Auto)]
     pub photon_sampler: PhotonSamplerArg,
     /// With --photon-sampler adaptive: photons a Markov chain, each chain traced whole by one thread and restarted every iteration (a longer chain adapts its mutations over more steps; photon jobs are rounded up to whole chains).
