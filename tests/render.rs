@@ -282,3 +282,26 @@ fn the_caustic_scene_still_renders_its_reference() {
         "mean absolute error {e}, expected 0.0102 (sd 0.0003)"
     );
 }
+
+/// pt warns, by its scene file, where it cannot find some of the light:
+/// sun-window's sun by way of its mirror. sppm, which traces it, does
+/// not; nor does pt on cornell-box (an area light).
+#[test]
+fn pt_names_its_blind_spot_and_only_for_pt() {
+    let dir = procs::scratch("pt-blind-spot");
+    let sun = procs::repo().join("scenes/sun-window/scene.gltf");
+    let small = ["--width", "16", "--height", "12"];
+    let said = |scene: &Path, integrator: &[&str]| {
+        let args: Vec<&str> = small.iter().chain(integrator).copied().collect();
+        let out = dir.join(format!("{}.exr", args.join("")));
+        let o = procs::render_output(scene, &out, &args);
+        procs::stderr(&o)
+    };
+    let pt = said(&sun, &["--integrator", "pt", "--spp", "1"]);
+    let warning = format!("warning: {}: pt cannot find the light", sun.display());
+    assert!(pt.contains(&warning), "no blind-spot warning: {pt}");
+    let sppm = said(&sun, &["--iterations", "1"]);
+    assert!(!sppm.contains("pt cannot find"), "{sppm}");
+    let box_pt = said(&cornell(), &["--integrator", "pt", "--spp", "1"]);
+    assert!(!box_pt.contains("pt cannot find"), "{box_pt}");
+}

@@ -98,15 +98,24 @@ pub async fn run(args: &RenderArgs) -> i32 {
         }
     }
     for w in &s.workers {
+        let rate = if w.seconds > 0.0 {
+            format!(
+                "{:.3} M {unit}/s of its own time",
+                w.samples as f64 / w.seconds / 1e6
+            )
+        } else {
+            format!("no {unit} timed")
+        };
         say(format_args!(
-            "  worker {}: {} jobs, {:.3} M {unit}/s of its own time, {} failed, {} late, {} dropped, {} backups",
-            w.addr,
-            w.jobs,
-            w.samples as f64 / w.seconds.max(1e-9) / 1e6,
-            w.failures,
-            w.late,
-            w.dropped,
-            w.backups
+            "  worker {}: {} jobs, {rate}, {} failed, {} late, {} dropped, {} backups",
+            w.addr, w.jobs, w.failures, w.late, w.dropped, w.backups
+        ));
+    }
+    if !tiled && !s.workers.is_empty() {
+        // As the metrics say: the first job of each worker's iteration
+        // rides on the camera pass, whose reply comes before it is traced.
+        say(format_args!(
+            "  (jobs and their photons/s: the queued photon jobs; each worker's first job of an iteration goes out with the camera pass, is not timed apart, and is not counted here)"
         ));
     }
     if s.interrupted { 130 } else { 0 }

@@ -266,6 +266,10 @@ pub async fn render(
     for w in &info.warnings {
         progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
     }
+    if args.integrator == Integrator::Pt && !info.pt_blind_spot.is_empty() {
+        let w = &info.pt_blind_spot;
+        progress.suspend(|| eprintln!("warning: {}: {w}", args.scene.display()));
+    }
     aovs::write(args, &mut cluster, (width, height)).await?;
     let r = match args.integrator {
         Integrator::Pm | Integrator::Pt => {

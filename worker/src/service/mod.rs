@@ -131,6 +131,7 @@ fn info(hash: &[u8; 32], s: &Scene) -> pb::SceneInfo {
         warnings: s.warnings.clone(),
         scene_diameter: (s.bounds.1 - s.bounds.0).length() as f64,
         light_power: s.lights.power(),
+        pt_blind_spot: crate::integrators::pt::blind_spot(s).unwrap_or_default(),
     }
 }
 

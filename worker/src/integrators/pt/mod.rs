@@ -36,6 +36,35 @@ impl Default for PtSettings {
     }
 }
 
+/// The light this path tracer cannot find in `scene`, as a sentence, or
+/// `None`. A punctual light (point, spot, directional) is reached only by
+/// next-event estimation, and a mirror or smooth glass takes none: a path
+/// whose light comes from a punctual light by way of such a surface (a
+/// caustic, a sun through a glass pane) has zero probability here, so pt
+/// converges to an image without it. The photon integrators trace those
+/// paths from the light.
+pub fn blind_spot(scene: &Scene) -> Option<String> {
+    let punctual = scene.lights.punctual.len();
+    let mut delta: Vec<usize> = scene
+        .tri_material
+        .iter()
+        .map(|&m| m as usize)
+        .filter(|&m| scene.materials[m].kind.is_delta())
+        .collect();
+    delta.sort_unstable();
+    delta.dedup();
+    if punctual == 0 || delta.is_empty() {
+        return None;
+    }
+    Some(format!(
+        "pt cannot find the light that goes from a punctual light ({punctual} here) by way of a \
+         mirror or smooth glass ({} such materials here) to a surface, as a caustic or a sun \
+         through a glass pane does: no path it samples carries that light, so its image lacks it \
+         however many samples it takes; sppm, ppm and pm trace it from the light",
+        delta.len(),
+    ))
+}
+
 /// Radiance arriving at `o` from direction `-d`, one sample.
 pub fn radiance(scene: &Scene, o: Vec3, d: Vec3, rng: &mut Stream, max_depth: u32) -> Vec3 {
     let mut l = Vec3::ZERO;

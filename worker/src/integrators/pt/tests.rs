@@ -165,3 +165,28 @@ fn tiles_in_any_order_give_the_same_bits() {
             .all(|(a, b)| a.to_bits() == b.to_bits())
     );
 }
+
+/// The blind spot is named where a punctual light meets a mirror or smooth
+/// glass (sun-window: the sun and a mirror on the floor; a point light
+/// under a mirror), and nowhere else: not for cornell-box (an area light
+/// and glass), nor for punctual lights among rough surfaces only.
+#[test]
+fn blind_spot_named_only_for_a_punctual_light_by_way_of_a_delta_surface() {
+    let sun = Scene::open(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/sun-window/scene.gltf"),
+    )
+    .unwrap();
+    let said = blind_spot(&sun).expect("sun-window's sun by way of its mirror");
+    assert!(said.contains("(1 here)"), "{said}");
+    let mirror = scene_from_json(
+        "mirror.gltf",
+        &sppm_tests::gltf::light_under_mirror(0.5, 1.0),
+    );
+    assert!(blind_spot(&mirror).is_some());
+    assert_eq!(blind_spot(&cornell()), None);
+    for (name, doc) in sppm_tests::gltf::punctual_corners() {
+        let scene = scene_from_json("corner.gltf", &doc);
+        assert!(!scene.lights.punctual.is_empty(), "{name}");
+        assert_eq!(blind_spot(&scene), None, "{name}");
+    }
+}
