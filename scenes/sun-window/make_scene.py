@@ -81,15 +81,17 @@ def sun_rotation():
     return rooms.look_at_quaternion((0.0, 0.0, 0.0), sun())
 
 
-def main(out=here):
+def main(out=here, name="sun-window"):
+    """Writes the scene as `out`/scene.gltf, named `name` (a variant's
+    make_scene.py changes this module's settings and calls it)."""
     ms = meshes()
     names = list(MATERIALS)
     blob, views, accs, prims = rooms.buffers(ms, names)
     n = len(prims)
     doc = {
-        "asset": {"version": "2.0", "generator": "scenes/sun-window/make_scene.py"},
+        "asset": {"version": "2.0", "generator": f"scenes/{name}/make_scene.py"},
         "scene": 0,
-        "scenes": [{"name": "sun-window", "nodes": list(range(n + 2)),
+        "scenes": [{"name": name, "nodes": list(range(n + 2)),
                     "extras": {"resolution": list(SIZE)}}],
         "nodes": [{"name": m["name"], "mesh": i} for i, m in enumerate(prims)] + [
             {"name": "camera", "camera": 0, "translation": list(CAMERA["origin"]),

@@ -233,6 +233,10 @@ fn the_shipped_scenes_load_as_their_readmes_say() {
         ("cornell-box", 2578),
         ("caustic", 16 + 6 + 1280),
         ("sharp-caustic", 16 + 6 + 320),
+        // The sun's rooms: 8 for the walls without a window and the
+        // ceiling, 2 for the floor, 8 around the window, 2 for the mirror.
+        ("sun-window", 8 + 2 + 8 + 2),
+        ("wide-window", 8 + 2 + 8 + 2),
     ] {
         let dir = root.join(name);
         assert!(dir.join("README.md").is_file(), "{name} has no README");
