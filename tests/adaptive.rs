@@ -272,7 +272,7 @@ fn auto_chooses_the_chains_where_few_photons_are_seen_the_same_for_any_workers()
     assert!(
         said.contains("photon-sampler auto:")
             && said.contains(
-                "reached a visible point (below 2.5%): adaptive photon chains from iteration 1"
+                "reached a visible point (below 3.7%): adaptive photon chains from iteration 1"
             ),
         "{said}"
     );
@@ -298,7 +298,7 @@ fn auto_chooses_the_chains_where_few_photons_are_seen_the_same_for_any_workers()
         assert!(other != one, "auto is {sampler}'s image");
     }
     let (cornell, said) = auto(&dir, &procs::cornell(), "cornell", &["--iterations", "2"]);
-    assert!(said.contains("(not below 2.5%): uniform photons"), "{said}");
+    assert!(said.contains("(not below 3.7%): uniform photons"), "{said}");
     let flags = ["--iterations", "2", "--photon-sampler", "independent"];
     let (independent, _) = auto(&dir, &procs::cornell(), "cornell-independent", &flags);
     assert!(

@@ -118,7 +118,7 @@ pub enum SamplerArg {
 /// Where SPPM/PPM photons come from.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PhotonSamplerArg {
-    /// Independent photons in iteration 0; from iteration 1 the adaptive chains if fewer than 1 in 40 of iteration 0's first 65,536 reached a visible point, else independent photons (the decision is logged and kept in the checkpoint).
+    /// Independent photons in iteration 0; from iteration 1 the adaptive chains if fewer than 1 in 27 of iteration 0's first 65,536 reached a visible point, else independent photons (the decision is logged and kept in the checkpoint).
     Auto,
     /// Each photon its own independent stream.
     Independent,

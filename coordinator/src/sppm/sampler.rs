@@ -18,21 +18,22 @@ use crate::cluster::{Client, Cluster, ClusterError, Fault};
 use std::sync::Arc;
 
 /// Photons the probe traces (or all of iteration 0's, if fewer): at a
-/// share of 2.5% its binomial standard error is 0.06 points.
+/// share of 3.7% its binomial standard error is 0.07 points.
 pub const PROBE_PHOTONS: u64 = 1 << 16;
 
-/// The chains are chosen where fewer than 1 in 40 uniform photons are
-/// seen in iteration 0 (whose radii are the largest, so its share is the
-/// render's highest). Measured at 120 s (BENCHMARKS.md, "Adaptive
+/// The chains are chosen where fewer than 1 in 27 uniform photons (3.7%)
+/// are seen in iteration 0 (whose radii are the largest, so its share is
+/// the render's highest). Measured at equal time (BENCHMARKS.md, "Adaptive
 /// photons"), the 8x8 block error of uniform photons over the chains',
 /// against the probe's share at 256 pixels wide, seeds 1 and 2: 2.2x at
-/// 0.94-0.99% (sun-window), 1.12x, inside the host's noise, at 4.9-5.0%
-/// (door-ajar), 0.85x at 13.2-13.7% (two-rooms), 0.98-1.02x at 42-46%
-/// (cornell-box, caustic, sharp-caustic). The line lies between the one
-/// scene where the chains win and the first where they do not, at the
-/// geometric mean of 1% and 5% rounded up, far from both, so that neither
-/// scene's choice turns on a seed or the image's size.
-pub const CHAINS_BELOW: (u64, u64) = (1, 40);
+/// 0.94-0.99% (sun-window), 1.51-1.55x at 3.04-3.14% (wide-window),
+/// 0.96-0.97x at 4.36-4.44% (glossy-spheres), 1.12x, inside the host's
+/// noise, at 4.9-5.0% (door-ajar), 0.85x at 13.2-13.7% (two-rooms),
+/// 0.98-1.02x at 42-46% (cornell-box, caustic, sharp-caustic). The line
+/// lies between the last scene where the chains win outside the noise
+/// and the first where they do not, at the geometric mean of 3.1% and
+/// 4.4%, some 8 standard errors of the probe from both.
+pub const CHAINS_BELOW: (u64, u64) = (1, 27);
 
 /// What the probe counted: photons traced, and those seen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, bincode::Encode, bincode::Decode)]
@@ -105,15 +106,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_chains_are_chosen_below_one_in_forty_exactly() {
+    fn the_chains_are_chosen_below_one_in_twenty_seven_exactly() {
         let p = |visible| Probe {
             photons: 65536,
             visible,
         };
-        // 65536 / 40 = 1638.4
+        // 65536 / 27 = 2427.3
         assert!(p(0).chains());
-        assert!(p(1638).chains());
-        assert!(!p(1639).chains());
+        assert!(p(2427).chains());
+        assert!(!p(2428).chains());
         assert!(!p(65536).chains());
         assert!(
             !Probe {
@@ -136,7 +137,7 @@ mod tests {
         assert!(
             p(30000)
                 .describe()
-                .contains("(not below 2.5%): uniform photons")
+                .contains("(not below 3.7%): uniform photons")
         );
     }
 }
