@@ -456,3 +456,32 @@ fn time_to_error_short_mode_finds_the_same_iteration_for_every_count() {
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png}");
     }
 }
+
+/// bench scaling's iteration is the render's, so its `--flags` are render
+/// flags, checked as `sppm render` checks them: a bad one is refused by
+/// name, and a good one is taken (hyphens and all).
+#[test]
+fn scaling_takes_render_flags_and_refuses_bad_ones_by_name() {
+    let small = ["--workers", "1", "--width", "32", "--height", "32"];
+    let o = procs::sppm()
+        .args(["bench", "scaling"])
+        .arg(procs::cornell())
+        .args(small)
+        .args(["--iterations", "1", "--flags", "--specular-paths 0"])
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success(), "a bad render flag was taken");
+    assert!(
+        err.contains("--flags") && err.contains("--specular-paths"),
+        "{err}"
+    );
+    scaling(
+        "bench-flags",
+        &[
+            &small[..],
+            &["--iterations", "1", "--flags", "--specular-paths 1"],
+        ]
+        .concat(),
+    );
+}

@@ -9,7 +9,6 @@ use super::Session;
 use crate::cli::ScalingArgs;
 use crate::settings::ProgressiveSettings;
 use crate::sppm::run::IterationCost;
-use sppm_proto::iteration::{FluxUnit, IterationSettings};
 
 /// The measured figures of one worker count, per iteration (means).
 #[derive(Clone, Debug, Default)]
@@ -88,6 +87,46 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
     }
 }
 
+/// The iteration measured: the default render's (`sppm render SCENE
+/// --width W --height H`, then `--flags`), declared where the render
+/// declares it, with the benchmark's own counts, tree and camera pass, one
+/// radius step an iteration, and the uniform photons of `auto` (photons
+/// per second of the photons most renders trace). For the load test's
+/// replay workers, one fixed initial radius instead of the footprints, so
+/// that its requests are the same every iteration.
+fn settings(
+    a: &ScalingArgs,
+    workers: u32,
+    per: u64,
+    info: &sppm_proto::pb::SceneInfo,
+) -> Result<ProgressiveSettings, BenchError> {
+    let mut argv = super::accuracy::render_argv(&a.scene, a.width, a.height, 0);
+    if let Some(f) = &a.flags {
+        argv.extend(f.split_whitespace().map(String::from));
+    }
+    let args = super::accuracy::parse_render(&argv, "--flags")?;
+    let mut s = crate::settings::progressive(&args, a.width, a.height, info)?;
+    s.iterations = a.iterations + 1;
+    s.photons_per_iteration = if a.weak || a.replay {
+        per * workers as u64
+    } else {
+        per
+    };
+    s.batch = a.photon_batch;
+    (s.fan_in, s.coordinator_fan_in) = (a.fan_in, a.coordinator_fan_in);
+    (s.take_stripes, s.camera_pass) = (a.take_stripes, a.camera_pass);
+    s.time_limit = None;
+    // Photons per second: one step an iteration.
+    s.radius_steps = 1;
+    s.iteration.eye_rays = a.eye_rays;
+    s.iteration.eye_points = a.eye_points.min(a.eye_rays);
+    s.auto_chains = None;
+    if a.replay {
+        s.iteration.footprint = None;
+    }
+    Ok(s)
+}
+
 /// Measures one worker count: a warm-up iteration, then `iterations`.
 pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchError> {
     let per = a
@@ -103,42 +142,7 @@ pub async fn measure(a: &ScalingArgs, workers: u32) -> Result<Measured, BenchErr
         None
     };
     let mut session = Session::for_count(&a.scene, workers, a.threads, replay, &a.running).await?;
-    let s = ProgressiveSettings {
-        ppm: false,
-        strata: 1,
-        iterations: a.iterations + 1,
-        photons_per_iteration: if a.weak || a.replay {
-            per * workers as u64
-        } else {
-            per
-        },
-        batch: a.photon_batch,
-        fan_in: a.fan_in,
-        coordinator_fan_in: a.coordinator_fan_in,
-        take_stripes: a.take_stripes,
-        camera_pass: a.camera_pass,
-        time_limit: None,
-        alpha: 0.7,
-        // Photons per second: one step an iteration.
-        radius_steps: 1,
-        initial_radius: crate::settings::INITIAL_RADIUS_FOOTPRINTS
-            * session.info.scene_diameter.max(1e-30)
-            / a.width.max(a.height) as f64,
-        // Seed 0, unbounded paths, the smooth kernel, independent samples.
-        // The load test's replay workers answer with the first iteration's
-        // radii if asked; a fixed radius (no footprints) keeps its requests
-        // the same every iteration.
-        iteration: IterationSettings {
-            width: a.width,
-            height: a.height,
-            flux: FluxUnit::for_power(session.info.light_power),
-            eye_rays: a.eye_rays,
-            eye_points: a.eye_points.min(a.eye_rays),
-            ..IterationSettings::default()
-        },
-        // Photons per second of independent photons.
-        auto_chains: None,
-    };
+    let s = settings(a, workers, per, &session.info)?;
     let mut costs = Vec::new();
     let mut last = 0.0;
     session

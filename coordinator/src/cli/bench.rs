@@ -99,6 +99,9 @@ pub struct ScalingArgs {
     /// Weak scaling: --photons-per-iteration (or the pixel count) per worker, so an iteration's photons grow with the workers.
     #[arg(long)]
     pub weak: bool,
+    /// More `sppm render` flags for the iteration measured, which is otherwise the default render's (e.g. '--specular-paths 1').
+    #[arg(long, value_name = "FLAGS", allow_hyphen_values = true)]
+    pub flags: Option<String>,
     /// A load test of the coordinator: replay workers (a load generator, one process on loopback; they trace the
     /// first iteration once and then answer at once with what it gave), weak scaling. The image means nothing.
     #[arg(long, conflicts_with_all = ["threads", "connect"])]
@@ -213,7 +216,7 @@ pub struct TimeToErrorArgs {
     #[arg(long, default_value_t = 1000)]
     pub seed: u64,
     /// More `sppm render` flags for SPPM (e.g. '--photons-per-iteration 1048576').
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub flags: Option<String>,
     #[command(flatten)]
     pub running: RunningWorkers,
