@@ -32,7 +32,8 @@ pub const PROBE_PHOTONS: u64 = 1 << 16;
 /// 0.98-1.02x at 42-46% (cornell-box, caustic, sharp-caustic). The line
 /// lies between the last scene where the chains win outside the noise
 /// and the first where they do not, at the geometric mean of 3.1% and
-/// 4.4%, some 8 standard errors of the probe from both.
+/// 4.4%: 6.6 and 7.8 of the probe's standard errors (0.085 points at
+/// 256 x 192's 49,152 photons) from the two.
 pub const CHAINS_BELOW: (u64, u64) = (1, 27);
 
 /// What the probe counted: photons traced, and those seen.
