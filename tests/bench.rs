@@ -455,6 +455,28 @@ fn time_to_error_short_mode_finds_the_same_iteration_for_every_count() {
         let bytes = std::fs::read(dir.join(png)).unwrap();
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png}");
     }
+    // A bad render flag is refused by name before anything is said,
+    // started or written.
+    let fresh = dir.join("not-made");
+    let o = procs::sppm()
+        .args(["bench", "time-to-error"])
+        .arg(&scene)
+        .arg("--reference")
+        .arg(&reference)
+        .args(["--workers", "1", "--flags", "--alpha 2"])
+        .arg("--out")
+        .arg(&fresh)
+        .output()
+        .unwrap();
+    let err = procs::stderr(&o);
+    assert!(!o.status.success(), "a bad render flag was taken");
+    assert!(err.contains("--flags") && err.contains("--alpha"), "{err}");
+    assert!(
+        o.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(!fresh.exists());
 }
 
 /// bench scaling's iteration is the render's, so its `--flags` are render
@@ -476,6 +498,9 @@ fn scaling_takes_render_flags_and_refuses_bad_ones_by_name() {
         err.contains("--flags") && err.contains("--specular-paths"),
         "{err}"
     );
+    // Refused before anything is said or started: no table header.
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(!out.contains("photons/s"), "{out}");
     scaling(
         "bench-flags",
         &[

@@ -162,6 +162,23 @@ pub(super) fn render_argv(scene: &std::path::Path, w: u32, h: u32, seed: u64) ->
     .collect()
 }
 
+/// [`render_argv`], then a benchmark's `--flags`, parsed as `sppm render`
+/// parses them: a bad flag is refused by name.
+pub(super) fn render_with_flags(
+    scene: &std::path::Path,
+    (w, h, seed): (u32, u32, u64),
+    flags: Option<&str>,
+) -> Result<RenderArgs, BenchError> {
+    let mut argv = render_argv(scene, w, h, seed);
+    argv.extend(
+        flags
+            .into_iter()
+            .flat_map(str::split_whitespace)
+            .map(String::from),
+    );
+    parse_render(&argv, "--flags")
+}
+
 /// `argv` (`sppm render ...`) as the render's arguments; a refusal names
 /// `what` gave the flags.
 pub(super) fn parse_render(argv: &[String], what: &str) -> Result<RenderArgs, BenchError> {

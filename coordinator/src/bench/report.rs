@@ -65,6 +65,7 @@ pub async fn scaling_command(
     a: &crate::cli::ScalingArgs,
     say: &mut dyn FnMut(String),
 ) -> Result<(), BenchError> {
+    scaling::render_args(a)?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
@@ -163,11 +164,13 @@ pub async fn time_to_error_command(
     a: &crate::cli::TimeToErrorArgs,
     say: &mut dyn FnMut(String),
 ) -> Result<(), BenchError> {
+    let scorer = accuracy::Scorer::open(&a.reference, None)?;
+    let k = a.scale;
+    let (w, h) = (scorer.reference.width * k, scorer.reference.height * k);
+    time_to_error::render_args(a, w, h, a.seed)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).map_err(|e| FileError::new(dir, "cannot create", e))?;
     }
-    let scorer = accuracy::Scorer::open(&a.reference, None)?;
-    let k = a.scale;
     say(format!(
         "sppm: time to error, {}x{} (scored at {}x{}: 8 x 8-block relative RMSE{}), {} s a render, \
          photons per iteration {}, {} round(s) of {} worker(s), {}",

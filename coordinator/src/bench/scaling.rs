@@ -87,6 +87,13 @@ fn summarise(costs: &[(IterationCost, f64)], s: &ProgressiveSettings, threads: u
     }
 }
 
+/// `sppm render SCENE --width W --height H`, then `--flags`, parsed: the
+/// benchmark checks it before it prints or starts anything, so a bad flag
+/// is refused by name with nothing else said.
+pub fn render_args(a: &ScalingArgs) -> Result<crate::cli::RenderArgs, BenchError> {
+    super::accuracy::render_with_flags(&a.scene, (a.width, a.height, 0), a.flags.as_deref())
+}
+
 /// The iteration measured: the default render's (`sppm render SCENE
 /// --width W --height H`, then `--flags`), declared where the render
 /// declares it, with the benchmark's own counts, tree and camera pass, one
@@ -100,12 +107,7 @@ fn settings(
     per: u64,
     info: &sppm_proto::pb::SceneInfo,
 ) -> Result<ProgressiveSettings, BenchError> {
-    let mut argv = super::accuracy::render_argv(&a.scene, a.width, a.height, 0);
-    if let Some(f) = &a.flags {
-        argv.extend(f.split_whitespace().map(String::from));
-    }
-    let args = super::accuracy::parse_render(&argv, "--flags")?;
-    let mut s = crate::settings::progressive(&args, a.width, a.height, info)?;
+    let mut s = crate::settings::progressive(&render_args(a)?, a.width, a.height, info)?;
     s.iterations = a.iterations + 1;
     s.photons_per_iteration = if a.weak || a.replay {
         per * workers as u64

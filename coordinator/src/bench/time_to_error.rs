@@ -89,13 +89,15 @@ fn block_error(scorer: &Scorer, img: &crate::output::Image) -> Result<f64, Bench
     Ok((c.block_rmse * c.block_rmse - noise).max(0.0).sqrt() / mean.max(1e-30))
 }
 
-/// `sppm render` arguments at the benchmark's size and seed, then `--flags`.
-fn render_args(a: &TimeToErrorArgs, w: u32, h: u32, seed: u64) -> Result<RenderArgs, BenchError> {
-    let mut argv = super::accuracy::render_argv(&a.scene, w, h, seed);
-    if let Some(f) = &a.flags {
-        argv.extend(f.split_whitespace().map(String::from));
-    }
-    super::accuracy::parse_render(&argv, "--flags")
+/// `sppm render` arguments at the benchmark's size and seed, then `--flags`:
+/// checked before anything is said or started.
+pub fn render_args(
+    a: &TimeToErrorArgs,
+    w: u32,
+    h: u32,
+    seed: u64,
+) -> Result<RenderArgs, BenchError> {
+    super::accuracy::render_with_flags(&a.scene, (w, h, seed), a.flags.as_deref())
 }
 
 /// Renders one count for the budget, scoring every iteration.
