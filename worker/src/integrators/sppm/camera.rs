@@ -189,14 +189,14 @@ fn finite(l: Vec3) -> Vec3 {
 /// (else zero). Each path's Ld is an unbiased estimate of the pixel's, so
 /// their mean has 1 / eye_rays of one's variance; the first's delta-chain
 /// part is averaged over `s.specular_paths` rays where its centre sees a
-/// mirror or glass (`split`).
+/// mirror or glass (`delta_first`, asked only if `want_ld`).
 fn pixel_rays(
     scene: &Scene,
     s: &IterationSettings,
     (camera_iteration, iteration): (u64, u64),
     pixel: u32,
     (want_ld, want_points): (bool, bool),
-    split: bool,
+    delta_first: impl Fn() -> bool,
     vps: &mut Vec<VisiblePoint>,
 ) -> Vec3 {
     let mut sum: Option<Vec3> = None;
@@ -223,7 +223,7 @@ fn pixel_rays(
             (t, t.vp)
         };
         if want_ld {
-            let l = if ray == 0 && split && sees_delta_first(scene, s, pixel) {
+            let l = if ray == 0 && delta_first() {
                 specular_ld(scene, s, iteration, pixel, &t)
             } else {
                 finite(t.ld)
@@ -272,8 +272,31 @@ pub fn camera_pass_rows(
     ld_rows: std::ops::Range<u32>,
     point_rows: std::ops::Range<u32>,
 ) -> (Vec<VisiblePoint>, Vec<f32>) {
+    camera_pass_masked(
+        scene,
+        s,
+        (camera_iteration, iteration),
+        ld_rows,
+        point_rows,
+        None,
+    )
+}
+
+/// [`camera_pass_rows`] with the pixels of `ld_rows` that see a mirror or
+/// glass first given (`delta`, row-major from `ld_rows.start`, as
+/// [`super::DeltaPixels::of`] keeps it for a render) rather than traced
+/// again; `None` traces them. The same points and Ld either way.
+pub fn camera_pass_masked(
+    scene: &Scene,
+    s: &IterationSettings,
+    (camera_iteration, iteration): (u64, u64),
+    ld_rows: std::ops::Range<u32>,
+    point_rows: std::ops::Range<u32>,
+    delta: Option<&[bool]>,
+) -> (Vec<VisiblePoint>, Vec<f32>) {
     // Only a scene with a mirror or glass has pixels to give more rays.
-    let split = s.specular_paths > 1 && scene.materials.iter().any(|m| m.kind.is_delta());
+    let split = super::delta_pixels::splits(scene, s);
+    let delta = delta.filter(|m| m.len() == ld_rows.len() * s.width as usize);
     let rows: Vec<(Vec<VisiblePoint>, Vec<f32>)> = (0..s.height)
         .into_par_iter()
         .map(|y| {
@@ -288,7 +311,11 @@ pub fn camera_pass_rows(
                 let pixel = y * s.width + x;
                 let iterations = (camera_iteration, iteration);
                 let wants = (want_ld, want_points);
-                let l = pixel_rays(scene, s, iterations, pixel, wants, split, &mut vps);
+                let delta_first = || match delta {
+                    Some(m) => m[(y - ld_rows.start) as usize * s.width as usize + x as usize],
+                    None => split && sees_delta_first(scene, s, pixel),
+                };
+                let l = pixel_rays(scene, s, iterations, pixel, wants, delta_first, &mut vps);
                 if want_ld {
                     ld.extend_from_slice(&l.to_array());
                 }

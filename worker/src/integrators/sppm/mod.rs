@@ -7,6 +7,7 @@
 
 pub mod adaptive;
 mod camera;
+mod delta_pixels;
 mod grid;
 pub mod kernel;
 pub mod partial;
@@ -20,7 +21,8 @@ mod tests_adaptive;
 mod tests_specular;
 
 pub use crate::integrators::visible::VisiblePoint;
-pub use camera::{camera_pass, camera_pass_rows, sees_delta_first};
+pub use camera::{camera_pass, camera_pass_masked, camera_pass_rows, sees_delta_first};
+pub use delta_pixels::DeltaPixels;
 pub use grid::Grid;
 pub use kernel::KernelWeights;
 pub use partial::Partial;

@@ -30,6 +30,7 @@ struct Prepared {
 fn camera(
     scene: Arc<Scene>,
     job: &IterationJob,
+    delta: &Mutex<sppm::DeltaPixels>,
 ) -> (Arc<Scene>, Vec<sppm::VisiblePoint>, Vec<f32>) {
     let s = &job.settings;
     // Motion blur: this iteration's one shutter time.
@@ -40,12 +41,14 @@ fn camera(
         }
         _ => scene,
     };
-    let (points, ld) = sppm::camera_pass_rows(
+    let delta = delta.lock().unwrap().of(&scene, s, job.ld_rows.clone());
+    let (points, ld) = sppm::camera_pass_masked(
         &scene,
         s,
         (job.camera_iteration, job.iteration),
         job.ld_rows.clone(),
         job.point_rows(),
+        delta.as_deref(),
     );
     (scene, points, ld)
 }
@@ -63,6 +66,9 @@ pub struct SppmState {
     prepared: Arc<tokio::sync::Mutex<Option<Prepared>>>,
     /// A divided camera pass begun, waiting for the others' points.
     pending: Arc<Mutex<Option<Pending>>>,
+    /// The pixels that see a mirror or glass first, kept across
+    /// iterations of the same scene, size and lens.
+    delta: Arc<Mutex<sppm::DeltaPixels>>,
 }
 
 /// An iteration just installed and its first batch, entered, to trace.
@@ -89,9 +95,10 @@ impl SppmState {
             return;
         };
         let mut slot = self.prepared.clone().lock_owned().await;
+        let delta = self.delta.clone();
         tokio::spawn(async move {
             let key = job.camera_key();
-            match tokio::task::spawn_blocking(move || camera(scene, &job)).await {
+            match tokio::task::spawn_blocking(move || camera(scene, &job, &delta)).await {
                 Ok((scene, points, ld)) => {
                     *slot = Some(Prepared {
                         key,
@@ -130,7 +137,7 @@ impl SppmState {
             let was_ahead = ahead.is_some();
             let (scene, points, ld) = match ahead {
                 Some(p) => (p.scene, p.points, p.ld),
-                None => camera(scene, &job),
+                None => camera(scene, &job, &this.delta),
             };
             let visible_points = points.len() as u32;
             // Regions without a radius yet take their footprint's; the
