@@ -479,6 +479,44 @@ fn time_to_error_short_mode_finds_the_same_iteration_for_every_count() {
     assert!(!fresh.exists());
 }
 
+/// `bench time-to-error --exclude-above V` scores without the pixels near
+/// reference values above V: the furnace (5.0 everywhere) against a
+/// reference with one pixel at 500 is far off with every pixel scored and
+/// within 5% once that pixel and its 8 neighbours are left out.
+#[test]
+fn time_to_error_leaves_out_what_exclude_above_names() {
+    let dir = procs::scratch("bench-time-to-error-exclude");
+    let scene = write(&dir, "furnace.gltf", &furnace(0.8, 1.0));
+    let reference = dir.join("hot.exr");
+    exr::prelude::write_rgb_file(&reference, 16, 16, |x, y| {
+        let v = if (x, y) == (8, 8) { 500.0 } else { 5.0 };
+        (v, v, v)
+    })
+    .unwrap();
+    let run = |exclude: &[&str], out: &str| {
+        let o = procs::sppm()
+            .args(["bench", "time-to-error"])
+            .arg(&scene)
+            .arg("--reference")
+            .arg(&reference)
+            .args(["--scale", "2", "--workers", "1", "--time-limit", "1.0"])
+            .args(["--rounds", "1", "--error", "0.05"])
+            .args(exclude)
+            .arg("--out")
+            .arg(dir.join(out))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", procs::stderr(&o));
+        let rows = read_csv(&dir.join(out).join("time_to_error.csv"));
+        (num(&rows[0], "error_at_budget"), procs::stderr(&o))
+    };
+    let (all, _) = run(&[], "all");
+    assert!(all > 0.5, "every pixel scored: {all}");
+    let (kept, err) = run(&["--exclude-above", "100"], "kept");
+    assert!(kept <= 0.05, "the hot pixel left out: {kept}");
+    assert!(err.contains("leaving out 9 of 256 pixels"), "{err}");
+}
+
 /// bench scaling's iteration is the render's, so its `--flags` are render
 /// flags, checked as `sppm render` checks them: a bad one is refused by
 /// name, and a good one is taken (hyphens and all).

@@ -42,6 +42,13 @@ impl Scorer {
             Some(v) => crate::compare::mask_above(&img, v),
             None => vec![true; img.width as usize * img.height as usize],
         };
+        if let Some(v) = exclude_above {
+            let gone = keep.iter().filter(|k| !**k).count();
+            eprintln!(
+                "sppm: leaving out {gone} of {} pixels (within one pixel of a reference value above {v})",
+                keep.len()
+            );
+        }
         let kept = keep.iter().filter(|k| **k).count().max(1) as f64;
         let stem = reference
             .file_stem()
@@ -196,14 +203,7 @@ pub(super) fn parse_render(argv: &[String], what: &str) -> Result<RenderArgs, Be
 
 /// Runs every integrator for the budget; returns the rows in order.
 pub async fn run(a: &AccuracyArgs, mut log: impl FnMut(&Row)) -> Result<Vec<Row>, BenchError> {
-    let scorer = Scorer::open(&a.reference, a.exclude_above)?;
-    if let Some(v) = a.exclude_above {
-        let gone = scorer.keep.iter().filter(|k| !**k).count();
-        eprintln!(
-            "sppm: leaving out {gone} of {} pixels (within one pixel of a reference value above {v})",
-            scorer.keep.len()
-        );
-    }
+    let scorer = Scorer::open(&a.reference, a.exclude.exclude_above)?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
     // As `sppm render`: one worker with every core, unless told.
     let n = a.workers.unwrap_or(1);

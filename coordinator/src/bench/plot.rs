@@ -54,7 +54,21 @@ pub fn accuracy(
         .filter(|(t, e)| *t > 0.0 && *e > 0.0)
         .collect();
     if pts.is_empty() {
-        return Err(err(&"no positive (time, error) points to plot"));
+        // Every error 0 (an exact render, such as a furnace against its
+        // analytic answer): a log scale has nothing to show, and the run
+        // is not a failure, so the picture says so.
+        let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let root = root
+            .titled(title, ("sans-serif", 22))
+            .map_err(|e| err(&e))?;
+        root.draw(&Text::new(
+            "every error is 0: nothing to draw on a log scale",
+            (240, 280),
+            ("sans-serif", 20),
+        ))
+        .map_err(|e| err(&e))?;
+        return root.present().map_err(|e| err(&e));
     }
     let (t0, t1) = pts
         .iter()

@@ -164,7 +164,7 @@ pub async fn time_to_error_command(
     a: &crate::cli::TimeToErrorArgs,
     say: &mut dyn FnMut(String),
 ) -> Result<(), BenchError> {
-    let scorer = accuracy::Scorer::open(&a.reference, None)?;
+    let scorer = accuracy::Scorer::open(&a.reference, a.exclude.exclude_above)?;
     let k = a.scale;
     let (w, h) = (scorer.reference.width * k, scorer.reference.height * k);
     time_to_error::render_args(a, w, h, a.seed)?;

@@ -22,9 +22,9 @@ fn main() {
             Command::Compare {
                 image,
                 reference,
-                exclude_above,
+                exclude,
                 worst,
-            } => commands::compare::run(image, reference, *exclude_above, *worst),
+            } => commands::compare::run(image, reference, exclude.exclude_above, *worst),
             Command::Average { images, out } => commands::average::run(images, out),
             Command::Bench(b) => commands::bench::run(b).await,
         }

@@ -5,6 +5,16 @@ use super::values::*;
 use clap::Args;
 use std::path::PathBuf;
 
+/// Which pixels a comparison with a reference leaves out: one setting for
+/// `sppm compare`, `bench accuracy` and `bench time-to-error`.
+#[derive(Args, Debug, Clone, Copy, Default)]
+pub struct Exclude {
+    /// Leave out pixels within one pixel of a reference value above V (emitters seen directly, whose
+    /// anti-aliased edges measure camera sampling, not light transport) [default: keep every pixel].
+    #[arg(long, value_name = "V", value_parser = positive_fraction)]
+    pub exclude_above: Option<f64>,
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct AccuracyArgs {
     pub scene: PathBuf,
@@ -30,10 +40,8 @@ pub struct AccuracyArgs {
     /// Render flags for one integrator, INTEGRATOR=FLAGS (e.g. 'pm=--irradiance-cache 0.1 --pm-k 50') [default: pm=--irradiance-cache 0.2].
     #[arg(long = "flags", value_name = "INTEGRATOR=FLAGS")]
     pub flags: Vec<String>,
-    /// Leave out pixels within one pixel of a reference value above V (emitters seen directly, whose
-    /// anti-aliased edges measure camera sampling, not light transport) [default: keep every pixel].
-    #[arg(long, value_name = "V", value_parser = positive_fraction)]
-    pub exclude_above: Option<f64>,
+    #[command(flatten)]
+    pub exclude: Exclude,
     /// Fit the slope over checkpoints after this many seconds [default: the budget / 30].
     #[arg(long, value_parser = positive_seconds)]
     pub fit_from: Option<f64>,
@@ -206,6 +214,8 @@ pub struct TimeToErrorArgs {
     /// The target: relative RMSE of 8 x 8 block means [default: what the first count reaches at half the budget in round 0].
     #[arg(long, value_parser = positive_fraction)]
     pub error: Option<f64>,
+    #[command(flatten)]
+    pub exclude: Exclude,
     /// Photons per iteration for each count.
     #[arg(long, value_enum, default_value = "fixed")]
     pub photons: PhotonRule,

@@ -12,7 +12,7 @@ mod iteration;
 mod values;
 
 pub use bench::{
-    AccuracyArgs, ModelArgs, PhotonRule, RunningWorkers, ScalingArgs, TimeToErrorArgs,
+    AccuracyArgs, Exclude, ModelArgs, PhotonRule, RunningWorkers, ScalingArgs, TimeToErrorArgs,
 };
 pub use iteration::{
     CameraArgs, FromScene, ProgressiveArgs, RADIUS_FOOTPRINTS, default_eye_points,
@@ -39,9 +39,8 @@ pub enum Command {
     Compare {
         image: PathBuf,
         reference: PathBuf,
-        /// Leave out pixels within one pixel of a reference value above V.
-        #[arg(long, value_name = "V", value_parser = positive_fraction)]
-        exclude_above: Option<f64>,
+        #[command(flatten)]
+        exclude: Exclude,
         /// Also list the N kept pixels that hold the most squared error, and the share they hold.
         #[arg(long, value_name = "N", default_value_t = 0)]
         worst: usize,
