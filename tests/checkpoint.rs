@@ -98,9 +98,17 @@ fn damaged_checkpoints_are_refused_by_name() {
     other_version[8] = 15;
     // Then the identity, whose first field is the numerics' version (one
     // byte): a build whose images differ, the file resealed as a whole.
-    assert_eq!(bytes[9], 3, "the numerics' version after the format's");
+    let numerics = sppm_proto::NUMERICS_VERSION as u8;
+    assert_eq!(
+        bytes[9], numerics,
+        "the numerics' version after the format's"
+    );
     let mut other_numerics = bytes.clone();
-    other_numerics[9] = 4;
+    other_numerics[9] = numerics + 1;
+    let numerics_says = format!(
+        "the numerics (version {} in the checkpoint, {numerics} now)",
+        numerics + 1
+    );
     let other_numerics = resealed(other_numerics);
     let region = first_region(&bytes);
     let mut nan_radius = bytes.clone();
@@ -140,7 +148,10 @@ fn damaged_checkpoints_are_refused_by_name() {
     let v12 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v12.ckpt")).unwrap();
     // Version 13's (before `--photon-sampler auto` and its probe).
     let v13 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-v13.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 23] = [
+    // The current format, numerics 3 (before the light's edge got the
+    // specular paths' rays).
+    let n3 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-n3.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 24] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
         ("version 4", v4, &["--width", "16"], "format version 4"),
@@ -154,10 +165,16 @@ fn damaged_checkpoints_are_refused_by_name() {
         ("version 12", v12, &["--width", "16"], "format version 12"),
         ("version 13", v13, &["--width", "16"], "format version 13"),
         (
+            "numerics 3",
+            n3,
+            &["--width", "16"],
+            "the numerics (version 3 in the checkpoint, 4 now)",
+        ),
+        (
             "numerics",
             other_numerics,
             &["--width", "16"],
-            "the numerics (version 4 in the checkpoint, 3 now)",
+            &numerics_says,
         ),
         (
             "version",

@@ -239,6 +239,12 @@ fn renders() -> Vec<Render> {
 
 /// The pinned hashes, by render name and file; 1, 2, 4, 7 and 16 workers
 /// agree, with and without the aggregation tree.
+/// SPPM and PPM with one stratum since a pixel that sees the light
+/// straight averages the emission seen straight over the 8 eye rays of
+/// `--specular-paths` too (numerics 4; before: sppm 9246ece5 / 6e533f3b,
+/// big iterations 9c07bcbc / 2884d93b, one sample 89f983bb / 9059daa4;
+/// PPM's 16 strata take one ray each, and the caustic disk's light is not
+/// seen at 32 x 32, so theirs did not change).
 /// The error images since the noise term's t quantile takes each pixel's
 /// own degrees of freedom (numerics 2; before: sppm dc56c1fe, ppm
 /// 273b7534, one sample 860ad506; the images themselves unchanged).
@@ -255,37 +261,37 @@ fn renders() -> Vec<Render> {
 /// footprints: sppm 4583d06e / fac316d4, ppm 4d0ca249 / 3f3d2ff1, one
 /// sample fa423ce3 / b4c9fe86, caustic disk 3676e83a).
 const EXPECTED: &[(&str, &str, &str)] = &[
-    ("sppm-1", "exr", "9246ece5eba8f3f3"),
-    ("sppm-1", "error.exr", "6e533f3baca2091e"),
-    ("sppm-2", "exr", "9246ece5eba8f3f3"),
-    ("sppm-2", "error.exr", "6e533f3baca2091e"),
-    ("sppm-4", "exr", "9246ece5eba8f3f3"),
-    ("sppm-4", "error.exr", "6e533f3baca2091e"),
-    ("sppm-16", "exr", "9246ece5eba8f3f3"),
-    ("sppm-16", "error.exr", "6e533f3baca2091e"),
-    ("sppm-16-tree", "exr", "9246ece5eba8f3f3"),
-    ("sppm-16-tree", "error.exr", "6e533f3baca2091e"),
-    ("sppm-7-tree", "exr", "9246ece5eba8f3f3"),
-    ("sppm-7-tree", "error.exr", "6e533f3baca2091e"),
-    ("sppm-big-1", "exr", "9c07bcbc3a9f345d"),
-    ("sppm-big-1", "error.exr", "2884d93bb408f3e3"),
-    ("sppm-big-2", "exr", "9c07bcbc3a9f345d"),
-    ("sppm-big-2", "error.exr", "2884d93bb408f3e3"),
+    ("sppm-1", "exr", "acd117c8051332e7"),
+    ("sppm-1", "error.exr", "1fc2c732f9a77f98"),
+    ("sppm-2", "exr", "acd117c8051332e7"),
+    ("sppm-2", "error.exr", "1fc2c732f9a77f98"),
+    ("sppm-4", "exr", "acd117c8051332e7"),
+    ("sppm-4", "error.exr", "1fc2c732f9a77f98"),
+    ("sppm-16", "exr", "acd117c8051332e7"),
+    ("sppm-16", "error.exr", "1fc2c732f9a77f98"),
+    ("sppm-16-tree", "exr", "acd117c8051332e7"),
+    ("sppm-16-tree", "error.exr", "1fc2c732f9a77f98"),
+    ("sppm-7-tree", "exr", "acd117c8051332e7"),
+    ("sppm-7-tree", "error.exr", "1fc2c732f9a77f98"),
+    ("sppm-big-1", "exr", "a7f60bc99f7f419c"),
+    ("sppm-big-1", "error.exr", "fb7818f7b2fca4c9"),
+    ("sppm-big-2", "exr", "a7f60bc99f7f419c"),
+    ("sppm-big-2", "error.exr", "fb7818f7b2fca4c9"),
     // PPM's direct light along new eye rays, and 16 strata a pixel
     // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
     ("ppm-1", "exr", "9983ca0257783d66"),
     ("ppm-1", "error.exr", "63a834fe5659d813"),
     ("ppm-2", "exr", "9983ca0257783d66"),
     ("ppm-2", "error.exr", "63a834fe5659d813"),
-    ("ppm-1-one-sample", "exr", "89f983bbe05b6e28"),
-    ("ppm-1-one-sample", "error.exr", "9059daa4f699b50d"),
+    ("ppm-1-one-sample", "exr", "9a72287316d4a453"),
+    ("ppm-1-one-sample", "error.exr", "c4f5b021532775bb"),
     ("sppm-caustic-disk-2", "exr", "0e31df9bb49d2008"),
     ("pm-1", "exr", "cffbb3b03dfe6882"),
     ("pm-2", "exr", "cffbb3b03dfe6882"),
     ("pt-1", "exr", "164e8dfe6c39cdb6"),
     ("pt-2", "exr", "164e8dfe6c39cdb6"),
-    ("resume", "exr", "9246ece5eba8f3f3"),
-    ("resume", "error.exr", "6e533f3baca2091e"),
+    ("resume", "exr", "acd117c8051332e7"),
+    ("resume", "error.exr", "1fc2c732f9a77f98"),
 ];
 
 /// Each numerics version (`sppm_proto::NUMERICS_VERSION`) with the blake3
@@ -295,10 +301,12 @@ const EXPECTED: &[(&str, &str, &str)] = &[
 /// numerics is then refused instead of mixed in.
 /// 3: the big iterations' renders joined it (`--radius-photons`,
 /// `--eye-rays`, `--eye-points`); the others' bytes did not change.
+/// 4: the light's edge gets the specular paths' rays.
 const NUMERICS: &[(u32, &str)] = &[
     (1, "5452f9f20675831c"),
     (2, "06514685f21c4ce9"),
     (3, "19ae6c8487aff23f"),
+    (4, "1072b3ac38c68a1f"),
 ];
 
 /// The table's fingerprint, as `NUMERICS` holds it.

@@ -74,7 +74,7 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM camera samples (position in the pixel, lens point) and first light sample: from each pixel's own scrambled Sobol sequence over its iterations (stratified; the error bound then overstates the noise), or independent every iteration.
     #[arg(long, value_enum, default_value_t = SamplerArg::Sobol)]
     pub camera_sampler: SamplerArg,
-    /// SPPM/PPM: in a pixel whose centre sees a mirror or glass, the emission seen along mirrors and glass (a small light through a glass sphere) is averaged over this many camera rays an iteration, the visible point's path and N - 1 more that follow the mirrors and glass alone (1: the path alone; PPM: a pixel's strata share them, each stratum ceil(N / strata)).
+    /// SPPM/PPM: in a pixel whose centre sees a mirror or glass, or that sees a light straight, the emission seen straight and along mirrors and glass (a small light through a glass sphere, a light's edge) is averaged over this many camera rays an iteration, the visible point's path and N - 1 more that follow the mirrors and glass alone (1: the path alone; PPM: a pixel's strata share them, each stratum ceil(N / strata)).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub specular_paths: u32,
     /// SPPM/PPM: photon paths end at their D-th surface (a photon deposits at the diffuse ones after its first, whose

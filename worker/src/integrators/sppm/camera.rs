@@ -8,8 +8,9 @@
 //! traces its Ld along a new path every iteration, so the direct light,
 //! and what is seen through glass and mirrors, converges to the pixel's
 //! mean instead of keeping one eye ray's value for the whole render.
-//! A pixel whose centre ray meets a mirror or glass first averages the
-//! emission seen along them over `specular_paths` rays ([`specular_ld`]).
+//! A pixel whose centre ray meets a mirror or glass first, or that sees a
+//! light straight, averages the emission seen straight and along mirrors
+//! and glass over `specular_paths` rays ([`specular_ld`]).
 //! With `eye_rays` over 1 (big iterations), every pixel traces that many
 //! camera paths ([`eye_ray`]): its Ld is their mean, and the first
 //! `eye_points` leave a visible point each in the pixel's region, whose
@@ -111,6 +112,18 @@ fn trace_from(
     }
 }
 
+/// The ray through the image point (x, y) (in pixels) and the lens's
+/// centre: the pixel tests' rays, fixed for the render.
+fn centre_ray(scene: &Scene, s: &IterationSettings, x: f32, y: f32) -> (Vec3, Vec3) {
+    let cam = scene.camera.with_lens(&s.lens);
+    let lens = if cam.has_aperture() {
+        Vec2::splat(0.5)
+    } else {
+        Vec2::ZERO
+    };
+    cam.ray(x, y, s.width, s.height, lens)
+}
+
 /// Whether the ray through the centre of `pixel` (and of the lens) first
 /// meets a delta surface (mirror, glass). Such a pixel averages its direct
 /// light over `s.specular_paths` paths. The test is a fixed function of
@@ -118,17 +131,8 @@ fn trace_from(
 /// would weight the paths that met glass differently from those that did
 /// not, and bias the mean.
 pub fn sees_delta_first(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool {
-    let cam = scene.camera.with_lens(&s.lens);
-    let lens = if cam.has_aperture() {
-        Vec2::splat(0.5)
-    } else {
-        Vec2::ZERO
-    };
-    let (x, y) = (
-        (pixel % s.width) as f32 + 0.5,
-        (pixel / s.width) as f32 + 0.5,
-    );
-    let (o, d) = cam.ray(x, y, s.width, s.height, lens);
+    let (x, y) = ((pixel % s.width) as f32, (pixel / s.width) as f32);
+    let (o, d) = centre_ray(scene, s, x + 0.5, y + 0.5);
     scene.intersect(o, d, f32::INFINITY).is_some_and(|hit| {
         let uv = scene.surface(&hit).uv;
         scene
@@ -138,7 +142,36 @@ pub fn sees_delta_first(scene: &Scene, s: &IterationSettings, pixel: u32) -> boo
     })
 }
 
-/// The direct light of a pixel that sees a mirror or glass, from its
+/// Whether some of `pixel` sees an emitter straight: a 3 x 3 grid of
+/// rays through the lens centre, at the pixel's corners, edge midpoints
+/// and centre, meets an emissive surface first. Such a pixel's Ld is the
+/// light's coverage of the pixel, one eye ray an iteration finding it or
+/// not; at a bright light's edge that is the image's largest error (the
+/// caustic's light: 3 blocks of 1,024 hold 60-77% of its squared block
+/// error), and it falls with the eye rays, not the photons. A light
+/// smaller than half a pixel between the rays is missed, which costs
+/// only the variance the test would have taken out.
+pub fn sees_light(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool {
+    let (x, y) = ((pixel % s.width) as f32, (pixel / s.width) as f32);
+    [0.0, 0.5, 1.0].iter().any(|&dy| {
+        [0.0, 0.5, 1.0].iter().any(|&dx| {
+            let (o, d) = centre_ray(scene, s, x + dx, y + dy);
+            scene
+                .intersect(o, d, f32::INFINITY)
+                .is_some_and(|hit| scene.material_of(hit.tri).is_emissive())
+        })
+    })
+}
+
+/// Whether `pixel` averages its Ld's delta-chain part (the emission seen
+/// straight or through mirrors and glass) over `s.specular_paths` rays:
+/// it sees a mirror or glass first ([`sees_delta_first`]) or an emitter
+/// straight ([`sees_light`]). Both are fixed functions of the pixel.
+pub fn gives_more_rays(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool {
+    sees_delta_first(scene, s, pixel) || sees_light(scene, s, pixel)
+}
+
+/// The direct light of a pixel that gives more rays ([`gives_more_rays`]), from its
 /// visible point's path's `t`: that path's Ld with its delta-chain part
 /// (emission seen straight or through mirrors and glass) replaced by the
 /// mean of its own and `s.specular_paths - 1` more camera rays' chains.
@@ -188,8 +221,9 @@ fn finite(l: Vec3) -> Vec3 {
 /// visible points pushed onto `vps` if `want_points`, and if `want_ld` the mean of their Ld
 /// (else zero). Each path's Ld is an unbiased estimate of the pixel's, so
 /// their mean has 1 / eye_rays of one's variance; the first's delta-chain
-/// part is averaged over `s.specular_paths` rays where its centre sees a
-/// mirror or glass (`delta_first`, asked only if `want_ld`).
+/// part is averaged over `s.specular_paths` rays where the pixel sees a
+/// mirror or glass first or a light straight (`delta_first`, asked only
+/// if `want_ld`).
 fn pixel_rays(
     scene: &Scene,
     s: &IterationSettings,
@@ -313,7 +347,7 @@ pub fn camera_pass_masked(
                 let wants = (want_ld, want_points);
                 let delta_first = || match delta {
                     Some(m) => m[(y - ld_rows.start) as usize * s.width as usize + x as usize],
-                    None => split && sees_delta_first(scene, s, pixel),
+                    None => split && gives_more_rays(scene, s, pixel),
                 };
                 let l = pixel_rays(scene, s, iterations, pixel, wants, delta_first, &mut vps);
                 if want_ld {

@@ -1,11 +1,12 @@
-//! Which pixels average their direct light over `specular_paths` rays
-//! ([`sees_delta_first`]), kept across iterations: the test is a fixed
+//! Which pixels average their direct light's delta-chain part over
+//! `specular_paths` rays ([`gives_more_rays`]: a mirror or glass seen
+//! first, or a light seen straight), kept across iterations: the test is a fixed
 //! function of the scene, the image size, the lens and the pixel, so a
 //! render traces its centre rays once rather than once an iteration (53 ms
 //! of a core at 512 x 512, some 4% of a default iteration on cornell-box).
 
 use super::IterationSettings;
-use super::camera::sees_delta_first;
+use super::camera::gives_more_rays;
 use crate::scene::Scene;
 use crate::scene::camera::Lens;
 use rayon::prelude::*;
@@ -31,7 +32,7 @@ struct Key {
 impl DeltaPixels {
     /// The mask of `rows` (row-major, `s.width` a row) for this pass, or
     /// `None` where no pixel gives more rays (one specular path, or no
-    /// mirror or glass in the scene).
+    /// mirror, glass or emitter in the scene).
     pub fn of(
         &mut self,
         scene: &Arc<Scene>,
@@ -59,19 +60,23 @@ impl DeltaPixels {
     }
 }
 
-/// Whether any pixel can give more rays: only a scene with a mirror or
-/// glass, and only with more than one specular path.
+/// Whether any pixel can give more rays: only a scene with a mirror, glass
+/// or an emissive surface, and only with more than one specular path.
 pub(super) fn splits(scene: &Scene, s: &IterationSettings) -> bool {
-    s.specular_paths > 1 && scene.materials.iter().any(|m| m.kind.is_delta())
+    s.specular_paths > 1
+        && scene
+            .materials
+            .iter()
+            .any(|m| m.kind.is_delta() || m.is_emissive())
 }
 
-/// [`sees_delta_first`] for every pixel of `rows`, row-major.
+/// [`gives_more_rays`] for every pixel of `rows`, row-major.
 pub(super) fn mask(scene: &Scene, s: &IterationSettings, rows: Range<u32>) -> Arc<[bool]> {
     let rows: Vec<Vec<bool>> = rows
         .into_par_iter()
         .map(|y| {
             (0..s.width)
-                .map(|x| sees_delta_first(scene, s, y * s.width + x))
+                .map(|x| gives_more_rays(scene, s, y * s.width + x))
                 .collect()
         })
         .collect();
@@ -108,7 +113,7 @@ mod tests {
         let mut seen = 0;
         for (i, &m) in mask.iter().enumerate() {
             let pixel = rows.start * 48 + i as u32;
-            assert_eq!(m, sees_delta_first(&scene, &s, pixel), "pixel {pixel}");
+            assert_eq!(m, gives_more_rays(&scene, &s, pixel), "pixel {pixel}");
             seen += m as u32;
         }
         assert!(seen > 20, "{seen} pixels see a mirror or glass");

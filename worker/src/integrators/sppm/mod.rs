@@ -21,7 +21,10 @@ mod tests_adaptive;
 mod tests_specular;
 
 pub use crate::integrators::visible::VisiblePoint;
-pub use camera::{camera_pass, camera_pass_masked, camera_pass_rows, sees_delta_first};
+pub use camera::{
+    camera_pass, camera_pass_masked, camera_pass_rows, gives_more_rays, sees_delta_first,
+    sees_light,
+};
 pub use delta_pixels::DeltaPixels;
 pub use grid::Grid;
 pub use kernel::KernelWeights;

@@ -2,7 +2,7 @@
 //! mirror or glass (`camera::specular_ld`), on cornell-box, whose ceiling
 //! light is seen in a mirror sphere and through a glass one.
 
-use super::camera::sees_delta_first;
+use super::camera::{gives_more_rays, sees_delta_first, sees_light};
 use super::*;
 use crate::integrators::camera_ray;
 use crate::integrators::pt::tests::cornell;
@@ -63,17 +63,18 @@ fn ld_passes(scene: &Scene, s: &IterationSettings, iterations: u64) -> Vec<Vec<f
 }
 
 /// More rays keep the mean and cut the noise: over 1,000 iterations the
-/// 109 pixels (of 32 x 32) that see a mirror or glass have the same total
-/// Ld with 1 and 8 paths (within 4 standard errors, from the iterations'
-/// spread), and their summed per-pixel variance falls to 0.131 of one
-/// path's with independent camera samples (1/8 if all of it were the
-/// chains'; asked within 0.09-0.2) and to 0.092 with Sobol ones, whose
-/// further rays are stratified over the render (asked under 0.2: rays
-/// that shared their samples would stay near 1); the other pixels' Ld is
-/// the same to the bit.
+/// 124 pixels (of 32 x 32) that see a mirror or glass first or the light
+/// straight have the same total Ld with 1 and 8 paths (within 4 standard
+/// errors, from the iterations' spread), and their summed per-pixel
+/// variance falls to 0.127 of one path's with independent camera samples
+/// (1/8 if all of it were the chains'; asked within 0.09-0.2) and to 0.062
+/// with Sobol ones, whose further rays are stratified over the render
+/// (asked under 0.2: rays that shared their samples would stay near 1);
+/// the other pixels' Ld is the same to the bit.
 #[test]
 fn more_paths_keep_the_mean_and_cut_the_noise() {
     let scene = cornell();
+    let all = |scene: &Scene, s: &IterationSettings, p: u32| gives_more_rays(scene, s, p);
     for (sobol, lo, hi) in [(false, 0.09, 0.2), (true, 0.0, 0.2)] {
         let one = IterationSettings {
             width: 32,
@@ -86,7 +87,7 @@ fn more_paths_keep_the_mean_and_cut_the_noise() {
             },
             ..Default::default()
         };
-        let ratio = compare_paths(&scene, one, 1000);
+        let ratio = compare_paths(&scene, one, 1000, all);
         assert!(
             lo < ratio && ratio < hi,
             "Sobol {sobol}: variance ratio {ratio}"
@@ -94,24 +95,55 @@ fn more_paths_keep_the_mean_and_cut_the_noise() {
     }
 }
 
-/// 1 against 8 paths over `n` iterations (the checks above); returns the
-/// ratio of the flagged pixels' summed variances.
-fn compare_paths(scene: &Scene, one: IterationSettings, n: u64) -> f64 {
+/// The pixels flagged for the light alone (its edge on the ceiling, seen
+/// straight, no mirror or glass first): the same mean with 8 paths, and
+/// the light's coverage of the pixel, the one noise they have from the
+/// chain, falls to 0.126 of one path's over their 15 pixels (independent
+/// camera samples; 1/8 if every ray were independent; asked under 0.25).
+#[test]
+fn the_lights_edge_gets_the_rays_too() {
+    let scene = cornell();
+    let one = IterationSettings {
+        width: 32,
+        height: 32,
+        seed: 9,
+        camera_sampler: Sequence::Independent,
+        ..Default::default()
+    };
+    let light_only = |scene: &Scene, s: &IterationSettings, p: u32| {
+        sees_light(scene, s, p) && !sees_delta_first(scene, s, p)
+    };
+    let ratio = compare_paths(&scene, one, 1000, light_only);
+    assert!(ratio < 0.25, "variance ratio {ratio}");
+}
+
+/// 1 against 8 paths over `n` iterations (the checks above): the pixels
+/// that give no more rays are the same bits; returns the ratio of the
+/// summed variances of the pixels `pick` names (some of them, at least 10
+/// with a variance to cut).
+fn compare_paths(
+    scene: &Scene,
+    one: IterationSettings,
+    n: u64,
+    pick: impl Fn(&Scene, &IterationSettings, u32) -> bool,
+) -> f64 {
     let eight = IterationSettings {
         specular_paths: 8,
         ..one
     };
     let (a, b) = (ld_passes(scene, &one, n), ld_passes(scene, &eight, n));
-    let flagged: Vec<usize> = (0..1024)
-        .filter(|&p| sees_delta_first(scene, &one, p as u32))
-        .collect();
+    let flagged: Vec<usize> = (0..1024).filter(|&p| pick(scene, &one, p as u32)).collect();
+    let noisy = flagged
+        .iter()
+        .filter(|&&p| a.iter().any(|ld| ld[p] != a[0][p]))
+        .count();
     assert!(
-        flagged.len() > 50,
-        "{} pixels see glass or a mirror",
+        noisy >= 10,
+        "{} pixels picked, {noisy} of them noisy",
         flagged.len()
     );
     for p in 0..1024 {
-        if !flagged.contains(&p) {
+        if !gives_more_rays(scene, &one, p as u32) {
             for it in 0..n as usize {
                 assert_eq!(a[it][p].to_bits(), b[it][p].to_bits(), "pixel {p}");
             }
