@@ -354,7 +354,7 @@ fn the_bound_covers_its_confidence_in_a_white_furnace_with_adaptive_photons() {
 /// With the camera samples from each pixel's Sobol sequences (the
 /// default), a pixel's iterations are stratified, successive ones differ
 /// more than independent ones would, and the noise estimate from their
-/// differences overstates the noise of their mean (1.94x at 32
+/// differences overstates the noise of their mean (1.40-1.43x at 32
 /// iterations, `the_noise_estimate_matches_the_spread_of_independent_renders`):
 /// the bound is a looser one, so only the window's lower side holds it.
 /// Measured on cornell-box, 6 seeds: 0.925 at 0.9 of 1,214 pixels (the
