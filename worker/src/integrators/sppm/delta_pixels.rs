@@ -15,8 +15,10 @@ use std::sync::{Arc, Weak};
 
 /// The last mask made, and what it was made for. The scene is held weakly
 /// and compared by address: a `Weak` keeps the allocation, so the address
-/// cannot be another scene's while it is held; a scene moved to a shutter
-/// time (motion blur) is a new `Arc`, and so a new mask.
+/// cannot be another scene's while it is held. The worker asks with the
+/// scene at rest, not the one moved to an iteration's shutter time (a new
+/// `Arc` every iteration): the test need only be a fixed function of the
+/// pixel.
 #[derive(Default)]
 pub struct DeltaPixels {
     kept: Option<(Key, Arc<[bool]>)>,

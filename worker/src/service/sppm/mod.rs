@@ -33,6 +33,10 @@ fn camera(
     delta: &Mutex<sppm::DeltaPixels>,
 ) -> (Arc<Scene>, Vec<sppm::VisiblePoint>, Vec<f32>) {
     let s = &job.settings;
+    // Which pixels give more rays, from the scene at rest: any fixed
+    // function of the pixel keeps the mean, and this one is then made once
+    // a render even where the scene moves every iteration.
+    let delta = delta.lock().unwrap().of(&scene, s, job.ld_rows.clone());
     // Motion blur: this iteration's one shutter time.
     let scene = match s.shutter {
         Some((open, close)) if scene.is_animated() => {
@@ -41,7 +45,6 @@ fn camera(
         }
         _ => scene,
     };
-    let delta = delta.lock().unwrap().of(&scene, s, job.ld_rows.clone());
     let (points, ld) = sppm::camera_pass_masked(
         &scene,
         s,
