@@ -234,7 +234,15 @@ fn pixel_rays(
     vps: &mut Vec<VisiblePoint>,
 ) -> Vec3 {
     let mut sum: Option<Vec3> = None;
-    for ray in 0..s.eye_rays {
+    // A ray past the points gives only Ld: where this worker does not own
+    // the pixel's Ld it gives nothing, so it is not traced (each ray has
+    // streams of its own, so the others are the same bits).
+    let rays = if want_ld {
+        s.eye_rays
+    } else {
+        s.eye_points.min(s.eye_rays)
+    };
+    for ray in 0..rays {
         let path = |camera: u64, want: bool| {
             if s.eye_rays == 1 {
                 camera_path(scene, s, camera, iteration, pixel, want)

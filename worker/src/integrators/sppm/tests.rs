@@ -329,6 +329,18 @@ fn footprints_are_the_pixels_and_choose_the_unset_radii() {
     assert_eq!(small.radius(1e-9), 0.05 / 1024.0);
 }
 
+/// 16 x 16 pixels, four eye rays a pixel, the first two leaving points.
+fn four_rays_two_points() -> IterationSettings {
+    IterationSettings {
+        width: 16,
+        height: 16,
+        seed: 11,
+        eye_rays: 4,
+        eye_points: 2,
+        ..Default::default()
+    }
+}
+
 /// More eye rays a region (`eye_rays` 4, the first `eye_points` 2 leaving
 /// a point each), in the furnace of [`furnace_photon_pass`]: every pixel
 /// has its two points, in pixel order; the Ld is the mean of the four
@@ -342,14 +354,7 @@ fn more_eye_rays_keep_the_furnace() {
         "furnace.gltf",
         &sppm_tests::gltf::furnace(albedo as f32, 1.0),
     );
-    let s = IterationSettings {
-        width: 16,
-        height: 16,
-        seed: 11,
-        eye_rays: 4,
-        eye_points: 2,
-        ..Default::default()
-    };
+    let s = four_rays_two_points();
     let (points, ld) = camera_pass(&scene, &s, 3, 3, 0..s.height);
     assert_eq!(points.len(), 512, "two points a pixel");
     assert!(points.windows(2).all(|w| w[0].pixel <= w[1].pixel));
@@ -381,4 +386,22 @@ fn more_eye_rays_keep_the_furnace() {
         "photon radiance {m} vs {want} (se {se})"
     );
     assert!(4.0 * se < 0.03 * want, "too noisy to test: se {se}");
+}
+
+/// A worker that owns only some rows' Ld (`eye_rays` 4, `eye_points` 2)
+/// skips the rays past the points elsewhere, and gives the same points,
+/// and the same Ld for its rows, as the pass that owns every row.
+#[test]
+fn rays_past_the_points_are_only_traced_for_the_rows_ld() {
+    let scene = scene_from_json("furnace.gltf", &sppm_tests::gltf::furnace(0.5, 1.0));
+    let s = four_rays_two_points();
+    let (all, ld_all) = camera_pass(&scene, &s, 3, 3, 0..s.height);
+    let (part, ld_part) = camera_pass(&scene, &s, 3, 3, 5..9);
+    assert_eq!(all.len(), part.len());
+    let same = |a: &VisiblePoint, b: &VisiblePoint| format!("{a:?}") == format!("{b:?}");
+    assert!(
+        all.iter().zip(&part).all(|(a, b)| same(a, b)),
+        "the same points"
+    );
+    assert_eq!(ld_part[..], ld_all[5 * 16 * 3..9 * 16 * 3]);
 }
