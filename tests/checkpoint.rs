@@ -151,7 +151,10 @@ fn damaged_checkpoints_are_refused_by_name() {
     // The current format, numerics 3 (before the light's edge got the
     // specular paths' rays).
     let n3 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-n3.ckpt")).unwrap();
-    let cases: [(&str, Vec<u8>, &[&str], &str); 24] = [
+    // Numerics 4 (before more eye rays a pixel shared the light's and the
+    // mirrors' chains with the specular paths).
+    let n4 = std::fs::read(procs::repo().join("tests/data/cornell-16x16-it2-n4.ckpt")).unwrap();
+    let cases: [(&str, Vec<u8>, &[&str], &str); 25] = [
         ("version 2", v2, &["--width", "16"], "format version 2"),
         ("version 3", v3, &["--width", "16"], "format version 3"),
         ("version 4", v4, &["--width", "16"], "format version 4"),
@@ -168,7 +171,13 @@ fn damaged_checkpoints_are_refused_by_name() {
             "numerics 3",
             n3,
             &["--width", "16"],
-            "the numerics (version 3 in the checkpoint, 4 now)",
+            "the numerics (version 3 in the checkpoint, 5 now)",
+        ),
+        (
+            "numerics 4",
+            n4,
+            &["--width", "16"],
+            "the numerics (version 4 in the checkpoint, 5 now)",
         ),
         (
             "numerics",

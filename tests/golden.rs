@@ -239,6 +239,9 @@ fn renders() -> Vec<Render> {
 
 /// The pinned hashes, by render name and file; 1, 2, 4, 7 and 16 workers
 /// agree, with and without the aggregation tree.
+/// The big iterations' since more eye rays a pixel share the chains of a
+/// pixel that sees the light straight or a mirror or glass first with its
+/// specular paths (numerics 5; before: a7f60bc9 / fb7818f7).
 /// SPPM and PPM with one stratum since a pixel that sees the light
 /// straight averages the emission seen straight over the 8 eye rays of
 /// `--specular-paths` too (numerics 4; before: sppm 9246ece5 / 6e533f3b,
@@ -273,10 +276,10 @@ const EXPECTED: &[(&str, &str, &str)] = &[
     ("sppm-16-tree", "error.exr", "1fc2c732f9a77f98"),
     ("sppm-7-tree", "exr", "acd117c8051332e7"),
     ("sppm-7-tree", "error.exr", "1fc2c732f9a77f98"),
-    ("sppm-big-1", "exr", "a7f60bc99f7f419c"),
-    ("sppm-big-1", "error.exr", "fb7818f7b2fca4c9"),
-    ("sppm-big-2", "exr", "a7f60bc99f7f419c"),
-    ("sppm-big-2", "error.exr", "fb7818f7b2fca4c9"),
+    ("sppm-big-1", "exr", "5e9e2278eb52b88a"),
+    ("sppm-big-1", "error.exr", "ba2f2d4f0d040c38"),
+    ("sppm-big-2", "exr", "5e9e2278eb52b88a"),
+    ("sppm-big-2", "error.exr", "ba2f2d4f0d040c38"),
     // PPM's direct light along new eye rays, and 16 strata a pixel
     // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
     ("ppm-1", "exr", "9983ca0257783d66"),
@@ -302,11 +305,13 @@ const EXPECTED: &[(&str, &str, &str)] = &[
 /// 3: the big iterations' renders joined it (`--radius-photons`,
 /// `--eye-rays`, `--eye-points`); the others' bytes did not change.
 /// 4: the light's edge gets the specular paths' rays.
+/// 5: more eye rays a pixel share its chains with the specular paths.
 const NUMERICS: &[(u32, &str)] = &[
     (1, "5452f9f20675831c"),
     (2, "06514685f21c4ce9"),
     (3, "19ae6c8487aff23f"),
     (4, "1072b3ac38c68a1f"),
+    (5, "39570a624bbcf899"),
 ];
 
 /// The table's fingerprint, as `NUMERICS` holds it.

@@ -38,7 +38,7 @@ pub const PROTOCOL_VERSION: u32 = 21;
 /// coordinator's is refused (its photons would add up to neither build's
 /// image); a checkpoint holds it in its identity, so a build whose images
 /// differ does not resume it.
-pub const NUMERICS_VERSION: u32 = 4;
+pub const NUMERICS_VERSION: u32 = 5;
 
 /// The most pixels an image has, and the most regions an SPPM/PPM grid
 /// has: 2^25, 8K UHD (7680 x 4320) and a little more. The coordinator

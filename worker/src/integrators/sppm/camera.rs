@@ -10,7 +10,7 @@
 //! mean instead of keeping one eye ray's value for the whole render.
 //! A pixel whose centre ray meets a mirror or glass first, or that sees a
 //! light straight, averages the emission seen straight and along mirrors
-//! and glass over `specular_paths` rays ([`specular_ld`]).
+//! and glass over `specular_paths` rays and its eye rays ([`more_chains`]).
 //! With `eye_rays` over 1 (big iterations), every pixel traces that many
 //! camera paths ([`eye_ray`]): its Ld is their mean, and the first
 //! `eye_points` leave a visible point each in the pixel's region, whose
@@ -171,30 +171,30 @@ pub fn gives_more_rays(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool
     sees_delta_first(scene, s, pixel) || sees_light(scene, s, pixel)
 }
 
-/// The direct light of a pixel that gives more rays ([`gives_more_rays`]), from its
-/// visible point's path's `t`: that path's Ld with its delta-chain part
-/// (emission seen straight or through mirrors and glass) replaced by the
-/// mean of its own and `s.specular_paths - 1` more camera rays' chains.
-/// Each chain is an unbiased estimate of that part of the pixel, so the
-/// mean is one with `1 / paths` of its variance. What it is for: a small
-/// light seen through glass covers a small part of such a pixel, and one
-/// path an iteration finds it as a rare, bright hit (a Poisson count over
-/// the render); more rays multiply the hits. They follow the delta chain
+/// The delta-chain parts (emission seen straight or through mirrors and
+/// glass) of `s.specular_paths - 1` more camera rays of a pixel that gives
+/// more rays ([`gives_more_rays`]), added in turn to `chains` (the sum of
+/// its eye rays' own chains). Each chain is an unbiased estimate of that
+/// part of the pixel, so the mean of all of them is one with 1 / (eye
+/// rays + paths - 1) of one's variance. What it is for: a small light seen
+/// through glass covers a small part of such a pixel, and one path an
+/// iteration finds it as a rare, bright hit (a Poisson count over the
+/// render); more rays multiply the hits. They follow the delta chain
 /// alone, the cheap part. Their numbers come from `(seed, iteration,
 /// pixel * 256 + ray)` (and, with Sobol camera samples, from the pixel's
 /// own further sequences, indexed by `iteration * (paths - 1) + ray - 1`,
 /// so that they are stratified over the render).
-pub fn specular_ld(
+fn more_chains(
     scene: &Scene,
     s: &IterationSettings,
     iteration: u64,
     pixel: u32,
-    t: &Traced,
+    chains: Vec3,
 ) -> Vec3 {
     let (px, py) = (pixel % s.width, pixel / s.width);
     let size = (s.width, s.height);
     let extra = s.specular_paths - 1;
-    let mut chains = finite(t.chain);
+    let mut chains = chains;
     for ray in 1..=extra {
         let index = (pixel as u64) << 8 | ray as u64;
         let mut rng = Stream::new(s.seed, Purpose::SppmLdPath, iteration, index);
@@ -207,7 +207,7 @@ pub fn specular_ld(
         };
         chains += finite(delta_chain_emission(scene, o, d, s.max_depth, &mut rng));
     }
-    finite(t.ld - t.chain) + chains / s.specular_paths as f32
+    chains
 }
 
 /// A path's Ld, or zero if it is not finite (one bad path must not poison
@@ -218,12 +218,13 @@ fn finite(l: Vec3) -> Vec3 {
 }
 
 /// The `s.eye_rays` camera paths of `pixel`: the first `s.eye_points`'
-/// visible points pushed onto `vps` if `want_points`, and if `want_ld` the mean of their Ld
-/// (else zero). Each path's Ld is an unbiased estimate of the pixel's, so
-/// their mean has 1 / eye_rays of one's variance; the first's delta-chain
-/// part is averaged over `s.specular_paths` rays where the pixel sees a
-/// mirror or glass first or a light straight (`delta_first`, asked only
-/// if `want_ld`).
+/// visible points pushed onto `vps` if `want_points`, and if `want_ld` the
+/// mean of their Ld (else zero). Each path's Ld is an unbiased estimate of
+/// the pixel's, so their mean has 1 / eye_rays of one's variance. Where
+/// the pixel sees a mirror or glass first or a light straight
+/// (`delta_first`, asked only if `want_ld`), the Ld's delta-chain part is
+/// instead the mean of every eye ray's chain and the `s.specular_paths -
+/// 1` more rays' ([`more_chains`]), and the rest the eye rays' mean.
 fn pixel_rays(
     scene: &Scene,
     s: &IterationSettings,
@@ -233,7 +234,11 @@ fn pixel_rays(
     delta_first: impl Fn() -> bool,
     vps: &mut Vec<VisiblePoint>,
 ) -> Vec3 {
-    let mut sum: Option<Vec3> = None;
+    // The first as it is (0 + x would turn a -0 into +0).
+    let add = |sum: &mut Option<Vec3>, l: Vec3| *sum = Some(sum.map_or(l, |a| a + l));
+    let delta = want_ld && delta_first();
+    // The Ld (its part off the delta chain if `delta`), and the chains.
+    let (mut sum, mut chains): (Option<Vec3>, Option<Vec3>) = (None, None);
     // A ray past the points gives only Ld: where this worker does not own
     // the pixel's Ld it gives nothing, so it is not traced (each ray has
     // streams of its own, so the others are the same bits).
@@ -264,23 +269,28 @@ fn pixel_rays(
             let t = path(camera_iteration, want_ld);
             (t, t.vp)
         };
-        if want_ld {
-            let l = if ray == 0 && delta_first() {
-                specular_ld(scene, s, iteration, pixel, &t)
-            } else {
-                finite(t.ld)
-            };
-            // The first as it is (0 + x would turn a -0 into +0).
-            sum = Some(sum.map_or(l, |a| a + l));
+        if delta {
+            add(&mut sum, finite(t.ld - t.chain));
+            add(&mut chains, finite(t.chain));
+        } else if want_ld {
+            add(&mut sum, finite(t.ld));
         }
         if want_points && ray < s.eye_points {
             vps.extend(vp.filter(|v| v.beta.is_finite() && v.p.is_finite()));
         }
     }
-    match sum {
-        Some(l) if s.eye_rays > 1 => l / s.eye_rays as f32,
+    let k = s.eye_rays;
+    let ld = match sum {
+        Some(l) if k > 1 => l / k as f32,
         Some(l) => l,
-        None => Vec3::ZERO,
+        None => return Vec3::ZERO,
+    };
+    match chains {
+        Some(c) if delta => {
+            let paths = (s.specular_paths + k - 1) as f32;
+            ld + more_chains(scene, s, iteration, pixel, c) / paths
+        }
+        _ => ld,
     }
 }
 

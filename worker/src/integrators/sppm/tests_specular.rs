@@ -1,5 +1,5 @@
 //! `--specular-paths`: the further camera rays of a pixel that sees a
-//! mirror or glass (`camera::specular_ld`), on cornell-box, whose ceiling
+//! mirror or glass (`camera::more_chains`), on cornell-box, whose ceiling
 //! light is seen in a mirror sphere and through a glass one.
 
 use super::camera::{gives_more_rays, sees_delta_first, sees_light};
@@ -103,18 +103,26 @@ fn more_paths_keep_the_mean_and_cut_the_noise() {
 #[test]
 fn the_lights_edge_gets_the_rays_too() {
     let scene = cornell();
-    let one = IterationSettings {
+    let ratio = compare_paths(&scene, independent_32(1), 1000, light_only);
+    assert!(ratio < 0.25, "variance ratio {ratio}");
+}
+
+/// 32 x 32, seed 9, independent camera samples, `paths` specular paths.
+fn independent_32(paths: u32) -> IterationSettings {
+    IterationSettings {
         width: 32,
         height: 32,
         seed: 9,
         camera_sampler: Sequence::Independent,
+        specular_paths: paths,
         ..Default::default()
-    };
-    let light_only = |scene: &Scene, s: &IterationSettings, p: u32| {
-        sees_light(scene, s, p) && !sees_delta_first(scene, s, p)
-    };
-    let ratio = compare_paths(&scene, one, 1000, light_only);
-    assert!(ratio < 0.25, "variance ratio {ratio}");
+    }
+}
+
+/// The pixels flagged for the light alone: seen straight, no mirror or
+/// glass first.
+fn light_only(scene: &Scene, s: &IterationSettings, p: u32) -> bool {
+    sees_light(scene, s, p) && !sees_delta_first(scene, s, p)
 }
 
 /// 1 against 8 paths over `n` iterations (the checks above): the pixels
@@ -131,6 +139,35 @@ fn compare_paths(
         specular_paths: 8,
         ..one
     };
+    compare_ld(scene, (one, eight), n, pick)
+}
+
+/// More eye rays keep the light's edge's chains: with 4 eye rays a pixel
+/// (1 point) and 8 specular paths, the 15 pixels flagged for the light
+/// alone have the mean of 1 eye ray's (within 4 standard errors) and
+/// their chains are averaged over all 11 rays: the summed variance is
+/// about 8 / 11 of one eye ray's (asked under 0.9). Averaging the 8 paths'
+/// mean with 3 single eye rays' chains, as the pass did before, gives
+/// (1/8 + 3) / 16 = 0.195 against 0.125: 1.56 of one eye ray's.
+#[test]
+fn more_eye_rays_share_the_chains() {
+    let scene = cornell();
+    let one = independent_32(8);
+    let four = IterationSettings { eye_rays: 4, ..one };
+    let ratio = compare_ld(&scene, (one, four), 1000, light_only);
+    assert!(ratio < 0.9, "variance ratio {ratio}");
+}
+
+/// The Ld of settings `a` against `b` over `n` iterations: the same mean
+/// over the pixels `pick` names (some of them, at least 10 with a variance
+/// to cut), and, with the same eye rays, the same bits at the pixels that
+/// give no more rays; returns `b`'s summed per-pixel variance over `a`'s.
+fn compare_ld(
+    scene: &Scene,
+    (one, eight): (IterationSettings, IterationSettings),
+    n: u64,
+    pick: impl Fn(&Scene, &IterationSettings, u32) -> bool,
+) -> f64 {
     let (a, b) = (ld_passes(scene, &one, n), ld_passes(scene, &eight, n));
     let flagged: Vec<usize> = (0..1024).filter(|&p| pick(scene, &one, p as u32)).collect();
     let noisy = flagged
@@ -143,7 +180,7 @@ fn compare_paths(
         flagged.len()
     );
     for p in 0..1024 {
-        if !gives_more_rays(scene, &one, p as u32) {
+        if one.eye_rays == eight.eye_rays && !gives_more_rays(scene, &one, p as u32) {
             for it in 0..n as usize {
                 assert_eq!(a[it][p].to_bits(), b[it][p].to_bits(), "pixel {p}");
             }
@@ -169,7 +206,7 @@ fn compare_paths(
     };
     let (pa, pb) = (pixel_var(&a), pixel_var(&b));
     eprintln!(
-        "Camera sampler {:?}, flagged {}: total Ld {ma:.4} (1 path) vs {mb:.4} (8), se {se:.4}; pixel variance {pa:.4} vs {pb:.4} ({:.3})",
+        "Camera sampler {:?}, flagged {}: total Ld {ma:.4} vs {mb:.4}, se {se:.4}; pixel variance {pa:.4} vs {pb:.4} ({:.3})",
         one.camera_sampler,
         flagged.len(),
         pb / pa
