@@ -168,6 +168,8 @@ fn bad_command_line_values_are_refused() {
         ("--camera-sampler", "halton"),
         ("--specular-paths", "0"),
         ("--specular-paths", "257"),
+        ("--edge-paths", "0"),
+        ("--edge-paths", "257"),
         ("--eye-rays", "0"),
         ("--eye-rays", "257"),
         ("--eye-points", "0"),

@@ -122,18 +122,19 @@ fn the_render_stops_at_the_error_target() {
 /// standard deviations. These renders take independent camera samples;
 /// with the default Sobol ones the estimate overstates the noise, as it
 /// must where successive iterations are stratified against each other:
-/// measured with numerics 4 (the light's edge averaged over the specular
-/// paths' rays) at seeds 0-7, 8-15, 16-23 and 24-31, the estimate is
-/// 1.404, 1.412, 1.434 and 1.403 of the spread (mean 1.413, standard
-/// deviation 0.014; with numerics 3 it was 1.94 at seeds 0-7: the light's
-/// edge, stratified by the Sobol samples and estimated as if it were not,
-/// had held much of the overstatement). Asked: between 1.3 and 1.55
-/// (4 standard deviations, doubled), so never below the spread.
+/// measured with numerics 5 (the light's edge averaged over 64 rays) at
+/// seeds 0-7, 8-15, 16-23 and 24-31, the estimate is 1.185, 1.204, 1.210
+/// and 1.193 of the spread (mean 1.198, standard deviation 0.011; with
+/// numerics 4, its edge over the 8 specular paths, 1.404-1.434; with
+/// numerics 3 it was 1.94 at seeds 0-7: the light's edge, stratified by
+/// the Sobol samples and estimated as if it were not, had held much of
+/// the overstatement). Asked: between 1.1 and 1.3 (4 standard
+/// deviations, doubled), so never below the spread.
 #[test]
 fn the_noise_estimate_matches_the_spread_of_independent_renders() {
     let dir = procs::scratch("error-noise");
     let iterations = "32";
-    for (camera, window) in [("independent", 0.85..=1.03), ("sobol", 1.3..=1.55)] {
+    for (camera, window) in [("independent", 0.85..=1.03), ("sobol", 1.1..=1.3)] {
         let ratio = noise_over_spread(&dir, iterations, camera);
         assert!(
             window.contains(&ratio),

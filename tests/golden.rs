@@ -239,9 +239,11 @@ fn renders() -> Vec<Render> {
 
 /// The pinned hashes, by render name and file; 1, 2, 4, 7 and 16 workers
 /// agree, with and without the aggregation tree.
-/// The big iterations' since more eye rays a pixel share the chains of a
-/// pixel that sees the light straight or a mirror or glass first with its
-/// specular paths (numerics 5; before: a7f60bc9 / fb7818f7).
+/// Since a light's edge, seen straight or along mirrors and glass, takes
+/// `--edge-paths` (64; PPM's 16 strata 4 each) and more eye rays a pixel
+/// share its chains with the specular paths (numerics 5; before: sppm
+/// acd117c8 / 1fc2c732, big iterations a7f60bc9 / fb7818f7, ppm 9983ca02
+/// / 63a834fe, one sample 9a722873 / c4f5b021).
 /// SPPM and PPM with one stratum since a pixel that sees the light
 /// straight averages the emission seen straight over the 8 eye rays of
 /// `--specular-paths` too (numerics 4; before: sppm 9246ece5 / 6e533f3b,
@@ -264,37 +266,37 @@ fn renders() -> Vec<Render> {
 /// footprints: sppm 4583d06e / fac316d4, ppm 4d0ca249 / 3f3d2ff1, one
 /// sample fa423ce3 / b4c9fe86, caustic disk 3676e83a).
 const EXPECTED: &[(&str, &str, &str)] = &[
-    ("sppm-1", "exr", "acd117c8051332e7"),
-    ("sppm-1", "error.exr", "1fc2c732f9a77f98"),
-    ("sppm-2", "exr", "acd117c8051332e7"),
-    ("sppm-2", "error.exr", "1fc2c732f9a77f98"),
-    ("sppm-4", "exr", "acd117c8051332e7"),
-    ("sppm-4", "error.exr", "1fc2c732f9a77f98"),
-    ("sppm-16", "exr", "acd117c8051332e7"),
-    ("sppm-16", "error.exr", "1fc2c732f9a77f98"),
-    ("sppm-16-tree", "exr", "acd117c8051332e7"),
-    ("sppm-16-tree", "error.exr", "1fc2c732f9a77f98"),
-    ("sppm-7-tree", "exr", "acd117c8051332e7"),
-    ("sppm-7-tree", "error.exr", "1fc2c732f9a77f98"),
-    ("sppm-big-1", "exr", "5e9e2278eb52b88a"),
-    ("sppm-big-1", "error.exr", "ba2f2d4f0d040c38"),
-    ("sppm-big-2", "exr", "5e9e2278eb52b88a"),
-    ("sppm-big-2", "error.exr", "ba2f2d4f0d040c38"),
+    ("sppm-1", "exr", "a6d244bd34bc4aab"),
+    ("sppm-1", "error.exr", "97e6d55b2552d293"),
+    ("sppm-2", "exr", "a6d244bd34bc4aab"),
+    ("sppm-2", "error.exr", "97e6d55b2552d293"),
+    ("sppm-4", "exr", "a6d244bd34bc4aab"),
+    ("sppm-4", "error.exr", "97e6d55b2552d293"),
+    ("sppm-16", "exr", "a6d244bd34bc4aab"),
+    ("sppm-16", "error.exr", "97e6d55b2552d293"),
+    ("sppm-16-tree", "exr", "a6d244bd34bc4aab"),
+    ("sppm-16-tree", "error.exr", "97e6d55b2552d293"),
+    ("sppm-7-tree", "exr", "a6d244bd34bc4aab"),
+    ("sppm-7-tree", "error.exr", "97e6d55b2552d293"),
+    ("sppm-big-1", "exr", "39aa135560190056"),
+    ("sppm-big-1", "error.exr", "6f01cf9ca564b21f"),
+    ("sppm-big-2", "exr", "39aa135560190056"),
+    ("sppm-big-2", "error.exr", "6f01cf9ca564b21f"),
     // PPM's direct light along new eye rays, and 16 strata a pixel
     // (before: one eye ray a pixel for everything, 885e2655 / 2fcccff2).
-    ("ppm-1", "exr", "9983ca0257783d66"),
-    ("ppm-1", "error.exr", "63a834fe5659d813"),
-    ("ppm-2", "exr", "9983ca0257783d66"),
-    ("ppm-2", "error.exr", "63a834fe5659d813"),
-    ("ppm-1-one-sample", "exr", "9a72287316d4a453"),
-    ("ppm-1-one-sample", "error.exr", "c4f5b021532775bb"),
+    ("ppm-1", "exr", "24a66a11bbb84bf8"),
+    ("ppm-1", "error.exr", "f710ecde52cbdaab"),
+    ("ppm-2", "exr", "24a66a11bbb84bf8"),
+    ("ppm-2", "error.exr", "f710ecde52cbdaab"),
+    ("ppm-1-one-sample", "exr", "44127c90167de9b9"),
+    ("ppm-1-one-sample", "error.exr", "aa6a97d2b67e13d3"),
     ("sppm-caustic-disk-2", "exr", "0e31df9bb49d2008"),
     ("pm-1", "exr", "cffbb3b03dfe6882"),
     ("pm-2", "exr", "cffbb3b03dfe6882"),
     ("pt-1", "exr", "164e8dfe6c39cdb6"),
     ("pt-2", "exr", "164e8dfe6c39cdb6"),
-    ("resume", "exr", "acd117c8051332e7"),
-    ("resume", "error.exr", "1fc2c732f9a77f98"),
+    ("resume", "exr", "a6d244bd34bc4aab"),
+    ("resume", "error.exr", "97e6d55b2552d293"),
 ];
 
 /// Each numerics version (`sppm_proto::NUMERICS_VERSION`) with the blake3
@@ -305,13 +307,14 @@ const EXPECTED: &[(&str, &str, &str)] = &[
 /// 3: the big iterations' renders joined it (`--radius-photons`,
 /// `--eye-rays`, `--eye-points`); the others' bytes did not change.
 /// 4: the light's edge gets the specular paths' rays.
-/// 5: more eye rays a pixel share its chains with the specular paths.
+/// 5: a light's edge takes the edge paths; more eye rays a pixel share
+/// its chains with the specular paths.
 const NUMERICS: &[(u32, &str)] = &[
     (1, "5452f9f20675831c"),
     (2, "06514685f21c4ce9"),
     (3, "19ae6c8487aff23f"),
     (4, "1072b3ac38c68a1f"),
-    (5, "39570a624bbcf899"),
+    (5, "991ef202fc87dfa7"),
 ];
 
 /// The table's fingerprint, as `NUMERICS` holds it.

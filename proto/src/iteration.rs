@@ -109,6 +109,11 @@ pub struct IterationSettings {
     /// iteration if its centre sees a mirror or glass first (1: the
     /// visible point's path alone); at most [`MAX_SPECULAR_PATHS`].
     pub specular_paths: u32,
+    /// Camera paths whose delta-chain emission a region averages if the
+    /// chains of a 3 x 3 grid of rays over it differ (a light's edge seen
+    /// straight or along mirrors and glass); the larger of this and
+    /// `specular_paths`; at most [`MAX_SPECULAR_PATHS`].
+    pub edge_paths: u32,
     /// How a region whose radius is 0 (not chosen yet) chooses one;
     /// `None`: every radius is as the coordinator sends it.
     pub footprint: Option<FootprintRadius>,
@@ -146,6 +151,7 @@ impl Default for IterationSettings {
             photon_sampler: Sequence::Independent,
             camera_sampler: Sequence::Independent,
             specular_paths: 1,
+            edge_paths: 1,
             footprint: None,
             flux: FluxUnit::for_power(1.0),
             eye_rays: 1,

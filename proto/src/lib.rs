@@ -29,7 +29,7 @@ pub mod pb {
 }
 
 /// Bumped whenever a message changes meaning.
-pub const PROTOCOL_VERSION: u32 = 21;
+pub const PROTOCOL_VERSION: u32 = 22;
 
 /// The numerics' version: bumped whenever the bytes of a fixed render
 /// change on purpose (new sampling, new sums; `tests/golden.rs` keeps each

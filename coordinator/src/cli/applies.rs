@@ -33,6 +33,7 @@ pub fn integrators_of(id: &str) -> Option<&'static [Integrator]> {
         | "chain_photons"
         | "camera_sampler"
         | "specular_paths"
+        | "edge_paths"
         | "max_photon_depth"
         | "target_error"
         | "confidence"

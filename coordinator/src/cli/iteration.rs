@@ -77,6 +77,9 @@ pub struct ProgressiveArgs {
     /// SPPM/PPM: in a pixel whose centre sees a mirror or glass, or that sees a light straight, the emission seen straight and along mirrors and glass (a small light through a glass sphere, a light's edge) is averaged over this many camera rays an iteration, the visible point's path and N - 1 more that follow the mirrors and glass alone (1: the path alone; PPM: a pixel's strata share them, each stratum ceil(N / strata)).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub specular_paths: u32,
+    /// SPPM/PPM: in a pixel at a light's edge, seen straight or along mirrors and glass (the emission found by a 3 x 3 grid of rays over the pixel, through its corners, edge midpoints and centre, following mirrors and glass, is not the same for all nine), the same average over this many rays (the larger of this and --specular-paths; PPM: ceil(N / strata) a stratum). Such pixels are few (a light's outline), and their value is the light's coverage of the pixel, which falls only with the rays.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub edge_paths: u32,
     /// SPPM/PPM: photon paths end at their D-th surface (a photon deposits at the diffuse ones after its first, whose
     /// light is direct light's); 0 = unbounded (Russian roulette) [default: --max-depth].
     #[arg(long, value_name = "D")]
@@ -237,6 +240,7 @@ pub fn iteration_settings(c: &CameraArgs, p: &ProgressiveArgs, at: FromScene) ->
         camera_sampler: sequence(p.camera_sampler),
         // Rays a pixel: PPM's strata each trace their own, so they share them.
         specular_paths: p.specular_paths.div_ceil(at.strata * at.strata),
+        edge_paths: p.edge_paths.div_ceil(at.strata * at.strata),
         footprint: match p.initial_radius {
             Some(_) => None,
             None => Some(FootprintRadius {

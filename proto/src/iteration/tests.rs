@@ -18,6 +18,7 @@ fn every_field_set() -> IterationSettings {
         photon_sampler: Sequence::Sobol,
         camera_sampler: Sequence::Sobol,
         specular_paths: 16,
+        edge_paths: 64,
         footprint: Some(FootprintRadius {
             scale: 4.0,
             max: 0.05,
@@ -53,7 +54,7 @@ fn differences_name_every_field() {
     let (a, b) = (IterationSettings::default(), every_field_set());
     let d = a.differences(&b);
     // Every field of the struct differs between the two.
-    assert_eq!(d.len(), 17, "{d:#?}");
+    assert_eq!(d.len(), 18, "{d:#?}");
     assert!(d.iter().any(|l| l.starts_with("--max-photon-depth (0 ")));
     assert!(a.differences(&a).is_empty());
 }
@@ -74,6 +75,7 @@ fn bad_settings_are_refused_by_name() {
     assert!(refused(&|m| m.photon_sampler = 9).contains("photon sampler 9"));
     assert!(refused(&|m| m.camera_sampler = 9).contains("camera sampler 9"));
     assert!(refused(&|m| m.specular_paths = 257).contains("specular paths 257"));
+    assert!(refused(&|m| m.edge_paths = 300).contains("edge paths 300"));
     assert!(refused(&|m| m.flux_exponent = 301).contains("flux exponent 301"));
     assert!(refused(&|m| m.eye_rays = 257).contains("eye rays 257"));
     assert!(refused(&|m| m.eye_points = 2).contains("eye points 2"));
@@ -95,7 +97,9 @@ fn bad_settings_are_refused_by_name() {
     // Unset specular paths (proto3's 0) are the path alone.
     let mut m = good;
     m.specular_paths = 0;
-    assert_eq!(IterationSettings::try_from(&m).unwrap().specular_paths, 1);
+    m.edge_paths = 0;
+    let unset = IterationSettings::try_from(&m).unwrap();
+    assert_eq!((unset.specular_paths, unset.edge_paths), (1, 1));
     m.eye_rays = 0;
     m.eye_points = 0;
     let unset = IterationSettings::try_from(&m).unwrap();

@@ -28,6 +28,8 @@ pub enum SettingsError {
     CameraSampler(i32),
     #[error("specular paths {0} is not within 0..={MAX_SPECULAR_PATHS}")]
     SpecularPaths(u32),
+    #[error("edge paths {0} is not within 0..={MAX_SPECULAR_PATHS}")]
+    EdgePaths(u32),
     #[error("eye rays {0} is not within 0..={MAX_EYE_RAYS}")]
     EyeRays(u32),
     #[error("eye points {0} is not within 0..=eye rays ({1})")]
@@ -115,6 +117,11 @@ impl TryFrom<&pb::IterationSettings> for IterationSettings {
                 n @ 1..=MAX_SPECULAR_PATHS => n,
                 n => return Err(SettingsError::SpecularPaths(n)),
             },
+            edge_paths: match m.edge_paths {
+                0 => 1,
+                n @ 1..=MAX_SPECULAR_PATHS => n,
+                n => return Err(SettingsError::EdgePaths(n)),
+            },
             footprint,
             flux: FluxUnit {
                 exponent: m.flux_exponent,
@@ -159,6 +166,7 @@ impl From<&IterationSettings> for pb::IterationSettings {
             photon_sampler: sequence_pb(s.photon_sampler),
             camera_sampler: sequence_pb(s.camera_sampler),
             specular_paths: s.specular_paths,
+            edge_paths: s.edge_paths,
             footprint_radius: s.footprint.map(|f| pb::FootprintRadius {
                 scale: f.scale,
                 max: f.max,
@@ -215,6 +223,7 @@ impl IterationSettings {
         field!(photon_sampler, "--photon-sampler");
         field!(camera_sampler, "--camera-sampler");
         field!(specular_paths, "--specular-paths");
+        field!(edge_paths, "--edge-paths");
         field!(footprint, "--initial-radius or --radius-footprints");
         field!(flux, "the lights' power (the flux unit)");
         field!(eye_rays, "--eye-rays");

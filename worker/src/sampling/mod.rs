@@ -56,6 +56,9 @@ pub enum Purpose {
     PhotonChainStart = 15,
     /// A camera sample of the denoiser's guides (`--aovs`): `(pixel, sample)`.
     Aov = 16,
+    /// The chains of a pixel's 3 x 3 grid of test rays, fixed for the
+    /// render (`integrators::sppm::chain_paths`): `(0, pixel * 64 + chain)`.
+    SppmPixelTest = 17,
 }
 
 /// A finaliser with full avalanche (the `splitmix64` / murmur3 mixer).

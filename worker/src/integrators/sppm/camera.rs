@@ -171,10 +171,78 @@ pub fn gives_more_rays(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool
     sees_delta_first(scene, s, pixel) || sees_light(scene, s, pixel)
 }
 
+/// The image points of a pixel's test rays, from its corner: its corners,
+/// edge midpoints and centre, row by row.
+const GRID: [(f32, f32); 9] = [
+    (0.0, 0.0),
+    (0.5, 0.0),
+    (1.0, 0.0),
+    (0.0, 0.5),
+    (0.5, 0.5),
+    (1.0, 0.5),
+    (0.0, 1.0),
+    (0.5, 1.0),
+    (1.0, 1.0),
+];
+
+/// Chains each test ray follows, each with its own lobe choices at glass:
+/// one found a glass pixel's rare path to the light too seldom (on the
+/// caustic at 512², the light seen through the sphere's top kept 23-26%
+/// of the image's squared block error, the light left out; with 4, 9-17%).
+const TEST_CHAINS: usize = 4;
+
+/// The camera rays over which `pixel` averages its Ld's delta-chain part
+/// an iteration (1: its eye rays' own): `s.edge_paths` (if more than
+/// `s.specular_paths`) at a light's edge, where the chains of the
+/// [`GRID`]'s rays through the lens centre are not all the same (a light
+/// seen straight or along mirrors and glass over part of the pixel: its
+/// value is the light's coverage, which falls only with the rays);
+/// else `s.specular_paths` where [`gives_more_rays`]. The grid's chains
+/// ([`TEST_CHAINS`] a ray, 36 in all) draw their mirror and glass lobes
+/// from `(seed, 0, pixel * 64 + chain)` (purpose `SppmPixelTest`), so the
+/// answer is a fixed function of the pixel, as it must be to keep the
+/// mean: choosing by the iteration's own paths would weight them apart.
+/// Its cost is nine rays a pixel, and the 36 chains where one of the rays
+/// meets a mirror, glass or a light (once a render: `DeltaPixels`; on the
+/// caustic at 512², some 1 s of a core).
+pub fn chain_paths(scene: &Scene, s: &IterationSettings, pixel: u32) -> u32 {
+    let (x, y) = ((pixel % s.width) as f32, (pixel / s.width) as f32);
+    let rays = GRID.map(|(dx, dy)| centre_ray(scene, s, x + dx, y + dy));
+    let (mut light, mut delta) = (false, false);
+    for &(o, d) in &rays {
+        if let Some(hit) = scene.intersect(o, d, f32::INFINITY) {
+            let m = scene.material_of(hit.tri);
+            light |= m.is_emissive();
+            delta |= m.kind.is_delta();
+        }
+    }
+    let (p, edge) = (s.specular_paths, s.edge_paths);
+    if edge > p && (light || delta) {
+        let chain = |k: usize| {
+            let (o, d) = rays[k % GRID.len()];
+            let index = (pixel as u64) << 6 | k as u64;
+            let mut rng = Stream::new(s.seed, Purpose::SppmPixelTest, 0, index);
+            finite(delta_chain_emission(scene, o, d, s.max_depth, &mut rng))
+        };
+        let mut chains = (0..GRID.len() * TEST_CHAINS).map(chain);
+        let first = chains.next();
+        if chains.any(|c| Some(c) != first) {
+            return edge;
+        }
+    }
+    // The centre's test is `sees_delta_first`'s; a light seen by any ray
+    // is `sees_light`'s.
+    if p > 1 && (light || sees_delta_first(scene, s, pixel)) {
+        p
+    } else {
+        1
+    }
+}
+
 /// The delta-chain parts (emission seen straight or through mirrors and
-/// glass) of `s.specular_paths - 1` more camera rays of a pixel that gives
-/// more rays ([`gives_more_rays`]), added in turn to `chains` (the sum of
-/// its eye rays' own chains). Each chain is an unbiased estimate of that
+/// glass) of `paths - 1` more camera rays of a pixel that gives more rays
+/// ([`chain_paths`]), added in turn to `chains` (the sum of its eye rays'
+/// own chains). Each chain is an unbiased estimate of that
 /// part of the pixel, so the mean of all of them is one with 1 / (eye
 /// rays + paths - 1) of one's variance. What it is for: a small light seen
 /// through glass covers a small part of such a pixel, and one path an
@@ -187,13 +255,12 @@ pub fn gives_more_rays(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool
 fn more_chains(
     scene: &Scene,
     s: &IterationSettings,
-    iteration: u64,
-    pixel: u32,
+    (iteration, pixel, paths): (u64, u32, u32),
     chains: Vec3,
 ) -> Vec3 {
     let (px, py) = (pixel % s.width, pixel / s.width);
     let size = (s.width, s.height);
-    let extra = s.specular_paths - 1;
+    let extra = paths - 1;
     let mut chains = chains;
     for ray in 1..=extra {
         let index = (pixel as u64) << 8 | ray as u64;
@@ -221,22 +288,23 @@ fn finite(l: Vec3) -> Vec3 {
 /// visible points pushed onto `vps` if `want_points`, and if `want_ld` the
 /// mean of their Ld (else zero). Each path's Ld is an unbiased estimate of
 /// the pixel's, so their mean has 1 / eye_rays of one's variance. Where
-/// the pixel sees a mirror or glass first or a light straight
-/// (`delta_first`, asked only if `want_ld`), the Ld's delta-chain part is
-/// instead the mean of every eye ray's chain and the `s.specular_paths -
-/// 1` more rays' ([`more_chains`]), and the rest the eye rays' mean.
+/// the pixel gives P rays over 1 (`chain_paths`, asked only if `want_ld`:
+/// [`chain_paths`]), the Ld's delta-chain part is instead the mean of
+/// every eye ray's chain and the P - 1 more rays' ([`more_chains`]), and
+/// the rest the eye rays' mean.
 fn pixel_rays(
     scene: &Scene,
     s: &IterationSettings,
     (camera_iteration, iteration): (u64, u64),
     pixel: u32,
     (want_ld, want_points): (bool, bool),
-    delta_first: impl Fn() -> bool,
+    chain_paths: impl Fn() -> u32,
     vps: &mut Vec<VisiblePoint>,
 ) -> Vec3 {
     // The first as it is (0 + x would turn a -0 into +0).
     let add = |sum: &mut Option<Vec3>, l: Vec3| *sum = Some(sum.map_or(l, |a| a + l));
-    let delta = want_ld && delta_first();
+    let paths = if want_ld { chain_paths() } else { 1 };
+    let delta = paths > 1;
     // The Ld (its part off the delta chain if `delta`), and the chains.
     let (mut sum, mut chains): (Option<Vec3>, Option<Vec3>) = (None, None);
     // A ray past the points gives only Ld: where this worker does not own
@@ -287,8 +355,8 @@ fn pixel_rays(
     };
     match chains {
         Some(c) if delta => {
-            let paths = (s.specular_paths + k - 1) as f32;
-            ld + more_chains(scene, s, iteration, pixel, c) / paths
+            let n = (paths + k - 1) as f32;
+            ld + more_chains(scene, s, (iteration, pixel, paths), c) / n
         }
         _ => ld,
     }
@@ -334,19 +402,21 @@ pub fn camera_pass_rows(
     )
 }
 
-/// [`camera_pass_rows`] with the pixels of `ld_rows` that see a mirror or
-/// glass first given (`delta`, row-major from `ld_rows.start`, as
-/// [`super::DeltaPixels::of`] keeps it for a render) rather than traced
-/// again; `None` traces them. The same points and Ld either way.
+/// [`camera_pass_rows`] with the rays each pixel of `ld_rows` averages its
+/// chain over given (`delta`, [`chain_paths`] row-major from
+/// `ld_rows.start`, as [`super::DeltaPixels::of`] keeps it for a render)
+/// rather than traced again; `None` traces them. The same points and Ld
+/// either way.
 pub fn camera_pass_masked(
     scene: &Scene,
     s: &IterationSettings,
     (camera_iteration, iteration): (u64, u64),
     ld_rows: std::ops::Range<u32>,
     point_rows: std::ops::Range<u32>,
-    delta: Option<&[bool]>,
+    delta: Option<&[u16]>,
 ) -> (Vec<VisiblePoint>, Vec<f32>) {
-    // Only a scene with a mirror or glass has pixels to give more rays.
+    // Only a scene with a mirror, glass or a light has pixels to give more
+    // rays.
     let split = super::delta_pixels::splits(scene, s);
     let delta = delta.filter(|m| m.len() == ld_rows.len() * s.width as usize);
     let rows: Vec<(Vec<VisiblePoint>, Vec<f32>)> = (0..s.height)
@@ -363,11 +433,14 @@ pub fn camera_pass_masked(
                 let pixel = y * s.width + x;
                 let iterations = (camera_iteration, iteration);
                 let wants = (want_ld, want_points);
-                let delta_first = || match delta {
-                    Some(m) => m[(y - ld_rows.start) as usize * s.width as usize + x as usize],
-                    None => split && gives_more_rays(scene, s, pixel),
+                let paths = || match delta {
+                    Some(m) => {
+                        m[(y - ld_rows.start) as usize * s.width as usize + x as usize] as u32
+                    }
+                    None if split => chain_paths(scene, s, pixel),
+                    None => 1,
                 };
-                let l = pixel_rays(scene, s, iterations, pixel, wants, delta_first, &mut vps);
+                let l = pixel_rays(scene, s, iterations, pixel, wants, paths, &mut vps);
                 if want_ld {
                     ld.extend_from_slice(&l.to_array());
                 }

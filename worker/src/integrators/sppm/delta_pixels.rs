@@ -1,12 +1,13 @@
-//! Which pixels average their direct light's delta-chain part over
-//! `specular_paths` rays ([`gives_more_rays`]: a mirror or glass seen
-//! first, or a light seen straight), kept across iterations: the test is a fixed
-//! function of the scene, the image size, the lens and the pixel, so a
-//! render traces its centre rays once rather than once an iteration (53 ms
-//! of a core at 512 x 512, some 4% of a default iteration on cornell-box).
+//! Over how many rays each pixel averages its direct light's delta-chain
+//! part ([`chain_paths`]: `edge_paths` at a light's edge, `specular_paths`
+//! where a mirror or glass is seen first or a light straight, else 1),
+//! kept across iterations: the test is a fixed function of the scene, the
+//! image size, the lens and the pixel, so a render traces its test rays
+//! once rather than once an iteration (the centre ray alone was 53 ms of a
+//! core at 512 x 512, some 4% of a default iteration on cornell-box).
 
 use super::IterationSettings;
-use super::camera::gives_more_rays;
+use super::camera::chain_paths;
 use crate::scene::Scene;
 use crate::scene::camera::Lens;
 use rayon::prelude::*;
@@ -21,7 +22,7 @@ use std::sync::{Arc, Weak};
 /// pixel.
 #[derive(Default)]
 pub struct DeltaPixels {
-    kept: Option<(Key, Arc<[bool]>)>,
+    kept: Option<(Key, Arc<[u16]>)>,
 }
 
 struct Key {
@@ -32,15 +33,15 @@ struct Key {
 }
 
 impl DeltaPixels {
-    /// The mask of `rows` (row-major, `s.width` a row) for this pass, or
-    /// `None` where no pixel gives more rays (one specular path, or no
-    /// mirror, glass or emitter in the scene).
+    /// The rays of each pixel of `rows` (row-major, `s.width` a row) for
+    /// this pass, or `None` where no pixel gives more rays (one specular
+    /// and one edge path, or no mirror, glass or emitter in the scene).
     pub fn of(
         &mut self,
         scene: &Arc<Scene>,
         s: &IterationSettings,
         rows: Range<u32>,
-    ) -> Option<Arc<[bool]>> {
+    ) -> Option<Arc<[u16]>> {
         if !splits(scene, s) {
             return None;
         }
@@ -63,22 +64,24 @@ impl DeltaPixels {
 }
 
 /// Whether any pixel can give more rays: only a scene with a mirror, glass
-/// or an emissive surface, and only with more than one specular path.
+/// or an emissive surface, and only with more than one specular or edge
+/// path.
 pub(super) fn splits(scene: &Scene, s: &IterationSettings) -> bool {
-    s.specular_paths > 1
+    s.specular_paths.max(s.edge_paths) > 1
         && scene
             .materials
             .iter()
             .any(|m| m.kind.is_delta() || m.is_emissive())
 }
 
-/// [`gives_more_rays`] for every pixel of `rows`, row-major.
-pub(super) fn mask(scene: &Scene, s: &IterationSettings, rows: Range<u32>) -> Arc<[bool]> {
-    let rows: Vec<Vec<bool>> = rows
+/// [`chain_paths`] for every pixel of `rows`, row-major (at most
+/// `MAX_SPECULAR_PATHS`, 256, so a `u16` holds it).
+pub(super) fn mask(scene: &Scene, s: &IterationSettings, rows: Range<u32>) -> Arc<[u16]> {
+    let rows: Vec<Vec<u16>> = rows
         .into_par_iter()
         .map(|y| {
             (0..s.width)
-                .map(|x| gives_more_rays(scene, s, y * s.width + x))
+                .map(|x| chain_paths(scene, s, y * s.width + x) as u16)
                 .collect()
         })
         .collect();
@@ -104,6 +107,7 @@ mod tests {
             height: 40,
             seed: 7,
             specular_paths: 8,
+            edge_paths: 32,
             ..Default::default()
         };
         let mut kept = DeltaPixels::default();
@@ -112,13 +116,15 @@ mod tests {
             .of(&scene, &s, rows.clone())
             .expect("the scene has glass");
         assert_eq!(mask.len(), rows.len() * 48);
-        let mut seen = 0;
+        let (mut seen, mut edges) = (0, 0);
         for (i, &m) in mask.iter().enumerate() {
             let pixel = rows.start * 48 + i as u32;
-            assert_eq!(m, gives_more_rays(&scene, &s, pixel), "pixel {pixel}");
-            seen += m as u32;
+            assert_eq!(m as u32, chain_paths(&scene, &s, pixel), "pixel {pixel}");
+            seen += (m == 8) as u32;
+            edges += (m == 32) as u32;
         }
         assert!(seen > 20, "{seen} pixels see a mirror or glass");
+        assert!(edges > 5, "{edges} pixels at a light's edge");
         let again = kept.of(&scene, &s, rows.clone()).unwrap();
         assert!(Arc::ptr_eq(&mask, &again), "made again for the same pass");
         let other_rows = kept.of(&scene, &s, 0..40).unwrap();

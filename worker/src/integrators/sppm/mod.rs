@@ -22,8 +22,8 @@ mod tests_specular;
 
 pub use crate::integrators::visible::VisiblePoint;
 pub use camera::{
-    camera_pass, camera_pass_masked, camera_pass_rows, gives_more_rays, sees_delta_first,
-    sees_light,
+    camera_pass, camera_pass_masked, camera_pass_rows, chain_paths, gives_more_rays,
+    sees_delta_first, sees_light,
 };
 pub use delta_pixels::DeltaPixels;
 pub use grid::Grid;

@@ -2,7 +2,7 @@
 //! mirror or glass (`camera::more_chains`), on cornell-box, whose ceiling
 //! light is seen in a mirror sphere and through a glass one.
 
-use super::camera::{gives_more_rays, sees_delta_first, sees_light};
+use super::camera::{chain_paths, gives_more_rays, sees_delta_first, sees_light};
 use super::*;
 use crate::integrators::camera_ray;
 use crate::integrators::pt::tests::cornell;
@@ -158,10 +158,46 @@ fn more_eye_rays_share_the_chains() {
     assert!(ratio < 0.9, "variance ratio {ratio}");
 }
 
+/// A light's edge gets `edge_paths`: with 64 edge paths and 8 specular
+/// ones, the pixels whose test grid's chains differ (the ceiling light's
+/// outline, and where the light is seen in the mirror and glass spheres)
+/// have the same mean as with 8 (within 4 standard errors), and their
+/// summed variance falls to about 8 / 64 of it (asked under 0.3): their
+/// noise is the light's coverage. Every other pixel is the same bits.
+#[test]
+fn a_lights_edge_gets_the_edge_paths() {
+    let scene = cornell();
+    let eight = independent_32(8);
+    let edge = IterationSettings {
+        edge_paths: 64,
+        ..eight
+    };
+    let at_edge = |scene: &Scene, s: &IterationSettings, p: u32| chain_paths(scene, s, p) == 64;
+    let ratio = compare_ld(&scene, (eight, edge), 1000, at_edge);
+    assert!(ratio < 0.3, "variance ratio {ratio}");
+    // At 128 x 128 the light is several pixels wide: its inside, seen
+    // whole by every test ray, keeps the specular paths.
+    let big = IterationSettings {
+        width: 128,
+        height: 128,
+        ..edge
+    };
+    let light: Vec<u32> = (0..128 * 128)
+        .filter(|&p| sees_light(&scene, &big, p))
+        .map(|p| chain_paths(&scene, &big, p))
+        .collect();
+    let (inside, outline) = (
+        light.iter().filter(|&&n| n == 8),
+        light.iter().filter(|&&n| n == 64),
+    );
+    assert!(inside.count() > 10 && outline.count() > 10, "{light:?}");
+}
+
 /// The Ld of settings `a` against `b` over `n` iterations: the same mean
 /// over the pixels `pick` names (some of them, at least 10 with a variance
 /// to cut), and, with the same eye rays, the same bits at the pixels that
-/// give no more rays; returns `b`'s summed per-pixel variance over `a`'s.
+/// average their chains over as many rays in both; returns `b`'s summed
+/// per-pixel variance over `a`'s.
 fn compare_ld(
     scene: &Scene,
     (one, eight): (IterationSettings, IterationSettings),
@@ -169,7 +205,9 @@ fn compare_ld(
     pick: impl Fn(&Scene, &IterationSettings, u32) -> bool,
 ) -> f64 {
     let (a, b) = (ld_passes(scene, &one, n), ld_passes(scene, &eight, n));
-    let flagged: Vec<usize> = (0..1024).filter(|&p| pick(scene, &one, p as u32)).collect();
+    let flagged: Vec<usize> = (0..1024)
+        .filter(|&p| pick(scene, &eight, p as u32))
+        .collect();
     let noisy = flagged
         .iter()
         .filter(|&&p| a.iter().any(|ld| ld[p] != a[0][p]))
@@ -180,7 +218,10 @@ fn compare_ld(
         flagged.len()
     );
     for p in 0..1024 {
-        if one.eye_rays == eight.eye_rays && !gives_more_rays(scene, &one, p as u32) {
+        let p32 = p as u32;
+        if one.eye_rays == eight.eye_rays
+            && chain_paths(scene, &one, p32) == chain_paths(scene, &eight, p32)
+        {
             for it in 0..n as usize {
                 assert_eq!(a[it][p].to_bits(), b[it][p].to_bits(), "pixel {p}");
             }
