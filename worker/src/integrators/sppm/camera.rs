@@ -10,7 +10,9 @@
 //! mean instead of keeping one eye ray's value for the whole render.
 //! A pixel whose centre ray meets a mirror or glass first, or that sees a
 //! light straight, averages the emission seen straight and along mirrors
-//! and glass over `specular_paths` rays and its eye rays ([`more_chains`]).
+//! and glass over `specular_paths` rays and its eye rays ([`more_chains`]);
+//! one at a light's edge, seen straight or along mirrors and glass, over
+//! `edge_paths` ([`chain_paths`]).
 //! With `eye_rays` over 1 (big iterations), every pixel traces that many
 //! camera paths ([`eye_ray`]): its Ld is their mean, and the first
 //! `eye_points` leave a visible point each in the pixel's region, whose
