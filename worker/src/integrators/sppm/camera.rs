@@ -155,13 +155,11 @@ pub fn sees_delta_first(scene: &Scene, s: &IterationSettings, pixel: u32) -> boo
 /// only the variance the test would have taken out.
 pub fn sees_light(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool {
     let (x, y) = ((pixel % s.width) as f32, (pixel / s.width) as f32);
-    [0.0, 0.5, 1.0].iter().any(|&dy| {
-        [0.0, 0.5, 1.0].iter().any(|&dx| {
-            let (o, d) = centre_ray(scene, s, x + dx, y + dy);
-            scene
-                .intersect(o, d, f32::INFINITY)
-                .is_some_and(|hit| scene.material_of(hit.tri).is_emissive())
-        })
+    GRID.iter().any(|&(dx, dy)| {
+        let (o, d) = centre_ray(scene, s, x + dx, y + dy);
+        scene
+            .intersect(o, d, f32::INFINITY)
+            .is_some_and(|hit| scene.material_of(hit.tri).is_emissive())
     })
 }
 
