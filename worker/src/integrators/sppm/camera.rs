@@ -19,6 +19,7 @@
 //! sums the coordinator divides by their number.
 
 use super::{IterationSettings, Sequence};
+use crate::geometry::Hit;
 use crate::integrators::visible::{
     Traced, VisiblePoint, delta_chain_emission, follow_to_diffuse_parts,
 };
@@ -135,13 +136,19 @@ fn centre_ray(scene: &Scene, s: &IterationSettings, x: f32, y: f32) -> (Vec3, Ve
 pub fn sees_delta_first(scene: &Scene, s: &IterationSettings, pixel: u32) -> bool {
     let (x, y) = ((pixel % s.width) as f32, (pixel / s.width) as f32);
     let (o, d) = centre_ray(scene, s, x + 0.5, y + 0.5);
-    scene.intersect(o, d, f32::INFINITY).is_some_and(|hit| {
-        let uv = scene.surface(&hit).uv;
-        scene
-            .material_of(hit.tri)
-            .bsdf(&scene.textures, uv)
-            .is_delta()
-    })
+    scene
+        .intersect(o, d, f32::INFINITY)
+        .is_some_and(|hit| is_delta_at(scene, &hit))
+}
+
+/// Whether the surface `hit` met scatters by a delta lobe there (its
+/// textures read at the hit): [`sees_delta_first`]'s test of the centre ray.
+fn is_delta_at(scene: &Scene, hit: &Hit) -> bool {
+    let uv = scene.surface(hit).uv;
+    scene
+        .material_of(hit.tri)
+        .bsdf(&scene.textures, uv)
+        .is_delta()
 }
 
 /// Whether some of `pixel` sees an emitter straight: a 3 x 3 grid of
@@ -185,6 +192,9 @@ const GRID: [(f32, f32); 9] = [
     (1.0, 1.0),
 ];
 
+/// The index of the pixel's centre in [`GRID`].
+const CENTRE: usize = 4;
+
 /// Chains each test ray follows, each with its own lobe choices at glass:
 /// one found a glass pixel's rare path to the light too seldom (on the
 /// caustic at 512², the light seen through the sphere's top kept 23-26%
@@ -208,12 +218,15 @@ const TEST_CHAINS: usize = 4;
 pub fn chain_paths(scene: &Scene, s: &IterationSettings, pixel: u32) -> u32 {
     let (x, y) = ((pixel % s.width) as f32, (pixel / s.width) as f32);
     let rays = GRID.map(|(dx, dy)| centre_ray(scene, s, x + dx, y + dy));
-    let (mut light, mut delta) = (false, false);
-    for &(o, d) in &rays {
+    let (mut light, mut delta, mut centre_delta) = (false, false, false);
+    for (i, &(o, d)) in rays.iter().enumerate() {
         if let Some(hit) = scene.intersect(o, d, f32::INFINITY) {
             let m = scene.material_of(hit.tri);
             light |= m.is_emissive();
             delta |= m.kind.is_delta();
+            // The centre ray is `sees_delta_first`'s: its answer, without
+            // tracing that ray again.
+            centre_delta |= i == CENTRE && is_delta_at(scene, &hit);
         }
     }
     let (p, edge) = (s.specular_paths, s.edge_paths);
@@ -232,7 +245,7 @@ pub fn chain_paths(scene: &Scene, s: &IterationSettings, pixel: u32) -> u32 {
     }
     // The centre's test is `sees_delta_first`'s; a light seen by any ray
     // is `sees_light`'s.
-    if p > 1 && (light || sees_delta_first(scene, s, pixel)) {
+    if p > 1 && (light || centre_delta) {
         p
     } else {
         1

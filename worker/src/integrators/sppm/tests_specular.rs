@@ -193,6 +193,31 @@ fn a_lights_edge_gets_the_edge_paths() {
     assert!(inside.count() > 10 && outline.count() > 10, "{light:?}");
 }
 
+/// Without edge paths (`edge_paths` not over `specular_paths`),
+/// `chain_paths` answers `gives_more_rays`'s question from its own grid
+/// (the centre ray's delta test among them) for every pixel of a 64 x 64
+/// cornell-box, where the mirror and glass spheres and the light all
+/// show; and some pixels give each answer.
+#[test]
+fn chain_paths_without_edges_is_gives_more_rays() {
+    let scene = cornell();
+    let s = IterationSettings {
+        width: 64,
+        height: 64,
+        ..independent_32(8)
+    };
+    let mut more = 0;
+    for p in 0..64 * 64 {
+        let want = if gives_more_rays(&scene, &s, p) { 8 } else { 1 };
+        assert_eq!(chain_paths(&scene, &s, p), want, "pixel {p}");
+        more += (want == 8) as u32;
+    }
+    assert!(
+        more > 50 && more < 64 * 64 - 50,
+        "{more} pixels give more rays"
+    );
+}
+
 /// The Ld of settings `a` against `b` over `n` iterations: the same mean
 /// over the pixels `pick` names (some of them, at least 10 with a variance
 /// to cut), and, with the same eye rays, the same bits at the pixels that
