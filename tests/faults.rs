@@ -89,6 +89,33 @@ fn a_stalled_worker_loses_its_batch_and_its_late_answer_is_dropped() {
     );
 }
 
+/// The one worker of a render, stopped past its deadline and resumed:
+/// its late answers are the only ones there are, so they are taken, and
+/// the jobs queued again for them are not sent again (a worker refuses
+/// photons it already holds, which retired the render's one worker).
+/// The render finishes with the same image.
+#[test]
+fn a_lone_stalled_worker_finishes_the_render() {
+    let dir = procs::scratch("fault-lone-stall");
+    let expected = reference(&dir);
+    let a = Worker::start(&["--threads", "1"]);
+    let out = dir.join("lone.exr");
+    let coord = start(&out, &["--connect", &a.addr, "--deadline", "0.5"]);
+    std::thread::sleep(Duration::from_millis(600));
+    signal(a.child.id(), "-STOP");
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(a.child.id(), "-CONT");
+    let (o, stdout) = finish(coord);
+    let counts = procs::worker_counts(&stdout, &a.addr).expect("a summary line for the worker");
+    assert!(counts.late >= 1, "the worker was not marked late: {stdout}");
+    assert_eq!(counts.failed, 0, "{stdout}\n{}", procs::stderr(&o));
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        expected,
+        "the image differs from the fault-free one"
+    );
+}
+
 /// A worker with a token serves no coordinator without it: a clear
 /// Unauthenticated error, and with the token the render works.
 #[test]

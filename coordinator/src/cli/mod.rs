@@ -174,7 +174,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = Integrator::Sppm)]
     pub integrator: Integrator,
     /// Photons per job handed to a worker: only the grain of the scheduling (photon sums are exact integers, so the image
-    /// does not depend on it) [default: pm 16384; SPPM/PPM the iteration's photons over 4 jobs per live worker up to 16 workers, 2 per worker from 32, at least 16384].
+    /// does not depend on it) [default: pm 16384; SPPM/PPM the iteration's photons over 4 jobs per live worker up to 16 workers, 2 per worker from 32, at least 16384 and at most 4194304].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=(1 << 24)))]
     pub photon_batch: Option<u32>,
     /// SPPM/PPM: partials are added up on the way (an aggregation tree), each relay adding at most this many of

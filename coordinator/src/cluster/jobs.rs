@@ -245,8 +245,15 @@ impl<'a, O> Schedule<'a, O> {
     /// (`straggling`): it sorts the jobs done, and each answer comes back
     /// here (some 1,000 times an iteration at 256 workers).
     fn next_job(&mut self, k: usize, straggling: &mut Option<Option<Duration>>) -> Option<usize> {
-        if let Some(j) = self.queue.pop_front() {
-            return Some(j);
+        // A job queued again when its call was late, whose late call then
+        // answered, is done: sent again, it would be traced twice (and a
+        // worker that holds its photons refuses them, which retired the
+        // one worker of a render whose first big jobs passed the initial
+        // deadline).
+        while let Some(j) = self.queue.pop_front() {
+            if self.outputs[j].is_none() {
+                return Some(j);
+            }
         }
         let w = owner(k);
         let limit = straggling

@@ -399,6 +399,26 @@ impl Cluster {
             || self.loading.iter().any(|(a, _)| a == addr)
     }
 
+    /// Whether some worker is on probation: late, its call still out.
+    pub fn on_probation(&self) -> bool {
+        !self.probation.is_empty()
+    }
+
+    /// Resolves once a worker on probation has ended its late call (and
+    /// [`Cluster::refresh`] would take it back); never, with none.
+    pub async fn probation_ends(&self) {
+        if self.probation.is_empty() {
+            return std::future::pending().await;
+        }
+        while !self
+            .probation
+            .iter()
+            .any(|l| l.ended.load(Ordering::SeqCst))
+        {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
     /// When a worker not live now may be: the first resting worker's
     /// next try, or a join wait from now while a worker is still loading
     /// the scene.

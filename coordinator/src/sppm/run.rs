@@ -34,13 +34,22 @@ pub fn snapshot_due(iterations_done: u64, every: Option<u64>) -> bool {
 }
 
 /// Photons per job: `set`, or else [`default_jobs`] for the live
-/// workers, at least [`MIN_JOB_PHOTONS`].
+/// workers, at least [`MIN_JOB_PHOTONS`] and at most [`MAX_JOB_PHOTONS`].
 pub fn job_photons(set: Option<u32>, photons: u64, workers: usize) -> u64 {
     match set {
         Some(b) => b.max(1) as u64,
-        None => (photons / default_jobs(workers)).clamp(crate::settings::MIN_JOB_PHOTONS, 1 << 24),
+        None => (photons / default_jobs(workers))
+            .clamp(crate::settings::MIN_JOB_PHOTONS, MAX_JOB_PHOTONS),
     }
 }
+
+/// The most photons a default job gets. A job's deadline before any has
+/// ended is 300 s (`cluster::Deadline`): one worker of 2 threads took
+/// longer than that over two jobs of 2^24 photons at 16 points a pixel
+/// (cornell-box 256 x 256, 67 M photons an iteration, about 10 us of a
+/// core a photon), and went late on its first iteration. Jobs of 2^22
+/// take a quarter of that.
+pub const MAX_JOB_PHOTONS: u64 = 1 << 22;
 
 /// Jobs an iteration by default: 4 a worker up to 16 workers, tapering to
 /// 2 a worker (one for each call out at once, `cluster::jobs`) from 32 on.
@@ -145,7 +154,7 @@ fn jobs_are_four_per_worker_then_two_past_the_smallest() {
         crate::settings::MIN_JOB_PHOTONS
     );
     assert_eq!(job_photons(None, 256 << 20, 256), 524_288);
-    assert_eq!(job_photons(None, 1 << 40, 1), 1 << 24);
+    assert_eq!(job_photons(None, 1 << 40, 1), MAX_JOB_PHOTONS);
     assert_eq!(job_photons(None, 100, 0), crate::settings::MIN_JOB_PHOTONS);
     let jobs: Vec<u64> = [1, 4, 16, 20, 32, 64, 256].map(default_jobs).to_vec();
     assert_eq!(jobs, [4, 16, 64, 64, 64, 128, 512]);
@@ -310,9 +319,22 @@ async fn attempt(
             tokio::time::sleep_until(due).await;
             continue;
         }
-        if cluster.live() == 0 && cluster.listening() {
-            eprintln!("sppm: no worker left; waiting for one to join (Ctrl-C stops, checkpointed)");
+        // No worker live, but one late (say the one worker of a render,
+        // stalled past its deadline) or one may join: the iteration waits
+        // for it to answer, or to join.
+        let late = cluster.on_probation();
+        if cluster.live() == 0 && (late || cluster.listening()) {
+            if late {
+                eprintln!(
+                    "sppm: every worker is late; waiting for one to answer (Ctrl-C stops, checkpointed)"
+                );
+            } else {
+                eprintln!(
+                    "sppm: no worker left; waiting for one to join (Ctrl-C stops, checkpointed)"
+                );
+            }
             tokio::select! {
+                _ = cluster.probation_ends() => continue,
                 _ = cluster.joining() => continue,
                 _ = raised(&persist.stop) => {
                     if let Some((path, _)) = &persist.checkpoint {
@@ -374,7 +396,9 @@ async fn attempt(
                 return Ok(Some((ld, pass.partials, pass.minus, cost, probe)));
             }
             Err(ClusterError::NoWorkers(m))
-                if cluster.listening() || cluster.next_rested().is_some() =>
+                if cluster.listening()
+                    || cluster.next_rested().is_some()
+                    || cluster.on_probation() =>
             {
                 tracing::warn!(message = %m, "iteration lost its workers; retrying it");
             }
