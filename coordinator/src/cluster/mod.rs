@@ -7,7 +7,8 @@
 //! - [`join`]: the `Coordinator` service that workers join a render through.
 //! - [`jobs`]: one queue of jobs (tiles, photon batches, record tiles) for
 //!   whichever worker is free, with deadlines, backups of stragglers and
-//!   first-result-wins.
+//!   first-result-wins; `straggler` its rule for when a backup copy may
+//!   start.
 //! - [`traffic`]: every connection's bytes, counted on its socket.
 //!
 //! [`Cluster`] holds the workers of one render and applies the same rules
@@ -42,6 +43,7 @@ pub mod join;
 mod policy;
 mod rest;
 mod start;
+mod straggler;
 pub mod traffic;
 pub mod tree;
 
